@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.25)
+project(milltwin VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(MILLTWIN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MILLTWIN_BUILD_TESTS "Build the test suite" ON)
+option(MILLTWIN_BUILD_BENCH "Build the benchmarks" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+# Warnings everywhere; no FMA contraction so results are the same on every build
+# of the same source (the DEM's determinism promise relies on it).
+add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
+if(MILLTWIN_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+find_package(tomlplusplus REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+
+add_subdirectory(signal)
+add_subdirectory(replay)
+add_subdirectory(store)
+add_subdirectory(pipeline)
+add_subdirectory(cli)
+add_subdirectory(tools)
+
+if(MILLTWIN_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(MILLTWIN_BUILD_BENCH AND NOT MILLTWIN_SANITIZE)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

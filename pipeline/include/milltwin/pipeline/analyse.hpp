@@ -1,0 +1,25 @@
+// One burst's analysis: the same for a replayed file and (later) a live window.
+#pragma once
+
+#include <vector>
+
+#include "milltwin/pipeline/settings.hpp"
+#include "milltwin/replay/csv_burst.hpp"
+#include "milltwin/signal/signal.hpp"
+#include "milltwin/store/store.hpp"
+
+namespace milltwin::pipeline {
+
+struct AnalysedBurst {
+  signal::BurstIndicators indicators;
+  std::size_t rolling_window_samples = 0;
+  std::vector<store::RollingRecord> rolling;  // decimated trailing-window indicators
+};
+
+AnalysedBurst analyse_burst(const replay::Burst& burst, const SignalSettings& settings, signal::PeriodFinder& finder);
+
+// The store's record of a burst; raw samples referenced (not copied) when wanted.
+store::BurstRecord to_record(const replay::Burst& burst, const AnalysedBurst& analysed,
+                             std::optional<double> milling_time_h, bool with_raw_samples);
+
+}  // namespace milltwin::pipeline

@@ -1,0 +1,123 @@
+// milltwin::store — the SQLite store that dashboards read (schema: docs/schema.md).
+// WAL mode, prepared statements, one transaction per burst, schema versioned by
+// PRAGMA user_version with forward migrations. Knows nothing of CSV or the signal
+// maths: it stores plain records.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+struct sqlite3;
+
+namespace milltwin::store {
+
+// Every failure of the store: the message names the database file and what failed.
+class StoreError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+inline constexpr int kSchemaVersion = 1;
+
+struct BatchInfo {
+  std::string name;                      // unique
+  std::optional<std::string> mill;       // e.g. "Union Process 01HD"
+  std::optional<std::string> material;   // e.g. "Al-MgO"
+  std::optional<double> powder_mass_g;
+  std::optional<std::string> powder_vs_media;  // "softer" | "harder"
+};
+
+struct GapRecord {
+  double t_start_s = 0;  // time of the last sample before the gap
+  double t_end_s = 0;    // time of the first sample after it
+  std::int64_t missing_samples = 0;
+};
+
+struct ChannelRecord {
+  std::string channel;  // "rpm", "torque_Nm", "power_W"
+  std::int64_t n = 0;
+  double mean = 0, std = 0, min = 0, max = 0;
+  std::optional<double> period_s;
+};
+
+struct LawRecord {
+  double slope_Nm_per_rpm = 0, intercept_Nm = 0, r2 = 0, torque_rpm_corr = 0;
+  double revolution_period_s = 0;
+  std::optional<double> main_period_s;
+  bool period_matches_revolution = false;
+};
+
+struct RollingRecord {  // trailing-window indicators at time t_s (decimated)
+  double t_s = 0;
+  double rpm_mean = 0, rpm_std = 0, torque_mean_Nm = 0, torque_std_Nm = 0, power_mean_W = 0, power_std_W = 0;
+};
+
+struct BurstRecord {
+  std::string source_file;     // as given on the command line
+  std::string content_sha256;  // hex digest of the file's bytes: identity of a burst
+  std::optional<double> milling_time_h;
+  std::int64_t samples = 0;          // rows present
+  std::int64_t missing_samples = 0;  // sum over gaps
+  double sample_period_s = 0;        // median time step
+  double t0_s = 0, duration_s = 0;   // first time, last - first
+  std::vector<GapRecord> gaps;
+  std::vector<ChannelRecord> channels;
+  LawRecord law;
+  std::vector<RollingRecord> rolling;
+  // Raw samples; left empty when raw storage is off. All four the same length.
+  std::span<const double> t_s, rpm, torque_Nm, power_W;
+};
+
+struct InsertResult {
+  std::int64_t burst_id = 0;
+  bool already_stored = false;  // same content already in this batch: nothing written
+};
+
+// One burst as read back for trends.
+struct StoredBurst {
+  std::int64_t burst_id = 0;
+  std::string source_file;
+  std::optional<double> milling_time_h;
+  std::int64_t samples = 0, gaps = 0;
+  std::vector<ChannelRecord> channels;
+  LawRecord law;
+};
+
+class Store {
+ public:
+  // Opens or creates the database, sets WAL mode and a busy timeout, and migrates
+  // the schema to kSchemaVersion. Throws StoreError (e.g. a newer schema than this
+  // build knows, a file that is not a database).
+  explicit Store(const std::string& path);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  const std::string& path() const { return path_; }
+  int schema_version() const;
+
+  // Inserts the batch or fills in the fields given that are not yet stored; returns its id.
+  std::int64_t ensure_batch(const BatchInfo& batch);
+  std::optional<BatchInfo> batch(const std::string& name) const;
+
+  // Writes the burst with its gaps, indicators, law, rolling rows and raw samples
+  // in one transaction: either all of it is stored or none. A burst whose
+  // content hash is already in the batch is not written again.
+  InsertResult insert_burst(std::int64_t batch_id, const BurstRecord& burst);
+
+  // Bursts of a batch ordered by milling time (NULL last), then id.
+  std::vector<StoredBurst> batch_bursts(const std::string& batch_name) const;
+
+ private:
+  struct Statements;  // the prepared statements, made once per Store (store.cpp)
+  sqlite3* db_ = nullptr;
+  std::string path_;
+  std::unique_ptr<Statements> stmts_;
+};
+
+}  // namespace milltwin::store

@@ -1,0 +1,8 @@
+# Synthetic drive bursts: the generator of the bundled sample data (data/bursts)
+# and of test inputs.
+add_library(milltwin_synth synth/src/drive_burst.cpp)
+add_library(milltwin::synth ALIAS milltwin_synth)
+target_include_directories(milltwin_synth PUBLIC synth/include)
+
+add_executable(milltwin-gen-bursts gen_bursts.cpp)
+target_link_libraries(milltwin-gen-bursts PRIVATE milltwin::synth)
