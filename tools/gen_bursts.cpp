@@ -23,6 +23,15 @@ int main(int argc, char** argv) {
   for (const bool softer : {true, false}) {
     const fs::path dir = root / "bursts" / (softer ? "almgo-400rpm" : "alb4c-400rpm");
     fs::create_directories(dir);
+    {
+      std::FILE* f = std::fopen((dir / "batch.toml").c_str(), "w");
+      if (!f) return 1;
+      std::fprintf(f, "# What milltwin replay stores with this bundled batch (brief sections 2 and 6).\n"
+                      "[batch]\nmill = \"Union Process 01HD attritor, 400 rpm\"\nmaterial = \"%s\"\n"
+                      "powder_mass_g = 50\npowder_vs_media = \"%s\"\n",
+                   softer ? "Al-MgO (70/30 vol, 1 wt% stearic acid)" : "Al-B4C", softer ? "softer" : "harder");
+      std::fclose(f);
+    }
     for (const double h : {0.25, 0.5, 1.0, 1.5, 2.0}) {
       char name[64];
       std::snprintf(name, sizeof name, "%s_400rpm_t%.2fh.csv", softer ? "almgo" : "alb4c", h);

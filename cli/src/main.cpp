@@ -36,10 +36,12 @@ int main(int argc, char** argv) {
   replay->add_option("--milling-time", rargs.milling_time_h,
                      "milling time in hours: once for all files or once per file in order "
                      "(default: from a '_t<H>h' token in the file name)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::NonNegativeNumber)
+      ->allow_extra_args(false);  // one value per --milling-time; FILEs are not numbers
   replay->add_flag("--json", rargs.json, "one JSON object per burst on stdout");
   replay->add_flag("--quiet,-q", rargs.quiet, "no notices or progress on stderr (warnings and errors still shown)");
-  auto* no_raw = replay->add_flag("--no-raw-samples", "do not store the raw samples (indicators only)");
+  bool r_no_raw = false;
+  replay->add_flag("--no-raw-samples", r_no_raw, "do not store the raw samples (indicators only)");
   replay->add_option("--window", r_window, "rolling window, seconds (signal.rolling_window_s; default 1)");
   replay->add_option("--delimiter", r_delim, "field delimiter: ',' ';' or 'tab' (default: auto-detected)");
   replay->add_option("--time-column", r_time_col, "name of the time column (default: auto-detected)");
@@ -74,7 +76,7 @@ int main(int argc, char** argv) {
       rargs.batch_given = !r_batch.empty() || s.batch.name != "default";
       if (!r_db.empty()) s.store.db = r_db;
       if (!r_batch.empty()) s.batch.name = r_batch;
-      if (*no_raw) s.store.raw_samples = false;
+      if (r_no_raw) s.store.raw_samples = false;
       if (replay->count("--window")) s.signal.rolling_window_s = r_window;
       if (!r_delim.empty()) {
         if (r_delim == "," || r_delim == ";") s.csv.delimiter = r_delim[0];

@@ -21,11 +21,12 @@ namespace {
 
 struct Input {
   std::string file;
-  std::string batch;
+  store::BatchInfo batch;
 };
 
-// The bundled sample bursts: one batch per folder of data/bursts.
-std::vector<Input> bundled_inputs() {
+// The bundled sample bursts: one batch per folder of data/bursts, described by
+// the folder's batch.toml (mill, material, powder_vs_media) when it has one.
+std::vector<Input> bundled_inputs(const pipeline::Settings& settings) {
   std::vector<Input> out;
   const fs::path root = fs::path(MILLTWIN_DATA_DIR) / "bursts";
   std::vector<fs::path> dirs;
@@ -38,7 +39,10 @@ std::vector<Input> bundled_inputs() {
     for (const auto& e : fs::directory_iterator(d))
       if (e.is_regular_file() && e.path().extension() == ".csv") files.push_back(e.path());
     std::sort(files.begin(), files.end());
-    for (const auto& f : files) out.push_back({f.string(), d.filename().string()});
+    store::BatchInfo batch = settings.batch;
+    if (fs::exists(d / "batch.toml")) batch = pipeline::load_settings((d / "batch.toml").string(), settings).batch;
+    batch.name = d.filename().string();
+    for (const auto& f : files) out.push_back({f.string(), batch});
   }
   return out;
 }
@@ -123,15 +127,15 @@ void print_table(const replay::Burst& b, const pipeline::AnalysedBurst& a, const
 int run_replay(const ReplayArgs& args) {
   std::vector<Input> inputs;
   if (args.files.empty()) {
-    inputs = bundled_inputs();
+    inputs = bundled_inputs(args.settings);
     if (inputs.empty()) {
       std::fprintf(stderr, "milltwin replay: no FILE given and no bundled bursts under %s/bursts\n", MILLTWIN_DATA_DIR);
       return kExitUsage;
     }
     if (args.batch_given)
-      for (auto& in : inputs) in.batch = args.settings.batch.name;
+      for (auto& in : inputs) in.batch = args.settings.batch;
   } else {
-    for (const auto& f : args.files) inputs.push_back({f, args.settings.batch.name});
+    for (const auto& f : args.files) inputs.push_back({f, args.settings.batch});
   }
   if (args.milling_time_h.size() > 1 && args.milling_time_h.size() != inputs.size()) {
     std::fprintf(stderr, "milltwin replay: %zu --milling-time values for %zu files: give one, or one per file\n",
@@ -165,20 +169,16 @@ int run_replay(const ReplayArgs& args) {
       std::optional<double> milling_time_h = args.milling_time_h.empty() ? milling_time_from_name(in.file)
                                              : args.milling_time_h.size() == 1 ? args.milling_time_h[0]
                                                                                : args.milling_time_h[i];
-      auto id = batch_ids.find(in.batch);
-      if (id == batch_ids.end()) {
-        store::BatchInfo info = args.settings.batch;
-        info.name = in.batch;
-        id = batch_ids.emplace(in.batch, db->ensure_batch(info)).first;
-      }
+      auto id = batch_ids.find(in.batch.name);
+      if (id == batch_ids.end()) id = batch_ids.emplace(in.batch.name, db->ensure_batch(in.batch)).first;
       const auto record = pipeline::to_record(burst, analysed, milling_time_h, args.settings.store.raw_samples);
       const auto result = db->insert_burst(id->second, record);
       result.already_stored ? ++duplicates : ++stored_count;
       progress.finish();
       if (args.json) {
-        std::cout << burst_json(burst, analysed, in.batch, milling_time_h, result).dump() << '\n' << std::flush;
+        std::cout << burst_json(burst, analysed, in.batch.name, milling_time_h, result).dump() << '\n' << std::flush;
       } else {
-        print_table(burst, analysed, in.batch, milling_time_h, result);
+        print_table(burst, analysed, in.batch.name, milling_time_h, result);
         std::fflush(stdout);
       }
     } catch (const replay::CsvError& e) {

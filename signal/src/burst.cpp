@@ -1,0 +1,108 @@
+#include "milltwin/signal/signal.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace milltwin::signal {
+
+namespace {
+
+double mean_of(std::span<const double> v) {
+  if (v.empty()) return 0.0;
+  // Shifted by the first value so a large common offset costs no precision.
+  const double shift = v[0];
+  double s = 0.0;
+  for (double x : v) s += x - shift;
+  return shift + s / static_cast<double>(v.size());
+}
+
+ChannelStats channel_stats(std::span<const double> t_s, std::span<const double> v, double dt,
+                           PeriodFinder& finder, double min_frequency_Hz) {
+  ChannelStats c;
+  c.n = v.size();
+  if (v.empty()) return c;
+  c.mean = mean_of(v);
+  // Two-pass variance with the correction term for the mean's rounding error.
+  double ss = 0.0, s = 0.0;
+  for (double x : v) {
+    const double d = x - c.mean;
+    ss += d * d;
+    s += d;
+  }
+  const double n = static_cast<double>(v.size());
+  c.std = v.size() < 2 ? 0.0 : std::sqrt(std::max(0.0, ss - s * s / n) / (n - 1.0));
+  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+  c.min = *lo;
+  c.max = *hi;
+  if (std::isfinite(dt) && dt > 0.0) c.period_s = finder.dominant_period_s(t_s, v, dt, min_frequency_Hz);
+  return c;
+}
+
+}  // namespace
+
+TorqueSpeedLaw fit_torque_speed_law(std::span<const double> rpm, std::span<const double> torque_Nm) {
+  if (rpm.size() != torque_Nm.size())
+    throw std::invalid_argument("fit_torque_speed_law: rpm and torque_Nm differ in length");
+  TorqueSpeedLaw law;
+  const Eigen::Index n = static_cast<Eigen::Index>(rpm.size());
+  if (n == 0) return law;
+
+  // Centring first: rpm sits near 400 with a few rpm of variation, so an
+  // uncentred [rpm, 1] design would be badly conditioned.
+  const double xm = mean_of(rpm), ym = mean_of(torque_Nm);
+  Eigen::VectorXd xc(n), yc(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    xc[i] = rpm[static_cast<std::size_t>(i)] - xm;
+    yc[i] = torque_Nm[static_cast<std::size_t>(i)] - ym;
+  }
+  const double sxx = xc.squaredNorm(), syy = yc.squaredNorm(), sxy = xc.dot(yc);
+
+  if (sxx > 0.0 && n >= 2) {
+    // Least squares on [x - xm, 1] by Householder QR; the intercept column picks
+    // up the (tiny) residual mean left by rounding.
+    Eigen::MatrixXd a(n, 2);
+    a.col(0) = xc;
+    a.col(1).setOnes();
+    const Eigen::Vector2d beta = a.householderQr().solve(yc);
+    law.slope_Nm_per_rpm = beta[0];
+    law.intercept_Nm = ym + beta[1] - beta[0] * xm;
+    const double ss_res = (yc - a * beta).squaredNorm();
+    law.r2 = syy > 0.0 ? 1.0 - ss_res / syy : 0.0;
+  } else {
+    // No speed variation: no slope can be fitted; the best constant is the mean.
+    law.intercept_Nm = ym;
+  }
+  if (sxx > 0.0 && syy > 0.0) law.torque_rpm_corr = std::clamp(sxy / std::sqrt(sxx * syy), -1.0, 1.0);
+  return law;
+}
+
+BurstIndicators compute_burst_indicators(std::span<const double> t_s, std::span<const double> rpm,
+                                         std::span<const double> torque_Nm, std::span<const double> power_W,
+                                         PeriodFinder& finder, const BurstIndicatorOptions& options) {
+  const std::size_t m = t_s.size();
+  if (rpm.size() != m || torque_Nm.size() != m || power_W.size() != m)
+    throw std::invalid_argument("compute_burst_indicators: t_s, rpm, torque_Nm and power_W differ in length");
+  for (std::size_t i = 1; i < m; ++i)
+    if (!(t_s[i] > t_s[i - 1]))
+      throw std::invalid_argument("compute_burst_indicators: t_s must be strictly increasing (index " +
+                                  std::to_string(i) + ")");
+
+  BurstIndicators b;
+  b.sample_period_s = median_time_step_s(t_s);
+  b.rpm = channel_stats(t_s, rpm, b.sample_period_s, finder, options.min_frequency_Hz);
+  b.torque_Nm = channel_stats(t_s, torque_Nm, b.sample_period_s, finder, options.min_frequency_Hz);
+  b.power_W = channel_stats(t_s, power_W, b.sample_period_s, finder, options.min_frequency_Hz);
+  b.law = fit_torque_speed_law(rpm, torque_Nm);
+  b.revolution_period_s = b.rpm.mean > 0.0 ? 60.0 / b.rpm.mean : std::numeric_limits<double>::quiet_NaN();
+  b.main_period_s = b.torque_Nm.period_s;
+  b.period_matches_revolution =
+      b.main_period_s.has_value() && std::isfinite(b.revolution_period_s) &&
+      std::abs(*b.main_period_s - b.revolution_period_s) <= options.revolution_tolerance * b.revolution_period_s;
+  return b;
+}
+
+}  // namespace milltwin::signal
