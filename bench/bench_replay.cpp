@@ -51,6 +51,22 @@ void BM_ParseIndicators(benchmark::State& state) {
 }
 BENCHMARK(BM_ParseIndicators)->Unit(benchmark::kMillisecond);
 
+void BM_Indicators(benchmark::State& state) {
+  std::vector<replay::Burst> bursts;
+  for (const auto& f : bundled_files()) bursts.push_back(replay::read_csv_burst(f));
+  signal::PeriodFinder finder;
+  pipeline::SignalSettings settings;
+  std::int64_t samples = 0;
+  for (auto _ : state)
+    for (const auto& b : bursts) {
+      const auto a = pipeline::analyse_burst(b, settings, finder);
+      samples += static_cast<std::int64_t>(b.samples());
+      benchmark::DoNotOptimize(a.indicators.power_W.mean);
+    }
+  state.SetItemsProcessed(samples);
+}
+BENCHMARK(BM_Indicators)->Unit(benchmark::kMillisecond);
+
 void BM_ParseIndicatorsStore(benchmark::State& state) {
   const auto files = bundled_files();
   const fs::path db_path = fs::temp_directory_path() / "milltwin-bench.db";

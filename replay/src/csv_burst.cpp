@@ -12,6 +12,7 @@
 #include <cstring>
 #include <fcntl.h>
 #include <memory>
+#include <optional>
 #include <string_view>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -50,6 +51,38 @@ std::string_view unquote(std::string_view s) {
   s = trim(s);
   if (s.size() >= 2 && s.front() == '"' && s.back() == '"') s = s.substr(1, s.size() - 2);
   return trim(s);
+}
+
+// The drive's numbers are short plain decimals ("-12.3456"). For those, m / 10^k
+// with m < 2^53 and k <= 22 is one correctly rounded division of two exact
+// doubles (Clinger's fast path): the same double std::from_chars gives, at a
+// fraction of the cost. Anything else (exponents, long mantissas, spaces, inf,
+// nan, junk) returns nullopt and takes the general path with its checks.
+// Scans a plain decimal from p up to the delimiter (or the end); on success p is
+// left on the delimiter/end. On failure p is unspecified and the caller rescans.
+bool scan_plain_decimal(const char*& p, const char* const end, const char delim, double& out) {
+  static constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                                      1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+  bool negative = false;
+  if (p != end && (*p == '-' || *p == '+')) negative = *p++ == '-';
+  std::uint64_t m = 0;
+  int digits = 0, frac = 0;
+  const char* const int_start = p;
+  for (; p != end && static_cast<unsigned>(*p - '0') < 10; ++p, ++digits) m = m * 10 + static_cast<unsigned>(*p - '0');
+  const bool had_int = p != int_start;
+  if (p != end && *p == '.') {
+    ++p;
+    const char* const frac_start = p;
+    for (; p != end && static_cast<unsigned>(*p - '0') < 10; ++p, ++digits) m = m * 10 + static_cast<unsigned>(*p - '0');
+    frac = static_cast<int>(p - frac_start);
+    if (!had_int && frac == 0) return false;
+  } else if (!had_int) {
+    return false;
+  }
+  if ((p != end && *p != delim) || digits > 15 || frac > 22) return false;  // 15 digits < 2^53
+  const double v = static_cast<double>(m) / kPow10[frac];
+  out = negative ? -v : v;
+  return true;
 }
 
 // A field shown in a message: short, with unprintable bytes escaped.
@@ -122,8 +155,8 @@ class Parser {
     if (lineno == 1 && text.size() >= 3 && static_cast<unsigned char>(text[0]) == 0xEF &&
         static_cast<unsigned char>(text[1]) == 0xBB && static_cast<unsigned char>(text[2]) == 0xBF)
       text.remove_prefix(3);
-    check_text(text, lineno);
     if (!have_header_) {
+      check_text(text, lineno);
       if (trim(text).empty()) fail(lineno, "empty header line");
       check_utf8(text, lineno);
       header(text, lineno);
@@ -168,7 +201,7 @@ class Parser {
  private:
   // Control bytes other than tab mean binary data. Branch-free over the line so
   // the check vectorises; the slow search runs only on a hit.
-  void check_text(std::string_view text, std::size_t lineno) const {
+  void check_text(std::string_view text, std::size_t lineno, std::size_t offset = 0) const {
     unsigned bad = 0;
     for (const char ch : text) {
       const auto c = static_cast<unsigned char>(ch);
@@ -178,7 +211,7 @@ class Parser {
     for (std::size_t i = 0; i < text.size(); ++i) {
       const auto c = static_cast<unsigned char>(text[i]);
       if (c < 0x20 && c != '\t')
-        fail(lineno, "binary data (byte " + shown(text.substr(i, 1)) + " at column " + std::to_string(i + 1) +
+        fail(lineno, "binary data (byte " + shown(text.substr(i, 1)) + " at column " + std::to_string(offset + i + 1) +
                          "): not a text CSV file");
     }
   }
@@ -262,7 +295,9 @@ class Parser {
     have_header_ = true;
   }
 
-  double number(std::string_view field, std::size_t col, std::size_t lineno) const {
+  // The general path for a field the fast scan refused: from_chars, and a reason when it fails.
+  double number(std::string_view field, std::size_t col, std::size_t lineno, std::size_t offset) const {
+    check_text(field, lineno, offset);
     std::string_view f = trim(field);
     if (f.empty()) fail(lineno, "empty field in column '" + col_name_[col] + "'");
     if (f.front() == '+') f.remove_prefix(1);
@@ -275,24 +310,34 @@ class Parser {
     return v;
   }
 
+  // Data rows: fields of the four columns go through the fast scan; the general
+  // path (and the binary check of ignored columns) runs only where needed.
   void row(std::string_view text, std::size_t lineno) {
-    double t = 0, rpm = 0, torque = 0, power = 0;
-    std::size_t col = 0, pos = 0;
+    double value[5] = {0, 0, 0, 0, 0};  // indexed by Role
+    const char* const begin = text.data();
+    const char* const end = begin + text.size();
+    const char* p = begin;
+    std::size_t col = 0;
     for (;; ++col) {
-      const auto end = text.find(delim_, pos);
-      const std::string_view field = text.substr(pos, end == std::string_view::npos ? end : end - pos);
-      if (col < fields_) {
-        switch (roles_[col]) {
-          case Role::time: t = number(field, col, lineno) * time_scale_; break;
-          case Role::rpm: rpm = number(field, col, lineno); break;
-          case Role::torque: torque = number(field, col, lineno); break;
-          case Role::power: power = number(field, col, lineno); break;
-          case Role::unknown: break;
-        }
+      const Role role = col < fields_ ? roles_[col] : Role::unknown;
+      const char* const start = p;
+      double v = 0;
+      if (role == Role::unknown || !scan_plain_decimal(p, end, delim_, v)) {
+        p = start;
+        while (p != end && *p != delim_) ++p;
+        const std::string_view field(start, static_cast<std::size_t>(p - start));
+        const auto offset = static_cast<std::size_t>(start - begin);
+        if (role == Role::unknown) check_text(field, lineno, offset);
+        else v = number(field, col, lineno, offset);
       }
-      if (end == std::string_view::npos) break;
-      pos = end + 1;
+      value[static_cast<int>(role)] = v;
+      if (p == end) break;
+      ++p;
     }
+    const double t = value[static_cast<int>(Role::time)] * time_scale_;
+    const double rpm = value[static_cast<int>(Role::rpm)];
+    const double torque = value[static_cast<int>(Role::torque)];
+    double power = value[static_cast<int>(Role::power)];
     if (col + 1 != fields_)
       fail(lineno, "row has " + std::to_string(col + 1) + " fields, header has " + std::to_string(fields_));
     if (!b_.t_s.empty()) {

@@ -62,15 +62,17 @@ TorqueSpeedLaw fit_torque_speed_law(std::span<const double> rpm, std::span<const
   const double sxx = xc.squaredNorm(), syy = yc.squaredNorm(), sxy = xc.dot(yc);
 
   if (sxx > 0.0 && n >= 2) {
-    // Least squares on [x - xm, 1] by Householder QR; the intercept column picks
-    // up the (tiny) residual mean left by rounding.
-    Eigen::MatrixXd a(n, 2);
-    a.col(0) = xc;
-    a.col(1).setOnes();
-    const Eigen::Vector2d beta = a.householderQr().solve(yc);
+    // Least squares on [x - xm, 1] through its 2x2 normal equations: centring
+    // makes them well conditioned (cond ~ max(sxx, n) / min(sxx, n)), and it is
+    // one pass over the data instead of a Householder QR of an n x 2 matrix.
+    // The intercept column picks up the tiny residual mean left by rounding.
+    Eigen::Matrix2d normal;
+    normal << sxx, xc.sum(), xc.sum(), static_cast<double>(n);
+    const Eigen::Vector2d rhs(sxy, yc.sum());
+    const Eigen::Vector2d beta = normal.ldlt().solve(rhs);
     law.slope_Nm_per_rpm = beta[0];
     law.intercept_Nm = ym + beta[1] - beta[0] * xm;
-    const double ss_res = (yc - a * beta).squaredNorm();
+    const double ss_res = (yc.array() - beta[0] * xc.array() - beta[1]).square().sum();
     law.r2 = syy > 0.0 ? 1.0 - ss_res / syy : 0.0;
   } else {
     // No speed variation: no slope can be fitted; the best constant is the mean.

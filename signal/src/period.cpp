@@ -159,8 +159,10 @@ std::optional<double> PeriodFinder::dominant_period_s(std::span<const double> t_
   // non-decreasing because t_s is, so such samples are consecutive.
   std::size_t prev_k = SIZE_MAX;
   std::size_t same = 0;
+  // t - t0 >= 0, so floor(x + 0.5) rounds as llround does, at a fraction of its cost.
+  const double inv_dt = 1.0 / sample_period_s;
   for (std::size_t i = 0; i < m; ++i) {
-    const std::size_t k = static_cast<std::size_t>(std::llround((t_s[i] - t_s[0]) / sample_period_s));
+    const auto k = static_cast<std::size_t>((t_s[i] - t_s[0]) * inv_dt + 0.5);
     const double v = (x[i] - shift) - mean_d;
     if (k == prev_k) {
       ++same;

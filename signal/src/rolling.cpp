@@ -6,7 +6,8 @@
 
 namespace milltwin::signal {
 
-RollingStats::RollingStats(std::size_t window_samples) : window_(window_samples) {
+RollingStats::RollingStats(std::size_t window_samples)
+    : window_(window_samples), inv_window_(1.0 / static_cast<double>(window_samples)) {
   if (window_samples < 1) throw std::invalid_argument("RollingStats: window_samples must be >= 1");
   ring_.assign(window_, 0.0);
 }
@@ -23,7 +24,7 @@ void RollingStats::push(double x) {
     // M2' - M2 = (x - y) * ((x - mean') + (y - mean)), exact in real arithmetic.
     const double y = ring_[head_];
     const double old_mean = mean_;
-    mean_ += (x - y) / static_cast<double>(window_);
+    mean_ += (x - y) * inv_window_;  // a multiply: push sits on the per-sample path
     m2_ += (x - y) * ((x - mean_) + (y - old_mean));
   }
   ring_[head_] = x;

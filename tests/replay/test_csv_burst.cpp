@@ -5,7 +5,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <charconv>
 #include <cmath>
+#include <cstring>
+#include <random>
 #include <filesystem>
 #include <fstream>
 
@@ -327,5 +330,31 @@ TEST(CsvBurst, InvalidOptionsAreRejectedByName) {
     parse_csv_burst("o.csv", "time_s,rpm,torque_Nm\n0,1,2\n", opt);
   } catch (const CsvError& e) {
     EXPECT_NE(std::string(e.what()).find("csv.gap_factor"), std::string::npos);
+  }
+}
+
+TEST(CsvBurst, FastDecimalPathGivesTheSameDoublesAsFromChars) {
+  // Plain decimals take a fast path; every value must be the correctly rounded
+  // double, bit for bit what std::from_chars gives.
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> mag(-6, 6);
+  std::string text = "time_s,rpm,torque_Nm\n";
+  std::vector<std::string> fields;
+  const char* formats[] = {"%.0f", "%.3f", "%.6f", "%.9f", "%.12f", "%.17g", "%.15e", "%+.4f"};
+  for (int i = 0; i < 20000; ++i) {
+    char buf[64];
+    const double v = (rng() & 1 ? -1 : 1) * std::pow(10.0, mag(rng));
+    std::snprintf(buf, sizeof buf, formats[i % 8], v);
+    fields.push_back(buf);
+    text += std::to_string(i) + ",400," + buf + "\n";
+  }
+  const auto b = parse_csv_burst("fast.csv", text);
+  ASSERT_EQ(b.samples(), fields.size());
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    std::string_view f = fields[i];
+    if (f.front() == '+') f.remove_prefix(1);
+    double expected = 0;
+    std::from_chars(f.data(), f.data() + f.size(), expected);
+    ASSERT_EQ(std::memcmp(&expected, &b.torque_Nm[i], sizeof(double)), 0) << fields[i];
   }
 }

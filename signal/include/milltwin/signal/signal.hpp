@@ -29,6 +29,7 @@ class RollingStats {
  private:
   void recompute();
   std::size_t window_;
+  double inv_window_;
   std::vector<double> ring_;
   std::size_t head_ = 0;
   std::size_t count_ = 0;
