@@ -35,6 +35,27 @@ bool boolean(const std::string& file, const toml::node& node, const std::string&
 
 using Setter = std::function<void(Settings&, const std::string& file, const toml::node&, const std::string& key)>;
 
+// A numeric key whose value must pass `ok`; `range` says so in the error.
+// `field` picks the member (a double or an optional<double>) out of Settings.
+template <class Field>
+Setter number_key(Field field, bool (*ok)(double), const char* range) {
+  return [field, ok, range](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
+    const double v = number(f, n, k);
+    if (!ok(v)) bad(f, n, k, std::string("must be ") + range);
+    field(s) = v;
+  };
+}
+
+template <class Field>
+Setter text_key(Field field) {
+  return [field](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { field(s) = text(f, n, k); };
+}
+
+bool positive(double v) { return v > 0; }
+bool non_negative(double v) { return v >= 0; }
+bool above_one(double v) { return v > 1; }
+bool open_unit(double v) { return v > 0 && v < 1; }
+
 const std::map<std::string, Setter>& setters() {
   static const std::map<std::string, Setter> table = {
       {"csv.delimiter",
@@ -44,10 +65,10 @@ const std::map<std::string, Setter>& setters() {
          else if (d == "\t" || d == "tab") s.csv.delimiter = '\t';
          else bad(f, n, k, "must be \",\", \";\" or \"tab\"");
        }},
-      {"csv.time_column", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.csv.time_column = text(f, n, k); }},
-      {"csv.rpm_column", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.csv.rpm_column = text(f, n, k); }},
-      {"csv.torque_column", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.csv.torque_column = text(f, n, k); }},
-      {"csv.power_column", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.csv.power_column = text(f, n, k); }},
+      {"csv.time_column", text_key([](Settings& s) -> auto& { return s.csv.time_column; })},
+      {"csv.rpm_column", text_key([](Settings& s) -> auto& { return s.csv.rpm_column; })},
+      {"csv.torque_column", text_key([](Settings& s) -> auto& { return s.csv.torque_column; })},
+      {"csv.power_column", text_key([](Settings& s) -> auto& { return s.csv.power_column; })},
       {"csv.time_unit",
        [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
          const std::string u = text(f, n, k);
@@ -56,69 +77,33 @@ const std::map<std::string, Setter>& setters() {
          else if (u == "auto") s.csv.time_unit = replay::TimeUnit::auto_detect;
          else bad(f, n, k, "must be \"s\", \"ms\" or \"auto\"");
        }},
-      {"csv.nominal_period_s",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v > 0)) bad(f, n, k, "must be > 0");
-         s.csv.nominal_period_s = v;
-       }},
-      {"csv.gap_factor",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v > 1)) bad(f, n, k, "must be > 1");
-         s.csv.gap_factor = v;
-       }},
+      {"csv.nominal_period_s", number_key([](Settings& s) -> auto& { return s.csv.nominal_period_s; }, positive, "> 0")},
+      {"csv.gap_factor", number_key([](Settings& s) -> auto& { return s.csv.gap_factor; }, above_one, "> 1")},
       {"csv.max_line_bytes",
        [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
          const double v = number(f, n, k);
          if (!(v >= 16 && v <= 1e9)) bad(f, n, k, "must be between 16 and 1e9");
          s.csv.max_line_bytes = static_cast<std::size_t>(v);
        }},
-      {"signal.rolling_window_s",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v > 0)) bad(f, n, k, "must be > 0");
-         s.signal.rolling_window_s = v;
-       }},
+      {"signal.rolling_window_s", number_key([](Settings& s) -> auto& { return s.signal.rolling_window_s; }, positive, "> 0")},
       {"signal.rolling_store_every_s",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v > 0)) bad(f, n, k, "must be > 0");
-         s.signal.rolling_store_every_s = v;
-       }},
+       number_key([](Settings& s) -> auto& { return s.signal.rolling_store_every_s; }, positive, "> 0")},
       {"signal.min_frequency_Hz",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v >= 0)) bad(f, n, k, "must be >= 0");
-         s.signal.min_frequency_Hz = v;
-       }},
+       number_key([](Settings& s) -> auto& { return s.signal.min_frequency_Hz; }, non_negative, ">= 0")},
       {"signal.revolution_tolerance",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v > 0 && v < 1)) bad(f, n, k, "must be in (0, 1)");
-         s.signal.revolution_tolerance = v;
-       }},
-      {"signal.trend_alpha",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v > 0 && v < 1)) bad(f, n, k, "must be in (0, 1)");
-         s.signal.trend_alpha = v;
-       }},
-      {"store.db", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.store.db = text(f, n, k); }},
-      {"store.raw_samples", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.store.raw_samples = boolean(f, n, k); }},
+       number_key([](Settings& s) -> auto& { return s.signal.revolution_tolerance; }, open_unit, "in (0, 1)")},
+      {"signal.trend_alpha", number_key([](Settings& s) -> auto& { return s.signal.trend_alpha; }, open_unit, "in (0, 1)")},
+      {"store.db", text_key([](Settings& s) -> auto& { return s.store.db; })},
+      {"store.raw_samples",
+       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.store.raw_samples = boolean(f, n, k); }},
       {"batch.name",
        [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
          s.batch.name = text(f, n, k);
          if (s.batch.name.empty()) bad(f, n, k, "must not be empty");
        }},
-      {"batch.mill", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.batch.mill = text(f, n, k); }},
-      {"batch.material", [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.batch.material = text(f, n, k); }},
-      {"batch.powder_mass_g",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v > 0)) bad(f, n, k, "must be > 0");
-         s.batch.powder_mass_g = v;
-       }},
+      {"batch.mill", text_key([](Settings& s) -> auto& { return s.batch.mill; })},
+      {"batch.material", text_key([](Settings& s) -> auto& { return s.batch.material; })},
+      {"batch.powder_mass_g", number_key([](Settings& s) -> auto& { return s.batch.powder_mass_g; }, positive, "> 0")},
       {"batch.powder_vs_media",
        [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
          const std::string v = text(f, n, k);

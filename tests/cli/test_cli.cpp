@@ -89,7 +89,7 @@ class CliTest : public ::testing::Test {
 TEST_F(CliTest, ReplayJsonHasTheContractFieldsForEveryFormat) {
   std::string files;
   for (const char* f : {"comma.csv", "semicolon_bom_crlf.csv", "tab_ms.tsv", "no_power_extra_column.csv"})
-    files += " " + (kData / "formats" / f).string();
+    files.append(" ").append((kData / "formats" / f).string());
   const Outcome r = run("replay --json --db " + db_ + files);
   ASSERT_EQ(r.status, 0) << r.err;
   const auto lines = json_lines(r.out);
@@ -286,7 +286,7 @@ TEST_F(CliTest, KillNineDuringReplayLosesNoAcknowledgedBurst) {
     milltwin::synth::DriveBurstParams p;
     p.seed = static_cast<std::uint64_t>(100 + i);
     p.duration_s = 5;
-    const std::string f = (dir_ / ("b" + std::to_string(i) + ".csv")).string();
+    const std::string f = (dir_ / std::to_string(i)).string() + ".csv";
     milltwin::synth::write_csv(f, milltwin::synth::synthesize_drive_burst(p));
     files += " " + f;
   }
