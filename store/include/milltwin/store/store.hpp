@@ -88,6 +88,8 @@ struct StoredBurst {
   LawRecord law;
 };
 
+// One connection to the database. Not thread-safe: use one Store per thread
+// (several Stores, in one process or many, may share a file).
 class Store {
  public:
   // Opens or creates the database, sets WAL mode and a busy timeout, and migrates

@@ -1,0 +1,703 @@
+// milltwin::store — SQLite implementation. All SQL of the store lives in this file;
+// the schema is documented for users in docs/schema.md (keep the two in step).
+
+#include "milltwin/store/store.hpp"
+
+#include <sqlite3.h>
+
+#include <cctype>
+#include <cmath>
+#include <iterator>
+#include <limits>
+#include <string_view>
+#include <utility>
+
+namespace milltwin::store {
+namespace {
+
+// ---------------------------------------------------------------------------
+// Schema. Migration i (1-based) brings user_version i-1 to i; each one runs in
+// its own transaction together with the user_version update. Never edit a
+// migration that has been released: add a new one and bump kSchemaVersion.
+// ---------------------------------------------------------------------------
+
+constexpr const char* kMigrations[] = {
+    // ---- v1 ---------------------------------------------------------------
+    R"sql(
+CREATE TABLE batches (
+  id              INTEGER PRIMARY KEY,
+  name            TEXT    NOT NULL UNIQUE,
+  mill            TEXT,
+  material        TEXT,
+  powder_mass_g   REAL,
+  powder_vs_media TEXT    CHECK (powder_vs_media IN ('softer', 'harder')),
+  created_utc     TEXT    NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now'))
+);
+
+CREATE TABLE bursts (
+  id                 INTEGER PRIMARY KEY,
+  batch_id           INTEGER NOT NULL REFERENCES batches(id),
+  source_file        TEXT    NOT NULL,
+  content_sha256     TEXT    NOT NULL,
+  milling_time_h     REAL,
+  samples            INTEGER NOT NULL,
+  gaps               INTEGER NOT NULL,
+  missing_samples    INTEGER NOT NULL,
+  sample_period_s    REAL    NOT NULL,
+  t0_s               REAL    NOT NULL,
+  duration_s         REAL    NOT NULL,
+  raw_samples_stored INTEGER NOT NULL CHECK (raw_samples_stored IN (0, 1)),
+  imported_utc       TEXT    NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now')),
+  UNIQUE (batch_id, content_sha256)
+);
+CREATE INDEX bursts_by_batch_time ON bursts (batch_id, milling_time_h);
+
+CREATE TABLE gaps (
+  burst_id        INTEGER NOT NULL REFERENCES bursts(id) ON DELETE CASCADE,
+  t_start_s       REAL    NOT NULL,
+  t_end_s         REAL    NOT NULL,
+  missing_samples INTEGER NOT NULL
+);
+CREATE INDEX gaps_by_burst ON gaps (burst_id, t_start_s);
+
+CREATE TABLE samples (
+  burst_id  INTEGER NOT NULL,  -- bursts.id; no REFERENCES: a per-row check costs ~10% of the insert rate
+  idx       INTEGER NOT NULL,
+  t_s       REAL    NOT NULL,
+  rpm       REAL    NOT NULL,
+  torque_Nm REAL    NOT NULL,
+  power_W   REAL    NOT NULL,
+  PRIMARY KEY (burst_id, idx)
+) WITHOUT ROWID;
+
+CREATE TABLE indicators (
+  burst_id INTEGER NOT NULL REFERENCES bursts(id) ON DELETE CASCADE,
+  channel  TEXT    NOT NULL CHECK (channel IN ('rpm', 'torque_Nm', 'power_W')),
+  n        INTEGER NOT NULL,
+  mean     REAL,
+  std      REAL,
+  min      REAL,
+  max      REAL,
+  period_s REAL,
+  PRIMARY KEY (burst_id, channel)
+);
+
+CREATE TABLE torque_speed_law (
+  burst_id                  INTEGER PRIMARY KEY REFERENCES bursts(id) ON DELETE CASCADE,
+  slope_Nm_per_rpm          REAL,
+  intercept_Nm              REAL,
+  r2                        REAL,
+  torque_rpm_corr           REAL,
+  revolution_period_s       REAL,
+  main_period_s             REAL,
+  period_matches_revolution INTEGER NOT NULL CHECK (period_matches_revolution IN (0, 1))
+);
+
+CREATE TABLE rolling (
+  burst_id       INTEGER NOT NULL REFERENCES bursts(id) ON DELETE CASCADE,
+  t_s            REAL    NOT NULL,
+  rpm_mean       REAL,
+  rpm_std        REAL,
+  torque_mean_Nm REAL,
+  torque_std_Nm  REAL,
+  power_mean_W   REAL,
+  power_std_W    REAL,
+  PRIMARY KEY (burst_id, t_s)
+) WITHOUT ROWID;
+
+CREATE VIEW burst_summary AS
+SELECT
+  b.id                  AS burst_id,
+  a.id                  AS batch_id,
+  a.name                AS batch,
+  a.mill                AS mill,
+  a.material            AS material,
+  a.powder_mass_g       AS powder_mass_g,
+  a.powder_vs_media     AS powder_vs_media,
+  b.source_file         AS source_file,
+  b.content_sha256      AS content_sha256,
+  b.milling_time_h      AS milling_time_h,
+  b.samples             AS samples,
+  b.gaps                AS gaps,
+  b.missing_samples     AS missing_samples,
+  b.sample_period_s     AS sample_period_s,
+  b.t0_s                AS t0_s,
+  b.duration_s          AS duration_s,
+  b.raw_samples_stored  AS raw_samples_stored,
+  b.imported_utc        AS imported_utc,
+  r.mean                AS rpm_mean,
+  r.std                 AS rpm_std,
+  r.min                 AS rpm_min,
+  r.max                 AS rpm_max,
+  r.period_s            AS rpm_period_s,
+  q.mean                AS torque_mean_Nm,
+  q.std                 AS torque_std_Nm,
+  q.min                 AS torque_min_Nm,
+  q.max                 AS torque_max_Nm,
+  q.period_s            AS torque_period_s,
+  p.mean                AS power_mean_W,
+  p.std                 AS power_std_W,
+  p.min                 AS power_min_W,
+  p.max                 AS power_max_W,
+  p.period_s            AS power_period_s,
+  l.slope_Nm_per_rpm    AS slope_Nm_per_rpm,
+  l.intercept_Nm        AS intercept_Nm,
+  l.r2                  AS r2,
+  l.torque_rpm_corr     AS torque_rpm_corr,
+  l.revolution_period_s AS revolution_period_s,
+  l.main_period_s       AS main_period_s,
+  l.period_matches_revolution AS period_matches_revolution
+FROM bursts b
+JOIN batches a               ON a.id = b.batch_id
+LEFT JOIN indicators r       ON r.burst_id = b.id AND r.channel = 'rpm'
+LEFT JOIN indicators q       ON q.burst_id = b.id AND q.channel = 'torque_Nm'
+LEFT JOIN indicators p       ON p.burst_id = b.id AND p.channel = 'power_W'
+LEFT JOIN torque_speed_law l ON l.burst_id = b.id;
+)sql",
+};
+static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
+              "one migration per schema version");
+
+constexpr int kBusyTimeoutMs = 5000;
+
+// Raw samples are inserted kSampleRowsPerInsert rows per statement execution:
+// the per-execution overhead of sqlite3_step/sqlite3_reset is then shared by
+// many rows (measured ~+40% rows/s over one row per statement; docs/schema.md).
+constexpr int kSampleRowsPerInsert = 32;
+
+// "INSERT INTO samples ... VALUES (?1, ?2, ..., ?6), (?1, ?7, ..., ?11), ...":
+// ?1 is the burst id, shared by all rows; row r binds ?(2+5r) .. ?(6+5r).
+std::string sample_insert_sql(int rows) {
+  std::string sql = "INSERT INTO samples (burst_id, idx, t_s, rpm, torque_Nm, power_W) VALUES ";
+  int p = 2;
+  for (int r = 0; r < rows; ++r) {
+    if (r) sql += ", ";
+    sql += "(?1";
+    for (int c = 0; c < 5; ++c) sql += ", ?" + std::to_string(p++);
+    sql += ")";
+  }
+  return sql;
+}
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// A failure inside the store, before the public entry point has added the
+// database path and what it was doing.
+class SqlFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+[[noreturn]] void throw_sqlite(sqlite3* db) { throw SqlFailure(sqlite3_errmsg(db)); }
+
+// Runs SQL text (possibly several statements) that returns no rows of interest.
+void exec(sqlite3* db, const char* sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    std::string msg = err ? err : sqlite3_errmsg(db);
+    sqlite3_free(err);
+    throw SqlFailure(msg);
+  }
+}
+
+// Owns one prepared statement.
+class Stmt {
+ public:
+  Stmt(sqlite3* db, std::string_view sql) {
+    if (sqlite3_prepare_v3(db, sql.data(), static_cast<int>(sql.size()), SQLITE_PREPARE_PERSISTENT, &s_,
+                           nullptr) != SQLITE_OK)
+      throw_sqlite(db);
+  }
+  ~Stmt() { sqlite3_finalize(s_); }
+  Stmt(const Stmt&) = delete;
+  Stmt& operator=(const Stmt&) = delete;
+  sqlite3_stmt* get() const { return s_; }
+
+ private:
+  sqlite3_stmt* s_ = nullptr;
+};
+
+// One use of a statement: reset on the way in and on the way out, so that no
+// statement is ever left holding a read snapshot or stale bindings.
+class Use {
+ public:
+  explicit Use(const Stmt& stmt) : s_(stmt.get()) {
+    sqlite3_reset(s_);
+    sqlite3_clear_bindings(s_);
+  }
+  ~Use() { sqlite3_reset(s_); }
+  Use(const Use&) = delete;
+  Use& operator=(const Use&) = delete;
+
+  Use& bind(int i, double v) { return check(sqlite3_bind_double(s_, i, v)); }  // NaN binds as NULL
+  Use& bind(int i, std::int64_t v) { return check(sqlite3_bind_int64(s_, i, v)); }
+  Use& bind(int i, bool v) { return check(sqlite3_bind_int(s_, i, v ? 1 : 0)); }
+  Use& bind(int i, std::string_view v) {
+    return check(sqlite3_bind_text(s_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT));
+  }
+  Use& bind(int i, const std::string& v) { return bind(i, std::string_view(v)); }
+  Use& bind(int i, const std::optional<double>& v) { return v ? bind(i, *v) : null(i); }
+  Use& bind(int i, const std::optional<std::string>& v) { return v ? bind(i, std::string_view(*v)) : null(i); }
+  Use& null(int i) { return check(sqlite3_bind_null(s_, i)); }
+
+  // True when a row is available, false when done; throws on failure.
+  bool step() {
+    const int rc = sqlite3_step(s_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw_sqlite(sqlite3_db_handle(s_));
+  }
+  void run() {  // a statement that returns no row
+    while (step()) {
+    }
+  }
+  // Runs a statement that returns no row and resets it, ready for new bindings
+  // (a statement can only be re-bound after sqlite3_reset).
+  void run_and_reset() {
+    run();
+    sqlite3_reset(s_);
+  }
+
+  bool is_null(int col) const { return sqlite3_column_type(s_, col) == SQLITE_NULL; }
+  std::int64_t int64(int col) const { return sqlite3_column_int64(s_, col); }
+  double real(int col) const { return is_null(col) ? kNaN : sqlite3_column_double(s_, col); }  // NULL -> NaN
+  std::optional<double> opt_real(int col) const {
+    if (is_null(col)) return std::nullopt;
+    return sqlite3_column_double(s_, col);
+  }
+  std::string text(int col) const {
+    const auto* p = reinterpret_cast<const char*>(sqlite3_column_text(s_, col));
+    return p ? std::string(p, static_cast<std::size_t>(sqlite3_column_bytes(s_, col))) : std::string();
+  }
+  std::optional<std::string> opt_text(int col) const {
+    if (is_null(col)) return std::nullopt;
+    return text(col);
+  }
+
+ private:
+  Use& check(int rc) {
+    if (rc != SQLITE_OK) throw_sqlite(sqlite3_db_handle(s_));
+    return *this;
+  }
+  sqlite3_stmt* s_;
+};
+
+int read_user_version(sqlite3* db) {
+  Stmt st(db, "PRAGMA user_version");
+  Use q(st);
+  return q.step() ? static_cast<int>(q.int64(0)) : 0;
+}
+
+std::string newer_schema_message(const std::string& path, int version) {
+  return path + ": schema version " + std::to_string(version) + " is newer than this milltwin supports (" +
+         std::to_string(kSchemaVersion) + ")";
+}
+
+// The message of every StoreError: "<db path>: [<what>: ]<reason>".
+StoreError store_error(const std::string& path, std::string_view what, std::string_view reason) {
+  std::string msg = path;
+  msg += ": ";
+  if (!what.empty()) {
+    msg += what;
+    msg += ": ";
+  }
+  msg += reason;
+  return StoreError(msg);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Prepared statements, made once per Store after the schema is in place.
+// ---------------------------------------------------------------------------
+struct Store::Statements {
+  explicit Statements(sqlite3* db)
+      : begin_read(db, "BEGIN"),
+        begin_write(db, "BEGIN IMMEDIATE"),
+        commit(db, "COMMIT"),
+        rollback(db, "ROLLBACK"),
+        user_version(db, "PRAGMA user_version"),
+        batch_insert(db, "INSERT INTO batches (name) VALUES (?1) ON CONFLICT (name) DO NOTHING"),
+        batch_fill(db,
+                   "UPDATE batches SET mill = coalesce(mill, ?2), material = coalesce(material, ?3), "
+                   "powder_mass_g = coalesce(powder_mass_g, ?4), "
+                   "powder_vs_media = coalesce(powder_vs_media, ?5) WHERE name = ?1"),
+        batch_id(db, "SELECT id FROM batches WHERE name = ?1"),
+        batch_get(db, "SELECT name, mill, material, powder_mass_g, powder_vs_media FROM batches WHERE name = ?1"),
+        burst_find(db, "SELECT id FROM bursts WHERE batch_id = ?1 AND content_sha256 = ?2"),
+        burst_insert(db,
+                     "INSERT INTO bursts (batch_id, source_file, content_sha256, milling_time_h, samples, gaps, "
+                     "missing_samples, sample_period_s, t0_s, duration_s, raw_samples_stored) "
+                     "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)"),
+        gap_insert(db, "INSERT INTO gaps (burst_id, t_start_s, t_end_s, missing_samples) VALUES (?1, ?2, ?3, ?4)"),
+        indicator_insert(db,
+                         "INSERT INTO indicators (burst_id, channel, n, mean, std, min, max, period_s) "
+                         "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"),
+        law_insert(db,
+                   "INSERT INTO torque_speed_law (burst_id, slope_Nm_per_rpm, intercept_Nm, r2, torque_rpm_corr, "
+                   "revolution_period_s, main_period_s, period_matches_revolution) "
+                   "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"),
+        rolling_insert(db,
+                       "INSERT INTO rolling (burst_id, t_s, rpm_mean, rpm_std, torque_mean_Nm, torque_std_Nm, "
+                       "power_mean_W, power_std_W) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"),
+        sample_insert(db, sample_insert_sql(1)),
+        sample_insert_many(db, sample_insert_sql(kSampleRowsPerInsert)),
+        bursts_of_batch(db,
+                        "SELECT b.id, b.source_file, b.milling_time_h, b.samples, b.gaps, "
+                        "l.slope_Nm_per_rpm, l.intercept_Nm, l.r2, l.torque_rpm_corr, l.revolution_period_s, "
+                        "l.main_period_s, l.period_matches_revolution "
+                        "FROM bursts b JOIN batches a ON a.id = b.batch_id "
+                        "LEFT JOIN torque_speed_law l ON l.burst_id = b.id "
+                        "WHERE a.name = ?1 "
+                        "ORDER BY b.milling_time_h IS NULL, b.milling_time_h, b.id"),
+        channels_of_burst(db,
+                          "SELECT channel, n, mean, std, min, max, period_s FROM indicators WHERE burst_id = ?1 "
+                          "ORDER BY CASE channel WHEN 'rpm' THEN 0 WHEN 'torque_Nm' THEN 1 "
+                          "WHEN 'power_W' THEN 2 ELSE 3 END, channel") {}
+
+  Stmt begin_read, begin_write, commit, rollback, user_version;
+  Stmt batch_insert, batch_fill, batch_id, batch_get;
+  Stmt burst_find, burst_insert, gap_insert, indicator_insert, law_insert, rolling_insert;
+  Stmt sample_insert, sample_insert_many;  // 1 and kSampleRowsPerInsert rows per execution
+  Stmt bursts_of_batch, channels_of_burst;
+};
+
+namespace {
+
+// An explicit transaction that rolls back unless committed.
+class Transaction {
+ public:
+  Transaction(sqlite3* db, const Stmt& begin, const Stmt& commit, const Stmt& rollback)
+      : db_(db), commit_(commit), rollback_(rollback) {
+    Use(begin).run();
+  }
+  ~Transaction() {
+    if (!sqlite3_get_autocommit(db_)) {  // still open: failure or early exit
+      sqlite3_stmt* s = rollback_.get();
+      sqlite3_reset(s);
+      sqlite3_step(s);
+      sqlite3_reset(s);
+    }
+  }
+  Transaction(const Transaction&) = delete;
+  Transaction& operator=(const Transaction&) = delete;
+  void commit() { Use(commit_).run(); }
+  void rollback() { Use(rollback_).run(); }
+
+ private:
+  sqlite3* db_;
+  const Stmt& commit_;
+  const Stmt& rollback_;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+
+Store::Store(const std::string& path) : path_(path) {
+  const int rc = sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr);
+  try {
+    if (rc != SQLITE_OK) {
+      if (!db_) throw SqlFailure("cannot allocate an SQLite connection");
+      throw_sqlite(db_);
+    }
+    sqlite3_extended_result_codes(db_, 1);
+    sqlite3_busy_timeout(db_, kBusyTimeoutMs);
+
+    // Refuse a newer schema before changing anything in the file. This also
+    // reads the header, so a file that is not a database fails here.
+    if (int v = read_user_version(db_); v > kSchemaVersion) throw StoreError(newer_schema_message(path_, v));
+    if (sqlite3_db_readonly(db_, "main") == 1) throw SqlFailure("the database file is read-only");
+
+    {
+      Stmt st(db_, "PRAGMA journal_mode = WAL");
+      Use q(st);
+      std::string mode = q.step() ? q.text(0) : std::string();
+      for (char& c : mode) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      if (mode != "wal")
+        throw SqlFailure("could not switch to WAL journal mode (journal_mode is '" + mode + "')");
+    }
+    exec(db_, "PRAGMA synchronous = NORMAL");
+    exec(db_, "PRAGMA foreign_keys = ON");
+    exec(db_, "PRAGMA cache_size = -32768");  // 32 MiB: a whole burst's pages stay in memory until COMMIT
+    exec(db_, "PRAGMA journal_size_limit = 67108864");  // after a checkpoint, truncate a WAL over 64 MiB
+
+    // Forward migrations, one transaction each. The version is read again under
+    // the write lock, so two processes opening a new file at once cannot both
+    // apply the same migration.
+    for (;;) {
+      int v = read_user_version(db_);
+      if (v > kSchemaVersion) throw StoreError(newer_schema_message(path_, v));
+      if (v == kSchemaVersion) break;
+      exec(db_, "BEGIN IMMEDIATE");
+      try {
+        v = read_user_version(db_);
+        if (v > kSchemaVersion) throw StoreError(newer_schema_message(path_, v));
+        if (v < kSchemaVersion) {
+          exec(db_, kMigrations[v]);
+          exec(db_, ("PRAGMA user_version = " + std::to_string(v + 1)).c_str());
+        }
+        exec(db_, "COMMIT");
+      } catch (...) {
+        if (!sqlite3_get_autocommit(db_)) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+        throw;
+      }
+    }
+
+    stmts_ = std::make_unique<Statements>(db_);
+  } catch (...) {
+    // The destructor will not run: release the connection here.
+    stmts_.reset();
+    sqlite3_close_v2(db_);
+    db_ = nullptr;
+    try {
+      throw;
+    } catch (const SqlFailure& e) {
+      throw store_error(path_, "", e.what());  // "<path>: <sqlite message>"
+    }
+  }
+}
+
+Store::~Store() {
+  stmts_.reset();  // finalize every statement before closing
+  sqlite3_close_v2(db_);
+}
+
+int Store::schema_version() const {
+  try {
+    Use q(stmts_->user_version);
+    return q.step() ? static_cast<int>(q.int64(0)) : 0;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the schema version", e.what());
+  }
+}
+
+std::int64_t Store::ensure_batch(const BatchInfo& batch) {
+  if (batch.name.empty()) throw store_error(path_, "storing a batch", "the batch name is empty");
+  try {
+    auto& s = *stmts_;
+    Transaction tx(db_, s.begin_write, s.commit, s.rollback);
+    Use(s.batch_insert).bind(1, batch.name).run();
+    Use(s.batch_fill)
+        .bind(1, batch.name)
+        .bind(2, batch.mill)
+        .bind(3, batch.material)
+        .bind(4, batch.powder_mass_g)
+        .bind(5, batch.powder_vs_media)
+        .run();
+    std::int64_t id = 0;
+    {
+      Use q(s.batch_id);
+      q.bind(1, batch.name);
+      if (!q.step()) throw SqlFailure("batch row not found after insert");
+      id = q.int64(0);
+    }
+    tx.commit();
+    return id;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "storing batch '" + batch.name + "'", e.what());
+  }
+}
+
+std::optional<BatchInfo> Store::batch(const std::string& name) const {
+  try {
+    Use q(stmts_->batch_get);
+    q.bind(1, name);
+    if (!q.step()) return std::nullopt;
+    BatchInfo b;
+    b.name = q.text(0);
+    b.mill = q.opt_text(1);
+    b.material = q.opt_text(2);
+    b.powder_mass_g = q.opt_real(3);
+    b.powder_vs_media = q.opt_text(4);
+    return b;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading batch '" + name + "'", e.what());
+  }
+}
+
+InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst) {
+  const std::string what = "storing burst '" + burst.source_file + "'";
+
+  // Checks that need no database: fail before anything is written.
+  const std::size_t n = burst.t_s.size();
+  if (burst.rpm.size() != n || burst.torque_Nm.size() != n || burst.power_W.size() != n)
+    throw store_error(path_, what,
+                      "raw sample spans differ in length (t_s " + std::to_string(n) + ", rpm " +
+                          std::to_string(burst.rpm.size()) + ", torque_Nm " + std::to_string(burst.torque_Nm.size()) +
+                          ", power_W " + std::to_string(burst.power_W.size()) + ")");
+  const bool raw = n > 0;
+  if (raw && static_cast<std::int64_t>(n) != burst.samples)
+    throw store_error(path_, what,
+                      "burst has " + std::to_string(burst.samples) + " samples but " + std::to_string(n) +
+                          " raw samples were given");
+
+  try {
+    auto& s = *stmts_;
+    Transaction tx(db_, s.begin_write, s.commit, s.rollback);
+
+    std::optional<std::int64_t> existing;
+    {
+      Use q(s.burst_find);
+      q.bind(1, batch_id).bind(2, burst.content_sha256);
+      if (q.step()) existing = q.int64(0);
+    }
+    if (existing) {  // same content already in this batch: write nothing
+      tx.rollback();
+      return {*existing, true};
+    }
+
+    Use(s.burst_insert)
+        .bind(1, batch_id)
+        .bind(2, burst.source_file)
+        .bind(3, burst.content_sha256)
+        .bind(4, burst.milling_time_h)
+        .bind(5, burst.samples)
+        .bind(6, static_cast<std::int64_t>(burst.gaps.size()))
+        .bind(7, burst.missing_samples)
+        .bind(8, burst.sample_period_s)
+        .bind(9, burst.t0_s)
+        .bind(10, burst.duration_s)
+        .bind(11, raw)
+        .run();
+    const std::int64_t id = sqlite3_last_insert_rowid(db_);
+
+    if (!burst.gaps.empty()) {
+      Use q(s.gap_insert);
+      q.bind(1, id);
+      for (const GapRecord& g : burst.gaps) {
+        q.bind(2, g.t_start_s).bind(3, g.t_end_s).bind(4, g.missing_samples);
+        q.run_and_reset();
+      }
+    }
+    if (!burst.channels.empty()) {
+      Use q(s.indicator_insert);
+      q.bind(1, id);
+      for (const ChannelRecord& c : burst.channels) {
+        q.bind(2, c.channel).bind(3, c.n).bind(4, c.mean).bind(5, c.std).bind(6, c.min).bind(7, c.max).bind(
+            8, c.period_s);
+        q.run_and_reset();
+      }
+    }
+    {
+      const LawRecord& l = burst.law;
+      Use(s.law_insert)
+          .bind(1, id)
+          .bind(2, l.slope_Nm_per_rpm)
+          .bind(3, l.intercept_Nm)
+          .bind(4, l.r2)
+          .bind(5, l.torque_rpm_corr)
+          .bind(6, l.revolution_period_s)
+          .bind(7, l.main_period_s)
+          .bind(8, l.period_matches_revolution)
+          .run();
+    }
+    if (!burst.rolling.empty()) {
+      Use q(s.rolling_insert);
+      q.bind(1, id);
+      for (const RollingRecord& r : burst.rolling) {
+        q.bind(2, r.t_s)
+            .bind(3, r.rpm_mean)
+            .bind(4, r.rpm_std)
+            .bind(5, r.torque_mean_Nm)
+            .bind(6, r.torque_std_Nm)
+            .bind(7, r.power_mean_W)
+            .bind(8, r.power_std_W);
+        q.run_and_reset();
+      }
+    }
+    if (raw) {
+      // The hot loop: reused statements, doubles bound directly, the burst id
+      // bound once (bindings survive sqlite3_reset).
+      const double* t = burst.t_s.data();
+      const double* w = burst.rpm.data();
+      const double* m = burst.torque_Nm.data();
+      const double* p = burst.power_W.data();
+      auto insert_rows = [&](const Stmt& stmt, std::size_t first, int rows) {
+        sqlite3_stmt* st = stmt.get();
+        for (int r = 0; r < rows; ++r) {
+          const std::size_t i = first + static_cast<std::size_t>(r);
+          const int b = 2 + 5 * r;
+          sqlite3_bind_int64(st, b, static_cast<sqlite3_int64>(i));
+          sqlite3_bind_double(st, b + 1, t[i]);
+          sqlite3_bind_double(st, b + 2, w[i]);
+          sqlite3_bind_double(st, b + 3, m[i]);
+          sqlite3_bind_double(st, b + 4, p[i]);
+        }
+        if (sqlite3_step(st) != SQLITE_DONE) {
+          const std::string msg = sqlite3_errmsg(db_);
+          throw SqlFailure("raw samples " + std::to_string(first) + ".." + std::to_string(first + rows - 1) +
+                           ": " + msg);
+        }
+        sqlite3_reset(st);
+      };
+      std::size_t i = 0;
+      constexpr auto kMany = static_cast<std::size_t>(kSampleRowsPerInsert);
+      if (n >= kMany) {
+        Use q(s.sample_insert_many);
+        q.bind(1, id);
+        for (; i + kMany <= n; i += kMany) insert_rows(s.sample_insert_many, i, kSampleRowsPerInsert);
+      }
+      if (i < n) {
+        Use q(s.sample_insert);
+        q.bind(1, id);
+        for (; i < n; ++i) insert_rows(s.sample_insert, i, 1);
+      }
+    }
+
+    tx.commit();
+    return {id, false};
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, what, e.what());
+  }
+}
+
+std::vector<StoredBurst> Store::batch_bursts(const std::string& batch_name) const {
+  try {
+    auto& s = *stmts_;
+    // One read transaction: a consistent snapshot even while another process writes.
+    Transaction tx(db_, s.begin_read, s.commit, s.rollback);
+    std::vector<StoredBurst> out;
+    {
+      Use q(s.bursts_of_batch);
+      q.bind(1, batch_name);
+      while (q.step()) {
+        StoredBurst b;
+        b.burst_id = q.int64(0);
+        b.source_file = q.text(1);
+        b.milling_time_h = q.opt_real(2);
+        b.samples = q.int64(3);
+        b.gaps = q.int64(4);
+        b.law.slope_Nm_per_rpm = q.real(5);
+        b.law.intercept_Nm = q.real(6);
+        b.law.r2 = q.real(7);
+        b.law.torque_rpm_corr = q.real(8);
+        b.law.revolution_period_s = q.real(9);
+        b.law.main_period_s = q.opt_real(10);
+        b.law.period_matches_revolution = q.int64(11) != 0;
+        out.push_back(std::move(b));
+      }
+    }
+    for (StoredBurst& b : out) {
+      Use q(s.channels_of_burst);
+      q.bind(1, b.burst_id);
+      while (q.step()) {
+        ChannelRecord c;
+        c.channel = q.text(0);
+        c.n = q.int64(1);
+        c.mean = q.real(2);
+        c.std = q.real(3);
+        c.min = q.real(4);
+        c.max = q.real(5);
+        c.period_s = q.opt_real(6);
+        b.channels.push_back(std::move(c));
+      }
+    }
+    tx.commit();
+    return out;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the bursts of batch '" + batch_name + "'", e.what());
+  }
+}
+
+}  // namespace milltwin::store
