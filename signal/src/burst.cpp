@@ -11,13 +11,45 @@ namespace milltwin::signal {
 
 namespace {
 
+// Four interleaved accumulators: the sums below run once per channel per burst
+// on the replay's hot path, and a single accumulator is bound by add latency.
 double mean_of(std::span<const double> v) {
   if (v.empty()) return 0.0;
   // Shifted by the first value so a large common offset costs no precision.
   const double shift = v[0];
-  double s = 0.0;
-  for (double x : v) s += x - shift;
-  return shift + s / static_cast<double>(v.size());
+  double s[4] = {0, 0, 0, 0};
+  std::size_t i = 0;
+  for (; i + 4 <= v.size(); i += 4)
+    for (std::size_t j = 0; j < 4; ++j) s[j] += v[i + j] - shift;
+  for (; i < v.size(); ++i) s[0] += v[i] - shift;
+  return shift + ((s[0] + s[1]) + (s[2] + s[3])) / static_cast<double>(v.size());
+}
+
+struct Spread {
+  double ss = 0, s = 0, min = 0, max = 0;  // sum of squared and of plain deviations from the mean
+};
+
+Spread spread_about(std::span<const double> v, double mean) {
+  double ss[4] = {0, 0, 0, 0}, sd[4] = {0, 0, 0, 0};
+  double lo[4] = {v[0], v[0], v[0], v[0]}, hi[4] = {v[0], v[0], v[0], v[0]};
+  std::size_t i = 0;
+  for (; i + 4 <= v.size(); i += 4)
+    for (std::size_t j = 0; j < 4; ++j) {
+      const double x = v[i + j], d = x - mean;
+      ss[j] += d * d;
+      sd[j] += d;
+      lo[j] = x < lo[j] ? x : lo[j];
+      hi[j] = x > hi[j] ? x : hi[j];
+    }
+  for (; i < v.size(); ++i) {
+    const double x = v[i], d = x - mean;
+    ss[0] += d * d;
+    sd[0] += d;
+    lo[0] = x < lo[0] ? x : lo[0];
+    hi[0] = x > hi[0] ? x : hi[0];
+  }
+  return {(ss[0] + ss[1]) + (ss[2] + ss[3]), (sd[0] + sd[1]) + (sd[2] + sd[3]),
+          std::min(std::min(lo[0], lo[1]), std::min(lo[2], lo[3])), std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3]))};
 }
 
 ChannelStats channel_stats(std::span<const double> t_s, std::span<const double> v, double dt,
@@ -27,17 +59,11 @@ ChannelStats channel_stats(std::span<const double> t_s, std::span<const double> 
   if (v.empty()) return c;
   c.mean = mean_of(v);
   // Two-pass variance with the correction term for the mean's rounding error.
-  double ss = 0.0, s = 0.0;
-  for (double x : v) {
-    const double d = x - c.mean;
-    ss += d * d;
-    s += d;
-  }
+  const Spread sp = spread_about(v, c.mean);
   const double n = static_cast<double>(v.size());
-  c.std = v.size() < 2 ? 0.0 : std::sqrt(std::max(0.0, ss - s * s / n) / (n - 1.0));
-  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
-  c.min = *lo;
-  c.max = *hi;
+  c.std = v.size() < 2 ? 0.0 : std::sqrt(std::max(0.0, sp.ss - sp.s * sp.s / n) / (n - 1.0));
+  c.min = sp.min;
+  c.max = sp.max;
   if (std::isfinite(dt) && dt > 0.0) c.period_s = finder.dominant_period_s(t_s, v, dt, min_frequency_Hz);
   return c;
 }
