@@ -89,7 +89,7 @@ void BM_ParseIndicatorsStore(benchmark::State& state) {
   state.SetItemsProcessed(samples);
   for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(db_path.string() + suffix);
 }
-BENCHMARK(BM_ParseIndicatorsStore)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ParseIndicatorsStore)->Unit(benchmark::kMillisecond)->UseRealTime();  // the disk is part of it
 
 // One sample = one row of speed, torque and power into the 1 s trailing windows.
 void BM_RollingIndicators(benchmark::State& state) {
