@@ -19,12 +19,14 @@ struct Indicator {
   const char* name;     // e.g. "power_W.mean"
   const char* channel;  // channel row in the store
   bool std_dev;         // the standard deviation instead of the mean
+  bool read_by_brief;   // its trend's sign means refinement or not (brief section 6)
 };
-// Power, torque and the variation of speed are the indicators the brief reads (section 6).
+// Power, torque and the variation of speed are the indicators the brief reads
+// (section 6); mean speed is shown but its drift is not read as refinement.
 constexpr Indicator kIndicators[] = {
-    {"power_W.mean", "power_W", false},   {"power_W.std", "power_W", true},
-    {"torque_Nm.mean", "torque_Nm", false}, {"torque_Nm.std", "torque_Nm", true},
-    {"rpm.mean", "rpm", false},           {"rpm.std", "rpm", true},
+    {"power_W.mean", "power_W", false, true},     {"power_W.std", "power_W", true, true},
+    {"torque_Nm.mean", "torque_Nm", false, true}, {"torque_Nm.std", "torque_Nm", true, true},
+    {"rpm.mean", "rpm", false, false},            {"rpm.std", "rpm", true, true},
 };
 
 std::optional<double> value_of(const store::StoredBurst& b, const Indicator& ind) {
@@ -33,8 +35,9 @@ std::optional<double> value_of(const store::StoredBurst& b, const Indicator& ind
   return std::nullopt;
 }
 
-std::string verdict(const signal::Trend& t, const std::optional<std::string>& powder_vs_media) {
+std::string verdict(const signal::Trend& t, const Indicator& ind, const std::optional<std::string>& powder_vs_media) {
   if (!t.detectable) return "no trend detectable";
+  if (!ind.read_by_brief) return t.slope_per_h > 0 ? "rising" : "falling";
   if (!powder_vs_media) return std::string(t.slope_per_h > 0 ? "rising" : "falling") + " (set batch.powder_vs_media to interpret)";
   return signal::interpret_trend(t, *powder_vs_media == "harder" ? signal::PowderVsMedia::harder : signal::PowderVsMedia::softer);
 }
@@ -90,7 +93,7 @@ int run_trend(const TrendArgs& args) {
                           {"slope_stderr", tr.slope_stderr},
                           {"p_value", tr.p_value},
                           {"detectable", tr.detectable},
-                          {"verdict", verdict(tr, info->powder_vs_media)}};
+                          {"verdict", verdict(tr, ind, info->powder_vs_media)}};
     }
     out["trends"] = trends;
 
