@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "commands.hpp"
+#include "dem_cmd.hpp"
 
 using namespace milltwin;
 
@@ -63,6 +64,8 @@ int main(int argc, char** argv) {
   trend->add_option("--config", t_config, "TOML settings file")->check(CLI::ExistingFile);
   trend->add_flag("--json", targs.json, "JSON on stdout");
 
+  cli::add_dem_commands(app);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -105,5 +108,6 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "milltwin: config error: %s\n", e.what());
     return cli::kExitUsage;
   }
+  if (auto rc = cli::run_dem_commands_if_parsed()) return *rc;
   return cli::kExitUsage;
 }

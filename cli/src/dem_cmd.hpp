@@ -1,0 +1,17 @@
+// `milltwin dem ...`: the DEM engine's commands (for now `dem verify [--json]`).
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <optional>
+
+namespace milltwin::cli {
+
+// Registers the subcommand `dem` (with `dem verify [--json]`) on app.
+void add_dem_commands(CLI::App& app);
+
+// After app.parse(): the exit status of the dem command that was parsed, or nullopt when
+// none was. `dem verify`: 0 when every case passes, 1 when any fails.
+std::optional<int> run_dem_commands_if_parsed();
+
+}  // namespace milltwin::cli

@@ -1,0 +1,14 @@
+# milltwin::dem — the discrete element engine (Hertz–Mindlin with rolling friction,
+# energy and event accounting). Links no Boost, SQLite or Modbus.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+add_library(milltwin_dem
+  src/material.cpp
+  src/geometry.cpp
+  src/accounting.cpp
+  src/simulation.cpp
+  src/scenes.cpp
+  src/verification.cpp
+  src/output.cpp)
+add_library(milltwin::dem ALIAS milltwin_dem)
+target_include_directories(milltwin_dem PUBLIC include)
+target_link_libraries(milltwin_dem PUBLIC OpenMP::OpenMP_CXX)

@@ -1,0 +1,113 @@
+// milltwin::dem — what the twin exists to measure: energy by mechanism, drive work,
+// time series at the drive's resolution and contact events (brief sections 3 and 5).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace milltwin::dem {
+
+// Energy dissipated by each mechanism of the contact model (J), cumulative since the
+// start. Each is the work the corresponding force component does against the relative
+// motion at the contact, evaluated with the full-step velocities of velocity Verlet, so
+// that the sum of all works equals the change of kinetic energy to rounding.
+struct Dissipation {
+  double normal_damping_J = 0;
+  double tangential_damping_J = 0;
+  // Coulomb sliding: while a contact slides, the work of its whole tangential force less
+  // the change of its spring's energy. While it sticks, the spring's work not stored in it:
+  // the energy the incremental Mindlin spring sheds (or gains) when its stiffness changes
+  // with the overlap (small, either sign).
+  double sliding_J = 0;
+  double rolling_J = 0;
+  // Diagnostic, already inside sliding_J: its part booked while sticking.
+  double sticking_spring_residual_J = 0;
+  double total_J() const { return normal_damping_J + tangential_damping_J + sliding_J + rolling_J; }
+};
+
+// The state's energy (J), at the current step.
+struct EnergyState {
+  double kinetic_translational_J = 0;
+  double kinetic_rotational_J = 0;
+  double potential_J = 0;          // -m g . x, relative to the origin
+  double elastic_normal_J = 0;     // Hertz springs: 8/15 Y* sqrt(R*) d_n^2.5
+  double elastic_tangential_J = 0; // tangential springs: S_t |d_t|^2 / 2
+  double mechanical_J() const {
+    return kinetic_translational_J + kinetic_rotational_J + potential_J + elastic_normal_J + elastic_tangential_J;
+  }
+};
+
+// Per driven body (rotating or responsive), cumulative.
+struct BodyAccount {
+  double work_on_balls_J = 0;   // work done on the balls by the body's walls
+  double motor_work_J = 0;      // responsive: work of the torque law (and drag), integral of T w dt
+  double speed_rad_s = 0;       // current
+  double motor_torque_Nm = 0;   // current: responsive: T(w) - drag w; rotating: torque that keeps the speed
+  double ball_torque_Nm = 0;    // current torque of the balls on the body about its axis
+};
+
+// One record of the time series: averages over [t_end_s - interval, t_end_s).
+struct SeriesSample {
+  double t_end_s = 0;
+  double dissipated_power_W = 0;
+  std::vector<double> drive_power_W;  // per body (index = body id); 0 for fixed bodies
+  std::vector<double> speed_rad_s;    // per body, mean over the interval
+  std::vector<double> torque_Nm;      // per body, mean motor torque over the interval
+};
+
+enum class PartnerKind : std::uint8_t { ball, body };
+
+// A contact's life from first overlap to separation.
+struct ContactEvent {
+  int ball = -1;                 // ball id (creation order)
+  PartnerKind partner_kind = PartnerKind::ball;
+  int partner = -1;              // ball id or body id
+  double start_s = 0;
+  double duration_s = 0;
+  double mean_normal_force_N = 0;  // time average of the Hertz force over the contact
+  double max_normal_force_N = 0;
+  double dissipated_J = 0;         // all mechanisms
+};
+
+// Streaming statistics of closed events: histograms by mean force (log bins) and by
+// duration (log bins), with the dissipated energy per bin, and screened dissipation.
+struct EventStatisticsSettings {
+  double force_min_N = 1e-3, force_max_N = 1e5;
+  double duration_min_s = 1e-7, duration_max_s = 10.0;
+  int bins_per_decade = 10;
+  double screening_force_N = 1000.0;  // events with a larger mean force are screened out
+};
+
+class EventStatistics {
+ public:
+  explicit EventStatistics(const EventStatisticsSettings& s = {});
+  void add(const ContactEvent& e);
+
+  const EventStatisticsSettings& settings() const { return s_; }
+  std::int64_t event_count() const { return count_; }
+  double dissipated_J() const { return dissipated_J_; }            // of closed events
+  double screened_out_J() const { return screened_out_J_; }        // of events above the threshold
+  double screened_dissipated_J() const { return dissipated_J_ - screened_out_J_; }
+  // Bin b covers [edge(b), edge(b+1)); values below the range fall in bin 0, above in the last.
+  int force_bins() const { return static_cast<int>(force_count_.size()); }
+  int duration_bins() const { return static_cast<int>(duration_count_.size()); }
+  double force_edge_N(int b) const;
+  double duration_edge_s(int b) const;
+  const std::vector<std::int64_t>& force_counts() const { return force_count_; }
+  const std::vector<std::int64_t>& duration_counts() const { return duration_count_; }
+  const std::vector<double>& force_energy_J() const { return force_energy_; }
+  const std::vector<double>& duration_energy_J() const { return duration_energy_; }
+  // Fraction of the dissipated energy in events with mean force below edge(b+1): monotone, last = 1.
+  std::vector<double> cumulative_energy_fraction_by_force() const;
+  std::vector<double> cumulative_energy_fraction_by_duration() const;
+
+ private:
+  EventStatisticsSettings s_;
+  std::int64_t count_ = 0;
+  double dissipated_J_ = 0, screened_out_J_ = 0;
+  std::vector<std::int64_t> force_count_, duration_count_;
+  std::vector<double> force_energy_, duration_energy_;
+};
+
+}  // namespace milltwin::dem

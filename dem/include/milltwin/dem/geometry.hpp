@@ -1,0 +1,85 @@
+// milltwin::dem — the mill's walls as analytic primitives grouped into bodies.
+// A body is fixed, rotates about an axis at a prescribed speed, or is responsive: a rigid
+// rotor with inertia about its axis, turned by a torque law T(w) (brief section 5).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "milltwin/dem/result.hpp"
+#include "milltwin/dem/vec3.hpp"
+
+namespace milltwin::dem {
+
+enum class PrimitiveKind { plane, disk, annulus, cylinder_inside, capsule, sphere };
+
+// One analytic surface, in world coordinates at the body's angle 0. Make them with the
+// factory functions; fields not used by a kind are ignored.
+struct Primitive {
+  PrimitiveKind kind = PrimitiveKind::plane;
+  Vec3 point_m;          // plane: a point; disk/annulus: centre; cylinder: base centre; capsule: end a; sphere: centre
+  Vec3 direction;        // plane: unit normal into the balls' side; disk/annulus: unit normal; cylinder: unit axis
+  Vec3 point_b_m;        // capsule: end b
+  double radius_m = 0;   // disk/annulus outer, cylinder, capsule, sphere radius
+  double inner_radius_m = 0;  // annulus: radius of the central opening
+  double length_m = 0;   // cylinder: length along direction from point_m
+
+  // Half-space boundary: balls live on the side `normal` points to.
+  static Primitive plane(Vec3 point_m, Vec3 normal);
+  // Thin two-sided disk.
+  static Primitive disk(Vec3 centre_m, Vec3 normal, double radius_m);
+  // Thin two-sided ring (a lid with a central opening).
+  static Primitive annulus(Vec3 centre_m, Vec3 normal, double inner_radius_m, double outer_radius_m);
+  // The inside wall of a finite cylinder (no end caps: add disks or planes).
+  static Primitive cylinder_inside(Vec3 base_centre_m, Vec3 axis, double radius_m, double length_m);
+  // Solid segment-swept sphere (an impeller bar or shaft); balls stay outside.
+  static Primitive capsule(Vec3 a_m, Vec3 b_m, double radius_m);
+  // Solid sphere; balls stay outside.
+  static Primitive sphere(Vec3 centre_m, double radius_m);
+};
+
+// Closest-surface query of a ball against a primitive (in the primitive's frame).
+struct SurfaceContact {
+  double overlap_m = 0;  // > 0 when the ball penetrates; the gap is -overlap_m
+  Vec3 normal;           // unit, from the ball's centre towards the surface
+  bool valid = false;    // false where the primitive cannot be in contact (beyond a cylinder's end)
+};
+SurfaceContact surface_contact(const Primitive& p, const Vec3& centre_m, double ball_radius_m);
+
+// Torque law of a responsive body, T(w) in N m for w in rad/s: the saturation torque below
+// the speed bound, intercept + slope * w at and above it (brief section 5). A value: the
+// caller may replace it between runs (Simulation::set_torque_law).
+struct TorqueLaw {
+  double saturation_torque_Nm = 100.0;
+  double speed_bound_rad_s = 403.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  double intercept_Nm = 86.3;
+  double slope_Nm_s_per_rad = -0.2 * 60.0 / (2.0 * 3.14159265358979323846);  // -0.2 N m per rpm
+
+  double torque_Nm(double speed_rad_s) const {
+    return speed_rad_s < speed_bound_rad_s ? saturation_torque_Nm : intercept_Nm + slope_Nm_s_per_rad * speed_rad_s;
+  }
+  // The brief's attritor law, T = -0.2 w + 86.3 (w in rpm) at and above 403 rpm, 100 N m below.
+  static TorqueLaw attritor() { return {}; }
+};
+
+enum class BodyMotion { fixed, rotating, responsive };
+
+struct BodySettings {
+  std::string name = "wall";     // e.g. "vial", "impeller": names the events' partner kind
+  int material = 0;              // index into the material table
+  BodyMotion motion = BodyMotion::fixed;
+  Vec3 axis_point_m;             // rotating/responsive: a point on the axis
+  Vec3 axis{0, 0, 1};            // unit after normalisation; must be non-zero
+  double speed_rad_s = 0;        // rotating: the prescribed speed; responsive: initial speed
+  double angle_rad = 0;          // initial angle
+  // responsive only
+  double inertia_kg_m2 = 0;      // about the axis, > 0
+  TorqueLaw torque_law;
+  double drag_Nm_s_per_rad = 0;  // bearing drag, torque -drag * w
+  std::vector<Primitive> primitives;
+};
+
+// Checks a body (field names as "bodies[2].primitives[0].radius_m").
+Status validate_body(const BodySettings& b, const std::string& field);
+
+}  // namespace milltwin::dem

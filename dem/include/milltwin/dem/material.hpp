@@ -1,0 +1,83 @@
+// milltwin::dem — materials and the per-pair interaction table.
+// Physics: shared/domain/milling-twin.md section 3 (values for steel and coated balls there).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "milltwin/dem/result.hpp"
+
+namespace milltwin::dem {
+
+// Elastic solid. Validated by validate_material(): all moduli and the density > 0,
+// Poisson ratio in (-1, 0.5).
+struct MaterialSettings {
+  std::string name = "steel";
+  double density_kg_per_m3 = 7800.0;
+  double youngs_modulus_Pa = 200e9;
+  double shear_modulus_Pa = 80e9;
+  double poisson_ratio = 0.28;
+
+  static MaterialSettings steel() { return {}; }
+};
+
+// What happens when two surfaces meet. Validated once: restitution in (0, 1],
+// static and rolling friction >= 0.
+struct InteractionSettings {
+  double restitution = 0.9;      // not given by the source for coated balls: every run states it
+  double static_friction = 0.25; // steel, no powder (brief section 3 table)
+  double rolling_friction = 0.01;
+};
+
+// One row of the interaction table. For ball–ball rows, material_a/material_b are the
+// two ball materials (order irrelevant); for ball–wall rows, material_a is the ball's
+// material and material_b the wall's.
+struct InteractionRow {
+  int material_a = 0;
+  int material_b = 0;
+  InteractionSettings interaction;
+};
+
+struct MaterialTableSettings {
+  std::vector<MaterialSettings> materials{MaterialSettings::steel()};
+  std::vector<InteractionRow> ball_ball{InteractionRow{}};
+  std::vector<InteractionRow> ball_wall{InteractionRow{}};
+};
+
+// Checks one material; `field` prefixes the message ("materials[1]").
+Status validate_material(const MaterialSettings& m, const std::string& field);
+Status validate_interaction(const InteractionSettings& i, const std::string& field);
+
+// The pair constants the contact model needs, precomputed once per pair type.
+struct PairConstants {
+  double youngs_eff_Pa = 0;   // Y*: 1/Y* = (1-v1^2)/E1 + (1-v2^2)/E2
+  double shear_eff_Pa = 0;    // G*: 1/G* = (2-v1)/G1 + (2-v2)/G2
+  double beta = 0;            // ln e / sqrt(ln^2 e + pi^2), <= 0
+  double static_friction = 0;
+  double rolling_friction = 0;
+};
+
+// Dense lookup tables built from MaterialTableSettings (validated: every row's values and
+// material indices, no pair given twice). A pair without a row is reported when a ball or
+// body that needs it is added.
+class MaterialTable {
+ public:
+  static Result<MaterialTable> create(const MaterialTableSettings& s);
+
+  int material_count() const { return static_cast<int>(materials_.size()); }
+  const MaterialSettings& material(int i) const { return materials_[static_cast<std::size_t>(i)]; }
+  bool has_ball_ball(int a, int b) const { return bb_set_[index(a, b)]; }
+  bool has_ball_wall(int ball, int wall) const { return bw_set_[index(ball, wall)]; }
+  const PairConstants& ball_ball(int a, int b) const { return bb_[index(a, b)]; }
+  const PairConstants& ball_wall(int ball, int wall) const { return bw_[index(ball, wall)]; }
+
+ private:
+  std::size_t index(int a, int b) const {
+    return static_cast<std::size_t>(a) * materials_.size() + static_cast<std::size_t>(b);
+  }
+  std::vector<MaterialSettings> materials_;
+  std::vector<PairConstants> bb_, bw_;
+  std::vector<bool> bb_set_, bw_set_;
+};
+
+}  // namespace milltwin::dem

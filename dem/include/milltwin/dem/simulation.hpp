@@ -1,0 +1,107 @@
+// milltwin::dem — the engine: balls (spheres) and bodies, stepped by velocity Verlet, with
+// energy and contact-event accounting. Build a Simulation from validated settings, add
+// balls and bodies, then step. Balls and bodies are referred to by the id add_* returned
+// (their creation order); internally the balls are kept in a canonical order (sorted by
+// their initial state) so that results do not depend on the order of creation.
+//
+// Determinism: for a given scene and thread count the state is bit-identical from run to
+// run; per-contact forces are computed in parallel into per-contact slots and summed per
+// ball in a fixed order, so the thread count does not change the result either.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "milltwin/dem/accounting.hpp"
+#include "milltwin/dem/geometry.hpp"
+#include "milltwin/dem/material.hpp"
+#include "milltwin/dem/result.hpp"
+#include "milltwin/dem/vec3.hpp"
+
+namespace milltwin::dem {
+
+struct SimulationSettings {
+  double time_step_s = 1e-6;                 // brief section 3: 1 µs for 9.5 mm steel balls
+  Vec3 gravity_m_per_s2{0.0, 0.0, -9.81};
+  double skin_m = 0.5e-3;                    // Verlet skin of the neighbour lists
+  int threads = 0;                           // 0: OpenMP's default
+  double series_interval_s = 1e-3;           // time-series resolution (the drive's 1 ms)
+  EventStatisticsSettings events;
+  bool keep_events = false;                  // keep every closed event (an event log)
+  bool energy_accounting = true;             // dissipation and work per step (off: faster)
+  int min_parallel_items = 256;              // smaller loops run on one thread (no fork overhead)
+};
+
+struct SceneSettings {
+  SimulationSettings simulation;
+  MaterialTableSettings materials;
+};
+
+struct BallSettings {
+  Vec3 position_m;
+  Vec3 velocity_m_per_s;
+  Vec3 angular_velocity_rad_s;
+  double radius_m = 4.75e-3;  // a 9.5 mm ball
+  int material = 0;
+};
+
+// Checks settings; errors name the field ("simulation.time_step_s must be > 0").
+Status validate(const SimulationSettings& s);
+
+class Simulation {
+ public:
+  static Result<Simulation> create(const SceneSettings& settings);
+  Simulation(Simulation&&) noexcept;
+  Simulation& operator=(Simulation&&) noexcept;
+  ~Simulation();
+
+  // Before the first step only. Returns the ball's id (0, 1, ... in creation order).
+  Result<int> add_ball(const BallSettings& b);
+  // Before the first step only. Returns the body's id.
+  Result<int> add_body(const BodySettings& b);
+  // A responsive body's torque law, replaceable at any time.
+  Status set_torque_law(int body, const TorqueLaw& law);
+
+  void step();
+  void run_steps(std::int64_t steps);
+  void run_for(double duration_s);  // whole steps, rounded to nearest
+
+  double time_s() const;
+  std::int64_t step_count() const;
+  double time_step_s() const;
+  int ball_count() const;
+  int body_count() const;
+  int contact_count() const;  // touching pairs (ball–ball and ball–wall) at this step
+
+  Vec3 position_m(int ball) const;
+  Vec3 velocity_m_per_s(int ball) const;
+  Vec3 angular_velocity_rad_s(int ball) const;
+  double radius_m(int ball) const;
+  double mass_kg(int ball) const;
+  double dissipated_by_ball_J(int ball) const;  // cumulative, contacts' dissipation shared by their balls
+  double body_angle_rad(int body) const;
+  double body_speed_rad_s(int body) const;
+  const std::string& body_name(int body) const;
+
+  const Dissipation& dissipation() const;
+  EnergyState energy() const;
+  const BodyAccount& body_account(int body) const;
+  double work_on_balls_J() const;  // all driven bodies together
+  const std::vector<SeriesSample>& series() const;
+  const EventStatistics& event_statistics() const;
+  const std::vector<ContactEvent>& events() const;  // only with keep_events
+  std::int64_t neighbour_rebuilds() const;
+
+  // FNV-1a over the bits of positions, velocities and angular velocities (in id order)
+  // and the bodies' angles and speeds.
+  std::uint64_t state_hash() const;
+
+  struct Impl;
+
+ private:
+  explicit Simulation(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace milltwin::dem

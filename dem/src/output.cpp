@@ -1,0 +1,97 @@
+#include "milltwin/dem/output.hpp"
+
+#include <cstdio>
+#include <memory>
+
+namespace milltwin::dem {
+
+namespace {
+struct FileCloser { void operator()(std::FILE* f) const { if (f) std::fclose(f); } };
+using File = std::unique_ptr<std::FILE, FileCloser>;
+Result<File> open_for_writing(const std::string& path) {
+  File f(std::fopen(path.c_str(), "w"));
+  if (!f) return Error{"cannot open " + path + " for writing"};
+  return f;
+}
+Status finish(File& f, const std::string& path) {
+  const bool bad = std::ferror(f.get()) != 0;
+  const int rc = std::fclose(f.release());
+  if (bad || rc != 0) return Error{"error writing " + path};
+  return Ok{};
+}
+}  // namespace
+
+Result<std::string> SnapshotWriter::write(const Simulation& sim) {
+  const std::string path = prefix_ + "_" + std::to_string(count_) + ".vtk";
+  auto opened = open_for_writing(path);
+  if (!opened) return Error{opened.error()};
+  File f = std::move(opened).value();
+  const int n = sim.ball_count();
+  const double span = sim.time_s() - last_t_s_;
+  last_dissipated_J_.resize(static_cast<std::size_t>(n), 0.0);
+  std::FILE* o = f.get();
+  std::fprintf(o, "# vtk DataFile Version 3.0\nmilltwin dem t=%.9g s\nASCII\nDATASET POLYDATA\nPOINTS %d double\n",
+               sim.time_s(), n);
+  for (int i = 0; i < n; ++i) {
+    const Vec3 p = sim.position_m(i);
+    std::fprintf(o, "%.9g %.9g %.9g\n", p.x, p.y, p.z);
+  }
+  std::fprintf(o, "VERTICES %d %d\n", n, 2 * n);
+  for (int i = 0; i < n; ++i) std::fprintf(o, "1 %d\n", i);
+  std::fprintf(o, "POINT_DATA %d\nSCALARS radius_m double 1\nLOOKUP_TABLE default\n", n);
+  for (int i = 0; i < n; ++i) std::fprintf(o, "%.9g\n", sim.radius_m(i));
+  std::fprintf(o, "SCALARS speed_m_per_s double 1\nLOOKUP_TABLE default\n");
+  for (int i = 0; i < n; ++i) std::fprintf(o, "%.9g\n", norm(sim.velocity_m_per_s(i)));
+  std::fprintf(o, "SCALARS dissipated_power_W double 1\nLOOKUP_TABLE default\n");
+  for (int i = 0; i < n; ++i) {
+    const double e = sim.dissipated_by_ball_J(i);
+    const double pw = span > 0.0 ? (e - last_dissipated_J_[static_cast<std::size_t>(i)]) / span : 0.0;
+    std::fprintf(o, "%.9g\n", pw);
+    last_dissipated_J_[static_cast<std::size_t>(i)] = e;
+  }
+  std::fprintf(o, "VECTORS velocity_m_per_s double\n");
+  for (int i = 0; i < n; ++i) {
+    const Vec3 v = sim.velocity_m_per_s(i);
+    std::fprintf(o, "%.9g %.9g %.9g\n", v.x, v.y, v.z);
+  }
+  if (auto st = finish(f, path); !st) return Error{st.error()};
+  last_t_s_ = sim.time_s();
+  ++count_;
+  return path;
+}
+
+Status write_series_csv(const Simulation& sim, const std::string& path) {
+  auto opened = open_for_writing(path);
+  if (!opened) return Error{opened.error()};
+  File f = std::move(opened).value();
+  std::FILE* o = f.get();
+  std::fprintf(o, "t_end_s,dissipated_power_W");
+  for (int b = 0; b < sim.body_count(); ++b) {
+    const std::string& nm = sim.body_name(b);
+    std::fprintf(o, ",%s.drive_power_W,%s.speed_rad_s,%s.torque_Nm", nm.c_str(), nm.c_str(), nm.c_str());
+  }
+  std::fprintf(o, "\n");
+  for (const auto& s : sim.series()) {
+    std::fprintf(o, "%.9g,%.9g", s.t_end_s, s.dissipated_power_W);
+    for (std::size_t b = 0; b < s.drive_power_W.size(); ++b)
+      std::fprintf(o, ",%.9g,%.9g,%.9g", s.drive_power_W[b], s.speed_rad_s[b], s.torque_Nm[b]);
+    std::fprintf(o, "\n");
+  }
+  return finish(f, path);
+}
+
+Status write_events_csv(const Simulation& sim, const std::string& path) {
+  auto opened = open_for_writing(path);
+  if (!opened) return Error{opened.error()};
+  File f = std::move(opened).value();
+  std::FILE* o = f.get();
+  std::fprintf(o, "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J\n");
+  for (const auto& e : sim.events()) {
+    const char* kind = e.partner_kind == PartnerKind::ball ? "ball" : sim.body_name(e.partner).c_str();
+    std::fprintf(o, "%d,%s,%d,%.9g,%.9g,%.9g,%.9g,%.9g\n", e.ball, kind, e.partner, e.start_s, e.duration_s,
+                 e.mean_normal_force_N, e.max_normal_force_N, e.dissipated_J);
+  }
+  return finish(f, path);
+}
+
+}  // namespace milltwin::dem

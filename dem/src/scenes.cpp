@@ -1,0 +1,95 @@
+#include "milltwin/dem/scenes.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <numeric>
+#include <utility>
+#include <random>
+
+namespace milltwin::dem {
+
+namespace {
+// A double in [0, 1) from the engine's bits (fixed across standard libraries, unlike
+// std::uniform_real_distribution).
+double unit(std::mt19937_64& g) { return static_cast<double>(g() >> 11) * 0x1.0p-53; }
+void mix(std::uint64_t& h, double v) {
+  std::uint64_t u;
+  std::memcpy(&u, &v, sizeof u);
+  for (int i = 0; i < 8; ++i) { h ^= (u >> (8 * i)) & 0xffu; h *= 1099511628211ull; }
+}
+}  // namespace
+
+Result<StirredBed> make_stirred_bed(const StirredBedSettings& s) {
+  SceneSettings sc;
+  sc.simulation = s.simulation;
+  sc.materials.ball_ball = {InteractionRow{0, 0, s.ball_ball}};
+  sc.materials.ball_wall = {InteractionRow{0, 0, s.ball_wall}};
+  auto made = Simulation::create(sc);
+  if (!made) return Error{made.error()};
+  Simulation sim = std::move(made).value();
+
+  const Vec3 axis{0, 0, 1};
+  BodySettings vial;
+  vial.name = "vial";
+  vial.primitives = {Primitive::cylinder_inside({0, 0, 0}, axis, s.vial_radius_m, s.vial_height_m),
+                     Primitive::plane({0, 0, 0}, {0, 0, 1}), Primitive::plane({0, 0, s.vial_height_m}, {0, 0, -1})};
+  if (auto r = sim.add_body(vial); !r) return Error{r.error()};
+  BodySettings imp;
+  imp.name = "impeller";
+  imp.motion = s.responsive ? BodyMotion::responsive : BodyMotion::rotating;
+  imp.axis = axis;
+  imp.speed_rad_s = s.impeller_speed_rad_s;
+  imp.inertia_kg_m2 = s.impeller_inertia_kg_m2;
+  imp.torque_law = s.torque_law;
+  const double h = s.bar_height_m;
+  imp.primitives = {Primitive::capsule({0, 0, h}, {0, 0, s.vial_height_m}, s.bar_radius_m),
+                    Primitive::capsule({-s.bar_half_length_m, 0, h}, {s.bar_half_length_m, 0, h}, s.bar_radius_m)};
+  if (auto r = sim.add_body(imp); !r) return Error{r.error()};
+
+  // lattice sites above the bar, inside the vial, outside the shaft
+  std::mt19937_64 g(s.seed);
+  const double r = s.ball_radius_m, pitch = 2.2 * r;
+  std::vector<Vec3> sites;
+  const double reach = s.vial_radius_m - 1.2 * r;
+  for (double z = h + s.bar_radius_m + 1.5 * r; static_cast<int>(sites.size()) < s.balls; z += pitch) {
+    if (z > s.vial_height_m - 1.2 * r) return Error{"stirred bed: the vial cannot hold " + std::to_string(s.balls) + " balls"};
+    for (double y = -reach; y <= reach && static_cast<int>(sites.size()) < s.balls; y += pitch)
+      for (double x = -reach; x <= reach && static_cast<int>(sites.size()) < s.balls; x += pitch) {
+        const double rho = std::hypot(x, y);
+        if (rho > reach || rho < s.bar_radius_m + 1.2 * r) continue;
+        sites.push_back({x + 0.05 * r * (unit(g) - 0.5), y + 0.05 * r * (unit(g) - 0.5), z});
+      }
+  }
+  std::vector<Vec3> vel(sites.size());
+  for (auto& v : vel) v = {0.2 * (unit(g) - 0.5), 0.2 * (unit(g) - 0.5), -0.1 * unit(g)};
+  std::vector<int> order(sites.size());
+  std::iota(order.begin(), order.end(), 0);
+  if (s.creation_order_seed != 0) {  // Fisher–Yates with our own draws (std::shuffle's are unspecified)
+    std::mt19937_64 og(s.creation_order_seed);
+    for (std::size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[og() % i]);
+  }
+  StirredBed bed{std::move(sim), 0, 1, std::vector<int>(sites.size(), -1)};
+  for (int site : order) {
+    BallSettings b;
+    b.position_m = sites[static_cast<std::size_t>(site)];
+    b.velocity_m_per_s = vel[static_cast<std::size_t>(site)];
+    b.radius_m = r;
+    auto id = bed.sim.add_ball(b);
+    if (!id) return Error{id.error()};
+    bed.ball_of_site[static_cast<std::size_t>(site)] = id.value();
+  }
+  return bed;
+}
+
+std::uint64_t site_state_hash(const StirredBed& bed) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (int id : bed.ball_of_site) {
+    for (const Vec3& p : {bed.sim.position_m(id), bed.sim.velocity_m_per_s(id), bed.sim.angular_velocity_rad_s(id)}) {
+      mix(h, p.x); mix(h, p.y); mix(h, p.z);
+    }
+  }
+  for (int b = 0; b < bed.sim.body_count(); ++b) { mix(h, bed.sim.body_angle_rad(b)); mix(h, bed.sim.body_speed_rad_s(b)); }
+  return h;
+}
+
+}  // namespace milltwin::dem

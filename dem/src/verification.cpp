@@ -1,0 +1,476 @@
+// Verification cases. Closed forms:
+// - Hertz impact (Johnson, Contact Mechanics, ch. 11; the benchmark of Chung & Ooi,
+//   Granular Matter 13 (2011), tests 1 and 2): maximum overlap
+//   d_max = (15 m* v^2 / (16 Y* sqrt(R*)))^(2/5), duration t_c = 2 C d_max / v with
+//   C = integral_0^1 dx / sqrt(1 - x^(5/2)) = (2/5) B(2/5, 1/2).
+// - Oblique impact with gross sliding throughout (rigid-body impulse theory, as used by
+//   Chung & Ooi test 6): v_t' = v_t - mu (1 + e) v_n, w' R = 5/2 mu (1 + e) v_n.
+// - Rolling with a constant resisting torque mu_r F_n R: deceleration a = 5/7 mu_r g.
+#include "milltwin/dem/verification.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "milltwin/dem/contact_model.hpp"
+#include "milltwin/dem/scenes.hpp"
+#include "milltwin/dem/simulation.hpp"
+
+namespace milltwin::dem {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+VerificationCase make_case(std::string name, std::string quantity, double expected, double obtained,
+                           double tolerance, bool relative = true) {
+  VerificationCase c{std::move(name), std::move(quantity), expected, obtained, tolerance, relative, 0.0, false};
+  const double diff = std::abs(obtained - expected);
+  c.error = relative ? (expected != 0.0 ? diff / std::abs(expected) : diff) : diff;
+  c.pass = std::isfinite(obtained) && c.error <= tolerance;
+  return c;
+}
+
+VerificationCase failed_case(std::string name, const std::string& why) {
+  VerificationCase c{std::move(name), "scene could not be built: " + why, 0, NAN, 0, false, NAN, false};
+  return c;
+}
+
+double hertz_constant_C() {
+  return 0.4 * std::tgamma(0.4) * std::tgamma(0.5) / std::tgamma(0.9);
+}
+
+SceneSettings impact_scene(double restitution, double friction, double rolling, double dt) {
+  SceneSettings s;
+  s.simulation.time_step_s = dt;
+  s.simulation.gravity_m_per_s2 = {0, 0, 0};
+  s.simulation.series_interval_s = std::max(dt, 1e-3);
+  InteractionSettings in{restitution, friction, rolling};
+  s.materials.ball_ball = {InteractionRow{0, 0, in}};
+  s.materials.ball_wall = {InteractionRow{0, 0, in}};
+  return s;
+}
+
+// Crossing time of a linear interpolation of f between (t0, f0) and (t1, f1).
+double crossing(double t0, double f0, double t1, double f1) { return t0 + (t1 - t0) * (-f0) / (f1 - f0); }
+
+struct ImpactTrace {
+  double start_s = NAN, end_s = NAN, max_overlap_m = 0;
+  Vec3 v_after, w_after;
+  bool ok = false;
+};
+
+// Follows overlap(t) through one contact; overlap is a function of the simulation.
+template <class Overlap>
+ImpactTrace trace_impact(Simulation& sim, Overlap overlap, int ball, std::int64_t max_steps) {
+  ImpactTrace tr;
+  double t_prev = sim.time_s(), d_prev = overlap(sim);
+  double d_m2 = -1e300, d_m1 = -1e300;  // for a parabola through the maximum
+  double best = -1e300;
+  bool in_contact = false;
+  for (std::int64_t k = 0; k < max_steps; ++k) {
+    sim.step();
+    const double t = sim.time_s(), d = overlap(sim);
+    if (!in_contact && d > 0.0 && d_prev <= 0.0) { tr.start_s = crossing(t_prev, d_prev, t, d); in_contact = true; }
+    if (in_contact) {
+      if (d_m1 > d_m2 && d_m1 >= d && d_m1 > best) {
+        // parabola through (d_m2, d_m1, d) at equal spacing: peak = d_m1 + (d_m2 - d)^2 / (8 (2 d_m1 - d_m2 - d))
+        const double den = 2.0 * d_m1 - d_m2 - d;
+        best = den > 0.0 ? d_m1 + (d_m2 - d) * (d_m2 - d) / (8.0 * den) : d_m1;
+      }
+      d_m2 = d_m1;
+      d_m1 = d;
+      if (d <= 0.0) {
+        tr.end_s = crossing(t_prev, d_prev, t, d);
+        // a few more steps so the velocities are free-flight values
+        for (int j = 0; j < 3; ++j) sim.step();
+        tr.v_after = sim.velocity_m_per_s(ball);
+        tr.w_after = sim.angular_velocity_rad_s(ball);
+        tr.max_overlap_m = best;
+        tr.ok = true;
+        return tr;
+      }
+    }
+    t_prev = t;
+    d_prev = d;
+  }
+  return tr;
+}
+
+struct WallImpact {
+  ImpactTrace trace;
+  double mass_kg = 0, radius_m = 0, youngs_eff_Pa = 0;
+};
+
+WallImpact wall_impact(double v_normal, double v_tangential, double restitution, double friction, double dt) {
+  WallImpact out;
+  auto made = Simulation::create(impact_scene(restitution, friction, 0.0, dt));
+  if (!made) return out;
+  Simulation sim = std::move(made).value();
+  BodySettings floor;
+  floor.name = "wall";
+  floor.primitives = {Primitive::plane({0, 0, 0}, {0, 0, 1})};
+  (void)sim.add_body(floor);
+  const double r = 4.75e-3, gap = 2.0 * v_normal * dt;
+  BallSettings b;
+  b.radius_m = r;
+  b.position_m = {0, 0, r + gap};
+  b.velocity_m_per_s = {v_tangential, 0, -v_normal};
+  const int id = sim.add_ball(b).value();
+  const MaterialSettings steel = MaterialSettings::steel();
+  out.mass_kg = sim.mass_kg(id);
+  out.radius_m = r;
+  out.youngs_eff_Pa = contact::effective_youngs_Pa(steel, steel);
+  out.trace = trace_impact(sim, [&](const Simulation& s) { return r - s.position_m(id).z; }, id, 10000000);
+  return out;
+}
+
+}  // namespace
+
+std::vector<VerificationCase> verify_normal_impacts() {
+  std::vector<VerificationCase> out;
+  const double C = hertz_constant_C();
+  const MaterialSettings steel = MaterialSettings::steel();
+  const double Y = contact::effective_youngs_Pa(steel, steel);
+  for (double v0 : {0.5, 3.0}) {
+    const std::string tag = "v=" + std::to_string(v0).substr(0, 3) + "m/s";
+    // sphere–wall, elastic, frictionless
+    {
+      const WallImpact wi = wall_impact(v0, 0.0, 1.0, 0.0, 1e-7);
+      const double dmax = std::pow(15.0 * wi.mass_kg * v0 * v0 / (16.0 * Y * std::sqrt(wi.radius_m)), 0.4);
+      const double tc = 2.0 * C * dmax / v0;
+      out.push_back(make_case("chung_ooi.elastic_sphere_wall." + tag, "contact duration (s)", tc,
+                              wi.trace.end_s - wi.trace.start_s, 0.01));
+      out.push_back(make_case("chung_ooi.elastic_sphere_wall." + tag, "maximum overlap (m)", dmax,
+                              wi.trace.max_overlap_m, 0.01));
+      out.push_back(make_case("chung_ooi.elastic_sphere_wall." + tag, "rebound speed / impact speed", 1.0,
+                              wi.trace.v_after.z / v0, 1e-4));
+    }
+    // sphere–sphere, head on, each at v0/2
+    {
+      auto made = Simulation::create(impact_scene(1.0, 0.0, 0.0, 1e-7));
+      Simulation sim = std::move(made).value();
+      const double r = 4.75e-3, gap = 2.0 * v0 * 1e-7;
+      BallSettings a, b;
+      a.radius_m = b.radius_m = r;
+      a.position_m = {-(r + gap / 2), 0, 0};
+      b.position_m = {r + gap / 2, 0, 0};
+      a.velocity_m_per_s = {v0 / 2, 0, 0};
+      b.velocity_m_per_s = {-v0 / 2, 0, 0};
+      const int ia = sim.add_ball(a).value(), ib = sim.add_ball(b).value();
+      const double m = sim.mass_kg(ia);
+      const ImpactTrace tr = trace_impact(
+          sim, [&](const Simulation& s) { return 2.0 * r - norm(s.position_m(ib) - s.position_m(ia)); }, ia, 10000000);
+      const double m_eff = m / 2, r_eff = r / 2;
+      const double dmax = std::pow(15.0 * m_eff * v0 * v0 / (16.0 * Y * std::sqrt(r_eff)), 0.4);
+      const double tc = 2.0 * C * dmax / v0;
+      out.push_back(make_case("chung_ooi.elastic_sphere_sphere." + tag, "contact duration (s)", tc, tr.end_s - tr.start_s, 0.01));
+      out.push_back(make_case("chung_ooi.elastic_sphere_sphere." + tag, "maximum overlap (m)", dmax, tr.max_overlap_m, 0.01));
+    }
+  }
+  return out;
+}
+
+std::vector<VerificationCase> verify_restitution() {
+  std::vector<VerificationCase> out;
+  for (double e : {0.2, 0.5, 0.8, 0.95}) {
+    for (double v0 : {0.5, 3.0}) {
+      const WallImpact wi = wall_impact(v0, 0.0, e, 0.0, 1e-7);
+      out.push_back(make_case("chung_ooi.restitution.e=" + std::to_string(e).substr(0, 4) + ".v=" +
+                                  std::to_string(v0).substr(0, 3) + "m/s",
+                              "rebound ratio v_out/v_in", e, wi.trace.v_after.z / v0, 0.01));
+    }
+  }
+  return out;
+}
+
+std::vector<VerificationCase> verify_oblique_impacts() {
+  std::vector<VerificationCase> out;
+  const double mu = 0.3, v = 1.0;
+  // Gross sliding throughout needs tan(angle) > 7/2 mu (1 + e) (rigid-body limit): 64.5 deg here.
+  for (double angle_deg : {70.0, 75.0, 80.0, 85.0}) {
+    const double a = angle_deg * kPi / 180.0;
+    const double vn = v * std::cos(a), vt = v * std::sin(a);
+    const WallImpact wi = wall_impact(vn, vt, 1.0, mu, 2e-7);
+    const std::string name = "chung_ooi.oblique_sliding.angle=" + std::to_string(static_cast<int>(angle_deg)) + "deg";
+    const double vt_exp = vt - mu * 2.0 * vn;
+    const double spin_exp = 2.5 * mu * 2.0 * vn / wi.radius_m;  // about -y for motion along +x on a floor below
+    out.push_back(make_case(name, "tangential rebound velocity (m/s)", vt_exp, wi.trace.v_after.x, 0.01));
+    out.push_back(make_case(name, "rebound spin (rad/s)", spin_exp, wi.trace.w_after.y, 0.01));
+    out.push_back(make_case(name, "normal rebound velocity (m/s)", vn, wi.trace.v_after.z, 1e-3));
+  }
+  // At every angle: the tangential impulse turns into spin as m R dv_t = I dw (torque at the contact).
+  for (double angle_deg : {10.0, 30.0, 50.0}) {
+    const double a = angle_deg * kPi / 180.0;
+    const double vn = v * std::cos(a), vt = v * std::sin(a);
+    const WallImpact wi = wall_impact(vn, vt, 1.0, mu, 2e-7);
+    const double dvt = wi.trace.v_after.x - vt;
+    const double spin_exp = -2.5 * dvt / wi.radius_m;
+    out.push_back(make_case("chung_ooi.oblique_spin_impulse.angle=" + std::to_string(static_cast<int>(angle_deg)) + "deg",
+                            "rebound spin = -5/2 dv_t / R (rad/s)", spin_exp, wi.trace.w_after.y, 1e-6));
+  }
+  return out;
+}
+
+std::vector<VerificationCase> verify_rolling_friction() {
+  std::vector<VerificationCase> out;
+  const double mu_r = 0.1, v0 = 0.05, g = 9.81, dt = 2e-6;
+  SceneSettings s = impact_scene(0.5, 0.3, mu_r, dt);
+  s.simulation.gravity_m_per_s2 = {0, 0, -g};
+  auto made = Simulation::create(s);
+  Simulation sim = std::move(made).value();
+  BodySettings floor;
+  floor.primitives = {Primitive::plane({0, 0, 0}, {0, 0, 1})};
+  (void)sim.add_body(floor);
+  const double r = 4.75e-3;
+  const MaterialSettings steel = MaterialSettings::steel();
+  const double Y = contact::effective_youngs_Pa(steel, steel);
+  const double m = 7800.0 * 4.0 / 3.0 * kPi * r * r * r;
+  const double d_eq = std::pow(m * g / (4.0 / 3.0 * Y * std::sqrt(r)), 2.0 / 3.0);  // rests on its Hertz spring
+  BallSettings b;
+  b.radius_m = r;
+  b.position_m = {0, 0, r - d_eq};
+  b.velocity_m_per_s = {v0, 0, 0};
+  b.angular_velocity_rad_s = {0, v0 / r, 0};  // rolling without slip
+  const int id = sim.add_ball(b).value();
+  const double a = 5.0 / 7.0 * mu_r * g;
+  const double t_exp = v0 / a, s_exp = v0 * v0 / (2.0 * a);
+  double t_prev = 0, vx_prev = v0, x_prev = 0;
+  double t_stop = NAN, s_stop = NAN;
+  for (std::int64_t k = 0; k < static_cast<std::int64_t>(3.0 * t_exp / dt); ++k) {
+    sim.step();
+    const double vx = sim.velocity_m_per_s(id).x, x = sim.position_m(id).x;
+    if (vx <= 0.0) {
+      t_stop = crossing(t_prev, vx_prev, sim.time_s(), vx);
+      s_stop = x_prev + (x - x_prev) * (t_stop - t_prev) / (sim.time_s() - t_prev);
+      break;
+    }
+    t_prev = sim.time_s(); vx_prev = vx; x_prev = x;
+  }
+  out.push_back(make_case("rolling_friction.sphere_on_plane", "time to stop (s)", t_exp, t_stop, 0.01));
+  out.push_back(make_case("rolling_friction.sphere_on_plane", "rolling distance (m)", s_exp, s_stop, 0.01));
+  return out;
+}
+
+namespace {
+// Closed box of elastic frictionless balls under gravity; relative change of the mechanical
+// energy between two contact-free instants `steps` apart.
+struct BoxRun { double drift = NAN; std::int64_t contacts = 0, steps = 0; };
+BoxRun elastic_box(double dt, std::int64_t steps) {
+  SceneSettings s = impact_scene(1.0, 0.0, 0.0, dt);
+  s.simulation.gravity_m_per_s2 = {0, 0, -9.81};
+  auto made = Simulation::create(s);
+  Simulation sim = std::move(made).value();
+  const double L = 0.03, r = 4.75e-3;
+  BodySettings box;
+  box.name = "box";
+  box.primitives = {Primitive::plane({0, 0, 0}, {1, 0, 0}), Primitive::plane({L, 0, 0}, {-1, 0, 0}),
+                    Primitive::plane({0, 0, 0}, {0, 1, 0}), Primitive::plane({0, L, 0}, {0, -1, 0}),
+                    Primitive::plane({0, 0, 0}, {0, 0, 1}), Primitive::plane({0, 0, L}, {0, 0, -1})};
+  (void)sim.add_body(box);
+  // 8 balls on a 2x2x2 lattice, speeds ~2 m/s in fixed directions
+  int k = 0;
+  for (int ix = 0; ix < 2; ++ix)
+    for (int iy = 0; iy < 2; ++iy)
+      for (int iz = 0; iz < 2; ++iz, ++k) {
+        BallSettings b;
+        b.radius_m = r;
+        b.position_m = {L * (0.25 + 0.5 * ix), L * (0.25 + 0.5 * iy), L * (0.25 + 0.5 * iz)};
+        const double ph = 0.7 * k + 0.3;
+        b.velocity_m_per_s = {2.0 * std::cos(ph), 2.0 * std::sin(ph), 1.5 * std::cos(2.1 * ph)};
+        (void)sim.add_ball(b);
+      }
+  sim.step();
+  // Verlet's energy error is bounded during a contact and mostly returns after it:
+  // compare at contact-free steps.
+  auto settle = [&](std::int64_t limit) {
+    for (std::int64_t j = 0; j < limit && sim.contact_count() > 0; ++j) sim.step();
+  };
+  settle(20000);
+  const double e0 = sim.energy().mechanical_J();
+  const std::int64_t start = sim.step_count();
+  sim.run_steps(steps);
+  settle(20000);
+  BoxRun out;
+  out.drift = (sim.energy().mechanical_J() - e0) / e0;
+  out.contacts = sim.event_statistics().event_count();
+  out.steps = sim.step_count() - start;
+  return out;
+}
+}  // namespace
+
+std::vector<VerificationCase> verify_energy_conservation() {
+  std::vector<VerificationCase> out;
+  // At 0.25 µs (~1/100 of a contact). At the production step of 1 µs each collision
+  // changes its ball's energy by up to ~1e-4 of either sign (the Hertz force's onset falls
+  // between two steps), which over 1e5 steps and ~400 collisions random-walks to ~1e-3.
+  struct Case { double dt; double tol; };
+  for (const Case c : {Case{0.25e-6, 1e-4}}) {
+    const BoxRun r = elastic_box(c.dt, 100000);
+    VerificationCase v = make_case("energy_conservation.elastic_box.dt=" + std::to_string(c.dt * 1e6).substr(0, 4) + "us",
+                                   "relative change of the mechanical energy over 1e5 steps (" +
+                                       std::to_string(r.contacts) + " contacts)",
+                                   0.0, r.drift, c.tol, false);
+    if (r.contacts < 20) v.pass = false;  // the box must actually exercise contacts
+    out.push_back(v);
+  }
+  return out;
+}
+
+std::vector<VerificationCase> verify_rocking_cylinder() {
+  std::vector<VerificationCase> out;
+  const double dt = 2e-6, g = 9.81;
+  SceneSettings s = impact_scene(0.5, 0.3, 0.05, dt);
+  s.simulation.gravity_m_per_s2 = {0, 0, -g};
+  auto made = Simulation::create(s);
+  Simulation sim = std::move(made).value();
+  const double rc = 0.0257, r = 4.75e-3;  // a planetary vial (brief section 4), a 9.5 mm ball
+  BodySettings vial;
+  vial.name = "vial";
+  vial.primitives = {Primitive::cylinder_inside({0, -0.05, 0}, {0, 1, 0}, rc, 0.1)};
+  (void)sim.add_body(vial);
+  BallSettings b;
+  b.radius_m = r;
+  b.position_m = {-(rc - r), 0, 0};  // released from the left-centre, at rest
+  const int id = sim.add_ball(b).value();
+  std::vector<double> peaks;
+  std::vector<double> sides;
+  double prev_vt = 0;
+  bool have_prev = false;
+  for (std::int64_t k = 0; k < static_cast<std::int64_t>(1.5 / dt); ++k) {
+    sim.step();
+    const Vec3 p = sim.position_m(id), v = sim.velocity_m_per_s(id);
+    // tangential velocity along the circle (counter-clockwise in x–z seen along +y)
+    const Vec3 radial = normalized(Vec3{p.x, 0, p.z});
+    const Vec3 tangent{-radial.z, 0, radial.x};
+    const double vt = dot(v, tangent);
+    if (have_prev && (prev_vt > 0) != (vt > 0) && k > 100) {
+      const double height = p.z + (rc - r);  // above the lowest position
+      if (height < 1e-4) break;  // at rest (rolling friction's torque then only chatters)
+      if (peaks.empty() || (p.x > 0) != (sides.back() > 0)) {  // one peak per swing
+        peaks.push_back(height);
+        sides.push_back(p.x);
+      }
+    }
+    prev_vt = vt;
+    have_prev = true;
+  }
+  int violations = 0;
+  for (std::size_t i = 1; i < peaks.size(); ++i)
+    if (!(peaks[i] < peaks[i - 1])) ++violations;
+  VerificationCase c = make_case("rocking_ball.horizontal_cylinder", "rises of the successive peak heights (" +
+                                     std::to_string(peaks.size()) + " peaks)", 0.0, violations, 0.0, false);
+  if (peaks.size() < 4) c.pass = false;
+  out.push_back(c);
+  // first swing from 90 deg cannot rise above its start, and must lose energy (sliding at first)
+  if (!peaks.empty())
+    out.push_back(make_case("rocking_ball.horizontal_cylinder", "first peak below the release height (m)", rc - r,
+                            peaks[0] < rc - r ? rc - r : peaks[0] + 1.0, 0.0, false));
+  return out;
+}
+
+std::vector<VerificationCase> verify_responsive_rotor() {
+  std::vector<VerificationCase> out;
+  const TorqueLaw law = TorqueLaw::attritor();
+  struct Case { const char* name; double drag; double expected; };
+  const double w0 = -law.intercept_Nm / law.slope_Nm_s_per_rad;                 // T(w0) = 0
+  const double w1 = law.intercept_Nm / (0.05 - law.slope_Nm_s_per_rad);          // T(w) = 0.05 w, above the bound
+  const double w2 = law.saturation_torque_Nm / 3.0;                             // 100 = 3 w, below the bound
+  for (const Case& c : {Case{"no_drag", 0.0, w0}, Case{"linear_drag_0.05", 0.05, w1}, Case{"saturated_drag_3", 3.0, w2}}) {
+    SceneSettings s = impact_scene(0.9, 0.25, 0.01, 1e-6);
+    auto made = Simulation::create(s);
+    Simulation sim = std::move(made).value();
+    BodySettings rotor;
+    rotor.name = "impeller";
+    rotor.motion = BodyMotion::responsive;
+    rotor.inertia_kg_m2 = 0.01;
+    rotor.torque_law = law;
+    rotor.drag_Nm_s_per_rad = c.drag;
+    rotor.primitives = {Primitive::capsule({-0.02, 0, 0.01}, {0.02, 0, 0.01}, 0.005)};
+    const int id = sim.add_body(rotor).value();
+    sim.run_for(0.08);  // time constant I / |dT/dw| <= 5 ms
+    out.push_back(make_case(std::string("responsive_rotor.") + c.name, "settled speed (rad/s)", c.expected,
+                            sim.body_speed_rad_s(id), 1e-4));
+    if (c.drag == 0.0) {
+      // energy: the torque law's work is the rotor's kinetic energy
+      const double ke = 0.5 * 0.01 * sim.body_speed_rad_s(id) * sim.body_speed_rad_s(id);
+      out.push_back(make_case(std::string("responsive_rotor.") + c.name, "motor work = rotor kinetic energy (J)", ke,
+                              sim.body_account(id).motor_work_J, 1e-3));
+    }
+  }
+  return out;
+}
+
+std::vector<VerificationCase> verify_energy_balance() {
+  std::vector<VerificationCase> out;
+  StirredBedSettings s;
+  s.balls = 20;
+  auto made = make_stirred_bed(s);
+  if (!made) { out.push_back(failed_case("energy_balance.stirred_bed", made.error())); return out; }
+  StirredBed bed = std::move(made).value();
+  Simulation& sim = bed.sim;
+  const EnergyState e0 = sim.energy();
+  sim.run_for(0.5);
+  const EnergyState e1 = sim.energy();
+  const double work = sim.work_on_balls_J();
+  const double diss = sim.dissipation().total_J();
+  const double d_ke = (e1.kinetic_translational_J + e1.kinetic_rotational_J) - (e0.kinetic_translational_J + e0.kinetic_rotational_J);
+  const double d_pe = e1.potential_J - e0.potential_J;
+  const double d_el = (e1.elastic_normal_J + e1.elastic_tangential_J) - (e0.elastic_normal_J + e0.elastic_tangential_J);
+  const double residual = work - d_ke - d_pe - d_el - diss;
+  VerificationCase c = make_case("energy_balance.stirred_bed_0.5s",
+                                 "|work in - dKE - dPE - dElastic - dissipated| / dissipated", 0.0,
+                                 diss > 0 ? std::abs(residual) / diss : NAN, 0.01, false);
+  if (!(diss > 0.0) || !(work > 0.0)) c.pass = false;
+  out.push_back(c);
+  // the time series carries the same books: its dissipated and drive power integrate to the totals
+  double series_diss = 0, series_work = 0;
+  for (const auto& smp : sim.series()) {
+    series_diss += smp.dissipated_power_W * s.simulation.series_interval_s;
+    series_work += smp.drive_power_W[static_cast<std::size_t>(bed.impeller)] * s.simulation.series_interval_s;
+  }
+  out.push_back(make_case("energy_balance.stirred_bed_0.5s", "time series: integral of dissipated power (J)", diss,
+                          series_diss, 1e-8));
+  out.push_back(make_case("energy_balance.stirred_bed_0.5s", "time series: integral of impeller drive power (J)", work,
+                          series_work, 1e-8));
+  return out;
+}
+
+std::vector<VerificationCase> verify_determinism() {
+  std::vector<VerificationCase> out;
+  auto run = [](std::uint64_t order_seed, int threads) -> std::uint64_t {
+    StirredBedSettings s;
+    s.balls = 30;
+    s.creation_order_seed = order_seed;
+    s.simulation.threads = threads;
+    s.simulation.min_parallel_items = 0;  // really run the loops in parallel
+    auto made = make_stirred_bed(s);
+    if (!made) return 0;
+    StirredBed bed = std::move(made).value();
+    bed.sim.run_for(0.03);
+    return site_state_hash(bed);
+  };
+  const std::uint64_t a = run(0, 1), b = run(0, 1);
+  const std::uint64_t shuffled = run(12345, 1);
+  const std::uint64_t reversed = run(777, 1);
+  const std::uint64_t two = run(0, 2);
+  auto same = [](std::uint64_t x, std::uint64_t y) { return x == y && x != 0 ? 1.0 : 0.0; };
+  out.push_back(make_case("determinism.repeat", "bit-identical state after two runs (1 = yes)", 1.0, same(a, b), 0.0, false));
+  out.push_back(make_case("determinism.creation_order", "bit-identical state for two shuffled creation orders (1 = yes)",
+                          1.0, same(a, shuffled) * same(a, reversed), 0.0, false));
+  out.push_back(make_case("determinism.threads", "bit-identical state on 1 and 2 threads (1 = yes)", 1.0, same(a, two), 0.0, false));
+  return out;
+}
+
+std::vector<VerificationCase> run_verification() {
+  std::vector<VerificationCase> all;
+  for (auto group : {verify_normal_impacts, verify_restitution, verify_oblique_impacts, verify_rolling_friction,
+                     verify_energy_conservation, verify_rocking_cylinder, verify_responsive_rotor,
+                     verify_energy_balance, verify_determinism}) {
+    auto cases = group();
+    all.insert(all.end(), cases.begin(), cases.end());
+  }
+  return all;
+}
+
+}  // namespace milltwin::dem
