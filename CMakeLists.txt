@@ -35,11 +35,18 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+# The daemon's: libmodbus (acquisition, simulator), Boost.Asio/Beast (header-only),
+# libsystemd optional (sd_notify; without it the unit is Type=simple).
+find_package(Boost 1.74 REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+pkg_check_modules(SYSTEMD IMPORTED_TARGET libsystemd)
 
 add_subdirectory(signal)
 add_subdirectory(replay)
 add_subdirectory(store)
 add_subdirectory(pipeline)
+add_subdirectory(acquire)
+add_subdirectory(daemon)
 if(EXISTS ${PROJECT_SOURCE_DIR}/dem/CMakeLists.txt)
   add_subdirectory(dem)
 endif()

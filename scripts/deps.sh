@@ -5,7 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ccache pkg-config
   libeigen3-dev libfftw3-dev libsqlite3-dev sqlite3 libssl-dev
-  libboost-dev libmodbus-dev
+  libboost-dev libmodbus-dev libsystemd-dev mbpoll curl
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libbenchmark-dev
 )

@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "dem_cmd.hpp"
+#include "simulate_cmd.hpp"
 
 using namespace milltwin;
 
@@ -64,6 +65,7 @@ int main(int argc, char** argv) {
   trend->add_option("--config", t_config, "TOML settings file")->check(CLI::ExistingFile);
   trend->add_flag("--json", targs.json, "JSON on stdout");
 
+  cli::add_simulate_command(app);
   cli::add_dem_commands(app);
 
   try {
@@ -108,6 +110,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "milltwin: config error: %s\n", e.what());
     return cli::kExitUsage;
   }
+  if (auto rc = cli::run_simulate_if_parsed()) return *rc;
   if (auto rc = cli::run_dem_commands_if_parsed()) return *rc;
   return cli::kExitUsage;
 }

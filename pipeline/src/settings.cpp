@@ -2,6 +2,7 @@
 
 #include <toml++/toml.h>
 
+#include <algorithm>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -116,7 +117,10 @@ const std::map<std::string, Setter>& setters() {
 
 }  // namespace
 
-Settings load_settings(const std::string& path, Settings s) {
+Settings load_settings(const std::string& path, Settings s) { return load_settings(path, std::move(s), {}, nullptr); }
+
+Settings load_settings(const std::string& path, Settings s, const std::vector<std::string>& foreign_sections,
+                       std::vector<std::string>* errors) {
   toml::table root;
   try {
     root = toml::parse_file(path);
@@ -125,15 +129,30 @@ Settings load_settings(const std::string& path, Settings s) {
     msg << path << ":" << e.source().begin.line << ": " << e.description();
     throw ConfigError(msg.str());
   }
+  auto fail = [&](const std::string& msg) {
+    if (!errors) throw ConfigError(msg);
+    errors->push_back(msg);
+  };
   for (const auto& [section, node] : root) {
     const std::string sec(section.str());
+    if (std::find(foreign_sections.begin(), foreign_sections.end(), sec) != foreign_sections.end()) continue;
     const auto* table = node.as_table();
-    if (!table) throw ConfigError(where(path, node) + ": '" + sec + "' must be a table ([" + sec + "])");
+    if (!table) {
+      fail(where(path, node) + ": '" + sec + "' must be a table ([" + sec + "])");
+      continue;
+    }
     for (const auto& [key, value] : *table) {
       const std::string full = sec + "." + std::string(key.str());
       const auto it = setters().find(full);
-      if (it == setters().end()) throw ConfigError(where(path, value) + ": unknown key '" + full + "' (see docs/config.md)");
-      it->second(s, path, value, full);
+      if (it == setters().end()) {
+        fail(where(path, value) + ": unknown key '" + full + "' (see docs/config.md)");
+        continue;
+      }
+      try {
+        it->second(s, path, value, full);
+      } catch (const ConfigError& e) {
+        fail(e.what());
+      }
     }
   }
   return s;

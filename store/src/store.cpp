@@ -154,6 +154,26 @@ LEFT JOIN indicators q       ON q.burst_id = b.id AND q.channel = 'torque_Nm'
 LEFT JOIN indicators p       ON p.burst_id = b.id AND p.channel = 'power_W'
 LEFT JOIN torque_speed_law l ON l.burst_id = b.id;
 )sql",
+    // ---- v2: the daemon's live stream ----------------------------------------
+    R"sql(
+CREATE TABLE stream_samples (
+  batch_id  INTEGER NOT NULL,  -- batches.id; no REFERENCES, as for samples (insert rate)
+  t_s       REAL    NOT NULL,  -- seconds since the Unix epoch (the poll's slot time)
+  rpm       REAL    NOT NULL,
+  torque_Nm REAL    NOT NULL,
+  power_W   REAL    NOT NULL,
+  PRIMARY KEY (batch_id, t_s)
+) WITHOUT ROWID;
+
+CREATE TABLE stream_gaps (
+  batch_id        INTEGER NOT NULL REFERENCES batches(id),
+  t_start_s       REAL    NOT NULL,
+  t_end_s         REAL    NOT NULL,
+  missing_samples INTEGER NOT NULL,
+  reason          TEXT    NOT NULL CHECK (reason IN ('missed', 'fault', 'queue_full'))
+);
+CREATE INDEX stream_gaps_by_batch_time ON stream_gaps (batch_id, t_start_s);
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -362,6 +382,24 @@ struct Store::Statements {
   Stmt bursts_of_batch, channels_of_burst;
 };
 
+struct Store::StreamStatements {
+  explicit StreamStatements(sqlite3* db)
+      : sample_insert(db,
+                      "INSERT OR IGNORE INTO stream_samples (batch_id, t_s, rpm, torque_Nm, power_W) "
+                      "VALUES (?1, ?2, ?3, ?4, ?5)"),
+        gap_insert(db,
+                   "INSERT INTO stream_gaps (batch_id, t_start_s, t_end_s, missing_samples, reason) "
+                   "VALUES (?1, ?2, ?3, ?4, ?5)"),
+        delete_samples(db, "DELETE FROM stream_samples WHERE batch_id = ?1 AND t_s < ?2"),
+        delete_gaps(db, "DELETE FROM stream_gaps WHERE batch_id = ?1 AND t_end_s < ?2"),
+        count_samples(db, "SELECT count(*), min(t_s), max(t_s) FROM stream_samples WHERE batch_id = ?1"),
+        count_gaps(db, "SELECT count(*), coalesce(sum(missing_samples), 0) FROM stream_gaps WHERE batch_id = ?1"),
+        window(db,
+               "SELECT t_s, rpm, torque_Nm, power_W FROM stream_samples WHERE batch_id = ?1 AND t_s >= ?2 "
+               "AND t_s < ?3 ORDER BY t_s") {}
+  Stmt sample_insert, gap_insert, delete_samples, delete_gaps, count_samples, count_gaps, window;
+};
+
 namespace {
 
 // An explicit transaction that rolls back unless committed.
@@ -395,6 +433,7 @@ class Transaction {
 // ---------------------------------------------------------------------------
 
 Store::Store(const std::string& path) : path_(path) {
+  const int target = kSchemaVersion;
   const int rc = sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr);
   try {
     if (rc != SQLITE_OK) {
@@ -428,12 +467,12 @@ Store::Store(const std::string& path) : path_(path) {
     for (;;) {
       int v = read_user_version(db_);
       if (v > kSchemaVersion) throw StoreError(newer_schema_message(path_, v));
-      if (v == kSchemaVersion) break;
+      if (v >= target) break;
       exec(db_, "BEGIN IMMEDIATE");
       try {
         v = read_user_version(db_);
         if (v > kSchemaVersion) throw StoreError(newer_schema_message(path_, v));
-        if (v < kSchemaVersion) {
+        if (v < target) {
           exec(db_, kMigrations[v]);
           exec(db_, ("PRAGMA user_version = " + std::to_string(v + 1)).c_str());
         }
@@ -445,8 +484,10 @@ Store::Store(const std::string& path) : path_(path) {
     }
 
     stmts_ = std::make_unique<Statements>(db_);
+    stream_ = std::make_unique<StreamStatements>(db_);
   } catch (...) {
     // The destructor will not run: release the connection here.
+    stream_.reset();
     stmts_.reset();
     sqlite3_close_v2(db_);
     db_ = nullptr;
@@ -459,6 +500,7 @@ Store::Store(const std::string& path) : path_(path) {
 }
 
 Store::~Store() {
+  stream_.reset();
   stmts_.reset();  // finalize every statement before closing
   sqlite3_close_v2(db_);
 }
@@ -697,6 +739,100 @@ std::vector<StoredBurst> Store::batch_bursts(const std::string& batch_name) cons
     return out;
   } catch (const SqlFailure& e) {
     throw store_error(path_, "reading the bursts of batch '" + batch_name + "'", e.what());
+  }
+}
+
+// ---------------------------------------------------------------------------
+// The live stream (schema v2)
+// ---------------------------------------------------------------------------
+
+std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
+                                  std::span<const StreamGap> gaps) {
+  try {
+    auto& s = *stmts_;
+    Transaction tx(db_, s.begin_write, s.commit, s.rollback);
+    std::int64_t written = 0;
+    if (!samples.empty()) {
+      Use q(stream_->sample_insert);
+      q.bind(1, batch_id);
+      sqlite3_stmt* st = stream_->sample_insert.get();
+      for (const StreamSample& x : samples) {
+        sqlite3_bind_double(st, 2, x.t_s);
+        sqlite3_bind_double(st, 3, x.rpm);
+        sqlite3_bind_double(st, 4, x.torque_Nm);
+        sqlite3_bind_double(st, 5, x.power_W);
+        if (sqlite3_step(st) != SQLITE_DONE) throw_sqlite(db_);
+        written += sqlite3_changes(db_);
+        sqlite3_reset(st);
+      }
+    }
+    if (!gaps.empty()) {
+      Use q(stream_->gap_insert);
+      q.bind(1, batch_id);
+      for (const StreamGap& g : gaps) {
+        q.bind(2, g.t_start_s).bind(3, g.t_end_s).bind(4, g.missing_samples).bind(5, g.reason);
+        q.run_and_reset();
+      }
+    }
+    tx.commit();
+    return written;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "appending to the stream", e.what());
+  }
+}
+
+std::int64_t Store::delete_stream_before(std::int64_t batch_id, double t_s) {
+  try {
+    auto& s = *stmts_;
+    Transaction tx(db_, s.begin_write, s.commit, s.rollback);
+    Use(stream_->delete_samples).bind(1, batch_id).bind(2, t_s).run();
+    const std::int64_t n = sqlite3_changes(db_);
+    Use(stream_->delete_gaps).bind(1, batch_id).bind(2, t_s).run();
+    tx.commit();
+    return n;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "deleting old stream samples", e.what());
+  }
+}
+
+StreamCounts Store::stream_counts(std::int64_t batch_id) const {
+  try {
+    auto& s = *stmts_;
+    Transaction tx(db_, s.begin_read, s.commit, s.rollback);
+    StreamCounts c;
+    {
+      Use q(stream_->count_samples);
+      q.bind(1, batch_id);
+      if (q.step()) {
+        c.samples = q.int64(0);
+        c.first_t_s = q.opt_real(1);
+        c.last_t_s = q.opt_real(2);
+      }
+    }
+    {
+      Use q(stream_->count_gaps);
+      q.bind(1, batch_id);
+      if (q.step()) {
+        c.gaps = q.int64(0);
+        c.missing_samples = q.int64(1);
+      }
+    }
+    tx.commit();
+    return c;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "counting the stream", e.what());
+  }
+}
+
+std::vector<StreamSample> Store::stream_window(std::int64_t batch_id, double t_from_s, double t_to_s) const {
+  try {
+    std::vector<StreamSample> out;
+    Use q(stream_->window);
+    q.bind(1, batch_id).bind(2, t_from_s).bind(3, t_to_s);
+    while (q.step()) out.push_back({q.real(0), q.real(1), q.real(2), q.real(3)});
+    return out;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the stream", e.what());
   }
 }
 

@@ -181,10 +181,10 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 1);
+    EXPECT_EQ(kSchemaVersion, 2);
   }
   RawDb raw(db_);
-  EXPECT_EQ(raw.i64("PRAGMA user_version"), 1);
+  EXPECT_EQ(raw.i64("PRAGMA user_version"), 2);
   EXPECT_EQ(raw.text("PRAGMA journal_mode"), "wal");
   std::set<std::string> names;
   raw.each("SELECT name FROM sqlite_schema WHERE type IN ('table', 'view')", [&](sqlite3_stmt* st) {
@@ -209,12 +209,33 @@ TEST_F(StoreTest, ReopeningKeepsDataAndVersion) {
     burst_id = s.insert_burst(batch_id, b->rec).burst_id;
   }
   Store s(db_.string());
-  EXPECT_EQ(s.schema_version(), 1);
+  EXPECT_EQ(s.schema_version(), kSchemaVersion);
   EXPECT_EQ(s.ensure_batch(named("B1")), batch_id);
   auto bursts = s.batch_bursts("B1");
   ASSERT_EQ(bursts.size(), 1u);
   EXPECT_EQ(bursts[0].burst_id, burst_id);
   EXPECT_EQ(counts(db_).samples, 100);
+}
+
+TEST_F(StoreTest, VersionOneFileMigratesToVersionTwoKeepingItsBursts) {
+  std::int64_t batch_id = 0;
+  {
+    Store s(db_.string());
+    batch_id = s.ensure_batch(named("B1"));
+    auto b = make_burst("v1", 50);
+    s.insert_burst(batch_id, b->rec);
+  }
+  {
+    // Put the file back as version 1 wrote it: no stream tables.
+    RawDb raw(db_, SQLITE_OPEN_READWRITE);
+    raw.exec("DROP TABLE stream_samples; DROP TABLE stream_gaps; PRAGMA user_version = 1;");
+  }
+  Store s(db_.string());
+  EXPECT_EQ(s.schema_version(), 2);
+  EXPECT_EQ(s.batch_bursts("B1").size(), 1u);
+  EXPECT_EQ(counts(db_).samples, 50);
+  const StreamSample x{1.0, 400, 4, 167};
+  EXPECT_EQ(s.append_stream(batch_id, std::span<const StreamSample>(&x, 1), {}), 1);
 }
 
 TEST_F(StoreTest, NewerSchemaIsRefusedNamingTheVersion) {
@@ -227,7 +248,7 @@ TEST_F(StoreTest, NewerSchemaIsRefusedNamingTheVersion) {
     FAIL() << "opened a database of schema version 99";
   } catch (const StoreError& e) {
     EXPECT_EQ(std::string(e.what()),
-              db_.string() + ": schema version 99 is newer than this milltwin supports (1)");
+              db_.string() + ": schema version 99 is newer than this milltwin supports (2)");
   }
   // Refused before anything was changed: still version 99, still a rollback journal.
   RawDb raw(db_);
@@ -271,7 +292,7 @@ TEST_F(StoreTest, TwoProcessesOpeningANewFileAtOnceBothMigrateSafely) {
     threads.emplace_back([&, i] {
       try {
         Store s(db_.string());
-        if (s.schema_version() == 1) ++ok;
+        if (s.schema_version() == kSchemaVersion) ++ok;
       } catch (const std::exception& e) {
         errors[static_cast<std::size_t>(i)] = e.what();
       }

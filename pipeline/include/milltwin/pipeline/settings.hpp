@@ -4,6 +4,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "milltwin/replay/csv_burst.hpp"
 #include "milltwin/store/store.hpp"
@@ -38,6 +39,13 @@ struct Settings {
 // Reads a TOML file over the defaults. Unknown keys, wrong types and values out
 // of range are ConfigError "FILE:LINE: key 'a.b' ...".
 Settings load_settings(const std::string& path, Settings base = {});
+
+// The same, for a file shared with another component: sections named in
+// `foreign_sections` are skipped (that component reads them), and when `errors` is
+// given every bad key is appended to it as "FILE:LINE: ..." instead of the first
+// being thrown (a TOML syntax error is still thrown: nothing else can be read).
+Settings load_settings(const std::string& path, Settings base, const std::vector<std::string>& foreign_sections,
+                       std::vector<std::string>* errors);
 
 // Checks the ranges of settings changed by flags; ConfigError naming the flag/key.
 void validate(const Settings& s);

@@ -22,7 +22,29 @@ class StoreError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-inline constexpr int kSchemaVersion = 1;
+// Schema version (PRAGMA user_version): v1 the burst tables of replay, v2 adds the
+// live stream tables (stream_samples, stream_gaps; docs/schema.md). Every Store
+// migrates a file forward to kSchemaVersion; a newer file is refused.
+inline constexpr int kSchemaVersion = 2;
+
+// One sample of the live stream (t_s: seconds since the Unix epoch).
+struct StreamSample {
+  double t_s = 0;
+  double rpm = 0, torque_Nm = 0, power_W = 0;
+};
+
+// Polls that gave no sample between two stored samples, or samples never stored.
+struct StreamGap {
+  double t_start_s = 0;  // last sample before the gap
+  double t_end_s = 0;    // first sample after it
+  std::int64_t missing_samples = 0;
+  std::string reason;  // "missed" (late polls), "fault" (peer/link), "queue_full" (dropped before the disk)
+};
+
+struct StreamCounts {
+  std::int64_t samples = 0, gaps = 0, missing_samples = 0;
+  std::optional<double> first_t_s, last_t_s;
+};
 
 struct BatchInfo {
   std::string name;                      // unique
@@ -115,11 +137,24 @@ class Store {
   // Bursts of a batch ordered by milling time (NULL last), then id.
   std::vector<StoredBurst> batch_bursts(const std::string& batch_name) const;
 
+  // ---- the live stream (the daemon's raw samples) ----
+  // Appends samples and gaps in one transaction. A sample whose time is already stored
+  // for the batch is skipped (a restart cannot duplicate rows); returns the rows written.
+  std::int64_t append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
+                             std::span<const StreamGap> gaps);
+  // Deletes the stream's samples and gaps older than t_s (retention); returns the samples deleted.
+  std::int64_t delete_stream_before(std::int64_t batch_id, double t_s);
+  StreamCounts stream_counts(std::int64_t batch_id) const;
+  // Samples with t_from_s <= t_s < t_to_s, in time order.
+  std::vector<StreamSample> stream_window(std::int64_t batch_id, double t_from_s, double t_to_s) const;
+
  private:
   struct Statements;  // the prepared statements, made once per Store (store.cpp)
   sqlite3* db_ = nullptr;
   std::string path_;
   std::unique_ptr<Statements> stmts_;
+  struct StreamStatements;
+  std::unique_ptr<StreamStatements> stream_;
 };
 
 }  // namespace milltwin::store

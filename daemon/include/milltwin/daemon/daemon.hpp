@@ -1,0 +1,69 @@
+// milltwind's core: acquisition → (bounded queue) → writer thread → SQLite, with live
+// rolling indicators, the milling dose and bursts cut from the stream on a schedule or
+// on demand. The HTTP server and the process (signals, systemd) sit on top (http.hpp,
+// main.cpp).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "milltwin/acquire/acquisition.hpp"
+#include "milltwin/daemon/settings.hpp"
+#include "milltwin/store/store.hpp"
+
+namespace milltwin::daemon {
+
+// Everything /metrics and /api/latest show, copied out under the daemon's locks.
+struct Snapshot {
+  acquire::AcquireStats acquire;
+  // writer
+  std::size_t queue_depth = 0, queue_capacity = 0;
+  std::uint64_t samples_queued = 0, samples_dropped = 0, samples_committed = 0, commits = 0;
+  std::uint64_t writer_errors = 0;
+  std::uint64_t bursts_stored = 0, bursts_dropped = 0, bursts_failed = 0;
+  // live
+  std::optional<acquire::Sample> last_sample;
+  std::optional<store::RollingRecord> rolling;  // trailing window (signal.rolling_window_s)
+  double energy_Wh = 0;
+  std::optional<double> dose_Wh_per_g, reference_Wh_per_g, progress, time_left_s;
+  double uncovered_s = 0;  // time in gaps, not integrated into the dose
+  std::optional<double> powder_mass_g;
+  // the last stored burst
+  std::optional<std::int64_t> last_burst_id;
+  std::optional<store::BurstRecord> last_burst;  // indicators and law (no rolling rows, no samples)
+  std::string batch, source, db;
+  double uptime_s = 0;
+};
+
+class Daemon {
+ public:
+  explicit Daemon(DaemonSettings settings, acquire::Logger log);  // opens the store (StoreError)
+  ~Daemon();  // stops and flushes
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  void start();  // the writer thread, then acquisition
+  // Stops acquisition, then writes everything queued and joins the writer. Idempotent.
+  void stop();
+  // Settings that can change without a restart (bursts, dose, batch details);
+  // returns the keys that need a restart to take effect.
+  std::vector<std::string> reload(const DaemonSettings& s);
+  // Asks for a burst of the last bursts.duration_s now; false if one is already pending.
+  bool request_burst();
+  // True once a CSV source is exhausted.
+  bool source_ended() const;
+
+  Snapshot snapshot() const;
+  std::vector<store::StoredBurst> bursts() const;  // this batch's stored bursts (own read connection)
+  const DaemonSettings& settings() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace milltwin::daemon

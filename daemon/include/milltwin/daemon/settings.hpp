@@ -1,0 +1,50 @@
+// milltwind's settings: the pipeline's sections ([csv] [signal] [store] [batch],
+// docs/config.md) plus the daemon's own ([source] [registers.*] [bursts] [dose]
+// [stream] [http], docs/daemon.md) in one TOML file. Flags override the file.
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "milltwin/acquire/acquisition.hpp"
+#include "milltwin/pipeline/settings.hpp"
+
+namespace milltwin::daemon {
+
+struct BurstSettings {
+  double duration_s = 10;          // length of a burst window
+  double every_s = 1800;           // a burst every 30 min after the first
+  bool at_start = true;            // the first burst: the first duration_s of the run
+  double milling_time_at_start_h = 0;  // milling time when the daemon starts (bursts' milling_time_h)
+};
+
+struct DoseSettings {
+  std::optional<double> reference_Wh_per_g;  // the dose that means "done" (scale-up result or typed in)
+};
+
+struct StreamSettings {
+  bool raw = true;                    // store every sample in stream_samples
+  double retention_h = 0;             // delete stream samples older than this; 0 keeps all
+  std::size_t queue_samples = 262144; // writer queue bound (~4 min at 1 kHz); beyond: newest dropped, counted
+  double flush_every_s = 0.25;        // one transaction per flush
+};
+
+struct DaemonSettings {
+  pipeline::Settings pipeline;  // csv, signal, store (db), batch (name, powder_mass_g, ...)
+  acquire::AcquireSettings acquire;
+  BurstSettings bursts;
+  DoseSettings dose;
+  StreamSettings stream;
+  std::string http = "127.0.0.1:8080";  // HOST:PORT; "off" disables the HTTP server
+};
+
+// Reads FILE over `base`. Every bad key is named ("FILE:LINE: key 'a.b' ..."); the
+// list is empty when the file is good. A TOML syntax error is one entry.
+DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings base, std::vector<std::string>& errors);
+
+// Cross-field checks after flags: source URL, register map, ranges. Appends to errors.
+void validate(const DaemonSettings& s, std::vector<std::string>& errors);
+
+}  // namespace milltwin::daemon

@@ -1,0 +1,421 @@
+#include "milltwin/daemon/daemon.hpp"
+
+#include <openssl/evp.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <ctime>
+#include <deque>
+#include <mutex>
+#include <thread>
+
+#include "milltwin/pipeline/analyse.hpp"
+#include "milltwin/signal/signal.hpp"
+
+namespace milltwin::daemon {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct BurstJob {
+  std::vector<acquire::Sample> samples;
+  double milling_time_h = 0;
+  std::string trigger;  // "schedule" or "request"
+};
+
+std::string iso_utc(double t_s) {
+  const auto secs = static_cast<std::time_t>(std::floor(t_s));
+  const int ms = static_cast<int>(std::floor((t_s - std::floor(t_s)) * 1000));
+  std::tm tm{};
+  gmtime_r(&secs, &tm);
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
+                tm.tm_hour, tm.tm_min, tm.tm_sec, ms);
+  return buf;
+}
+
+std::string sha256_hex(const void* data, std::size_t bytes) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_Digest(data, bytes, md, &len, EVP_sha256(), nullptr);
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (unsigned int i = 0; i < len; ++i) {
+    out += hex[md[i] >> 4];
+    out += hex[md[i] & 15];
+  }
+  return out;
+}
+
+std::size_t samples_in(double seconds, double period_s) {
+  return std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(seconds / period_s)));
+}
+
+}  // namespace
+
+struct Daemon::Impl final : acquire::SampleSink {
+  Impl(DaemonSettings settings, acquire::Logger l) : s(std::move(settings)), log(std::move(l)) {
+    store = std::make_unique<store::Store>(s.pipeline.store.db);
+    batch_id = store->ensure_batch(s.pipeline.batch);
+    ring.resize(s.stream.queue_samples);
+    period_s = s.acquire.period_s;
+    bursts = s.bursts;
+    dose = s.dose;
+    powder_mass_g = s.pipeline.batch.powder_mass_g;
+    started = Clock::now();
+  }
+
+  DaemonSettings s;
+  acquire::Logger log;
+  std::unique_ptr<store::Store> store;
+  std::int64_t batch_id = 0;
+  std::unique_ptr<acquire::Acquisition> acq;
+  std::thread writer;
+  Clock::time_point started;
+  bool running = false;
+
+  // ---- the writer queue (acquisition pushes, the writer drains) ----
+  mutable std::mutex qmu;
+  std::condition_variable qcv, space_cv;
+  std::vector<store::StreamSample> ring;  // circular, capacity stream.queue_samples
+  std::size_t head = 0, count = 0;
+  std::vector<store::StreamGap> gaps;
+  std::deque<BurstJob> jobs;
+  bool stopping = false;
+  bool dropping = false;
+  std::int64_t dropped_in_episode = 0;
+  double last_queued_t = 0;
+  std::atomic<std::uint64_t> queued{0}, dropped{0}, committed{0}, commits{0}, writer_errors{0};
+  std::atomic<std::uint64_t> bursts_stored{0}, bursts_dropped{0}, bursts_failed{0};
+  std::atomic<bool> ended{false};
+  static constexpr std::size_t kMaxPendingGaps = 100000;
+  static constexpr std::size_t kMaxPendingBursts = 2;
+
+  // ---- live state (acquisition writes, HTTP reads) ----
+  mutable std::mutex live_mu;
+  double period_s = 0.001;
+  std::unique_ptr<signal::RollingIndicators> rolling;
+  std::optional<acquire::Sample> last;
+  double energy_J = 0, uncovered_s = 0;
+  std::optional<double> powder_mass_g;
+  std::deque<acquire::Sample> window;  // the last bursts.duration_s of samples
+  std::optional<double> first_t, next_burst_end_t;
+  BurstSettings bursts;
+  DoseSettings dose;
+  std::atomic<bool> burst_requested{false};
+  std::optional<std::int64_t> last_burst_id;
+  std::optional<store::BurstRecord> last_burst;
+
+  // A separate connection for the HTTP thread's reads.
+  mutable std::mutex read_mu;
+  mutable std::unique_ptr<store::Store> reader;
+
+  // ---- acquisition thread ----
+  void enqueue(const acquire::Sample& x) {
+    std::unique_lock lk(qmu);
+    if (count == ring.size()) {
+      if (s.acquire.as_fast_as_possible) {  // a CSV replay may wait for the disk; a live source never does
+        space_cv.wait(lk, [&] { return count < ring.size() || stopping; });
+        if (stopping) return;
+      } else {
+        dropped.fetch_add(1, std::memory_order_relaxed);
+        if (!dropping) {
+          dropping = true;
+          log(4, "writer: queue full (" + std::to_string(ring.size()) +
+                     " samples): dropping the newest samples, counted in milltwin_samples_dropped_total");
+        }
+        ++dropped_in_episode;
+        return;
+      }
+    }
+    if (dropping) {
+      if (gaps.size() < kMaxPendingGaps)
+        gaps.push_back({last_queued_t, x.t_s, dropped_in_episode, "queue_full"});
+      log(5, "writer: queue has room again after dropping " + std::to_string(dropped_in_episode) + " samples");
+      dropping = false;
+      dropped_in_episode = 0;
+    }
+    ring[(head + count) % ring.size()] = {x.t_s, x.rpm, x.torque_Nm, x.power_W};
+    ++count;
+    last_queued_t = x.t_s;
+    queued.fetch_add(1, std::memory_order_relaxed);
+  }
+
+  void cut_burst(const char* trigger) {  // live_mu held
+    if (window.size() < 2) return;
+    BurstJob job;
+    job.samples.assign(window.begin(), window.end());
+    job.trigger = trigger;
+    job.milling_time_h = bursts.milling_time_at_start_h + (window.front().t_s - *first_t) / 3600.0;
+    std::lock_guard lk(qmu);
+    if (jobs.size() >= kMaxPendingBursts) {
+      bursts_dropped.fetch_add(1);
+      log(4, "bursts: a burst was not analysed (the writer still has " + std::to_string(jobs.size()) + " pending)");
+      return;
+    }
+    jobs.push_back(std::move(job));
+    qcv.notify_one();
+  }
+
+  void on_sample(const acquire::Sample& x) override {
+    enqueue(x);
+    std::lock_guard lk(live_mu);
+    if (!first_t) {
+      first_t = x.t_s;
+      next_burst_end_t = x.t_s + (bursts.at_start ? 0.0 : bursts.every_s) + bursts.duration_s - period_s / 2;
+      rolling = std::make_unique<signal::RollingIndicators>(samples_in(s.pipeline.signal.rolling_window_s, period_s));
+    }
+    if (last) {
+      const double dt = x.t_s - last->t_s;
+      if (dt <= s.pipeline.csv.gap_factor * period_s) energy_J += 0.5 * (x.power_W + last->power_W) * dt;
+      else uncovered_s += dt;
+    }
+    last = x;
+    rolling->push(x.rpm, x.torque_Nm, x.power_W);
+    window.push_back(x);
+    while (!window.empty() && window.front().t_s <= x.t_s - bursts.duration_s + period_s / 2) window.pop_front();
+    if (x.t_s >= *next_burst_end_t) {
+      cut_burst("schedule");
+      while (*next_burst_end_t <= x.t_s) *next_burst_end_t += bursts.every_s;
+    }
+    if (burst_requested.exchange(false)) cut_burst("request");
+  }
+
+  void on_gap(double t_last, double t_next, std::int64_t missing, std::string_view reason) override {
+    std::lock_guard lk(qmu);
+    if (gaps.size() < kMaxPendingGaps) gaps.push_back({t_last, t_next, missing, std::string(reason)});
+  }
+
+  void on_end() override {
+    ended = true;
+    qcv.notify_one();
+  }
+
+  void init_period(double p) {
+    std::lock_guard lk(live_mu);
+    if (p > 0) period_s = p;
+  }
+
+  // ---- writer thread ----
+  void process_burst(const BurstJob& job, signal::PeriodFinder& finder) {
+    replay::Burst b;
+    const std::size_t n = job.samples.size();
+    b.t_s.resize(n);
+    b.rpm.resize(n);
+    b.torque_Nm.resize(n);
+    b.power_W.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto& x = job.samples[i];
+      b.t_s[i] = x.t_s;
+      b.rpm[i] = x.rpm;
+      b.torque_Nm[i] = x.torque_Nm;
+      b.power_W[i] = x.power_W;
+    }
+    double period;
+    {
+      std::lock_guard lk(live_mu);
+      period = period_s;
+    }
+    b.sample_period_s = period;
+    for (std::size_t i = 1; i < n; ++i) {
+      const double dt = b.t_s[i] - b.t_s[i - 1];
+      if (dt > s.pipeline.csv.gap_factor * period)
+        b.gaps.push_back({b.t_s[i - 1], b.t_s[i], std::llround(dt / period) - 1, i});
+    }
+    b.file = "live:" + s.acquire.source + "@" + iso_utc(b.t_s.front());
+    b.content_sha256 = sha256_hex(job.samples.data(), n * sizeof(acquire::Sample));
+    try {
+      const auto analysed = pipeline::analyse_burst(b, s.pipeline.signal, finder);
+      const bool raw = !s.stream.raw && s.pipeline.store.raw_samples;  // the stream already holds them
+      store::BurstRecord rec = pipeline::to_record(b, analysed, job.milling_time_h, raw);
+      const auto res = store->insert_burst(batch_id, rec);
+      bursts_stored.fetch_add(1);
+      rec.rolling.clear();
+      rec.t_s = rec.rpm = rec.torque_Nm = rec.power_W = {};
+      log(6, "bursts: stored burst " + std::to_string(res.burst_id) + " (" + job.trigger + ", " +
+                 std::to_string(n) + " samples, " + std::to_string(b.gaps.size()) + " gaps, power " +
+                 std::to_string(rec.channels[2].mean) + " W)");
+      std::lock_guard lk(live_mu);
+      last_burst_id = res.burst_id;
+      last_burst = std::move(rec);
+    } catch (const std::exception& e) {
+      bursts_failed.fetch_add(1);
+      log(3, std::string("bursts: a burst could not be stored: ") + e.what());
+    }
+  }
+
+  void writer_loop() {
+    signal::PeriodFinder finder;
+    std::vector<store::StreamSample> batch;
+    std::vector<store::StreamGap> g;
+    std::deque<BurstJob> j;
+    bool logged_error = false;
+    auto last_retention = Clock::now();
+    const auto flush = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s.stream.flush_every_s));
+    for (;;) {
+      bool stop = false;
+      {
+        std::unique_lock lk(qmu);
+        qcv.wait_for(lk, flush, [&] { return stopping || !jobs.empty(); });
+        batch.resize(count);
+        for (std::size_t i = 0; i < count; ++i) batch[i] = ring[(head + i) % ring.size()];
+        head = (head + count) % ring.size();
+        count = 0;
+        g.swap(gaps);
+        j.swap(jobs);
+        stop = stopping;
+      }
+      space_cv.notify_all();
+      if (!batch.empty() || !g.empty()) {
+        try {
+          store->append_stream(batch_id, s.stream.raw ? std::span<const store::StreamSample>(batch)
+                                                      : std::span<const store::StreamSample>(),
+                               g);
+          if (s.stream.raw) committed.fetch_add(batch.size());
+          commits.fetch_add(1);
+          if (logged_error) log(5, "writer: writing again");
+          logged_error = false;
+        } catch (const store::StoreError& e) {
+          writer_errors.fetch_add(1);
+          if (!logged_error) log(3, std::string("writer: ") + e.what() + " (samples of failed commits are lost, counted)");
+          logged_error = true;
+        }
+      }
+      batch.clear();
+      g.clear();
+      for (const auto& job : j) process_burst(job, finder);
+      j.clear();
+      if (s.stream.retention_h > 0 && Clock::now() - last_retention > std::chrono::seconds(60)) {
+        last_retention = Clock::now();
+        const double now_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+        try {
+          store->delete_stream_before(batch_id, now_s - s.stream.retention_h * 3600);
+        } catch (const store::StoreError& e) {
+          log(3, std::string("writer: retention: ") + e.what());
+        }
+      }
+      if (stop) {
+        std::lock_guard lk(qmu);
+        if (count == 0 && gaps.empty() && jobs.empty()) break;
+      }
+    }
+  }
+};
+
+Daemon::Daemon(DaemonSettings settings, acquire::Logger log)
+    : impl_(std::make_unique<Impl>(std::move(settings), std::move(log))) {}
+
+Daemon::~Daemon() { stop(); }
+
+void Daemon::start() {
+  Impl& m = *impl_;
+  if (m.running) return;
+  m.acq = std::make_unique<acquire::Acquisition>(m.s.acquire, m, m.log);
+  m.writer = std::thread([&m] { m.writer_loop(); });
+  m.running = true;
+  try {
+    m.acq->start();
+  } catch (...) {
+    stop();
+    throw;
+  }
+  m.init_period(m.acq->stats().period_s);
+}
+
+void Daemon::stop() {
+  Impl& m = *impl_;
+  if (!m.running) return;
+  m.running = false;
+  if (m.acq) m.acq->stop();  // no more samples after this
+  {
+    std::lock_guard lk(m.qmu);
+    m.stopping = true;
+  }
+  m.qcv.notify_all();
+  m.space_cv.notify_all();
+  if (m.writer.joinable()) m.writer.join();
+  m.log(6, "writer: flushed; " + std::to_string(m.committed.load()) + " samples committed, " +
+               std::to_string(m.dropped.load()) + " dropped");
+}
+
+std::vector<std::string> Daemon::reload(const DaemonSettings& n) {
+  Impl& m = *impl_;
+  std::vector<std::string> restart;
+  const DaemonSettings& o = m.s;
+  if (n.acquire.source != o.acquire.source) restart.push_back("source.url");
+  if (n.acquire.period_s != o.acquire.period_s) restart.push_back("source.period_s");
+  if (n.pipeline.store.db != o.pipeline.store.db) restart.push_back("store.db");
+  if (n.pipeline.batch.name != o.pipeline.batch.name) restart.push_back("batch.name");
+  if (n.http != o.http) restart.push_back("http.listen");
+  std::lock_guard lk(m.live_mu);
+  if (n.bursts.every_s != m.bursts.every_s && m.next_burst_end_t && m.last)
+    m.next_burst_end_t = m.last->t_s + n.bursts.every_s;
+  m.bursts = n.bursts;
+  m.dose = n.dose;
+  if (n.pipeline.batch.powder_mass_g) m.powder_mass_g = n.pipeline.batch.powder_mass_g;
+  return restart;
+}
+
+bool Daemon::request_burst() { return !impl_->burst_requested.exchange(true); }
+bool Daemon::source_ended() const { return impl_->ended.load(); }
+const DaemonSettings& Daemon::settings() const { return impl_->s; }
+
+Snapshot Daemon::snapshot() const {
+  const Impl& m = *impl_;
+  Snapshot out;
+  if (m.acq) out.acquire = m.acq->stats();
+  {
+    std::lock_guard lk(m.qmu);
+    out.queue_depth = m.count;
+    out.queue_capacity = m.ring.size();
+  }
+  out.samples_queued = m.queued;
+  out.samples_dropped = m.dropped;
+  out.samples_committed = m.committed;
+  out.commits = m.commits;
+  out.writer_errors = m.writer_errors;
+  out.bursts_stored = m.bursts_stored;
+  out.bursts_dropped = m.bursts_dropped;
+  out.bursts_failed = m.bursts_failed;
+  out.batch = m.s.pipeline.batch.name;
+  out.source = m.s.acquire.source;
+  out.db = m.s.pipeline.store.db;
+  out.uptime_s = std::chrono::duration<double>(Clock::now() - m.started).count();
+  std::lock_guard lk(m.live_mu);
+  out.last_sample = m.last;
+  if (m.rolling && m.rolling->count() > 0 && m.last) {
+    const auto v = m.rolling->value();
+    out.rolling = store::RollingRecord{m.last->t_s, v.rpm_mean, v.rpm_std, v.torque_mean_Nm, v.torque_std_Nm,
+                                       v.power_mean_W, v.power_std_W};
+  }
+  out.energy_Wh = m.energy_J / 3600.0;
+  out.uncovered_s = m.uncovered_s;
+  out.powder_mass_g = m.powder_mass_g;
+  out.reference_Wh_per_g = m.dose.reference_Wh_per_g;
+  if (m.powder_mass_g) {
+    out.dose_Wh_per_g = out.energy_Wh / *m.powder_mass_g;
+    if (m.dose.reference_Wh_per_g) {
+      out.progress = *out.dose_Wh_per_g / *m.dose.reference_Wh_per_g;
+      if (out.rolling && out.rolling->power_mean_W > 0) {
+        const double left_Wh = std::max(0.0, *m.dose.reference_Wh_per_g - *out.dose_Wh_per_g) * *m.powder_mass_g;
+        out.time_left_s = left_Wh * 3600.0 / out.rolling->power_mean_W;
+      }
+    }
+  }
+  out.last_burst_id = m.last_burst_id;
+  out.last_burst = m.last_burst;
+  return out;
+}
+
+std::vector<store::StoredBurst> Daemon::bursts() const {
+  const Impl& m = *impl_;
+  std::lock_guard lk(m.read_mu);
+  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
+  return m.reader->batch_bursts(m.s.pipeline.batch.name);
+}
+
+}  // namespace milltwin::daemon

@@ -1,0 +1,271 @@
+#include "milltwin/daemon/http.hpp"
+
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <chrono>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace milltwin::daemon {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+using nlohmann::json;
+
+namespace {
+
+json opt(const std::optional<double>& v) { return v && std::isfinite(*v) ? json(*v) : json(nullptr); }
+json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json rolling_json(const store::RollingRecord& r) {
+  return {{"t_s", r.t_s},
+          {"rpm_mean", num(r.rpm_mean)},
+          {"rpm_std", num(r.rpm_std)},
+          {"torque_mean_Nm", num(r.torque_mean_Nm)},
+          {"torque_std_Nm", num(r.torque_std_Nm)},
+          {"power_mean_W", num(r.power_mean_W)},
+          {"power_std_W", num(r.power_std_W)}};
+}
+
+json channels_json(const std::vector<store::ChannelRecord>& cs) {
+  json out = json::object();
+  for (const auto& c : cs)
+    out[c.channel] = {{"n", c.n}, {"mean", num(c.mean)}, {"std", num(c.std)}, {"min", num(c.min)},
+                      {"max", num(c.max)}, {"period_s", opt(c.period_s)}};
+  return out;
+}
+
+json law_json(const store::LawRecord& l) {
+  return {{"slope_Nm_per_rpm", num(l.slope_Nm_per_rpm)},
+          {"intercept_Nm", num(l.intercept_Nm)},
+          {"r2", num(l.r2)},
+          {"torque_rpm_corr", num(l.torque_rpm_corr)},
+          {"revolution_period_s", num(l.revolution_period_s)},
+          {"main_period_s", opt(l.main_period_s)},
+          {"period_matches_revolution", l.period_matches_revolution}};
+}
+
+}  // namespace
+
+std::string latest_json(const Snapshot& s) {
+  json j;
+  j["batch"] = s.batch;
+  j["source"] = s.source;
+  j["connected"] = s.acquire.connected;
+  j["last_sample"] = s.last_sample ? json{{"t_s", s.last_sample->t_s},
+                                          {"rpm", s.last_sample->rpm},
+                                          {"torque_Nm", s.last_sample->torque_Nm},
+                                          {"power_W", s.last_sample->power_W}}
+                                   : json(nullptr);
+  j["rolling"] = s.rolling ? rolling_json(*s.rolling) : json(nullptr);
+  if (s.last_burst) {
+    const auto& b = *s.last_burst;
+    j["last_burst"] = {{"burst_id", *s.last_burst_id},
+                       {"source_file", b.source_file},
+                       {"milling_time_h", opt(b.milling_time_h)},
+                       {"t0_s", b.t0_s},
+                       {"duration_s", b.duration_s},
+                       {"samples", b.samples},
+                       {"gaps", b.gaps.size()},
+                       {"missing_samples", b.missing_samples},
+                       {"indicators", channels_json(b.channels)},
+                       {"law", law_json(b.law)}};
+  } else {
+    j["last_burst"] = nullptr;
+  }
+  j["dose"] = {{"energy_Wh", s.energy_Wh},
+               {"powder_mass_g", opt(s.powder_mass_g)},
+               {"dose_Wh_per_g", opt(s.dose_Wh_per_g)},
+               {"reference_Wh_per_g", opt(s.reference_Wh_per_g)},
+               {"progress", opt(s.progress)},
+               {"time_left_s", opt(s.time_left_s)},
+               {"uncovered_s", s.uncovered_s}};
+  j["acquisition"] = {{"rate_Hz", s.acquire.rate_Hz},
+                      {"period_s", s.acquire.period_s},
+                      {"jitter_p50_s", s.acquire.jitter_p50_s},
+                      {"jitter_p99_s", s.acquire.jitter_p99_s},
+                      {"missed_polls", s.acquire.missed_polls},
+                      {"faults", s.acquire.faults},
+                      {"fault_episodes", s.acquire.fault_episodes},
+                      {"reconnects", s.acquire.reconnects}};
+  return j.dump() + "\n";
+}
+
+std::string metrics_text(const Snapshot& s) {
+  std::ostringstream o;
+  o.precision(10);
+  auto metric = [&](const char* name, const char* type, const char* help, double v) {
+    o << "# HELP " << name << ' ' << help << "\n# TYPE " << name << ' ' << type << '\n' << name << ' ' << v << '\n';
+  };
+  const auto& a = s.acquire;
+  metric("milltwin_up", "gauge", "1 while the source is connected", a.connected ? 1 : 0);
+  metric("milltwin_poll_period_seconds", "gauge", "configured poll period", a.period_s);
+  metric("milltwin_poll_rate_hertz", "gauge", "samples per second over the last second", a.rate_Hz);
+  metric("milltwin_poll_jitter_p50_seconds", "gauge", "median lateness of a poll after its slot", a.jitter_p50_s);
+  metric("milltwin_poll_jitter_p99_seconds", "gauge", "99th percentile lateness of a poll", a.jitter_p99_s);
+  metric("milltwin_poll_jitter_max_seconds", "gauge", "largest lateness of a poll", a.jitter_max_s);
+  metric("milltwin_polls_total", "counter", "slots polled", static_cast<double>(a.polls));
+  metric("milltwin_samples_total", "counter", "samples acquired", static_cast<double>(a.samples));
+  metric("milltwin_missed_polls_total", "counter", "slots skipped (late or disconnected)",
+         static_cast<double>(a.missed_polls));
+  metric("milltwin_faults_total", "counter", "failed Modbus operations", static_cast<double>(a.faults));
+  metric("milltwin_fault_episodes_total", "counter", "runs of consecutive faults", static_cast<double>(a.fault_episodes));
+  metric("milltwin_modbus_exceptions_total", "counter", "Modbus exception responses",
+         static_cast<double>(a.modbus_exceptions));
+  metric("milltwin_reconnects_total", "counter", "reconnections after a fault", static_cast<double>(a.reconnects));
+  metric("milltwin_queue_depth", "gauge", "samples waiting for the writer", static_cast<double>(s.queue_depth));
+  metric("milltwin_queue_capacity", "gauge", "writer queue bound", static_cast<double>(s.queue_capacity));
+  metric("milltwin_samples_dropped_total", "counter", "samples dropped because the queue was full",
+         static_cast<double>(s.samples_dropped));
+  metric("milltwin_samples_committed_total", "counter", "stream samples committed to SQLite",
+         static_cast<double>(s.samples_committed));
+  metric("milltwin_commits_total", "counter", "writer transactions", static_cast<double>(s.commits));
+  metric("milltwin_writer_errors_total", "counter", "failed writer transactions", static_cast<double>(s.writer_errors));
+  metric("milltwin_bursts_stored_total", "counter", "bursts analysed and stored", static_cast<double>(s.bursts_stored));
+  metric("milltwin_bursts_dropped_total", "counter", "bursts skipped (writer busy)", static_cast<double>(s.bursts_dropped));
+  metric("milltwin_energy_wh", "counter", "energy integrated from measured power", s.energy_Wh);
+  if (s.dose_Wh_per_g) metric("milltwin_dose_wh_per_g", "gauge", "milling dose delivered so far", *s.dose_Wh_per_g);
+  if (s.progress) metric("milltwin_dose_progress_ratio", "gauge", "dose / reference dose", *s.progress);
+  if (s.time_left_s) metric("milltwin_dose_time_left_seconds", "gauge", "time to the reference dose at the current power", *s.time_left_s);
+  if (s.rolling) {
+    metric("milltwin_rolling_power_mean_watts", "gauge", "trailing-window mean power", s.rolling->power_mean_W);
+    metric("milltwin_rolling_rpm_std", "gauge", "trailing-window speed standard deviation", s.rolling->rpm_std);
+  }
+  return o.str();
+}
+
+HttpResponse handle_request(Daemon& d, const std::string& method, const std::string& target) {
+  const std::string path = target.substr(0, target.find('?'));
+  try {
+    if (path == "/healthz" && method == "GET") {
+      const auto s = d.snapshot();
+      const bool ok = s.acquire.connected || s.acquire.ended;
+      return {ok ? 200 : 503, "text/plain", ok ? "ok\n" : "source not connected\n"};
+    }
+    if (path == "/metrics" && method == "GET") return {200, "text/plain; version=0.0.4", metrics_text(d.snapshot())};
+    if (path == "/api/latest" && method == "GET") return {200, "application/json", latest_json(d.snapshot())};
+    if (path == "/api/bursts" && method == "GET") {
+      json arr = json::array();
+      for (const auto& b : d.bursts())
+        arr.push_back({{"burst_id", b.burst_id},
+                       {"source_file", b.source_file},
+                       {"milling_time_h", opt(b.milling_time_h)},
+                       {"samples", b.samples},
+                       {"gaps", b.gaps},
+                       {"indicators", channels_json(b.channels)},
+                       {"law", law_json(b.law)}});
+      return {200, "application/json", arr.dump() + "\n"};
+    }
+    if (path == "/api/bursts" && method == "POST") {
+      const bool fresh = d.request_burst();
+      return {202, "application/json",
+              json{{"requested", true}, {"already_pending", !fresh}, {"duration_s", d.settings().bursts.duration_s}}
+                      .dump() +
+                  "\n"};
+    }
+    if (path == "/healthz" || path == "/metrics" || path == "/api/latest" || path == "/api/bursts")
+      return {405, "text/plain", "method not allowed\n"};
+    return {404, "text/plain", "not found\n"};
+  } catch (const std::exception& e) {
+    return {500, "text/plain", std::string(e.what()) + "\n"};
+  }
+}
+
+// ---------------------------------------------------------------------------
+
+namespace {
+
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(tcp::socket socket, Daemon& d) : stream_(std::move(socket)), daemon_(d) {}
+  void start() { read(); }
+
+ private:
+  void read() {
+    req_ = {};
+    stream_.expires_after(std::chrono::seconds(10));
+    http::async_read(stream_, buffer_, req_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
+      if (ec) return self->close();
+      self->answer();
+    });
+  }
+  void answer() {
+    const HttpResponse r = handle_request(daemon_, std::string(req_.method_string()), std::string(req_.target()));
+    res_ = {};
+    res_.version(req_.version());
+    res_.result(static_cast<http::status>(r.status));
+    res_.set(http::field::server, "milltwind");
+    res_.set(http::field::content_type, r.content_type);
+    res_.keep_alive(req_.keep_alive());
+    res_.body() = r.body;
+    res_.prepare_payload();
+    stream_.expires_after(std::chrono::seconds(10));
+    http::async_write(stream_, res_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
+      if (ec) return self->close();
+      if (!self->res_.keep_alive()) return self->close();
+      self->read();
+    });
+  }
+  void close() {
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+  }
+
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_;
+  http::request<http::string_body> req_;
+  http::response<http::string_body> res_;
+  Daemon& daemon_;
+};
+
+}  // namespace
+
+struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
+  Impl(asio::io_context& io, Daemon& d) : acceptor(io), daemon(d) {}
+  tcp::acceptor acceptor;
+  Daemon& daemon;
+  void accept() {
+    acceptor.async_accept([self = shared_from_this()](beast::error_code ec, tcp::socket socket) {
+      if (ec == asio::error::operation_aborted || !self->acceptor.is_open()) return;
+      if (!ec) std::make_shared<Session>(std::move(socket), self->daemon)->start();
+      self->accept();
+    });
+  }
+};
+
+HttpServer::HttpServer(asio::io_context& io, const std::string& listen, Daemon& d)
+    : impl_(std::make_shared<Impl>(io, d)) {
+  const auto c = listen.rfind(':');
+  std::string host = listen.substr(0, c), port = listen.substr(c + 1);
+  if (host.size() > 2 && host.front() == '[') host = host.substr(1, host.size() - 2);
+  beast::error_code ec;
+  tcp::resolver resolver(io);
+  const auto results = resolver.resolve(host, port, ec);
+  if (ec || results.empty()) throw std::runtime_error("http: cannot resolve " + listen + ": " + ec.message());
+  const tcp::endpoint ep = results.begin()->endpoint();
+  auto& a = impl_->acceptor;
+  a.open(ep.protocol(), ec);
+  if (!ec) a.set_option(asio::socket_base::reuse_address(true), ec);
+  if (!ec) a.bind(ep, ec);
+  if (!ec) a.listen(asio::socket_base::max_listen_connections, ec);
+  if (ec) throw std::runtime_error("http: cannot listen on " + listen + ": " + ec.message());
+  impl_->accept();
+}
+
+HttpServer::~HttpServer() { close(); }
+
+unsigned short HttpServer::port() const {
+  beast::error_code ec;
+  return impl_->acceptor.local_endpoint(ec).port();
+}
+
+void HttpServer::close() {
+  beast::error_code ec;
+  impl_->acceptor.close(ec);
+}
+
+}  // namespace milltwin::daemon

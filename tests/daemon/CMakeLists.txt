@@ -1,0 +1,2 @@
+milltwin_test(test_daemon SOURCES test_daemon.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
+add_dependencies(test_daemon milltwind milltwin)

@@ -1,0 +1,363 @@
+// milltwind against `milltwin simulate`, both real processes on loopback ports.
+// No timing assertions: waits are bounded polls of observable state.
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "milltwin/daemon/settings.hpp"
+#include "milltwin/pipeline/analyse.hpp"
+#include "milltwin/store/store.hpp"
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+
+namespace {
+
+const std::string kBin = std::string(MILLTWIN_BINARY_DIR) + "/bin/";
+const std::string kCsv = std::string(MILLTWIN_SOURCE_DIR) + "/data/bursts/almgo-400rpm/almgo_400rpm_t1.00h.csv";
+
+int free_port() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+// A child process; killed (SIGKILL) if still running at destruction.
+class Proc {
+ public:
+  Proc(std::vector<std::string> argv, const fs::path& log) {
+    pid_ = fork();
+    if (pid_ == 0) {
+      FILE* f = std::fopen(log.c_str(), "a");
+      dup2(fileno(f), 1);
+      dup2(fileno(f), 2);
+      std::vector<char*> args;
+      for (auto& a : argv) args.push_back(a.data());
+      args.push_back(nullptr);
+      execv(args[0], args.data());
+      _exit(127);
+    }
+  }
+  ~Proc() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+  void signal(int sig) { kill(pid_, sig); }
+  // Exit status (or 128+signal); -1 if still running after `timeout`.
+  int wait(std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      int st = 0;
+      if (waitpid(pid_, &st, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      }
+      std::this_thread::sleep_for(20ms);
+    }
+    return -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+std::string run(const std::string& cmd, int* status = nullptr) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int st = pclose(p);
+  if (status) *status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return out;
+}
+
+bool eventually(const std::function<bool()>& pred, std::chrono::seconds timeout = 20s) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(50ms);
+  }
+  return pred();
+}
+
+double metric(const std::string& text, const std::string& name) {
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind(name + " ", 0) == 0) return std::stod(line.substr(name.size() + 1));
+  return NAN;
+}
+
+std::string read_file(const fs::path& p) {
+  std::ifstream f(p);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+// One scalar from a query (a read-only connection of our own).
+double query(const fs::path& db, const std::string& sql) {
+  sqlite3* h = nullptr;
+  sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr);
+  sqlite3_stmt* st = nullptr;
+  double v = NAN;
+  if (sqlite3_prepare_v2(h, sql.c_str(), -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW)
+    v = sqlite3_column_type(st, 0) == SQLITE_TEXT
+            ? (std::string(reinterpret_cast<const char*>(sqlite3_column_text(st, 0))) == "ok" ? 1.0 : 0.0)
+            : sqlite3_column_double(st, 0);
+  sqlite3_finalize(st);
+  sqlite3_close(h);
+  return v;
+}
+
+class DaemonTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("milltwind-" + std::to_string(getpid()) + "-" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    modbus_port_ = free_port();
+    http_port_ = free_port();
+    db_ = dir_ / "live.db";
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(dir_);
+    else std::fprintf(stderr, "logs kept in %s\n", dir_.c_str());
+  }
+  std::unique_ptr<Proc> simulator() {
+    return std::make_unique<Proc>(std::vector<std::string>{kBin + "milltwin", "simulate", "--modbus-tcp",
+                                                           "127.0.0.1:" + std::to_string(modbus_port_), "--from", kCsv},
+                                  dir_ / "simulate.log");
+  }
+  std::unique_ptr<Proc> daemon(const std::string& extra_toml = "") {
+    std::ofstream(dir_ / "milltwind.toml") << "[batch]\nname = \"live\"\npowder_mass_g = 50\n"
+                                           << "[dose]\nreference_Wh_per_g = 0.5\n"
+                                           << "[source]\nreconnect_max_s = 0.4\n"
+                                           << "[stream]\nflush_every_s = 0.05\n"
+                                           << extra_toml;
+    return std::make_unique<Proc>(
+        std::vector<std::string>{kBin + "milltwind", "--config", (dir_ / "milltwind.toml").string(), "--source",
+                                 "modbus-tcp://127.0.0.1:" + std::to_string(modbus_port_), "--db", db_.string(),
+                                 "--http", "127.0.0.1:" + std::to_string(http_port_)},
+        dir_ / "milltwind.log");
+  }
+  std::string http(const std::string& path, const std::string& method = "GET", int* code = nullptr) {
+    std::string out = run("curl -s -m 5 -X " + method + " -w '\\n%{http_code}' http://127.0.0.1:" +
+                          std::to_string(http_port_) + path);
+    const auto nl = out.rfind('\n');
+    if (code) *code = nl == std::string::npos ? 0 : std::atoi(out.c_str() + nl + 1);
+    return nl == std::string::npos ? out : out.substr(0, nl);
+  }
+  double metric_now(const std::string& name) { return metric(http("/metrics"), name); }
+
+  fs::path dir_, db_;
+  int modbus_port_ = 0, http_port_ = 0;
+};
+
+}  // namespace
+
+// Samples arrive; a live burst's indicators equal replaying the CSV within what
+// timing allows (the simulator's clock and the daemon's are not locked: a poll may
+// see a sample twice or miss one); the HTTP endpoints answer; SIGTERM commits all.
+TEST_F(DaemonTest, LiveBurstMatchesReplayHttpAnswersAndSigtermCommitsEverything) {
+  auto sim = simulator();
+  auto d = daemon("[bursts]\nduration_s = 3\n");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_bursts_stored_total") >= 1; })) << read_file(dir_ / "milltwind.log");
+
+  int code = 0;
+  EXPECT_EQ(http("/healthz", "GET", &code), "ok\n");
+  EXPECT_EQ(code, 200);
+  const std::string metrics = http("/metrics");
+  EXPECT_GT(metric(metrics, "milltwin_samples_total"), 0);
+  EXPECT_EQ(metric(metrics, "milltwin_up"), 1);
+  EXPECT_NE(metrics.find("# TYPE milltwin_poll_jitter_p99_seconds gauge"), std::string::npos);
+  const auto latest = nlohmann::json::parse(http("/api/latest"));
+  EXPECT_TRUE(latest["rolling"].is_object());
+  EXPECT_GT(latest["dose"]["dose_Wh_per_g"].get<double>(), 0);
+  EXPECT_GT(latest["dose"]["time_left_s"].get<double>(), 0);
+  ASSERT_TRUE(latest["last_burst"].is_object());
+  http("/api/bursts", "POST", &code);
+  EXPECT_EQ(code, 202);
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_bursts_stored_total") >= 2; }));
+  const auto list = nlohmann::json::parse(http("/api/bursts"));
+  ASSERT_GE(list.size(), 2u);
+  http("/nowhere", "GET", &code);
+  EXPECT_EQ(code, 404);
+
+  // The replay of the same file, through the same analysis.
+  const auto burst = milltwin::replay::read_csv_burst(kCsv);
+  milltwin::signal::PeriodFinder finder;
+  const auto ref = milltwin::pipeline::analyse_burst(burst, milltwin::pipeline::SignalSettings{}, finder).indicators;
+  const auto& live = latest["last_burst"];
+  const auto& ind = live["indicators"];
+  // Means over 3 s of a stationary 10 s burst: within 1 %; standard deviations within 10 %.
+  EXPECT_NEAR(ind["rpm"]["mean"].get<double>(), ref.rpm.mean, 0.01 * ref.rpm.mean);
+  EXPECT_NEAR(ind["torque_Nm"]["mean"].get<double>(), ref.torque_Nm.mean, 0.01 * ref.torque_Nm.mean);
+  EXPECT_NEAR(ind["power_W"]["mean"].get<double>(), ref.power_W.mean, 0.01 * ref.power_W.mean);
+  EXPECT_NEAR(ind["rpm"]["std"].get<double>(), ref.rpm.std, 0.1 * ref.rpm.std);
+  EXPECT_NEAR(ind["power_W"]["std"].get<double>(), ref.power_W.std, 0.1 * ref.power_W.std);
+  EXPECT_NEAR(live["law"]["slope_Nm_per_rpm"].get<double>(), ref.law.slope_Nm_per_rpm,
+              0.1 * std::abs(ref.law.slope_Nm_per_rpm));
+  EXPECT_TRUE(live["law"]["period_matches_revolution"].get<bool>());
+
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+  const std::string log = read_file(dir_ / "milltwind.log");
+  const auto at = log.find("writer: flushed; ");
+  ASSERT_NE(at, std::string::npos) << log;
+  const long committed = std::stol(log.substr(at + 17));
+  EXPECT_GT(committed, 0);
+  EXPECT_EQ(query(db_, "SELECT count(*) FROM stream_samples"), static_cast<double>(committed));
+  EXPECT_EQ(query(db_, "PRAGMA integrity_check"), 1.0);
+  EXPECT_GE(query(db_, "SELECT count(*) FROM bursts"), static_cast<double>(list.size()));
+}
+
+// The peer killed and restarted mid-run: the daemon counts one fault episode,
+// reconnects, stores the outage as a gap, and samples flow again.
+TEST_F(DaemonTest, SimulatorKilledAndRestartedIsAFaultEpisodeAndAReconnect) {
+  auto sim = simulator();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 200; })) << read_file(dir_ / "milltwind.log");
+  sim.reset();  // SIGKILL
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_up") == 0; }));
+  std::this_thread::sleep_for(500ms);
+  sim = simulator();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_reconnects_total") >= 1 && metric_now("milltwin_up") == 1; }))
+      << read_file(dir_ / "milltwind.log");
+  const double before = metric_now("milltwin_samples_total");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > before + 100; }));
+  const std::string m = http("/metrics");
+  EXPECT_GE(metric(m, "milltwin_fault_episodes_total"), 1);
+  EXPECT_GE(metric(m, "milltwin_faults_total"), 1);
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+  EXPECT_GE(query(db_, "SELECT count(*) FROM stream_gaps WHERE reason = 'fault'"), 1);
+  const std::string log = read_file(dir_ / "milltwind.log");
+  EXPECT_NE(log.find("acquire: fault:"), std::string::npos) << log;
+  EXPECT_NE(log.find("acquire: recovered"), std::string::npos) << log;
+}
+
+// kill -9 of the daemon while it writes: the database is intact and holds every
+// sample the daemon had reported committed.
+TEST_F(DaemonTest, Kill9LeavesAnIntactDatabaseWithEveryCommittedSample) {
+  auto sim = simulator();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_committed_total") > 1000; }))
+      << read_file(dir_ / "milltwind.log");
+  const double committed = metric_now("milltwin_samples_committed_total");
+  d->signal(SIGKILL);
+  EXPECT_EQ(d->wait(10s), 128 + SIGKILL);
+  EXPECT_EQ(query(db_, "PRAGMA integrity_check"), 1.0);
+  EXPECT_GE(query(db_, "SELECT count(*) FROM stream_samples"), committed);
+}
+
+// Wire compatibility with a client nobody here wrote: mbpoll (Debian) reads the
+// simulator's default map (float32, big-endian words, holding registers 0..5).
+TEST_F(DaemonTest, MbpollReadsTheSimulator) {
+  if (!fs::exists("/usr/bin/mbpoll")) GTEST_SKIP() << "mbpoll is not installed (apt-get install mbpoll)";
+  auto sim = simulator();
+  std::string out;
+  ASSERT_TRUE(eventually([&] {
+    int st = 0;
+    out = run("/usr/bin/mbpoll -m tcp -p " + std::to_string(modbus_port_) +
+                  " -0 -r 0 -c 3 -t 4:float -B -1 -o 1 127.0.0.1 2>&1",
+              &st);
+    return st == 0 && out.find("[4]:") != std::string::npos;
+  }, 10s)) << out;
+  auto value = [&](const std::string& tag) { return std::stod(out.substr(out.find(tag) + tag.size())); };
+  EXPECT_NEAR(value("[0]:"), 400, 20);   // rpm
+  EXPECT_NEAR(value("[2]:"), 3.8, 2.5);  // torque, N·m
+  EXPECT_NEAR(value("[4]:"), 160, 110);  // power, W
+}
+
+TEST_F(DaemonTest, CheckConfigNamesEveryBadKey) {
+  std::ofstream(dir_ / "bad.toml") << "[source]\nperiod_s = -1\nurl = \"http://x\"\n"
+                                   << "[registers.rpm]\ntype = \"float64\"\n"
+                                   << "[signal]\nrolling_window = 2\n"
+                                   << "[bursts]\nevery_hours = 1\n";
+  int st = 0;
+  const std::string out =
+      run(kBin + "milltwind --check-config --config " + (dir_ / "bad.toml").string() + " 2>&1", &st);
+  EXPECT_EQ(st, 1);
+  const std::string f = (dir_ / "bad.toml").string();
+  for (const std::string& want : {f + ":2: key 'source.period_s' must be > 0", f + ":5: key 'registers.rpm.type'",
+                                 f + ":7: unknown key 'signal.rolling_window'", f + ":9: unknown key 'bursts.every_hours'",
+                                 std::string("source.url (--source): http://x: unknown source")})
+    EXPECT_NE(out.find(want), std::string::npos) << want << "\n" << out;
+  std::ofstream(dir_ / "good.toml") << "[registers.torque_Nm]\naddress = 10\ntype = \"int16\"\nscale = 0.01\n";
+  run(kBin + "milltwind --check-config --config " + (dir_ / "good.toml").string() + " 2>&1", &st);
+  EXPECT_EQ(st, 0);
+}
+
+TEST(DaemonSettings, RegisterKeysAndOverrides) {
+  const auto dir = fs::temp_directory_path() / ("milltwind-settings-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "c.toml") << "[registers.power_W]\naddress = 20\nfunction = \"input\"\ntype = \"uint32\"\n"
+                                   "word_order = \"CDAB\"\nscale = 0.1\noffset = -5\n[bursts]\nevery_min = 60\n";
+  std::vector<std::string> errors;
+  const auto s = milltwin::daemon::load_daemon_settings((dir / "c.toml").string(), {}, errors);
+  EXPECT_TRUE(errors.empty());
+  const auto& p = s.acquire.registers.power_W;
+  EXPECT_EQ(p.address, 20);
+  EXPECT_EQ(p.function, milltwin::acquire::Function::input);
+  EXPECT_EQ(p.type, milltwin::acquire::ValueType::uint32);
+  EXPECT_EQ(p.order, milltwin::acquire::WordOrder::CDAB);
+  EXPECT_DOUBLE_EQ(p.scale, 0.1);
+  EXPECT_DOUBLE_EQ(p.offset, -5);
+  EXPECT_DOUBLE_EQ(s.bursts.every_s, 3600);
+  fs::remove_all(dir);
+}
+
+// Schema v2: the stream tables.
+TEST(StoreStream, AppendSkipsDuplicatesCountsWindowsAndRetention) {
+  using namespace milltwin::store;
+  const auto dir = fs::temp_directory_path() / ("milltwind-store-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string db = (dir / "s.db").string();
+  Store s(db);
+  EXPECT_EQ(s.schema_version(), 2);
+  const auto b = s.ensure_batch({"live", {}, {}, {}, {}});
+  std::vector<StreamSample> x;
+  for (int i = 0; i < 10; ++i) x.push_back({1000.0 + i * 0.001, 400.0 + i, 3.5, 150.0});
+  const StreamGap g{1000.009, 1000.012, 2, "missed"};
+  EXPECT_EQ(s.append_stream(b, x, std::span<const StreamGap>(&g, 1)), 10);
+  EXPECT_EQ(s.append_stream(b, std::span<const StreamSample>(x).subspan(5), {}), 0);  // already stored
+  auto c = s.stream_counts(b);
+  EXPECT_EQ(c.samples, 10);
+  EXPECT_EQ(c.gaps, 1);
+  EXPECT_EQ(c.missing_samples, 2);
+  EXPECT_DOUBLE_EQ(*c.first_t_s, 1000.0);
+  const auto w = s.stream_window(b, 1000.0025, 1000.0065);
+  ASSERT_EQ(w.size(), 4u);
+  EXPECT_DOUBLE_EQ(w[0].rpm, 403.0);
+  EXPECT_EQ(s.delete_stream_before(b, 1000.005), 5);
+  EXPECT_EQ(s.stream_counts(b).samples, 5);
+  Store again(db);  // reopening keeps the stream
+  EXPECT_EQ(again.schema_version(), 2);
+  EXPECT_EQ(again.stream_counts(b).samples, 5);
+  fs::remove_all(dir);
+}
