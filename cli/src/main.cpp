@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "dem_cmd.hpp"
+#include "scaleup_cmd.hpp"
 #include "simulate_cmd.hpp"
 
 using namespace milltwin;
@@ -67,6 +68,7 @@ int main(int argc, char** argv) {
 
   cli::add_simulate_command(app);
   cli::add_dem_commands(app);
+  cli::add_scaleup_command(app);
 
   try {
     app.parse(argc, argv);
@@ -112,5 +114,6 @@ int main(int argc, char** argv) {
   }
   if (auto rc = cli::run_simulate_if_parsed()) return *rc;
   if (auto rc = cli::run_dem_commands_if_parsed()) return *rc;
+  if (auto rc = cli::run_scaleup_if_parsed()) return *rc;
   return cli::kExitUsage;
 }
