@@ -294,6 +294,100 @@ TEST_F(DaemonTest, MbpollReadsTheSimulator) {
   EXPECT_NEAR(value("[4]:"), 160, 110);  // power, W
 }
 
+// Peers nobody here wrote: Debian's pymodbus serving the default map, answering
+// normally, late, or with exception responses (tests/daemon/pymodbus_peer.py).
+class PymodbusPeerTest : public DaemonTest {
+ protected:
+  void SetUp() override {
+    DaemonTest::SetUp();
+    if (std::system("/usr/bin/python3 -c 'import pymodbus.server' >/dev/null 2>&1") != 0)
+      GTEST_SKIP() << "python3-pymodbus is not installed (scripts/deps.sh installs it)";
+  }
+  // Starts the peer and waits until it accepts connections, so the daemon's
+  // first connect is not a fault of the test's making.
+  std::unique_ptr<Proc> peer(const std::string& mode) {
+    auto p = std::make_unique<Proc>(
+        std::vector<std::string>{"/usr/bin/python3", std::string(MILLTWIN_SOURCE_DIR) + "/tests/daemon/pymodbus_peer.py",
+                                 std::to_string(modbus_port_), mode},
+        dir_ / "peer.log");
+    const bool listening = eventually([&] {
+      const int fd = socket(AF_INET, SOCK_STREAM, 0);
+      sockaddr_in a{};
+      a.sin_family = AF_INET;
+      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+      a.sin_port = htons(static_cast<std::uint16_t>(modbus_port_));
+      const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+      close(fd);
+      return ok;
+    }, 20s);
+    EXPECT_TRUE(listening) << read_file(dir_ / "peer.log");
+    return p;
+  }
+  nlohmann::json latest() {
+    try {
+      return nlohmann::json::parse(http("/api/latest"));
+    } catch (const std::exception&) {
+      return {};
+    }
+  }
+};
+
+TEST_F(PymodbusPeerTest, DaemonReadsThePeersRegisters) {
+  auto p = peer("normal");
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 200; })) << read_file(dir_ / "milltwind.log");
+  const auto j = latest();
+  ASSERT_TRUE(j.contains("last_sample")) << j.dump();
+  // float32 values decode exactly: 400, 4 and 167.5 are representable.
+  EXPECT_EQ(j["last_sample"]["rpm"].get<double>(), 400.0);
+  EXPECT_EQ(j["last_sample"]["torque_Nm"].get<double>(), 4.0);
+  EXPECT_EQ(j["last_sample"]["power_W"].get<double>(), 167.5);
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+  EXPECT_GT(query(db_, "SELECT count(*) FROM stream_samples WHERE rpm = 400 AND torque_Nm = 4"), 200);
+}
+
+TEST_F(PymodbusPeerTest, SlowPeerGivesMissedPollsAndGapsNotFaultsOrInventedSamples) {
+  auto p = peer("slow");  // 50 ms per answer: within the 200 ms timeout, far beyond the 1 ms period
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 20; })) << read_file(dir_ / "milltwind.log");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_missed_polls_total") > 500; }));
+  EXPECT_EQ(metric_now("milltwin_faults_total"), 0);
+  EXPECT_EQ(metric_now("milltwin_up"), 1);
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+  // Each stored sample is one answer; what the slow answers could not give is a gap.
+  const double samples = query(db_, "SELECT count(*) FROM stream_samples");
+  const double missing = query(db_, "SELECT sum(missing_samples) FROM stream_gaps WHERE reason = 'missed'");
+  EXPECT_GT(samples, 20);
+  EXPECT_GT(missing, 10 * samples);
+}
+
+TEST_F(PymodbusPeerTest, AnswersPastTheTimeoutAreFaultsAndTheDaemonKeepsGoing) {
+  auto p = peer("timeout");  // 500 ms per answer; the daemon gives up after 200 ms
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_faults_total") >= 3; })) << read_file(dir_ / "milltwind.log");
+  EXPECT_GE(metric_now("milltwin_reconnects_total") + metric_now("milltwin_fault_episodes_total"), 1);
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);  // still alive and answering signals
+  EXPECT_EQ(query(db_, "PRAGMA integrity_check"), 1.0);
+}
+
+TEST_F(PymodbusPeerTest, ExceptionResponsesAreCountedAndLoggedOncePerEpisode) {
+  auto p = peer("exception");
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_modbus_exceptions_total") >= 3; }))
+      << read_file(dir_ / "milltwind.log");
+  EXPECT_EQ(metric_now("milltwin_samples_total"), 0);  // no answer, no sample
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+  const std::string log = read_file(dir_ / "milltwind.log");
+  std::size_t faults = 0;
+  for (auto pos = log.find("acquire: fault:"); pos != std::string::npos; pos = log.find("acquire: fault:", pos + 1)) ++faults;
+  EXPECT_EQ(faults, 1u) << log;
+  EXPECT_EQ(query(db_, "SELECT count(*) FROM stream_samples"), 0);
+}
+
 TEST_F(DaemonTest, CheckConfigNamesEveryBadKey) {
   std::ofstream(dir_ / "bad.toml") << "[source]\nperiod_s = -1\nurl = \"http://x\"\n"
                                    << "[registers.rpm]\ntype = \"float64\"\n"
