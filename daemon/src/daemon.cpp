@@ -90,6 +90,8 @@ struct Daemon::Impl final : acquire::SampleSink {
   std::int64_t dropped_in_episode = 0;
   double last_queued_t = 0;
   std::atomic<std::uint64_t> queued{0}, dropped{0}, committed{0}, commits{0}, writer_errors{0};
+  // Sample-to-stored-row latency of the last commit: its oldest and its newest sample.
+  std::atomic<double> commit_latency_oldest_s{0}, commit_latency_newest_s{0};
   std::atomic<std::uint64_t> bursts_stored{0}, bursts_dropped{0}, bursts_failed{0};
   std::atomic<bool> ended{false};
   static constexpr std::size_t kMaxPendingGaps = 100000;
@@ -277,6 +279,12 @@ struct Daemon::Impl final : acquire::SampleSink {
                                g);
           if (s.stream.raw) committed.fetch_add(batch.size());
           commits.fetch_add(1);
+          if (!batch.empty()) {
+            const double now_s =
+                std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+            commit_latency_oldest_s.store(now_s - batch.front().t_s);
+            commit_latency_newest_s.store(now_s - batch.back().t_s);
+          }
           if (logged_error) log(5, "writer: writing again");
           logged_error = false;
         } catch (const store::StoreError& e) {
@@ -377,6 +385,8 @@ Snapshot Daemon::snapshot() const {
   out.samples_dropped = m.dropped;
   out.samples_committed = m.committed;
   out.commits = m.commits;
+  out.commit_latency_oldest_s = m.commit_latency_oldest_s;
+  out.commit_latency_newest_s = m.commit_latency_newest_s;
   out.writer_errors = m.writer_errors;
   out.bursts_stored = m.bursts_stored;
   out.bursts_dropped = m.bursts_dropped;

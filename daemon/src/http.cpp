@@ -124,6 +124,10 @@ std::string metrics_text(const Snapshot& s) {
   metric("milltwin_samples_committed_total", "counter", "stream samples committed to SQLite",
          static_cast<double>(s.samples_committed));
   metric("milltwin_commits_total", "counter", "writer transactions", static_cast<double>(s.commits));
+  metric("milltwin_commit_latency_oldest_seconds", "gauge",
+         "last commit: time from its oldest sample to the committed row", s.commit_latency_oldest_s);
+  metric("milltwin_commit_latency_newest_seconds", "gauge",
+         "last commit: time from its newest sample to the committed row", s.commit_latency_newest_s);
   metric("milltwin_writer_errors_total", "counter", "failed writer transactions", static_cast<double>(s.writer_errors));
   metric("milltwin_bursts_stored_total", "counter", "bursts analysed and stored", static_cast<double>(s.bursts_stored));
   metric("milltwin_bursts_dropped_total", "counter", "bursts skipped (writer busy)", static_cast<double>(s.bursts_dropped));

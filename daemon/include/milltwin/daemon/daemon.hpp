@@ -23,6 +23,7 @@ struct Snapshot {
   std::size_t queue_depth = 0, queue_capacity = 0;
   std::uint64_t samples_queued = 0, samples_dropped = 0, samples_committed = 0, commits = 0;
   std::uint64_t writer_errors = 0;
+  double commit_latency_oldest_s = 0, commit_latency_newest_s = 0;  // sample time to committed row, last commit
   std::uint64_t bursts_stored = 0, bursts_dropped = 0, bursts_failed = 0;
   // live
   std::optional<acquire::Sample> last_sample;
