@@ -250,6 +250,22 @@ struct Daemon::Impl final : acquire::SampleSink {
     }
   }
 
+  // A failed commit's rows wait for the next flush; beyond one queue's worth the
+  // oldest go (counted as dropped, stored as a "write_failed" gap once writing works).
+  std::vector<store::StreamSample> retry;
+  std::vector<store::StreamGap> retry_gaps;
+  void keep_for_retry(std::vector<store::StreamSample>& batch, std::vector<store::StreamGap>& g) {
+    const std::size_t cap = ring.size();
+    if (batch.size() > cap) {
+      const std::size_t drop = batch.size() - cap;
+      g.push_back({batch.front().t_s, batch[drop].t_s, static_cast<std::int64_t>(drop), "write_failed"});
+      batch.erase(batch.begin(), batch.begin() + static_cast<std::ptrdiff_t>(drop));
+      dropped.fetch_add(drop);
+    }
+    retry.swap(batch);
+    retry_gaps.swap(g);
+  }
+
   void writer_loop() {
     signal::PeriodFinder finder;
     std::vector<store::StreamSample> batch;
@@ -272,6 +288,13 @@ struct Daemon::Impl final : acquire::SampleSink {
         stop = stopping;
       }
       space_cv.notify_all();
+      // Samples of a failed commit (disk full, I/O error) are retried first.
+      if (!retry.empty() || !retry_gaps.empty()) {
+        batch.insert(batch.begin(), retry.begin(), retry.end());
+        g.insert(g.begin(), retry_gaps.begin(), retry_gaps.end());
+        retry.clear();
+        retry_gaps.clear();
+      }
       if (!batch.empty() || !g.empty()) {
         try {
           store->append_stream(batch_id, s.stream.raw ? std::span<const store::StreamSample>(batch)
@@ -289,8 +312,9 @@ struct Daemon::Impl final : acquire::SampleSink {
           logged_error = false;
         } catch (const store::StoreError& e) {
           writer_errors.fetch_add(1);
-          if (!logged_error) log(3, std::string("writer: ") + e.what() + " (samples of failed commits are lost, counted)");
+          if (!logged_error) log(3, std::string("writer: ") + e.what() + " (kept in memory and retried at each flush)");
           logged_error = true;
+          keep_for_retry(batch, g);
         }
       }
       batch.clear();

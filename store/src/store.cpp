@@ -170,7 +170,7 @@ CREATE TABLE stream_gaps (
   t_start_s       REAL    NOT NULL,
   t_end_s         REAL    NOT NULL,
   missing_samples INTEGER NOT NULL,
-  reason          TEXT    NOT NULL CHECK (reason IN ('missed', 'fault', 'queue_full'))
+  reason          TEXT    NOT NULL CHECK (reason IN ('missed', 'fault', 'queue_full', 'write_failed'))
 );
 CREATE INDEX stream_gaps_by_batch_time ON stream_gaps (batch_id, t_start_s);
 )sql",

@@ -275,6 +275,45 @@ TEST_F(DaemonTest, Kill9LeavesAnIntactDatabaseWithEveryCommittedSample) {
   EXPECT_GE(query(db_, "SELECT count(*) FROM stream_samples"), committed);
 }
 
+// Disk full: the database on a small tmpfs that fills up. Failed commits are kept
+// and retried; once space returns everything acquired meanwhile is stored.
+TEST_F(DaemonTest, DiskFullKeepsSamplesAndWritesThemWhenSpaceReturns) {
+  const fs::path mnt = dir_ / "small";
+  fs::create_directories(mnt);
+  if (std::system(("mount -t tmpfs -o size=3m tmpfs " + mnt.string() + " 2>/dev/null").c_str()) != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs here (needs root)";
+  struct Unmount {
+    fs::path p;
+    ~Unmount() { std::system(("umount -l " + p.string()).c_str()); }
+  } unmount{mnt};
+  // Leave ~300 kB: a few seconds of samples at 47 B each.
+  std::system(("dd if=/dev/zero of=" + (mnt / "filler").string() + " bs=100k count=27 2>/dev/null").c_str());
+  db_ = mnt / "live.db";
+  auto sim = simulator();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_writer_errors_total") >= 1; }, 60s))
+      << read_file(dir_ / "milltwind.log");
+  fs::remove(mnt / "filler");  // space returns
+  const double errors = metric_now("milltwin_writer_errors_total");
+  ASSERT_TRUE(eventually([&] {
+    return metric_now("milltwin_commits_total") > 0 && metric_now("milltwin_queue_depth") < 500 &&
+           metric_now("milltwin_writer_errors_total") == errors;
+  }, 30s));
+  sim.reset();
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+  const std::string log = read_file(dir_ / "milltwind.log");
+  EXPECT_NE(log.find("retried at each flush"), std::string::npos) << log;
+  EXPECT_NE(log.find("writer: writing again"), std::string::npos) << log;
+  const auto committed_line = log.substr(log.find("writer: flushed; "));
+  const double committed = std::stod(committed_line.substr(std::string("writer: flushed; ").size()));
+  EXPECT_EQ(query(db_, "PRAGMA integrity_check"), 1.0);
+  EXPECT_EQ(query(db_, "SELECT count(*) FROM stream_samples"), committed);
+  // Nothing was lost to the failed commits: no write_failed gap, no drops.
+  EXPECT_EQ(query(db_, "SELECT count(*) FROM stream_gaps WHERE reason = 'write_failed'"), 0);
+  EXPECT_NE(log.find(" 0 dropped"), std::string::npos) << log;
+}
+
 // Wire compatibility with a client nobody here wrote: mbpoll (Debian) reads the
 // simulator's default map (float32, big-endian words, holding registers 0..5).
 TEST_F(DaemonTest, MbpollReadsTheSimulator) {

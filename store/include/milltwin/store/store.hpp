@@ -38,7 +38,9 @@ struct StreamGap {
   double t_start_s = 0;  // last sample before the gap
   double t_end_s = 0;    // first sample after it
   std::int64_t missing_samples = 0;
-  std::string reason;  // "missed" (late polls), "fault" (peer/link), "queue_full" (dropped before the disk)
+  // "missed" (late polls), "fault" (peer/link), "queue_full" (dropped before the disk),
+  // "write_failed" (kept through failed commits until more than a queue's worth waited)
+  std::string reason;
 };
 
 struct StreamCounts {
