@@ -1,6 +1,17 @@
 // `milltwin dem verify`: the engine's verification cases (milltwin::dem::run_verification),
 // the same ones the test suite runs, as a self-check after installing.
+// `milltwin dem run` and `milltwin dem compare`: the mill twins (milltwin::twin), thin.
 #include "dem_cmd.hpp"
+
+#include <unistd.h>
+
+#include <cinttypes>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+
+#include "milltwin/twin/twin.hpp"
+#include "term.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -20,7 +31,17 @@ using json = nlohmann::ordered_json;
 struct DemArgs {
   CLI::App* dem = nullptr;
   CLI::App* verify = nullptr;
+  CLI::App* run = nullptr;
+  CLI::App* compare = nullptr;
   bool json_out = false;
+  // run / compare
+  std::string config, burst;
+  std::vector<std::string> sets;
+  double duration_s = 0;
+  int threads = 0;
+  std::string out_dir, restart;
+  bool no_restart = false;
+  double burst_start_s = 0;
 };
 DemArgs& args() {
   static DemArgs a;
@@ -62,6 +83,202 @@ int run_verify(bool as_json) {
   return failed == 0 ? 0 : 1;
 }
 
+json mean_std(const twin::MeanStd& m) { return {{"mean", number(m.mean)}, {"std", number(m.std)}}; }
+
+json run_json(const twin::RunResult& r) {
+  json w = json::array();
+  for (const auto& x : r.windows)
+    w.push_back({{"t0_s", x.t0_s},
+                 {"t1_s", x.t1_s},
+                 {"dissipated_W", number(x.dissipated_W)},
+                 {"screened_W", number(x.screened_W)},
+                 {"drive_power_W", number(x.drive_power_W)}});
+  const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
+  return {{"config", r.config},
+          {"source", r.source},
+          {"balls", r.balls},
+          {"ball_load_kg", r.ball_load_kg},
+          {"length_scale", r.length_scale},
+          {"powder_mass_g", r.powder_mass_g},
+          {"settled_reused", r.settled_reused},
+          {"settle_time_s", r.settle_time_s},
+          {"sim_time_s", r.sim_time_s},
+          {"wall_s", r.wall_s},
+          {"steps", r.steps},
+          {"windows", w},
+          {"dissipated_W", mean_std(r.dissipated_W)},
+          {"screened_W", mean_std(r.screened_W)},
+          {"drive_power_W", mean_std(r.drive_power_W)},
+          {"dissipated_W_per_g", g > 0 ? number(r.dissipated_W.mean / g) : json(nullptr)},
+          {"screened_W_per_g", g > 0 ? number(r.screened_W.mean / g) : json(nullptr)},
+          {"dissipated_1ms_std_W", number(r.dissipated_1ms_std_W)},
+          {"impeller",
+           {{"rpm_mean", number(r.rpm_mean)},
+            {"rpm_std", number(r.rpm_std)},
+            {"rpm_min", number(r.rpm_min)},
+            {"rpm_max", number(r.rpm_max)},
+            {"torque_mean_Nm", number(r.torque_mean_Nm)},
+            {"torque_std_Nm", number(r.torque_std_Nm)},
+            {"torque_min_Nm", number(r.torque_min_Nm)},
+            {"torque_max_Nm", number(r.torque_max_Nm)}}},
+          {"energy",
+           {{"work_in_J", number(r.work_in_J)},
+            {"kinetic_change_J", number(r.kinetic_change_J)},
+            {"potential_change_J", number(r.potential_change_J)},
+            {"elastic_change_J", number(r.elastic_change_J)},
+            {"dissipated_J", number(r.dissipated_J)}}},
+          {"events",
+           {{"count", r.events},
+            {"above_threshold", r.events_above_threshold},
+            {"dissipated_above_threshold_fraction", number(r.dissipated_above_threshold_fraction)}}},
+          {"state_hash", [&] {
+             char b[32];
+             std::snprintf(b, sizeof b, "%016" PRIx64, r.state_hash);
+             return std::string(b);
+           }()},
+          {"files", r.files}};
+}
+
+std::string default_restart(const twin::MillConfig& c) {
+  std::filesystem::path base;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) base = x;
+  else if (const char* h = std::getenv("HOME"); h && *h) base = std::filesystem::path(h) / ".cache";
+  else base = std::filesystem::temp_directory_path();
+  char b[64];
+  std::snprintf(b, sizeof b, "settled-%016" PRIx64 ".txt", c.settle_fingerprint());
+  return (base / "milltwin" / b).string();
+}
+
+// Fills the run options shared by run and compare; returns false (message printed) on error.
+bool run_options(const DemArgs& a, const twin::MillConfig& c, twin::RunOptions& o, std::unique_ptr<Progress>& bar) {
+  o.threads = a.threads;
+  if (a.duration_s < 0) {
+    std::fprintf(stderr, "error: --duration must be > 0\n");
+    return false;
+  }
+  if (a.duration_s > 0) o.measuring_s = a.duration_s;
+  o.restart_path = a.no_restart ? std::string() : (a.restart.empty() ? default_restart(c) : a.restart);
+  o.out_dir = a.out_dir;
+  const double total = c.spinup_s + (a.duration_s > 0 ? a.duration_s : c.windows * c.window_s);
+  bar = std::make_unique<Progress>("twin", static_cast<std::size_t>(std::llround(total * 1000)), isatty(2) != 0);
+  Progress* p = bar.get();
+  o.progress = [p](double t, double tot) {
+    char d[64];
+    std::snprintf(d, sizeof d, "sim %.3f/%.3f s", t, tot);
+    p->update(static_cast<std::size_t>(std::llround(t * 1000)), d);
+  };
+  return true;
+}
+
+int run_twin(const DemArgs& a) {
+  auto cfg = twin::load_config(a.config, a.sets);
+  if (!cfg) {
+    std::fprintf(stderr, "%s\n", cfg.error().c_str());
+    return 1;
+  }
+  twin::RunOptions o;
+  std::unique_ptr<Progress> bar;
+  if (!run_options(a, *cfg, o, bar)) return 1;
+  if (!a.json_out) std::fprintf(stderr, "%s: %d balls, settling%s\n", cfg->name.c_str(), cfg->ball_count(),
+                                o.restart_path.empty() ? "" : (" (restart file " + o.restart_path + ")").c_str());
+  auto r = twin::run(*cfg, o);
+  bar->finish();
+  if (!r) {
+    std::fprintf(stderr, "%s\n", r.error().c_str());
+    return 1;
+  }
+  if (!a.out_dir.empty()) {
+    auto f = twin::write_outputs(*r, a.out_dir);
+    if (!f) {
+      std::fprintf(stderr, "%s\n", f.error().c_str());
+      return 1;
+    }
+    r->files.insert(r->files.end(), f->begin(), f->end());
+  }
+  if (a.json_out) {
+    std::printf("%s\n", run_json(*r).dump(2).c_str());
+    return 0;
+  }
+  std::printf("%s  (%s)\n", r->config.c_str(), r->source.c_str());
+  std::printf("balls %d, settling %s (%.3f s), driven %.3f s in %.1f s wall, %" PRId64 " steps\n", r->balls,
+              r->settled_reused ? "reused" : "done", r->settle_time_s, r->sim_time_s, r->wall_s, r->steps);
+  std::printf("%10s %10s %14s %12s %14s\n", "t0_s", "t1_s", "dissipated_W", "screened_W", "drive_power_W");
+  for (const auto& w : r->windows)
+    std::printf("%10.3f %10.3f %14.4g %12.4g %14.4g\n", w.t0_s, w.t1_s, w.dissipated_W, w.screened_W, w.drive_power_W);
+  std::printf("dissipated %.4g ± %.4g W, screened %.4g ± %.4g W, drive %.4g ± %.4g W\n", r->dissipated_W.mean,
+              r->dissipated_W.std, r->screened_W.mean, r->screened_W.std, r->drive_power_W.mean, r->drive_power_W.std);
+  if (r->powder_mass_g > 0)
+    std::printf("per gram of powder (%.4g g): dissipated %.4g W/g, screened %.4g W/g\n", r->powder_mass_g,
+                r->dissipated_W.mean / r->powder_mass_g, r->screened_W.mean / r->powder_mass_g);
+  std::printf("impeller %.2f ± %.2f rpm, torque %.4g ± %.4g N m\n", r->rpm_mean, r->rpm_std, r->torque_mean_Nm,
+              r->torque_std_Nm);
+  std::printf("events %" PRId64 ", above threshold %" PRId64 " (%.2f %% of their dissipated energy)\n", r->events,
+              r->events_above_threshold, 100 * r->dissipated_above_threshold_fraction);
+  for (const auto& f : r->files) std::printf("wrote %s\n", f.c_str());
+  return 0;
+}
+
+int run_compare(const DemArgs& a) {
+  auto cfg = twin::load_config(a.config, a.sets);
+  if (!cfg) {
+    std::fprintf(stderr, "%s\n", cfg.error().c_str());
+    return 1;
+  }
+  twin::CompareOptions co;
+  std::unique_ptr<Progress> bar;
+  if (!run_options(a, *cfg, co.run, bar)) return 1;
+  co.burst_start_s = a.burst_start_s;
+  auto r = twin::compare(a.burst, *cfg, co);
+  bar->finish();
+  if (!r) {
+    std::fprintf(stderr, "%s\n", r.error().c_str());
+    return 1;
+  }
+  if (!a.out_dir.empty()) {
+    auto f = twin::write_outputs(r->twin, a.out_dir);
+    if (!f) {
+      std::fprintf(stderr, "%s\n", f.error().c_str());
+      return 1;
+    }
+    r->twin.files.insert(r->twin.files.end(), f->begin(), f->end());
+  }
+  const double k = 60.0 / (2.0 * 3.14159265358979323846);
+  if (a.json_out) {
+    json out = {{"burst", r->burst},
+                {"config", r->twin.config},
+                {"fit", {{"slope_Nm_per_rpm", number(r->fitted_slope_Nm_per_rpm)},
+                         {"intercept_Nm", number(r->fitted_intercept_Nm)},
+                         {"r2", number(r->fitted_r2)}}},
+                {"torque_law", {{"saturation_torque_Nm", r->law.saturation_torque_Nm},
+                                {"speed_bound_rpm", r->law.speed_bound_rad_s * k},
+                                {"intercept_Nm", r->law.intercept_Nm},
+                                {"slope_Nm_per_rpm", r->law.slope_Nm_s_per_rad / k}}},
+                {"window_s", r->window_s},
+                {"measured", {{"samples", r->measured_samples},
+                              {"power_W", mean_std(r->measured_power_W)},
+                              {"rpm", {{"min", r->measured_rpm.min}, {"max", r->measured_rpm.max}}},
+                              {"torque_Nm", {{"min", r->measured_torque_Nm.min}, {"max", r->measured_torque_Nm.max}}}}},
+                {"twin", {{"power_W", mean_std(r->twin_power_W)},
+                          {"rpm", {{"min", number(r->twin_rpm.min)}, {"max", number(r->twin_rpm.max)}}},
+                          {"torque_Nm", {{"min", number(r->twin_torque_Nm.min)}, {"max", number(r->twin_torque_Nm.max)}}}}},
+                {"ratio", number(r->ratio)},
+                {"run", run_json(r->twin)}};
+    std::printf("%s\n", out.dump(2).c_str());
+    return 0;
+  }
+  std::printf("burst %s: fitted T = %.4g * rpm + %.4g N m (R^2 %.3f)\n", r->burst.c_str(), r->fitted_slope_Nm_per_rpm,
+              r->fitted_intercept_Nm, r->fitted_r2);
+  std::printf("window %.3f s (%d measured samples; the twin at 1 ms)\n", r->window_s, r->measured_samples);
+  std::printf("%-10s %12s %12s %20s %22s\n", "", "power_W", "std_W", "rpm range", "torque range N m");
+  std::printf("%-10s %12.4g %12.4g %9.2f..%-9.2f %10.4g..%-10.4g\n", "measured", r->measured_power_W.mean,
+              r->measured_power_W.std, r->measured_rpm.min, r->measured_rpm.max, r->measured_torque_Nm.min,
+              r->measured_torque_Nm.max);
+  std::printf("%-10s %12.4g %12.4g %9.2f..%-9.2f %10.4g..%-10.4g\n", "twin", r->twin_power_W.mean, r->twin_power_W.std,
+              r->twin_rpm.min, r->twin_rpm.max, r->twin_torque_Nm.min, r->twin_torque_Nm.max);
+  std::printf("ratio twin/measured %.4g\n", r->ratio);
+  return 0;
+}
+
 }  // namespace
 
 void add_dem_commands(CLI::App& app) {
@@ -71,12 +288,33 @@ void add_dem_commands(CLI::App& app) {
   a.verify = a.dem->add_subcommand(
       "verify", "Run the engine's verification cases (closed forms, conservation, determinism); exit 1 if any fails.");
   a.verify->add_flag("--json", a.json_out, "a JSON array of the cases on stdout");
+
+  auto common = [&](CLI::App* c) {
+    c->add_option("--set", a.sets, "override a config key, KEY=VALUE (repeatable)")->take_all()->allow_extra_args(false);
+    c->add_option("--duration", a.duration_s, "measuring time in s (default: run.windows x run.window_s)");
+    c->add_option("--threads", a.threads, "OpenMP threads (0: default)");
+    c->add_option("--out", a.out_dir, "write series, histograms, plots (SVG) and VTK snapshots here");
+    c->add_option("--restart", a.restart, "settled-state file (default: ~/.cache/milltwin/settled-<fingerprint>.txt)");
+    c->add_flag("--no-restart", a.no_restart, "settle every time; write no restart file");
+    c->add_flag("--json", a.json_out, "JSON on stdout");
+  };
+  a.run = a.dem->add_subcommand("run", "Run a mill twin: settle (or reuse), spin up, measure over windows.");
+  a.run->add_option("CONFIG", a.config, "mill file (configs/mills/*.toml)")->required();
+  common(a.run);
+  a.compare = a.dem->add_subcommand(
+      "compare", "Fit a burst's torque-speed law, run the responsive twin with it, compare powers.");
+  a.compare->add_option("BURST", a.burst, "measured burst CSV")->required();
+  a.compare->add_option("CONFIG", a.config, "responsive-attritor mill file")->required();
+  a.compare->add_option("--burst-start", a.burst_start_s, "start of the measured window in the burst, s (default 0)");
+  common(a.compare);
 }
 
 std::optional<int> run_dem_commands_if_parsed() {
   const DemArgs& a = args();
   if (a.dem == nullptr || !a.dem->parsed()) return std::nullopt;
   if (a.verify->parsed()) return run_verify(a.json_out);
+  if (a.run->parsed()) return run_twin(a);
+  if (a.compare->parsed()) return run_compare(a);
   return 1;
 }
 

@@ -1,4 +1,4 @@
-// `milltwin dem ...`: the DEM engine's commands (for now `dem verify [--json]`).
+// `milltwin dem ...`: the DEM engine's commands: verify, run (a mill twin), compare (twin vs burst).
 #pragma once
 
 #include <CLI/CLI.hpp>

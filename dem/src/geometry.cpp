@@ -1,5 +1,7 @@
 #include "milltwin/dem/geometry.hpp"
 
+#include "surface_contact_inline.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -27,78 +29,8 @@ Primitive Primitive::sphere(Vec3 centre_m, double radius_m) {
   Primitive p; p.kind = PrimitiveKind::sphere; p.point_m = centre_m; p.radius_m = radius_m; return p;
 }
 
-namespace {
-// Contact with the closest point q of a surface of zero thickness.
-SurfaceContact towards_point(const Vec3& c, const Vec3& q, double r) {
-  SurfaceContact s;
-  const Vec3 w = q - c;
-  const double dist = norm(w);
-  if (dist <= 0.0) return s;  // centre on the surface: no defined normal
-  s.overlap_m = r - dist;
-  s.normal = w * (1.0 / dist);
-  s.valid = true;
-  return s;
-}
-// Contact with a solid of radius rs around the point q (capsule, sphere).
-SurfaceContact outside_of(const Vec3& c, const Vec3& q, double rs, double r) {
-  SurfaceContact s;
-  const Vec3 w = q - c;
-  const double dist = norm(w);
-  if (dist <= 0.0) return s;
-  s.overlap_m = r + rs - dist;
-  s.normal = w * (1.0 / dist);
-  s.valid = true;
-  return s;
-}
-}  // namespace
-
 SurfaceContact surface_contact(const Primitive& p, const Vec3& c, double r) {
-  switch (p.kind) {
-    case PrimitiveKind::plane: {
-      SurfaceContact s;
-      s.overlap_m = r - dot(c - p.point_m, p.direction);
-      s.normal = -p.direction;
-      s.valid = true;
-      return s;
-    }
-    case PrimitiveKind::disk:
-    case PrimitiveKind::annulus: {
-      const Vec3 q = c - p.point_m;
-      const double h = dot(q, p.direction);
-      const Vec3 inplane = q - p.direction * h;
-      const double rho = norm(inplane);
-      const double lo = p.kind == PrimitiveKind::annulus ? p.inner_radius_m : 0.0;
-      const double clamped = std::clamp(rho, lo, p.radius_m);
-      Vec3 cp;
-      if (rho > 0.0) cp = p.point_m + inplane * (clamped / rho);
-      else if (lo == 0.0) cp = p.point_m;
-      else return {};  // on the axis of an opening: every rim point is as close
-      return towards_point(c, cp, r);
-    }
-    case PrimitiveKind::cylinder_inside: {
-      const Vec3 q = c - p.point_m;
-      const double s_ax = dot(q, p.direction);
-      if (s_ax < 0.0 || s_ax > p.length_m) return {};
-      const Vec3 radial = q - p.direction * s_ax;
-      const double rho = norm(radial);
-      if (rho <= 0.0) return {};
-      SurfaceContact s;
-      s.overlap_m = r - (p.radius_m - rho);
-      s.normal = radial * (1.0 / rho);
-      s.valid = true;
-      return s;
-    }
-    case PrimitiveKind::capsule: {
-      const Vec3 ab = p.point_b_m - p.point_m;
-      const double len2 = norm2(ab);
-      double t = len2 > 0.0 ? dot(c - p.point_m, ab) / len2 : 0.0;
-      t = std::clamp(t, 0.0, 1.0);
-      return outside_of(c, p.point_m + ab * t, p.radius_m, r);
-    }
-    case PrimitiveKind::sphere:
-      return outside_of(c, p.point_m, p.radius_m, r);
-  }
-  return {};
+  return detail::surface_contact_inline(p, c, r);
 }
 
 Status validate_body(const BodySettings& b, const std::string& f) {
@@ -111,10 +43,28 @@ Status validate_body(const BodySettings& b, const std::string& f) {
   if (b.motion == BodyMotion::responsive) {
     if (!(b.inertia_kg_m2 > 0.0) || !std::isfinite(b.inertia_kg_m2)) return bad("inertia_kg_m2", "must be > 0");
     if (!(b.drag_Nm_s_per_rad >= 0.0)) return bad("drag_Nm_s_per_rad", "must be >= 0");
+    if (!(b.lateral_stiffness_N_per_m >= 0.0) || !std::isfinite(b.lateral_stiffness_N_per_m))
+      return bad("lateral_stiffness_N_per_m", "must be >= 0");
+    if (!(b.lateral_damping_N_s_per_m >= 0.0) || !std::isfinite(b.lateral_damping_N_s_per_m))
+      return bad("lateral_damping_N_s_per_m", "must be >= 0");
+    if (b.lateral_stiffness_N_per_m > 0.0 && !(b.lateral_mass_kg > 0.0 && std::isfinite(b.lateral_mass_kg)))
+      return bad("lateral_mass_kg", "must be > 0 when the axis has lateral play");
     const auto& L = b.torque_law;
     if (!std::isfinite(L.saturation_torque_Nm) || !std::isfinite(L.speed_bound_rad_s) ||
         !std::isfinite(L.intercept_Nm) || !std::isfinite(L.slope_Nm_s_per_rad))
       return bad("torque_law", "must have finite coefficients");
+  }
+  if (b.motion == BodyMotion::prescribed) {
+    const auto& m = b.prescribed;
+    if (!(norm(m.spin_axis) > 0.0) || !std::isfinite(norm(m.spin_axis))) return bad("prescribed.spin_axis", "must be a non-zero vector");
+    if (!(norm(m.carrier_axis) > 0.0) || !std::isfinite(norm(m.carrier_axis)))
+      return bad("prescribed.carrier_axis", "must be a non-zero vector");
+    if (!std::isfinite(m.spin_speed_rad_s) || !std::isfinite(m.carrier_speed_rad_s) || !std::isfinite(m.path_frequency_rad_s))
+      return bad("prescribed", "speeds and path frequency must be finite");
+    if (m.path_cos_m.size() + m.path_sin_m.size() > 0 && !(m.path_frequency_rad_s != 0.0))
+      return bad("prescribed.path_frequency_rad_s", "must be non-zero when the path has harmonics");
+    for (const auto& p : b.primitives)
+      if (p.kind == PrimitiveKind::plane) return bad("primitives", "of a prescribed body must be bounded (a disk, not a plane)");
   }
   const Vec3 axis = normalized(b.axis);
   for (std::size_t i = 0; i < b.primitives.size(); ++i) {
@@ -123,7 +73,8 @@ Status validate_body(const BodySettings& b, const std::string& f) {
     switch (p.kind) {
       case PrimitiveKind::plane:
         if (!(norm(p.direction) > 0.5)) return bad(pf + "direction", "must be a non-zero normal");
-        if (b.motion != BodyMotion::fixed && std::abs(std::abs(dot(p.direction, axis)) - 1.0) > 1e-12)
+        if ((b.motion == BodyMotion::rotating || b.motion == BodyMotion::responsive) &&
+            std::abs(std::abs(dot(p.direction, axis)) - 1.0) > 1e-12)
           return bad(pf + "direction", "of a plane on a moving body must be along the body's axis");
         break;
       case PrimitiveKind::disk:

@@ -11,16 +11,19 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <numeric>
 #include <string>
 #include <tuple>
+#include <type_traits>
 
 #ifdef _OPENMP
 #include <omp.h>
 #endif
 
 #include "milltwin/dem/contact_model.hpp"
+#include "surface_contact_inline.hpp"
 
 namespace milltwin::dem {
 
@@ -28,38 +31,66 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// A pair of a ball and a partner (ball or wall primitive). Persistent part: the
-// tangential history, stored spring energy and the running event; the rest is scratch
-// written by the force pass of the current step and read by the accounting pass.
-struct Contact {
-  int a = 0;  // ball index (internal order)
-  int b = 0;  // ball index (a < b) or primitive index
-  // persistent
-  Vec3 disp;              // tangential displacement (m)
-  double u_t_J = 0;       // tangential spring energy at the last step
-  bool active = false;    // touching at the last force pass
+// Candidate pairs of a ball and a partner (ball or wall primitive), structure of arrays:
+// what the force pass reads and writes every step is in compact arrays of its own; the
+// books' inputs (written only for touching pairs) and the event records (touched once a
+// step for touching pairs) are apart, so a non-touching candidate costs a few bytes.
+enum : std::uint8_t {
+  kTouch = 1,    // touching at this step's force pass
+  kActive = 2,   // an event is open (touching at the last step)
+  kSliding = 4,  // at the Coulomb limit at this step
+  kClosed = 8,   // was active, separated at this step
+};
+
+// Written by the force pass of a touching pair, read by the books.
+struct ContactOut {
+  Vec3 n;                   // unit normal from a towards b
+  Vec3 damp_n, damp_t;      // damping parts of the force on a (damp_t = 0 while sliding)
+  Vec3 spring_t;            // the rest of the tangential force (all of it while sliding)
+  Vec3 roll_a, roll_b;      // rolling-friction torques on a and b; wall pairs: roll_b is the contact point
+  double f_hertz_N = 0;
+  double u_n_J = 0, u_t_new_J = 0;
+  double body_torque_Nm = 0;  // wall pairs: torque of the ball on the body about its axis
+};
+
+// Persistent per pair: spring energy at the last step and the running event.
+struct ContactCold {
+  double u_t_J = 0;
   double ev_start_s = 0;
   std::int64_t ev_steps = 0;
   double ev_force_sum_N = 0, ev_force_max_N = 0, ev_dissipated_J = 0;
-  // scratch of this step
-  bool touching = false;
-  bool sliding = false;     // at the Coulomb limit at this step
-  bool closed = false;      // was active, separated at this step
-  Vec3 n;                   // unit normal from a towards b
-  Vec3 f_a;                 // total force on a
-  Vec3 tau_a, tau_b;        // total torque on a and on b (b: ball only)
-  Vec3 roll_a, roll_b;      // rolling-friction parts of those torques
-  Vec3 damp_n, damp_t;      // damping parts of f_a (damp_t = 0 while sliding)
-  Vec3 spring_t;            // the rest of the tangential force (all of it while sliding)
-  Vec3 cp;                  // wall contacts: contact point (world)
-  double f_hertz_N = 0;
-  double u_n_J = 0, u_t_new_J = 0;
-  double body_torque_Nm = 0;  // wall contacts: torque of the ball on the body about its axis
 };
 
-struct ContactKeyLess {
-  bool operator()(const Contact& x, const Contact& y) const {
-    return x.a != y.a ? x.a < y.a : x.b < y.b;
+// This step's work of each force component (J), written in parallel, summed serially.
+struct ContactWork {
+  double nd = 0, td = 0, sl = 0, roll = 0, total = 0, work = 0;
+};
+
+struct ContactList {
+  std::vector<int> a, b, pc;          // ball (internal index); ball (a < b) or primitive; pair constants
+  std::vector<std::uint8_t> flags;
+  std::vector<Vec3> disp;             // tangential displacement (m), persistent
+  std::vector<Vec3> fa, ta, tb;       // force on a, torques on a and b (b: ball pairs only)
+  std::vector<ContactOut> out;
+  std::vector<ContactCold> cold;
+  std::vector<ContactWork> e;
+  std::vector<int> off, ent;          // CSR: per ball, entries (pair index * 2 + side)
+
+  std::size_t size() const { return a.size(); }
+  void clear() {
+    a.clear(); b.clear(); pc.clear(); flags.clear(); disp.clear();
+    fa.clear(); ta.clear(); tb.clear(); out.clear(); cold.clear(); e.clear();
+  }
+  void push_candidate(int ia, int ib, int ipc) {
+    a.push_back(ia); b.push_back(ib); pc.push_back(ipc);
+    flags.push_back(0);
+    disp.emplace_back(); fa.emplace_back(); ta.emplace_back(); tb.emplace_back();
+    out.emplace_back(); cold.emplace_back(); e.emplace_back();
+  }
+  void swap(ContactList& o) {
+    a.swap(o.a); b.swap(o.b); pc.swap(o.pc); flags.swap(o.flags); disp.swap(o.disp);
+    fa.swap(o.fa); ta.swap(o.ta); tb.swap(o.tb); out.swap(o.out); cold.swap(o.cold); e.swap(o.e);
+    off.swap(o.off); ent.swap(o.ent);
   }
 };
 
@@ -75,9 +106,38 @@ struct BodyState {
   double ball_torque_Nm = 0;    // this step
   double motor_torque_Nm = 0;   // this step
   BodyAccount account;
+  // lateral play (responsive): offset u of the axis, its velocity (full and half step),
+  // the balls' force on the body perpendicular to the axis and the spring–damper's force
+  bool lateral = false;
+  Vec3 u, vu, vu_half, f_balls, f_sd, u_rb;
+  Vec3 axis_at() const { return lateral ? s.axis_point_m + u : s.axis_point_m; }
+  Vec3 perp(const Vec3& f) const { return f - axis * dot(f, axis); }
+  // prescribed motion: pose world = T + R q (R by columns), the velocity field
+  // v(P) = p_dot + wc x (P - o1) + ws x (P - o2) at the half step and at the full step,
+  // the pose at the last rebuild and the walls' bounding spheres (for the skin test)
+  struct Kin {
+    Vec3 p_dot, wc, ws, o1, o2;
+  };
+  Vec3 R[3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  Vec3 T;
+  Kin kin_half, kin_full;
+  Vec3 R_rb[3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  Vec3 T_rb;
+  std::vector<std::pair<Vec3, double>> bounds;
   // series accumulators
   double win_work_J = 0, win_speed_sum = 0, win_torque_sum = 0;
 };
+
+// ThreadSanitizer annotations (see Impl::team_barrier); nothing in other builds.
+#if defined(__SANITIZE_THREAD__)
+extern "C" void __tsan_acquire(void* addr);
+extern "C" void __tsan_release(void* addr);
+inline void tsan_acquire(void* p) { __tsan_acquire(p); }
+inline void tsan_release(void* p) { __tsan_release(p); }
+#else
+inline void tsan_acquire(void*) {}
+inline void tsan_release(void*) {}
+#endif
 
 void add_bits(std::uint64_t& h, double v) {
   std::uint64_t u;
@@ -85,18 +145,6 @@ void add_bits(std::uint64_t& h, double v) {
   for (int i = 0; i < 8; ++i) {
     h ^= (u >> (8 * i)) & 0xffu;
     h *= 1099511628211ull;
-  }
-}
-
-// Runs fn(0..n-1), split statically over nt threads when par (no fork at all otherwise:
-// entering an OpenMP region costs microseconds even with one thread).
-template <class F>
-void parallel_for(int n, bool par, int nt, F&& fn) {
-  if (par) {
-#pragma omp parallel for schedule(static) num_threads(nt)
-    for (int i = 0; i < n; ++i) fn(i);
-  } else {
-    for (int i = 0; i < n; ++i) fn(i);
   }
 }
 
@@ -115,6 +163,51 @@ double primitive_reach(const Primitive& p, const Vec3& axis_point, const Vec3& a
     case PrimitiveKind::sphere: return dist_axis(p.point_m) + p.radius_m;
   }
   return 0.0;
+}
+
+// The pose and velocity field of a prescribed body at time t (geometry.hpp's formula).
+void prescribed_pose(const BodyState& b, double t, Vec3 R[3], Vec3& T, BodyState::Kin& k) {
+  const PrescribedMotion& m = b.s.prescribed;
+  const Vec3 su = normalized(m.spin_axis), cu = normalized(m.carrier_axis);
+  const double as = m.spin_speed_rad_s * t, ac = m.carrier_speed_rad_s * t;
+  const double cs = std::cos(as), ss = std::sin(as), cc = std::cos(ac), sc = std::sin(ac);
+  Vec3 P, Pd;
+  const std::size_t nh = std::max(m.path_cos_m.size(), m.path_sin_m.size());
+  for (std::size_t h = 0; h < nh; ++h) {
+    const double kw = static_cast<double>(h + 1) * m.path_frequency_rad_s;
+    const double a = kw * t, ca = std::cos(a), sa = std::sin(a);
+    const Vec3 vc = h < m.path_cos_m.size() ? m.path_cos_m[h] : Vec3{};
+    const Vec3 vs = h < m.path_sin_m.size() ? m.path_sin_m[h] : Vec3{};
+    P += vc * (ca - 1.0) + vs * sa;
+    Pd += (vc * (-sa) + vs * ca) * kw;
+  }
+  auto CS = [&](const Vec3& q) { return rotate_about(rotate_about(q, su, cs, ss), cu, cc, sc); };
+  R[0] = CS({1, 0, 0});
+  R[1] = CS({0, 1, 0});
+  R[2] = CS({0, 0, 1});
+  const Vec3 sp = m.spin_point_m, cp = m.carrier_point_m;
+  const Vec3 c_sp_cp = rotate_about(sp - cp, cu, cc, sc);  // C (sp - cp)
+  T = P + cp + c_sp_cp - CS(sp);
+  k.p_dot = Pd;
+  k.wc = cu * m.carrier_speed_rad_s;
+  k.ws = rotate_about(su, cu, cc, sc) * m.spin_speed_rad_s;
+  k.o1 = P + cp;
+  k.o2 = P + cp + c_sp_cp;
+}
+
+// A sphere (local centre, radius) bounding a (bounded) primitive.
+std::pair<Vec3, double> bounding_sphere(const Primitive& p) {
+  switch (p.kind) {
+    case PrimitiveKind::plane: return {p.point_m, 0.0};  // not allowed on prescribed bodies
+    case PrimitiveKind::disk:
+    case PrimitiveKind::annulus: return {p.point_m, p.radius_m};
+    case PrimitiveKind::cylinder_inside:
+      return {p.point_m + p.direction * (0.5 * p.length_m), std::hypot(0.5 * p.length_m, p.radius_m)};
+    case PrimitiveKind::capsule:
+      return {(p.point_m + p.point_b_m) * 0.5, 0.5 * norm(p.point_b_m - p.point_m) + p.radius_m};
+    case PrimitiveKind::sphere: return {p.point_m, p.radius_m};
+  }
+  return {p.point_m, 0.0};
 }
 
 }  // namespace
@@ -142,25 +235,41 @@ struct Simulation::Impl {
   MaterialTable table;
   int threads = 1;
 
-  // --- balls, hot state (SoA, internal canonical order once prepared)
+  // --- balls, hot state (SoA, internal order: canonical, see prepare())
   std::vector<Vec3> x, v, w, f, tq;
   std::vector<double> radius, mass, inv_mass, inertia, inv_inertia;
   // --- balls, cold
   std::vector<int> material, id;   // id: creation order
+  std::vector<int> rank;           // canonical rank (the order after prepare()): breaks ties of the spatial sort
   std::vector<int> index_of_id;    // id -> internal index
   std::vector<double> dissipated_J;  // per ball (internal index)
   std::vector<Vec3> x_at_rebuild;
 
   // --- bodies and their primitives (flattened)
   std::vector<BodyState> bodies;
-  std::vector<Primitive> prims;
+  std::vector<Primitive> prims;       // as given (the body's frame at its start)
+  std::vector<Primitive> prims_world; // where they are now (updated with the bodies' poses)
   std::vector<int> prim_body;
 
-  // --- contacts
-  std::vector<Contact> bb, bw;
-  std::vector<Contact> scratch;
-  std::vector<int> bb_off, bb_ent;  // CSR: per ball, entries (contact index * 2 + side)
-  std::vector<int> bw_off, bw_ent;
+  // --- contacts: two lists (ball–ball, ball–wall) of candidate pairs, sorted by (a, b)
+  ContactList bb, bw;
+  ContactList scratch;
+
+  // --- scratch of the neighbour search (kept to avoid allocation at each rebuild)
+  std::vector<int> cell_head, cell_next;
+  std::vector<int> found;
+  std::vector<std::tuple<long, int, int>> sort_keys;  // spatial sort: (cell, rank, index)
+  std::vector<int> perm, inv_perm, contact_order;
+  std::vector<double> thread_max;  // per thread: largest squared displacement since the rebuild
+  // Per thread: the pairs its share of the force pass found touching or just separated,
+  // in increasing index. Static schedules give thread t the t-th chunk, so reading the
+  // lists in thread order visits the pairs in index order, whatever the thread count.
+  struct alignas(64) Touched {
+    std::vector<int> bb, bw;
+  };
+  std::vector<Touched> touched;
+  int team_size = 1;  // threads of the last force pass
+  char tsan_sync = 0;  // the address ThreadSanitizer's annotations of the team's barriers use
 
   // --- time and books
   double t = 0;
@@ -175,6 +284,11 @@ struct Simulation::Impl {
   std::vector<SeriesSample> series;
   EventStatistics event_stats;
   std::vector<ContactEvent> event_log;
+  struct FileCloser {
+    void operator()(std::FILE* f) const { std::fclose(f); }
+  };
+  std::unique_ptr<std::FILE, FileCloser> event_file;  // streamed event log, if open
+  std::string event_file_path;
 
   explicit Impl(const SimulationSettings& s, MaterialTable tab)
       : set(s), table(std::move(tab)), event_stats(s.events) {
@@ -183,6 +297,8 @@ struct Simulation::Impl {
 #else
     threads = 1;
 #endif
+    thread_max.assign(static_cast<std::size_t>(threads) * 8, 0.0);
+    touched.resize(static_cast<std::size_t>(threads));
     steps_per_sample = std::max<std::int64_t>(1, std::llround(s.series_interval_s / s.time_step_s));
   }
 
@@ -209,6 +325,8 @@ struct Simulation::Impl {
     permute(inertia); permute(inv_inertia); permute(material); permute(id);
     index_of_id.assign(static_cast<std::size_t>(N), 0);
     for (int k = 0; k < N; ++k) index_of_id[static_cast<std::size_t>(id[static_cast<std::size_t>(k)])] = k;
+    rank.resize(static_cast<std::size_t>(N));
+    std::iota(rank.begin(), rank.end(), 0);
     f.assign(static_cast<std::size_t>(N), Vec3{});
     tq.assign(static_cast<std::size_t>(N), Vec3{});
     dissipated_J.assign(static_cast<std::size_t>(N), 0.0);
@@ -216,15 +334,24 @@ struct Simulation::Impl {
       b.cos_a = std::cos(b.angle_rad);
       b.sin_a = std::sin(b.angle_rad);
       b.speed_half_rad_s = b.speed_rad_s;
+      if (b.s.motion == BodyMotion::prescribed) {
+        prescribed_pose(b, t, b.R, b.T, b.kin_full);
+        b.kin_half = b.kin_full;
+      }
     }
+    update_world_primitives();
     rebuild();
-    compute_forces(0.0);
+    contacts_pass(bb, false, 0.0);
+    contacts_pass(bw, true, 0.0);
+    sum_forces(false, 0.0, 1);
+    body_torques();
     // The first force pass has no preceding step: its contacts start now, their books too.
     for (auto* list : {&bb, &bw})
-      for (auto& c : *list) {
-        c.u_t_J = c.touching ? c.u_t_new_J : 0.0;
-        c.active = c.touching;
-        c.ev_start_s = t;
+      for (std::size_t k = 0; k < list->size(); ++k) {
+        const bool touching = (list->flags[k] & kTouch) != 0;
+        list->cold[k].u_t_J = touching ? list->out[k].u_t_new_J : 0.0;
+        list->flags[k] = touching ? static_cast<std::uint8_t>(kTouch | kActive) : std::uint8_t{0};
+        list->cold[k].ev_start_s = t;
       }
     for (auto& b : bodies) b.account.ball_torque_Nm = b.ball_torque_Nm;
     prepared = true;
@@ -258,23 +385,23 @@ struct Simulation::Impl {
         d = dims(cell);
       }
       const long ncell = d[0] * d[1] * d[2];
-      std::vector<int> head(static_cast<std::size_t>(ncell), -1), next(static_cast<std::size_t>(N), -1);
-      std::vector<long> cell_of(static_cast<std::size_t>(N));
+      spatial_sort(lo, cell, d);
+      cell_head.assign(static_cast<std::size_t>(ncell), -1);
+      cell_next.assign(static_cast<std::size_t>(N), -1);
+      const double inv_cell = 1.0 / cell;
       auto cidx = [&](long cx, long cy, long cz) { return (cz * d[1] + cy) * d[0] + cx; };
       auto coords = [&](const Vec3& p) {
-        return std::array<long, 3>{std::min(d[0] - 1, static_cast<long>((p.x - lo.x) / cell)),
-                                   std::min(d[1] - 1, static_cast<long>((p.y - lo.y) / cell)),
-                                   std::min(d[2] - 1, static_cast<long>((p.z - lo.z) / cell))};
+        return std::array<long, 3>{std::min(d[0] - 1, static_cast<long>((p.x - lo.x) * inv_cell)),
+                                   std::min(d[1] - 1, static_cast<long>((p.y - lo.y) * inv_cell)),
+                                   std::min(d[2] - 1, static_cast<long>((p.z - lo.z) * inv_cell))};
       };
       // insert in reverse so each cell's list runs in increasing index
       for (int i = N - 1; i >= 0; --i) {
         const auto c = coords(x[static_cast<std::size_t>(i)]);
         const long ci = cidx(c[0], c[1], c[2]);
-        cell_of[static_cast<std::size_t>(i)] = ci;
-        next[static_cast<std::size_t>(i)] = head[static_cast<std::size_t>(ci)];
-        head[static_cast<std::size_t>(ci)] = i;
+        cell_next[static_cast<std::size_t>(i)] = cell_head[static_cast<std::size_t>(ci)];
+        cell_head[static_cast<std::size_t>(ci)] = i;
       }
-      std::vector<int> found;
       for (int i = 0; i < N; ++i) {
         const auto si = static_cast<std::size_t>(i);
         const auto c = coords(x[si]);
@@ -288,7 +415,8 @@ struct Simulation::Impl {
             for (long dx = -1; dx <= 1; ++dx) {
               const long cx = c[0] + dx;
               if (cx < 0 || cx >= d[0]) continue;
-              for (int j = head[static_cast<std::size_t>(cidx(cx, cy, cz))]; j >= 0; j = next[static_cast<std::size_t>(j)]) {
+              for (int j = cell_head[static_cast<std::size_t>(cidx(cx, cy, cz))]; j >= 0;
+                   j = cell_next[static_cast<std::size_t>(j)]) {
                 if (j <= i) continue;
                 const auto sj = static_cast<std::size_t>(j);
                 const double reach = radius[si] + radius[sj] + skin;
@@ -298,164 +426,234 @@ struct Simulation::Impl {
           }
         }
         std::sort(found.begin(), found.end());
-        for (int j : found) {
-          Contact c2;
-          c2.a = i;
-          c2.b = j;
-          scratch.push_back(c2);
-        }
+        for (int j : found) scratch.push_candidate(i, j, pair_index_bb(i, j));
       }
     }
-    merge(bb, scratch);
+    merge(bb, scratch, false);
     // ball–wall candidates
     scratch.clear();
     for (int i = 0; i < N; ++i) {
       const auto si = static_cast<std::size_t>(i);
       for (int p = 0; p < static_cast<int>(prims.size()); ++p) {
-        const BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(p)])];
-        Primitive pr = prims[static_cast<std::size_t>(p)];
+        Primitive pr = prims_world[static_cast<std::size_t>(p)];
         if (pr.kind == PrimitiveKind::cylinder_inside) {  // let balls near an open end be candidates
           pr.point_m -= pr.direction * (radius[si] + skin);
           pr.length_m += 2.0 * (radius[si] + skin);
         }
-        const SurfaceContact sc = surface_contact(pr, to_body(body, x[si]), radius[si]);
-        if (sc.valid && sc.overlap_m > -skin) {
-          Contact c2;
-          c2.a = i;
-          c2.b = p;
-          scratch.push_back(c2);
-        }
+        const SurfaceContact sc = detail::surface_contact_inline(pr, x[si], radius[si]);
+        if (sc.valid && sc.overlap_m > -skin) scratch.push_candidate(i, p, pair_index_bw(i, p));
       }
     }
-    merge(bw, scratch);
-    build_csr();
+    merge(bw, scratch, true);
+    build_csr(bb, true);
+    build_csr(bw, false);
     x_at_rebuild = x;
-    for (auto& b : bodies) b.angle_at_rebuild = b.angle_rad;
+    for (auto& b : bodies) {
+      b.angle_at_rebuild = b.angle_rad;
+      b.u_rb = b.u;
+      for (int c = 0; c < 3; ++c) b.R_rb[c] = b.R[c];
+      b.T_rb = b.T;
+    }
+  }
+
+  // Balls are re-sorted at each rebuild by the cell they are in (then by canonical rank),
+  // so that neighbours sit close in memory. The order depends only on the state, not on
+  // the creation order or the thread count. Contacts follow their balls: pairs are
+  // renamed, turned so that a < b (the stored displacement, relative motion of a with
+  // respect to b, changes sign when a and b swap) and sorted again for the merge.
+  void spatial_sort(const Vec3& lo, double cell, const std::array<long, 3>& d) {
+    const int N = n();
+    const double inv_cell = 1.0 / cell;
+    sort_keys.resize(static_cast<std::size_t>(N));
+    for (int i = 0; i < N; ++i) {
+      const auto si = static_cast<std::size_t>(i);
+      const Vec3& p = x[si];
+      const long cx = std::min(d[0] - 1, static_cast<long>((p.x - lo.x) * inv_cell));
+      const long cy = std::min(d[1] - 1, static_cast<long>((p.y - lo.y) * inv_cell));
+      const long cz = std::min(d[2] - 1, static_cast<long>((p.z - lo.z) * inv_cell));
+      sort_keys[si] = {(cz * d[1] + cy) * d[0] + cx, rank[si], i};
+    }
+    std::sort(sort_keys.begin(), sort_keys.end());
+    bool same = true;
+    for (int k = 0; k < N && same; ++k) same = std::get<2>(sort_keys[static_cast<std::size_t>(k)]) == k;
+    if (same) return;
+    perm.resize(static_cast<std::size_t>(N));
+    inv_perm.resize(static_cast<std::size_t>(N));
+    for (int k = 0; k < N; ++k) {
+      const int old = std::get<2>(sort_keys[static_cast<std::size_t>(k)]);
+      perm[static_cast<std::size_t>(k)] = old;
+      inv_perm[static_cast<std::size_t>(old)] = k;
+    }
+    auto apply = [&](auto& arr) {
+      using T = typename std::decay_t<decltype(arr)>::value_type;
+      std::vector<T> copy(arr.size());
+      for (std::size_t k = 0; k < arr.size(); ++k) copy[k] = arr[static_cast<std::size_t>(perm[k])];
+      arr.swap(copy);
+    };
+    apply(x); apply(v); apply(w); apply(f); apply(tq); apply(radius); apply(mass); apply(inv_mass);
+    apply(inertia); apply(inv_inertia); apply(material); apply(id); apply(rank); apply(dissipated_J);
+    for (int k = 0; k < N; ++k) index_of_id[static_cast<std::size_t>(id[static_cast<std::size_t>(k)])] = k;
+    for (int wl = 0; wl < 2; ++wl) {
+      ContactList& L = wl ? bw : bb;
+      const std::size_t m = L.size();
+      for (std::size_t k = 0; k < m; ++k) {
+        L.a[k] = inv_perm[static_cast<std::size_t>(L.a[k])];
+        if (wl == 0) {
+          L.b[k] = inv_perm[static_cast<std::size_t>(L.b[k])];
+          if (L.a[k] > L.b[k]) {
+            std::swap(L.a[k], L.b[k]);
+            L.disp[k] = -L.disp[k];
+          }
+        }
+      }
+      // sort the persistent parts by the new keys (the merge reads only these)
+      contact_order.resize(m);
+      std::iota(contact_order.begin(), contact_order.end(), 0);
+      std::sort(contact_order.begin(), contact_order.end(), [&](int p, int q) {
+        const auto sp = static_cast<std::size_t>(p), sq = static_cast<std::size_t>(q);
+        return L.a[sp] != L.a[sq] ? L.a[sp] < L.a[sq] : L.b[sp] < L.b[sq];
+      });
+      auto apply_c = [&](auto& arr) {
+        using T = typename std::decay_t<decltype(arr)>::value_type;
+        std::vector<T> copy(arr.size());
+        for (std::size_t k = 0; k < m; ++k) copy[k] = arr[static_cast<std::size_t>(contact_order[k])];
+        arr.swap(copy);
+      };
+      apply_c(L.a); apply_c(L.b); apply_c(L.pc); apply_c(L.flags); apply_c(L.disp); apply_c(L.cold);
+    }
+  }
+
+  // Pair constants are looked up once per candidate at the rebuild (an index into the
+  // table's dense arrays), not per contact and step.
+  const PairConstants* pc_bb_base() const { return &table.ball_ball(0, 0); }
+  const PairConstants* pc_bw_base() const { return &table.ball_wall(0, 0); }
+  int pair_index_bb(int i, int j) const {
+    return static_cast<int>(&table.ball_ball(material[static_cast<std::size_t>(i)], material[static_cast<std::size_t>(j)]) -
+                            pc_bb_base());
+  }
+  int pair_index_bw(int i, int p) const {
+    const int wm = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(p)])].s.material;
+    return static_cast<int>(&table.ball_wall(material[static_cast<std::size_t>(i)], wm) - pc_bw_base());
   }
 
   // New candidates (sorted) take over the persistent state of the old contacts with the
   // same key. An old contact still touching is always among the candidates (its gap is
   // below the skin); should one be missing, its event is closed here.
-  void merge(std::vector<Contact>& old, std::vector<Contact>& fresh) {
+  void merge(ContactList& old, ContactList& fresh, bool wall) {
     std::size_t k = 0;
-    for (auto& c : fresh) {
-      while (k < old.size() && ContactKeyLess{}(old[k], c)) {
-        if (old[k].active) lost_contact(old[k], &old == &bw);
+    auto less = [](int a1, int b1, int a2, int b2) { return a1 != a2 ? a1 < a2 : b1 < b2; };
+    for (std::size_t c = 0; c < fresh.size(); ++c) {
+      while (k < old.size() && less(old.a[k], old.b[k], fresh.a[c], fresh.b[c])) {
+        if (old.flags[k] & kActive) lost_contact(old, k, wall);
         ++k;
       }
-      if (k < old.size() && old[k].a == c.a && old[k].b == c.b) {
-        c.disp = old[k].disp;
-        c.u_t_J = old[k].u_t_J;
-        c.active = old[k].active;
-        c.ev_start_s = old[k].ev_start_s;
-        c.ev_steps = old[k].ev_steps;
-        c.ev_force_sum_N = old[k].ev_force_sum_N;
-        c.ev_force_max_N = old[k].ev_force_max_N;
-        c.ev_dissipated_J = old[k].ev_dissipated_J;
+      if (k < old.size() && old.a[k] == fresh.a[c] && old.b[k] == fresh.b[c]) {
+        fresh.disp[c] = old.disp[k];
+        fresh.cold[c] = old.cold[k];
+        fresh.flags[c] = static_cast<std::uint8_t>(old.flags[k] & kActive);
         ++k;
       }
     }
     for (; k < old.size(); ++k)
-      if (old[k].active) lost_contact(old[k], &old == &bw);
+      if (old.flags[k] & kActive) lost_contact(old, k, wall);
     old.swap(fresh);
   }
 
-  void lost_contact(Contact& c, bool wall) {
+  void lost_contact(ContactList& L, std::size_t k, bool wall) {
+    ContactCold& c = L.cold[k];
     diss.sliding_J += c.u_t_J;  // its spring energy goes with it
     win_diss_J += c.u_t_J;
     c.ev_dissipated_J += c.u_t_J;
     c.u_t_J = 0.0;
-    close_event(c, wall);
+    close_event(L, k, wall);
   }
 
-  void build_csr() {
+  void build_csr(ContactList& L, bool two_sided) {
     const int N = n();
-    auto build = [&](const std::vector<Contact>& list, bool two_sided, std::vector<int>& off, std::vector<int>& ent) {
-      off.assign(static_cast<std::size_t>(N) + 1, 0);
-      for (const auto& c : list) {
-        ++off[static_cast<std::size_t>(c.a) + 1];
-        if (two_sided) ++off[static_cast<std::size_t>(c.b) + 1];
-      }
-      for (int i = 0; i < N; ++i) off[static_cast<std::size_t>(i) + 1] += off[static_cast<std::size_t>(i)];
-      ent.assign(static_cast<std::size_t>(off[static_cast<std::size_t>(N)]), 0);
-      std::vector<int> fill(off.begin(), off.end() - 1);
-      // entries in contact order: fixed for a given list, whatever the thread count
-      for (int k = 0; k < static_cast<int>(list.size()); ++k) {
-        const auto& c = list[static_cast<std::size_t>(k)];
-        ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(c.a)]++)] = 2 * k;
-        if (two_sided) ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(c.b)]++)] = 2 * k + 1;
-      }
-    };
-    build(bb, true, bb_off, bb_ent);
-    build(bw, false, bw_off, bw_ent);
+    auto& off = L.off;
+    auto& ent = L.ent;
+    off.assign(static_cast<std::size_t>(N) + 1, 0);
+    for (std::size_t k = 0; k < L.size(); ++k) {
+      ++off[static_cast<std::size_t>(L.a[k]) + 1];
+      if (two_sided) ++off[static_cast<std::size_t>(L.b[k]) + 1];
+    }
+    for (int i = 0; i < N; ++i) off[static_cast<std::size_t>(i) + 1] += off[static_cast<std::size_t>(i)];
+    ent.assign(static_cast<std::size_t>(off[static_cast<std::size_t>(N)]), 0);
+    std::vector<int> fill(off.begin(), off.end() - 1);
+    // entries in contact order: fixed for a given list, whatever the thread count
+    for (int k = 0; k < static_cast<int>(L.size()); ++k) {
+      ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(L.a[static_cast<std::size_t>(k)])]++)] = 2 * k;
+      if (two_sided) ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(L.b[static_cast<std::size_t>(k)])]++)] = 2 * k + 1;
+    }
   }
 
   // World point -> body frame (the body's walls are stored at angle 0).
   static Vec3 to_body(const BodyState& b, const Vec3& p) {
     if (b.s.motion == BodyMotion::fixed) return p;
-    return b.s.axis_point_m + rotate_about(p - b.s.axis_point_m, b.axis, b.cos_a, -b.sin_a);
+    if (b.s.motion == BodyMotion::prescribed) {
+      const Vec3 d = p - b.T;
+      return {dot(b.R[0], d), dot(b.R[1], d), dot(b.R[2], d)};
+    }
+    const Vec3 ap = b.axis_at();
+    return b.s.axis_point_m + rotate_about(p - ap, b.axis, b.cos_a, -b.sin_a);
   }
   static Vec3 to_world_dir(const BodyState& b, const Vec3& d) {
     if (b.s.motion == BodyMotion::fixed) return d;
+    if (b.s.motion == BodyMotion::prescribed) return b.R[0] * d.x + b.R[1] * d.y + b.R[2] * d.z;
     return rotate_about(d, b.axis, b.cos_a, b.sin_a);
   }
-  static Vec3 wall_velocity(const BodyState& b, const Vec3& p, double speed) {
+  // Velocity of the body's material at world point p; `full`: after the step (the
+  // books), else at the half step (the force pass).
+  static Vec3 wall_velocity(const BodyState& b, const Vec3& p, bool full) {
     if (b.s.motion == BodyMotion::fixed) return {};
-    return cross(b.axis * speed, p - b.s.axis_point_m);
+    if (b.s.motion == BodyMotion::prescribed) {
+      const BodyState::Kin& k = full ? b.kin_full : b.kin_half;
+      return k.p_dot + cross(k.wc, p - k.o1) + cross(k.ws, p - k.o2);
+    }
+    if (b.lateral)
+      return cross(b.axis * (full ? b.speed_rad_s : b.speed_half_rad_s), p - b.axis_at()) + (full ? b.vu : b.vu_half);
+    return cross(b.axis * (full ? b.speed_rad_s : b.speed_half_rad_s), p - b.s.axis_point_m);
+  }
+  // The body's angular velocity (world).
+  static Vec3 body_omega(const BodyState& b, bool full) {
+    if (b.s.motion == BodyMotion::prescribed) {
+      const BodyState::Kin& k = full ? b.kin_full : b.kin_half;
+      return k.wc + k.ws;
+    }
+    return b.axis * (b.s.motion == BodyMotion::fixed ? 0.0 : (full ? b.speed_rad_s : b.speed_half_rad_s));
+  }
+
+  // Body frame -> world: a point, a direction.
+  static Vec3 to_world_point(const BodyState& b, const Vec3& q) {
+    if (b.s.motion == BodyMotion::fixed) return q;
+    if (b.s.motion == BodyMotion::prescribed) return b.T + b.R[0] * q.x + b.R[1] * q.y + b.R[2] * q.z;
+    return b.axis_at() + rotate_about(q - b.s.axis_point_m, b.axis, b.cos_a, b.sin_a);
+  }
+  // The walls where their bodies are now: the force pass then queries them in world
+  // coordinates (no per-pair change of frame).
+  void update_world_primitives() {
+    prims_world.resize(prims.size());
+    for (std::size_t p = 0; p < prims.size(); ++p) {
+      const BodyState& b = bodies[static_cast<std::size_t>(prim_body[p])];
+      Primitive w = prims[p];
+      if (b.s.motion != BodyMotion::fixed) {
+        w.point_m = to_world_point(b, prims[p].point_m);
+        w.point_b_m = to_world_point(b, prims[p].point_b_m);
+        w.direction = to_world_dir(b, prims[p].direction);
+      }
+      prims_world[p] = w;
+    }
   }
 
   // ---------------------------------------------------------------- forces
-  // dt_hist: the time over which the tangential displacement grows at this pass (0 at setup).
-  void compute_forces(double dt_hist) {
-    const int nbb = static_cast<int>(bb.size());
-    const int nbw = static_cast<int>(bw.size());
-    const int N = n();
-    const int nt = threads;
-    const bool par = nt > 1 && nbb + nbw + N > set.min_parallel_items;
-    parallel_for(nbb, par, nt, [&](int k) { ball_ball(bb[static_cast<std::size_t>(k)], dt_hist); });
-    parallel_for(nbw, par, nt, [&](int k) { ball_wall(bw[static_cast<std::size_t>(k)], dt_hist); });
-    // per ball, in the fixed order of its CSR entries
-    parallel_for(N, par, nt, [&](int i) {
-      const auto si = static_cast<std::size_t>(i);
-      Vec3 fi = set.gravity_m_per_s2 * mass[si];
-      Vec3 ti;
-      for (int e = bb_off[si]; e < bb_off[si + 1]; ++e) {
-        const int code = bb_ent[static_cast<std::size_t>(e)];
-        const Contact& c = bb[static_cast<std::size_t>(code >> 1)];
-        if (!c.touching) continue;
-        if ((code & 1) == 0) { fi += c.f_a; ti += c.tau_a; }
-        else { fi -= c.f_a; ti += c.tau_b; }
-      }
-      for (int e = bw_off[si]; e < bw_off[si + 1]; ++e) {
-        const Contact& c = bw[static_cast<std::size_t>(bw_ent[static_cast<std::size_t>(e)] >> 1)];
-        if (!c.touching) continue;
-        fi += c.f_a;
-        ti += c.tau_a;
-      }
-      f[si] = fi;
-      tq[si] = ti;
-    });
-    for (auto& b : bodies) b.ball_torque_Nm = 0.0;
-    for (const auto& c : bw)
-      if (c.touching) bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(c.b)])].ball_torque_Nm += c.body_torque_Nm;
-  }
-
-  void separated(Contact& c) {
-    if (!c.touching && !c.active) return;  // a candidate that was not touching: nothing to reset
-    c.touching = false;
-    c.closed = c.active;
-    c.disp = Vec3{};
-    c.u_t_new_J = 0.0;
-    c.u_n_J = 0.0;
-    c.f_hertz_N = 0.0;
-  }
-
   // The contact law of brief section 3 on one contact; `u` is the relative velocity of the
-  // ball with respect to its partner at the contact point (half-step velocities).
-  void contact_law(Contact& c, const PairConstants& pc, double overlap, double r_eff, double m_eff, const Vec3& u,
-                   double dt_hist) {
+  // ball with respect to its partner at the contact point (half-step velocities). Writes
+  // the stored displacement, the flags and the parts of the force the books need; returns
+  // the tangential force.
+  static Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConstants& pc, double overlap,
+                          double r_eff, double m_eff, const Vec3& u, double dt_hist, double& fh_out) {
     using namespace contact;
-    const Vec3& nrm = c.n;
+    ContactOut& o = L.out[k];
     const double vn = dot(u, nrm);
     const Vec3 vt = u - nrm * vn;
     const double fh = hertz_force_N(pc.youngs_eff_Pa, r_eff, overlap);
@@ -464,79 +662,220 @@ struct Simulation::Impl {
     const double s_t = 8.0 * pc.shear_eff_Pa * sqrt_rd;
     const double c_n = damping_coefficient_N_s_per_m(pc.beta, s_n, m_eff);
     const double c_t = damping_coefficient_N_s_per_m(pc.beta, s_t, m_eff);
-    Vec3 disp = project_history(c.disp, nrm) + vt * dt_hist;
+    Vec3 disp = project_history(L.disp[k], nrm) + vt * dt_hist;
     const TangentialOutcome tang = tangential_force(disp, vt, s_t, c_t, pc.static_friction, fh);
-    c.disp = tang.displacement_m;
-    c.damp_n = nrm * (-c_n * vn);
-    c.sliding = tang.sliding;
+    L.disp[k] = tang.displacement_m;
+    const Vec3 damp_n = nrm * (-c_n * vn);
+    std::uint8_t fl = static_cast<std::uint8_t>((L.flags[k] & kActive) | kTouch);
     if (tang.sliding) {
       // At the Coulomb limit the whole tangential force is friction: its work (less the
       // change of the spring's energy) is booked as sliding, none as damping.
-      c.damp_t = Vec3{};
-      c.spring_t = tang.force_N;
+      fl |= kSliding;
+      o.damp_t = Vec3{};
+      o.spring_t = tang.force_N;
     } else {
-      c.damp_t = tang.damping_N;
-      c.spring_t = tang.force_N - tang.damping_N;
+      o.damp_t = tang.damping_N;
+      o.spring_t = tang.force_N - tang.damping_N;
     }
-    c.f_a = nrm * (-fh) + c.damp_n + tang.force_N;
-    c.f_hertz_N = fh;
-    c.u_n_J = hertz_energy_J(pc.youngs_eff_Pa, r_eff, overlap);
-    c.u_t_new_J = 0.5 * s_t * norm2(c.disp);
-    c.touching = true;
-    c.closed = false;
+    L.flags[k] = fl;
+    o.n = nrm;
+    o.damp_n = damp_n;
+    L.fa[k] = nrm * (-fh) + damp_n + tang.force_N;
+    o.f_hertz_N = fh;
+    o.u_n_J = hertz_energy_J(pc.youngs_eff_Pa, r_eff, overlap);
+    o.u_t_new_J = 0.5 * s_t * norm2(tang.displacement_m);
+    fh_out = fh;
+    return o.damp_t + o.spring_t;
   }
 
-  void ball_ball(Contact& c, double dt_hist) {
-    const auto i = static_cast<std::size_t>(c.a), j = static_cast<std::size_t>(c.b);
+  static void separated(ContactList& L, std::size_t k) {
+    const std::uint8_t fl = L.flags[k];
+    if (!(fl & (kTouch | kActive))) return;  // a candidate that was not touching: nothing to reset
+    L.flags[k] = static_cast<std::uint8_t>((fl & kActive) ? (kActive | kClosed) : 0);
+    L.disp[k] = Vec3{};
+    L.fa[k] = L.ta[k] = L.tb[k] = Vec3{};  // non-touching pairs add zero (sum_forces adds all)
+    ContactOut& o = L.out[k];
+    o.u_t_new_J = 0.0;
+    o.u_n_J = 0.0;
+    o.f_hertz_N = 0.0;
+  }
+
+  void ball_ball(std::size_t k, double dt_hist) {
+    ContactList& L = bb;
+    const auto i = static_cast<std::size_t>(L.a[k]), j = static_cast<std::size_t>(L.b[k]);
     const Vec3 dxv = x[j] - x[i];
     const double rs = radius[i] + radius[j];
     const double d2 = norm2(dxv);
-    if (d2 >= rs * rs || d2 == 0.0) { separated(c); return; }
+    if (d2 >= rs * rs || d2 == 0.0) { separated(L, k); return; }
     const double dist = std::sqrt(d2);
-    c.n = dxv * (1.0 / dist);
+    const Vec3 nrm = dxv * (1.0 / dist);
     const double overlap = rs - dist;
-    const PairConstants& pc = table.ball_ball(material[i], material[j]);
+    const PairConstants& pc = pc_bb_base()[L.pc[k]];
     const double r_eff = contact::effective_radius_m(radius[i], radius[j]);
     const double m_eff = contact::effective_mass_kg(mass[i], mass[j]);
-    const Vec3 u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], c.n);
-    contact_law(c, pc, overlap, r_eff, m_eff, u, dt_hist);
-    const Vec3 ft = c.damp_t + c.spring_t;
-    c.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, c.f_hertz_N, radius[i], w[i]);
-    c.roll_b = contact::rolling_torque_Nm(pc.rolling_friction, c.f_hertz_N, radius[j], w[j]);
-    c.tau_a = cross(c.n * radius[i], ft) + c.roll_a;
-    c.tau_b = cross(c.n * radius[j], ft) + c.roll_b;
+    const Vec3 u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], nrm);
+    double fh;
+    const Vec3 ft = contact_law(L, k, nrm, pc, overlap, r_eff, m_eff, u, dt_hist, fh);
+    ContactOut& o = L.out[k];
+    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i]);
+    o.roll_b = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[j], w[j]);
+    L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
+    L.tb[k] = cross(nrm * radius[j], ft) + o.roll_b;
   }
 
-  void ball_wall(Contact& c, double dt_hist) {
-    const auto i = static_cast<std::size_t>(c.a);
-    const BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(c.b)])];
-    const SurfaceContact sc = surface_contact(prims[static_cast<std::size_t>(c.b)], to_body(body, x[i]), radius[i]);
-    if (!sc.valid || sc.overlap_m <= 0.0) { separated(c); return; }
-    c.n = to_world_dir(body, sc.normal);
-    c.cp = x[i] + c.n * radius[i];
-    const PairConstants& pc = table.ball_wall(material[i], body.s.material);
-    const Vec3 vw = wall_velocity(body, c.cp, body.speed_half_rad_s);
-    const Vec3 u = v[i] + cross(w[i] * radius[i], c.n) - vw;
+  void ball_wall(std::size_t k, double dt_hist) {
+    ContactList& L = bw;
+    const auto i = static_cast<std::size_t>(L.a[k]);
+    const auto p = static_cast<std::size_t>(L.b[k]);
+    const BodyState& body = bodies[static_cast<std::size_t>(prim_body[p])];
+    const SurfaceContact sc = detail::surface_contact_inline(prims_world[p], x[i], radius[i]);
+    if (!sc.valid || sc.overlap_m <= 0.0) { separated(L, k); return; }
+    const Vec3 nrm = sc.normal;
+    const Vec3 cp = x[i] + nrm * radius[i];
+    const PairConstants& pc = pc_bw_base()[L.pc[k]];
+    const Vec3 vw = wall_velocity(body, cp, false);
+    const Vec3 u = v[i] + cross(w[i] * radius[i], nrm) - vw;
     // A wall is flat and immovable for the contact model (as in EDEM and LIGGGHTS):
     // R* = R, m* = m of the ball.
-    contact_law(c, pc, sc.overlap_m, radius[i], mass[i], u, dt_hist);
-    const Vec3 ft = c.damp_t + c.spring_t;
+    double fh;
+    const Vec3 ft = contact_law(L, k, nrm, pc, sc.overlap_m, radius[i], mass[i], u, dt_hist, fh);
+    ContactOut& o = L.out[k];
     // Rolling friction against a moving wall uses the ball's spin relative to the wall.
-    c.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, c.f_hertz_N, radius[i],
-                                          w[i] - body.axis * (body.s.motion == BodyMotion::fixed ? 0.0 : body.speed_half_rad_s));
-    c.tau_a = cross(c.n * radius[i], ft) + c.roll_a;
-    c.roll_b = Vec3{};
-    c.tau_b = Vec3{};
+    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i] - body_omega(body, false));
+    o.roll_b = cp;  // wall contacts keep the contact point in roll_b's slot
+    L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
     // reaction on the body: force -f_a at the contact point, torque -roll_a
-    c.body_torque_Nm = dot(cross(c.cp - body.s.axis_point_m, -c.f_a) - c.roll_a, body.axis);
+    const Vec3 ap = body.s.motion == BodyMotion::prescribed ? body.kin_half.o1 : body.axis_at();
+    o.body_torque_Nm = dot(cross(cp - ap, -L.fa[k]) - o.roll_a, body.axis);
+  }
+
+  // Orphaned work-sharing loops: called inside the step's one parallel region they split
+  // over its threads; called outside one they run on the calling thread.
+  void contacts_pass(ContactList& L, bool wall, double dt_hist) {
+    const long m = static_cast<long>(L.size());
+    std::vector<int>& mine = wall ? touched[static_cast<std::size_t>(thread_id())].bw
+                                  : touched[static_cast<std::size_t>(thread_id())].bb;
+    mine.clear();
+    if (wall) {
+#pragma omp for schedule(static) nowait
+      for (long k = 0; k < m; ++k) {
+        const auto sk = static_cast<std::size_t>(k);
+        ball_wall(sk, dt_hist);
+        if (L.flags[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(k));
+      }
+    } else {
+      const int* pa = L.a.data();
+      const int* pb = L.b.data();
+      const std::uint8_t* fl = L.flags.data();
+      const Vec3* px = x.data();
+      const double* pr = radius.data();
+#pragma omp for schedule(static) nowait
+      for (long k = 0; k < m; ++k) {
+        const auto sk = static_cast<std::size_t>(k);
+        const auto i = static_cast<std::size_t>(pa[sk]), j = static_cast<std::size_t>(pb[sk]);
+        const double rs = pr[i] + pr[j];
+        // apart now and at the last step: nothing to compute or reset
+        if (norm2(px[j] - px[i]) >= rs * rs && !(fl[sk] & (kTouch | kActive))) continue;
+        ball_ball(sk, dt_hist);
+        if (fl[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(k));
+      }
+    }
+  }
+
+  // Per ball, in the fixed order of its CSR entries (ball–ball pairs by index, then
+  // ball–wall pairs by index); with `kick` also the second kick. On one thread the same
+  // sums are made by scattering the touching pairs in index order, which adds the same
+  // terms to each ball in the same order (the same bits) without visiting the others.
+  void sum_forces(bool kick, double h, int team) {
+    const long N = n();
+    const Vec3 g = set.gravity_m_per_s2;
+    if (team == 1) {
+      for (long i = 0; i < N; ++i) {
+        const auto si = static_cast<std::size_t>(i);
+        f[si] = g * mass[si];
+        tq[si] = Vec3{};
+      }
+      for (const Touched& t : touched_of_team(team))
+        for (int kk : t.bb) {
+          const auto k = static_cast<std::size_t>(kk);
+          if (!(bb.flags[k] & kTouch)) continue;
+          const auto i = static_cast<std::size_t>(bb.a[k]), j = static_cast<std::size_t>(bb.b[k]);
+          f[i] += bb.fa[k]; tq[i] += bb.ta[k];
+          f[j] -= bb.fa[k]; tq[j] += bb.tb[k];
+        }
+      for (const Touched& t : touched_of_team(team))
+        for (int kk : t.bw) {
+          const auto k = static_cast<std::size_t>(kk);
+          if (!(bw.flags[k] & kTouch)) continue;
+          const auto i = static_cast<std::size_t>(bw.a[k]);
+          f[i] += bw.fa[k]; tq[i] += bw.ta[k];
+        }
+      if (kick)
+        for (long i = 0; i < N; ++i) {
+          const auto si = static_cast<std::size_t>(i);
+          v[si] += f[si] * (h * inv_mass[si]);
+          w[si] += tq[si] * (h * inv_inertia[si]);
+        }
+      return;
+    }
+#pragma omp for schedule(static) nowait
+    for (long i = 0; i < N; ++i) {
+      const auto si = static_cast<std::size_t>(i);
+      Vec3 fi = g * mass[si];
+      Vec3 ti;
+      for (int e = bb.off[si]; e < bb.off[si + 1]; ++e) {
+        const int code = bb.ent[static_cast<std::size_t>(e)];
+        const auto k = static_cast<std::size_t>(code >> 1);
+        if (!(bb.flags[k] & kTouch)) continue;
+        if ((code & 1) == 0) { fi += bb.fa[k]; ti += bb.ta[k]; }
+        else { fi -= bb.fa[k]; ti += bb.tb[k]; }
+      }
+      for (int e = bw.off[si]; e < bw.off[si + 1]; ++e) {
+        const auto k = static_cast<std::size_t>(bw.ent[static_cast<std::size_t>(e)] >> 1);
+        if (!(bw.flags[k] & kTouch)) continue;
+        fi += bw.fa[k];
+        ti += bw.ta[k];
+      }
+      f[si] = fi;
+      tq[si] = ti;
+      if (kick) {
+        v[si] += fi * (h * inv_mass[si]);
+        w[si] += ti * (h * inv_inertia[si]);
+      }
+    }
+  }
+
+  // The touched lists of the threads of a team, in thread order.
+  struct TouchedRange {
+    const Touched* b;
+    const Touched* e;
+    const Touched* begin() const { return b; }
+    const Touched* end() const { return e; }
+  };
+  TouchedRange touched_of_team(int team) const { return {touched.data(), touched.data() + team}; }
+
+  void body_torques() {
+    for (auto& b : bodies) {
+      b.ball_torque_Nm = 0.0;
+      b.f_balls = Vec3{};
+    }
+    for (std::size_t k = 0; k < bw.size(); ++k)
+      if (bw.flags[k] & kTouch) {
+        BodyState& b = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(bw.b[k])])];
+        b.ball_torque_Nm += bw.out[k].body_torque_Nm;
+        if (b.lateral) b.f_balls -= bw.fa[k];
+      }
+    for (auto& b : bodies)
+      if (b.lateral) b.f_balls = b.perp(b.f_balls);
   }
 
   // ---------------------------------------------------------------- events and books
-  void close_event(Contact& c, bool wall) {
+  void close_event(ContactList& L, std::size_t k, bool wall) {
+    ContactCold& c = L.cold[k];
     ContactEvent e;
-    e.ball = id[static_cast<std::size_t>(c.a)];
+    e.ball = id[static_cast<std::size_t>(L.a[k])];
     e.partner_kind = wall ? PartnerKind::body : PartnerKind::ball;
-    e.partner = wall ? prim_body[static_cast<std::size_t>(c.b)] : id[static_cast<std::size_t>(c.b)];
+    e.partner = wall ? prim_body[static_cast<std::size_t>(L.b[k])] : id[static_cast<std::size_t>(L.b[k])];
     if (!wall && e.partner < e.ball) std::swap(e.ball, e.partner);
     e.start_s = c.ev_start_s;
     e.duration_s = static_cast<double>(c.ev_steps) * set.time_step_s;
@@ -545,79 +884,116 @@ struct Simulation::Impl {
     e.dissipated_J = c.ev_dissipated_J;
     event_stats.add(e);
     if (set.keep_events) event_log.push_back(e);
-    c.active = false;
+    if (event_file) {
+      const char* kind = wall ? bodies[static_cast<std::size_t>(e.partner)].s.name.c_str() : "ball";
+      std::fprintf(event_file.get(), "%d,%s,%d,%.9g,%.9g,%.9g,%.9g,%.9g\n", e.ball, kind, e.partner, e.start_s,
+                   e.duration_s, e.mean_normal_force_N, e.max_normal_force_N, e.dissipated_J);
+    }
+    L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~kActive);
     c.ev_steps = 0;
     c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = 0.0;
   }
 
-  // After the second kick: every force component's work with the full-step velocities.
-  void account() {
+  // After the second kick, in parallel: every touching contact's force components' work
+  // with the full-step velocities (velocity Verlet's identity), into the contact's slots.
+  void account_pass(ContactList& L, bool wall) {
     const double dt = set.time_step_s;
     const bool books = set.energy_accounting;
-    double step_diss = 0.0;
-    for (auto& b : bodies) b.account.ball_torque_Nm = b.ball_torque_Nm;
-    auto one = [&](Contact& c, bool wall) {
-      if (!c.touching) {
-        if (c.closed) {
+    if (!books) return;
+    const Touched& mine = touched[static_cast<std::size_t>(thread_id())];
+    for (int kk : wall ? mine.bw : mine.bb) {
+      const auto k = static_cast<std::size_t>(kk);
+      const std::uint8_t fl = L.flags[k];
+      if (!(fl & kTouch)) continue;
+      const ContactOut& c = L.out[k];
+      ContactWork& ew = L.e[k];
+      const auto i = static_cast<std::size_t>(L.a[k]);
+      Vec3 u;
+      double e_roll;
+      ew.work = 0.0;
+      if (wall) {
+        const BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
+        const Vec3& cp = c.roll_b;
+        const Vec3 vw = wall_velocity(body, cp, true);
+        const Vec3 wb = body_omega(body, true);
+        u = v[i] + cross(w[i] * radius[i], c.n) - vw;
+        e_roll = -dot(c.roll_a, w[i] - wb) * dt;
+        ew.work = (dot(L.fa[k], vw) + dot(c.roll_a, wb)) * dt;
+      } else {
+        const auto j = static_cast<std::size_t>(L.b[k]);
+        u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], c.n);
+        e_roll = -(dot(c.roll_a, w[i]) + dot(c.roll_b, w[j])) * dt;
+      }
+      ew.nd = -dot(c.damp_n, u) * dt;
+      ew.td = -dot(c.damp_t, u) * dt;
+      ew.sl = -dot(c.spring_t, u) * dt - (c.u_t_new_J - L.cold[k].u_t_J);
+      ew.roll = e_roll;
+      ew.total = ew.nd + ew.td + ew.sl + ew.roll;
+    }
+  }
+
+  // Serially, in contact order (the sums' order fixes their rounding): books, events.
+  void account_serial(double& step_diss) {
+    const bool books = set.energy_accounting;
+    for (int wl = 0; wl < 2; ++wl) {
+      ContactList& L = wl ? bw : bb;
+      const bool wall = wl == 1;
+      for (int tid = 0; tid < team_size; ++tid)
+      for (int kk : wall ? touched[static_cast<std::size_t>(tid)].bw : touched[static_cast<std::size_t>(tid)].bb) {
+        const auto k = static_cast<std::size_t>(kk);
+        const std::uint8_t fl = L.flags[k];
+        if (!(fl & (kTouch | kClosed))) continue;
+        ContactCold& c = L.cold[k];
+        if (!(fl & kTouch)) {
           // The spring energy left at separation is released into no work: dissipated.
           diss.sliding_J += c.u_t_J;
           step_diss += c.u_t_J;
           c.ev_dissipated_J += c.u_t_J;
-          dissipated_J[static_cast<std::size_t>(c.a)] += wall ? c.u_t_J : 0.5 * c.u_t_J;
-          if (!wall) dissipated_J[static_cast<std::size_t>(c.b)] += 0.5 * c.u_t_J;
+          dissipated_J[static_cast<std::size_t>(L.a[k])] += wall ? c.u_t_J : 0.5 * c.u_t_J;
+          if (!wall) dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * c.u_t_J;
           c.u_t_J = 0.0;
-          close_event(c, wall);
-          c.closed = false;
+          close_event(L, k, wall);
+          L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~kClosed);
+          continue;
         }
-        return;
+        if (!(fl & kActive)) {  // a new event
+          L.flags[k] = static_cast<std::uint8_t>(fl | kActive);
+          c.ev_start_s = t;
+          c.ev_steps = 0;
+          c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = 0.0;
+        }
+        const double fh = L.out[k].f_hertz_N;
+        ++c.ev_steps;
+        c.ev_force_sum_N += fh;
+        c.ev_force_max_N = std::max(c.ev_force_max_N, fh);
+        c.u_t_J = L.out[k].u_t_new_J;
+        if (!books) continue;
+        const ContactWork& ew = L.e[k];
+        if (wall) {
+          BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
+          body.account.work_on_balls_J += ew.work;
+          body.win_work_J += ew.work;
+          work_total_J += ew.work;
+        }
+        diss.normal_damping_J += ew.nd;
+        diss.tangential_damping_J += ew.td;
+        diss.sliding_J += ew.sl;
+        if (!(fl & kSliding)) diss.sticking_spring_residual_J += ew.sl;
+        diss.rolling_J += ew.roll;
+        step_diss += ew.total;
+        c.ev_dissipated_J += ew.total;
+        if (wall) {
+          dissipated_J[static_cast<std::size_t>(L.a[k])] += ew.total;
+        } else {
+          dissipated_J[static_cast<std::size_t>(L.a[k])] += 0.5 * ew.total;
+          dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * ew.total;
+        }
       }
-      if (!c.active) {  // a new event
-        c.active = true;
-        c.ev_start_s = t;
-        c.ev_steps = 0;
-        c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = 0.0;
-      }
-      ++c.ev_steps;
-      c.ev_force_sum_N += c.f_hertz_N;
-      c.ev_force_max_N = std::max(c.ev_force_max_N, c.f_hertz_N);
-      if (!books) { c.u_t_J = c.u_t_new_J; return; }
-      const auto i = static_cast<std::size_t>(c.a);
-      Vec3 u;
-      double e_roll;
-      if (wall) {
-        BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(c.b)])];
-        const double spd = body.s.motion == BodyMotion::fixed ? 0.0 : body.speed_rad_s;
-        const Vec3 vw = wall_velocity(body, c.cp, spd);
-        u = v[i] + cross(w[i] * radius[i], c.n) - vw;
-        e_roll = -dot(c.roll_a, w[i] - body.axis * spd) * dt;
-        const double work = (dot(c.f_a, vw) + dot(c.roll_a, body.axis * spd)) * dt;
-        body.account.work_on_balls_J += work;
-        body.win_work_J += work;
-        work_total_J += work;
-      } else {
-        const auto j = static_cast<std::size_t>(c.b);
-        u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], c.n);
-        e_roll = -(dot(c.roll_a, w[i]) + dot(c.roll_b, w[j])) * dt;
-      }
-      const double e_nd = -dot(c.damp_n, u) * dt;
-      const double e_td = -dot(c.damp_t, u) * dt;
-      const double e_sl = -dot(c.spring_t, u) * dt - (c.u_t_new_J - c.u_t_J);
-      c.u_t_J = c.u_t_new_J;
-      diss.normal_damping_J += e_nd;
-      diss.tangential_damping_J += e_td;
-      diss.sliding_J += e_sl;
-      if (!c.sliding) diss.sticking_spring_residual_J += e_sl;
-      diss.rolling_J += e_roll;
-      const double e = e_nd + e_td + e_sl + e_roll;
-      step_diss += e;
-      c.ev_dissipated_J += e;
-      if (wall) dissipated_J[i] += e;
-      else { dissipated_J[i] += 0.5 * e; dissipated_J[static_cast<std::size_t>(c.b)] += 0.5 * e; }
-    };
-    for (auto& c : bb) one(c, false);
-    for (auto& c : bw) one(c, true);
+    }
+  }
 
-    // time series
+  void series_books(double step_diss) {
+    const double dt = set.time_step_s;
     win_diss_J += step_diss;
     for (auto& b : bodies) {
       b.win_speed_sum += b.speed_rad_s;
@@ -641,24 +1017,34 @@ struct Simulation::Impl {
   }
 
   // ---------------------------------------------------------------- the step
-  void step() {
-    if (!prepared) prepare();
-    const double dt = set.time_step_s;
-    const double h = 0.5 * dt;
-    const int N = n();
-    const int nt = threads;
-    const bool par = nt > 1 && N > set.min_parallel_items;
-    parallel_for(N, par, nt, [&](int i) {
+  static int thread_id() {
+#ifdef _OPENMP
+    return omp_get_thread_num();
+#else
+    return 0;
+#endif
+  }
+
+  // Drift and first kick; each thread's largest displacement since the rebuild.
+  void kick_drift(double dt, double h) {
+    const long N = n();
+    double m2 = 0.0;
+#pragma omp for schedule(static) nowait
+    for (long i = 0; i < N; ++i) {
       const auto si = static_cast<std::size_t>(i);
       v[si] += f[si] * (h * inv_mass[si]);
       w[si] += tq[si] * (h * inv_inertia[si]);
       x[si] += v[si] * dt;
-    });
-    double max_disp2 = 0.0;
-    for (int i = 0; i < N; ++i) {
-      const auto si = static_cast<std::size_t>(i);
-      max_disp2 = std::max(max_disp2, norm2(x[si] - x_at_rebuild[si]));
+      m2 = std::max(m2, norm2(x[si] - x_at_rebuild[si]));
     }
+    thread_max[static_cast<std::size_t>(thread_id()) * 8] = m2;
+  }
+
+  // The serial part between the drift and the force pass: bodies' half step, rebuild.
+  void bodies_half_and_rebuild(double dt, double h, int team) {
+    team_size = team;
+    double max_disp2 = 0.0;
+    for (int k = 0; k < team; ++k) max_disp2 = std::max(max_disp2, thread_max[static_cast<std::size_t>(k) * 8]);
     double max_body_disp = 0.0;
     for (auto& b : bodies) {
       switch (b.s.motion) {
@@ -670,35 +1056,122 @@ struct Simulation::Impl {
         case BodyMotion::responsive:
           b.speed_half_rad_s = b.speed_rad_s + (b.motor_torque_Nm + b.ball_torque_Nm) * (h / b.s.inertia_kg_m2);
           b.angle_rad += b.speed_half_rad_s * dt;
+          if (b.lateral) {
+            b.vu_half = b.vu + (b.f_balls + b.f_sd) * (h / b.s.lateral_mass_kg);
+            b.u += b.vu_half * dt;
+            max_body_disp = std::max(max_body_disp, norm(b.u - b.u_rb));
+          }
           break;
+        case BodyMotion::prescribed: {
+          Vec3 Rh[3], Th;
+          prescribed_pose(b, t + h, Rh, Th, b.kin_half);
+          prescribed_pose(b, t + dt, b.R, b.T, b.kin_full);
+          b.angle_rad = b.s.prescribed.carrier_speed_rad_s * (t + dt);
+          b.speed_rad_s = b.speed_half_rad_s = b.s.prescribed.carrier_speed_rad_s;
+          // largest displacement of a wall point since the rebuild (Frobenius bound on R - R_rb)
+          double fro2 = 0.0;
+          for (int c = 0; c < 3; ++c) fro2 += norm2(b.R[c] - b.R_rb[c]);
+          const double fro = std::sqrt(fro2);
+          for (const auto& [cq, rho] : b.bounds) {
+            const Vec3 now = b.T + b.R[0] * cq.x + b.R[1] * cq.y + b.R[2] * cq.z;
+            const Vec3 then = b.T_rb + b.R_rb[0] * cq.x + b.R_rb[1] * cq.y + b.R_rb[2] * cq.z;
+            max_body_disp = std::max(max_body_disp, norm(now - then) + fro * rho);
+          }
+          continue;
+        }
       }
       b.cos_a = std::cos(b.angle_rad);
       b.sin_a = std::sin(b.angle_rad);
       max_body_disp = std::max(max_body_disp, b.reach_m * std::abs(b.angle_rad - b.angle_at_rebuild));
     }
     t = static_cast<double>(steps + 1) * dt;
+    update_world_primitives();
     const double max_disp = std::sqrt(max_disp2);
     if (2.0 * max_disp > set.skin_m || max_disp + max_body_disp > set.skin_m) rebuild();
-    compute_forces(dt);
-    parallel_for(N, par, nt, [&](int i) {
-      const auto si = static_cast<std::size_t>(i);
-      v[si] += f[si] * (h * inv_mass[si]);
-      w[si] += tq[si] * (h * inv_inertia[si]);
-    });
+  }
+
+  void bodies_full(double dt, double h) {
+    body_torques();
     for (auto& b : bodies) {
       if (b.s.motion == BodyMotion::responsive) {
         const double wh = b.speed_half_rad_s;
         b.motor_torque_Nm = b.s.torque_law.torque_Nm(wh) - b.s.drag_Nm_s_per_rad * wh;
         b.speed_rad_s = wh + (b.motor_torque_Nm + b.ball_torque_Nm) * (h / b.s.inertia_kg_m2);
         b.account.motor_work_J += b.motor_torque_Nm * b.speed_rad_s * dt;
-      } else if (b.s.motion == BodyMotion::rotating) {
+        if (b.lateral) {
+          b.f_sd = b.u * (-b.s.lateral_stiffness_N_per_m) - b.vu_half * b.s.lateral_damping_N_s_per_m;
+          b.vu = b.vu_half + (b.f_balls + b.f_sd) * (h / b.s.lateral_mass_kg);
+        }
+      } else if (b.s.motion == BodyMotion::rotating || b.s.motion == BodyMotion::prescribed) {
         b.motor_torque_Nm = -b.ball_torque_Nm;
       }
       b.account.speed_rad_s = b.speed_rad_s;
       b.account.motor_torque_Nm = b.motor_torque_Nm;
+      b.account.ball_torque_Nm = b.ball_torque_Nm;
     }
     ++steps;
-    account();
+  }
+
+  // One step, all of it in one parallel region when `team` > 1 (phases separated by the
+  // work-sharing loops' barriers; serial parts in `single`).
+  // A barrier of the step's team. Under ThreadSanitizer it also tells TSan what the
+  // barrier orders (libgomp is not instrumented, so TSan cannot see its barriers and would
+  // report every hand-over between phases); elsewhere it is just the OpenMP barrier.
+  void team_barrier() {
+    tsan_release(&tsan_sync);
+#pragma omp barrier
+    tsan_acquire(&tsan_sync);
+  }
+
+  // One step, all of it in one parallel region when `team` > 1: the phases are orphaned
+  // work-sharing loops (nowait) separated by explicit barriers; serial parts in `single`.
+  void step_phases(int team) {
+    const double dt = set.time_step_s;
+    const double h = 0.5 * dt;
+    kick_drift(dt, h);
+    team_barrier();
+#pragma omp single nowait
+    bodies_half_and_rebuild(dt, h, team);
+    team_barrier();
+    contacts_pass(bb, false, dt);
+    contacts_pass(bw, true, dt);
+    team_barrier();
+    sum_forces(true, h, team);
+    team_barrier();
+#pragma omp single nowait
+    bodies_full(dt, h);
+    team_barrier();
+    account_pass(bb, false);
+    account_pass(bw, true);
+    team_barrier();
+#pragma omp master
+    {
+      double step_diss = 0.0;
+      account_serial(step_diss);
+      series_books(step_diss);
+    }
+  }
+
+  void step() {
+    if (!prepared) prepare();
+    const int nt = threads;
+    const bool par = nt > 1 && n() + static_cast<int>(bb.size() + bw.size()) > set.min_parallel_items;
+    if (par) {
+      tsan_release(&tsan_sync);  // fork
+#pragma omp parallel num_threads(nt)
+      {
+        tsan_acquire(&tsan_sync);
+#ifdef _OPENMP
+        step_phases(omp_get_num_threads());
+#else
+        step_phases(1);
+#endif
+        tsan_release(&tsan_sync);  // join
+      }
+      tsan_acquire(&tsan_sync);
+    } else {
+      step_phases(1);
+    }
   }
 
   EnergyState energy_before_start() const;
@@ -711,10 +1184,10 @@ struct Simulation::Impl {
       e.potential_J -= mass[i] * dot(set.gravity_m_per_s2, x[i]);
     }
     for (const auto* list : {&bb, &bw})
-      for (const auto& c : *list)
-        if (c.touching) {
-          e.elastic_normal_J += c.u_n_J;
-          e.elastic_tangential_J += c.u_t_new_J;
+      for (std::size_t k = 0; k < list->size(); ++k)
+        if (list->flags[k] & kTouch) {
+          e.elastic_normal_J += list->out[k].u_n_J;
+          e.elastic_tangential_J += list->out[k].u_t_new_J;
         }
     return e;
   }
@@ -823,6 +1296,24 @@ Result<int> Simulation::add_body(const BodySettings& b) {
   s.speed_rad_s = b.motion == BodyMotion::fixed ? 0.0 : b.speed_rad_s;
   s.speed_half_rad_s = s.speed_rad_s;
   for (const auto& p : b.primitives) s.reach_m = std::max(s.reach_m, primitive_reach(p, b.axis_point_m, s.axis));
+  if (b.motion == BodyMotion::responsive && b.lateral_stiffness_N_per_m > 0.0) {
+    s.lateral = true;
+    s.u = s.perp(b.lateral_offset_m);
+    s.f_sd = s.u * (-b.lateral_stiffness_N_per_m);
+  }
+  if (b.motion == BodyMotion::prescribed) {
+    // the body's axis for its torque and speed: the carrier's
+    s.axis = normalized(b.prescribed.carrier_axis);
+    s.s.axis = s.axis;
+    s.s.axis_point_m = b.prescribed.carrier_point_m;
+    s.angle_rad = 0.0;
+    s.cos_a = 1.0;
+    s.sin_a = 0.0;
+    s.speed_rad_s = s.speed_half_rad_s = b.prescribed.carrier_speed_rad_s;
+    for (const auto& p : b.primitives) s.bounds.push_back(bounding_sphere(p));
+    prescribed_pose(s, 0.0, s.R, s.T, s.kin_full);
+    s.kin_half = s.kin_full;
+  }
   if (b.motion == BodyMotion::responsive) s.motor_torque_Nm = b.torque_law.torque_Nm(s.speed_rad_s) - b.drag_Nm_s_per_rad * s.speed_rad_s;
   for (const auto& p : b.primitives) {
     m.prims.push_back(p);
@@ -852,7 +1343,7 @@ int Simulation::body_count() const { return static_cast<int>(impl_->bodies.size(
 int Simulation::contact_count() const {
   int k = 0;
   for (const auto* list : {&impl_->bb, &impl_->bw})
-    for (const auto& c : *list) k += c.touching ? 1 : 0;
+    for (std::uint8_t fl : list->flags) k += (fl & kTouch) ? 1 : 0;
   return k;
 }
 
@@ -867,6 +1358,20 @@ Vec3 Simulation::angular_velocity_rad_s(int b) const { return impl_->w[at(impl_-
 double Simulation::radius_m(int b) const { return impl_->radius[at(impl_->index_of_id, b)]; }
 double Simulation::mass_kg(int b) const { return impl_->mass[at(impl_->index_of_id, b)]; }
 double Simulation::dissipated_by_ball_J(int b) const { return impl_->dissipated_J[at(impl_->index_of_id, b)]; }
+Vec3 Simulation::body_point_m(int body, const Vec3& q) const {
+  const auto& b = impl_->bodies[static_cast<std::size_t>(body)];
+  switch (b.s.motion) {
+    case BodyMotion::fixed: return q;
+    case BodyMotion::prescribed: return b.T + b.R[0] * q.x + b.R[1] * q.y + b.R[2] * q.z;
+    default: {
+      const double a = b.angle_rad - b.s.angle_rad;
+      return b.axis_at() + rotate_about(q - b.s.axis_point_m, b.axis, std::cos(a), std::sin(a));
+    }
+  }
+}
+Vec3 Simulation::body_velocity_at_m_per_s(int body, const Vec3& p) const {
+  return Impl::wall_velocity(impl_->bodies[static_cast<std::size_t>(body)], p, true);
+}
 double Simulation::body_angle_rad(int b) const { return impl_->bodies[static_cast<std::size_t>(b)].angle_rad; }
 double Simulation::body_speed_rad_s(int b) const { return impl_->bodies[static_cast<std::size_t>(b)].speed_rad_s; }
 const std::string& Simulation::body_name(int b) const { return impl_->bodies[static_cast<std::size_t>(b)].s.name; }
@@ -877,6 +1382,23 @@ double Simulation::work_on_balls_J() const { return impl_->work_total_J; }
 const std::vector<SeriesSample>& Simulation::series() const { return impl_->series; }
 const EventStatistics& Simulation::event_statistics() const { return impl_->event_stats; }
 const std::vector<ContactEvent>& Simulation::events() const { return impl_->event_log; }
+Status Simulation::open_event_log(const std::string& path) {
+  if (auto st = close_event_log(); !st) return st;
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) return Error{"event log: cannot open " + path + " for writing"};
+  impl_->event_file.reset(f);
+  impl_->event_file_path = path;
+  std::fprintf(f, "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J\n");
+  return Ok{};
+}
+Status Simulation::close_event_log() {
+  if (!impl_->event_file) return Ok{};
+  std::FILE* f = impl_->event_file.release();
+  const bool bad = std::ferror(f) != 0;
+  const bool closed = std::fclose(f) == 0;
+  if (bad || !closed) return Error{"event log: writing " + impl_->event_file_path + " failed"};
+  return Ok{};
+}
 std::int64_t Simulation::neighbour_rebuilds() const { return impl_->rebuilds; }
 
 std::uint64_t Simulation::state_hash() const {

@@ -2,6 +2,7 @@
 // failure names the case, the quantity, the expected and obtained values and the tolerance.
 #include <gtest/gtest.h>
 
+#include "milltwin/dem/scenes.hpp"
 #include "milltwin/dem/verification.hpp"
 
 using namespace milltwin::dem;
@@ -27,3 +28,23 @@ TEST(Verification, RockingBallInACylinder) { expect_all_pass(verify_rocking_cyli
 TEST(Verification, ResponsiveRotor) { expect_all_pass(verify_responsive_rotor()); }
 TEST(Verification, EnergyBalanceOfADrivenBed) { expect_all_pass(verify_energy_balance()); }
 TEST(Verification, Determinism) { expect_all_pass(verify_determinism()); }
+
+// The benchmark's attritor bed (514 balls, spatial re-sorting at every rebuild): the same
+// bits on 1 and 2 threads (forced parallel) and for a shuffled creation order.
+TEST(Determinism, AttritorBedThreadsAndCreationOrder) {
+  auto run = [](int threads, std::uint64_t order_seed) {
+    StirredBedSettings s = attritor_bed(514);
+    s.simulation.threads = threads;
+    s.simulation.min_parallel_items = 0;
+    s.creation_order_seed = order_seed;
+    auto made = make_stirred_bed(s);
+    EXPECT_TRUE(static_cast<bool>(made));
+    StirredBed bed = std::move(made).value();
+    bed.sim.run_steps(3000);
+    EXPECT_GT(bed.sim.neighbour_rebuilds(), 1);
+    return site_state_hash(bed);
+  };
+  const std::uint64_t one = run(1, 0);
+  EXPECT_EQ(one, run(2, 0));
+  EXPECT_EQ(one, run(1, 4242));
+}

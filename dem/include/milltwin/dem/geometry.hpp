@@ -1,6 +1,7 @@
 // milltwin::dem — the mill's walls as analytic primitives grouped into bodies.
-// A body is fixed, rotates about an axis at a prescribed speed, or is responsive: a rigid
-// rotor with inertia about its axis, turned by a torque law T(w) (brief section 5).
+// A body is fixed, rotates about an axis at a prescribed speed, moves by prescribed
+// kinematics (a periodic path, a spin carried by a carrier rotation), or is responsive: a
+// rigid rotor with inertia about its axis, turned by a torque law T(w) (brief section 5).
 #pragma once
 
 #include <string>
@@ -62,7 +63,26 @@ struct TorqueLaw {
   static TorqueLaw attritor() { return {}; }
 };
 
-enum class BodyMotion { fixed, rotating, responsive };
+enum class BodyMotion { fixed, rotating, responsive, prescribed };
+
+// Prescribed rigid motion (BodyMotion::prescribed), with the body's walls given at t = 0:
+//   world(q, t) = P(t) + C(t) [ S(t) (q - spin_point) + spin_point - carrier_point ] + carrier_point
+// S(t): rotation by spin_speed * t about spin_axis through spin_point (a vial about its own
+// axis); C(t): rotation by carrier_speed * t about carrier_axis through carrier_point (the
+// sun wheel carrying it); P(t) = sum_k path_cos[k] (cos((k+1) w t) - 1) + path_sin[k] sin((k+1) w t),
+// w = path_frequency_rad_s: a periodic translation (a shaker clamp's three-dimensional
+// figure-eight is a few harmonics). Each part is optional (zero speed, no harmonics).
+// Walls must be bounded (no planes: use disks).
+struct PrescribedMotion {
+  double path_frequency_rad_s = 0;
+  std::vector<Vec3> path_cos_m, path_sin_m;  // harmonics 1, 2, ... (same length or shorter: zero)
+  Vec3 spin_point_m;
+  Vec3 spin_axis{0, 0, 1};
+  double spin_speed_rad_s = 0;
+  Vec3 carrier_point_m;
+  Vec3 carrier_axis{0, 0, 1};
+  double carrier_speed_rad_s = 0;
+};
 
 struct BodySettings {
   std::string name = "wall";     // e.g. "vial", "impeller": names the events' partner kind
@@ -76,6 +96,15 @@ struct BodySettings {
   double inertia_kg_m2 = 0;      // about the axis, > 0
   TorqueLaw torque_law;
   double drag_Nm_s_per_rad = 0;  // bearing drag, torque -drag * w
+  // responsive only: lateral play of the axis (brief section 5: the shaft has room in the
+  // lid's opening), held by a spring–damper: force -k u - c du/dt on the moving mass, u the
+  // axis's offset perpendicular to itself. Stiffness 0: no play.
+  double lateral_stiffness_N_per_m = 0;
+  double lateral_damping_N_s_per_m = 0;
+  double lateral_mass_kg = 0;    // > 0 with play
+  Vec3 lateral_offset_m;         // initial offset (its part along the axis is dropped)
+  // prescribed only
+  PrescribedMotion prescribed;
   std::vector<Primitive> primitives;
 };
 

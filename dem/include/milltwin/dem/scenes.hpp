@@ -16,7 +16,14 @@ struct StirredBedSettings {
   double vial_height_m = 0.08;
   double bar_radius_m = 4.0e-3;
   double bar_half_length_m = 0.018;   // tip to axis
-  double bar_height_m = 0.008;        // above the vial's bottom
+  double bar_height_m = 0.008;        // above the vial's bottom (the lowest bar)
+  int bars = 1;                       // bars crossing the shaft, each turned 90° from the one below
+  double bar_spacing_m = 0.012;       // between successive bars (bars > 1)
+  double shaft_radius_m = -1;         // < 0: the bar radius
+  double fill_start_m = -1;           // height of the lowest lattice layer; < 0: just above the lowest bar
+  double lattice_pitch = 2.2;         // lattice spacing in ball radii
+  double jitter = 0.05;               // lateral jitter of the sites in ball radii
+  double initial_speed_scale = 1.0;   // scales the random initial velocities (~0.1 m/s at 1)
   bool responsive = false;            // responsive impeller (torque law) instead of a prescribed speed
   double impeller_speed_rad_s = 400.0 * 2.0 * 3.14159265358979323846 / 60.0;
   double impeller_inertia_kg_m2 = 2e-4;  // responsive only
@@ -27,6 +34,16 @@ struct StirredBedSettings {
   std::uint64_t creation_order_seed = 0; // 0: balls created site by site; else in a shuffled order
   SimulationSettings simulation;
 };
+
+// The attritor of brief section 4 (Union Process 01HD): 101.6 mm vial, a 25.2 mm shaft
+// with four 51.9 mm bars of 10.4 mm (90° apart, spread over the bed), 400 rpm, steel.
+// `balls` = 514 is the 1.8 kg load; other counts scale every length by (balls/514)^(1/3)
+// so the bed keeps its shape, and the speed by its inverse so the bars' tip speed stays
+// 1.1 m/s (the benchmark's scaled-up scenes). The vial is made taller
+// than the real 92.5 mm so the lattice the balls start on fits above the bed; the bed
+// itself stays ~50 mm deep. The lattice is dense (pitch 2.02 radii), so the bed is
+// packed within a few milliseconds.
+StirredBedSettings attritor_bed(int balls = 514);
 
 struct StirredBed {
   Simulation sim;

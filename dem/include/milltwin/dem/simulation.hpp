@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "milltwin/dem/accounting.hpp"
@@ -30,7 +31,10 @@ struct SimulationSettings {
   EventStatisticsSettings events;
   bool keep_events = false;                  // keep every closed event (an event log)
   bool energy_accounting = true;             // dissipation and work per step (off: faster)
-  int min_parallel_items = 256;              // smaller loops run on one thread (no fork overhead)
+  // Steps of scenes with fewer balls + candidate pairs than this run on one thread: a step
+  // has six team barriers (~1.5 µs each on an idle 2-core machine, far more on a busy one),
+  // more than a small scene's work saves. The result is the same bits either way.
+  int min_parallel_items = 16384;
 };
 
 struct SceneSettings {
@@ -80,6 +84,10 @@ class Simulation {
   double radius_m(int ball) const;
   double mass_kg(int ball) const;
   double dissipated_by_ball_J(int ball) const;  // cumulative, contacts' dissipation shared by their balls
+  // Where the material point of a body that was at `point_at_start_m` (world, t = 0) is now,
+  // and the velocity of the body's material at a world point now (any motion).
+  Vec3 body_point_m(int body, const Vec3& point_at_start_m) const;
+  Vec3 body_velocity_at_m_per_s(int body, const Vec3& world_point_m) const;
   double body_angle_rad(int body) const;
   double body_speed_rad_s(int body) const;
   const std::string& body_name(int body) const;
@@ -91,6 +99,11 @@ class Simulation {
   const std::vector<SeriesSample>& series() const;
   const EventStatistics& event_statistics() const;
   const std::vector<ContactEvent>& events() const;  // only with keep_events
+  // Streams every event closed from now on to a CSV file as it closes (the columns of
+  // write_events_csv), for runs too long to keep them all. close_event_log() flushes and
+  // closes it and reports a write error; the destructor closes it too.
+  Status open_event_log(const std::string& path);
+  Status close_event_log();
   std::int64_t neighbour_rebuilds() const;
 
   // FNV-1a over the bits of positions, velocities and angular velocities (in id order)

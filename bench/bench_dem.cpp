@@ -1,0 +1,192 @@
+// bench_dem: throughput of milltwin::dem on a dense, driven bed (brief section 4's
+// attritor: 9.5 mm steel balls, 101.6 mm vial, four-bar impeller at 400 rpm, 1 µs steps)
+// and on the same scene scaled up in ball count. A program, not a test: it prints figures.
+//
+//   bench_dem                      the attritor (514 balls) and the scaled series, 1 and 2 threads
+//   bench_dem --attritor-only      only the 514-ball figures
+//   bench_dem --scaling-only       only the scaled series
+//   bench_dem --export DIR         settle the 514-ball bed, write DIR/bed.data (LAMMPS data
+//                                  file) and DIR/impeller_angle.txt, then run our engine on
+//                                  the same span as bench/dem_liggghts.sh runs LIGGGHTS
+//   --run-ms T  --settle-ms T  --sizes a,b,c  --threads a,b  --skin-mm S
+//   --force-parallel               use the team even below SimulationSettings::min_parallel_items
+//                                  (by default scenes under 16384 balls + pairs step on one thread)
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "milltwin/dem/dem.hpp"
+
+using namespace milltwin::dem;
+
+namespace {
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+struct Figures {
+  double wall_s = 0, sim_s = 0, ball_steps_per_s = 0, contacts_per_s = 0, mean_contacts = 0, impeller_power_W = 0;
+};
+
+double g_skin_m = 0;  // 0: the engine's default
+bool g_force_parallel = false;
+
+StirredBed make(int balls, int threads) {
+  StirredBedSettings s = attritor_bed(balls);
+  s.simulation.threads = threads;
+  if (g_skin_m > 0) s.simulation.skin_m = g_skin_m;
+  if (g_force_parallel) s.simulation.min_parallel_items = 0;
+  auto bed = make_stirred_bed(s);
+  if (!bed) {
+    std::fprintf(stderr, "bench_dem: %s\n", bed.error().c_str());
+    std::exit(1);
+  }
+  return std::move(bed).value();
+}
+
+// Runs `steps` steps, counting touching contacts every `sample` steps; the impeller's
+// power is its work on the balls over the span.
+Figures measure(StirredBed& bed, std::int64_t steps) {
+  Simulation& sim = bed.sim;
+  const std::int64_t sample = 50;
+  double contact_sum = 0;
+  std::int64_t samples = 0;
+  const double w0 = sim.body_account(bed.impeller).work_on_balls_J;
+  const double t0 = now_s();
+  for (std::int64_t done = 0; done < steps;) {
+    const std::int64_t k = std::min(sample, steps - done);
+    sim.run_steps(k);
+    done += k;
+    contact_sum += sim.contact_count();
+    ++samples;
+  }
+  Figures f;
+  f.wall_s = now_s() - t0;
+  f.sim_s = static_cast<double>(steps) * sim.time_step_s();
+  f.mean_contacts = contact_sum / static_cast<double>(samples);
+  f.ball_steps_per_s = static_cast<double>(sim.ball_count()) * static_cast<double>(steps) / f.wall_s;
+  f.contacts_per_s = f.mean_contacts * static_cast<double>(steps) / f.wall_s;
+  f.impeller_power_W = (sim.body_account(bed.impeller).work_on_balls_J - w0) / f.sim_s;
+  return f;
+}
+
+std::vector<int> parse_list(const char* s) {
+  std::vector<int> out;
+  std::string cur;
+  for (const char* p = s;; ++p) {
+    if (*p == ',' || *p == 0) {
+      if (!cur.empty()) out.push_back(std::atoi(cur.c_str()));
+      cur.clear();
+      if (*p == 0) break;
+    } else {
+      cur += *p;
+    }
+  }
+  return out;
+}
+
+// LAMMPS/LIGGGHTS data file, atom_style granular: id type diameter density x y z, then
+// velocities: id vx vy vz wx wy wz.
+bool write_data(const Simulation& sim, const StirredBedSettings& s, const std::string& path) {
+  FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) return false;
+  const double R = s.vial_radius_m, H = s.vial_height_m;
+  std::fprintf(f, "milltwin attritor bed at t = %.6f s\n\n%d atoms\n1 atom types\n\n", sim.time_s(), sim.ball_count());
+  std::fprintf(f, "%.6f %.6f xlo xhi\n%.6f %.6f ylo yhi\n%.6f %.6f zlo zhi\n\nAtoms\n\n", -R - 1e-3, R + 1e-3, -R - 1e-3,
+               R + 1e-3, -1e-3, H + 1e-3);
+  for (int b = 0; b < sim.ball_count(); ++b) {
+    const Vec3 x = sim.position_m(b);
+    std::fprintf(f, "%d 1 %.17g 7800 %.17g %.17g %.17g\n", b + 1, 2.0 * sim.radius_m(b), x.x, x.y, x.z);
+  }
+  std::fprintf(f, "\nVelocities\n\n");
+  for (int b = 0; b < sim.ball_count(); ++b) {
+    const Vec3 v = sim.velocity_m_per_s(b), w = sim.angular_velocity_rad_s(b);
+    std::fprintf(f, "%d %.17g %.17g %.17g %.17g %.17g %.17g\n", b + 1, v.x, v.y, v.z, w.x, w.y, w.z);
+  }
+  return std::fclose(f) == 0;
+}
+
+void print(const char* label, int balls, int threads, const Figures& f) {
+  std::printf("%-10s balls=%-6d threads=%d  sim=%7.4f s wall=%7.3f s  s_wall_per_s_sim=%7.3f  ball_steps_per_s=%.4g  "
+              "contacts=%.0f contacts_per_s=%.4g  impeller_power_W=%.2f\n",
+              label, balls, threads, f.sim_s, f.wall_s, f.wall_s / f.sim_s, f.ball_steps_per_s, f.mean_contacts,
+              f.contacts_per_s, f.impeller_power_W);
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  bool attritor = true, scaling = true;
+  std::string export_dir;
+  double run_ms = 100, settle_ms = 100;
+  std::vector<int> sizes{500, 2000, 5000, 20000, 50000};
+  std::vector<int> threads{1, 2};
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> const char* {
+      if (i + 1 >= argc) { std::fprintf(stderr, "bench_dem: %s needs a value\n", a.c_str()); std::exit(2); }
+      return argv[++i];
+    };
+    if (a == "--attritor-only") scaling = false;
+    else if (a == "--scaling-only") attritor = false;
+    else if (a == "--export") export_dir = next();
+    else if (a == "--run-ms") run_ms = std::atof(next());
+    else if (a == "--settle-ms") settle_ms = std::atof(next());
+    else if (a == "--sizes") sizes = parse_list(next());
+    else if (a == "--threads") threads = parse_list(next());
+    else if (a == "--skin-mm") g_skin_m = std::atof(next()) * 1e-3;
+    else if (a == "--force-parallel") g_force_parallel = true;
+    else { std::fprintf(stderr, "bench_dem: unknown argument %s\n", a.c_str()); return 2; }
+  }
+  const std::int64_t settle_steps = std::llround(settle_ms * 1e3), run_steps = std::llround(run_ms * 1e3);
+
+  if (!export_dir.empty()) {
+    // Settle on the largest thread count, then each thread count continues from a copy of
+    // the same state (re-settled: a Simulation is not copyable, the run is deterministic).
+    for (int nt : threads) {
+      StirredBed bed = make(514, nt);
+      bed.sim.run_steps(settle_steps);
+      if (nt == threads.front()) {
+        if (!write_data(bed.sim, attritor_bed(514), export_dir + "/bed.data")) {
+          std::fprintf(stderr, "bench_dem: cannot write %s/bed.data\n", export_dir.c_str());
+          return 1;
+        }
+        FILE* f = std::fopen((export_dir + "/impeller_angle.txt").c_str(), "w");
+        if (!f) return 1;
+        std::fprintf(f, "%.17g\n", std::fmod(bed.sim.body_angle_rad(bed.impeller), 2.0 * 3.14159265358979323846));
+        std::fclose(f);
+      }
+      print("milltwin", 514, nt, measure(bed, run_steps));
+    }
+    return 0;
+  }
+
+  if (attritor) {
+    std::printf("# attritor: 514 balls, settled %.0f ms from a dense lattice, then %.0f ms measured\n", settle_ms, run_ms);
+    for (int nt : threads) {
+      StirredBed bed = make(514, nt);
+      bed.sim.run_steps(settle_steps);
+      print("attritor", 514, nt, measure(bed, run_steps));
+    }
+  }
+  if (scaling) {
+    // Each size: 2 ms from the dense lattice (the bed packs and the bars start to stir),
+    // then a span of about 5e7 ball-steps measured.
+    std::printf("# scaled attritor: lengths x (N/514)^(1/3); 2 ms warm-up, ~5e7 ball-steps measured\n");
+    for (int n : sizes) {
+      const std::int64_t steps = std::max<std::int64_t>(500, static_cast<std::int64_t>(5e7 / n));
+      for (int nt : threads) {
+        StirredBed bed = make(n, nt);
+        bed.sim.run_steps(2000);
+        print("scaled", bed.sim.ball_count(), nt, measure(bed, steps));
+      }
+    }
+  }
+  return 0;
+}

@@ -1,0 +1,216 @@
+// milltwin::twin — mill twins on the DEM engine: a mill described by a TOML file
+// (configs/mills/*.toml, keys in docs/twins.md), validated once at load, with `--set
+// key=value` overrides checked the same way; the scene it builds (vial, impeller, balls
+// filled by seeded random insertion and settled under gravity); a measuring run (spin-up,
+// then windows) with the figures of brief sections 3 and 5; the settled state as a restart
+// file; and the twin-against-measurement comparison the daemon calls after a burst.
+//
+// Errors are values (dem::Result / dem::Status); a config error names the place
+// ("mill.toml:12: impeller.speed_rpm must be in (0, 2000]", "--set balls.load_kg: ...").
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "milltwin/dem/dem.hpp"
+
+namespace milltwin::twin {
+
+using dem::Result;
+using dem::Status;
+
+// The friction rows of brief section 3 (rolling-ball experiments), by coating name:
+// "steel" (no powder) 0.25/0.01, "AlMgO" 0.30/0.05, "AlB4C" 0.34/0.07, "sand" 0.60/0.09.
+struct FrictionRow {
+  const char* name;
+  double static_friction;
+  double rolling_friction;
+};
+const std::vector<FrictionRow>& friction_table();
+
+enum class Drive { constant, responsive };
+
+// Everything a twin run needs, in SI units (the TOML file is in mm, rpm, kg; see
+// load_config for the keys). Lengths are the full-size mill's; `length_scale` < 1 makes a
+// reduced twin (see reduced_*).
+struct MillConfig {
+  std::string source;            // the file it came from
+  std::string name;              // mill.name
+  std::string kind = "attritor"; // mill.kind: only "attritor" is built today
+
+  // vial (brief section 4)
+  double vial_radius_m = 0.0508;
+  double vial_height_m = 0.0925;
+  // impeller (brief section 4; heights are assumptions)
+  Drive drive = Drive::constant;
+  double speed_rpm = 400;
+  double shaft_radius_m = 0.0126;
+  double shaft_bottom_m = 0.0063;
+  double bar_half_length_m = 0.02595;  // axis to tip
+  double bar_radius_m = 0.0052;
+  std::vector<double> bar_heights_m{0.012, 0.024, 0.036, 0.048};
+  double bar_angle_step_deg = 90;
+  double impeller_density_kg_per_m3 = 7800;
+  std::string inertia_label = "B";     // A, B, C: own inertia x1, x2, x3 (brief section 5)
+  double inertia_kg_m2_override = 0;   // > 0: used instead of the label
+  dem::TorqueLaw torque_law;           // responsive (SI, rad/s)
+  double drag_Nm_s_per_rad = 0;
+  double lateral_play_m = 0;           // must be 0 until the engine offers it
+  // balls
+  double ball_load_kg = 1.8;
+  double ball_radius_m = 4.75e-3;
+  int ball_count_override = 0;         // balls.count > 0: used instead of load_kg
+  dem::MaterialSettings ball_material;  // steel
+  dem::MaterialSettings wall_material;  // steel
+  std::string coating = "steel";
+  dem::InteractionSettings ball_ball, ball_wall;
+  // powder (per gram figures; no powder in the DEM)
+  double powder_mass_g = 50;
+  // fill and settling
+  std::uint64_t seed = 1;
+  double fill_height_m = 0.2;          // top of the insertion region (the settling lid)
+  double settle_min_s = 0.15, settle_max_s = 1.0;
+  double settle_speed_m_per_s = 0.02;  // settled when the balls' RMS speed is below
+  // run
+  double time_step_s = 1e-6;
+  double spinup_s = 0.2;
+  int windows = 5;
+  double window_s = 0.1;
+  double screening_force_N = 1000;
+  // reduced twin: lengths x s, ball count x s^3, speeds / s, torque law (see reduced_law)
+  double length_scale = 1.0;
+
+  int ball_count() const;          // at this length scale
+  double own_inertia_kg_m2() const;  // of the impeller (steel shaft and bars), at this scale
+  double inertia_kg_m2() const;      // label x own, or the override
+  double ball_mass_kg() const;
+  // Hash of what the settled state depends on (geometry, balls, materials, fill, time step).
+  std::uint64_t settle_fingerprint() const;
+};
+
+// Reads and validates a mill file, then applies the overrides ("key=value", the value
+// parsed as TOML, else taken as a string) and validates again. Unknown keys, wrong types
+// and out-of-range values are errors naming file:line (or "--set") and the key.
+Result<MillConfig> load_config(const std::string& path, const std::vector<std::string>& overrides = {});
+// The same from TOML text already in memory (`name` stands for the file in messages).
+Result<MillConfig> parse_config(const std::string& name, const std::string& text,
+                                const std::vector<std::string>& overrides = {});
+
+// A ball's state, enough to restart it.
+struct BallState {
+  dem::Vec3 x, v, w;
+  double radius_m = 0;
+};
+struct SettledState {
+  std::uint64_t fingerprint = 0;
+  double settle_time_s = 0;  // how long settling took (simulated)
+  std::vector<BallState> balls;
+};
+// Fills the vial by seeded random insertion (no overlaps, balls at rest) up to
+// fill.height_mm and lets the balls settle under gravity with the impeller at rest.
+Result<SettledState> settle(const MillConfig& c, int threads = 0);
+// Restart files: text, every double as a C99 hex float, so a reload is exact.
+Status save_settled(const SettledState& s, const std::string& path);
+Result<SettledState> load_settled(const std::string& path);
+// Loads `path` when it exists and matches the config's fingerprint; otherwise settles and,
+// when `path` is non-empty, saves it there. `reused` says which happened.
+Result<SettledState> settled_state(const MillConfig& c, const std::string& path, int threads, bool* reused = nullptr);
+
+// The driven scene: vial (body 0, fixed), impeller (body 1), balls from `state`.
+struct Scene {
+  dem::Simulation sim;
+  int vial = 0, impeller = 1;
+};
+Result<Scene> build_scene(const MillConfig& c, const SettledState& state, int threads = 0);
+
+struct RunOptions {
+  int threads = 0;
+  std::optional<double> measuring_s;  // replaces windows x window_s (windows kept, each shorter)
+  std::string restart_path;           // settled-state cache; empty: settle every time
+  std::string out_dir;                // non-empty: VTK snapshots written during the run
+  // Called every simulated millisecond: (simulated s done, simulated s total).
+  std::function<void(double, double)> progress;
+};
+
+struct MeanStd {
+  double mean = 0, std = 0;
+};
+struct Window {
+  double t0_s = 0, t1_s = 0, dissipated_W = 0, screened_W = 0, drive_power_W = 0;
+};
+// Event histograms (log bins of the engine's EventStatistics), differenced to the
+// measuring time. Bin b covers [edges[b], edges[b+1]).
+struct Histograms {
+  std::vector<double> force_edges_N, duration_edges_s;  // bins + 1 edges
+  std::vector<std::int64_t> force_counts, duration_counts;
+  std::vector<double> force_energy_J, duration_energy_J;
+  // fraction of the dissipated energy in events below edges[b+1]
+  std::vector<double> cumulative_fraction_by_force() const;
+  std::vector<double> cumulative_fraction_by_duration() const;
+};
+
+struct RunResult {
+  std::string config;          // mill.name
+  std::string source;
+  int balls = 0;
+  double ball_load_kg = 0, powder_mass_g = 0, length_scale = 1;
+  bool settled_reused = false;
+  double settle_time_s = 0;
+  double sim_time_s = 0;       // driven time (spin-up + measuring)
+  double wall_s = 0;           // of the driven part
+  std::int64_t steps = 0;
+  std::vector<Window> windows;
+  MeanStd dissipated_W, screened_W, drive_power_W;  // over the window means
+  // over the 1 ms samples of the measuring time
+  double rpm_mean = 0, rpm_std = 0, rpm_min = 0, rpm_max = 0;
+  double torque_mean_Nm = 0, torque_std_Nm = 0, torque_min_Nm = 0, torque_max_Nm = 0;
+  double dissipated_1ms_std_W = 0;
+  // energy books over the measuring time
+  double work_in_J = 0, kinetic_change_J = 0, potential_change_J = 0, elastic_change_J = 0, dissipated_J = 0;
+  // events closed during the measuring time
+  std::int64_t events = 0, events_above_threshold = 0;
+  double dissipated_above_threshold_fraction = 0;
+  Histograms histograms;           // events closed during the measuring time
+  std::vector<dem::SeriesSample> series;  // measuring time only, 1 ms
+  std::uint64_t state_hash = 0;
+  std::vector<std::string> files;  // written (snapshots)
+};
+
+// Settles (or reuses the restart), builds the scene, runs spin-up and the measuring time.
+Result<RunResult> run(const MillConfig& c, const RunOptions& o = {});
+
+// Writes the series, histograms, cumulative fractions (CSV) and plots (SVG) into dir.
+// Returns the files written.
+Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::string& dir);
+
+// Twin against a measured burst (brief section 5).
+struct CompareOptions {
+  RunOptions run;
+  double burst_start_s = 0;  // measured window starts here (burst's own time), lasts the twin's measuring time
+};
+struct Range {
+  double min = 0, max = 0;
+};
+struct CompareResult {
+  std::string burst;
+  double fitted_slope_Nm_per_rpm = 0, fitted_intercept_Nm = 0, fitted_r2 = 0;
+  dem::TorqueLaw law;  // as given to the twin
+  double window_s = 0;
+  int measured_samples = 0;
+  MeanStd measured_power_W, twin_power_W;  // twin: dissipated power, 1 ms samples
+  double ratio = 0;                        // twin mean / measured mean
+  Range measured_rpm, measured_torque_Nm, twin_rpm, twin_torque_Nm;
+  RunResult twin;
+};
+// The fitted law T = slope * rpm + intercept replaces the responsive impeller's linear
+// branch (intercept and slope, converted to rad/s); the saturation torque and the speed
+// bound stay the config's. The config must have impeller.drive = "responsive".
+Result<CompareResult> compare(const std::string& burst_csv, const MillConfig& c, const CompareOptions& o = {});
+
+// The torque law a reduced twin uses: speeds / s, torques x s^4 (the bed's mass x lever).
+dem::TorqueLaw reduced_law(const dem::TorqueLaw& law, double length_scale);
+
+}  // namespace milltwin::twin

@@ -1,0 +1,396 @@
+// Mill files: TOML read against a fixed list of keys, each checked for type and range, with
+// the place of the offending value (file:line, or "--set" for an override) in the message.
+#include <toml++/toml.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <numbers>
+#include <set>
+#include <sstream>
+
+#include "milltwin/twin/twin.hpp"
+
+namespace milltwin::twin {
+
+const std::vector<FrictionRow>& friction_table() {
+  // brief section 3, friction of powder-coated balls from rolling-ball experiments
+  static const std::vector<FrictionRow> rows{
+      {"steel", 0.25, 0.01}, {"AlMgO", 0.30, 0.05}, {"AlB4C", 0.34, 0.07}, {"sand", 0.60, 0.09}};
+  return rows;
+}
+
+namespace {
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+struct Reader {
+  std::string file;
+  const toml::table* root = nullptr;
+  std::set<std::string> overridden;
+  std::set<std::string> known;
+  std::vector<std::string> errors;
+
+  std::string where(const std::string& path, const toml::node* n) const {
+    for (const auto& o : overridden)
+      if (o == path || o.rfind(path + ".", 0) == 0) return "--set " + path;
+    if (n && n->source().begin.line > 0) return file + ":" + std::to_string(n->source().begin.line) + ": " + path;
+    return file + ": " + path;
+  }
+  const toml::node* get(const std::string& path) {
+    known.insert(path);
+    return root->at_path(path).node();
+  }
+  void fail(const std::string& path, const toml::node* n, const std::string& what) {
+    errors.push_back(where(path, n) + " " + what);
+  }
+
+  // lo/hi with open (exclusive) or closed bounds.
+  double num(const std::string& path, double def, double lo, double hi, bool lo_open, bool hi_open,
+             bool required = false) {
+    const toml::node* n = get(path);
+    if (!n) {
+      if (required) errors.push_back(file + ": " + path + " is required (no default)");
+      return def;
+    }
+    std::optional<double> v;
+    if (n->is_integer() || n->is_floating_point()) v = n->value<double>();
+    if (!v) {
+      fail(path, n, "must be a number");
+      return def;
+    }
+    const bool below = lo_open ? !(*v > lo) : !(*v >= lo);
+    const bool above = hi_open ? !(*v < hi) : !(*v <= hi);
+    if (!std::isfinite(*v) || below || above) {
+      fail(path, n,
+           "must be in " + std::string(lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hi_open ? ")" : "]") +
+               ", got " + fmt(*v));
+      return def;
+    }
+    return *v;
+  }
+  std::optional<double> opt_num(const std::string& path, double lo, double hi, bool lo_open, bool hi_open) {
+    if (!root->at_path(path).node()) {
+      known.insert(path);
+      return std::nullopt;
+    }
+    return num(path, 0, lo, hi, lo_open, hi_open);
+  }
+  std::int64_t integer(const std::string& path, std::int64_t def, std::int64_t lo, std::int64_t hi) {
+    const toml::node* n = get(path);
+    if (!n) return def;
+    if (!n->is_integer()) {
+      fail(path, n, "must be an integer");
+      return def;
+    }
+    const std::int64_t v = *n->value<std::int64_t>();
+    if (v < lo || v > hi) {
+      fail(path, n, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + std::to_string(v));
+      return def;
+    }
+    return v;
+  }
+  std::string str(const std::string& path, const std::string& def, const std::vector<std::string>& allowed,
+                  bool required = false) {
+    const toml::node* n = get(path);
+    if (!n) {
+      if (required) errors.push_back(file + ": " + path + " is required (no default)");
+      return def;
+    }
+    if (!n->is_string()) {
+      fail(path, n, "must be a string");
+      return def;
+    }
+    std::string v = *n->value<std::string>();
+    if (!allowed.empty()) {
+      bool ok = false;
+      std::string list;
+      for (const auto& a : allowed) {
+        ok = ok || a == v;
+        list += (list.empty() ? "" : ", ") + a;
+      }
+      if (!ok) {
+        fail(path, n, "must be one of " + list + ", got \"" + v + "\"");
+        return def;
+      }
+    }
+    return v;
+  }
+  std::vector<double> num_array(const std::string& path, const std::vector<double>& def, double lo, double hi) {
+    const toml::node* n = get(path);
+    if (!n) return def;
+    const toml::array* a = n->as_array();
+    if (!a || a->empty()) {
+      fail(path, n, "must be a non-empty array of numbers");
+      return def;
+    }
+    std::vector<double> out;
+    for (const auto& e : *a) {
+      std::optional<double> v;
+      if (e.is_integer() || e.is_floating_point()) v = e.value<double>();
+      if (!v || !(*v >= lo && *v <= hi)) {
+        fail(path, n, "elements must be numbers in [" + fmt(lo) + ", " + fmt(hi) + "]");
+        return def;
+      }
+      out.push_back(*v);
+    }
+    return out;
+  }
+  void unknown(const toml::table& t, const std::string& prefix) {
+    for (const auto& [k, v] : t) {
+      const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+      if (const toml::table* sub = v.as_table()) {
+        bool any = false;
+        for (const auto& kn : known) any = any || kn.rfind(path + ".", 0) == 0;
+        if (!any)
+          fail(path, &v, "is an unknown table");
+        else
+          unknown(*sub, path);
+      } else if (!known.count(path)) {
+        fail(path, &v, "is an unknown key");
+      }
+    }
+  }
+};
+
+constexpr double kMm = 1e-3;
+double rpm_to_rad_s(double rpm) { return rpm * 2.0 * std::numbers::pi / 60.0; }
+
+Result<MillConfig> read(Reader& r) {
+  MillConfig c;
+  c.source = r.file;
+  c.name = r.str("mill.name", "", {}, true);
+  c.kind = r.str("mill.kind", "attritor", {"attritor"});
+
+  c.vial_radius_m = r.num("vial.diameter_mm", 101.6, 10, 1000, true, false) * kMm / 2;
+  c.vial_height_m = r.num("vial.height_mm", 92.5, 10, 1000, true, false) * kMm;
+
+  c.drive = r.str("impeller.drive", "constant", {"constant", "responsive"}) == "responsive" ? Drive::responsive
+                                                                                            : Drive::constant;
+  c.speed_rpm = r.num("impeller.speed_rpm", 400, 0, 5000, true, false);
+  c.shaft_radius_m = r.num("impeller.shaft_diameter_mm", 25.2, 0, 500, true, false) * kMm / 2;
+  c.shaft_bottom_m = r.num("impeller.shaft_bottom_mm", 6.3, 0, 500, false, false) * kMm;
+  c.bar_half_length_m = r.num("impeller.bar_length_mm", 51.9, 0, 1000, true, false) * kMm / 2;
+  c.bar_radius_m = r.num("impeller.bar_diameter_mm", 10.4, 0, 200, true, false) * kMm / 2;
+  {
+    auto h = r.num_array("impeller.bar_heights_mm", {12, 24, 36, 48}, 0, 1000);
+    c.bar_heights_m.clear();
+    for (double v : h) c.bar_heights_m.push_back(v * kMm);
+  }
+  c.bar_angle_step_deg = r.num("impeller.bar_angle_step_deg", 90, -360, 360, false, false);
+  c.impeller_density_kg_per_m3 = r.num("impeller.density_kg_per_m3", 7800, 0, 50000, true, false);
+  c.inertia_label = r.str("impeller.inertia", "B", {"A", "B", "C"});
+  c.inertia_kg_m2_override = r.num("impeller.inertia_kg_m2", 0, 0, 10, false, false);
+  c.drag_Nm_s_per_rad = r.num("impeller.drag_Nm_s_per_rad", 0, 0, 100, false, false);
+  {
+    const double play = r.num("impeller.lateral_play_mm", 0, 0, 10, false, false);
+    if (play != 0)
+      r.fail("impeller.lateral_play_mm", r.root->at_path("impeller.lateral_play_mm").node(),
+             "must be 0: the DEM engine has no lateral play of a responsive body yet (dem/geometry.hpp BodySettings)");
+    c.lateral_play_m = play * kMm;
+  }
+  {
+    dem::TorqueLaw& L = c.torque_law;
+    L.saturation_torque_Nm = r.num("impeller.torque_law.saturation_torque_Nm", 100, 0, 1e4, false, false);
+    L.speed_bound_rad_s = rpm_to_rad_s(r.num("impeller.torque_law.speed_bound_rpm", 403, 0, 1e4, false, false));
+    L.intercept_Nm = r.num("impeller.torque_law.intercept_Nm", 86.3, -1e4, 1e4, false, false);
+    L.slope_Nm_s_per_rad =
+        r.num("impeller.torque_law.slope_Nm_per_rpm", -0.2, -1e3, 1e3, false, false) * 60.0 / (2.0 * std::numbers::pi);
+  }
+
+  c.ball_load_kg = r.num("balls.load_kg", 1.8, 0, 100, true, false);
+  c.ball_count_override = static_cast<int>(r.integer("balls.count", 0, 0, 100000));
+  c.ball_radius_m = r.num("balls.diameter_mm", 9.5, 0.1, 100, false, false) * kMm / 2;
+
+  dem::MaterialSettings steel;
+  steel.name = "steel";
+  steel.density_kg_per_m3 = r.num("steel.density_kg_per_m3", 7800, 0, 50000, true, false);
+  steel.youngs_modulus_Pa = r.num("steel.youngs_modulus_GPa", 200, 0, 2000, true, false) * 1e9;
+  steel.shear_modulus_Pa = r.num("steel.shear_modulus_GPa", 80, 0, 2000, true, false) * 1e9;
+  steel.poisson_ratio = r.num("steel.poisson_ratio", 0.28, -1, 0.5, true, true);
+  c.ball_material = steel;
+  c.wall_material = steel;
+
+  std::vector<std::string> coatings;
+  for (const auto& f : friction_table()) coatings.push_back(f.name);
+  c.coating = r.str("contact.coating", "steel", coatings);
+  FrictionRow row = friction_table()[0];
+  for (const auto& f : friction_table())
+    if (c.coating == f.name) row = f;
+  for (const char* pair : {"ball_ball", "ball_wall"}) {
+    const std::string p = std::string("contact.") + pair;
+    dem::InteractionSettings i;
+    // no default restitution: the source does not give it (brief section 3), every file states it
+    i.restitution = r.num(p + ".restitution", 0.6, 0, 1, true, false, true);
+    i.static_friction = r.opt_num(p + ".static_friction", 0, 10, false, false).value_or(row.static_friction);
+    i.rolling_friction = r.opt_num(p + ".rolling_friction", 0, 10, false, false).value_or(row.rolling_friction);
+    (std::strcmp(pair, "ball_ball") == 0 ? c.ball_ball : c.ball_wall) = i;
+  }
+
+  c.powder_mass_g = r.num("powder.mass_g", 50, 0, 1e5, false, false);
+
+  c.seed = static_cast<std::uint64_t>(r.integer("fill.seed", 1, 0, INT64_MAX));
+  c.fill_height_m = r.num("fill.height_mm", 200, 10, 5000, true, false) * kMm;
+  c.settle_min_s = r.num("fill.settle_min_s", 0.15, 0, 100, false, false);
+  c.settle_max_s = r.num("fill.settle_max_s", 1.0, 0, 100, true, false);
+  c.settle_speed_m_per_s = r.num("fill.settle_speed_m_per_s", 0.02, 0, 10, true, false);
+
+  c.time_step_s = r.num("run.time_step_s", 1e-6, 0, 1e-4, true, false);
+  c.spinup_s = r.num("run.spinup_s", 0.2, 0, 100, false, false);
+  c.windows = static_cast<int>(r.integer("run.windows", 5, 1, 10000));
+  c.window_s = r.num("run.window_s", 0.1, 0, 100, true, false);
+  c.screening_force_N = r.num("run.screening_force_N", 1000, 0, 1e7, true, false);
+
+  c.length_scale = r.num("reduced.length_scale", 1.0, 0, 1, true, false);
+
+  r.unknown(*r.root, "");
+
+  // cross-key checks (the place named is the file: they involve several keys)
+  auto cross = [&](bool bad, const std::string& msg) {
+    if (bad) r.errors.push_back(r.file + ": " + msg);
+  };
+  if (r.errors.empty()) {
+    cross(c.bar_half_length_m <= c.shaft_radius_m, "impeller.bar_length_mm must exceed impeller.shaft_diameter_mm");
+    cross(c.bar_half_length_m + 2 * c.ball_radius_m >= c.vial_radius_m,
+          "impeller.bar_length_mm leaves less than a ball diameter to the vial wall");
+    for (double h : c.bar_heights_m)
+      cross(h - c.bar_radius_m < c.shaft_bottom_m - 1e-12 || h + c.bar_radius_m > c.vial_height_m,
+            "impeller.bar_heights_mm: every bar must lie on the shaft (above impeller.shaft_bottom_mm) and below "
+            "vial.height_mm");
+    cross(c.fill_height_m < c.vial_height_m, "fill.height_mm must be >= vial.height_mm");
+    cross(c.settle_min_s > c.settle_max_s, "fill.settle_min_s must be <= fill.settle_max_s");
+    cross(c.ball_count() < 1, "balls: the load gives no ball at this reduced.length_scale");
+  }
+  if (!r.errors.empty()) {
+    std::string all;
+    for (const auto& e : r.errors) all += (all.empty() ? "" : "\n") + e;
+    return dem::Error{all};
+  }
+  return c;
+}
+
+// Puts `value` (TOML) at dotted `path`, creating tables on the way.
+std::string set_path(toml::table& root, const std::string& path, const std::string& value_text) {
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t dot = path.find('.', start);
+    parts.push_back(path.substr(start, dot == std::string::npos ? std::string::npos : dot - start));
+    if (dot == std::string::npos) break;
+    start = dot + 1;
+  }
+  for (const auto& p : parts)
+    if (p.empty()) return "--set " + path + ": malformed key";
+  toml::table* t = &root;
+  for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
+    toml::node* n = t->get(parts[i]);
+    if (!n) {
+      t->insert(parts[i], toml::table{});
+      n = t->get(parts[i]);
+    }
+    t = n->as_table();
+    if (!t) return "--set " + path + ": " + parts[i] + " is not a table";
+  }
+  // the value as TOML (numbers, booleans, strings in quotes, arrays), else as a bare string
+  toml::node_view<toml::node> unused;
+  (void)unused;
+  try {
+    toml::table parsed = toml::parse("v = " + value_text);
+    t->insert_or_assign(parts.back(), std::move(*parsed.get("v")));
+  } catch (const toml::parse_error&) {
+    t->insert_or_assign(parts.back(), value_text);
+  }
+  return {};
+}
+
+Result<MillConfig> from_table(const std::string& name, toml::table& t, const std::vector<std::string>& overrides) {
+  Reader r;
+  r.file = name;
+  for (const auto& o : overrides) {
+    const std::size_t eq = o.find('=');
+    if (eq == std::string::npos || eq == 0) return dem::Error{"--set " + o + ": expected key=value"};
+    const std::string key = o.substr(0, eq);
+    if (std::string e = set_path(t, key, o.substr(eq + 1)); !e.empty()) return dem::Error{e};
+    r.overridden.insert(key);
+  }
+  r.root = &t;
+  return read(r);
+}
+
+}  // namespace
+
+Result<MillConfig> parse_config(const std::string& name, const std::string& text,
+                                const std::vector<std::string>& overrides) {
+  toml::table t;
+  try {
+    t = toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    return dem::Error{name + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
+  }
+  return from_table(name, t, overrides);
+}
+
+Result<MillConfig> load_config(const std::string& path, const std::vector<std::string>& overrides) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return dem::Error{path + ": cannot open"};
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_config(path, ss.str(), overrides);
+}
+
+double MillConfig::ball_mass_kg() const {
+  return ball_material.density_kg_per_m3 * 4.0 / 3.0 * std::numbers::pi * ball_radius_m * ball_radius_m * ball_radius_m;
+}
+
+int MillConfig::ball_count() const {
+  const double full = ball_count_override > 0 ? ball_count_override : std::round(ball_load_kg / ball_mass_kg());
+  return static_cast<int>(std::lround(full * length_scale * length_scale * length_scale));
+}
+
+double MillConfig::own_inertia_kg_m2() const {
+  // Solid steel shaft from its bottom to the lid and solid bars crossing it (their overlap
+  // with the shaft counted twice: < 10 % of the bars' part). Brief section 5: inertia A is
+  // "its own mass".
+  const double s = length_scale, rho = impeller_density_kg_per_m3;
+  const double rs = shaft_radius_m * s, ls = (vial_height_m - shaft_bottom_m) * s;
+  const double ms = rho * std::numbers::pi * rs * rs * ls;
+  double I = 0.5 * ms * rs * rs;
+  const double rb = bar_radius_m * s, lb = 2 * bar_half_length_m * s;
+  const double mb = rho * std::numbers::pi * rb * rb * lb;
+  I += static_cast<double>(bar_heights_m.size()) * mb * (lb * lb / 12.0 + rb * rb / 4.0);
+  return I;
+}
+
+double MillConfig::inertia_kg_m2() const {
+  if (inertia_kg_m2_override > 0) return inertia_kg_m2_override;
+  const double k = inertia_label == "C" ? 3.0 : inertia_label == "B" ? 2.0 : 1.0;
+  return k * own_inertia_kg_m2();
+}
+
+std::uint64_t MillConfig::settle_fingerprint() const {
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&](double v) {
+    unsigned char b[sizeof v];
+    std::memcpy(b, &v, sizeof v);
+    for (unsigned char c : b) {
+      h ^= c;
+      h *= 1099511628211ull;
+    }
+  };
+  for (double v : {vial_radius_m, vial_height_m, shaft_radius_m, shaft_bottom_m, bar_half_length_m, bar_radius_m,
+                   bar_angle_step_deg, ball_radius_m, static_cast<double>(ball_count()), ball_material.density_kg_per_m3,
+                   ball_material.youngs_modulus_Pa, ball_material.shear_modulus_Pa, ball_material.poisson_ratio,
+                   ball_ball.restitution, ball_ball.static_friction, ball_ball.rolling_friction, ball_wall.restitution,
+                   ball_wall.static_friction, ball_wall.rolling_friction, static_cast<double>(seed), fill_height_m,
+                   settle_min_s, settle_max_s, settle_speed_m_per_s, time_step_s, length_scale})
+    mix(v);
+  for (double v : bar_heights_m) mix(v);
+  mix(2.0);  // restart format version
+  return h;
+}
+
+}  // namespace milltwin::twin

@@ -1,0 +1,500 @@
+// The twin's scene, settling and restart files, the measuring run and the comparison with
+// a measured burst.
+#include "milltwin/twin/twin.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include "milltwin/replay/csv_burst.hpp"
+#include "milltwin/signal/signal.hpp"
+
+namespace milltwin::twin {
+
+namespace {
+
+using dem::Primitive;
+using dem::Vec3;
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+// Reproducible on every platform: no std:: distribution (their algorithms are unspecified).
+struct Rng {
+  std::uint64_t s;
+  std::uint64_t next() {  // splitmix64
+    std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
+};
+
+std::vector<Primitive> impeller_primitives(const MillConfig& c) {
+  const double s = c.length_scale;
+  const double rs = c.shaft_radius_m * s, rb = c.bar_radius_m * s, half = c.bar_half_length_m * s;
+  const double top = std::max(c.fill_height_m, c.vial_height_m) * s + rs;  // the shaft passes the lid
+  std::vector<Primitive> p;
+  p.push_back(Primitive::capsule({0, 0, c.shaft_bottom_m * s + rs}, {0, 0, top}, rs));
+  for (std::size_t i = 0; i < c.bar_heights_m.size(); ++i) {
+    const double a = static_cast<double>(i) * c.bar_angle_step_deg * std::numbers::pi / 180.0;
+    const Vec3 d{std::cos(a), std::sin(a), 0.0};
+    const Vec3 m{0, 0, c.bar_heights_m[i] * s};
+    const double reach = half - rb;  // capsule ends: the rounded tips reach `half` from the axis
+    p.push_back(Primitive::capsule(m - d * reach, m + d * reach, rb));
+  }
+  return p;
+}
+
+dem::BodySettings vial_body(const MillConfig& c, double lid_m) {
+  const double R = c.vial_radius_m * c.length_scale;
+  dem::BodySettings b;
+  b.name = "vial";
+  b.material = 1;
+  b.motion = dem::BodyMotion::fixed;
+  b.primitives = {Primitive::cylinder_inside({0, 0, 0}, {0, 0, 1}, R, lid_m), Primitive::plane({0, 0, 0}, {0, 0, 1}),
+                  Primitive::plane({0, 0, lid_m}, {0, 0, -1})};
+  return b;
+}
+
+dem::SceneSettings scene_settings(const MillConfig& c, int threads) {
+  dem::SceneSettings s;
+  s.simulation.time_step_s = c.time_step_s;
+  s.simulation.threads = threads;
+  s.simulation.events.screening_force_N = c.screening_force_N;
+  dem::MaterialSettings ball = c.ball_material, wall = c.wall_material;
+  ball.name = "ball";
+  wall.name = "wall";
+  s.materials.materials = {ball, wall};
+  s.materials.ball_ball = {dem::InteractionRow{0, 0, c.ball_ball}};
+  s.materials.ball_wall = {dem::InteractionRow{0, 1, c.ball_wall}};
+  return s;
+}
+
+Result<dem::Simulation> make_sim(const MillConfig& c, int threads) {
+  auto made = dem::Simulation::create(scene_settings(c, threads));
+  if (!made) return dem::Error{made.error()};
+  return std::move(made).value();
+}
+
+double rms_speed(const dem::Simulation& sim) {
+  double m = 0, v2 = 0;
+  for (int i = 0; i < sim.ball_count(); ++i) {
+    m += sim.mass_kg(i);
+    v2 += sim.mass_kg(i) * dem::norm2(sim.velocity_m_per_s(i));
+  }
+  return m > 0 ? std::sqrt(v2 / m) : 0.0;
+}
+
+MeanStd mean_std(const std::vector<double>& v) {
+  MeanStd r;
+  if (v.empty()) return r;
+  for (double x : v) r.mean += x;
+  r.mean /= static_cast<double>(v.size());
+  if (v.size() > 1) {
+    double s = 0;
+    for (double x : v) s += (x - r.mean) * (x - r.mean);
+    r.std = std::sqrt(s / static_cast<double>(v.size() - 1));  // sample std
+  }
+  return r;
+}
+
+std::string hexd(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%a", v);
+  return b;
+}
+
+}  // namespace
+
+dem::TorqueLaw reduced_law(const dem::TorqueLaw& law, double s) {
+  // T'(w') = s^4 T(s w'): the reduced bed turns s times slower at the same tip speed, and
+  // its torque scales with the balls' mass (s^3) times the lever (s).
+  dem::TorqueLaw r = law;
+  const double s4 = s * s * s * s;
+  r.saturation_torque_Nm *= s4;
+  r.intercept_Nm *= s4;
+  r.slope_Nm_s_per_rad *= s4 * s;
+  r.speed_bound_rad_s /= s;
+  return r;
+}
+
+Result<SettledState> settle(const MillConfig& c, int threads) {
+  auto made = make_sim(c, threads);
+  if (!made) return dem::Error{made.error()};
+  dem::Simulation sim = std::move(made).value();
+  const double s = c.length_scale;
+  const double lid = c.fill_height_m * s;
+  const dem::BodySettings vial = vial_body(c, lid);
+  dem::BodySettings imp;
+  imp.name = "impeller";
+  imp.material = 1;
+  imp.motion = dem::BodyMotion::fixed;  // at rest while the balls settle
+  imp.primitives = impeller_primitives(c);
+  if (auto st = sim.add_body(vial); !st) return dem::Error{st.error()};
+  if (auto st = sim.add_body(imp); !st) return dem::Error{st.error()};
+
+  // Seeded random sequential insertion in the cylinder below the settling lid.
+  const int n = c.ball_count();
+  const double r = c.ball_radius_m, gap = 0.02 * r;
+  const double R = c.vial_radius_m * s - r - gap;
+  std::vector<Vec3> placed;
+  placed.reserve(static_cast<std::size_t>(n));
+  Rng rng{c.seed};
+  const std::int64_t max_tries = 2000LL * n + 10000;
+  std::int64_t tries = 0;
+  while (static_cast<int>(placed.size()) < n) {
+    if (++tries > max_tries)
+      return dem::Error{"fill: could not insert ball " + std::to_string(placed.size() + 1) + " of " +
+                        std::to_string(n) + " below fill.height_mm; raise fill.height_mm"};
+    const double rr = R * std::sqrt(rng.uniform()), a = kTwoPi * rng.uniform();
+    const double z = r + gap + (lid - 2 * (r + gap)) * rng.uniform();
+    const Vec3 p{rr * std::cos(a), rr * std::sin(a), z};
+    bool ok = true;
+    for (const Primitive& q : imp.primitives) {
+      const dem::SurfaceContact sc = dem::surface_contact(q, p, r + gap);
+      if (sc.valid && sc.overlap_m > 0) ok = false;
+    }
+    for (std::size_t i = 0; ok && i < placed.size(); ++i)
+      if (dem::norm2(placed[i] - p) < (2 * r + gap) * (2 * r + gap)) ok = false;
+    if (ok) placed.push_back(p);
+  }
+  for (const Vec3& p : placed) {
+    dem::BallSettings b;
+    b.position_m = p;
+    b.radius_m = r;
+    b.material = 0;
+    if (auto st = sim.add_ball(b); !st) return dem::Error{st.error()};
+  }
+  // Settle: at least settle_min_s, then until the RMS speed drops below the threshold.
+  const double chunk = 5e-3;
+  while (sim.time_s() < c.settle_max_s - 1e-12) {
+    sim.run_for(chunk);
+    if (sim.time_s() >= c.settle_min_s - 1e-12 && rms_speed(sim) < c.settle_speed_m_per_s) break;
+  }
+  SettledState out;
+  out.fingerprint = c.settle_fingerprint();
+  out.settle_time_s = sim.time_s();
+  const double lid_driven = c.vial_height_m * s;
+  for (int i = 0; i < sim.ball_count(); ++i) {
+    BallState b{sim.position_m(i), sim.velocity_m_per_s(i), sim.angular_velocity_rad_s(i), sim.radius_m(i)};
+    if (b.x.z + b.radius_m > lid_driven)
+      return dem::Error{"fill: after settling, ball " + std::to_string(i) +
+                        " is above the lid (vial.height_mm): the load does not fit"};
+    out.balls.push_back(b);
+  }
+  return out;
+}
+
+Status save_settled(const SettledState& s, const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::trunc);
+    if (!o) return dem::Error{path + ": cannot write"};
+    char fp[32];
+    std::snprintf(fp, sizeof fp, "%016" PRIx64, s.fingerprint);
+    o << "milltwin-settled 1\nfingerprint " << fp << "\nsettle_time_s " << hexd(s.settle_time_s) << "\nballs "
+      << s.balls.size() << "\n";
+    for (const BallState& b : s.balls)
+      o << hexd(b.x.x) << ' ' << hexd(b.x.y) << ' ' << hexd(b.x.z) << ' ' << hexd(b.v.x) << ' ' << hexd(b.v.y) << ' '
+        << hexd(b.v.z) << ' ' << hexd(b.w.x) << ' ' << hexd(b.w.y) << ' ' << hexd(b.w.z) << ' ' << hexd(b.radius_m)
+        << '\n';
+    if (!o) return dem::Error{path + ": write failed"};
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return dem::Error{path + ": " + ec.message()};
+  return dem::Ok{};
+}
+
+Result<SettledState> load_settled(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "r");
+  if (!f) return dem::Error{path + ": cannot open"};
+  SettledState s;
+  char t[64] = {0};
+  std::size_t n = 0;
+  bool ok = std::fscanf(f, "milltwin-settled 1 fingerprint %" SCNx64 " settle_time_s %63s balls %zu", &s.fingerprint, t,
+                        &n) == 3;
+  if (ok) s.settle_time_s = std::strtod(t, nullptr);
+  for (std::size_t i = 0; ok && i < n; ++i) {
+    BallState b;
+    ok = std::fscanf(f, "%la %la %la %la %la %la %la %la %la %la", &b.x.x, &b.x.y, &b.x.z, &b.v.x, &b.v.y, &b.v.z,
+                     &b.w.x, &b.w.y, &b.w.z, &b.radius_m) == 10;
+    s.balls.push_back(b);
+  }
+  std::fclose(f);
+  if (!ok) return dem::Error{path + ": not a milltwin settled-state file (or truncated)"};
+  return s;
+}
+
+Result<SettledState> settled_state(const MillConfig& c, const std::string& path, int threads, bool* reused) {
+  if (reused) *reused = false;
+  if (!path.empty() && std::filesystem::exists(path)) {
+    auto loaded = load_settled(path);
+    if (loaded && loaded->fingerprint == c.settle_fingerprint() &&
+        static_cast<int>(loaded->balls.size()) == c.ball_count()) {
+      if (reused) *reused = true;
+      return loaded;
+    }
+  }
+  auto s = settle(c, threads);
+  if (!s) return s;
+  if (!path.empty()) {
+    std::error_code ec;
+    const auto parent = std::filesystem::path(path).parent_path();
+    if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+    if (auto st = save_settled(*s, path); !st) return dem::Error{st.error()};
+  }
+  return s;
+}
+
+Result<Scene> build_scene(const MillConfig& c, const SettledState& state, int threads) {
+  if (state.fingerprint != c.settle_fingerprint())
+    return dem::Error{"settled state was made for another configuration (fingerprint differs)"};
+  auto made = make_sim(c, threads);
+  if (!made) return dem::Error{made.error()};
+  Scene sc{std::move(made).value(), 0, 1};
+  const double s = c.length_scale;
+  dem::BodySettings imp;
+  imp.name = "impeller";
+  imp.material = 1;
+  imp.primitives = impeller_primitives(c);
+  imp.axis_point_m = {0, 0, 0};
+  imp.axis = {0, 0, 1};
+  imp.speed_rad_s = c.speed_rpm * kTwoPi / 60.0 / s;  // reduced twins keep the bars' tip speed
+  if (c.drive == Drive::constant) {
+    imp.motion = dem::BodyMotion::rotating;
+  } else {
+    imp.motion = dem::BodyMotion::responsive;  // starts at the set speed, then follows T(w)
+    imp.inertia_kg_m2 = c.inertia_kg_m2();
+    imp.torque_law = reduced_law(c.torque_law, s);
+    imp.drag_Nm_s_per_rad = c.drag_Nm_s_per_rad;
+  }
+  if (auto st = sc.sim.add_body(vial_body(c, c.vial_height_m * s)); !st) return dem::Error{st.error()};
+  if (auto st = sc.sim.add_body(imp); !st) return dem::Error{st.error()};
+  for (const BallState& b : state.balls) {
+    dem::BallSettings bs;
+    bs.position_m = b.x;
+    bs.velocity_m_per_s = b.v;
+    bs.angular_velocity_rad_s = b.w;
+    bs.radius_m = b.radius_m;
+    if (auto st = sc.sim.add_ball(bs); !st) return dem::Error{st.error()};
+  }
+  return sc;
+}
+
+std::vector<double> Histograms::cumulative_fraction_by_force() const {
+  std::vector<double> out(force_energy_J.size());
+  double tot = 0, acc = 0;
+  for (double e : force_energy_J) tot += e;
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = tot > 0 ? (acc += force_energy_J[i]) / tot : 0.0;
+  return out;
+}
+std::vector<double> Histograms::cumulative_fraction_by_duration() const {
+  std::vector<double> out(duration_energy_J.size());
+  double tot = 0, acc = 0;
+  for (double e : duration_energy_J) tot += e;
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = tot > 0 ? (acc += duration_energy_J[i]) / tot : 0.0;
+  return out;
+}
+
+Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
+  RunResult res;
+  res.config = c.name;
+  res.source = c.source;
+  res.ball_load_kg = c.ball_load_kg;
+  res.powder_mass_g = c.powder_mass_g;
+  res.length_scale = c.length_scale;
+  auto st = settled_state(c, o.restart_path, o.threads, &res.settled_reused);
+  if (!st) return dem::Error{st.error()};
+  res.settle_time_s = st->settle_time_s;
+  auto built = build_scene(c, *st, o.threads);
+  if (!built) return dem::Error{built.error()};
+  dem::Simulation& sim = built->sim;
+  const int imp = built->impeller;
+  res.balls = sim.ball_count();
+
+  const double measuring = o.measuring_s.value_or(c.windows * c.window_s);
+  const double window = measuring / c.windows;
+  const double total = c.spinup_s + measuring;
+  std::unique_ptr<dem::SnapshotWriter> snaps;
+  if (!o.out_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(o.out_dir, ec);
+    if (ec) return dem::Error{o.out_dir + ": " + ec.message()};
+    snaps = std::make_unique<dem::SnapshotWriter>(o.out_dir + "/snapshot");
+  }
+  auto snapshot = [&]() -> Status {
+    if (!snaps) return dem::Ok{};
+    auto f = snaps->write(sim);
+    if (!f) return dem::Error{f.error()};
+    res.files.push_back(*f);
+    return dem::Ok{};
+  };
+  const auto wall0 = std::chrono::steady_clock::now();
+  // Advances to simulated time t (from the drive's start), 1 ms at a time for the progress.
+  auto advance_to = [&](double t) {
+    const std::int64_t target = std::llround(t / sim.time_step_s());
+    const std::int64_t per_ms = std::max<std::int64_t>(1, std::llround(1e-3 / sim.time_step_s()));
+    while (sim.step_count() < target) {
+      sim.run_steps(std::min(per_ms, target - sim.step_count()));
+      if (o.progress) o.progress(sim.time_s(), total);
+    }
+  };
+  if (auto s0 = snapshot(); !s0) return dem::Error{s0.error()};
+  advance_to(c.spinup_s);
+
+  const double t0 = sim.time_s();
+  const dem::EnergyState e0 = sim.energy();
+  const double d0 = sim.dissipation().total_J(), w0 = sim.work_on_balls_J();
+  const dem::EventStatistics ev0 = sim.event_statistics();
+  const std::size_t series0 = sim.series().size();
+  if (auto s1 = snapshot(); !s1) return dem::Error{s1.error()};
+  double dprev = d0, wprev = w0, sprev = ev0.screened_out_J(), cprev = ev0.dissipated_J(), tprev = t0;
+  for (int k = 0; k < c.windows; ++k) {
+    advance_to(c.spinup_s + (k + 1) * window);
+    const double t = sim.time_s();
+    const double d = sim.dissipation().total_J(), w = sim.work_on_balls_J(), so = sim.event_statistics().screened_out_J();
+    Window win;
+    win.t0_s = tprev;
+    win.t1_s = t;
+    win.dissipated_W = (d - dprev) / (t - tprev);
+    // Events are booked when they close, and a jam can outlast a window: the window's
+    // dissipation is screened by the share of the energy of the events that closed in it
+    // which lay above the threshold (so 0 <= screened <= dissipated).
+    const double closed = sim.event_statistics().dissipated_J() - cprev;
+    const double share = closed > 0 ? std::clamp((so - sprev) / closed, 0.0, 1.0) : 0.0;
+    win.screened_W = win.dissipated_W * (1.0 - share);
+    cprev = sim.event_statistics().dissipated_J();
+    win.drive_power_W = (w - wprev) / (t - tprev);
+    res.windows.push_back(win);
+    dprev = d;
+    wprev = w;
+    sprev = so;
+    tprev = t;
+    if (auto s2 = snapshot(); !s2) return dem::Error{s2.error()};
+  }
+  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  res.sim_time_s = sim.time_s();
+  res.steps = sim.step_count();
+  std::vector<double> dw, sw, pw;
+  for (const Window& w : res.windows) {
+    dw.push_back(w.dissipated_W);
+    sw.push_back(w.screened_W);
+    pw.push_back(w.drive_power_W);
+  }
+  res.dissipated_W = mean_std(dw);
+  res.screened_W = mean_std(sw);
+  res.drive_power_W = mean_std(pw);
+
+  const auto& series = sim.series();
+  res.series.assign(series.begin() + static_cast<std::ptrdiff_t>(series0), series.end());
+  std::vector<double> rpm, tq, p1;
+  for (const auto& smp : res.series) {
+    rpm.push_back(smp.speed_rad_s[static_cast<std::size_t>(imp)] * 60.0 / kTwoPi);
+    tq.push_back(smp.torque_Nm[static_cast<std::size_t>(imp)]);
+    p1.push_back(smp.dissipated_power_W);
+  }
+  const MeanStd mr = mean_std(rpm), mt = mean_std(tq);
+  res.rpm_mean = mr.mean;
+  res.rpm_std = mr.std;
+  res.torque_mean_Nm = mt.mean;
+  res.torque_std_Nm = mt.std;
+  if (!rpm.empty()) {
+    res.rpm_min = *std::min_element(rpm.begin(), rpm.end());
+    res.rpm_max = *std::max_element(rpm.begin(), rpm.end());
+    res.torque_min_Nm = *std::min_element(tq.begin(), tq.end());
+    res.torque_max_Nm = *std::max_element(tq.begin(), tq.end());
+  }
+  res.dissipated_1ms_std_W = mean_std(p1).std;
+
+  const dem::EnergyState e1 = sim.energy();
+  res.work_in_J = sim.work_on_balls_J() - w0;
+  res.kinetic_change_J = (e1.kinetic_translational_J + e1.kinetic_rotational_J) -
+                         (e0.kinetic_translational_J + e0.kinetic_rotational_J);
+  res.potential_change_J = e1.potential_J - e0.potential_J;
+  res.elastic_change_J =
+      (e1.elastic_normal_J + e1.elastic_tangential_J) - (e0.elastic_normal_J + e0.elastic_tangential_J);
+  res.dissipated_J = sim.dissipation().total_J() - d0;
+
+  const dem::EventStatistics& ev = sim.event_statistics();
+  Histograms& h = res.histograms;
+  for (int b = 0; b <= ev.force_bins(); ++b) h.force_edges_N.push_back(ev.force_edge_N(b));
+  for (int b = 0; b <= ev.duration_bins(); ++b) h.duration_edges_s.push_back(ev.duration_edge_s(b));
+  for (int b = 0; b < ev.force_bins(); ++b) {
+    const auto i = static_cast<std::size_t>(b);
+    h.force_counts.push_back(ev.force_counts()[i] - ev0.force_counts()[i]);
+    h.force_energy_J.push_back(ev.force_energy_J()[i] - ev0.force_energy_J()[i]);
+    if (ev.force_edge_N(b) >= c.screening_force_N * (1 - 1e-9)) res.events_above_threshold += h.force_counts.back();
+  }
+  for (int b = 0; b < ev.duration_bins(); ++b) {
+    const auto i = static_cast<std::size_t>(b);
+    h.duration_counts.push_back(ev.duration_counts()[i] - ev0.duration_counts()[i]);
+    h.duration_energy_J.push_back(ev.duration_energy_J()[i] - ev0.duration_energy_J()[i]);
+  }
+  res.events = ev.event_count() - ev0.event_count();
+  const double closed = ev.dissipated_J() - ev0.dissipated_J();
+  res.dissipated_above_threshold_fraction = closed > 0 ? (ev.screened_out_J() - ev0.screened_out_J()) / closed : 0.0;
+  res.state_hash = sim.state_hash();
+  return res;
+}
+
+Result<CompareResult> compare(const std::string& burst_csv, const MillConfig& c, const CompareOptions& o) {
+  if (c.drive != Drive::responsive)
+    return dem::Error{c.source + ": impeller.drive must be \"responsive\" for a comparison with a measured burst"};
+  CompareResult out;
+  out.burst = burst_csv;
+  replay::Burst burst;
+  try {
+    burst = replay::read_csv_burst(burst_csv);
+  } catch (const std::exception& e) {
+    return dem::Error{e.what()};
+  }
+  if (burst.samples() < 3) return dem::Error{burst_csv + ": too few samples to fit a torque-speed law"};
+  // The drive's law from the whole burst (more samples than the window; the law is the drive's).
+  const signal::TorqueSpeedLaw law = signal::fit_torque_speed_law(burst.rpm, burst.torque_Nm);
+  out.fitted_slope_Nm_per_rpm = law.slope_Nm_per_rpm;
+  out.fitted_intercept_Nm = law.intercept_Nm;
+  out.fitted_r2 = law.r2;
+  MillConfig tc = c;
+  // The fit replaces the linear branch T = intercept + slope * w (brief section 5); the
+  // saturation torque and the speed bound below which it applies stay the config's.
+  tc.torque_law.intercept_Nm = law.intercept_Nm;
+  tc.torque_law.slope_Nm_s_per_rad = law.slope_Nm_per_rpm * 60.0 / kTwoPi;
+  out.law = tc.torque_law;
+
+  const double measuring = o.run.measuring_s.value_or(c.windows * c.window_s);
+  out.window_s = measuring;
+  const double tb0 = burst.t_s.front() + o.burst_start_s, tb1 = tb0 + measuring;
+  std::vector<double> p, rpm, tq;
+  for (std::size_t i = 0; i < burst.samples(); ++i)
+    if (burst.t_s[i] >= tb0 - 1e-9 && burst.t_s[i] < tb1 - 1e-9) {
+      p.push_back(burst.power_W[i]);
+      rpm.push_back(burst.rpm[i]);
+      tq.push_back(burst.torque_Nm[i]);
+    }
+  if (p.empty()) return dem::Error{burst_csv + ": no samples in the measured window (check --burst-start)"};
+  out.measured_samples = static_cast<int>(p.size());
+  out.measured_power_W = mean_std(p);
+  out.measured_rpm = {*std::min_element(rpm.begin(), rpm.end()), *std::max_element(rpm.begin(), rpm.end())};
+  out.measured_torque_Nm = {*std::min_element(tq.begin(), tq.end()), *std::max_element(tq.begin(), tq.end())};
+
+  auto r = run(tc, o.run);
+  if (!r) return dem::Error{r.error()};
+  out.twin = std::move(r).value();
+  std::vector<double> tp;
+  for (const auto& smp : out.twin.series) tp.push_back(smp.dissipated_power_W);
+  out.twin_power_W = mean_std(tp);
+  out.ratio = out.measured_power_W.mean != 0 ? out.twin_power_W.mean / out.measured_power_W.mean : 0.0;
+  out.twin_rpm = {out.twin.rpm_min, out.twin.rpm_max};
+  out.twin_torque_Nm = {out.twin.torque_min_Nm, out.twin.torque_max_Nm};
+  return out;
+}
+
+}  // namespace milltwin::twin
