@@ -38,7 +38,7 @@ std::string esc(const std::string& s) {
 }
 
 std::string svg(const Plot& p) {
-  const double W = 640, H = 400, L = 70, R = 20, T = 40, B = 55;
+  const double W = 640, H = 400, L = 88, R = 20, T = 40, B = 55;
   auto tx = [&](double x) { return p.log_x ? std::log10(std::max(x, 1e-300)) : x; };
   double x0 = 1e300, x1 = -1e300, y0 = 0, y1 = -1e300;
   for (double x : p.xs) {
