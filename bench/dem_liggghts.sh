@@ -24,6 +24,12 @@ while [ $# -gt 0 ]; do
   shift
 done
 
+scripts/deps.sh
+if ! command -v "$lig" >/dev/null 2>&1 && [ "$lig" = liggghts ]; then
+  echo "# installing Debian's liggghts for the comparison" >&2
+  sudo_=""; [ "$(id -u)" -ne 0 ] && sudo_=sudo
+  DEBIAN_FRONTEND=noninteractive $sudo_ apt-get install -y -qq liggghts >/dev/null || true
+fi
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$build" -j2 --target bench_dem >/dev/null
 bench="$build/bin/bench_dem"
