@@ -1,5 +1,3 @@
 # Tiny runnable examples, one per library.
-if(TARGET milltwin::dem)
-  add_executable(dem_hello dem_hello.cpp)
-  target_link_libraries(dem_hello PRIVATE milltwin::dem)
-endif()
+add_executable(dem_hello dem_hello.cpp)
+target_link_libraries(dem_hello PRIVATE milltwin::dem)
