@@ -1,19 +1,26 @@
 #include "milltwin/daemon/daemon.hpp"
 
 #include <openssl/evp.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
+#include <stdexcept>
 #include <deque>
 #include <mutex>
 #include <thread>
 
 #include "milltwin/pipeline/analyse.hpp"
 #include "milltwin/signal/signal.hpp"
+#include "milltwin/twin/twin.hpp"
 
 namespace milltwin::daemon {
 
@@ -26,6 +33,20 @@ struct BurstJob {
   double milling_time_h = 0;
   std::string trigger;  // "schedule" or "request"
 };
+
+// A burst handed to the twin worker: its stored id and its samples, by channel.
+struct TwinJob {
+  std::int64_t burst_id = 0;
+  std::string name;
+  std::vector<double> t_s, rpm, torque_Nm, power_W;
+};
+
+// Thrown from the twin run's progress callback to end it early when the daemon stops.
+struct TwinCancelled {};
+
+double now_unix_s() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
 
 std::string iso_utc(double t_s) {
   const auto secs = static_cast<std::time_t>(std::floor(t_s));
@@ -111,6 +132,110 @@ struct Daemon::Impl final : acquire::SampleSink {
   std::atomic<bool> burst_requested{false};
   std::optional<std::int64_t> last_burst_id;
   std::optional<store::BurstRecord> last_burst;
+
+  // ---- twin coupling (the writer hands bursts over, the twin worker compares) ----
+  std::optional<twin::MillConfig> twin_cfg;  // loaded at start when [twin] config is set
+  std::string twin_label;                     // the mill file and its overrides
+  std::thread twin_worker;
+  mutable std::mutex tmu;
+  std::condition_variable tcv;
+  std::optional<TwinJob> twin_pending;  // at most one: a newer burst replaces it (counted as skipped)
+  bool twin_running = false, twin_stop = false;
+  std::atomic<bool> twin_cancel{false};
+  std::atomic<std::uint64_t> twin_runs{0}, twin_skipped{0}, twin_failed{0};
+  std::optional<TwinSnapshot> last_twin;  // under live_mu
+
+  // Writer thread: never waits for the twin (only for tmu, held briefly).
+  void submit_twin(std::int64_t burst_id, const replay::Burst& b) {
+    TwinJob job;
+    job.burst_id = burst_id;
+    job.name = b.file;
+    job.t_s = b.t_s;
+    job.rpm = b.rpm;
+    job.torque_Nm = b.torque_Nm;
+    job.power_W = b.power_W;
+    std::lock_guard lk(tmu);
+    if (twin_stop) return;
+    if (twin_pending) {
+      twin_skipped.fetch_add(1);
+      log(4, "twin: burst " + std::to_string(twin_pending->burst_id) + " not compared (replaced by burst " +
+                 std::to_string(burst_id) + " while a twin run was going; milltwin_twin_skipped_total)");
+    }
+    twin_pending = std::move(job);
+    tcv.notify_one();
+  }
+
+  void twin_loop() {
+    // Lower priority than acquisition and the writer (threads it starts inherit it).
+    errno = 0;
+    if (setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10) != 0)
+      log(5, std::string("twin: could not lower the worker's priority: ") + std::strerror(errno));
+    std::unique_ptr<store::Store> db;
+    for (;;) {
+      TwinJob job;
+      {
+        std::unique_lock lk(tmu);
+        tcv.wait(lk, [&] { return twin_stop || twin_pending; });
+        if (twin_stop) return;  // a pending comparison is dropped at shutdown (its burst is stored)
+        job = std::move(*twin_pending);
+        twin_pending.reset();
+        twin_running = true;
+      }
+      compare_one(job, db);
+      std::lock_guard lk(tmu);
+      twin_running = false;
+    }
+  }
+
+  void compare_one(const TwinJob& job, std::unique_ptr<store::Store>& db) {
+    twin::CompareOptions co;
+    co.run.threads = s.twin.threads;
+    co.run.restart_path = s.pipeline.store.db + ".twin-settled";
+    co.run.progress = [this](double, double) {
+      if (twin_cancel.load(std::memory_order_relaxed)) throw TwinCancelled{};
+    };
+    log(6, "twin: comparing burst " + std::to_string(job.burst_id) + " (" + twin_label + ")");
+    const auto wall0 = Clock::now();
+    try {
+      auto r = twin::compare(job.name, job.t_s, job.rpm, job.torque_Nm, job.power_W, *twin_cfg, co);
+      if (!r) {
+        twin_failed.fetch_add(1);
+        log(3, "twin: burst " + std::to_string(job.burst_id) + ": " + r.error());
+        return;
+      }
+      TwinSnapshot t;
+      auto& rec = t.record;
+      rec.burst_id = job.burst_id;
+      rec.measured_power_mean_W = r->measured_power_W.mean;
+      rec.measured_power_std_W = r->measured_power_W.std;
+      rec.twin_dissipated_mean_W = r->twin_power_W.mean;
+      rec.twin_dissipated_std_W = r->twin_power_W.std;
+      rec.ratio = r->ratio;
+      rec.diverged = !(std::fabs(r->ratio - 1.0) <= s.twin.tolerance);
+      rec.config = twin_label;
+      rec.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
+      rec.created_utc = iso_utc(now_unix_s());
+      t.fitted_slope_Nm_per_rpm = r->fitted_slope_Nm_per_rpm;
+      t.fitted_intercept_Nm = r->fitted_intercept_Nm;
+      t.balls = r->twin.balls;
+      t.window_s = r->window_s;
+      if (!db) db = std::make_unique<store::Store>(s.pipeline.store.db);  // this thread's own connection
+      db->insert_twin_comparison(rec);
+      twin_runs.fetch_add(1);
+      char msg[256];
+      std::snprintf(msg, sizeof msg, "twin: burst %lld: measured %.4g W, twin %.4g W, ratio %.3f%s (%.1f s)",
+                    static_cast<long long>(job.burst_id), rec.measured_power_mean_W, rec.twin_dissipated_mean_W,
+                    rec.ratio, rec.diverged ? ", DIVERGED beyond twin.tolerance" : "", rec.wall_s);
+      log(rec.diverged ? 4 : 6, msg);
+      std::lock_guard lk(live_mu);
+      last_twin = std::move(t);
+    } catch (const TwinCancelled&) {
+      log(6, "twin: the comparison of burst " + std::to_string(job.burst_id) + " was stopped (shutdown)");
+    } catch (const std::exception& e) {
+      twin_failed.fetch_add(1);
+      log(3, "twin: burst " + std::to_string(job.burst_id) + ": " + e.what());
+    }
+  }
 
   // A separate connection for the HTTP thread's reads.
   mutable std::mutex read_mu;
@@ -236,6 +361,7 @@ struct Daemon::Impl final : acquire::SampleSink {
       store::BurstRecord rec = pipeline::to_record(b, analysed, job.milling_time_h, raw);
       const auto res = store->insert_burst(batch_id, rec);
       bursts_stored.fetch_add(1);
+      if (twin_cfg && !res.already_stored) submit_twin(res.burst_id, b);
       rec.rolling.clear();
       rec.t_s = rec.rpm = rec.torque_Nm = rec.power_W = {};
       log(6, "bursts: stored burst " + std::to_string(res.burst_id) + " (" + job.trigger + ", " +
@@ -346,7 +472,24 @@ Daemon::~Daemon() { stop(); }
 void Daemon::start() {
   Impl& m = *impl_;
   if (m.running) return;
+  if (m.s.twin.enabled() && !m.twin_cfg) {
+    auto c = twin::load_config(m.s.twin.config, m.s.twin.set);
+    if (!c) throw std::runtime_error("twin.config: " + c.error());
+    if (c->drive != twin::Drive::responsive)
+      throw std::runtime_error("twin.config: " + m.s.twin.config + ": impeller.drive must be \"responsive\"");
+    m.twin_cfg = std::move(c).value();
+    m.twin_label = m.s.twin.config;
+    for (const auto& kv : m.s.twin.set) m.twin_label += " " + kv;
+  }
   m.acq = std::make_unique<acquire::Acquisition>(m.s.acquire, m, m.log);
+  if (m.twin_cfg) {
+    {
+      std::lock_guard lk(m.tmu);
+      m.twin_stop = false;
+    }
+    m.twin_cancel = false;
+    m.twin_worker = std::thread([&m] { m.twin_loop(); });
+  }
   m.writer = std::thread([&m] { m.writer_loop(); });
   m.running = true;
   try {
@@ -370,6 +513,16 @@ void Daemon::stop() {
   m.qcv.notify_all();
   m.space_cv.notify_all();
   if (m.writer.joinable()) m.writer.join();
+  // The twin last: a run still going is stopped at its next simulated millisecond (its
+  // burst is stored; the comparison is not), a pending one is dropped.
+  {
+    std::lock_guard lk(m.tmu);
+    m.twin_stop = true;
+    m.twin_pending.reset();
+  }
+  m.twin_cancel = true;
+  m.tcv.notify_all();
+  if (m.twin_worker.joinable()) m.twin_worker.join();
   m.log(6, "writer: flushed; " + std::to_string(m.committed.load()) + " samples committed, " +
                std::to_string(m.dropped.load()) + " dropped");
 }
@@ -415,6 +568,15 @@ Snapshot Daemon::snapshot() const {
   out.bursts_stored = m.bursts_stored;
   out.bursts_dropped = m.bursts_dropped;
   out.bursts_failed = m.bursts_failed;
+  out.twin_enabled = m.twin_cfg.has_value();
+  {
+    std::lock_guard lk(m.tmu);
+    out.twin_running = m.twin_running;
+    out.twin_pending = m.twin_pending.has_value();
+  }
+  out.twin_runs = m.twin_runs;
+  out.twin_skipped = m.twin_skipped;
+  out.twin_failed = m.twin_failed;
   out.batch = m.s.pipeline.batch.name;
   out.source = m.s.acquire.source;
   out.db = m.s.pipeline.store.db;
@@ -442,6 +604,7 @@ Snapshot Daemon::snapshot() const {
   }
   out.last_burst_id = m.last_burst_id;
   out.last_burst = m.last_burst;
+  out.twin = m.last_twin;
   return out;
 }
 

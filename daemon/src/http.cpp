@@ -77,6 +77,33 @@ std::string latest_json(const Snapshot& s) {
   } else {
     j["last_burst"] = nullptr;
   }
+  if (s.twin) {
+    const auto& t = *s.twin;
+    const auto& r = t.record;
+    j["twin"] = {{"burst_id", r.burst_id},
+                 {"measured_power_mean_W", num(r.measured_power_mean_W)},
+                 {"measured_power_std_W", num(r.measured_power_std_W)},
+                 {"twin_dissipated_mean_W", num(r.twin_dissipated_mean_W)},
+                 {"twin_dissipated_std_W", num(r.twin_dissipated_std_W)},
+                 {"ratio", num(r.ratio)},
+                 {"diverged", r.diverged},
+                 {"config", r.config},
+                 {"balls", t.balls},
+                 {"window_s", num(t.window_s)},
+                 {"fitted_slope_Nm_per_rpm", num(t.fitted_slope_Nm_per_rpm)},
+                 {"fitted_intercept_Nm", num(t.fitted_intercept_Nm)},
+                 {"wall_s", num(r.wall_s)},
+                 {"created_utc", r.created_utc},
+                 {"running", s.twin_running},
+                 {"runs", s.twin_runs},
+                 {"skipped", s.twin_skipped},
+                 {"failed", s.twin_failed}};
+  } else if (s.twin_enabled) {
+    j["twin"] = {{"burst_id", nullptr}, {"running", s.twin_running}, {"runs", s.twin_runs},
+                 {"skipped", s.twin_skipped}, {"failed", s.twin_failed}};
+  } else {
+    j["twin"] = nullptr;
+  }
   j["dose"] = {{"energy_Wh", s.energy_Wh},
                {"powder_mass_g", opt(s.powder_mass_g)},
                {"dose_Wh_per_g", opt(s.dose_Wh_per_g)},
@@ -131,6 +158,20 @@ std::string metrics_text(const Snapshot& s) {
   metric("milltwin_writer_errors_total", "counter", "failed writer transactions", static_cast<double>(s.writer_errors));
   metric("milltwin_bursts_stored_total", "counter", "bursts analysed and stored", static_cast<double>(s.bursts_stored));
   metric("milltwin_bursts_dropped_total", "counter", "bursts skipped (writer busy)", static_cast<double>(s.bursts_dropped));
+  if (s.twin_enabled) {
+    metric("milltwin_twin_runs_total", "counter", "twin comparisons stored", static_cast<double>(s.twin_runs));
+    metric("milltwin_twin_skipped_total", "counter",
+           "bursts not compared (replaced by a newer burst while a twin run was going)",
+           static_cast<double>(s.twin_skipped));
+    metric("milltwin_twin_failed_total", "counter", "twin comparisons that failed", static_cast<double>(s.twin_failed));
+    metric("milltwin_twin_running", "gauge", "1 while a twin run is going", s.twin_running ? 1 : 0);
+    if (s.twin) {
+      metric("milltwin_twin_ratio", "gauge", "last comparison: twin dissipated / measured mean power",
+             s.twin->record.ratio);
+      metric("milltwin_twin_diverged", "gauge", "1 when the last comparison is beyond twin.tolerance",
+             s.twin->record.diverged ? 1 : 0);
+    }
+  }
   metric("milltwin_energy_wh", "counter", "energy integrated from measured power", s.energy_Wh);
   if (s.dose_Wh_per_g) metric("milltwin_dose_wh_per_g", "gauge", "milling dose delivered so far", *s.dose_Wh_per_g);
   if (s.progress) metric("milltwin_dose_progress_ratio", "gauge", "dose / reference dose", *s.progress);

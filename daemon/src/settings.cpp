@@ -2,6 +2,8 @@
 
 #include <toml++/toml.h>
 
+#include "milltwin/twin/twin.hpp"
+
 #include <algorithm>
 #include <functional>
 #include <map>
@@ -101,6 +103,27 @@ const std::map<std::string, Setter>& setters() {
            s.stream.queue_samples = static_cast<std::size_t>(v);
          }},
         {"stream.flush_every_s", [](DaemonSettings& s, const toml::node& n) { s.stream.flush_every_s = positive(n); }},
+        {"twin.config", [](DaemonSettings& s, const toml::node& n) { s.twin.config = text(n); }},
+        {"twin.set",
+         [](DaemonSettings& s, const toml::node& n) {
+           const auto* a = n.as_array();
+           if (!a) throw Bad{"must be an array of \"key=value\" strings"};
+           std::vector<std::string> v;
+           for (const auto& e : *a) {
+             const auto str = e.value<std::string>();
+             if (!e.is_string() || !str || str->find('=') == std::string::npos)
+               throw Bad{"must be an array of \"key=value\" strings"};
+             v.push_back(*str);
+           }
+           s.twin.set = std::move(v);
+         }},
+        {"twin.tolerance", [](DaemonSettings& s, const toml::node& n) { s.twin.tolerance = positive(n); }},
+        {"twin.threads",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v >= 0 && v <= 256 && v == static_cast<int>(v))) throw Bad{"must be an integer in [0, 256]"};
+           s.twin.threads = static_cast<int>(v);
+         }},
         {"http.listen", [](DaemonSettings& s, const toml::node& n) { s.http = text(n); }},
     };
     for (int c = 0; c < 3; ++c) add_channel(t, c);
@@ -135,7 +158,7 @@ void walk(const std::string& file, const std::string& prefix, const toml::table&
   }
 }
 
-const std::vector<std::string> kOwnSections = {"source", "registers", "bursts", "dose", "stream", "http"};
+const std::vector<std::string> kOwnSections = {"source", "registers", "bursts", "dose", "stream", "twin", "http"};
 
 }  // namespace
 
@@ -180,6 +203,15 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
     errors.push_back("source.reconnect_max_s must be >= source.reconnect_min_s");
   if (s.bursts.duration_s > s.bursts.every_s) errors.push_back("bursts.duration_s must not exceed bursts.every_min");
   if (s.bursts.duration_s > 600) errors.push_back("bursts.duration_s must be <= 600 (the window is held in memory)");
+  if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
+    auto c = twin::load_config(s.twin.config, s.twin.set);
+    if (!c) errors.push_back("twin.config: " + c.error());
+    else if (c->drive != twin::Drive::responsive)
+      errors.push_back("twin.config: " + s.twin.config +
+                       ": impeller.drive must be \"responsive\" (the twin is driven by the burst's fitted law)");
+  } else if (!s.twin.set.empty()) {
+    errors.push_back("twin.set is given but twin.config is not (the coupling is off)");
+  }
   if (s.http != "off") {
     const auto c = s.http.rfind(':');
     if (c == std::string::npos || c == 0 || c + 1 == s.http.size())

@@ -174,6 +174,21 @@ CREATE TABLE stream_gaps (
 );
 CREATE INDEX stream_gaps_by_batch_time ON stream_gaps (batch_id, t_start_s);
 )sql",
+    // ---- v3: the daemon's twin comparisons (one per burst compared) ------------
+    R"sql(
+CREATE TABLE twin_comparisons (
+  burst_id               INTEGER PRIMARY KEY REFERENCES bursts(id),
+  measured_power_mean_W  REAL,     -- the burst's measured power over the twin's measuring time
+  measured_power_std_W   REAL,
+  twin_dissipated_mean_W REAL,     -- the twin's dissipated power (1 ms samples)
+  twin_dissipated_std_W  REAL,
+  ratio                  REAL,     -- twin mean / measured mean
+  diverged               INTEGER NOT NULL CHECK (diverged IN (0, 1)),  -- |ratio - 1| > twin.tolerance
+  config                 TEXT    NOT NULL,  -- the mill file and its overrides
+  wall_s                 REAL,     -- wall time of the twin run
+  created_utc            TEXT    NOT NULL
+);
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -778,6 +793,33 @@ std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamS
     return written;
   } catch (const SqlFailure& e) {
     throw store_error(path_, "appending to the stream", e.what());
+  }
+}
+
+// ---------------------------------------------------------------------------
+// Twin comparisons (schema v3)
+// ---------------------------------------------------------------------------
+
+void Store::insert_twin_comparison(const TwinComparisonRecord& r) {
+  try {
+    Stmt st(db_,
+            "INSERT OR REPLACE INTO twin_comparisons (burst_id, measured_power_mean_W, measured_power_std_W, "
+            "twin_dissipated_mean_W, twin_dissipated_std_W, ratio, diverged, config, wall_s, created_utc) "
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)");
+    Use(st)
+        .bind(1, r.burst_id)
+        .bind(2, r.measured_power_mean_W)
+        .bind(3, r.measured_power_std_W)
+        .bind(4, r.twin_dissipated_mean_W)
+        .bind(5, r.twin_dissipated_std_W)
+        .bind(6, r.ratio)
+        .bind(7, r.diverged)
+        .bind(8, r.config)
+        .bind(9, r.wall_s)
+        .bind(10, r.created_utc)
+        .run();
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "storing a twin comparison", e.what());
   }
 }
 

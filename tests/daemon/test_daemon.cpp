@@ -446,6 +446,85 @@ TEST_F(DaemonTest, CheckConfigNamesEveryBadKey) {
   EXPECT_EQ(st, 0);
 }
 
+// Twin coupling: a short burst at start is handed to a small responsive-attritor twin;
+// the comparison lands in twin_comparisons and in /api/latest and /metrics.
+TEST_F(DaemonTest, TwinComparisonIsStoredAndShown) {
+  const std::string mill = std::string(MILLTWIN_SOURCE_DIR) + "/configs/mills/attritor-responsive-400rpm.toml";
+  auto sim = simulator();
+  auto d = daemon("[bursts]\nduration_s = 2\nat_start = true\n[twin]\nconfig = \"" + mill +
+                  "\"\nset = [\"balls.count=30\", \"run.spinup_s=0.01\", \"run.window_s=0.01\", "
+                  "\"fill.height_mm=100\", \"fill.settle_min_s=0.05\"]\ntolerance = 0.25\n");
+#if defined(__SANITIZE_ADDRESS__)
+  const auto limit = 180s;
+#else
+  const auto limit = 60s;
+#endif
+  const bool stored =
+      eventually([&] { return query(db_, "SELECT count(*) FROM twin_comparisons") >= 1; }, limit);
+#if defined(__SANITIZE_ADDRESS__)
+  if (!stored) GTEST_SKIP() << "the twin run is too slow under ASan";
+#endif
+  ASSERT_TRUE(stored) << read_file(dir_ / "milltwind.log");
+  EXPECT_GT(query(db_, "SELECT ratio FROM twin_comparisons ORDER BY burst_id LIMIT 1"), 0);
+  EXPECT_GT(query(db_, "SELECT measured_power_mean_W FROM twin_comparisons ORDER BY burst_id LIMIT 1"), 0);
+  EXPECT_EQ(query(db_, "SELECT count(*) FROM twin_comparisons c JOIN bursts b ON b.id = c.burst_id"),
+            query(db_, "SELECT count(*) FROM twin_comparisons"));
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_twin_runs_total") >= 1; }));
+  const std::string metrics = http("/metrics");
+  EXPECT_GT(metric(metrics, "milltwin_twin_ratio"), 0);
+  EXPECT_GE(metric(metrics, "milltwin_twin_skipped_total"), 0);
+  const double diverged = metric(metrics, "milltwin_twin_diverged");
+  EXPECT_TRUE(diverged == 0 || diverged == 1);
+  const auto latest = nlohmann::json::parse(http("/api/latest"));
+  ASSERT_TRUE(latest["twin"].is_object()) << latest.dump();
+  const auto& t = latest["twin"];
+  EXPECT_GE(t["burst_id"].get<std::int64_t>(), 1);
+  EXPECT_GT(t["ratio"].get<double>(), 0);
+  EXPECT_GT(t["measured_power_mean_W"].get<double>(), 0);
+  EXPECT_TRUE(t["twin_dissipated_mean_W"].is_number());
+  EXPECT_TRUE(t["twin_dissipated_std_W"].is_number());
+  EXPECT_TRUE(t["measured_power_std_W"].is_number());
+  EXPECT_EQ(t["diverged"].get<bool>(), std::abs(t["ratio"].get<double>() - 1) > 0.25);
+  EXPECT_EQ(t["balls"].get<int>(), 30);
+
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(30s), 0) << read_file(dir_ / "milltwind.log");
+  EXPECT_EQ(query(db_, "PRAGMA integrity_check"), 1.0);
+}
+
+TEST(DaemonSettings, TwinKeys) {
+  const auto dir = fs::temp_directory_path() / ("milltwind-twin-settings-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string mill = std::string(MILLTWIN_SOURCE_DIR) + "/configs/mills/attritor-responsive-400rpm.toml";
+  std::ofstream(dir / "c.toml") << "[twin]\nconfig = \"" << mill << "\"\nset = [\"balls.count=60\"]\ntolerance = 0.1\n";
+  std::vector<std::string> errors;
+  auto s = milltwin::daemon::load_daemon_settings((dir / "c.toml").string(), {}, errors);
+  EXPECT_TRUE(errors.empty());
+  EXPECT_EQ(s.twin.config, mill);
+  EXPECT_EQ(s.twin.set, std::vector<std::string>{"balls.count=60"});
+  EXPECT_DOUBLE_EQ(s.twin.tolerance, 0.1);
+  milltwin::daemon::validate(s, errors);
+  EXPECT_TRUE(errors.empty()) << errors.front();
+  // Off by default; bad values and a constant-speed mill are named.
+  EXPECT_FALSE(milltwin::daemon::DaemonSettings{}.twin.enabled());
+  std::ofstream(dir / "bad.toml") << "[twin]\nconfig = \"" << std::string(MILLTWIN_SOURCE_DIR)
+                                  << "/configs/mills/attritor-400rpm.toml\"\nset = [1]\ntolerance = -1\n";
+  errors.clear();
+  s = milltwin::daemon::load_daemon_settings((dir / "bad.toml").string(), {}, errors);
+  milltwin::daemon::validate(s, errors);
+  std::string all;
+  for (const auto& e : errors) all += e + "\n";
+  EXPECT_NE(all.find("key 'twin.set' must be an array"), std::string::npos) << all;
+  EXPECT_NE(all.find("key 'twin.tolerance' must be > 0"), std::string::npos) << all;
+  EXPECT_NE(all.find("impeller.drive must be \"responsive\""), std::string::npos) << all;
+  s.twin.set = {"balls.nope=1"};
+  errors.clear();
+  milltwin::daemon::validate(s, errors);
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_NE(errors[0].find("twin.config: "), std::string::npos) << errors[0];
+  fs::remove_all(dir);
+}
+
 TEST(DaemonSettings, RegisterKeysAndOverrides) {
   const auto dir = fs::temp_directory_path() / ("milltwind-settings-" + std::to_string(getpid()));
   fs::create_directories(dir);
@@ -472,7 +551,7 @@ TEST(StoreStream, AppendSkipsDuplicatesCountsWindowsAndRetention) {
   fs::create_directories(dir);
   const std::string db = (dir / "s.db").string();
   Store s(db);
-  EXPECT_EQ(s.schema_version(), 2);
+  EXPECT_EQ(s.schema_version(), kSchemaVersion);
   const auto b = s.ensure_batch({"live", {}, {}, {}, {}});
   std::vector<StreamSample> x;
   for (int i = 0; i < 10; ++i) x.push_back({1000.0 + i * 0.001, 400.0 + i, 3.5, 150.0});
@@ -490,7 +569,7 @@ TEST(StoreStream, AppendSkipsDuplicatesCountsWindowsAndRetention) {
   EXPECT_EQ(s.delete_stream_before(b, 1000.005), 5);
   EXPECT_EQ(s.stream_counts(b).samples, 5);
   Store again(db);  // reopening keeps the stream
-  EXPECT_EQ(again.schema_version(), 2);
+  EXPECT_EQ(again.schema_version(), kSchemaVersion);
   EXPECT_EQ(again.stream_counts(b).samples, 5);
   fs::remove_all(dir);
 }

@@ -181,17 +181,18 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 2);
+    EXPECT_EQ(kSchemaVersion, 3);
   }
   RawDb raw(db_);
-  EXPECT_EQ(raw.i64("PRAGMA user_version"), 2);
+  EXPECT_EQ(raw.i64("PRAGMA user_version"), kSchemaVersion);
   EXPECT_EQ(raw.text("PRAGMA journal_mode"), "wal");
   std::set<std::string> names;
   raw.each("SELECT name FROM sqlite_schema WHERE type IN ('table', 'view')", [&](sqlite3_stmt* st) {
     names.insert(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)));
   });
   for (const char* want :
-       {"batches", "bursts", "gaps", "samples", "indicators", "torque_speed_law", "rolling", "burst_summary"})
+       {"batches", "bursts", "gaps", "samples", "indicators", "torque_speed_law", "rolling", "burst_summary",
+        "stream_samples", "stream_gaps", "twin_comparisons"})
     EXPECT_TRUE(names.count(want)) << want;
   // The two big tables are clustered on their primary key.
   EXPECT_NE(raw.text("SELECT sql FROM sqlite_schema WHERE name = 'samples'").find("WITHOUT ROWID"),
@@ -226,16 +227,36 @@ TEST_F(StoreTest, VersionOneFileMigratesToVersionTwoKeepingItsBursts) {
     s.insert_burst(batch_id, b->rec);
   }
   {
-    // Put the file back as version 1 wrote it: no stream tables.
+    // Put the file back as version 1 wrote it: no stream tables, no twin comparisons.
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
-    raw.exec("DROP TABLE stream_samples; DROP TABLE stream_gaps; PRAGMA user_version = 1;");
+    raw.exec(
+        "DROP TABLE twin_comparisons; DROP TABLE stream_samples; DROP TABLE stream_gaps; PRAGMA user_version = 1;");
   }
   Store s(db_.string());
-  EXPECT_EQ(s.schema_version(), 2);
+  EXPECT_EQ(s.schema_version(), kSchemaVersion);
   EXPECT_EQ(s.batch_bursts("B1").size(), 1u);
   EXPECT_EQ(counts(db_).samples, 50);
   const StreamSample x{1.0, 400, 4, 167};
   EXPECT_EQ(s.append_stream(batch_id, std::span<const StreamSample>(&x, 1), {}), 1);
+}
+
+TEST_F(StoreTest, TwinComparisonIsStoredOncePerBurst) {
+  Store s(db_.string());
+  const auto batch_id = s.ensure_batch(named("B1"));
+  auto b = make_burst("tw", 20);
+  const auto burst_id = s.insert_burst(batch_id, b->rec).burst_id;
+  TwinComparisonRecord r{burst_id, 160, 17, 150, 40, 150.0 / 160, false, "mill.toml balls.count=30", 1.5,
+                         "2026-01-01T00:00:00.000Z"};
+  s.insert_twin_comparison(r);
+  r.ratio = 2;
+  r.diverged = true;
+  s.insert_twin_comparison(r);  // replaces
+  RawDb raw(db_);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM twin_comparisons"), 1);
+  EXPECT_EQ(raw.i64("SELECT diverged FROM twin_comparisons"), 1);
+  EXPECT_EQ(raw.text("SELECT config FROM twin_comparisons"), "mill.toml balls.count=30");
+  r.burst_id = burst_id + 100;  // no such burst
+  EXPECT_THROW(s.insert_twin_comparison(r), StoreError);
 }
 
 TEST_F(StoreTest, NewerSchemaIsRefusedNamingTheVersion) {
@@ -248,7 +269,7 @@ TEST_F(StoreTest, NewerSchemaIsRefusedNamingTheVersion) {
     FAIL() << "opened a database of schema version 99";
   } catch (const StoreError& e) {
     EXPECT_EQ(std::string(e.what()),
-              db_.string() + ": schema version 99 is newer than this milltwin supports (2)");
+              db_.string() + ": schema version 99 is newer than this milltwin supports (3)");
   }
   // Refused before anything was changed: still version 99, still a rollback journal.
   RawDb raw(db_);

@@ -448,14 +448,28 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
 Result<CompareResult> compare(const std::string& burst_csv, const MillConfig& c, const CompareOptions& o) {
   if (c.drive != Drive::responsive)
     return dem::Error{c.source + ": impeller.drive must be \"responsive\" for a comparison with a measured burst"};
-  CompareResult out;
-  out.burst = burst_csv;
   replay::Burst burst;
   try {
     burst = replay::read_csv_burst(burst_csv);
   } catch (const std::exception& e) {
     return dem::Error{e.what()};
   }
+  return compare(burst_csv, burst.t_s, burst.rpm, burst.torque_Nm, burst.power_W, c, o);
+}
+
+Result<CompareResult> compare(const std::string& burst_csv, const std::vector<double>& t_s,
+                              const std::vector<double>& rpm_in, const std::vector<double>& torque_Nm,
+                              const std::vector<double>& power_W, const MillConfig& c, const CompareOptions& o) {
+  if (c.drive != Drive::responsive)
+    return dem::Error{c.source + ": impeller.drive must be \"responsive\" for a comparison with a measured burst"};
+  if (rpm_in.size() != t_s.size() || torque_Nm.size() != t_s.size() || power_W.size() != t_s.size())
+    return dem::Error{burst_csv + ": the channels have different lengths"};
+  CompareResult out;
+  out.burst = burst_csv;
+  struct {
+    const std::vector<double>&t_s, &rpm, &torque_Nm, &power_W;
+    std::size_t samples() const { return t_s.size(); }
+  } burst{t_s, rpm_in, torque_Nm, power_W};
   if (burst.samples() < 3) return dem::Error{burst_csv + ": too few samples to fit a torque-speed law"};
   // The drive's law from the whole burst (more samples than the window; the law is the drive's).
   const signal::TorqueSpeedLaw law = signal::fit_torque_speed_law(burst.rpm, burst.torque_Nm);

@@ -16,6 +16,14 @@
 
 namespace milltwin::daemon {
 
+// The last twin comparison (docs/daemon.md "Twin coupling"; the row of twin_comparisons).
+struct TwinSnapshot {
+  store::TwinComparisonRecord record;
+  double fitted_slope_Nm_per_rpm = 0, fitted_intercept_Nm = 0;
+  int balls = 0;
+  double window_s = 0;  // the twin's measuring time (and the measured window's length)
+};
+
 // Everything /metrics and /api/latest show, copied out under the daemon's locks.
 struct Snapshot {
   acquire::AcquireStats acquire;
@@ -35,6 +43,10 @@ struct Snapshot {
   // the last stored burst
   std::optional<std::int64_t> last_burst_id;
   std::optional<store::BurstRecord> last_burst;  // indicators and law (no rolling rows, no samples)
+  // twin coupling
+  bool twin_enabled = false, twin_running = false, twin_pending = false;
+  std::uint64_t twin_runs = 0, twin_skipped = 0, twin_failed = 0;
+  std::optional<TwinSnapshot> twin;  // the last comparison stored
   std::string batch, source, db;
   double uptime_s = 0;
 };

@@ -1,6 +1,6 @@
 // milltwind's settings: the pipeline's sections ([csv] [signal] [store] [batch],
 // docs/config.md) plus the daemon's own ([source] [registers.*] [bursts] [dose]
-// [stream] [http], docs/daemon.md) in one TOML file. Flags override the file.
+// [stream] [twin] [http], docs/daemon.md) in one TOML file. Flags override the file.
 #pragma once
 
 #include <cstddef>
@@ -31,12 +31,23 @@ struct StreamSettings {
   double flush_every_s = 0.25;        // one transaction per flush
 };
 
+// Twin coupling (docs/daemon.md "Twin coupling"): after each stored burst, a twin run of
+// this mill driven by the burst's fitted law, in a worker of lower priority.
+struct TwinSettings {
+  std::string config;             // a mill file (configs/mills/*.toml, responsive drive); empty: off
+  std::vector<std::string> set;   // "key=value" overrides, as `milltwin dem compare --set`
+  double tolerance = 0.25;        // flagged as diverged when |twin/measured - 1| exceeds this
+  int threads = 1;                // the twin run's threads (0: the engine's default, every core)
+  bool enabled() const { return !config.empty(); }
+};
+
 struct DaemonSettings {
   pipeline::Settings pipeline;  // csv, signal, store (db), batch (name, powder_mass_g, ...)
   acquire::AcquireSettings acquire;
   BurstSettings bursts;
   DoseSettings dose;
   StreamSettings stream;
+  TwinSettings twin;
   std::string http = "127.0.0.1:8080";  // HOST:PORT; "off" disables the HTTP server
 };
 

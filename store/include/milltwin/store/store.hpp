@@ -25,7 +25,7 @@ class StoreError : public std::runtime_error {
 // Schema version (PRAGMA user_version): v1 the burst tables of replay, v2 adds the
 // live stream tables (stream_samples, stream_gaps; docs/schema.md). Every Store
 // migrates a file forward to kSchemaVersion; a newer file is refused.
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 // One sample of the live stream (t_s: seconds since the Unix epoch).
 struct StreamSample {
@@ -112,6 +112,18 @@ struct StoredBurst {
   LawRecord law;
 };
 
+// The twin run compared with one stored burst (the daemon's twin coupling, schema v3).
+struct TwinComparisonRecord {
+  std::int64_t burst_id = 0;
+  double measured_power_mean_W = 0, measured_power_std_W = 0;
+  double twin_dissipated_mean_W = 0, twin_dissipated_std_W = 0;
+  double ratio = 0;        // twin mean / measured mean
+  bool diverged = false;   // |ratio - 1| above the configured tolerance
+  std::string config;      // the mill file and its overrides
+  double wall_s = 0;       // of the twin run
+  std::string created_utc;
+};
+
 // One connection to the database. Not thread-safe: use one Store per thread
 // (several Stores, in one process or many, may share a file).
 class Store {
@@ -146,6 +158,9 @@ class Store {
                              std::span<const StreamGap> gaps);
   // Deletes the stream's samples and gaps older than t_s (retention); returns the samples deleted.
   std::int64_t delete_stream_before(std::int64_t batch_id, double t_s);
+  // Stores one twin comparison (replacing one already stored for that burst).
+  void insert_twin_comparison(const TwinComparisonRecord& r);
+
   StreamCounts stream_counts(std::int64_t batch_id) const;
   // Samples with t_from_s <= t_s < t_to_s, in time order.
   std::vector<StreamSample> stream_window(std::int64_t batch_id, double t_from_s, double t_to_s) const;

@@ -209,6 +209,11 @@ struct CompareResult {
 // branch (intercept and slope, converted to rad/s); the saturation torque and the speed
 // bound stay the config's. The config must have impeller.drive = "responsive".
 Result<CompareResult> compare(const std::string& burst_csv, const MillConfig& c, const CompareOptions& o = {});
+// The same for a burst already in memory (the daemon's): equal-length channels, time in
+// seconds; `burst_name` stands for the file in messages and in CompareResult::burst.
+Result<CompareResult> compare(const std::string& burst_name, const std::vector<double>& t_s,
+                              const std::vector<double>& rpm, const std::vector<double>& torque_Nm,
+                              const std::vector<double>& power_W, const MillConfig& c, const CompareOptions& o = {});
 
 // The torque law a reduced twin uses: speeds / s, torques x s^4 (the bed's mass x lever).
 dem::TorqueLaw reduced_law(const dem::TorqueLaw& law, double length_scale);
