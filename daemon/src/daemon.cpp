@@ -545,6 +545,18 @@ std::vector<std::string> Daemon::reload(const DaemonSettings& n) {
   return restart;
 }
 
+void Daemon::set_dose(std::optional<double> reference_Wh_per_g, std::optional<double> powder_mass_g) {
+  auto positive = [](const std::optional<double>& v, const char* name) {
+    if (v && !(*v > 0 && std::isfinite(*v))) throw std::invalid_argument(std::string(name) + " must be a number > 0");
+  };
+  positive(reference_Wh_per_g, "reference_Wh_per_g");
+  positive(powder_mass_g, "powder_mass_g");
+  Impl& m = *impl_;
+  std::lock_guard lk(m.live_mu);
+  if (reference_Wh_per_g) m.dose.reference_Wh_per_g = reference_Wh_per_g;
+  if (powder_mass_g) m.powder_mass_g = powder_mass_g;
+}
+
 bool Daemon::request_burst() { return !impl_->burst_requested.exchange(true); }
 bool Daemon::source_ended() const { return impl_->ended.load(); }
 const DaemonSettings& Daemon::settings() const { return impl_->s; }

@@ -5,6 +5,7 @@
 #include <boost/beast/http.hpp>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -212,7 +213,35 @@ HttpResponse handle_request(Daemon& d, const std::string& method, const std::str
                       .dump() +
                   "\n"};
     }
-    if (path == "/healthz" || path == "/metrics" || path == "/api/latest" || path == "/api/bursts")
+    if (path == "/api/dose" && method == "POST") {
+      // Query parameters: reference_Wh_per_g, powder_mass_g (either or both).
+      const std::string query = target.find('?') == std::string::npos ? "" : target.substr(target.find('?') + 1);
+      std::optional<double> reference, mass;
+      std::size_t pos = 0;
+      while (pos < query.size()) {
+        const std::size_t amp = std::min(query.find('&', pos), query.size());
+        const std::string kv = query.substr(pos, amp - pos);
+        const std::size_t eq = kv.find('=');
+        const std::string key = kv.substr(0, eq), value = eq == std::string::npos ? "" : kv.substr(eq + 1);
+        char* end = nullptr;
+        const double v = std::strtod(value.c_str(), &end);
+        if (value.empty() || *end != '\0')
+          return {400, "text/plain", "bad value for '" + key + "': expected a number\n"};
+        if (key == "reference_Wh_per_g") reference = v;
+        else if (key == "powder_mass_g") mass = v;
+        else return {400, "text/plain", "unknown parameter '" + key + "' (reference_Wh_per_g, powder_mass_g)\n"};
+        pos = amp + 1;
+      }
+      if (!reference && !mass) return {400, "text/plain", "give reference_Wh_per_g and/or powder_mass_g\n"};
+      try {
+        d.set_dose(reference, mass);
+      } catch (const std::invalid_argument& e) {
+        return {400, "text/plain", std::string(e.what()) + "\n"};
+      }
+      return {200, "application/json", latest_json(d.snapshot())};
+    }
+    if (path == "/healthz" || path == "/metrics" || path == "/api/latest" || path == "/api/bursts" ||
+        path == "/api/dose")
       return {405, "text/plain", "method not allowed\n"};
     return {404, "text/plain", "not found\n"};
   } catch (const std::exception& e) {

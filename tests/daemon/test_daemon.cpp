@@ -166,8 +166,8 @@ class DaemonTest : public ::testing::Test {
         dir_ / "milltwind.log");
   }
   std::string http(const std::string& path, const std::string& method = "GET", int* code = nullptr) {
-    std::string out = run("curl -s -m 5 -X " + method + " -w '\\n%{http_code}' http://127.0.0.1:" +
-                          std::to_string(http_port_) + path);
+    std::string out = run("curl -s -m 5 -X " + method + " -w '\\n%{http_code}' 'http://127.0.0.1:" +
+                          std::to_string(http_port_) + path + "'");
     const auto nl = out.rfind('\n');
     if (code) *code = nl == std::string::npos ? 0 : std::atoi(out.c_str() + nl + 1);
     return nl == std::string::npos ? out : out.substr(0, nl);
@@ -259,6 +259,33 @@ TEST_F(DaemonTest, SimulatorKilledAndRestartedIsAFaultEpisodeAndAReconnect) {
   const std::string log = read_file(dir_ / "milltwind.log");
   EXPECT_NE(log.find("acquire: fault:"), std::string::npos) << log;
   EXPECT_NE(log.find("acquire: recovered"), std::string::npos) << log;
+}
+
+// The batch's reference dose and powder mass can be set over HTTP while running.
+TEST_F(DaemonTest, DoseReferenceAndPowderMassAreSetOverHttp) {
+  auto sim = simulator();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 100; })) << read_file(dir_ / "milltwind.log");
+  int code = 0;
+  const auto body = http("/api/dose?reference_Wh_per_g=2&powder_mass_g=25", "POST", &code);
+  ASSERT_EQ(code, 200) << body;
+  const auto j = nlohmann::json::parse(body);
+  EXPECT_EQ(j["dose"]["reference_Wh_per_g"].get<double>(), 2.0);
+  EXPECT_EQ(j["dose"]["powder_mass_g"].get<double>(), 25.0);
+  ASSERT_TRUE(eventually([&] {
+    const auto l = nlohmann::json::parse(http("/api/latest"));
+    return l["dose"]["progress"].is_number() &&
+           std::abs(l["dose"]["progress"].get<double>() - l["dose"]["dose_Wh_per_g"].get<double>() / 2.0) < 1e-9;
+  }));
+  http("/api/dose?reference_Wh_per_g=-1", "POST", &code);
+  EXPECT_EQ(code, 400);
+  http("/api/dose?colour=blue", "POST", &code);
+  EXPECT_EQ(code, 400);
+  http("/api/dose", "POST", &code);
+  EXPECT_EQ(code, 400);
+  EXPECT_EQ(nlohmann::json::parse(http("/api/latest"))["dose"]["reference_Wh_per_g"].get<double>(), 2.0);
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
 }
 
 // kill -9 of the daemon while it writes: the database is intact and holds every

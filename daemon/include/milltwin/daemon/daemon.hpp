@@ -64,6 +64,9 @@ class Daemon {
   // Settings that can change without a restart (bursts, dose, batch details);
   // returns the keys that need a restart to take effect.
   std::vector<std::string> reload(const DaemonSettings& s);
+  // Sets the reference dose (W·h/g) and/or the powder mass (g) of the running batch,
+  // as `POST /api/dose` does; values must be > 0 (std::invalid_argument otherwise).
+  void set_dose(std::optional<double> reference_Wh_per_g, std::optional<double> powder_mass_g);
   // Asks for a burst of the last bursts.duration_s now; false if one is already pending.
   bool request_burst();
   // True once a CSV source is exhausted.
