@@ -360,6 +360,31 @@ TEST_F(DaemonTest, MbpollReadsTheSimulator) {
   EXPECT_NEAR(value("[4]:"), 160, 110);  // power, W
 }
 
+// Modbus RTU end to end over a pty pair (socat): the simulator as the RTU slave on
+// one end, the daemon as master on the other. A pty does not pace bytes at the baud
+// rate, so this checks framing, CRC, unit addressing and the line-rate warning, not
+// timing.
+TEST_F(DaemonTest, RtuOverAPtyPairDeliversSamplesAndWarnsAboutTheLineRate) {
+  if (!fs::exists("/usr/bin/socat")) GTEST_SKIP() << "socat is not installed (scripts/deps.sh installs it)";
+  const std::string a = (dir_ / "pty-a").string(), b = (dir_ / "pty-b").string();
+  Proc pair({"/usr/bin/socat", "pty,raw,echo=0,link=" + a, "pty,raw,echo=0,link=" + b}, dir_ / "socat.log");
+  ASSERT_TRUE(eventually([&] { return fs::exists(a) && fs::exists(b); }, 10s)) << read_file(dir_ / "socat.log");
+  Proc sim({kBin + "milltwin", "simulate", "--modbus-rtu", a + "?baud=115200&unit=7", "--from", kCsv}, dir_ / "simulate.log");
+  std::ofstream(dir_ / "milltwind.toml") << "[stream]\nflush_every_s = 0.05\n";
+  Proc d({kBin + "milltwind", "--config", (dir_ / "milltwind.toml").string(), "--source",
+          "modbus-rtu://" + b + "?baud=115200&unit=7", "--db", db_.string(), "--http",
+          "127.0.0.1:" + std::to_string(http_port_)},
+         dir_ / "milltwind.log");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 200; })) << read_file(dir_ / "milltwind.log");
+  const auto j = nlohmann::json::parse(http("/api/latest"));
+  EXPECT_NEAR(j["last_sample"]["rpm"].get<double>(), 400, 20);
+  d.signal(SIGTERM);
+  EXPECT_EQ(d.wait(20s), 0);
+  const std::string log = read_file(dir_ / "milltwind.log");
+  EXPECT_NE(log.find("is below what the line allows (25 bytes per poll at 115200 baud"), std::string::npos) << log;
+  EXPECT_GT(query(db_, "SELECT count(*) FROM stream_samples"), 200);
+}
+
 // Peers nobody here wrote: Debian's pymodbus serving the default map, answering
 // normally, late, or with exception responses (tests/daemon/pymodbus_peer.py).
 class PymodbusPeerTest : public DaemonTest {
