@@ -135,8 +135,16 @@ int main(int argc, char** argv) {
     };
     signals.async_wait(on_signal);
 
-    // A CSV source that ends stops the daemon; the systemd watchdog is fed from here.
+    // A CSV source that ends stops the daemon; the systemd watchdog is fed from here,
+    // but only while the acquisition thread shows progress (a poll, a missed slot or a
+    // fault counted) within the longest quiet time a healthy one can have — a
+    // reconnect backoff plus two timeouts — so a hung acquisition gets restarted.
     boost::asio::steady_timer tick(io);
+    const auto& acq = d.settings().acquire;
+    const auto stall_after = std::chrono::duration<double>(acq.reconnect_max_s + 2 * acq.timeout_s + 1.0);
+    std::uint64_t last_progress = 0;
+    auto last_progress_at = std::chrono::steady_clock::now();
+    bool stall_logged = false;
     std::function<void(const boost::system::error_code&)> on_tick = [&](const boost::system::error_code& ec) {
       if (ec) return;
       if (d.source_ended()) {
@@ -144,7 +152,22 @@ int main(int argc, char** argv) {
         shutdown();
         return;
       }
-      notify("WATCHDOG=1");
+      const auto st = d.snapshot().acquire;
+      const std::uint64_t progress = st.polls + st.missed_polls + st.faults;
+      const auto now = std::chrono::steady_clock::now();
+      if (progress != last_progress) {
+        last_progress = progress;
+        last_progress_at = now;
+        if (stall_logged) log(5, "acquire: making progress again");
+        stall_logged = false;
+      }
+      if (now - last_progress_at <= stall_after) {
+        notify("WATCHDOG=1");
+      } else if (!stall_logged) {
+        log(3, "acquire: no progress for " + std::to_string(stall_after.count()) +
+                   " s: not feeding the systemd watchdog");
+        stall_logged = true;
+      }
       tick.expires_after(std::chrono::milliseconds(200));
       tick.async_wait(on_tick);
     };
