@@ -3,7 +3,7 @@ add_library(milltwin_daemon src/settings.cpp src/daemon.cpp src/http.cpp)
 add_library(milltwin::daemon ALIAS milltwin_daemon)
 target_include_directories(milltwin_daemon PUBLIC include)
 target_link_libraries(milltwin_daemon PUBLIC milltwin::acquire milltwin::pipeline Boost::headers
-                                      PRIVATE milltwin::twin tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json OpenSSL::Crypto)
+                                      PRIVATE milltwin::twin tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 
 add_executable(milltwind src/main.cpp)
 target_link_libraries(milltwind PRIVATE milltwin::daemon CLI11::CLI11)

@@ -1,6 +1,5 @@
 #include "milltwin/daemon/daemon.hpp"
 
-#include <openssl/evp.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -57,19 +56,6 @@ std::string iso_utc(double t_s) {
   std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
                 tm.tm_hour, tm.tm_min, tm.tm_sec, ms);
   return buf;
-}
-
-std::string sha256_hex(const void* data, std::size_t bytes) {
-  unsigned char md[EVP_MAX_MD_SIZE];
-  unsigned int len = 0;
-  EVP_Digest(data, bytes, md, &len, EVP_sha256(), nullptr);
-  static const char* hex = "0123456789abcdef";
-  std::string out;
-  for (unsigned int i = 0; i < len; ++i) {
-    out += hex[md[i] >> 4];
-    out += hex[md[i] & 15];
-  }
-  return out;
 }
 
 std::size_t samples_in(double seconds, double period_s) {
@@ -354,7 +340,7 @@ struct Daemon::Impl final : acquire::SampleSink {
         b.gaps.push_back({b.t_s[i - 1], b.t_s[i], std::llround(dt / period) - 1, i});
     }
     b.file = "live:" + s.acquire.source + "@" + iso_utc(b.t_s.front());
-    b.content_sha256 = sha256_hex(job.samples.data(), n * sizeof(acquire::Sample));
+    b.content_sha256 = replay::sha256_hex(job.samples.data(), n * sizeof(acquire::Sample));
     try {
       const auto analysed = pipeline::analyse_burst(b, s.pipeline.signal, finder);
       const bool raw = !s.stream.raw && s.pipeline.store.raw_samples;  // the stream already holds them

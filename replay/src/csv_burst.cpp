@@ -459,15 +459,19 @@ void check_options(const std::string& name, const CsvOptions& o) {
 
 }  // namespace
 
+std::string sha256_hex(const void* data, std::size_t bytes) {
+  Sha256 sha;
+  sha.update(static_cast<const char*>(data), bytes);
+  return sha.hex();
+}
+
 Burst parse_csv_burst(const std::string& name, const std::string& text, const CsvOptions& options) {
   check_options(name, options);
   Parser parser(name, options);
   parser.reserve(text.size() / 24);
   LineSplitter lines(parser, options.max_line_bytes);
-  Sha256 sha;
-  sha.update(text.data(), text.size());
   lines.feed(text);
-  return parser.finish(lines.finish(), sha.hex());
+  return parser.finish(lines.finish(), sha256_hex(text.data(), text.size()));
 }
 
 Burst read_csv_burst(const std::string& path, const CsvOptions& options) {

@@ -65,6 +65,9 @@ struct Burst {
 // Throws CsvError for a file it rejects; nothing is half-returned.
 Burst read_csv_burst(const std::string& path, const CsvOptions& options = {});
 
+// Hex SHA-256 of bytes: the identity of a burst (a file's bytes, or a live window's samples).
+std::string sha256_hex(const void* data, std::size_t bytes);
+
 // Same rules on text already in memory (`name` is used in messages).
 Burst parse_csv_burst(const std::string& name, const std::string& text, const CsvOptions& options = {});
 
