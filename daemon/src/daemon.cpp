@@ -58,10 +58,6 @@ std::string iso_utc(double t_s) {
   return buf;
 }
 
-std::size_t samples_in(double seconds, double period_s) {
-  return std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(seconds / period_s)));
-}
-
 }  // namespace
 
 struct Daemon::Impl final : acquire::SampleSink {
@@ -280,7 +276,7 @@ struct Daemon::Impl final : acquire::SampleSink {
     if (!first_t) {
       first_t = x.t_s;
       next_burst_end_t = x.t_s + (bursts.at_start ? 0.0 : bursts.every_s) + bursts.duration_s - period_s / 2;
-      rolling = std::make_unique<signal::RollingIndicators>(samples_in(s.pipeline.signal.rolling_window_s, period_s));
+      rolling = std::make_unique<signal::RollingIndicators>(pipeline::samples_in(s.pipeline.signal.rolling_window_s, period_s));
     }
     if (last) {
       const double dt = x.t_s - last->t_s;

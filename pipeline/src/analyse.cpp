@@ -5,12 +5,10 @@
 
 namespace milltwin::pipeline {
 
-namespace {
 std::size_t samples_in(double seconds, double period_s) {
   if (!(period_s > 0)) return 1;
   return std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(seconds / period_s)));
 }
-}  // namespace
 
 AnalysedBurst analyse_burst(const replay::Burst& burst, const SignalSettings& settings, signal::PeriodFinder& finder) {
   AnalysedBurst out;

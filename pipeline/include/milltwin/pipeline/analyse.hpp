@@ -16,6 +16,10 @@ struct AnalysedBurst {
   std::vector<store::RollingRecord> rolling;  // decimated trailing-window indicators
 };
 
+// Rows in `seconds` at the sample period (at least 1): a rolling window of N samples
+// means the last N rows. A period that is not > 0 gives 1.
+std::size_t samples_in(double seconds, double period_s);
+
 AnalysedBurst analyse_burst(const replay::Burst& burst, const SignalSettings& settings, signal::PeriodFinder& finder);
 
 // The store's record of a burst; raw samples referenced (not copied) when wanted.
