@@ -39,7 +39,7 @@ struct DemArgs {
   std::vector<std::string> sets;
   double duration_s = 0;
   int threads = 0;
-  std::string out_dir, restart;
+  std::string out_dir, restart, events;
   bool no_restart = false;
   double burst_start_s = 0;
 };
@@ -94,8 +94,9 @@ json run_json(const twin::RunResult& r) {
                  {"screened_W", number(x.screened_W)},
                  {"drive_power_W", number(x.drive_power_W)}});
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
-  return {{"config", r.config},
+  json out = {{"config", r.config},
           {"source", r.source},
+          {"kind", r.kind},
           {"balls", r.balls},
           {"ball_load_kg", r.ball_load_kg},
           {"length_scale", r.length_scale},
@@ -137,9 +138,13 @@ json run_json(const twin::RunResult& r) {
              return std::string(b);
            }()},
           {"files", r.files}};
+  if (r.kind != "attritor") out.erase("impeller");  // the closed vials have no impeller
+  return out;
 }
 
-std::string default_restart(const twin::MillConfig& c) {
+}  // namespace
+
+std::string default_restart_path(const twin::MillConfig& c) {
   std::filesystem::path base;
   if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) base = x;
   else if (const char* h = std::getenv("HOME"); h && *h) base = std::filesystem::path(h) / ".cache";
@@ -149,6 +154,8 @@ std::string default_restart(const twin::MillConfig& c) {
   return (base / "milltwin" / b).string();
 }
 
+namespace {
+
 // Fills the run options shared by run and compare; returns false (message printed) on error.
 bool run_options(const DemArgs& a, const twin::MillConfig& c, twin::RunOptions& o, std::unique_ptr<Progress>& bar) {
   o.threads = a.threads;
@@ -157,8 +164,9 @@ bool run_options(const DemArgs& a, const twin::MillConfig& c, twin::RunOptions& 
     return false;
   }
   if (a.duration_s > 0) o.measuring_s = a.duration_s;
-  o.restart_path = a.no_restart ? std::string() : (a.restart.empty() ? default_restart(c) : a.restart);
+  o.restart_path = a.no_restart ? std::string() : (a.restart.empty() ? default_restart_path(c) : a.restart);
   o.out_dir = a.out_dir;
+  o.event_log_path = a.events;
   const double total = c.spinup_s + (a.duration_s > 0 ? a.duration_s : c.windows * c.window_s);
   bar = std::make_unique<Progress>("twin", static_cast<std::size_t>(std::llround(total * 1000)), isatty(2) != 0);
   Progress* p = bar.get();
@@ -210,8 +218,11 @@ int run_twin(const DemArgs& a) {
   if (r->powder_mass_g > 0)
     std::printf("per gram of powder (%.4g g): dissipated %.4g W/g, screened %.4g W/g\n", r->powder_mass_g,
                 r->dissipated_W.mean / r->powder_mass_g, r->screened_W.mean / r->powder_mass_g);
-  std::printf("impeller %.2f ± %.2f rpm, torque %.4g ± %.4g N m\n", r->rpm_mean, r->rpm_std, r->torque_mean_Nm,
-              r->torque_std_Nm);
+  if (r->kind == "attritor")
+    std::printf("impeller %.2f ± %.2f rpm, torque %.4g ± %.4g N m\n", r->rpm_mean, r->rpm_std, r->torque_mean_Nm,
+                r->torque_std_Nm);
+  std::printf("dissipated power over 1 ms bins: std %.4g W, coefficient of variation %.3g\n", r->dissipated_1ms_std_W,
+              r->dissipated_W.mean > 0 ? r->dissipated_1ms_std_W / r->dissipated_W.mean : 0.0);
   std::printf("events %" PRId64 ", above threshold %" PRId64 " (%.2f %% of their dissipated energy)\n", r->events,
               r->events_above_threshold, 100 * r->dissipated_above_threshold_fraction);
   for (const auto& f : r->files) std::printf("wrote %s\n", f.c_str());
@@ -295,6 +306,9 @@ void add_dem_commands(CLI::App& app) {
     c->add_option("--threads", a.threads, "OpenMP threads (0: default)");
     c->add_option("--out", a.out_dir, "write series, histograms, plots (SVG) and VTK snapshots here");
     c->add_option("--restart", a.restart, "settled-state file (default: ~/.cache/milltwin/settled-<fingerprint>.txt)");
+    c->add_option("--events", a.events,
+                  "write every contact event of the measuring time to this CSV (ball, partner kind, start, duration, "
+                  "mean and max normal force, dissipated energy)");
     c->add_flag("--no-restart", a.no_restart, "settle every time; write no restart file");
     c->add_flag("--json", a.json_out, "JSON on stdout");
   };

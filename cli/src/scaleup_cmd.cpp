@@ -9,7 +9,15 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+
 #include "commands.hpp"
+#include "dem_cmd.hpp"
+#include "term.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 
 namespace milltwin::cli {
@@ -23,6 +31,8 @@ struct Options {
   std::string reference;
   std::vector<std::string> targets;
   bool json = false;
+  bool cross = false;
+  int threads = 0;
 } g;
 
 class ExperimentError : public std::runtime_error {
@@ -31,15 +41,52 @@ class ExperimentError : public std::runtime_error {
 };
 
 struct Experiment {
+  std::string path;
   scaleup::Mill mill;
   std::optional<scaleup::Uncertain> measured_time_h;
+  std::string e_d_from;  // where E_d came from: "file", "twin result FILE" or "twin run CONFIG"
 };
 
 // Every key of an experiment file; anything else is refused by name.
 const std::vector<std::string> kKeys = {
     "experiment.name",       "experiment.powder_mass_g", "experiment.time_h",      "experiment.time_error_h",
-    "twin.dissipated_W",     "twin.dissipated_std_W",    "coating.per_ball_g",     "coating.per_ball_error_g",
+    "twin.dissipated_W",     "twin.dissipated_std_W",    "twin.config",            "twin.set",
+    "twin.result",           "twin.power",               "coating.per_ball_g",     "coating.per_ball_error_g",
     "coating.balls",         "coating.ball_diameter_mm", "coating.coated_vial_area_mm2"};
+
+// The twin runs of this invocation, by config path and overrides (a config shared by two
+// experiments runs once).
+std::map<std::string, twin::RunResult>& twin_runs() {
+  static std::map<std::string, twin::RunResult> runs;
+  return runs;
+}
+
+const twin::RunResult& run_twin_for(const std::string& exp_path, const twin::MillConfig& c,
+                                    const std::vector<std::string>& sets) {
+  std::string key = c.source;
+  for (const auto& s : sets) key += "\n" + s;
+  auto it = twin_runs().find(key);
+  if (it != twin_runs().end()) return it->second;
+  twin::RunOptions o;
+  o.threads = g.threads;
+  o.restart_path = default_restart_path(c);
+  const double total = c.spinup_s + c.windows * c.window_s;
+  Progress bar("twin " + c.name, static_cast<std::size_t>(std::llround(total * 1000)), isatty(2) != 0);
+  o.progress = [&bar](double t, double tot) {
+    char d[64];
+    std::snprintf(d, sizeof d, "sim %.3f/%.3f s", t, tot);
+    bar.update(static_cast<std::size_t>(std::llround(t * 1000)), d);
+  };
+  std::fprintf(stderr, "scaleup: %s: running the twin %s (%d balls)\n", exp_path.c_str(), c.source.c_str(),
+               c.ball_count());
+  auto r = twin::run(c, o);
+  bar.finish();
+  if (!r) throw ExperimentError(exp_path + ": twin.config: " + r.error());
+  std::fprintf(stderr, "scaleup: %s: dissipated %.4g ± %.2g W, screened %.4g ± %.2g W (%.1f s wall)\n",
+               c.name.c_str(), r->dissipated_W.mean, r->dissipated_W.std, r->screened_W.mean, r->screened_W.std,
+               r->wall_s);
+  return twin_runs().emplace(key, std::move(r).value()).first->second;
+}
 
 Experiment load_experiment(const std::string& path) {
   toml::table t;
@@ -58,6 +105,7 @@ Experiment load_experiment(const std::string& path) {
                               "' (see docs/scaleup.md)");
     }
   }
+  auto line = [&](const char* key) { return std::to_string(t.at_path(key).node()->source().begin.line); };
   auto number = [&](const char* key, bool required) -> std::optional<double> {
     const auto node = t.at_path(key);
     if (!node) {
@@ -66,37 +114,232 @@ Experiment load_experiment(const std::string& path) {
     }
     const auto v = node.value<double>();
     if (!v || !(node.is_integer() || node.is_floating_point()) || !std::isfinite(*v) || *v < 0)
-      throw ExperimentError(path + ":" + std::to_string(node.node()->source().begin.line) + ": key '" + key +
-                            "' must be a number >= 0");
+      throw ExperimentError(path + ":" + line(key) + ": key '" + key + "' must be a number >= 0");
     return *v;
   };
+  auto text = [&](const char* key) -> std::optional<std::string> {
+    const auto node = t.at_path(key);
+    if (!node) return std::nullopt;
+    if (!node.is_string()) throw ExperimentError(path + ":" + line(key) + ": key '" + key + "' must be a string");
+    return *node.value<std::string>();
+  };
+  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
+  auto relative = [&](const std::string& p) {
+    const std::filesystem::path q(p);
+    return (q.is_absolute() ? q : dir / q).lexically_normal().string();
+  };
+
   Experiment e;
+  e.path = path;
   e.mill.name = t.at_path("experiment.name").value_or(std::string(path));
-  e.mill.powder_mass_g = *number("experiment.powder_mass_g", true);
-  e.mill.dissipation_W = {*number("twin.dissipated_W", true), number("twin.dissipated_std_W", false).value_or(0)};
   if (const auto th = number("experiment.time_h", false))
     e.measured_time_h = scaleup::Uncertain{*th, number("experiment.time_error_h", false).value_or(0)};
+
+  // E_d: given in the file, read from a `dem run --json` result, or from running the twin.
+  const int sources = (t.at_path("twin.dissipated_W") ? 1 : 0) + (t.at_path("twin.config") ? 1 : 0) +
+                      (t.at_path("twin.result") ? 1 : 0);
+  if (sources != 1)
+    throw ExperimentError(path + ": [twin] needs exactly one of dissipated_W (a value), config (a mill file to run) "
+                                 "or result (a `milltwin dem run --json` output)");
+  const std::string power = text("twin.power").value_or("dissipated");
+  if (power != "dissipated" && power != "screened")
+    throw ExperimentError(path + ":" + line("twin.power") + ": twin.power must be \"dissipated\" or \"screened\"");
+  if (t.at_path("twin.set") && !t.at_path("twin.config"))
+    throw ExperimentError(path + ":" + line("twin.set") + ": twin.set needs twin.config");
+  std::optional<int> twin_balls;
+  std::optional<double> twin_area_m2, twin_powder_g;
+  if (t.at_path("twin.dissipated_W")) {
+    e.mill.dissipation_W = {*number("twin.dissipated_W", true), number("twin.dissipated_std_W", false).value_or(0)};
+    e.e_d_from = "file";
+  } else if (const auto cfg = text("twin.config")) {
+    std::vector<std::string> sets;
+    if (const auto node = t.at_path("twin.set")) {
+      const toml::array* a = node.as_array();
+      if (!a) throw ExperimentError(path + ":" + line("twin.set") + ": twin.set must be an array of \"key=value\"");
+      for (const auto& x : *a) {
+        if (!x.is_string())
+          throw ExperimentError(path + ":" + line("twin.set") + ": twin.set must be an array of \"key=value\"");
+        sets.push_back(*x.value<std::string>());
+      }
+    }
+    auto c = twin::load_config(relative(*cfg), sets);
+    if (!c) throw ExperimentError(path + ": twin.config: " + c.error());
+    const twin::RunResult& r = run_twin_for(path, *c, sets);
+    const twin::MeanStd& m = power == "screened" ? r.screened_W : r.dissipated_W;
+    e.mill.dissipation_W = {m.mean, m.std};
+    twin_balls = r.balls;
+    twin_area_m2 = twin::coated_vial_area_m2(*c);
+    twin_powder_g = c->powder_mass_g;
+    e.e_d_from = "twin run " + c->source + (power == "screened" ? " (screened)" : "");
+  } else {
+    const std::string res = relative(*text("twin.result"));
+    std::ifstream in(res);
+    if (!in) throw ExperimentError(path + ":" + line("twin.result") + ": twin.result: " + res + ": cannot open");
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(in);
+      const auto& m = j.at(power == "screened" ? "screened_W" : "dissipated_W");
+      e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("std").get<double>()};
+      twin_balls = j.at("balls").get<int>();
+      if (j.contains("powder_mass_g")) twin_powder_g = j.at("powder_mass_g").get<double>();
+    } catch (const std::exception& x) {
+      throw ExperimentError(path + ": twin.result: " + res + ": not a `milltwin dem run --json` output (" + x.what() +
+                            ")");
+    }
+    e.e_d_from = "twin result " + res + (power == "screened" ? " (screened)" : "");
+  }
+  if (const auto m = number("experiment.powder_mass_g", !twin_powder_g.has_value())) e.mill.powder_mass_g = *m;
+  else e.mill.powder_mass_g = *twin_powder_g;
+  if (!(e.mill.powder_mass_g > 0)) throw ExperimentError(path + ": the powder mass must be > 0 (experiment.powder_mass_g)");
+
   if (t.contains("coating")) {
     scaleup::Coating c;
     c.per_ball_g = {*number("coating.per_ball_g", true), number("coating.per_ball_error_g", false).value_or(0)};
-    c.balls = static_cast<int>(*number("coating.balls", true));
+    if (const auto b = number("coating.balls", !twin_balls.has_value())) c.balls = static_cast<int>(*b);
+    else c.balls = *twin_balls;
     c.ball_diameter_m = *number("coating.ball_diameter_mm", true) * 1e-3;
-    c.coated_vial_area_m2 = *number("coating.coated_vial_area_mm2", true) * 1e-6;
+    if (const auto a = number("coating.coated_vial_area_mm2", !twin_area_m2.has_value())) c.coated_vial_area_m2 = *a * 1e-6;
+    else c.coated_vial_area_m2 = *twin_area_m2;
     e.mill.coating = c;
   }
   return e;
 }
 
 json uncertain(const scaleup::Uncertain& u) { return {{"value", u.value}, {"sigma", u.sigma}}; }
+std::string pm(const scaleup::Uncertain& u) {
+  char b[48];
+  std::snprintf(b, sizeof b, "%.3g ± %.2g", u.value, u.sigma);
+  return b;
+}
+
+// Targets may name folders: their *.toml files, sorted, the reference's own file left out.
+std::vector<std::string> expand(const std::vector<std::string>& args, const std::string& reference) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  const auto same = [&](const std::string& a) {
+    return !reference.empty() && std::filesystem::equivalent(a, reference, ec);
+  };
+  for (const auto& a : args) {
+    if (std::filesystem::is_directory(a)) {
+      std::vector<std::string> files;
+      for (const auto& f : std::filesystem::directory_iterator(a))
+        if (f.is_regular_file() && f.path().extension() == ".toml") files.push_back(f.path().string());
+      std::sort(files.begin(), files.end());
+      if (files.empty()) throw ExperimentError(a + ": no experiment files (*.toml) in this folder");
+      for (const auto& f : files)
+        if (!same(f)) out.push_back(f);
+    } else if (!same(a)) {
+      out.push_back(a);
+    }
+  }
+  return out;
+}
+
+json experiment_json(const Experiment& e) {
+  return {{"name", e.mill.name},
+          {"file", e.path},
+          {"dissipated_W", uncertain(e.mill.dissipation_W)},
+          {"dissipated_from", e.e_d_from},
+          {"powder_mass_g", e.mill.powder_mass_g},
+          {"coated_mass_g", e.mill.coating ? uncertain(scaleup::coated_mass_g(*e.mill.coating)) : json(nullptr)},
+          {"measured_time_h", e.measured_time_h ? uncertain(*e.measured_time_h) : json(nullptr)}};
+}
+
+// Every experiment with a measured time as the reference in turn: the cross-mill table.
+int run_cross(const std::vector<Experiment>& all) {
+  std::vector<const Experiment*> refs;
+  for (const auto& e : all)
+    if (e.measured_time_h) refs.push_back(&e);
+  if (refs.empty()) {
+    std::fprintf(stderr, "milltwin scaleup: --cross needs experiments with experiment.time_h\n");
+    return kExitUsage;
+  }
+  std::vector<scaleup::Mill> mills;
+  for (const auto& e : all) mills.push_back(e.mill);
+  std::vector<scaleup::ScaleUp> rows;
+  for (const Experiment* r : refs) rows.push_back(scaleup::scale_up(r->mill, *r->measured_time_h, mills));
+  if (g.json) {
+    json out;
+    out["experiments"] = json::array();
+    for (const auto& e : all) out["experiments"].push_back(experiment_json(e));
+    out["references"] = json::array();
+    for (std::size_t i = 0; i < refs.size(); ++i) {
+      json preds = json::array();
+      for (std::size_t k = 0; k < all.size(); ++k) {
+        const auto& p = rows[i].predictions[k];
+        preds.push_back({{"name", p.target},
+                         {"predicted_time_h", uncertain(p.time_h)},
+                         {"predicted_time_coating_h", p.time_coating_h ? uncertain(*p.time_coating_h) : json(nullptr)}});
+      }
+      out["references"].push_back(
+          {{"name", refs[i]->mill.name},
+           {"dose_Wh_per_g", uncertain(rows[i].dose_Wh_per_g)},
+           {"dose_coating_Wh_per_g",
+            rows[i].dose_coating_Wh_per_g ? uncertain(*rows[i].dose_coating_Wh_per_g) : json(nullptr)},
+           {"predictions", preds}});
+    }
+    std::cout << out.dump(2) << '\n';
+    return kExitOk;
+  }
+  std::printf("%-26s %16s %9s %16s %16s %16s  %s\n", "experiment", "E_d W", "powder g", "D_m W·h/g", "D_m* W·h/g",
+              "measured h", "E_d from");
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    const Experiment& e = all[i];
+    std::string d = "-", dc = "-";
+    for (std::size_t k = 0; k < refs.size(); ++k)
+      if (refs[k] == &e) {
+        d = pm(rows[k].dose_Wh_per_g);
+        if (rows[k].dose_coating_Wh_per_g) dc = pm(*rows[k].dose_coating_Wh_per_g);
+      }
+    std::printf("%-26s %16s %9.4g %16s %16s %16s  %s\n", e.mill.name.c_str(), pm(e.mill.dissipation_W).c_str(),
+                e.mill.powder_mass_g, d.c_str(), dc.c_str(), e.measured_time_h ? pm(*e.measured_time_h).c_str() : "-",
+                e.e_d_from.c_str());
+  }
+  for (int variant = 0; variant < 2; ++variant) {
+    if (variant == 1 && !rows[0].dose_coating_Wh_per_g) break;
+    std::printf("\npredicted time, h, by %s (row: reference; column: target)\n",
+                variant == 0 ? "the milling dose D_m" : "the coating dose D_m*");
+    std::printf("%-26s", "reference \\ target");
+    for (const auto& e : all) std::printf(" %18.18s", std::filesystem::path(e.path).stem().string().c_str());
+    std::printf("\n");
+    for (std::size_t i = 0; i < refs.size(); ++i) {
+      std::printf("%-26s", refs[i]->mill.name.c_str());
+      for (std::size_t k = 0; k < all.size(); ++k) {
+        const auto& p = rows[i].predictions[k];
+        const std::string cell =
+            variant == 0 ? pm(p.time_h) : (p.time_coating_h ? pm(*p.time_coating_h) : std::string("-"));
+        std::printf(" %18s", cell.c_str());
+      }
+      std::printf("\n");
+    }
+    std::printf("%-26s", "measured");
+    for (const auto& e : all) std::printf(" %18s", e.measured_time_h ? pm(*e.measured_time_h).c_str() : "-");
+    std::printf("\n");
+  }
+  return kExitOk;
+}
 
 int run() {
   std::vector<Experiment> targets;
   Experiment ref;
   try {
+    if (g.reference.empty() && !g.cross) throw ExperimentError("--reference is required (or --cross)");
+    const std::vector<std::string> target_files = expand(g.targets, g.cross ? std::string() : g.reference);
+    if (g.cross) {
+      std::vector<std::string> files = target_files;
+      if (!g.reference.empty()) files.insert(files.begin(), g.reference);
+      if (files.empty()) throw ExperimentError("--cross needs experiment files or folders");
+      std::vector<Experiment> all;
+      for (const auto& f : files) all.push_back(load_experiment(f));
+      return run_cross(all);
+    }
     ref = load_experiment(g.reference);
     if (!ref.measured_time_h) throw ExperimentError(g.reference + ": the reference needs experiment.time_h (measured)");
-    for (const auto& f : g.targets) targets.push_back(load_experiment(f));
+    for (const auto& f : target_files) targets.push_back(load_experiment(f));
   } catch (const ExperimentError& e) {
+    std::fprintf(stderr, "milltwin scaleup: %s\n", e.what());
+    return kExitUsage;
+  } catch (const std::invalid_argument& e) {
     std::fprintf(stderr, "milltwin scaleup: %s\n", e.what());
     return kExitUsage;
   }
@@ -114,6 +357,7 @@ int run() {
     json out;
     out["reference"] = {{"name", ref.mill.name},
                         {"dissipated_W", uncertain(ref.mill.dissipation_W)},
+                        {"dissipated_from", ref.e_d_from},
                         {"powder_mass_g", ref.mill.powder_mass_g},
                         {"time_h", uncertain(*ref.measured_time_h)}};
     out["dose_Wh_per_g"] = uncertain(result.dose_Wh_per_g);
@@ -123,6 +367,7 @@ int run() {
       const auto& p = result.predictions[i];
       preds.push_back({{"name", p.target},
                        {"dissipated_W", uncertain(targets[i].mill.dissipation_W)},
+                       {"dissipated_from", targets[i].e_d_from},
                        {"powder_mass_g", targets[i].mill.powder_mass_g},
                        {"predicted_time_h", uncertain(p.time_h)},
                        {"predicted_time_coating_h", p.time_coating_h ? uncertain(*p.time_coating_h) : json(nullptr)},
@@ -163,9 +408,12 @@ void add_scaleup_command(CLI::App& app) {
                              "Milling dose of a reference experiment and predicted milling times for targets "
                              "(brief section 2; files: docs/scaleup.md)");
   g.cmd->add_option("--reference", g.reference, "experiment file of the reference (with its measured time)")
-      ->required()
       ->check(CLI::ExistingFile);
-  g.cmd->add_option("--target,TARGET", g.targets, "experiment files of the targets")->check(CLI::ExistingFile);
+  g.cmd->add_option("--target,TARGET", g.targets, "experiment files of the targets, or folders of them (*.toml)")
+      ->check(CLI::ExistingPath);
+  g.cmd->add_flag("--cross", g.cross,
+                  "every experiment with a measured time as the reference in turn: the cross-mill table");
+  g.cmd->add_option("--threads", g.threads, "OpenMP threads for twin runs (0: default)");
   g.cmd->add_flag("--json", g.json, "JSON on stdout");
 }
 

@@ -96,3 +96,78 @@ TEST(ScaleUpCli, ExperimentFilesGiveTheHandComputedTable) {
   EXPECT_NE(slurp(err).find("bad.toml:4: unknown key 'twin.disipated_W'"), std::string::npos) << slurp(err);
   fs::remove_all(dir);
 }
+
+// E_d from the twins themselves: one experiment runs its mill file (twin.config, with
+// overrides), one reads a `milltwin dem run --json` result (twin.result); a folder of
+// experiments gives the cross-mill table (--cross). Short twin runs (45 ms simulated).
+TEST(ScaleUpCli, ExperimentsTakeTheirDissipationFromTheTwins) {
+  const fs::path dir = fs::temp_directory_path() / ("milltwin-scaleup-twin-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "exp");
+  const std::string src = MILLTWIN_SOURCE_DIR, bin = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin";
+  const std::string sets = "--set run.spinup_s=0.02 --set run.window_s=0.005";
+  const fs::path shaker_json = dir / "shaker.json", err = dir / "err.txt";
+  setenv("XDG_CACHE_HOME", (dir / "cache").c_str(), 1);  // settled states go here
+  int rc = std::system((bin + " dem run " + src + "/configs/mills/shaker-1054rpm.toml " + sets + " --json >" +
+                        shaker_json.string() + " 2>" + err.string()).c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  const auto shaker = nlohmann::json::parse(slurp(shaker_json));
+  const fs::path planetary_json = dir / "planetary.json";
+  rc = std::system((bin + " dem run " + src + "/configs/mills/planetary-300rpm.toml " + sets + " --json >" +
+                    planetary_json.string() + " 2>" + err.string()).c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  const auto planetary = nlohmann::json::parse(slurp(planetary_json));
+
+  // the reference runs its twin (mill file relative to the experiment file)
+  std::ofstream(dir / "exp" / "a-planetary.toml")
+      << "[experiment]\nname = \"planetary\"\ntime_h = 1.7\ntime_error_h = 0.8\n"  // powder mass: the mill file's 30 g
+      << "[twin]\nconfig = \"" << fs::relative(src + "/configs/mills/planetary-300rpm.toml", dir / "exp").string()
+      << "\"\nset = [\"run.spinup_s=0.02\", \"run.window_s=0.005\"]\n"
+      << "[coating]\nper_ball_g = 0.019\nper_ball_error_g = 0.011\nball_diameter_mm = 9.5\n";
+  std::ofstream(dir / "exp" / "b-shaker.toml")
+      << "[experiment]\nname = \"shaker\"\npowder_mass_g = 5\ntime_h = 0.4\ntime_error_h = 0.1\n"
+      << "[twin]\nresult = \"../shaker.json\"\n"
+      << "[coating]\nper_ball_g = 0.010\nper_ball_error_g = 0.009\nball_diameter_mm = 9.5\ncoated_vial_area_mm2 = 5822\n";
+  const fs::path out = dir / "out.json";
+  rc = std::system((bin + " scaleup --json --reference " + (dir / "exp" / "a-planetary.toml").string() + " " +
+                    (dir / "exp").string() + " >" + out.string() + " 2>" + err.string()).c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  const auto j = nlohmann::json::parse(slurp(out));
+  // the twin run by scaleup gives what `dem run` gave for the same file and overrides (deterministic)
+  const double e_ref = planetary["dissipated_W"]["mean"].get<double>();
+  EXPECT_DOUBLE_EQ(j["reference"]["dissipated_W"]["value"].get<double>(), e_ref);
+  EXPECT_DOUBLE_EQ(j["reference"]["powder_mass_g"].get<double>(), 30.0);
+  EXPECT_DOUBLE_EQ(j["dose_Wh_per_g"]["value"].get<double>(), e_ref * 1.7 / 30);
+  ASSERT_EQ(j["targets"].size(), 1u);  // the folder, less the reference itself
+  const double e_shaker = shaker["dissipated_W"]["mean"].get<double>();
+  EXPECT_DOUBLE_EQ(j["targets"][0]["dissipated_W"]["value"].get<double>(), e_shaker);
+  EXPECT_NEAR(j["targets"][0]["predicted_time_h"]["value"].get<double>(), e_ref * 1.7 / 30 * 5 / e_shaker, 1e-12);
+  EXPECT_TRUE(j["dose_coating_Wh_per_g"].is_object());  // balls and coated area from the twin
+
+  // the cross table: every experiment as the reference in turn; its own column is its measured time
+  rc = std::system((bin + " scaleup --cross --json " + (dir / "exp").string() + " >" + out.string() + " 2>" +
+                    err.string()).c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  const auto x = nlohmann::json::parse(slurp(out));
+  ASSERT_EQ(x["references"].size(), 2u);
+  EXPECT_NEAR(x["references"][0]["predictions"][0]["predicted_time_h"]["value"].get<double>(), 1.7, 1e-12);
+  EXPECT_NEAR(x["references"][1]["predictions"][1]["predicted_time_h"]["value"].get<double>(), 0.4, 1e-12);
+  EXPECT_NEAR(x["references"][1]["predictions"][0]["predicted_time_h"]["value"].get<double>(),
+              e_shaker * 0.4 / 5 * 30 / e_ref, 1e-12);
+  rc = std::system((bin + " scaleup --cross " + (dir / "exp").string() + " >" + out.string() + " 2>" + err.string()).c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  EXPECT_NE(slurp(out).find("predicted time, h, by the milling dose D_m"), std::string::npos) << slurp(out);
+
+  // errors name the file and the key
+  std::ofstream(dir / "bad.toml") << "[experiment]\ntime_h = 1\n[twin]\nconfig = \"nowhere.toml\"\n";
+  rc = std::system((bin + " scaleup --reference " + (dir / "bad.toml").string() + " >" + out.string() + " 2>" +
+                    err.string()).c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 1);
+  EXPECT_NE(slurp(err).find("bad.toml: twin.config: "), std::string::npos) << slurp(err);
+  std::ofstream(dir / "two.toml") << "[experiment]\ntime_h = 1\npowder_mass_g = 1\n[twin]\ndissipated_W = 1\nresult = \"x.json\"\n";
+  rc = std::system((bin + " scaleup --reference " + (dir / "two.toml").string() + " >" + out.string() + " 2>" +
+                    err.string()).c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 1);
+  EXPECT_NE(slurp(err).find("[twin] needs exactly one of"), std::string::npos) << slurp(err);
+  fs::remove_all(dir);
+}

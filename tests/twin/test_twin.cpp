@@ -65,6 +65,21 @@ TEST(TwinConfig, ShippedFilesLoad) {
   EXPECT_EQ(config("attritor-400rpm-0.9kg.toml", {}).ball_count(), 257);
   EXPECT_DOUBLE_EQ(c.ball_ball.static_friction, 0.30);  // AlMgO row of brief section 3
   EXPECT_DOUBLE_EQ(c.ball_ball.rolling_friction, 0.05);
+  // brief section 4: 90 g of balls in the PM 400's vial, 50 g in the SPEX 8000's
+  const auto p = config("planetary-300rpm.toml", {});
+  EXPECT_EQ(p.kind, "planetary");
+  EXPECT_EQ(p.ball_count(), 26);
+  EXPECT_DOUBLE_EQ(p.vial_radius_m, 0.0257);
+  EXPECT_DOUBLE_EQ(config("planetary-350rpm.toml", {}).planetary.sun_speed_rpm, 350);
+  const auto k = config("shaker-1054rpm.toml", {});
+  EXPECT_EQ(k.kind, "shaker");
+  EXPECT_EQ(k.ball_count(), 14);
+  EXPECT_DOUBLE_EQ(k.shaker.frequency_rpm, 1054);
+  // coated vial surfaces (brief section 2): attritor wall + bottom, planetary wall, shaker wall + both ends
+  const double pi = 3.14159265358979323846;
+  EXPECT_NEAR(twin::coated_vial_area_m2(c), 2 * pi * 0.0508 * 0.0925 + pi * 0.0508 * 0.0508, 1e-15);
+  EXPECT_NEAR(twin::coated_vial_area_m2(p), 2 * pi * 0.0257 * 0.0514, 1e-15);
+  EXPECT_NEAR(twin::coated_vial_area_m2(k), 2 * pi * 0.0132 * 0.057 + 2 * pi * 0.0132 * 0.0132, 1e-15);
 }
 
 TEST(TwinConfig, ErrorsNameFileLineAndKey) {
@@ -90,9 +105,28 @@ TEST(TwinConfig, ErrorsNameFileLineAndKey) {
   auto syntax = twin::parse_config("m.toml", base + "[balls\n");
   ASSERT_FALSE(syntax.ok());
   EXPECT_NE(syntax.error().find("m.toml:7"), std::string::npos) << syntax.error();
-  auto play = twin::parse_config("m.toml", base + "[impeller]\nlateral_play_mm = 1\n");
+  auto play = twin::parse_config("m.toml", base + "[impeller]\nlateral_play_mm = 1\n");  // constant speed
   ASSERT_FALSE(play.ok());
-  EXPECT_NE(play.error().find("impeller.lateral_play_mm must be 0"), std::string::npos);
+  EXPECT_NE(play.error().find("impeller.lateral_play_mm needs impeller.drive = \"responsive\""), std::string::npos)
+      << play.error();
+  EXPECT_TRUE(twin::parse_config("m.toml", base + "[impeller]\ndrive = \"responsive\"\nlateral_play_mm = 1\n").ok());
+  // a section of another kind of mill is named, once
+  auto kind = twin::parse_config("m.toml", "[mill]\nname = \"x\"\nkind = \"planetary\"\n" + base.substr(18) +
+                                               "[impeller]\nspeed_rpm = 400\nbar_length_mm = 50\n");
+  ASSERT_FALSE(kind.ok());
+  EXPECT_NE(kind.error().find("m.toml:8: impeller is only for mill.kind = \"attritor\" (this file is \"planetary\")"),
+            std::string::npos)
+      << kind.error();
+  EXPECT_EQ(kind.error().find("bar_length_mm"), std::string::npos) << kind.error();
+  auto shaker = twin::parse_config("m.toml", "[mill]\nname = \"x\"\nkind = \"shaker\"\n" + base.substr(18) +
+                                                 "[shaker]\nfrequency_rpm = 0\n");
+  ASSERT_FALSE(shaker.ok());
+  EXPECT_NE(shaker.error().find("m.toml:9: shaker.frequency_rpm must be in (0, 5000]"), std::string::npos)
+      << shaker.error();
+  auto sun = twin::parse_config("m.toml", "[mill]\nname = \"x\"\nkind = \"planetary\"\n" + base.substr(18) +
+                                              "[planetary]\nsun_radius_mm = 20\n");
+  ASSERT_FALSE(sun.ok());
+  EXPECT_NE(sun.error().find("planetary.sun_radius_mm must exceed the vial's radius"), std::string::npos) << sun.error();
 }
 
 TEST(TwinConfig, SetOverrides) {
@@ -210,9 +244,78 @@ TEST(TwinRun, ResponsiveImpellerFollowsItsLaw) {
   EXPECT_GT(r.rpm_mean, 380);
   EXPECT_LT(r.rpm_max, 460);  // the balls can push it past the law's zero-torque speed for an instant
   EXPECT_GT(r.rpm_std, 0);
-  const auto& k = cached("attritor-400rpm-0.45kg.toml", steady());
-  std::printf("share of dissipation in events > 1000 N: constant %.3f, responsive %.3f\n",
-              k.dissipated_above_threshold_fraction, r.dissipated_above_threshold_fraction);
+}
+
+// Brief sections 3 and 5: the constant-speed impeller jams balls (a share of the energy in
+// events above 1000 N); the responsive impeller with its shaft's lateral play removes most
+// of that tail. Needs the full 1.8 kg bed (in the light CI beds jams are too rare to
+// count): 514 balls, 0.1 s spin-up, 5 x 40 ms.
+TEST(TwinRun, ResponsiveImpellerRemovesTheJamTail) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  const std::vector<std::string> full{"run.spinup_s=0.1", "run.window_s=0.04"};
+  const auto& k = cached("attritor-400rpm.toml", full);
+  const auto& r = cached("attritor-responsive-400rpm.toml", full);
+  ASSERT_EQ(k.balls, 514);
+  std::printf("share of dissipation in events > 1000 N: constant %.3f (%lld events), responsive %.3f (%lld events)\n",
+              k.dissipated_above_threshold_fraction, static_cast<long long>(k.events_above_threshold),
+              r.dissipated_above_threshold_fraction, static_cast<long long>(r.events_above_threshold));
+  EXPECT_GT(k.dissipated_above_threshold_fraction, 0.10);  // measurable jam tail
+  EXPECT_LT(r.dissipated_above_threshold_fraction, 0.5 * k.dissipated_above_threshold_fraction);
+  EXPECT_LT(r.events_above_threshold, k.events_above_threshold);
+}
+
+// The closed vials at full size (26 and 14 balls), 0.1 s spin-up, 5 x 40 ms.
+std::vector<std::string> vial_run() { return {"run.spinup_s=0.1", "run.window_s=0.04"}; }
+
+// Energy-weighted median of the events' average force: half the dissipated energy is in
+// events below it.
+double median_force_N(const twin::RunResult& r) {
+  const auto cf = r.histograms.cumulative_fraction_by_force();
+  for (std::size_t b = 0; b < cf.size(); ++b)
+    if (cf[b] >= 0.5) return r.histograms.force_edges_N[b + 1];
+  return 0;
+}
+
+TEST(TwinRun, PlanetaryAndShakerCloseTheirBooks) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  for (const char* file : {"planetary-300rpm.toml", "shaker-1054rpm.toml"}) {
+    const auto& r = cached(file, vial_run());
+    ASSERT_EQ(r.windows.size(), 5u) << file;
+    EXPECT_EQ(r.driven_name, "vial");
+    EXPECT_GT(r.dissipated_W.mean, 1.0) << file;
+    // the moving vial's work goes into dissipation (the balls' energy changes little over 0.2 s)
+    const double balance = r.work_in_J - r.dissipated_J - r.kinetic_change_J - r.potential_change_J - r.elastic_change_J;
+    EXPECT_LT(std::abs(balance), 1e-2 * r.dissipated_J) << file << " balance " << balance;
+    EXPECT_NEAR(r.drive_power_W.mean / r.dissipated_W.mean, 1.0, 0.10) << file;
+    EXPECT_EQ(r.events_above_threshold, 0) << file;  // no jam tail without an impeller
+  }
+}
+
+TEST(TwinRun, PlanetaryIsSteadierThanAttritorAndShakerHitsHarder) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  const auto& planetary = cached("planetary-300rpm.toml", vial_run());
+  const auto& shaker = cached("shaker-1054rpm.toml", vial_run());
+  const auto& attritor = cached("attritor-400rpm-0.45kg.toml", steady());
+  // brief section 4: the planetary's dissipation is nearly steady, the attritor's spiky
+  const double cv_p = planetary.dissipated_1ms_std_W / planetary.dissipated_W.mean;
+  const double cv_a = attritor.dissipated_1ms_std_W / attritor.dissipated_W.mean;
+  EXPECT_LT(cv_p, cv_a);
+  // brief section 3: planetary — weak rolling contacts; shaker — stronger head-on impacts
+  const double f_p = median_force_N(planetary), f_s = median_force_N(shaker);
+  EXPECT_GT(f_s, 10 * f_p);
+  std::printf("1 ms coefficient of variation: planetary %.3f, attritor %.3f; energy-median event force: planetary "
+              "%.3g N, shaker %.3g N\n",
+              cv_p, cv_a, f_p, f_s);
+}
+
+TEST(TwinRun, LateralPlayMovesTheImpellerAndKeepsTheBooks) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  const auto& fixed = cached("attritor-responsive-400rpm.toml", small({"balls.count=60"}));
+  const auto& play = cached("attritor-responsive-400rpm.toml", small({"balls.count=60", "impeller.lateral_play_mm=2"}));
+  EXPECT_NE(fixed.state_hash, play.state_hash);  // the balls push the shaft aside
+  const double balance =
+      play.work_in_J - play.dissipated_J - play.kinetic_change_J - play.potential_change_J - play.elastic_change_J;
+  EXPECT_LT(std::abs(balance), 2e-2 * play.dissipated_J) << balance;
 }
 
 TEST(TwinRun, WritesFilesAndPlots) {

@@ -33,6 +33,7 @@ struct Reader {
   const toml::table* root = nullptr;
   std::set<std::string> overridden;
   std::set<std::string> known;
+  std::set<std::string> skipped;  // tables already reported as a whole
   std::vector<std::string> errors;
 
   std::string where(const std::string& path, const toml::node* n) const {
@@ -143,6 +144,7 @@ struct Reader {
   void unknown(const toml::table& t, const std::string& prefix) {
     for (const auto& [k, v] : t) {
       const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+      if (skipped.count(path)) continue;
       if (const toml::table* sub = v.as_table()) {
         bool any = false;
         for (const auto& kn : known) any = any || kn.rfind(path + ".", 0) == 0;
@@ -164,10 +166,31 @@ Result<MillConfig> read(Reader& r) {
   MillConfig c;
   c.source = r.file;
   c.name = r.str("mill.name", "", {}, true);
-  c.kind = r.str("mill.kind", "attritor", {"attritor"});
+  c.kind = r.str("mill.kind", "attritor", {"attritor", "planetary", "shaker"});
+  // The sections that belong to one kind of mill only: named when found in another's file.
+  for (const auto& [table, kind] : {std::pair<const char*, const char*>{"impeller", "attritor"},
+                                    {"planetary", "planetary"},
+                                    {"shaker", "shaker"},
+                                    {"reduced", "attritor"}})
+    if (c.kind != kind)
+      if (const toml::node* n = r.root->get(table)) {
+        r.fail(table, n, std::string("is only for mill.kind = \"") + kind + "\" (this file is \"" + c.kind + "\")");
+        r.skipped.insert(table);  // reported once, not again key by key
+      }
 
   c.vial_radius_m = r.num("vial.diameter_mm", 101.6, 10, 1000, true, false) * kMm / 2;
   c.vial_height_m = r.num("vial.height_mm", 92.5, 10, 1000, true, false) * kMm;
+  if (c.kind == "planetary") {
+    c.planetary.sun_speed_rpm = r.num("planetary.sun_speed_rpm", 300, 0, 2000, true, false);
+    c.planetary.sun_radius_m = r.num("planetary.sun_radius_mm", 150, 0, 2000, true, false) * kMm;
+    c.planetary.vial_speed_ratio = r.num("planetary.vial_speed_ratio", -2, -10, 10, false, false);
+  } else if (c.kind == "shaker") {
+    c.shaker.frequency_rpm = r.num("shaker.frequency_rpm", 1054, 0, 5000, true, false);
+    c.shaker.axial_amplitude_m = r.num("shaker.axial_amplitude_mm", 25, 0, 200, false, false) * kMm;
+    c.shaker.lateral_amplitude_m = r.num("shaker.lateral_amplitude_mm", 6, 0, 200, false, false) * kMm;
+    c.shaker.vertical_amplitude_m = r.num("shaker.vertical_amplitude_mm", 6, 0, 200, false, false) * kMm;
+  }
+  if (c.is_attritor()) {
 
   c.drive = r.str("impeller.drive", "constant", {"constant", "responsive"}) == "responsive" ? Drive::responsive
                                                                                             : Drive::constant;
@@ -186,13 +209,9 @@ Result<MillConfig> read(Reader& r) {
   c.inertia_label = r.str("impeller.inertia", "B", {"A", "B", "C"});
   c.inertia_kg_m2_override = r.num("impeller.inertia_kg_m2", 0, 0, 10, false, false);
   c.drag_Nm_s_per_rad = r.num("impeller.drag_Nm_s_per_rad", 0, 0, 100, false, false);
-  {
-    const double play = r.num("impeller.lateral_play_mm", 0, 0, 10, false, false);
-    if (play != 0)
-      r.fail("impeller.lateral_play_mm", r.root->at_path("impeller.lateral_play_mm").node(),
-             "must be 0: the DEM engine has no lateral play of a responsive body yet (dem/geometry.hpp BodySettings)");
-    c.lateral_play_m = play * kMm;
-  }
+  c.lateral_play_m = r.num("impeller.lateral_play_mm", 0, 0, 10, false, false) * kMm;
+  c.lateral_play_force_N = r.num("impeller.lateral_play_force_N", 1000, 0, 1e6, true, false);
+  c.lateral_damping_ratio = r.num("impeller.lateral_damping_ratio", 1.0, 0, 10, false, false);
   {
     dem::TorqueLaw& L = c.torque_law;
     L.saturation_torque_Nm = r.num("impeller.torque_law.saturation_torque_Nm", 100, 0, 1e4, false, false);
@@ -201,6 +220,7 @@ Result<MillConfig> read(Reader& r) {
     L.slope_Nm_s_per_rad =
         r.num("impeller.torque_law.slope_Nm_per_rpm", -0.2, -1e3, 1e3, false, false) * 60.0 / (2.0 * std::numbers::pi);
   }
+  }  // attritor
 
   c.ball_load_kg = r.num("balls.load_kg", 1.8, 0, 100, true, false);
   c.ball_count_override = static_cast<int>(r.integer("balls.count", 0, 0, 100000));
@@ -234,7 +254,9 @@ Result<MillConfig> read(Reader& r) {
   c.powder_mass_g = r.num("powder.mass_g", 50, 0, 1e5, false, false);
 
   c.seed = static_cast<std::uint64_t>(r.integer("fill.seed", 1, 0, INT64_MAX));
-  c.fill_height_m = r.num("fill.height_mm", 200, 10, 5000, true, false) * kMm;
+  // The attritor fills a taller region under a temporary lid; the closed vials fill themselves.
+  if (c.is_attritor()) c.fill_height_m = r.num("fill.height_mm", 200, 10, 5000, true, false) * kMm;
+  else c.fill_height_m = c.vial_height_m;
   c.settle_min_s = r.num("fill.settle_min_s", 0.15, 0, 100, false, false);
   c.settle_max_s = r.num("fill.settle_max_s", 1.0, 0, 100, true, false);
   c.settle_speed_m_per_s = r.num("fill.settle_speed_m_per_s", 0.02, 0, 10, true, false);
@@ -245,7 +267,7 @@ Result<MillConfig> read(Reader& r) {
   c.window_s = r.num("run.window_s", 0.1, 0, 100, true, false);
   c.screening_force_N = r.num("run.screening_force_N", 1000, 0, 1e7, true, false);
 
-  c.length_scale = r.num("reduced.length_scale", 1.0, 0, 1, true, false);
+  if (c.is_attritor()) c.length_scale = r.num("reduced.length_scale", 1.0, 0, 1, true, false);
 
   r.unknown(*r.root, "");
 
@@ -253,7 +275,7 @@ Result<MillConfig> read(Reader& r) {
   auto cross = [&](bool bad, const std::string& msg) {
     if (bad) r.errors.push_back(r.file + ": " + msg);
   };
-  if (r.errors.empty()) {
+  if (r.errors.empty() && c.is_attritor()) {
     cross(c.bar_half_length_m <= c.shaft_radius_m, "impeller.bar_length_mm must exceed impeller.shaft_diameter_mm");
     cross(c.bar_half_length_m + 2 * c.ball_radius_m >= c.vial_radius_m,
           "impeller.bar_length_mm leaves less than a ball diameter to the vial wall");
@@ -262,8 +284,17 @@ Result<MillConfig> read(Reader& r) {
             "impeller.bar_heights_mm: every bar must lie on the shaft (above impeller.shaft_bottom_mm) and below "
             "vial.height_mm");
     cross(c.fill_height_m < c.vial_height_m, "fill.height_mm must be >= vial.height_mm");
+    cross(c.lateral_play_m > 0 && c.drive != Drive::responsive,
+          "impeller.lateral_play_mm needs impeller.drive = \"responsive\" (a prescribed rotor has no play)");
+  }
+  if (r.errors.empty()) {
     cross(c.settle_min_s > c.settle_max_s, "fill.settle_min_s must be <= fill.settle_max_s");
     cross(c.ball_count() < 1, "balls: the load gives no ball at this reduced.length_scale");
+    cross(2 * c.ball_radius_m >= c.vial_radius_m || 2 * c.ball_radius_m >= c.vial_height_m,
+          "balls.diameter_mm must be below vial.diameter_mm / 2 and vial.height_mm");
+    if (c.kind == "planetary")
+      cross(c.planetary.sun_radius_m <= c.vial_radius_m,
+            "planetary.sun_radius_mm must exceed the vial's radius (vial.diameter_mm / 2)");
   }
   if (!r.errors.empty()) {
     std::string all;
@@ -342,6 +373,14 @@ Result<MillConfig> load_config(const std::string& path, const std::vector<std::s
   return parse_config(path, ss.str(), overrides);
 }
 
+double coated_vial_area_m2(const MillConfig& c) {
+  const double R = c.vial_radius_m * c.length_scale, H = c.vial_height_m * c.length_scale;
+  const double wall = 2.0 * std::numbers::pi * R * H, end = std::numbers::pi * R * R;
+  if (c.kind == "planetary") return wall;
+  if (c.kind == "shaker") return wall + 2.0 * end;
+  return wall + end;
+}
+
 double MillConfig::ball_mass_kg() const {
   return ball_material.density_kg_per_m3 * 4.0 / 3.0 * std::numbers::pi * ball_radius_m * ball_radius_m * ball_radius_m;
 }
@@ -363,6 +402,13 @@ double MillConfig::own_inertia_kg_m2() const {
   const double mb = rho * std::numbers::pi * rb * rb * lb;
   I += static_cast<double>(bar_heights_m.size()) * mb * (lb * lb / 12.0 + rb * rb / 4.0);
   return I;
+}
+
+double MillConfig::own_mass_kg() const {
+  const double s = length_scale, rho = impeller_density_kg_per_m3;
+  const double rs = shaft_radius_m * s, ls = (vial_height_m - shaft_bottom_m) * s;
+  const double rb = bar_radius_m * s, lb = 2 * bar_half_length_m * s;
+  return rho * std::numbers::pi * (rs * rs * ls + static_cast<double>(bar_heights_m.size()) * rb * rb * lb);
 }
 
 double MillConfig::inertia_kg_m2() const {
@@ -389,6 +435,9 @@ std::uint64_t MillConfig::settle_fingerprint() const {
                    settle_min_s, settle_max_s, settle_speed_m_per_s, time_step_s, length_scale})
     mix(v);
   for (double v : bar_heights_m) mix(v);
+  // the kind and where its vial stands at rest (the planetary's sits on the sun wheel)
+  mix(is_attritor() ? 0.0 : kind == "planetary" ? 1.0 : 2.0);
+  if (kind == "planetary") mix(planetary.sun_radius_m);
   mix(2.0);  // restart format version
   return h;
 }

@@ -52,14 +52,50 @@ std::vector<Primitive> impeller_primitives(const MillConfig& c) {
   return p;
 }
 
-dem::BodySettings vial_body(const MillConfig& c, double lid_m) {
+// Where the vial stands at rest (t = 0): its base centre, axis and two unit vectors across it.
+struct VialFrame {
+  Vec3 base, axis, across1, across2;
+};
+VialFrame vial_frame(const MillConfig& c) {
+  if (c.kind == "planetary") return {{c.planetary.sun_radius_m, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
+  if (c.kind == "shaker") return {{-0.5 * c.vial_height_m, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  return {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
+}
+
+// The vial as walls; `lid_m` is the attritor's lid height (the settling lid is higher).
+// The planetary's and the shaker's vials move, so they are closed by disks, not planes
+// (a moving body's walls must be bounded).
+dem::BodySettings vial_body(const MillConfig& c, double lid_m, bool driven) {
   const double R = c.vial_radius_m * c.length_scale;
   dem::BodySettings b;
   b.name = "vial";
   b.material = 1;
   b.motion = dem::BodyMotion::fixed;
-  b.primitives = {Primitive::cylinder_inside({0, 0, 0}, {0, 0, 1}, R, lid_m), Primitive::plane({0, 0, 0}, {0, 0, 1}),
-                  Primitive::plane({0, 0, lid_m}, {0, 0, -1})};
+  if (c.is_attritor()) {
+    b.primitives = {Primitive::cylinder_inside({0, 0, 0}, {0, 0, 1}, R, lid_m), Primitive::plane({0, 0, 0}, {0, 0, 1}),
+                    Primitive::plane({0, 0, lid_m}, {0, 0, -1})};
+    return b;
+  }
+  const VialFrame f = vial_frame(c);
+  const double L = c.vial_height_m;
+  b.primitives = {Primitive::cylinder_inside(f.base, f.axis, R, L), Primitive::disk(f.base, f.axis, R),
+                  Primitive::disk(f.base + f.axis * L, f.axis * -1.0, R)};
+  if (!driven) return b;
+  b.motion = dem::BodyMotion::prescribed;
+  dem::PrescribedMotion& m = b.prescribed;
+  if (c.kind == "planetary") {
+    const double sun = c.planetary.sun_speed_rpm * kTwoPi / 60.0;
+    m.carrier_point_m = {0, 0, 0};
+    m.carrier_axis = {0, 0, 1};
+    m.carrier_speed_rad_s = sun;
+    m.spin_point_m = f.base;
+    m.spin_axis = {0, 0, 1};
+    m.spin_speed_rad_s = c.planetary.vial_speed_ratio * sun;  // relative to the sun wheel
+  } else {
+    m.path_frequency_rad_s = c.shaker.frequency_rpm * kTwoPi / 60.0;
+    m.path_sin_m = {{c.shaker.axial_amplitude_m, 0, 0}, {0, 0, c.shaker.vertical_amplitude_m}};
+    m.path_cos_m = {{0, c.shaker.lateral_amplitude_m, 0}};
+  }
   return b;
 }
 
@@ -111,6 +147,18 @@ std::string hexd(double v) {
   return b;
 }
 
+Status add_balls(dem::Simulation& sim, const SettledState& state) {
+  for (const BallState& b : state.balls) {
+    dem::BallSettings bs;
+    bs.position_m = b.x;
+    bs.velocity_m_per_s = b.v;
+    bs.angular_velocity_rad_s = b.w;
+    bs.radius_m = b.radius_m;
+    if (auto st = sim.add_ball(bs); !st) return dem::Error{st.error()};
+  }
+  return dem::Ok{};
+}
+
 }  // namespace
 
 dem::TorqueLaw reduced_law(const dem::TorqueLaw& law, double s) {
@@ -131,19 +179,21 @@ Result<SettledState> settle(const MillConfig& c, int threads) {
   dem::Simulation sim = std::move(made).value();
   const double s = c.length_scale;
   const double lid = c.fill_height_m * s;
-  const dem::BodySettings vial = vial_body(c, lid);
+  const dem::BodySettings vial = vial_body(c, lid, false);
   dem::BodySettings imp;
   imp.name = "impeller";
   imp.material = 1;
   imp.motion = dem::BodyMotion::fixed;  // at rest while the balls settle
-  imp.primitives = impeller_primitives(c);
+  if (c.is_attritor()) imp.primitives = impeller_primitives(c);
   if (auto st = sim.add_body(vial); !st) return dem::Error{st.error()};
-  if (auto st = sim.add_body(imp); !st) return dem::Error{st.error()};
+  if (c.is_attritor())
+    if (auto st = sim.add_body(imp); !st) return dem::Error{st.error()};
 
   // Seeded random sequential insertion in the cylinder below the settling lid.
   const int n = c.ball_count();
   const double r = c.ball_radius_m, gap = 0.02 * r;
   const double R = c.vial_radius_m * s - r - gap;
+  const VialFrame frame = vial_frame(c);
   std::vector<Vec3> placed;
   placed.reserve(static_cast<std::size_t>(n));
   Rng rng{c.seed};
@@ -155,7 +205,9 @@ Result<SettledState> settle(const MillConfig& c, int threads) {
                         std::to_string(n) + " below fill.height_mm; raise fill.height_mm"};
     const double rr = R * std::sqrt(rng.uniform()), a = kTwoPi * rng.uniform();
     const double z = r + gap + (lid - 2 * (r + gap)) * rng.uniform();
-    const Vec3 p{rr * std::cos(a), rr * std::sin(a), z};
+    const Vec3 p = c.is_attritor() ? Vec3{rr * std::cos(a), rr * std::sin(a), z}
+                                   : frame.base + frame.across1 * (rr * std::cos(a)) +
+                                         frame.across2 * (rr * std::sin(a)) + frame.axis * z;
     bool ok = true;
     for (const Primitive& q : imp.primitives) {
       const dem::SurfaceContact sc = dem::surface_contact(q, p, r + gap);
@@ -184,7 +236,7 @@ Result<SettledState> settle(const MillConfig& c, int threads) {
   const double lid_driven = c.vial_height_m * s;
   for (int i = 0; i < sim.ball_count(); ++i) {
     BallState b{sim.position_m(i), sim.velocity_m_per_s(i), sim.angular_velocity_rad_s(i), sim.radius_m(i)};
-    if (b.x.z + b.radius_m > lid_driven)
+    if (c.is_attritor() && b.x.z + b.radius_m > lid_driven)
       return dem::Error{"fill: after settling, ball " + std::to_string(i) +
                         " is above the lid (vial.height_mm): the load does not fit"};
     out.balls.push_back(b);
@@ -254,12 +306,8 @@ Result<SettledState> settled_state(const MillConfig& c, const std::string& path,
   return s;
 }
 
-Result<Scene> build_scene(const MillConfig& c, const SettledState& state, int threads) {
-  if (state.fingerprint != c.settle_fingerprint())
-    return dem::Error{"settled state was made for another configuration (fingerprint differs)"};
-  auto made = make_sim(c, threads);
-  if (!made) return dem::Error{made.error()};
-  Scene sc{std::move(made).value(), 0, 1};
+std::vector<dem::BodySettings> mill_bodies(const MillConfig& c) {
+  if (!c.is_attritor()) return {vial_body(c, c.vial_height_m, true)};
   const double s = c.length_scale;
   dem::BodySettings imp;
   imp.name = "impeller";
@@ -275,17 +323,25 @@ Result<Scene> build_scene(const MillConfig& c, const SettledState& state, int th
     imp.inertia_kg_m2 = c.inertia_kg_m2();
     imp.torque_law = reduced_law(c.torque_law, s);
     imp.drag_Nm_s_per_rad = c.drag_Nm_s_per_rad;
+    if (c.lateral_play_m > 0) {
+      const double m = c.own_mass_kg(), k = c.lateral_play_force_N / (c.lateral_play_m * s);
+      imp.lateral_mass_kg = m;
+      imp.lateral_stiffness_N_per_m = k;
+      imp.lateral_damping_N_s_per_m = 2.0 * c.lateral_damping_ratio * std::sqrt(k * m);
+    }
   }
-  if (auto st = sc.sim.add_body(vial_body(c, c.vial_height_m * s)); !st) return dem::Error{st.error()};
-  if (auto st = sc.sim.add_body(imp); !st) return dem::Error{st.error()};
-  for (const BallState& b : state.balls) {
-    dem::BallSettings bs;
-    bs.position_m = b.x;
-    bs.velocity_m_per_s = b.v;
-    bs.angular_velocity_rad_s = b.w;
-    bs.radius_m = b.radius_m;
-    if (auto st = sc.sim.add_ball(bs); !st) return dem::Error{st.error()};
-  }
+  return {vial_body(c, c.vial_height_m * s, false), imp};
+}
+
+Result<Scene> build_scene(const MillConfig& c, const SettledState& state, int threads) {
+  if (state.fingerprint != c.settle_fingerprint())
+    return dem::Error{"settled state was made for another configuration (fingerprint differs)"};
+  auto made = make_sim(c, threads);
+  if (!made) return dem::Error{made.error()};
+  Scene sc{std::move(made).value(), 0, c.is_attritor() ? 1 : -1};
+  for (const dem::BodySettings& b : mill_bodies(c))
+    if (auto st = sc.sim.add_body(b); !st) return dem::Error{st.error()};
+  if (auto st = add_balls(sc.sim, state); !st) return dem::Error{st.error()};
   return sc;
 }
 
@@ -314,10 +370,15 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   auto st = settled_state(c, o.restart_path, o.threads, &res.settled_reused);
   if (!st) return dem::Error{st.error()};
   res.settle_time_s = st->settle_time_s;
+  res.settled_balls = st->balls;
+  res.bodies = mill_bodies(c);
   auto built = build_scene(c, *st, o.threads);
   if (!built) return dem::Error{built.error()};
   dem::Simulation& sim = built->sim;
-  const int imp = built->impeller;
+  const int imp = built->impeller;  // -1: no impeller (planetary, shaker)
+  res.kind = c.kind;
+  res.driven_body = built->driven();
+  res.driven_name = sim.body_name(res.driven_body);
   res.balls = sim.ball_count();
 
   const double measuring = o.measuring_s.value_or(c.windows * c.window_s);
@@ -356,6 +417,8 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   const dem::EventStatistics ev0 = sim.event_statistics();
   const std::size_t series0 = sim.series().size();
   if (auto s1 = snapshot(); !s1) return dem::Error{s1.error()};
+  if (!o.event_log_path.empty())
+    if (auto st = sim.open_event_log(o.event_log_path); !st) return dem::Error{st.error()};
   double dprev = d0, wprev = w0, sprev = ev0.screened_out_J(), cprev = ev0.dissipated_J(), tprev = t0;
   for (int k = 0; k < c.windows; ++k) {
     advance_to(c.spinup_s + (k + 1) * window);
@@ -381,6 +444,10 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     if (auto s2 = snapshot(); !s2) return dem::Error{s2.error()};
   }
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  if (!o.event_log_path.empty()) {
+    if (auto st = sim.close_event_log(); !st) return dem::Error{st.error()};
+    res.files.push_back(o.event_log_path);
+  }
   res.sim_time_s = sim.time_s();
   res.steps = sim.step_count();
   std::vector<double> dw, sw, pw;
@@ -397,8 +464,10 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   res.series.assign(series.begin() + static_cast<std::ptrdiff_t>(series0), series.end());
   std::vector<double> rpm, tq, p1;
   for (const auto& smp : res.series) {
-    rpm.push_back(smp.speed_rad_s[static_cast<std::size_t>(imp)] * 60.0 / kTwoPi);
-    tq.push_back(smp.torque_Nm[static_cast<std::size_t>(imp)]);
+    if (imp >= 0) {
+      rpm.push_back(smp.speed_rad_s[static_cast<std::size_t>(imp)] * 60.0 / kTwoPi);
+      tq.push_back(smp.torque_Nm[static_cast<std::size_t>(imp)]);
+    }
     p1.push_back(smp.dissipated_power_W);
   }
   const MeanStd mr = mean_std(rpm), mt = mean_std(tq);

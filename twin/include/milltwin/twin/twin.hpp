@@ -39,11 +39,30 @@ enum class Drive { constant, responsive };
 struct MillConfig {
   std::string source;            // the file it came from
   std::string name;              // mill.name
-  std::string kind = "attritor"; // mill.kind: only "attritor" is built today
+  std::string kind = "attritor"; // mill.kind: "attritor", "planetary" or "shaker"
+  bool is_attritor() const { return kind == "attritor"; }
 
-  // vial (brief section 4)
+  // vial (brief section 4); height is the length along the vial's axis (the shaker's lies
+  // horizontal)
   double vial_radius_m = 0.0508;
   double vial_height_m = 0.0925;
+  // planetary (mill.kind = "planetary"): the vial stands on the sun wheel at sun_radius_m
+  // from its axis, both axes vertical; the sun wheel turns at sun_speed_rpm and the vial
+  // turns vial_speed_ratio times as fast relative to it (negative: counter-rotating).
+  struct Planetary {
+    double sun_speed_rpm = 300;
+    double sun_radius_m = 0.15;
+    double vial_speed_ratio = -2;
+  } planetary;
+  // shaker (mill.kind = "shaker"): the vial's axis horizontal (world x), the clamp moving
+  // on a periodic three-dimensional figure-eight at frequency_rpm cycles per minute:
+  // x = axial sin(w t), y = lateral (cos(w t) - 1), z = vertical sin(2 w t).
+  struct Shaker {
+    double frequency_rpm = 1054;
+    double axial_amplitude_m = 0.025;
+    double lateral_amplitude_m = 0.006;
+    double vertical_amplitude_m = 0.006;
+  } shaker;
   // impeller (brief section 4; heights are assumptions)
   Drive drive = Drive::constant;
   double speed_rpm = 400;
@@ -58,7 +77,11 @@ struct MillConfig {
   double inertia_kg_m2_override = 0;   // > 0: used instead of the label
   dem::TorqueLaw torque_law;           // responsive (SI, rad/s)
   double drag_Nm_s_per_rad = 0;
-  double lateral_play_m = 0;           // must be 0 until the engine offers it
+  // Lateral play of the responsive impeller's shaft (brief section 5): a spring–damper on
+  // the axis's sideways offset, stiff enough that lateral_play_force_N moves it by the play.
+  double lateral_play_m = 0;           // 0: no play
+  double lateral_play_force_N = 1000;
+  double lateral_damping_ratio = 1.0;
   // balls
   double ball_load_kg = 1.8;
   double ball_radius_m = 4.75e-3;
@@ -85,11 +108,16 @@ struct MillConfig {
 
   int ball_count() const;          // at this length scale
   double own_inertia_kg_m2() const;  // of the impeller (steel shaft and bars), at this scale
+  double own_mass_kg() const;        // of the impeller, at this scale
   double inertia_kg_m2() const;      // label x own, or the override
   double ball_mass_kg() const;
   // Hash of what the settled state depends on (geometry, balls, materials, fill, time step).
   std::uint64_t settle_fingerprint() const;
 };
+
+// The vial surface that powder coats (brief section 2), m²: attritor wall and bottom;
+// planetary wall; shaker wall, top and bottom.
+double coated_vial_area_m2(const MillConfig& c);
 
 // Reads and validates a mill file, then applies the overrides ("key=value", the value
 // parsed as TOML, else taken as a string) and validates again. Unknown keys, wrong types
@@ -119,10 +147,16 @@ Result<SettledState> load_settled(const std::string& path);
 // when `path` is non-empty, saves it there. `reused` says which happened.
 Result<SettledState> settled_state(const MillConfig& c, const std::string& path, int threads, bool* reused = nullptr);
 
-// The driven scene: vial (body 0, fixed), impeller (body 1), balls from `state`.
+// The driven scene: vial (body 0: fixed in the attritor, prescribed motion in the
+// planetary and the shaker), impeller (body 1, attritor only; -1 otherwise), balls from
+// `state`.
+// The driven scene's bodies as build_scene adds them: the vial, then (attritor) the impeller.
+std::vector<dem::BodySettings> mill_bodies(const MillConfig& c);
+
 struct Scene {
   dem::Simulation sim;
   int vial = 0, impeller = 1;
+  int driven() const { return impeller >= 0 ? impeller : vial; }  // the body the drive turns
 };
 Result<Scene> build_scene(const MillConfig& c, const SettledState& state, int threads = 0);
 
@@ -131,6 +165,7 @@ struct RunOptions {
   std::optional<double> measuring_s;  // replaces windows x window_s (windows kept, each shorter)
   std::string restart_path;           // settled-state cache; empty: settle every time
   std::string out_dir;                // non-empty: VTK snapshots written during the run
+  std::string event_log_path;         // non-empty: every event closed in the measuring time, as CSV
   // Called every simulated millisecond: (simulated s done, simulated s total).
   std::function<void(double, double)> progress;
 };
@@ -155,6 +190,9 @@ struct Histograms {
 struct RunResult {
   std::string config;          // mill.name
   std::string source;
+  std::string kind = "attritor";  // mill.kind
+  int driven_body = 1;         // index of the driven body in the series (impeller; vial without one)
+  std::string driven_name = "impeller";
   int balls = 0;
   double ball_load_kg = 0, powder_mass_g = 0, length_scale = 1;
   bool settled_reused = false;
@@ -164,7 +202,7 @@ struct RunResult {
   std::int64_t steps = 0;
   std::vector<Window> windows;
   MeanStd dissipated_W, screened_W, drive_power_W;  // over the window means
-  // over the 1 ms samples of the measuring time
+  // over the 1 ms samples of the measuring time (the impeller's; attritor only)
   double rpm_mean = 0, rpm_std = 0, rpm_min = 0, rpm_max = 0;
   double torque_mean_Nm = 0, torque_std_Nm = 0, torque_min_Nm = 0, torque_max_Nm = 0;
   double dissipated_1ms_std_W = 0;
@@ -175,6 +213,8 @@ struct RunResult {
   double dissipated_above_threshold_fraction = 0;
   Histograms histograms;           // events closed during the measuring time
   std::vector<dem::SeriesSample> series;  // measuring time only, 1 ms
+  std::vector<dem::BodySettings> bodies;  // the mill's walls (mill_bodies), for the geometry picture
+  std::vector<BallState> settled_balls;   // where the drive started from
   std::uint64_t state_hash = 0;
   std::vector<std::string> files;  // written (snapshots)
 };
@@ -182,7 +222,8 @@ struct RunResult {
 // Settles (or reuses the restart), builds the scene, runs spin-up and the measuring time.
 Result<RunResult> run(const MillConfig& c, const RunOptions& o = {});
 
-// Writes the series, histograms, cumulative fractions (CSV) and plots (SVG) into dir.
+// Writes the series, histograms, cumulative fractions (CSV), plots (SVG) and a picture of
+// the mill's geometry with its settled balls (geometry.svg: side and top views) into dir.
 // Returns the files written.
 Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::string& dir);
 
