@@ -10,11 +10,13 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <numeric>
 #include <string>
+#include <thread>
 #include <tuple>
 #include <type_traits>
 
@@ -75,22 +77,73 @@ struct ContactList {
   std::vector<ContactCold> cold;
   std::vector<ContactWork> e;
   std::vector<int> off, ent;          // CSR: per ball, entries (pair index * 2 + side)
+  // Live candidates. A candidate whose gap at the rebuild exceeds how far the pair can have
+  // closed since (twice the largest ball displacement; ball–wall: that plus the walls'
+  // displacement bound) is apart and was apart at the last step: the force pass would
+  // only find so. Candidates are binned by that gap at the rebuild, the bins' bits are
+  // set as the bound grows, and the force pass visits the set bits only (in index order).
+  static constexpr int kGapBins = 8;  // bins of positive gaps; bin 0: touching or active at the rebuild
+  std::vector<double> gap0;           // at the rebuild: gap (m); <= 0 for touching or active pairs
+  std::vector<int> bin_items;         // candidates by bin
+  std::array<int, kGapBins + 2> bin_start{};
+  double bin_width = 0;
+  int live_bins = 0;                  // bins [0, live_bins) are live
+  std::vector<std::uint64_t> live;    // bit k: candidate k is visited by the force pass
 
   std::size_t size() const { return a.size(); }
+  // The per-step slots (fa, ta, tb, out, e) are read only for pairs touching at this
+  // step, which the force pass has just written: a rebuild only sizes them (size_slots)
+  // instead of zeroing ~250 bytes per candidate.
   void clear() {
-    a.clear(); b.clear(); pc.clear(); flags.clear(); disp.clear();
-    fa.clear(); ta.clear(); tb.clear(); out.clear(); cold.clear(); e.clear();
+    a.clear(); b.clear(); pc.clear(); flags.clear(); disp.clear(); cold.clear(); gap0.clear();
   }
-  void push_candidate(int ia, int ib, int ipc) {
+  void push_candidate(int ia, int ib, int ipc, double gap) {
     a.push_back(ia); b.push_back(ib); pc.push_back(ipc);
     flags.push_back(0);
-    disp.emplace_back(); fa.emplace_back(); ta.emplace_back(); tb.emplace_back();
-    out.emplace_back(); cold.emplace_back(); e.emplace_back();
+    disp.emplace_back();
+    cold.emplace_back();
+    gap0.push_back(gap);
+  }
+  // After the merge (flags known): bin the candidates by gap0; none live yet.
+  void bin_by_gap(double skin) {
+    const std::size_t m = a.size();
+    bin_width = skin / kGapBins;
+    const double inv_w = 1.0 / bin_width;
+    auto bin_of = [&](std::size_t k) {
+      if (gap0[k] <= 0.0 || (flags[k] & kActive)) return 0;
+      return 1 + std::min(kGapBins - 1, static_cast<int>(gap0[k] * inv_w));
+    };
+    bin_start.fill(0);
+    for (std::size_t k = 0; k < m; ++k) ++bin_start[static_cast<std::size_t>(bin_of(k)) + 1];
+    for (int q = 0; q <= kGapBins; ++q) bin_start[static_cast<std::size_t>(q) + 1] += bin_start[static_cast<std::size_t>(q)];
+    std::array<int, kGapBins + 2> fill = bin_start;
+    bin_items.resize(m);
+    for (std::size_t k = 0; k < m; ++k)
+      bin_items[static_cast<std::size_t>(fill[static_cast<std::size_t>(bin_of(k))]++)] = static_cast<int>(k);
+    live.assign((m + 63) / 64, 0);
+    live_bins = 0;
+  }
+  // Makes live every bin whose smallest gap may be within `closing` (m); `margin` covers
+  // the rounding of the gaps and displacements.
+  void grow_live(double closing, double margin) {
+    while (live_bins <= kGapBins &&
+           (live_bins == 0 || static_cast<double>(live_bins - 1) * bin_width <= closing + margin)) {
+      const auto q = static_cast<std::size_t>(live_bins);
+      for (int e = bin_start[q]; e < bin_start[q + 1]; ++e) {
+        const auto k = static_cast<std::size_t>(bin_items[static_cast<std::size_t>(e)]);
+        live[k >> 6] |= std::uint64_t{1} << (k & 63);
+      }
+      ++live_bins;
+    }
+  }
+  void size_slots() {
+    const std::size_t m = a.size();
+    fa.resize(m); ta.resize(m); tb.resize(m); out.resize(m); e.resize(m);
   }
   void swap(ContactList& o) {
     a.swap(o.a); b.swap(o.b); pc.swap(o.pc); flags.swap(o.flags); disp.swap(o.disp);
     fa.swap(o.fa); ta.swap(o.ta); tb.swap(o.tb); out.swap(o.out); cold.swap(o.cold); e.swap(o.e);
-    off.swap(o.off); ent.swap(o.ent);
+    off.swap(o.off); ent.swap(o.ent); gap0.swap(o.gap0);
   }
 };
 
@@ -103,6 +156,7 @@ struct BodyState {
   double cos_a = 1, sin_a = 0;
   double angle_at_rebuild = 0;
   double reach_m = 0;           // farthest distance of its walls from the axis
+  double disp_bound_m = 0;      // bound on its walls' displacement since the rebuild
   double ball_torque_Nm = 0;    // this step
   double motor_torque_Nm = 0;   // this step
   BodyAccount account;
@@ -128,7 +182,8 @@ struct BodyState {
   double win_work_J = 0, win_speed_sum = 0, win_torque_sum = 0;
 };
 
-// ThreadSanitizer annotations (see Impl::team_barrier); nothing in other builds.
+// ThreadSanitizer annotations of libgomp's fork and join (see Impl::run_team); nothing in
+// other builds.
 #if defined(__SANITIZE_THREAD__)
 extern "C" void __tsan_acquire(void* addr);
 extern "C" void __tsan_release(void* addr);
@@ -244,6 +299,7 @@ struct Simulation::Impl {
   std::vector<int> index_of_id;    // id -> internal index
   std::vector<double> dissipated_J;  // per ball (internal index)
   std::vector<Vec3> x_at_rebuild;
+  std::vector<double> disp2;         // squared displacement since the rebuild (this step's drift)
 
   // --- bodies and their primitives (flattened)
   std::vector<BodyState> bodies;
@@ -256,8 +312,14 @@ struct Simulation::Impl {
   ContactList scratch;
 
   // --- scratch of the neighbour search (kept to avoid allocation at each rebuild)
-  std::vector<int> cell_head, cell_next;
-  std::vector<int> found;
+  std::vector<int> cell_head;  // at a rebuild: the first ball of each cell (balls are in cell order)
+  struct PrimBox {
+    Vec3 lo, hi;
+    bool bounded = false;
+  };
+  std::vector<PrimBox> prim_box;  // at a rebuild: boxes of the bounded walls, grown by ball and skin
+  double live_margin = 0;         // see ContactList::grow_live
+  std::vector<double> prim_disp;  // per wall: bound on its displacement since the rebuild (its body's)
   std::vector<std::tuple<long, int, int>> sort_keys;  // spatial sort: (cell, rank, index)
   std::vector<int> perm, inv_perm, contact_order;
   std::vector<double> thread_max;  // per thread: largest squared displacement since the rebuild
@@ -269,7 +331,7 @@ struct Simulation::Impl {
   };
   std::vector<Touched> touched;
   int team_size = 1;  // threads of the last force pass
-  char tsan_sync = 0;  // the address ThreadSanitizer's annotations of the team's barriers use
+  char tsan_sync = 0;  // the address ThreadSanitizer's annotations of the region's fork and join use
 
   // --- time and books
   double t = 0;
@@ -343,7 +405,9 @@ struct Simulation::Impl {
     rebuild();
     contacts_pass(bb, false, 0.0);
     contacts_pass(bw, true, 0.0);
-    sum_forces(false, 0.0, 1);
+    for (int i = 0; i < N; ++i) f[static_cast<std::size_t>(i)] = set.gravity_m_per_s2 * mass[static_cast<std::size_t>(i)];
+    team_size = 1;
+    scatter_forces();
     body_torques();
     // The first force pass has no preceding step: its contacts start now, their books too.
     for (auto* list : {&bb, &bw})
@@ -386,68 +450,97 @@ struct Simulation::Impl {
       }
       const long ncell = d[0] * d[1] * d[2];
       spatial_sort(lo, cell, d);
-      cell_head.assign(static_cast<std::size_t>(ncell), -1);
-      cell_next.assign(static_cast<std::size_t>(N), -1);
-      const double inv_cell = 1.0 / cell;
-      auto cidx = [&](long cx, long cy, long cz) { return (cz * d[1] + cy) * d[0] + cx; };
-      auto coords = [&](const Vec3& p) {
-        return std::array<long, 3>{std::min(d[0] - 1, static_cast<long>((p.x - lo.x) * inv_cell)),
-                                   std::min(d[1] - 1, static_cast<long>((p.y - lo.y) * inv_cell)),
-                                   std::min(d[2] - 1, static_cast<long>((p.z - lo.z) * inv_cell))};
-      };
-      // insert in reverse so each cell's list runs in increasing index
-      for (int i = N - 1; i >= 0; --i) {
-        const auto c = coords(x[static_cast<std::size_t>(i)]);
-        const long ci = cidx(c[0], c[1], c[2]);
-        cell_next[static_cast<std::size_t>(i)] = cell_head[static_cast<std::size_t>(ci)];
-        cell_head[static_cast<std::size_t>(ci)] = i;
-      }
+      // The balls are now in cell order, so each cell's balls are one index range
+      // (cell_head: the ranges' starts), and the candidates j > i of ball i are in its own
+      // cell after it and in the 13 neighbour cells of larger index, visited in increasing
+      // index: the same candidates as a full 27-cell search, already sorted.
+      cell_head.assign(static_cast<std::size_t>(ncell) + 1, 0);
+      for (int i = 0; i < N; ++i) ++cell_head[static_cast<std::size_t>(std::get<0>(sort_keys[static_cast<std::size_t>(i)])) + 1];
+      for (long c = 0; c < ncell; ++c) cell_head[static_cast<std::size_t>(c) + 1] += cell_head[static_cast<std::size_t>(c)];
       for (int i = 0; i < N; ++i) {
         const auto si = static_cast<std::size_t>(i);
-        const auto c = coords(x[si]);
-        found.clear();
-        for (long dz = -1; dz <= 1; ++dz) {
-          const long cz = c[2] + dz;
-          if (cz < 0 || cz >= d[2]) continue;
-          for (long dy = -1; dy <= 1; ++dy) {
-            const long cy = c[1] + dy;
-            if (cy < 0 || cy >= d[1]) continue;
-            for (long dx = -1; dx <= 1; ++dx) {
-              const long cx = c[0] + dx;
-              if (cx < 0 || cx >= d[0]) continue;
-              for (int j = cell_head[static_cast<std::size_t>(cidx(cx, cy, cz))]; j >= 0;
-                   j = cell_next[static_cast<std::size_t>(j)]) {
-                if (j <= i) continue;
+        const long c = std::get<0>(sort_keys[si]);
+        const long cx = c % d[0], cy = (c / d[0]) % d[1], cz = c / (d[0] * d[1]);
+        const Vec3 xi = x[si];
+        const double ri = radius[si];
+        for (long dz = 0; dz <= 1; ++dz) {
+          if (cz + dz >= d[2]) continue;
+          for (long dy = dz == 0 ? 0 : -1; dy <= 1; ++dy) {
+            if (cy + dy < 0 || cy + dy >= d[1]) continue;
+            for (long dx = (dz == 0 && dy == 0) ? 0 : -1; dx <= 1; ++dx) {
+              if (cx + dx < 0 || cx + dx >= d[0]) continue;
+              const long cn = c + (dz * d[1] + dy) * d[0] + dx;
+              const int end = cell_head[static_cast<std::size_t>(cn) + 1];
+              for (int j = cn == c ? i + 1 : cell_head[static_cast<std::size_t>(cn)]; j < end; ++j) {
                 const auto sj = static_cast<std::size_t>(j);
-                const double reach = radius[si] + radius[sj] + skin;
-                if (norm2(x[sj] - x[si]) < reach * reach) found.push_back(j);
+                const double reach = ri + radius[sj] + skin;
+                const double d2 = norm2(x[sj] - xi);
+                if (d2 < reach * reach) scratch.push_candidate(i, j, pair_index_bb(i, j), std::sqrt(d2) - (ri + radius[sj]));
               }
             }
           }
         }
-        std::sort(found.begin(), found.end());
-        for (int j : found) scratch.push_candidate(i, j, pair_index_bb(i, j));
       }
     }
     merge(bb, scratch, false);
-    // ball–wall candidates
+    // ball–wall candidates; bounded walls first by a box around them grown by the largest
+    // ball and the skin (with a margin, so it only drops balls the exact test drops)
     scratch.clear();
+    double rmax = 0;
+    for (int i = 0; i < N; ++i) rmax = std::max(rmax, radius[static_cast<std::size_t>(i)]);
+    const double grow = (rmax + skin) * (1.0 + 1e-9) + 1e-12;
+    const int np = static_cast<int>(prims.size());
+    prim_box.resize(prims.size());
+    for (std::size_t p = 0; p < prims.size(); ++p) {
+      const Primitive& pr = prims_world[p];
+      PrimBox& bx = prim_box[p];
+      bx.bounded = pr.kind == PrimitiveKind::capsule || pr.kind == PrimitiveKind::sphere ||
+                   pr.kind == PrimitiveKind::disk || pr.kind == PrimitiveKind::annulus;
+      const Vec3 e = pr.kind == PrimitiveKind::capsule ? pr.point_b_m : pr.point_m;
+      const double r = pr.radius_m + grow;
+      bx.lo = {std::min(pr.point_m.x, e.x) - r, std::min(pr.point_m.y, e.y) - r, std::min(pr.point_m.z, e.z) - r};
+      bx.hi = {std::max(pr.point_m.x, e.x) + r, std::max(pr.point_m.y, e.y) + r, std::max(pr.point_m.z, e.z) + r};
+    }
     for (int i = 0; i < N; ++i) {
       const auto si = static_cast<std::size_t>(i);
-      for (int p = 0; p < static_cast<int>(prims.size()); ++p) {
-        Primitive pr = prims_world[static_cast<std::size_t>(p)];
-        if (pr.kind == PrimitiveKind::cylinder_inside) {  // let balls near an open end be candidates
+      const Vec3 c = x[si];
+      for (int p = 0; p < np; ++p) {
+        const auto sp = static_cast<std::size_t>(p);
+        const PrimBox& bx = prim_box[sp];
+        if (bx.bounded && (c.x < bx.lo.x || c.x > bx.hi.x || c.y < bx.lo.y || c.y > bx.hi.y || c.z < bx.lo.z ||
+                           c.z > bx.hi.z))
+          continue;
+        SurfaceContact sc;
+        if (prims_world[sp].kind == PrimitiveKind::cylinder_inside) {  // let balls near an open end be candidates
+          Primitive pr = prims_world[sp];
           pr.point_m -= pr.direction * (radius[si] + skin);
           pr.length_m += 2.0 * (radius[si] + skin);
+          sc = detail::surface_contact_inline(pr, c, radius[si]);
+        } else {
+          sc = detail::surface_contact_inline(prims_world[sp], c, radius[si]);
         }
-        const SurfaceContact sc = detail::surface_contact_inline(pr, x[si], radius[si]);
-        if (sc.valid && sc.overlap_m > -skin) scratch.push_candidate(i, p, pair_index_bw(i, p));
+        if (sc.valid && sc.overlap_m > -skin) scratch.push_candidate(i, p, pair_index_bw(i, p), -sc.overlap_m);
       }
     }
     merge(bw, scratch, true);
     build_csr(bb, true);
     build_csr(bw, false);
+    bb.bin_by_gap(skin);
+    bw.bin_by_gap(skin);
+    // rounding of the gaps and displacements: far below this, at any scene's scale
+    double scale = 0;
+    for (int i = 0; i < N; ++i) {
+      const Vec3& p = x[static_cast<std::size_t>(i)];
+      scale = std::max({scale, std::abs(p.x), std::abs(p.y), std::abs(p.z)});
+    }
+    for (const Primitive& pr : prims_world)
+      scale = std::max({scale, norm(pr.point_m), norm(pr.point_b_m)});
+    live_margin = 1e-6 * skin + 1e-12 * scale;
+    bb.grow_live(0.0, live_margin);
+    bw.grow_live(0.0, live_margin);
     x_at_rebuild = x;
+    disp2.assign(static_cast<std::size_t>(N), 0.0);
+    prim_disp.assign(prims.size(), 0.0);
     for (auto& b : bodies) {
       b.angle_at_rebuild = b.angle_rad;
       b.u_rb = b.u;
@@ -473,7 +566,7 @@ struct Simulation::Impl {
       const long cz = std::min(d[2] - 1, static_cast<long>((p.z - lo.z) * inv_cell));
       sort_keys[si] = {(cz * d[1] + cy) * d[0] + cx, rank[si], i};
     }
-    std::sort(sort_keys.begin(), sort_keys.end());
+    nearly_sorted(sort_keys, std::less<>{});
     bool same = true;
     for (int k = 0; k < N && same; ++k) same = std::get<2>(sort_keys[static_cast<std::size_t>(k)]) == k;
     if (same) return;
@@ -485,8 +578,8 @@ struct Simulation::Impl {
       inv_perm[static_cast<std::size_t>(old)] = k;
     }
     auto apply = [&](auto& arr) {
-      using T = typename std::decay_t<decltype(arr)>::value_type;
-      std::vector<T> copy(arr.size());
+      auto& copy = scratch_of(arr);
+      copy.resize(arr.size());
       for (std::size_t k = 0; k < arr.size(); ++k) copy[k] = arr[static_cast<std::size_t>(perm[k])];
       arr.swap(copy);
     };
@@ -509,19 +602,53 @@ struct Simulation::Impl {
       // sort the persistent parts by the new keys (the merge reads only these)
       contact_order.resize(m);
       std::iota(contact_order.begin(), contact_order.end(), 0);
-      std::sort(contact_order.begin(), contact_order.end(), [&](int p, int q) {
+      nearly_sorted(contact_order, [&](int p, int q) {
         const auto sp = static_cast<std::size_t>(p), sq = static_cast<std::size_t>(q);
         return L.a[sp] != L.a[sq] ? L.a[sp] < L.a[sq] : L.b[sp] < L.b[sq];
       });
       auto apply_c = [&](auto& arr) {
-        using T = typename std::decay_t<decltype(arr)>::value_type;
-        std::vector<T> copy(arr.size());
+        auto& copy = scratch_of(arr);
+        copy.resize(arr.size());
         for (std::size_t k = 0; k < m; ++k) copy[k] = arr[static_cast<std::size_t>(contact_order[k])];
         arr.swap(copy);
       };
       apply_c(L.a); apply_c(L.b); apply_c(L.pc); apply_c(L.flags); apply_c(L.disp); apply_c(L.cold);
     }
   }
+
+  // Sorts keys that are unique (so any sort gives the same order) and, from one rebuild
+  // to the next, nearly in order: insertion sort while it stays cheap, std::sort if not.
+  template <class T, class Less>
+  static void nearly_sorted(std::vector<T>& v, Less less) {
+    std::size_t moves = 0;
+    const std::size_t budget = 8 * v.size() + 64;
+    for (std::size_t k = 1; k < v.size(); ++k) {
+      if (!less(v[k], v[k - 1])) continue;
+      T key = v[k];
+      std::size_t j = k;
+      while (j > 0 && less(key, v[j - 1])) {
+        v[j] = v[j - 1];
+        --j;
+        if (++moves > budget) {
+          v[j] = key;
+          std::sort(v.begin(), v.end(), less);
+          return;
+        }
+      }
+      v[j] = key;
+    }
+  }
+  // Reused buffers of the permutations (one per element type).
+  std::vector<Vec3> buf_vec3;
+  std::vector<double> buf_double;
+  std::vector<int> buf_int;
+  std::vector<std::uint8_t> buf_u8;
+  std::vector<ContactCold> buf_cold;
+  std::vector<Vec3>& scratch_of(const std::vector<Vec3>&) { return buf_vec3; }
+  std::vector<double>& scratch_of(const std::vector<double>&) { return buf_double; }
+  std::vector<int>& scratch_of(const std::vector<int>&) { return buf_int; }
+  std::vector<std::uint8_t>& scratch_of(const std::vector<std::uint8_t>&) { return buf_u8; }
+  std::vector<ContactCold>& scratch_of(const std::vector<ContactCold>&) { return buf_cold; }
 
   // Pair constants are looked up once per candidate at the rebuild (an index into the
   // table's dense arrays), not per contact and step.
@@ -556,6 +683,7 @@ struct Simulation::Impl {
     }
     for (; k < old.size(); ++k)
       if (old.flags[k] & kActive) lost_contact(old, k, wall);
+    fresh.size_slots();
     old.swap(fresh);
   }
 
@@ -579,7 +707,8 @@ struct Simulation::Impl {
     }
     for (int i = 0; i < N; ++i) off[static_cast<std::size_t>(i) + 1] += off[static_cast<std::size_t>(i)];
     ent.assign(static_cast<std::size_t>(off[static_cast<std::size_t>(N)]), 0);
-    std::vector<int> fill(off.begin(), off.end() - 1);
+    std::vector<int>& fill = buf_int;
+    fill.assign(off.begin(), off.end() - 1);
     // entries in contact order: fixed for a given list, whatever the thread count
     for (int k = 0; k < static_cast<int>(L.size()); ++k) {
       ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(L.a[static_cast<std::size_t>(k)])]++)] = 2 * k;
@@ -656,8 +785,10 @@ struct Simulation::Impl {
     ContactOut& o = L.out[k];
     const double vn = dot(u, nrm);
     const Vec3 vt = u - nrm * vn;
-    const double fh = hertz_force_N(pc.youngs_eff_Pa, r_eff, overlap);
+    // contact_model.hpp's hertz_force_N, hertz_energy_J and stiffnesses with their common
+    // sqrt(R* d_n) taken once (the same expressions, the same bits; overlap > 0 here).
     const double sqrt_rd = std::sqrt(r_eff * overlap);
+    const double fh = (4.0 / 3.0) * pc.youngs_eff_Pa * sqrt_rd * overlap;
     const double s_n = 2.0 * pc.youngs_eff_Pa * sqrt_rd;
     const double s_t = 8.0 * pc.shear_eff_Pa * sqrt_rd;
     const double c_n = damping_coefficient_N_s_per_m(pc.beta, s_n, m_eff);
@@ -682,7 +813,7 @@ struct Simulation::Impl {
     o.damp_n = damp_n;
     L.fa[k] = nrm * (-fh) + damp_n + tang.force_N;
     o.f_hertz_N = fh;
-    o.u_n_J = hertz_energy_J(pc.youngs_eff_Pa, r_eff, overlap);
+    o.u_n_J = (8.0 / 15.0) * pc.youngs_eff_Pa * sqrt_rd * overlap * overlap;
     o.u_t_new_J = 0.5 * s_t * norm2(tang.displacement_m);
     fh_out = fh;
     return o.damp_t + o.spring_t;
@@ -749,20 +880,61 @@ struct Simulation::Impl {
     o.body_torque_Nm = dot(cross(cp - ap, -L.fa[k]) - o.roll_a, body.axis);
   }
 
-  // Orphaned work-sharing loops: called inside the step's one parallel region they split
-  // over its threads; called outside one they run on the calling thread.
+  // True only where surface_contact_inline finds no overlap (overlap <= 0 or no valid
+  // contact), decided without its square root and division: the common case of a
+  // candidate near a wall but not on it. The margins dwarf the rounding of either test.
+  static bool surely_apart(const Primitive& p, const Vec3& c, double r) {
+    switch (p.kind) {
+      case PrimitiveKind::plane: return r - dot(c - p.point_m, p.direction) <= 0.0;  // the exact test itself
+      case PrimitiveKind::cylinder_inside: {
+        const Vec3 q = c - p.point_m;
+        const double s_ax = dot(q, p.direction);
+        if (s_ax < 0.0 || s_ax > p.length_m) return true;  // as the exact test: no contact
+        const double inner = p.radius_m - r;
+        return inner > 0.0 && norm2(q - p.direction * s_ax) < inner * inner * (1.0 - 1e-9);
+      }
+      case PrimitiveKind::capsule: {
+        const Vec3 ab = p.point_b_m - p.point_m, ac = c - p.point_m;
+        const double len2 = norm2(ab), num = dot(ac, ab), reach = r + p.radius_m;
+        const double lim = reach * reach * (1.0 + 1e-9);
+        if (!(len2 > 0.0) || num <= 0.0) return norm2(ac) > lim;
+        if (num >= len2) return norm2(c - p.point_b_m) > lim;
+        return norm2(ac) * len2 - num * num > lim * len2;  // distance to the axis, times len2
+      }
+      default: return false;
+    }
+  }
+
+  // The force pass over the live candidates. An orphaned work-sharing loop over the words
+  // of the live bits: inside run_team's parallel region thread t takes the t-th range of
+  // words (static schedule), so its touched list continues the previous thread's in index
+  // order; outside one it runs on the calling thread.
   void contacts_pass(ContactList& L, bool wall, double dt_hist) {
-    const long m = static_cast<long>(L.size());
     std::vector<int>& mine = wall ? touched[static_cast<std::size_t>(thread_id())].bw
                                   : touched[static_cast<std::size_t>(thread_id())].bb;
     mine.clear();
+    const long words = static_cast<long>(L.live.size());
+    const std::uint64_t* live = L.live.data();
     if (wall) {
+      const double* gap0 = L.gap0.data();
+      const double* d2 = disp2.data();
+      const std::uint8_t* fl = L.flags.data();
 #pragma omp for schedule(static) nowait
-      for (long k = 0; k < m; ++k) {
-        const auto sk = static_cast<std::size_t>(k);
-        ball_wall(sk, dt_hist);
-        if (L.flags[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(k));
-      }
+      for (long wd = 0; wd < words; ++wd)
+        for (std::uint64_t bits = live[wd]; bits != 0; bits &= bits - 1) {
+          const auto sk = static_cast<std::size_t>(wd) * 64 + static_cast<std::size_t>(__builtin_ctzll(bits));
+          // apart now (the gap at the rebuild exceeds this ball's and the wall's
+          // displacement since) and at the last step: nothing to compute or reset
+          if (!(fl[sk] & (kTouch | kActive))) {
+            const auto p = static_cast<std::size_t>(L.b[sk]);
+            const auto i = static_cast<std::size_t>(L.a[sk]);
+            const double g = gap0[sk] - prim_disp[p] - live_margin;
+            if (g > 0.0 && d2[i] < g * g) continue;
+            if (surely_apart(prims_world[p], x[i], radius[i])) continue;
+          }
+          ball_wall(sk, dt_hist);
+          if (L.flags[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(sk));
+        }
     } else {
       const int* pa = L.a.data();
       const int* pb = L.b.data();
@@ -770,54 +942,44 @@ struct Simulation::Impl {
       const Vec3* px = x.data();
       const double* pr = radius.data();
 #pragma omp for schedule(static) nowait
-      for (long k = 0; k < m; ++k) {
-        const auto sk = static_cast<std::size_t>(k);
-        const auto i = static_cast<std::size_t>(pa[sk]), j = static_cast<std::size_t>(pb[sk]);
-        const double rs = pr[i] + pr[j];
-        // apart now and at the last step: nothing to compute or reset
-        if (norm2(px[j] - px[i]) >= rs * rs && !(fl[sk] & (kTouch | kActive))) continue;
-        ball_ball(sk, dt_hist);
-        if (fl[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(k));
-      }
+      for (long wd = 0; wd < words; ++wd)
+        for (std::uint64_t bits = live[wd]; bits != 0; bits &= bits - 1) {
+          const auto sk = static_cast<std::size_t>(wd) * 64 + static_cast<std::size_t>(__builtin_ctzll(bits));
+          const auto i = static_cast<std::size_t>(pa[sk]), j = static_cast<std::size_t>(pb[sk]);
+          const double rs = pr[i] + pr[j];
+          // apart now and at the last step: nothing to compute or reset
+          if (norm2(px[j] - px[i]) >= rs * rs && !(fl[sk] & (kTouch | kActive))) continue;
+          ball_ball(sk, dt_hist);
+          if (fl[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(sk));
+        }
     }
   }
 
-  // Per ball, in the fixed order of its CSR entries (ball–ball pairs by index, then
-  // ball–wall pairs by index); with `kick` also the second kick. On one thread the same
-  // sums are made by scattering the touching pairs in index order, which adds the same
-  // terms to each ball in the same order (the same bits) without visiting the others.
-  void sum_forces(bool kick, double h, int team) {
+  // The force on each ball: its weight, then its ball–ball pairs by index, then its
+  // ball–wall pairs by index. One thread scatters the touching pairs of the lists in index
+  // order onto f = weight (reset_touched_forces); a team gathers per ball in the fixed
+  // order of its CSR entries. Both add the same terms to each ball in the same order (the
+  // same bits). No kick here: the second kick is deferred to the next drift pass (see run).
+  void scatter_forces() {
+    for (const Touched& t : touched_of_team(team_size))
+      for (int kk : t.bb) {
+        const auto k = static_cast<std::size_t>(kk);
+        if (!(bb.flags[k] & kTouch)) continue;
+        const auto i = static_cast<std::size_t>(bb.a[k]), j = static_cast<std::size_t>(bb.b[k]);
+        f[i] += bb.fa[k]; tq[i] += bb.ta[k];
+        f[j] -= bb.fa[k]; tq[j] += bb.tb[k];
+      }
+    for (const Touched& t : touched_of_team(team_size))
+      for (int kk : t.bw) {
+        const auto k = static_cast<std::size_t>(kk);
+        if (!(bw.flags[k] & kTouch)) continue;
+        const auto i = static_cast<std::size_t>(bw.a[k]);
+        f[i] += bw.fa[k]; tq[i] += bw.ta[k];
+      }
+  }
+  void gather_forces() {
     const long N = n();
     const Vec3 g = set.gravity_m_per_s2;
-    if (team == 1) {
-      for (long i = 0; i < N; ++i) {
-        const auto si = static_cast<std::size_t>(i);
-        f[si] = g * mass[si];
-        tq[si] = Vec3{};
-      }
-      for (const Touched& t : touched_of_team(team))
-        for (int kk : t.bb) {
-          const auto k = static_cast<std::size_t>(kk);
-          if (!(bb.flags[k] & kTouch)) continue;
-          const auto i = static_cast<std::size_t>(bb.a[k]), j = static_cast<std::size_t>(bb.b[k]);
-          f[i] += bb.fa[k]; tq[i] += bb.ta[k];
-          f[j] -= bb.fa[k]; tq[j] += bb.tb[k];
-        }
-      for (const Touched& t : touched_of_team(team))
-        for (int kk : t.bw) {
-          const auto k = static_cast<std::size_t>(kk);
-          if (!(bw.flags[k] & kTouch)) continue;
-          const auto i = static_cast<std::size_t>(bw.a[k]);
-          f[i] += bw.fa[k]; tq[i] += bw.ta[k];
-        }
-      if (kick)
-        for (long i = 0; i < N; ++i) {
-          const auto si = static_cast<std::size_t>(i);
-          v[si] += f[si] * (h * inv_mass[si]);
-          w[si] += tq[si] * (h * inv_inertia[si]);
-        }
-      return;
-    }
 #pragma omp for schedule(static) nowait
     for (long i = 0; i < N; ++i) {
       const auto si = static_cast<std::size_t>(i);
@@ -838,12 +1000,12 @@ struct Simulation::Impl {
       }
       f[si] = fi;
       tq[si] = ti;
-      if (kick) {
-        v[si] += fi * (h * inv_mass[si]);
-        w[si] += ti * (h * inv_inertia[si]);
-      }
     }
   }
+  // The half kick of ball i by this step's force (the same expression in every pass that
+  // makes it, so the deferred kick and the books' full-step velocities have the same bits).
+  Vec3 kick_v(std::size_t i, double h) const { return f[i] * (h * inv_mass[i]); }
+  Vec3 kick_w(std::size_t i, double h) const { return tq[i] * (h * inv_inertia[i]); }
 
   // The touched lists of the threads of a team, in thread order.
   struct TouchedRange {
@@ -894,47 +1056,55 @@ struct Simulation::Impl {
     c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = 0.0;
   }
 
-  // After the second kick, in parallel: every touching contact's force components' work
-  // with the full-step velocities (velocity Verlet's identity), into the contact's slots.
+  // Every touching contact's force components' work with the full-step velocities
+  // (velocity Verlet's identity), into the contact's slots. The balls' full-step velocities
+  // are v + the deferred half kick (kick_v), the same bits the kick itself gives.
+  void contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h) {
+    const ContactOut& c = L.out[k];
+    ContactWork& ew = L.e[k];
+    const auto i = static_cast<std::size_t>(L.a[k]);
+    const Vec3 vi = v[i] + kick_v(i, h), wi = w[i] + kick_w(i, h);
+    Vec3 u;
+    double e_roll;
+    ew.work = 0.0;
+    if (wall) {
+      const BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
+      const Vec3& cp = c.roll_b;
+      const Vec3 vw = wall_velocity(body, cp, true);
+      const Vec3 wb = body_omega(body, true);
+      u = vi + cross(wi * radius[i], c.n) - vw;
+      e_roll = -dot(c.roll_a, wi - wb) * dt;
+      ew.work = (dot(L.fa[k], vw) + dot(c.roll_a, wb)) * dt;
+    } else {
+      const auto j = static_cast<std::size_t>(L.b[k]);
+      const Vec3 vj = v[j] + kick_v(j, h), wj = w[j] + kick_w(j, h);
+      u = vi - vj + cross(wi * radius[i] + wj * radius[j], c.n);
+      e_roll = -(dot(c.roll_a, wi) + dot(c.roll_b, wj)) * dt;
+    }
+    ew.nd = -dot(c.damp_n, u) * dt;
+    ew.td = -dot(c.damp_t, u) * dt;
+    ew.sl = -dot(c.spring_t, u) * dt - (c.u_t_new_J - L.cold[k].u_t_J);
+    ew.roll = e_roll;
+    ew.total = ew.nd + ew.td + ew.sl + ew.roll;
+  }
+
+  // A team's share of contact_work: the pairs this thread found touching.
   void account_pass(ContactList& L, bool wall) {
-    const double dt = set.time_step_s;
-    const bool books = set.energy_accounting;
-    if (!books) return;
+    if (!set.energy_accounting) return;
+    const double dt = set.time_step_s, h = 0.5 * dt;
     const Touched& mine = touched[static_cast<std::size_t>(thread_id())];
     for (int kk : wall ? mine.bw : mine.bb) {
       const auto k = static_cast<std::size_t>(kk);
-      const std::uint8_t fl = L.flags[k];
-      if (!(fl & kTouch)) continue;
-      const ContactOut& c = L.out[k];
-      ContactWork& ew = L.e[k];
-      const auto i = static_cast<std::size_t>(L.a[k]);
-      Vec3 u;
-      double e_roll;
-      ew.work = 0.0;
-      if (wall) {
-        const BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
-        const Vec3& cp = c.roll_b;
-        const Vec3 vw = wall_velocity(body, cp, true);
-        const Vec3 wb = body_omega(body, true);
-        u = v[i] + cross(w[i] * radius[i], c.n) - vw;
-        e_roll = -dot(c.roll_a, w[i] - wb) * dt;
-        ew.work = (dot(L.fa[k], vw) + dot(c.roll_a, wb)) * dt;
-      } else {
-        const auto j = static_cast<std::size_t>(L.b[k]);
-        u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], c.n);
-        e_roll = -(dot(c.roll_a, w[i]) + dot(c.roll_b, w[j])) * dt;
-      }
-      ew.nd = -dot(c.damp_n, u) * dt;
-      ew.td = -dot(c.damp_t, u) * dt;
-      ew.sl = -dot(c.spring_t, u) * dt - (c.u_t_new_J - L.cold[k].u_t_J);
-      ew.roll = e_roll;
-      ew.total = ew.nd + ew.td + ew.sl + ew.roll;
+      if (L.flags[k] & kTouch) contact_work(L, k, wall, dt, h);
     }
   }
 
   // Serially, in contact order (the sums' order fixes their rounding): books, events.
-  void account_serial(double& step_diss) {
+  // `with_work`: also each contact's contact_work, just before it is booked (one thread:
+  // one visit of the touched pairs instead of two; the same values).
+  void account_serial(double& step_diss, bool with_work) {
     const bool books = set.energy_accounting;
+    const double dt = set.time_step_s, h = 0.5 * dt;
     for (int wl = 0; wl < 2; ++wl) {
       ContactList& L = wl ? bw : bb;
       const bool wall = wl == 1;
@@ -956,6 +1126,7 @@ struct Simulation::Impl {
           L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~kClosed);
           continue;
         }
+        if (with_work && books) contact_work(L, k, wall, dt, h);  // reads u_t_J before it is updated below
         if (!(fl & kActive)) {  // a new event
           L.flags[k] = static_cast<std::uint8_t>(fl | kActive);
           c.ev_start_s = t;
@@ -1025,19 +1196,58 @@ struct Simulation::Impl {
 #endif
   }
 
-  // Drift and first kick; each thread's largest displacement since the rebuild.
-  void kick_drift(double dt, double h) {
+  // The ball pass of a step: the previous step's second kick when it was deferred
+  // (`pending`; both half kicks use the previous step's force), this step's first kick and
+  // the drift; each thread's largest displacement since the rebuild. One pass over the
+  // balls' arrays instead of three (sums' reset, second kick, first kick and drift).
+  void kick_drift(double dt, double h, bool pending) {
     const long N = n();
     double m2 = 0.0;
 #pragma omp for schedule(static) nowait
     for (long i = 0; i < N; ++i) {
       const auto si = static_cast<std::size_t>(i);
-      v[si] += f[si] * (h * inv_mass[si]);
-      w[si] += tq[si] * (h * inv_inertia[si]);
-      x[si] += v[si] * dt;
-      m2 = std::max(m2, norm2(x[si] - x_at_rebuild[si]));
+      const Vec3 dv = kick_v(si, h), dw = kick_w(si, h);
+      Vec3 vi = v[si], wi = w[si];
+      if (pending) { vi += dv; wi += dw; }
+      vi += dv;
+      wi += dw;
+      v[si] = vi;
+      w[si] = wi;
+      x[si] += vi * dt;
+      const double d2 = norm2(x[si] - x_at_rebuild[si]);
+      disp2[si] = d2;
+      m2 = std::max(m2, d2);
     }
     thread_max[static_cast<std::size_t>(thread_id()) * 8] = m2;
+  }
+  // One thread's sums start from the weight (scatter_forces). Only balls of the last
+  // step's touched pairs hold more than their weight (gather_forces and scatter_forces
+  // leave the others at exactly g m), so only they are reset, after the ball pass has
+  // read the force and before a rebuild renames the pairs.
+  void reset_touched_forces() {
+    const Vec3 g = set.gravity_m_per_s2;
+    auto reset = [&](int i) {
+      const auto si = static_cast<std::size_t>(i);
+      f[si] = g * mass[si];
+      tq[si] = Vec3{};
+    };
+    for (const Touched& t : touched_of_team(team_size)) {
+      for (int k : t.bb) {
+        reset(bb.a[static_cast<std::size_t>(k)]);
+        reset(bb.b[static_cast<std::size_t>(k)]);
+      }
+      for (int k : t.bw) reset(bw.a[static_cast<std::size_t>(k)]);
+    }
+  }
+  // The deferred second kick at the end of a run, so that between runs the state holds
+  // the full-step velocities (and f, tq this step's force) as without the deferral.
+  void finish_kick(double h) {
+    const long N = n();
+    for (long i = 0; i < N; ++i) {
+      const auto si = static_cast<std::size_t>(i);
+      v[si] += kick_v(si, h);
+      w[si] += kick_w(si, h);
+    }
   }
 
   // The serial part between the drift and the force pass: bodies' half step, rebuild.
@@ -1046,7 +1256,9 @@ struct Simulation::Impl {
     double max_disp2 = 0.0;
     for (int k = 0; k < team; ++k) max_disp2 = std::max(max_disp2, thread_max[static_cast<std::size_t>(k) * 8]);
     double max_body_disp = 0.0;
+    double walls_disp = 0.0;  // bound on any wall point's displacement since the rebuild: the bodies' bounds summed
     for (auto& b : bodies) {
+      double bd = 0.0;  // this body's bound (the rebuild test keeps its own, older form: max_body_disp)
       switch (b.s.motion) {
         case BodyMotion::fixed: break;
         case BodyMotion::rotating:
@@ -1060,6 +1272,7 @@ struct Simulation::Impl {
             b.vu_half = b.vu + (b.f_balls + b.f_sd) * (h / b.s.lateral_mass_kg);
             b.u += b.vu_half * dt;
             max_body_disp = std::max(max_body_disp, norm(b.u - b.u_rb));
+            bd += norm(b.u - b.u_rb);
           }
           break;
         case BodyMotion::prescribed: {
@@ -1076,18 +1289,31 @@ struct Simulation::Impl {
             const Vec3 now = b.T + b.R[0] * cq.x + b.R[1] * cq.y + b.R[2] * cq.z;
             const Vec3 then = b.T_rb + b.R_rb[0] * cq.x + b.R_rb[1] * cq.y + b.R_rb[2] * cq.z;
             max_body_disp = std::max(max_body_disp, norm(now - then) + fro * rho);
+            bd = std::max(bd, norm(now - then) + fro * rho);
           }
-          continue;
+          break;
         }
       }
-      b.cos_a = std::cos(b.angle_rad);
-      b.sin_a = std::sin(b.angle_rad);
-      max_body_disp = std::max(max_body_disp, b.reach_m * std::abs(b.angle_rad - b.angle_at_rebuild));
+      if (b.s.motion == BodyMotion::rotating || b.s.motion == BodyMotion::responsive) {
+        b.cos_a = std::cos(b.angle_rad);
+        b.sin_a = std::sin(b.angle_rad);
+        max_body_disp = std::max(max_body_disp, b.reach_m * std::abs(b.angle_rad - b.angle_at_rebuild));
+        bd += b.reach_m * std::abs(b.angle_rad - b.angle_at_rebuild);
+      }
+      b.disp_bound_m = bd;
+      walls_disp += bd;
     }
     t = static_cast<double>(steps + 1) * dt;
     update_world_primitives();
     const double max_disp = std::sqrt(max_disp2);
-    if (2.0 * max_disp > set.skin_m || max_disp + max_body_disp > set.skin_m) rebuild();
+    if (2.0 * max_disp > set.skin_m || max_disp + max_body_disp > set.skin_m) {
+      rebuild();  // its candidates' live bins and displacement bounds are those of no displacement
+    } else {
+      bb.grow_live(2.0 * max_disp, live_margin);
+      bw.grow_live(max_disp + walls_disp, live_margin);
+      for (std::size_t p = 0; p < prims.size(); ++p)
+        prim_disp[p] = bodies[static_cast<std::size_t>(prim_body[p])].disp_bound_m;
+    }
   }
 
   void bodies_full(double dt, double h) {
@@ -1112,66 +1338,131 @@ struct Simulation::Impl {
     ++steps;
   }
 
-  // One step, all of it in one parallel region when `team` > 1 (phases separated by the
-  // work-sharing loops' barriers; serial parts in `single`).
-  // A barrier of the step's team. Under ThreadSanitizer it also tells TSan what the
-  // barrier orders (libgomp is not instrumented, so TSan cannot see its barriers and would
-  // report every hand-over between phases); elsewhere it is just the OpenMP barrier.
-  void team_barrier() {
-    tsan_release(&tsan_sync);
-#pragma omp barrier
+  // One step on one thread. The second kick is left to the next step's ball pass
+  // (`pending` on entry: the previous step's is still to be made); the books read the
+  // full-step velocities as v + kick.
+  void step_serial(bool pending) {
+    const double dt = set.time_step_s;
+    const double h = 0.5 * dt;
+    kick_drift(dt, h, pending);
+    reset_touched_forces();
+    bodies_half_and_rebuild(dt, h, 1);
+    contacts_pass(bb, false, dt);
+    contacts_pass(bw, true, dt);
+    scatter_forces();
+    bodies_full(dt, h);
+    double step_diss = 0.0;
+    account_serial(step_diss, true);
+    series_books(step_diss);
+  }
+
+  // A barrier of the run's team: a counter and a generation word, spinning briefly, then
+  // yielding, then sleeping on the generation (futex), so that a team on an
+  // oversubscribed machine neither burns its time slice nor livelocks. A step is ~10 µs of
+  // work in ~5 phases: libgomp's barrier (and a fork per step) cost more than the second
+  // thread saves. Its atomics (acquire/release) are what ThreadSanitizer sees.
+  struct TeamBarrier {
+    alignas(64) std::atomic<int> arrived{0};
+    alignas(64) std::atomic<std::uint32_t> generation{0};
+    void wait(int team) {
+      const std::uint32_t gen = generation.load(std::memory_order_acquire);
+      if (arrived.fetch_add(1, std::memory_order_acq_rel) == team - 1) {
+        arrived.store(0, std::memory_order_relaxed);
+        generation.store(gen + 1, std::memory_order_release);
+        generation.notify_all();
+        return;
+      }
+      for (int k = 0; k < kSpins; ++k) {
+        if (generation.load(std::memory_order_acquire) != gen) return;
+        cpu_relax();
+      }
+      for (int k = 0; k < kYields; ++k) {
+        if (generation.load(std::memory_order_acquire) != gen) return;
+        std::this_thread::yield();
+      }
+      while (generation.load(std::memory_order_acquire) == gen) generation.wait(gen, std::memory_order_acquire);
+    }
+    static constexpr int kSpins = 4000, kYields = 50;
+    static void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+      __builtin_ia32_pause();
+#endif
+    }
+  };
+  TeamBarrier barrier;
+
+  // A run of `count` steps on a team of `nt` threads, in one parallel region (no fork
+  // per step). Per step: the ball pass | master: last step's books, bodies' half step,
+  // rebuild | the force pass | the sums (master: bodies' second half) | the contacts'
+  // work | — five barriers; the master's serial books overlap the next ball pass.
+  // The region reads its arguments from members: libgomp hands the region only `this`
+  // (its one hand-over ThreadSanitizer cannot see, see docs/dem.md).
+  std::int64_t team_count = 0;
+  bool team_pending = false;
+  int threads_now = 1;
+  void run_team(std::int64_t count, int nt, bool pending) {
+    team_count = count;
+    team_pending = pending;
+    threads_now = nt;
+    tsan_release(&tsan_sync);  // fork: libgomp's hand-over is invisible to ThreadSanitizer
+#pragma omp parallel num_threads(threads_now)
+    {
+      tsan_acquire(&tsan_sync);
+      const double dt = set.time_step_s;
+      const double h = 0.5 * dt;
+      const std::int64_t n_steps = team_count;
+      const bool first_pending = team_pending;
+#ifdef _OPENMP
+      const int team = omp_get_num_threads();
+#else
+      const int team = 1;
+#endif
+      const bool master = thread_id() == 0;
+      double step_diss = 0.0;
+      for (std::int64_t s = 0; s < n_steps; ++s) {
+        kick_drift(dt, h, first_pending || s > 0);
+        barrier.wait(team);
+        if (master) {
+          if (s > 0) {
+            account_serial(step_diss, false);
+            series_books(step_diss);
+          }
+          bodies_half_and_rebuild(dt, h, team);
+        }
+        barrier.wait(team);
+        contacts_pass(bb, false, dt);
+        contacts_pass(bw, true, dt);
+        barrier.wait(team);
+        gather_forces();
+        if (master) bodies_full(dt, h);  // reads only the force pass's wall pairs
+        barrier.wait(team);
+        account_pass(bb, false);
+        account_pass(bw, true);
+        barrier.wait(team);
+        step_diss = 0.0;
+      }
+      if (master) {
+        account_serial(step_diss, false);
+        series_books(step_diss);
+      }
+      tsan_release(&tsan_sync);  // join
+    }
     tsan_acquire(&tsan_sync);
   }
 
-  // One step, all of it in one parallel region when `team` > 1: the phases are orphaned
-  // work-sharing loops (nowait) separated by explicit barriers; serial parts in `single`.
-  void step_phases(int team) {
-    const double dt = set.time_step_s;
-    const double h = 0.5 * dt;
-    kick_drift(dt, h);
-    team_barrier();
-#pragma omp single nowait
-    bodies_half_and_rebuild(dt, h, team);
-    team_barrier();
-    contacts_pass(bb, false, dt);
-    contacts_pass(bw, true, dt);
-    team_barrier();
-    sum_forces(true, h, team);
-    team_barrier();
-#pragma omp single nowait
-    bodies_full(dt, h);
-    team_barrier();
-    account_pass(bb, false);
-    account_pass(bw, true);
-    team_barrier();
-#pragma omp master
-    {
-      double step_diss = 0.0;
-      account_serial(step_diss);
-      series_books(step_diss);
-    }
-  }
-
-  void step() {
+  // `count` steps. Between runs the state is as after a full step (full-step velocities);
+  // within a run each step's second kick is fused into the next step's ball pass.
+  void run(std::int64_t count) {
+    if (count <= 0) return;
     if (!prepared) prepare();
     const int nt = threads;
     const bool par = nt > 1 && n() + static_cast<int>(bb.size() + bw.size()) > set.min_parallel_items;
     if (par) {
-      tsan_release(&tsan_sync);  // fork
-#pragma omp parallel num_threads(nt)
-      {
-        tsan_acquire(&tsan_sync);
-#ifdef _OPENMP
-        step_phases(omp_get_num_threads());
-#else
-        step_phases(1);
-#endif
-        tsan_release(&tsan_sync);  // join
-      }
-      tsan_acquire(&tsan_sync);
+      run_team(count, nt, false);
     } else {
-      step_phases(1);
+      for (std::int64_t s = 0; s < count; ++s) step_serial(s > 0);
     }
+    finish_kick(0.5 * set.time_step_s);
   }
 
   EnergyState energy_before_start() const;
@@ -1331,8 +1622,8 @@ Status Simulation::set_torque_law(int body, const TorqueLaw& law) {
   return Ok{};
 }
 
-void Simulation::step() { impl_->step(); }
-void Simulation::run_steps(std::int64_t n) { for (std::int64_t k = 0; k < n; ++k) impl_->step(); }
+void Simulation::step() { impl_->run(1); }
+void Simulation::run_steps(std::int64_t n) { impl_->run(n); }
 void Simulation::run_for(double duration_s) { run_steps(std::llround(duration_s / impl_->set.time_step_s)); }
 
 double Simulation::time_s() const { return impl_->t; }

@@ -31,9 +31,10 @@ struct SimulationSettings {
   EventStatisticsSettings events;
   bool keep_events = false;                  // keep every closed event (an event log)
   bool energy_accounting = true;             // dissipation and work per step (off: faster)
-  // Steps of scenes with fewer balls + candidate pairs than this run on one thread: a step
-  // has six team barriers (~1.5 µs each on an idle 2-core machine, far more on a busy one),
-  // more than a small scene's work saves. The result is the same bits either way.
+  // Runs (run_steps) of scenes with fewer balls + candidate pairs than this, at its start,
+  // step on one thread: a team's step has five barriers, and on a shared machine a barrier
+  // can wait for a descheduled thread, more than a small scene's work saves (figures:
+  // docs/dem.md, Benchmark). The result is the same bits either way.
   int min_parallel_items = 16384;
 };
 
