@@ -68,8 +68,18 @@ struct ContactWork {
   double nd = 0, td = 0, sl = 0, roll = 0, total = 0, work = 0;
 };
 
+// A candidate's constants that depend on its balls, computed at the rebuild: R* and the
+// damping coefficients' factors c = c0 (R* d_n)^(1/4) (c0 = -2 sqrt(5/6) beta sqrt(k Y m*),
+// k Y = 2 Y* normal, 8 G* tangential), so the contact law takes one square root for both
+// coefficients and no division for R* and m*.
+struct PairK {
+  double r_eff = 0, cn0 = 0, ct0 = 0;
+};
+
 struct ContactList {
   std::vector<int> a, b, pc;          // ball (internal index); ball (a < b) or primitive; pair constants
+  std::vector<PairK> pk;              // per candidate, set at the rebuild
+  std::vector<double> rs2;            // ball pairs: (r_a + r_b)^2, the force pass's first test; walls: 0
   std::vector<std::uint8_t> flags;
   std::vector<Vec3> disp;             // tangential displacement (m), persistent
   std::vector<Vec3> fa, ta, tb;       // force on a, torques on a and b (b: ball pairs only)
@@ -83,7 +93,7 @@ struct ContactList {
   // only find so. Candidates are binned by that gap at the rebuild, the bins' bits are
   // set as the bound grows, and the force pass visits the set bits only (in index order).
   static constexpr int kGapBins = 8;  // bins of positive gaps; bin 0: touching or active at the rebuild
-  std::vector<double> gap0;           // at the rebuild: gap (m); <= 0 for touching or active pairs
+  std::vector<double> gap0;           // at the rebuild (ball pairs: or at the re-base, rebase_bb): gap (m); <= 0 for touching or active pairs
   std::vector<int> bin_items;         // candidates by bin
   std::array<int, kGapBins + 2> bin_start{};
   double bin_width = 0;
@@ -95,10 +105,10 @@ struct ContactList {
   // step, which the force pass has just written: a rebuild only sizes them (size_slots)
   // instead of zeroing ~250 bytes per candidate.
   void clear() {
-    a.clear(); b.clear(); pc.clear(); flags.clear(); disp.clear(); cold.clear(); gap0.clear();
+    a.clear(); b.clear(); pc.clear(); pk.clear(); rs2.clear(); flags.clear(); disp.clear(); cold.clear(); gap0.clear();
   }
-  void push_candidate(int ia, int ib, int ipc, double gap) {
-    a.push_back(ia); b.push_back(ib); pc.push_back(ipc);
+  void push_candidate(int ia, int ib, int ipc, const PairK& k, double r2, double gap) {
+    a.push_back(ia); b.push_back(ib); pc.push_back(ipc); pk.push_back(k); rs2.push_back(r2);
     flags.push_back(0);
     disp.emplace_back();
     cold.emplace_back();
@@ -141,7 +151,7 @@ struct ContactList {
     fa.resize(m); ta.resize(m); tb.resize(m); out.resize(m); e.resize(m);
   }
   void swap(ContactList& o) {
-    a.swap(o.a); b.swap(o.b); pc.swap(o.pc); flags.swap(o.flags); disp.swap(o.disp);
+    a.swap(o.a); b.swap(o.b); pc.swap(o.pc); pk.swap(o.pk); rs2.swap(o.rs2); flags.swap(o.flags); disp.swap(o.disp);
     fa.swap(o.fa); ta.swap(o.ta); tb.swap(o.tb); out.swap(o.out); cold.swap(o.cold); e.swap(o.e);
     off.swap(o.off); ent.swap(o.ent); gap0.swap(o.gap0);
   }
@@ -322,7 +332,11 @@ struct Simulation::Impl {
   std::vector<double> prim_disp;  // per wall: bound on its displacement since the rebuild (its body's)
   std::vector<std::tuple<long, int, int>> sort_keys;  // spatial sort: (cell, rank, index)
   std::vector<int> perm, inv_perm, contact_order;
-  std::vector<double> thread_max;  // per thread: largest squared displacement since the rebuild
+  std::vector<double> thread_max;  // per thread: largest squared displacement since the rebuild, [+1] speed
+  // Re-based bins of the ball pairs (see rebase_bb): the bound on any ball's travel since
+  // (the sum of the steps' largest speed times dt) and whether the bins are re-based.
+  double bb_travel = 0;
+  bool bb_rebased = false;
   // Per thread: the pairs its share of the force pass found touching or just separated,
   // in increasing index. Static schedules give thread t the t-th chunk, so reading the
   // lists in thread order visits the pairs in index order, whatever the thread count.
@@ -475,7 +489,11 @@ struct Simulation::Impl {
                 const auto sj = static_cast<std::size_t>(j);
                 const double reach = ri + radius[sj] + skin;
                 const double d2 = norm2(x[sj] - xi);
-                if (d2 < reach * reach) scratch.push_candidate(i, j, pair_index_bb(i, j), std::sqrt(d2) - (ri + radius[sj]));
+                if (d2 < reach * reach) {
+                  const int ipc = pair_index_bb(i, j);
+                  const double rs = ri + radius[sj];
+                  scratch.push_candidate(i, j, ipc, pair_k_bb(ipc, i, j), rs * rs, std::sqrt(d2) - rs);
+                }
               }
             }
           }
@@ -519,7 +537,12 @@ struct Simulation::Impl {
         } else {
           sc = detail::surface_contact_inline(prims_world[sp], c, radius[si]);
         }
-        if (sc.valid && sc.overlap_m > -skin) scratch.push_candidate(i, p, pair_index_bw(i, p), -sc.overlap_m);
+        if (sc.valid && sc.overlap_m > -skin) {
+          // A wall is flat and immovable for the contact model (as in EDEM and LIGGGHTS):
+          // R* = R, m* = m of the ball.
+          const int ipc = pair_index_bw(i, p);
+          scratch.push_candidate(i, p, ipc, pair_k(pc_bw_base()[ipc], radius[si], mass[si]), 0.0, -sc.overlap_m);
+        }
       }
     }
     merge(bw, scratch, true);
@@ -539,6 +562,8 @@ struct Simulation::Impl {
     bb.grow_live(0.0, live_margin);
     bw.grow_live(0.0, live_margin);
     x_at_rebuild = x;
+    bb_travel = 0.0;
+    bb_rebased = false;
     disp2.assign(static_cast<std::size_t>(N), 0.0);
     prim_disp.assign(prims.size(), 0.0);
     for (auto& b : bodies) {
@@ -663,6 +688,28 @@ struct Simulation::Impl {
     return static_cast<int>(&table.ball_wall(material[static_cast<std::size_t>(i)], wm) - pc_bw_base());
   }
 
+  // The PairK of a pair of constants, R* and m*. Consecutive candidates mostly have the
+  // same balls' sizes and materials: the last one is reused (the same inputs, the same bits).
+  static PairK pair_k(const PairConstants& pc, double r_eff, double m_eff) {
+    const double c = -2.0 * std::sqrt(5.0 / 6.0) * pc.beta;
+    return {r_eff, c * std::sqrt(2.0 * pc.youngs_eff_Pa * m_eff), c * std::sqrt(8.0 * pc.shear_eff_Pa * m_eff)};
+  }
+  struct PairKCache {
+    int ipc = -1;
+    double ri = 0, rj = 0, mi = 0, mj = 0;
+    PairK k;
+  } pk_cache;
+  PairK pair_k_bb(int ipc, int i, int j) {
+    const auto si = static_cast<std::size_t>(i), sj = static_cast<std::size_t>(j);
+    PairKCache& c = pk_cache;
+    if (c.ipc != ipc || c.ri != radius[si] || c.rj != radius[sj] || c.mi != mass[si] || c.mj != mass[sj]) {
+      c = {ipc, radius[si], radius[sj], mass[si], mass[sj],
+           pair_k(pc_bb_base()[ipc], contact::effective_radius_m(radius[si], radius[sj]),
+                  contact::effective_mass_kg(mass[si], mass[sj]))};
+    }
+    return c.k;
+  }
+
   // New candidates (sorted) take over the persistent state of the old contacts with the
   // same key. An old contact still touching is always among the candidates (its gap is
   // below the skin); should one be missing, its event is closed here.
@@ -780,21 +827,23 @@ struct Simulation::Impl {
   // the stored displacement, the flags and the parts of the force the books need; returns
   // the tangential force.
   static Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConstants& pc, double overlap,
-                          double r_eff, double m_eff, const Vec3& u, double dt_hist, double& fh_out) {
+                          const Vec3& u, double dt_hist, double& fh_out) {
     using namespace contact;
     ContactOut& o = L.out[k];
     const double vn = dot(u, nrm);
     const Vec3 vt = u - nrm * vn;
     // contact_model.hpp's hertz_force_N, hertz_energy_J and stiffnesses with their common
-    // sqrt(R* d_n) taken once (the same expressions, the same bits; overlap > 0 here).
-    const double sqrt_rd = std::sqrt(r_eff * overlap);
+    // sqrt(R* d_n) taken once (overlap > 0 here); the damping coefficients
+    // -2 sqrt(5/6) beta sqrt(S m*) as the pair's factor times (R* d_n)^(1/4) (PairK).
+    const PairK& q = L.pk[k];
+    const double sqrt_rd = std::sqrt(q.r_eff * overlap);
+    const double fourth_rd = std::sqrt(sqrt_rd);
     const double fh = (4.0 / 3.0) * pc.youngs_eff_Pa * sqrt_rd * overlap;
-    const double s_n = 2.0 * pc.youngs_eff_Pa * sqrt_rd;
     const double s_t = 8.0 * pc.shear_eff_Pa * sqrt_rd;
-    const double c_n = damping_coefficient_N_s_per_m(pc.beta, s_n, m_eff);
-    const double c_t = damping_coefficient_N_s_per_m(pc.beta, s_t, m_eff);
+    const double c_n = q.cn0 * fourth_rd;
+    const double c_t = q.ct0 * fourth_rd;
     Vec3 disp = project_history(L.disp[k], nrm) + vt * dt_hist;
-    const TangentialOutcome tang = tangential_force(disp, vt, s_t, c_t, pc.static_friction, fh);
+    const TangentialOutcome tang = tangential(disp, vt, s_t, c_t, pc.static_friction, fh);
     L.disp[k] = tang.displacement_m;
     const Vec3 damp_n = nrm * (-c_n * vn);
     std::uint8_t fl = static_cast<std::uint8_t>((L.flags[k] & kActive) | kTouch);
@@ -817,6 +866,33 @@ struct Simulation::Impl {
     o.u_t_new_J = 0.5 * s_t * norm2(tang.displacement_m);
     fh_out = fh;
     return o.damp_t + o.spring_t;
+  }
+
+  // contact_model.hpp's tangential_force with one division where it takes two: at the
+  // Coulomb limit, limit/|F| and 1/S_t both from 1/(|F| S_t) (S_t > 0: overlap > 0 here).
+  static contact::TangentialOutcome tangential(const Vec3& displacement_m, const Vec3& v_t, double s_t, double c_t,
+                                               double static_friction, double hertz_force_N) {
+    contact::TangentialOutcome out;
+    const Vec3 damp = v_t * (-c_t);
+    const Vec3 trial = displacement_m * (-s_t) + damp;
+    const double limit = static_friction * hertz_force_N;
+    const double mag2 = norm2(trial);
+    out.damping_N = damp;
+    if (mag2 > limit * limit) {
+      const double mag = std::sqrt(mag2);
+      out.sliding = true;
+      if (s_t > 0.0) {
+        const double inv = 1.0 / (mag * s_t);
+        out.force_N = trial * (limit * s_t * inv);
+        out.displacement_m = (out.force_N - damp) * (-mag * inv);
+      } else {
+        out.force_N = trial * (limit / mag);
+      }
+    } else {
+      out.force_N = trial;
+      out.displacement_m = displacement_m;
+    }
+    return out;
   }
 
   static void separated(ContactList& L, std::size_t k) {
@@ -842,14 +918,21 @@ struct Simulation::Impl {
     const Vec3 nrm = dxv * (1.0 / dist);
     const double overlap = rs - dist;
     const PairConstants& pc = pc_bb_base()[L.pc[k]];
-    const double r_eff = contact::effective_radius_m(radius[i], radius[j]);
-    const double m_eff = contact::effective_mass_kg(mass[i], mass[j]);
     const Vec3 u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], nrm);
     double fh;
-    const Vec3 ft = contact_law(L, k, nrm, pc, overlap, r_eff, m_eff, u, dt_hist, fh);
+    const Vec3 ft = contact_law(L, k, nrm, pc, overlap, u, dt_hist, fh);
     ContactOut& o = L.out[k];
-    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i]);
-    o.roll_b = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[j], w[j]);
+    // contact_model.hpp's rolling_torque_Nm for both balls, one division for the two:
+    // -mu_r F_n R_i w_i/|w_i| with 1/|w_i| = |w_j| / (|w_i| |w_j|)
+    const double wa = norm(w[i]), wb = norm(w[j]), wab = wa * wb;
+    if (wab > 1e-150 && wab < 1e150) {
+      const double s = -pc.rolling_friction * fh / wab;
+      o.roll_a = w[i] * (s * radius[i] * wb);
+      o.roll_b = w[j] * (s * radius[j] * wa);
+    } else {
+      o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i]);
+      o.roll_b = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[j], w[j]);
+    }
     L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
     L.tb[k] = cross(nrm * radius[j], ft) + o.roll_b;
   }
@@ -866,10 +949,8 @@ struct Simulation::Impl {
     const PairConstants& pc = pc_bw_base()[L.pc[k]];
     const Vec3 vw = wall_velocity(body, cp, false);
     const Vec3 u = v[i] + cross(w[i] * radius[i], nrm) - vw;
-    // A wall is flat and immovable for the contact model (as in EDEM and LIGGGHTS):
-    // R* = R, m* = m of the ball.
     double fh;
-    const Vec3 ft = contact_law(L, k, nrm, pc, sc.overlap_m, radius[i], mass[i], u, dt_hist, fh);
+    const Vec3 ft = contact_law(L, k, nrm, pc, sc.overlap_m, u, dt_hist, fh);
     ContactOut& o = L.out[k];
     // Rolling friction against a moving wall uses the ball's spin relative to the wall.
     o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i] - body_omega(body, false));
@@ -940,15 +1021,14 @@ struct Simulation::Impl {
       const int* pb = L.b.data();
       const std::uint8_t* fl = L.flags.data();
       const Vec3* px = x.data();
-      const double* pr = radius.data();
+      const double* prs2 = L.rs2.data();
 #pragma omp for schedule(static) nowait
       for (long wd = 0; wd < words; ++wd)
         for (std::uint64_t bits = live[wd]; bits != 0; bits &= bits - 1) {
           const auto sk = static_cast<std::size_t>(wd) * 64 + static_cast<std::size_t>(__builtin_ctzll(bits));
           const auto i = static_cast<std::size_t>(pa[sk]), j = static_cast<std::size_t>(pb[sk]);
-          const double rs = pr[i] + pr[j];
           // apart now and at the last step: nothing to compute or reset
-          if (norm2(px[j] - px[i]) >= rs * rs && !(fl[sk] & (kTouch | kActive))) continue;
+          if (norm2(px[j] - px[i]) >= prs2[sk] && !(fl[sk] & (kTouch | kActive))) continue;
           ball_ball(sk, dt_hist);
           if (fl[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(sk));
         }
@@ -1021,8 +1101,11 @@ struct Simulation::Impl {
       b.ball_torque_Nm = 0.0;
       b.f_balls = Vec3{};
     }
-    for (std::size_t k = 0; k < bw.size(); ++k)
-      if (bw.flags[k] & kTouch) {
+    // the touching wall pairs are in the touched lists, in index order (the sums' order)
+    for (const Touched& tl : touched_of_team(team_size))
+      for (int kk : tl.bw) {
+        const auto k = static_cast<std::size_t>(kk);
+        if (!(bw.flags[k] & kTouch)) continue;
         BodyState& b = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(bw.b[k])])];
         b.ball_torque_Nm += bw.out[k].body_torque_Nm;
         if (b.lateral) b.f_balls -= bw.fa[k];
@@ -1198,14 +1281,74 @@ struct Simulation::Impl {
 
   // The ball pass of a step: the previous step's second kick when it was deferred
   // (`pending`; both half kicks use the previous step's force), this step's first kick and
-  // the drift; each thread's largest displacement since the rebuild. One pass over the
-  // balls' arrays instead of three (sums' reset, second kick, first kick and drift).
+  // the drift; each thread's largest displacement since the rebuild and largest speed
+  // (rebase_bb). One pass over the balls' arrays instead of three (sums' reset, second
+  // kick, first kick and drift).
+  //
+  // Two balls at a time: their six components are three pairs of doubles (x0 y0 | z0 x1 |
+  // y1 z1), each pair one two-lane operation (GCC's vector extension: SSE2 on any x86-64)
+  // with the scales (a a | a b | b b); the same operations per component as the scalar
+  // form (kick_v, kick_w), so the same bits.
+  using V2 = double __attribute__((vector_size(16)));
+  static_assert(sizeof(Vec3) == 3 * sizeof(double) && std::is_trivially_copyable_v<Vec3>);
+  // the k-th pair of doubles of a run of balls' vectors, and back
+  static V2 ld(const Vec3* q, int k) {
+    V2 r;
+    std::memcpy(&r, reinterpret_cast<const char*>(q) + 16 * k, sizeof r);
+    return r;
+  }
+  static void st(Vec3* q, int k, V2 r) { std::memcpy(reinterpret_cast<char*>(q) + 16 * k, &r, sizeof r); }
+  template <bool Pending>
+  double kick_drift_pairs(long pairs, double dt, double h, double& vm2) {
+    double m2 = 0.0, s2 = 0.0;
+    const V2 vdt = {dt, dt};
+    Vec3* px = x.data();
+    Vec3* pv = v.data();
+    Vec3* pw = w.data();
+    const Vec3* pf = f.data();
+    const Vec3* pt = tq.data();
+    const Vec3* pr = x_at_rebuild.data();
+    const double* im = inv_mass.data();
+    const double* ii = inv_inertia.data();
+    double* d2 = disp2.data();
+#pragma omp for schedule(static) nowait
+    for (long pi = 0; pi < pairs; ++pi) {
+      const long i = 2 * pi;
+      const double am = h * im[i], bm = h * im[i + 1], ai = h * ii[i], bi = h * ii[i + 1];
+      const V2 sm0 = {am, am}, sm1 = {am, bm}, sm2 = {bm, bm};
+      const V2 si0 = {ai, ai}, si1 = {ai, bi}, si2 = {bi, bi};
+      const V2 dv0 = ld(pf + i, 0) * sm0, dv1 = ld(pf + i, 1) * sm1, dv2 = ld(pf + i, 2) * sm2;
+      const V2 dw0 = ld(pt + i, 0) * si0, dw1 = ld(pt + i, 1) * si1, dw2 = ld(pt + i, 2) * si2;
+      V2 v0 = ld(pv + i, 0), v1 = ld(pv + i, 1), v2 = ld(pv + i, 2);
+      V2 w0 = ld(pw + i, 0), w1 = ld(pw + i, 1), w2 = ld(pw + i, 2);
+      if (Pending) {
+        v0 += dv0; v1 += dv1; v2 += dv2;
+        w0 += dw0; w1 += dw1; w2 += dw2;
+      }
+      v0 += dv0; v1 += dv1; v2 += dv2;
+      w0 += dw0; w1 += dw1; w2 += dw2;
+      st(pv + i, 0, v0); st(pv + i, 1, v1); st(pv + i, 2, v2);
+      st(pw + i, 0, w0); st(pw + i, 1, w1); st(pw + i, 2, w2);
+      const V2 x0 = ld(px + i, 0) + v0 * vdt, x1 = ld(px + i, 1) + v1 * vdt, x2 = ld(px + i, 2) + v2 * vdt;
+      st(px + i, 0, x0); st(px + i, 1, x1); st(px + i, 2, x2);
+      const V2 e0 = x0 - ld(pr + i, 0), e1 = x1 - ld(pr + i, 1), e2 = x2 - ld(pr + i, 2);
+      const V2 q0 = e0 * e0, q1 = e1 * e1, q2 = e2 * e2;
+      const double da = (q0[0] + q0[1]) + q1[0], db = (q1[1] + q2[0]) + q2[1];
+      d2[i] = da;
+      d2[i + 1] = db;
+      m2 = std::max(m2, std::max(da, db));
+      const V2 u0 = v0 * v0, u1 = v1 * v1, u2 = v2 * v2;
+      s2 = std::max(s2, std::max((u0[0] + u0[1]) + u1[0], (u1[1] + u2[0]) + u2[1]));
+    }
+    vm2 = s2;
+    return m2;
+  }
   void kick_drift(double dt, double h, bool pending) {
     const long N = n();
-    double m2 = 0.0;
-#pragma omp for schedule(static) nowait
-    for (long i = 0; i < N; ++i) {
-      const auto si = static_cast<std::size_t>(i);
+    double vm2 = 0.0;
+    double m2 = pending ? kick_drift_pairs<true>(N / 2, dt, h, vm2) : kick_drift_pairs<false>(N / 2, dt, h, vm2);
+    if (N % 2 != 0 && thread_id() == 0) {  // the odd last ball: the master's (its max is read after the barrier)
+      const auto si = static_cast<std::size_t>(N - 1);
       const Vec3 dv = kick_v(si, h), dw = kick_w(si, h);
       Vec3 vi = v[si], wi = w[si];
       if (pending) { vi += dv; wi += dw; }
@@ -1217,8 +1360,10 @@ struct Simulation::Impl {
       const double d2 = norm2(x[si] - x_at_rebuild[si]);
       disp2[si] = d2;
       m2 = std::max(m2, d2);
+      vm2 = std::max(vm2, norm2(vi));
     }
     thread_max[static_cast<std::size_t>(thread_id()) * 8] = m2;
+    thread_max[static_cast<std::size_t>(thread_id()) * 8 + 1] = vm2;
   }
   // One thread's sums start from the weight (scatter_forces). Only balls of the last
   // step's touched pairs hold more than their weight (gather_forces and scatter_forces
@@ -1254,7 +1399,11 @@ struct Simulation::Impl {
   void bodies_half_and_rebuild(double dt, double h, int team) {
     team_size = team;
     double max_disp2 = 0.0;
-    for (int k = 0; k < team; ++k) max_disp2 = std::max(max_disp2, thread_max[static_cast<std::size_t>(k) * 8]);
+    double max_speed2 = 0.0;
+    for (int k = 0; k < team; ++k) {
+      max_disp2 = std::max(max_disp2, thread_max[static_cast<std::size_t>(k) * 8]);
+      max_speed2 = std::max(max_speed2, thread_max[static_cast<std::size_t>(k) * 8 + 1]);
+    }
     double max_body_disp = 0.0;
     double walls_disp = 0.0;  // bound on any wall point's displacement since the rebuild: the bodies' bounds summed
     for (auto& b : bodies) {
@@ -1309,11 +1458,37 @@ struct Simulation::Impl {
     if (2.0 * max_disp > set.skin_m || max_disp + max_body_disp > set.skin_m) {
       rebuild();  // its candidates' live bins and displacement bounds are those of no displacement
     } else {
-      bb.grow_live(2.0 * max_disp, live_margin);
+      bb_travel += std::sqrt(max_speed2) * dt;
+      bb.grow_live(2.0 * (bb_rebased ? bb_travel : max_disp), live_margin);
+      if (bb.live_bins > kRebaseBins) rebase_bb();
       bw.grow_live(max_disp + walls_disp, live_margin);
       for (std::size_t p = 0; p < prims.size(); ++p)
         prim_disp[p] = bodies[static_cast<std::size_t>(prim_body[p])].disp_bound_m;
     }
+  }
+
+  // Re-basing the ball pairs' bins. The live bins open as the largest displacement since
+  // the rebuild grows, and most of the skin's pairs are visited long before the next
+  // rebuild. So once bins beyond kRebaseBins are live, the pairs are binned again by
+  // their gap now (those touching or active in bin 0), and their bins open with the
+  // bound on any ball's travel since: the sum of each step's largest speed times dt (a
+  // pair closes by at most twice that). As for the rebuild's bins, every skip is one the
+  // distance test would have made: the same bits, whenever and however often it re-bases.
+  static constexpr int kRebaseBins = 2;
+  void rebase_bb() {
+    ContactList& L = bb;
+    for (std::size_t k = 0; k < L.size(); ++k) {
+      if (L.flags[k] & (kTouch | kActive)) {
+        L.gap0[k] = 0.0;
+        continue;
+      }
+      const auto i = static_cast<std::size_t>(L.a[k]), j = static_cast<std::size_t>(L.b[k]);
+      L.gap0[k] = std::sqrt(norm2(x[j] - x[i])) - (radius[i] + radius[j]);
+    }
+    L.bin_by_gap(set.skin_m);
+    L.grow_live(0.0, live_margin);
+    bb_travel = 0.0;
+    bb_rebased = true;
   }
 
   void bodies_full(double dt, double h) {
