@@ -438,7 +438,9 @@ std::uint64_t MillConfig::settle_fingerprint() const {
   // the kind and where its vial stands at rest (the planetary's sits on the sun wheel)
   mix(is_attritor() ? 0.0 : kind == "planetary" ? 1.0 : 2.0);
   if (kind == "planetary") mix(planetary.sun_radius_m);
-  mix(2.0);  // restart format version
+  // Restart format and engine revision: bumped whenever the engine's results change, so a
+  // cached settled state is never reused by a build that would settle differently.
+  mix(3.0);
   return h;
 }
 
