@@ -144,6 +144,18 @@ json run_json(const twin::RunResult& r) {
 
 }  // namespace
 
+std::unique_ptr<Progress> twin_progress(const std::string& what, const twin::MillConfig& c, twin::RunOptions& o) {
+  const double total = c.spinup_s + o.measuring_s.value_or(c.windows * c.window_s);
+  auto bar = std::make_unique<Progress>(what, static_cast<std::size_t>(std::llround(total * 1000)), isatty(2) != 0);
+  Progress* p = bar.get();
+  o.progress = [p](double t, double tot) {
+    char d[64];
+    std::snprintf(d, sizeof d, "sim %.3f/%.3f s", t, tot);
+    p->update(static_cast<std::size_t>(std::llround(t * 1000)), d);
+  };
+  return bar;
+}
+
 std::string default_restart_path(const twin::MillConfig& c) {
   std::filesystem::path base;
   if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) base = x;
@@ -167,14 +179,7 @@ bool run_options(const DemArgs& a, const twin::MillConfig& c, twin::RunOptions& 
   o.restart_path = a.no_restart ? std::string() : (a.restart.empty() ? default_restart_path(c) : a.restart);
   o.out_dir = a.out_dir;
   o.event_log_path = a.events;
-  const double total = c.spinup_s + (a.duration_s > 0 ? a.duration_s : c.windows * c.window_s);
-  bar = std::make_unique<Progress>("twin", static_cast<std::size_t>(std::llround(total * 1000)), isatty(2) != 0);
-  Progress* p = bar.get();
-  o.progress = [p](double t, double tot) {
-    char d[64];
-    std::snprintf(d, sizeof d, "sim %.3f/%.3f s", t, tot);
-    p->update(static_cast<std::size_t>(std::llround(t * 1000)), d);
-  };
+  bar = twin_progress("twin", c, o);
   return true;
 }
 

@@ -3,10 +3,12 @@
 
 #include <CLI/CLI.hpp>
 
+#include <memory>
 #include <optional>
 #include <string>
 
 #include "milltwin/twin/twin.hpp"
+#include "term.hpp"
 
 namespace milltwin::cli {
 
@@ -20,5 +22,9 @@ std::optional<int> run_dem_commands_if_parsed();
 // Where a twin's settled state is cached by default:
 // $XDG_CACHE_HOME (or ~/.cache)/milltwin/settled-<fingerprint>.txt.
 std::string default_restart_path(const twin::MillConfig& c);
+
+// A progress bar on stderr (a terminal only) that a twin run of `c` with options `o`
+// (spin-up + measuring time) advances; hooked into o.progress. Keep it alive for the run.
+std::unique_ptr<Progress> twin_progress(const std::string& what, const twin::MillConfig& c, twin::RunOptions& o);
 
 }  // namespace milltwin::cli

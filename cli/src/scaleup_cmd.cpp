@@ -17,7 +17,6 @@
 
 #include "commands.hpp"
 #include "dem_cmd.hpp"
-#include "term.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 
 namespace milltwin::cli {
@@ -70,17 +69,11 @@ const twin::RunResult& run_twin_for(const std::string& exp_path, const twin::Mil
   twin::RunOptions o;
   o.threads = g.threads;
   o.restart_path = default_restart_path(c);
-  const double total = c.spinup_s + c.windows * c.window_s;
-  Progress bar("twin " + c.name, static_cast<std::size_t>(std::llround(total * 1000)), isatty(2) != 0);
-  o.progress = [&bar](double t, double tot) {
-    char d[64];
-    std::snprintf(d, sizeof d, "sim %.3f/%.3f s", t, tot);
-    bar.update(static_cast<std::size_t>(std::llround(t * 1000)), d);
-  };
+  const auto bar = twin_progress("twin " + c.name, c, o);
   std::fprintf(stderr, "scaleup: %s: running the twin %s (%d balls)\n", exp_path.c_str(), c.source.c_str(),
                c.ball_count());
   auto r = twin::run(c, o);
-  bar.finish();
+  bar->finish();
   if (!r) throw ExperimentError(exp_path + ": twin.config: " + r.error());
   std::fprintf(stderr, "scaleup: %s: dissipated %.4g ± %.2g W, screened %.4g ± %.2g W (%.1f s wall)\n",
                c.name.c_str(), r->dissipated_W.mean, r->dissipated_W.std, r->screened_W.mean, r->screened_W.std,
@@ -235,6 +228,12 @@ std::vector<std::string> expand(const std::vector<std::string>& args, const std:
   return out;
 }
 
+// The predicted times of one target, as both the reference table and the cross table give them.
+json predicted_json(const scaleup::Prediction& p) {
+  return {{"predicted_time_h", uncertain(p.time_h)},
+          {"predicted_time_coating_h", p.time_coating_h ? uncertain(*p.time_coating_h) : json(nullptr)}};
+}
+
 json experiment_json(const Experiment& e) {
   return {{"name", e.mill.name},
           {"file", e.path},
@@ -267,9 +266,9 @@ int run_cross(const std::vector<Experiment>& all) {
       json preds = json::array();
       for (std::size_t k = 0; k < all.size(); ++k) {
         const auto& p = rows[i].predictions[k];
-        preds.push_back({{"name", p.target},
-                         {"predicted_time_h", uncertain(p.time_h)},
-                         {"predicted_time_coating_h", p.time_coating_h ? uncertain(*p.time_coating_h) : json(nullptr)}});
+        json row = {{"name", p.target}};
+        row.update(predicted_json(p));
+        preds.push_back(row);
       }
       out["references"].push_back(
           {{"name", refs[i]->mill.name},
@@ -365,13 +364,13 @@ int run() {
     json preds = json::array();
     for (std::size_t i = 0; i < targets.size(); ++i) {
       const auto& p = result.predictions[i];
-      preds.push_back({{"name", p.target},
-                       {"dissipated_W", uncertain(targets[i].mill.dissipation_W)},
-                       {"dissipated_from", targets[i].e_d_from},
-                       {"powder_mass_g", targets[i].mill.powder_mass_g},
-                       {"predicted_time_h", uncertain(p.time_h)},
-                       {"predicted_time_coating_h", p.time_coating_h ? uncertain(*p.time_coating_h) : json(nullptr)},
-                       {"measured_time_h", targets[i].measured_time_h ? uncertain(*targets[i].measured_time_h) : json(nullptr)}});
+      json row = {{"name", p.target},
+                  {"dissipated_W", uncertain(targets[i].mill.dissipation_W)},
+                  {"dissipated_from", targets[i].e_d_from},
+                  {"powder_mass_g", targets[i].mill.powder_mass_g}};
+      row.update(predicted_json(p));
+      row["measured_time_h"] = targets[i].measured_time_h ? uncertain(*targets[i].measured_time_h) : json(nullptr);
+      preds.push_back(row);
     }
     out["targets"] = preds;
     std::cout << out.dump(2) << '\n';

@@ -345,19 +345,20 @@ Result<Scene> build_scene(const MillConfig& c, const SettledState& state, int th
   return sc;
 }
 
-std::vector<double> Histograms::cumulative_fraction_by_force() const {
-  std::vector<double> out(force_energy_J.size());
+namespace {
+// Fraction of the total in bins 0..b, for every b.
+std::vector<double> cumulative_fraction(const std::vector<double>& energy_J) {
+  std::vector<double> out(energy_J.size());
   double tot = 0, acc = 0;
-  for (double e : force_energy_J) tot += e;
-  for (std::size_t i = 0; i < out.size(); ++i) out[i] = tot > 0 ? (acc += force_energy_J[i]) / tot : 0.0;
+  for (double e : energy_J) tot += e;
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = tot > 0 ? (acc += energy_J[i]) / tot : 0.0;
   return out;
 }
+}  // namespace
+
+std::vector<double> Histograms::cumulative_fraction_by_force() const { return cumulative_fraction(force_energy_J); }
 std::vector<double> Histograms::cumulative_fraction_by_duration() const {
-  std::vector<double> out(duration_energy_J.size());
-  double tot = 0, acc = 0;
-  for (double e : duration_energy_J) tot += e;
-  for (std::size_t i = 0; i < out.size(); ++i) out[i] = tot > 0 ? (acc += duration_energy_J[i]) / tot : 0.0;
-  return out;
+  return cumulative_fraction(duration_energy_J);
 }
 
 Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
