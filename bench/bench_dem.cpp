@@ -1,4 +1,4 @@
-// bench_dem: throughput of milltwin::dem on a dense, driven bed (brief section 4's
+// bench_dem: throughput of milltwin::dem on a dense, driven bed (docs/science.md §4
 // attritor: 9.5 mm steel balls, 101.6 mm vial, four-bar impeller at 400 rpm, 1 µs steps)
 // and on the same scene scaled up in ball count. A program, not a test: it prints figures.
 //

@@ -18,7 +18,7 @@ int main(int argc, char** argv) {
   }
   const fs::path root = argv[1];
   std::uint64_t seed = 1;
-  // 10 s bursts at increasing milling times (brief section 6): Al·MgO is softer
+  // 10 s bursts at increasing milling times (docs/science.md §6): Al·MgO is softer
   // than the steel media, Al·B4C has a harder component.
   for (const bool softer : {true, false}) {
     const fs::path dir = root / "bursts" / (softer ? "almgo-400rpm" : "alb4c-400rpm");
@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
     {
       std::FILE* f = std::fopen((dir / "batch.toml").c_str(), "w");
       if (!f) return 1;
-      std::fprintf(f, "# What milltwin replay stores with this bundled batch (brief sections 2 and 6).\n"
+      std::fprintf(f, "# What milltwin replay stores with this bundled batch (docs/science.md §2 and §6).\n"
                       "[batch]\nmill = \"Union Process 01HD attritor, 400 rpm\"\nmaterial = \"%s\"\n"
                       "powder_mass_g = 50\npowder_vs_media = \"%s\"\n",
                    softer ? "Al-MgO (70/30 vol, 1 wt% stearic acid)" : "Al-B4C", softer ? "softer" : "harder");

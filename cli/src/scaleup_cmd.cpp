@@ -405,7 +405,7 @@ int run() {
 void add_scaleup_command(CLI::App& app) {
   g.cmd = app.add_subcommand("scaleup",
                              "Milling dose of a reference experiment and predicted milling times for targets "
-                             "(brief section 2; files: docs/scaleup.md)");
+                             "(docs/science.md §2; files: docs/scaleup.md)");
   g.cmd->add_option("--reference", g.reference, "experiment file of the reference (with its measured time)")
       ->check(CLI::ExistingFile);
   g.cmd->add_option("--target,TARGET", g.targets, "experiment files of the targets, or folders of them (*.toml)")

@@ -19,9 +19,9 @@ struct Indicator {
   const char* name;     // e.g. "power_W.mean"
   const char* channel;  // channel row in the store
   bool std_dev;         // the standard deviation instead of the mean
-  bool read_by_brief;   // its trend's sign means refinement or not (brief section 6)
+  bool sign_reads_refinement;   // its trend's sign means refinement or not (docs/science.md §6)
 };
-// Power, torque and the variation of speed are the indicators the brief reads
+// Power, torque and the variation of speed are the indicators whose trend reads as refinement (docs/science.md §6)
 // (section 6); mean speed is shown but its drift is not read as refinement.
 constexpr Indicator kIndicators[] = {
     {"power_W.mean", "power_W", false, true},     {"power_W.std", "power_W", true, true},
@@ -37,7 +37,7 @@ std::optional<double> value_of(const store::StoredBurst& b, const Indicator& ind
 
 std::string verdict(const signal::Trend& t, const Indicator& ind, const std::optional<std::string>& powder_vs_media) {
   if (!t.detectable) return "no trend detectable";
-  if (!ind.read_by_brief) return t.slope_per_h > 0 ? "rising" : "falling";
+  if (!ind.sign_reads_refinement) return t.slope_per_h > 0 ? "rising" : "falling";
   if (!powder_vs_media) return std::string(t.slope_per_h > 0 ? "rising" : "falling") + " (set batch.powder_vs_media to interpret)";
   return signal::interpret_trend(t, *powder_vs_media == "harder" ? signal::PowderVsMedia::harder : signal::PowderVsMedia::softer);
 }

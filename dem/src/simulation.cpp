@@ -822,7 +822,7 @@ struct Simulation::Impl {
   }
 
   // ---------------------------------------------------------------- forces
-  // The contact law of brief section 3 on one contact; `u` is the relative velocity of the
+  // The contact law of docs/science.md §3 on one contact; `u` is the relative velocity of the
   // ball with respect to its partner at the contact point (half-step velocities). Writes
   // the stored displacement, the flags and the parts of the force the books need; returns
   // the tangential force.

@@ -324,7 +324,7 @@ std::vector<VerificationCase> verify_rocking_cylinder() {
   s.simulation.gravity_m_per_s2 = {0, 0, -g};
   auto made = Simulation::create(s);
   Simulation sim = std::move(made).value();
-  const double rc = 0.0257, r = 4.75e-3;  // a planetary vial (brief section 4), a 9.5 mm ball
+  const double rc = 0.0257, r = 4.75e-3;  // a planetary vial (docs/science.md §4), a 9.5 mm ball
   BodySettings vial;
   vial.name = "vial";
   vial.primitives = {Primitive::cylinder_inside({0, -0.05, 0}, {0, 1, 0}, rc, 0.1)};

@@ -1,4 +1,4 @@
-// The contact model's parts against hand-computed values (brief section 3).
+// The contact model's parts against hand-computed values (docs/science.md §3).
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -40,7 +40,7 @@ Burst drive_burst(double mean_rpm, double torque_period_s) {
 }  // namespace
 
 TEST(TorqueSpeedLaw, ExactLineRecovered) {
-  // The law fitted in the brief: T = -0.2 w + 86.3, over speeds near 400 rpm with a
+  // The law fitted to the drive (docs/science.md §5): T = -0.2 w + 86.3, over speeds near 400 rpm with a
   // few rpm of variation (the badly conditioned case without centring).
   std::vector<double> rpm, torque;
   for (int i = 0; i < 5000; ++i) {

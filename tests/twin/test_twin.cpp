@@ -61,11 +61,11 @@ TEST(TwinConfig, ShippedFilesLoad) {
     EXPECT_FALSE(c->name.empty());
   }
   const auto c = config("attritor-400rpm.toml", {});
-  EXPECT_EQ(c.ball_count(), 514);  // 1.8 kg of 9.5 mm steel balls (brief section 4)
+  EXPECT_EQ(c.ball_count(), 514);  // 1.8 kg of 9.5 mm steel balls (docs/science.md §4)
   EXPECT_EQ(config("attritor-400rpm-0.9kg.toml", {}).ball_count(), 257);
-  EXPECT_DOUBLE_EQ(c.ball_ball.static_friction, 0.30);  // AlMgO row of brief section 3
+  EXPECT_DOUBLE_EQ(c.ball_ball.static_friction, 0.30);  // AlMgO row of docs/science.md §3
   EXPECT_DOUBLE_EQ(c.ball_ball.rolling_friction, 0.05);
-  // brief section 4: 90 g of balls in the PM 400's vial, 50 g in the SPEX 8000's
+  // docs/science.md §4: 90 g of balls in the PM 400's vial, 50 g in the SPEX 8000's
   const auto p = config("planetary-300rpm.toml", {});
   EXPECT_EQ(p.kind, "planetary");
   EXPECT_EQ(p.ball_count(), 26);
@@ -75,7 +75,7 @@ TEST(TwinConfig, ShippedFilesLoad) {
   EXPECT_EQ(k.kind, "shaker");
   EXPECT_EQ(k.ball_count(), 14);
   EXPECT_DOUBLE_EQ(k.shaker.frequency_rpm, 1054);
-  // coated vial surfaces (brief section 2): attritor wall + bottom, planetary wall, shaker wall + both ends
+  // coated vial surfaces (docs/science.md §2): attritor wall + bottom, planetary wall, shaker wall + both ends
   const double pi = 3.14159265358979323846;
   EXPECT_NEAR(twin::coated_vial_area_m2(c), 2 * pi * 0.0508 * 0.0925 + pi * 0.0508 * 0.0508, 1e-15);
   EXPECT_NEAR(twin::coated_vial_area_m2(p), 2 * pi * 0.0257 * 0.0514, 1e-15);
@@ -246,7 +246,7 @@ TEST(TwinRun, ResponsiveImpellerFollowsItsLaw) {
   EXPECT_GT(r.rpm_std, 0);
 }
 
-// Brief sections 3 and 5: the constant-speed impeller jams balls (a share of the energy in
+// docs/science.md §3 and §5: the constant-speed impeller jams balls (a share of the energy in
 // events above 1000 N); the responsive impeller with its shaft's lateral play removes most
 // of that tail. Needs the full 1.8 kg bed (in the light CI beds jams are too rare to
 // count): 514 balls, 0.1 s spin-up, 5 x 40 ms.
@@ -296,11 +296,11 @@ TEST(TwinRun, PlanetaryIsSteadierThanAttritorAndShakerHitsHarder) {
   const auto& planetary = cached("planetary-300rpm.toml", vial_run());
   const auto& shaker = cached("shaker-1054rpm.toml", vial_run());
   const auto& attritor = cached("attritor-400rpm-0.45kg.toml", steady());
-  // brief section 4: the planetary's dissipation is nearly steady, the attritor's spiky
+  // docs/science.md §4: the planetary's dissipation is nearly steady, the attritor's spiky
   const double cv_p = planetary.dissipated_1ms_std_W / planetary.dissipated_W.mean;
   const double cv_a = attritor.dissipated_1ms_std_W / attritor.dissipated_W.mean;
   EXPECT_LT(cv_p, cv_a);
-  // brief section 3: planetary — weak rolling contacts; shaker — stronger head-on impacts
+  // docs/science.md §3: planetary — weak rolling contacts; shaker — stronger head-on impacts
   const double f_p = median_force_N(planetary), f_s = median_force_N(shaker);
   EXPECT_GT(f_s, 10 * f_p);
   std::printf("1 ms coefficient of variation: planetary %.3f, attritor %.3f; energy-median event force: planetary "
@@ -346,7 +346,7 @@ TEST(TwinCompare, FitsTheBurstAndRunsTheResponsiveTwin) {
   o.run.threads = 2;
   auto r = twin::compare(burst, c, o);
   ASSERT_TRUE(r.ok()) << r.error();
-  EXPECT_LT(r->fitted_slope_Nm_per_rpm, 0);  // torque and speed in opposite phase (brief section 5)
+  EXPECT_LT(r->fitted_slope_Nm_per_rpm, 0);  // torque and speed in opposite phase (docs/science.md §5)
   EXPECT_NEAR(r->law.slope_Nm_s_per_rad, r->fitted_slope_Nm_per_rpm * 60 / (2 * 3.14159265358979323846), 1e-12);
   EXPECT_EQ(r->measured_samples, 50);  // the twin's 5 x 10 ms measuring time at 1 ms
   EXPECT_GT(r->measured_power_W.mean, 0);

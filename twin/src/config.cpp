@@ -14,7 +14,7 @@
 namespace milltwin::twin {
 
 const std::vector<FrictionRow>& friction_table() {
-  // brief section 3, friction of powder-coated balls from rolling-ball experiments
+  // docs/science.md §3, friction of powder-coated balls from rolling-ball experiments
   static const std::vector<FrictionRow> rows{
       {"steel", 0.25, 0.01}, {"AlMgO", 0.30, 0.05}, {"AlB4C", 0.34, 0.07}, {"sand", 0.60, 0.09}};
   return rows;
@@ -244,7 +244,7 @@ Result<MillConfig> read(Reader& r) {
   for (const char* pair : {"ball_ball", "ball_wall"}) {
     const std::string p = std::string("contact.") + pair;
     dem::InteractionSettings i;
-    // no default restitution: the source does not give it (brief section 3), every file states it
+    // no default restitution: the source does not give it (docs/science.md §3), every file states it
     i.restitution = r.num(p + ".restitution", 0.6, 0, 1, true, false, true);
     i.static_friction = r.opt_num(p + ".static_friction", 0, 10, false, false).value_or(row.static_friction);
     i.rolling_friction = r.opt_num(p + ".rolling_friction", 0, 10, false, false).value_or(row.rolling_friction);
@@ -392,7 +392,7 @@ int MillConfig::ball_count() const {
 
 double MillConfig::own_inertia_kg_m2() const {
   // Solid steel shaft from its bottom to the lid and solid bars crossing it (their overlap
-  // with the shaft counted twice: < 10 % of the bars' part). Brief section 5: inertia A is
+  // with the shaft counted twice: < 10 % of the bars' part). docs/science.md §5: inertia A is
   // "its own mass".
   const double s = length_scale, rho = impeller_density_kg_per_m3;
   const double rs = shaft_radius_m * s, ls = (vial_height_m - shaft_bottom_m) * s;

@@ -547,7 +547,7 @@ Result<CompareResult> compare(const std::string& burst_csv, const std::vector<do
   out.fitted_intercept_Nm = law.intercept_Nm;
   out.fitted_r2 = law.r2;
   MillConfig tc = c;
-  // The fit replaces the linear branch T = intercept + slope * w (brief section 5); the
+  // The fit replaces the linear branch T = intercept + slope * w (docs/science.md §5); the
   // saturation torque and the speed bound below which it applies stay the config's.
   tc.torque_law.intercept_Nm = law.intercept_Nm;
   tc.torque_law.slope_Nm_s_per_rad = law.slope_Nm_per_rpm * 60.0 / kTwoPi;

@@ -1,5 +1,5 @@
 // milltwin::dem — what the twin exists to measure: energy by mechanism, drive work,
-// time series at the drive's resolution and contact events (brief sections 3 and 5).
+// time series at the drive's resolution and contact events (docs/science.md §3 and §5).
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
 // milltwin::dem — the contact model: Hertz–Mindlin (no slip) with restitution damping,
 // tangential history with a Coulomb limit, and constant-directional-torque rolling
-// friction, exactly as shared/domain/milling-twin.md section 3 writes it (the form EDEM
+// friction, exactly as docs/science.md §3 writes it (the form EDEM
 // and LIGGGHTS use). Each part is a pure function of the contact geometry and the pair
 // constants: no state, no allocation, no virtual call; the engine composes them.
 //

@@ -1,7 +1,7 @@
 // milltwin::dem — the mill's walls as analytic primitives grouped into bodies.
 // A body is fixed, rotates about an axis at a prescribed speed, moves by prescribed
 // kinematics (a periodic path, a spin carried by a carrier rotation), or is responsive: a
-// rigid rotor with inertia about its axis, turned by a torque law T(w) (brief section 5).
+// rigid rotor with inertia about its axis, turned by a torque law T(w) (docs/science.md §5).
 #pragma once
 
 #include <string>
@@ -48,7 +48,7 @@ struct SurfaceContact {
 SurfaceContact surface_contact(const Primitive& p, const Vec3& centre_m, double ball_radius_m);
 
 // Torque law of a responsive body, T(w) in N m for w in rad/s: the saturation torque below
-// the speed bound, intercept + slope * w at and above it (brief section 5). A value: the
+// the speed bound, intercept + slope * w at and above it (docs/science.md §5). A value: the
 // caller may replace it between runs (Simulation::set_torque_law).
 struct TorqueLaw {
   double saturation_torque_Nm = 100.0;
@@ -59,7 +59,7 @@ struct TorqueLaw {
   double torque_Nm(double speed_rad_s) const {
     return speed_rad_s < speed_bound_rad_s ? saturation_torque_Nm : intercept_Nm + slope_Nm_s_per_rad * speed_rad_s;
   }
-  // The brief's attritor law, T = -0.2 w + 86.3 (w in rpm) at and above 403 rpm, 100 N m below.
+  // The attritor's measured law (docs/science.md §5), T = -0.2 w + 86.3 (w in rpm) at and above 403 rpm, 100 N m below.
   static TorqueLaw attritor() { return {}; }
 };
 
@@ -96,7 +96,7 @@ struct BodySettings {
   double inertia_kg_m2 = 0;      // about the axis, > 0
   TorqueLaw torque_law;
   double drag_Nm_s_per_rad = 0;  // bearing drag, torque -drag * w
-  // responsive only: lateral play of the axis (brief section 5: the shaft has room in the
+  // responsive only: lateral play of the axis (docs/science.md §5: the shaft has room in the
   // lid's opening), held by a spring–damper: force -k u - c du/dt on the moving mass, u the
   // axis's offset perpendicular to itself. Stiffness 0: no play.
   double lateral_stiffness_N_per_m = 0;

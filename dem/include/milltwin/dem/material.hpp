@@ -1,5 +1,5 @@
 // milltwin::dem — materials and the per-pair interaction table.
-// Physics: shared/domain/milling-twin.md section 3 (values for steel and coated balls there).
+// Physics: docs/science.md §3 (values for steel and coated balls there).
 #pragma once
 
 #include <string>
@@ -25,7 +25,7 @@ struct MaterialSettings {
 // static and rolling friction >= 0.
 struct InteractionSettings {
   double restitution = 0.9;      // not given by the source for coated balls: every run states it
-  double static_friction = 0.25; // steel, no powder (brief section 3 table)
+  double static_friction = 0.25; // steel, no powder (docs/science.md §3 table)
   double rolling_friction = 0.01;
 };
 

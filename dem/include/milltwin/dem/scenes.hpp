@@ -35,7 +35,7 @@ struct StirredBedSettings {
   SimulationSettings simulation;
 };
 
-// The attritor of brief section 4 (Union Process 01HD): 101.6 mm vial, a 25.2 mm shaft
+// The attritor of docs/science.md §4 (Union Process 01HD): 101.6 mm vial, a 25.2 mm shaft
 // with four 51.9 mm bars of 10.4 mm (90° apart, spread over the bed), 400 rpm, steel.
 // `balls` = 514 is the 1.8 kg load; other counts scale every length by (balls/514)^(1/3)
 // so the bed keeps its shape, and the speed by its inverse so the bars' tip speed stays

@@ -23,7 +23,7 @@
 namespace milltwin::dem {
 
 struct SimulationSettings {
-  double time_step_s = 1e-6;                 // brief section 3: 1 µs for 9.5 mm steel balls
+  double time_step_s = 1e-6;                 // docs/science.md §3: 1 µs for 9.5 mm steel balls
   Vec3 gravity_m_per_s2{0.0, 0.0, -9.81};
   double skin_m = 0.5e-3;                    // Verlet skin of the neighbour lists
   int threads = 0;                           // 0: OpenMP's default

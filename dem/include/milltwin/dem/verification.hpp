@@ -24,7 +24,7 @@ std::vector<VerificationCase> verify_restitution();        // rebound ratio = e 
 std::vector<VerificationCase> verify_oblique_impacts();    // gross sliding theory over a range of angles
 std::vector<VerificationCase> verify_rolling_friction();   // a rolling sphere stops as the constant torque predicts
 std::vector<VerificationCase> verify_energy_conservation();// closed box of elastic frictionless balls
-std::vector<VerificationCase> verify_rocking_cylinder();   // brief section 7: falling peak heights
+std::vector<VerificationCase> verify_rocking_cylinder();   // docs/science.md §7: falling peak heights
 std::vector<VerificationCase> verify_responsive_rotor();   // spins up to T(w) = 0; settles where torque balances
 std::vector<VerificationCase> verify_energy_balance();     // driven dissipative bed, 0.5 s
 std::vector<VerificationCase> verify_determinism();        // runs, creation orders, thread counts

@@ -1,5 +1,5 @@
 // milltwin::scaleup — milling dose and predicted milling times across mills
-// (brief section 2). Values carry a standard uncertainty; errors are propagated
+// (docs/science.md §2). Values carry a standard uncertainty; errors are propagated
 // to first order assuming independent inputs (docs/scaleup.md):
 //   D = E t / m          (D/D)^2 = (sE/E)^2 + (st/t)^2 + (sm/m)^2
 //   t = D m / E          (st/t)^2 = (sD/D)^2 + (sm/m)^2 + (sE/E)^2
@@ -17,7 +17,7 @@ struct Uncertain {
   double relative() const { return value != 0 ? sigma / value : 0; }
 };
 
-// Powder coated on the milling tools (brief section 2): the coating mass per ball
+// Powder coated on the milling tools (docs/science.md §2): the coating mass per ball
 // times the number of balls, plus the coated vial surface at the same coating
 // thickness (coating per ball spread over one ball's surface, pi d^2).
 struct Coating {

@@ -1,6 +1,6 @@
 // milltwin::signal — milling-progress indicators from the drive's 1 ms samples.
 // Knows nothing of files, SQLite or Modbus: it works on plain arrays.
-// Physics and meaning of the indicators: shared/domain/milling-twin.md section 6.
+// Physics and meaning of the indicators: docs/science.md §6.
 #pragma once
 
 #include <cstddef>
@@ -141,7 +141,7 @@ double student_t_two_sided_p(double t, double dof);
 // harder than it (Al·B4C): sets the sign of the trend that means refinement.
 enum class PowderVsMedia { softer, harder };
 // One line of interpretation for a power/torque/speed-variation trend,
-// following the brief section 6 (e.g. "rising: consistent with refinement ...",
+// following docs/science.md §6 (e.g. "rising: consistent with refinement ...",
 // "no trend detectable").
 std::string interpret_trend(const Trend& trend, PowderVsMedia powder);
 

@@ -2,7 +2,7 @@
 // (configs/mills/*.toml, keys in docs/twins.md), validated once at load, with `--set
 // key=value` overrides checked the same way; the scene it builds (vial, impeller, balls
 // filled by seeded random insertion and settled under gravity); a measuring run (spin-up,
-// then windows) with the figures of brief sections 3 and 5; the settled state as a restart
+// then windows) with the figures of docs/science.md §3 and §5; the settled state as a restart
 // file; and the twin-against-measurement comparison the daemon calls after a burst.
 //
 // Errors are values (dem::Result / dem::Status); a config error names the place
@@ -22,7 +22,7 @@ namespace milltwin::twin {
 using dem::Result;
 using dem::Status;
 
-// The friction rows of brief section 3 (rolling-ball experiments), by coating name:
+// The friction rows of docs/science.md §3 (rolling-ball experiments), by coating name:
 // "steel" (no powder) 0.25/0.01, "AlMgO" 0.30/0.05, "AlB4C" 0.34/0.07, "sand" 0.60/0.09.
 struct FrictionRow {
   const char* name;
@@ -42,7 +42,7 @@ struct MillConfig {
   std::string kind = "attritor"; // mill.kind: "attritor", "planetary" or "shaker"
   bool is_attritor() const { return kind == "attritor"; }
 
-  // vial (brief section 4); height is the length along the vial's axis (the shaker's lies
+  // vial (docs/science.md §4); height is the length along the vial's axis (the shaker's lies
   // horizontal)
   double vial_radius_m = 0.0508;
   double vial_height_m = 0.0925;
@@ -63,7 +63,7 @@ struct MillConfig {
     double lateral_amplitude_m = 0.006;
     double vertical_amplitude_m = 0.006;
   } shaker;
-  // impeller (brief section 4; heights are assumptions)
+  // impeller (docs/science.md §4; heights are assumptions)
   Drive drive = Drive::constant;
   double speed_rpm = 400;
   double shaft_radius_m = 0.0126;
@@ -73,11 +73,11 @@ struct MillConfig {
   std::vector<double> bar_heights_m{0.012, 0.024, 0.036, 0.048};
   double bar_angle_step_deg = 90;
   double impeller_density_kg_per_m3 = 7800;
-  std::string inertia_label = "B";     // A, B, C: own inertia x1, x2, x3 (brief section 5)
+  std::string inertia_label = "B";     // A, B, C: own inertia x1, x2, x3 (docs/science.md §5)
   double inertia_kg_m2_override = 0;   // > 0: used instead of the label
   dem::TorqueLaw torque_law;           // responsive (SI, rad/s)
   double drag_Nm_s_per_rad = 0;
-  // Lateral play of the responsive impeller's shaft (brief section 5): a spring–damper on
+  // Lateral play of the responsive impeller's shaft (docs/science.md §5): a spring–damper on
   // the axis's sideways offset, stiff enough that lateral_play_force_N moves it by the play.
   double lateral_play_m = 0;           // 0: no play
   double lateral_play_force_N = 1000;
@@ -115,7 +115,7 @@ struct MillConfig {
   std::uint64_t settle_fingerprint() const;
 };
 
-// The vial surface that powder coats (brief section 2), m²: attritor wall and bottom;
+// The vial surface that powder coats (docs/science.md §2), m²: attritor wall and bottom;
 // planetary wall; shaker wall, top and bottom.
 double coated_vial_area_m2(const MillConfig& c);
 
@@ -227,7 +227,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o = {});
 // Returns the files written.
 Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::string& dir);
 
-// Twin against a measured burst (brief section 5).
+// Twin against a measured burst (docs/science.md §5).
 struct CompareOptions {
   RunOptions run;
   double burst_start_s = 0;  // measured window starts here (burst's own time), lasts the twin's measuring time

@@ -1,4 +1,4 @@
-// Synthetic bursts that imitate the attritor's drive (brief section 6): the main
+// Synthetic bursts that imitate the attritor's drive (docs/science.md §6): the main
 // oscillation at one impeller revolution, torque and power in phase and speed in
 // opposite phase (the drive's torque–speed law), a weaker high-frequency line,
 // noise, and jams — a torque spike with a speed dip lasting tens of ms.
@@ -34,7 +34,7 @@ struct DriveBurst {
 
 DriveBurst synthesize_drive_burst(const DriveBurstParams& p);
 
-// Indicator drift with milling time for a batch (brief section 6): a powder softer
+// Indicator drift with milling time for a batch (docs/science.md §6): a powder softer
 // than the media raises mean torque and oscillation as it refines; a harder
 // component starts higher and falls.
 DriveBurstParams batch_burst_params(bool softer_than_media, double milling_time_h, std::uint64_t seed);
