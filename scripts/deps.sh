@@ -9,6 +9,7 @@ packages=(
   python3-pymodbus python3-serial python3-serial-asyncio socat
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libbenchmark-dev
+  prometheus systemd
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -146,6 +146,8 @@ class CsvTransport final : public Transport {
 };
 
 constexpr std::size_t kJitterBins = 50000;  // 1 µs bins up to 50 ms, then one overflow bin
+// Histogram bounds exported to /metrics, whole microseconds so the 1 µs bins give them exactly.
+constexpr std::int64_t kJitterBucketBounds_us[] = {10, 25, 50, 100, 250, 500, 1000, 2500, 5000, 10000, 25000};
 
 }  // namespace
 
@@ -290,6 +292,7 @@ struct Acquisition::Impl {
       const auto us = std::chrono::duration_cast<std::chrono::microseconds>(late).count();
       jitter[static_cast<std::size_t>(std::clamp<std::int64_t>(us, 0, kJitterBins))]++;
       stats.jitter_max_s = std::max(stats.jitter_max_s, std::chrono::duration<double>(late).count());
+      stats.jitter_sum_s += std::max(0.0, std::chrono::duration<double>(late).count());
     }
     double v[3];
     const ReadOutcome o = transport->read(v);
@@ -425,6 +428,15 @@ AcquireStats Acquisition::stats() const {
     };
     s.jitter_p50_s = pct(0.5);
     s.jitter_p99_s = pct(0.99);
+  }
+  s.jitter_count = total;
+  s.jitter_buckets.clear();
+  std::uint64_t acc = 0;
+  std::size_t bin = 0;
+  for (const auto bound_us : kJitterBucketBounds_us) {
+    // bin i holds lateness in [i, i+1) µs: bins below the bound are the polls <= bound
+    for (; bin < static_cast<std::size_t>(bound_us); ++bin) acc += m.jitter[bin];
+    s.jitter_buckets.push_back({static_cast<double>(bound_us) / 1e6, acc});
   }
   return s;
 }

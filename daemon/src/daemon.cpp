@@ -572,6 +572,7 @@ Snapshot Daemon::snapshot() const {
   out.twin_skipped = m.twin_skipped;
   out.twin_failed = m.twin_failed;
   out.batch = m.s.pipeline.batch.name;
+  out.mill = m.s.pipeline.batch.mill;
   out.source = m.s.acquire.source;
   out.db = m.s.pipeline.store.db;
   out.uptime_s = std::chrono::duration<double>(Clock::now() - m.started).count();

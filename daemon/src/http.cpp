@@ -123,66 +123,7 @@ std::string latest_json(const Snapshot& s) {
   return j.dump() + "\n";
 }
 
-std::string metrics_text(const Snapshot& s) {
-  std::ostringstream o;
-  o.precision(10);
-  auto metric = [&](const char* name, const char* type, const char* help, double v) {
-    o << "# HELP " << name << ' ' << help << "\n# TYPE " << name << ' ' << type << '\n' << name << ' ' << v << '\n';
-  };
-  const auto& a = s.acquire;
-  metric("milltwin_up", "gauge", "1 while the source is connected", a.connected ? 1 : 0);
-  metric("milltwin_poll_period_seconds", "gauge", "configured poll period", a.period_s);
-  metric("milltwin_poll_rate_hertz", "gauge", "samples per second over the last second", a.rate_Hz);
-  metric("milltwin_poll_jitter_p50_seconds", "gauge", "median lateness of a poll after its slot", a.jitter_p50_s);
-  metric("milltwin_poll_jitter_p99_seconds", "gauge", "99th percentile lateness of a poll", a.jitter_p99_s);
-  metric("milltwin_poll_jitter_max_seconds", "gauge", "largest lateness of a poll", a.jitter_max_s);
-  metric("milltwin_polls_total", "counter", "slots polled", static_cast<double>(a.polls));
-  metric("milltwin_samples_total", "counter", "samples acquired", static_cast<double>(a.samples));
-  metric("milltwin_missed_polls_total", "counter", "slots skipped (late or disconnected)",
-         static_cast<double>(a.missed_polls));
-  metric("milltwin_faults_total", "counter", "failed Modbus operations", static_cast<double>(a.faults));
-  metric("milltwin_fault_episodes_total", "counter", "runs of consecutive faults", static_cast<double>(a.fault_episodes));
-  metric("milltwin_modbus_exceptions_total", "counter", "Modbus exception responses",
-         static_cast<double>(a.modbus_exceptions));
-  metric("milltwin_reconnects_total", "counter", "reconnections after a fault", static_cast<double>(a.reconnects));
-  metric("milltwin_queue_depth", "gauge", "samples waiting for the writer", static_cast<double>(s.queue_depth));
-  metric("milltwin_queue_capacity", "gauge", "writer queue bound", static_cast<double>(s.queue_capacity));
-  metric("milltwin_samples_dropped_total", "counter", "samples dropped because the queue was full",
-         static_cast<double>(s.samples_dropped));
-  metric("milltwin_samples_committed_total", "counter", "stream samples committed to SQLite",
-         static_cast<double>(s.samples_committed));
-  metric("milltwin_commits_total", "counter", "writer transactions", static_cast<double>(s.commits));
-  metric("milltwin_commit_latency_oldest_seconds", "gauge",
-         "last commit: time from its oldest sample to the committed row", s.commit_latency_oldest_s);
-  metric("milltwin_commit_latency_newest_seconds", "gauge",
-         "last commit: time from its newest sample to the committed row", s.commit_latency_newest_s);
-  metric("milltwin_writer_errors_total", "counter", "failed writer transactions", static_cast<double>(s.writer_errors));
-  metric("milltwin_bursts_stored_total", "counter", "bursts analysed and stored", static_cast<double>(s.bursts_stored));
-  metric("milltwin_bursts_dropped_total", "counter", "bursts skipped (writer busy)", static_cast<double>(s.bursts_dropped));
-  if (s.twin_enabled) {
-    metric("milltwin_twin_runs_total", "counter", "twin comparisons stored", static_cast<double>(s.twin_runs));
-    metric("milltwin_twin_skipped_total", "counter",
-           "bursts not compared (replaced by a newer burst while a twin run was going)",
-           static_cast<double>(s.twin_skipped));
-    metric("milltwin_twin_failed_total", "counter", "twin comparisons that failed", static_cast<double>(s.twin_failed));
-    metric("milltwin_twin_running", "gauge", "1 while a twin run is going", s.twin_running ? 1 : 0);
-    if (s.twin) {
-      metric("milltwin_twin_ratio", "gauge", "last comparison: twin dissipated / measured mean power",
-             s.twin->record.ratio);
-      metric("milltwin_twin_diverged", "gauge", "1 when the last comparison is beyond twin.tolerance",
-             s.twin->record.diverged ? 1 : 0);
-    }
-  }
-  metric("milltwin_energy_wh", "counter", "energy integrated from measured power", s.energy_Wh);
-  if (s.dose_Wh_per_g) metric("milltwin_dose_wh_per_g", "gauge", "milling dose delivered so far", *s.dose_Wh_per_g);
-  if (s.progress) metric("milltwin_dose_progress_ratio", "gauge", "dose / reference dose", *s.progress);
-  if (s.time_left_s) metric("milltwin_dose_time_left_seconds", "gauge", "time to the reference dose at the current power", *s.time_left_s);
-  if (s.rolling) {
-    metric("milltwin_rolling_power_mean_watts", "gauge", "trailing-window mean power", s.rolling->power_mean_W);
-    metric("milltwin_rolling_rpm_std", "gauge", "trailing-window speed standard deviation", s.rolling->rpm_std);
-  }
-  return o.str();
-}
+// metrics_text: metrics.cpp
 
 HttpResponse handle_request(Daemon& d, const std::string& method, const std::string& target) {
   const std::string path = target.substr(0, target.find('?'));

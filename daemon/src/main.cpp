@@ -73,6 +73,7 @@ int main(int argc, char** argv) {
   app.add_option("--batch", f.batch, "batch name (batch.name)");
   app.add_flag("--as-fast-as-possible", f.fast, "csv:// sources: no real-time pacing");
   app.add_flag("--check-config", f.check_config, "validate the settings, name every bad key, and exit");
+  app.set_version_flag("--version", std::string("milltwind ") + MILLTWIN_VERSION);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

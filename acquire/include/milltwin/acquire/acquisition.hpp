@@ -11,6 +11,7 @@
 #include <string>
 #include <string_view>
 #include <thread>
+#include <vector>
 
 #include "milltwin/acquire/registers.hpp"
 #include "milltwin/acquire/source.hpp"
@@ -56,6 +57,15 @@ struct AcquireStats {
   double period_s = 0;              // the schedule's period (a CSV source: the file's)
   double rate_Hz = 0;               // samples per second over the last whole second
   double jitter_p50_s = 0, jitter_p99_s = 0, jitter_max_s = 0;  // wake-up lateness vs the slot
+  // The same lateness as a cumulative histogram over the whole run (Prometheus
+  // `le` buckets): polls with lateness <= upper_s, bounds from 10 µs to 25 ms.
+  struct JitterBucket {
+    double upper_s;
+    std::uint64_t count;
+  };
+  std::vector<JitterBucket> jitter_buckets;  // ascending; the +Inf bucket is jitter_count
+  double jitter_sum_s = 0;                   // sum of the lateness of every poll
+  std::uint64_t jitter_count = 0;            // polls measured (= polls)
   bool connected = false;
   bool ended = false;               // CSV exhausted
   std::string last_fault;

@@ -48,6 +48,7 @@ struct Snapshot {
   std::uint64_t twin_runs = 0, twin_skipped = 0, twin_failed = 0;
   std::optional<TwinSnapshot> twin;  // the last comparison stored
   std::string batch, source, db;
+  std::optional<std::string> mill;  // batch.mill: the `mill` label of /metrics
   double uptime_s = 0;
 };
 
