@@ -54,6 +54,8 @@ add_subdirectory(cli)
 add_subdirectory(examples)
 add_subdirectory(tools)
 
+include(cmake/packaging.cmake)
+
 if(MILLTWIN_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

@@ -1,8 +1,10 @@
 # The `milltwin` command: thin; each subcommand is a function over the libraries.
-add_executable(milltwin src/main.cpp src/replay_cmd.cpp src/trend_cmd.cpp src/term.cpp src/simulate_cmd.cpp src/dem_cmd.cpp src/scaleup_cmd.cpp)
+add_executable(milltwin src/main.cpp src/replay_cmd.cpp src/trend_cmd.cpp src/term.cpp src/simulate_cmd.cpp src/dem_cmd.cpp src/scaleup_cmd.cpp src/share.cpp)
 target_link_libraries(milltwin PRIVATE milltwin::pipeline nlohmann_json::nlohmann_json)
 target_include_directories(milltwin PRIVATE src)
-target_compile_definitions(milltwin PRIVATE MILLTWIN_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+include(GNUInstallDirs)
+# No source path is compiled in: the bundled data is found at run time (src/share.hpp).
+target_compile_definitions(milltwin PRIVATE MILLTWIN_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/milltwin/data"
                                             MILLTWIN_VERSION="${PROJECT_VERSION}")
 target_link_libraries(milltwin PRIVATE CLI11::CLI11)
 target_link_libraries(milltwin PRIVATE milltwin::acquire PkgConfig::MODBUS)

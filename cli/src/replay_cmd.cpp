@@ -9,6 +9,7 @@
 #include <regex>
 
 #include "commands.hpp"
+#include "share.hpp"
 #include "milltwin/pipeline/analyse.hpp"
 #include "term.hpp"
 
@@ -24,11 +25,14 @@ struct Input {
   store::BatchInfo batch;
 };
 
-// The bundled sample bursts: one batch per folder of data/bursts, described by
-// the folder's batch.toml (mill, material, powder_vs_media) when it has one.
+// The bundled sample bursts: one batch per folder of data/bursts (found by
+// find_data_dir: installed share folder or beside the build), described by the
+// folder's batch.toml (mill, material, powder_vs_media) when it has one.
 std::vector<Input> bundled_inputs(const pipeline::Settings& settings) {
   std::vector<Input> out;
-  const fs::path root = fs::path(MILLTWIN_DATA_DIR) / "bursts";
+  const fs::path data = find_data_dir();
+  if (data.empty()) return out;
+  const fs::path root = data / "bursts";
   std::vector<fs::path> dirs;
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(root, ec))
@@ -129,7 +133,10 @@ int run_replay(const ReplayArgs& args) {
   if (args.files.empty()) {
     inputs = bundled_inputs(args.settings);
     if (inputs.empty()) {
-      std::fprintf(stderr, "milltwin replay: no FILE given and no bundled bursts under %s/bursts\n", MILLTWIN_DATA_DIR);
+      std::string looked;
+      for (const auto& d : data_dir_candidates()) looked += "\n  " + (d / "bursts").string();
+      std::fprintf(stderr, "milltwin replay: no FILE given and no bundled bursts found; looked in:%s\n"
+                   "  (set MILLTWIN_DATA_DIR to the folder that holds bursts/)\n", looked.c_str());
       return kExitUsage;
     }
     if (args.batch_given)

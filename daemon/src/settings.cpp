@@ -5,6 +5,7 @@
 #include "milltwin/twin/twin.hpp"
 
 #include <algorithm>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -160,6 +161,21 @@ void walk(const std::string& file, const std::string& prefix, const toml::table&
 
 const std::vector<std::string> kOwnSections = {"source", "registers", "bursts", "dose", "stream", "twin", "http"};
 
+// A relative path written in a config file means "next to this file", whatever the
+// working directory (systemd runs the daemon in /var/lib/milltwin): the file's own
+// values of store.db and twin.config are made relative to its folder. Paths from flags
+// and defaults stay relative to the working directory.
+void resolve_paths_from(const std::string& config_path, const toml::table& root, DaemonSettings& s) {
+  const std::filesystem::path dir = std::filesystem::path(config_path).parent_path();
+  auto resolve = [&](const char* key, std::string& value) {
+    if (!root.at_path(key).is_string() || value.empty() || value == ":memory:") return;
+    const std::filesystem::path p(value);
+    if (p.is_relative()) value = (dir / p).lexically_normal().string();
+  };
+  resolve("store.db", s.pipeline.store.db);
+  resolve("twin.config", s.twin.config);
+}
+
 }  // namespace
 
 DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings s, std::vector<std::string>& errors) {
@@ -180,6 +196,7 @@ DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings s, s
     }
     walk(path, sec + ".", *table, s, errors);
   }
+  resolve_paths_from(path, root, s);
   return s;
 }
 

@@ -1,2 +1,2 @@
-milltwin_test(test_daemon SOURCES test_daemon.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
+milltwin_test(test_daemon SOURCES test_daemon.cpp test_settings_paths.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_daemon milltwind milltwin)
