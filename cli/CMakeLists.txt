@@ -1,5 +1,5 @@
 # The `milltwin` command: thin; each subcommand is a function over the libraries.
-add_executable(milltwin src/main.cpp src/replay_cmd.cpp src/trend_cmd.cpp src/term.cpp src/simulate_cmd.cpp src/dem_cmd.cpp src/scaleup_cmd.cpp)
+add_executable(milltwin src/main.cpp src/replay_cmd.cpp src/trend_cmd.cpp src/term.cpp src/simulate_cmd.cpp src/dem_cmd.cpp src/scaleup_cmd.cpp src/calibrate_cmd.cpp)
 target_link_libraries(milltwin PRIVATE milltwin::pipeline nlohmann_json::nlohmann_json)
 target_include_directories(milltwin PRIVATE src)
 target_compile_definitions(milltwin PRIVATE MILLTWIN_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
@@ -9,3 +9,4 @@ target_link_libraries(milltwin PRIVATE milltwin::acquire PkgConfig::MODBUS)
 target_link_libraries(milltwin PRIVATE milltwin::dem)
 target_link_libraries(milltwin PRIVATE milltwin::scaleup tomlplusplus::tomlplusplus)
 target_link_libraries(milltwin PRIVATE milltwin::twin)
+target_link_libraries(milltwin PRIVATE milltwin::calibrate)

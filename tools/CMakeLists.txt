@@ -6,3 +6,7 @@ target_include_directories(milltwin_synth PUBLIC synth/include)
 
 add_executable(milltwin-gen-bursts gen_bursts.cpp)
 target_link_libraries(milltwin-gen-bursts PRIVATE milltwin::synth)
+
+# Synthetic rolling-ball tracks (configs/calibration, docs/calibration.md).
+add_executable(milltwin-gen-rolling-track gen_rolling_track.cpp)
+target_link_libraries(milltwin-gen-rolling-track PRIVATE milltwin::calibrate)

@@ -3,6 +3,7 @@
 
 #include <cstdio>
 
+#include "calibrate_cmd.hpp"
 #include "commands.hpp"
 #include "dem_cmd.hpp"
 #include "scaleup_cmd.hpp"
@@ -69,6 +70,7 @@ int main(int argc, char** argv) {
   cli::add_simulate_command(app);
   cli::add_dem_commands(app);
   cli::add_scaleup_command(app);
+  cli::add_calibrate_commands(app);
 
   try {
     app.parse(argc, argv);
@@ -115,5 +117,6 @@ int main(int argc, char** argv) {
   if (auto rc = cli::run_simulate_if_parsed()) return *rc;
   if (auto rc = cli::run_dem_commands_if_parsed()) return *rc;
   if (auto rc = cli::run_scaleup_if_parsed()) return *rc;
+  if (auto rc = cli::run_calibrate_if_parsed()) return *rc;
   return cli::kExitUsage;
 }

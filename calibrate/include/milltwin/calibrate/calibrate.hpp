@@ -1,0 +1,120 @@
+// milltwin::calibrate — fits a twin's interaction parameters to experiments.
+//
+// Rolling ball: one ball released at rest inside a horizontal vial rocks to rest; the
+// heights of its successive topmost positions (a video track) fix the ball–wall static and
+// rolling friction. A one-ball DEM of the experiment (milltwin::dem, gravity across the
+// vial's axis) predicts those heights; NLopt's BOBYQA fits them by least squares within
+// bounds from several starts; standard uncertainties come from the Jacobian at the optimum.
+// Model, objective and uncertainties: docs/calibration.md.
+//
+// Errors are values (dem::Result); file errors name "file:line: key".
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "milltwin/dem/dem.hpp"
+
+namespace milltwin::calibrate {
+
+using dem::Result;
+using dem::Status;
+
+// The measured track: one row per topmost position (peak), in order, from the release.
+struct Track {
+  std::string file;
+  std::vector<double> t_s, height_mm;
+  std::vector<std::size_t> line;  // the file line of each row
+};
+
+// Reads `t_s,height_mm` rows (extra columns ignored) with the burst reader's rules: the
+// delimiter (',' ';' tab) from the header, time in seconds or milliseconds from the time
+// column's name (time_s, t_s, time, t_ms, time_ms), height column height_mm (or height_m,
+// height), a UTF-8 BOM and CRLF accepted, times strictly increasing. Errors: "FILE:LINE: reason".
+Result<Track> read_track(const std::string& path);
+
+struct RollingBallExperiment {
+  std::string source;                  // the experiment file
+  std::string name;
+  double vial_radius_m = 0.0257;       // inner
+  double vial_length_m = 0.1;
+  dem::MaterialSettings vial_material, ball_material;
+  std::string coating = "steel";       // descriptive (the powder on ball and vial)
+  double ball_radius_m = 4.75e-3;
+  double release_angle_rad = 1.5707963267948966;  // from the bottom, about the vial's axis
+  double gravity_m_per_s2 = 9.81;
+  // the assumed (or starting) contact values; restitution is fitted only when asked
+  dem::InteractionSettings ball_wall{0.5, 0.3, 0.05};
+  // track
+  Track track;
+  double frame_rate_fps = 30;          // 0: the track holds exact peaks
+  double height_noise_mm = 0.5;        // the track's stated reading uncertainty (1 sigma)
+  // fit
+  bool fit_restitution = false;
+  double static_friction_min = 0.01, static_friction_max = 1.0;
+  double rolling_friction_min = 0.001, rolling_friction_max = 0.2;
+  double restitution_min = 0.1, restitution_max = 0.95;
+  int starts = 3;
+  int max_evaluations = 200;           // all starts together
+  double xtol_rel = 1e-3;              // stop rule: relative step in every parameter
+  double max_misfit = 3.0;             // residual RMS above this x height_noise_mm: no fit
+  // model
+  double time_step_s = 2e-6;
+  double max_time_s = 5.0;
+};
+
+// Reads an experiment file (keys: docs/calibration.md) and its track (track.file, relative
+// to the experiment file; not read when `with_track` is false: the generator's case).
+// Every bad key is reported as "file:line: key ...".
+Result<RollingBallExperiment> load_rolling_ball(const std::string& path, bool with_track = true);
+
+// A DEM run of the experiment.
+struct RockingPrediction {
+  std::vector<double> peak_t_s, peak_height_mm;  // exact turning points (one per swing)
+  std::vector<double> seen_height_mm;            // what a camera at frame_rate_fps sees on average
+  double simulated_s = 0;
+  std::int64_t steps = 0;
+};
+// Runs the one-ball DEM until `peaks` peaks (or rest, or max_time_s). Heights are the
+// ball centre's above its lowest position.
+Result<RockingPrediction> predict_rocking(const RollingBallExperiment& e, const dem::InteractionSettings& ball_wall,
+                                          std::size_t peaks);
+
+struct Fitted {
+  double value = 0, sigma = 0;
+};
+struct RollingBallFit {
+  Fitted static_friction, rolling_friction;
+  std::optional<Fitted> restitution;
+  double correlation = 0;        // between static and rolling friction
+  double residual_rms_mm = 0;
+  int evaluations = 0;
+  double wall_s = 0;
+  bool fits = false;             // false: no parameters in the bounds fit the track
+  std::string verdict;           // why not, naming the worst row (FILE:LINE)
+  std::vector<std::string> at_bound;  // fitted parameters that ended on a bound
+  RockingPrediction prediction;  // at the optimum
+  std::vector<double> residual_mm;
+};
+// Progress: (evaluations done, evaluations at most, best RMS so far in mm).
+using FitProgress = std::function<void(int, int, double)>;
+// Needs at least parameters + 1 peaks.
+Result<RollingBallFit> fit_rolling_ball(const RollingBallExperiment& e, const FitProgress& progress = {});
+
+// A synthetic track from the model (the test data and the shipped example): the camera sees
+// the ball at frames 1/fps apart with a random phase and the height read with Gaussian
+// noise of noise_mm; each peak's row is its highest frame. Seeded, deterministic.
+Result<Track> synthesize_track(const RollingBallExperiment& e, const dem::InteractionSettings& ball_wall,
+                               std::size_t peaks, double noise_mm, std::uint64_t seed);
+// Writes a track as CSV (t_s,height_mm).
+Status write_track_csv(const Track& t, const std::string& path);
+
+// A measured-vs-fitted picture of the peaks (SVG).
+std::string rolling_ball_svg(const RollingBallExperiment& e, const RollingBallFit& f);
+// The lines to paste into a mill file.
+std::string rolling_ball_toml_fragment(const RollingBallExperiment& e, const RollingBallFit& f);
+
+}  // namespace milltwin::calibrate
