@@ -44,7 +44,8 @@ std::string rolling_ball_svg(const RollingBallExperiment& e, const RollingBallFi
   auto Y = [&](double h) { return H - mb - (H - mt - mb) * std::max(0.0, h) / hmax; };
   std::string s = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + f("%.0f", W) + "\" height=\"" + f("%.0f", H) +
                   "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  s += "<text x=\"" + f("%.0f", ml) + "\" y=\"20\">" + e.name + ": topmost positions, measured (±" +
+  s += "<text x=\"" + f("%.0f", ml) + "\" y=\"16\">" + e.name + ": topmost positions</text>\n";
+  s += "<text x=\"" + f("%.0f", ml) + "\" y=\"32\">measured (±" +
        f("%g", e.height_noise_mm) + " mm) and fitted (μs " + f("%.3f", fit.static_friction.value) + " ± " +
        f("%.2g", fit.static_friction.sigma) + ", μr " + f("%.4f", fit.rolling_friction.value) + " ± " +
        f("%.2g", fit.rolling_friction.sigma) + ")</text>\n";
@@ -79,10 +80,10 @@ std::string rolling_ball_svg(const RollingBallExperiment& e, const RollingBallFi
          f("%.1f", x) + "\" y2=\"" + f("%.1f", Y(e.track.height_mm[i] + e.height_noise_mm)) + "\" stroke=\"#1f77b4\"/>\n";
     s += "<circle cx=\"" + f("%.1f", x) + "\" cy=\"" + f("%.1f", y) + "\" r=\"3.5\" fill=\"#1f77b4\"/>\n";
   }
-  s += "<rect x=\"" + f("%.0f", W - 200) + "\" y=\"48\" width=\"10\" height=\"10\" fill=\"#1f77b4\"/><text x=\"" +
-       f("%.0f", W - 185) + "\" y=\"57\">measured track</text>\n";
-  s += "<rect x=\"" + f("%.0f", W - 200) + "\" y=\"66\" width=\"10\" height=\"10\" fill=\"#d62728\"/><text x=\"" +
-       f("%.0f", W - 185) + "\" y=\"75\">fitted DEM (as the camera sees it)</text>\n";
+  s += "<rect x=\"" + f("%.0f", W - 250) + "\" y=\"48\" width=\"10\" height=\"10\" fill=\"#1f77b4\"/><text x=\"" +
+       f("%.0f", W - 235) + "\" y=\"57\">measured track</text>\n";
+  s += "<rect x=\"" + f("%.0f", W - 250) + "\" y=\"66\" width=\"10\" height=\"10\" fill=\"#d62728\"/><text x=\"" +
+       f("%.0f", W - 235) + "\" y=\"75\">fitted DEM (as the camera sees it)</text>\n";
   s += "</svg>\n";
   return s;
 }

@@ -69,6 +69,11 @@ int run_rolling_ball() {
                  fit->verdict.c_str());
     return kExitUsage;
   }
+  if (fit->restitution && fit->restitution->sigma > e->restitution_max - e->restitution_min)
+    std::fprintf(stderr,
+                 "milltwin calibrate rolling-ball: warning: the track does not determine the restitution (sigma %.3g "
+                 "exceeds its range): the ball never leaves the wall, so restitution barely acts; keep an assumed value\n",
+                 fit->restitution->sigma);
   const std::string svg = a.svg.empty() ? std::filesystem::path(a.experiment).stem().string() + "-fit.svg" : a.svg;
   const std::string fragment = calibrate::rolling_ball_toml_fragment(*e, *fit);
   if (!write_file(svg, calibrate::rolling_ball_svg(*e, *fit))) return kExitUsage;

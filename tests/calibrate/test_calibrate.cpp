@@ -1,0 +1,220 @@
+// Rolling-ball calibration: tracks made by the model at known friction with camera-like
+// noise are recovered within their stated uncertainty; bad files and tracks no friction
+// fits are refused by name; the command as a user runs it.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "milltwin/calibrate/calibrate.hpp"
+
+namespace fs = std::filesystem;
+using namespace milltwin;
+
+namespace {
+
+const std::string kMilltwin = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin";
+const fs::path kSource(MILLTWIN_SOURCE_DIR);
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+class Calibrate : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() / ("milltwin-calibrate-" + std::to_string(::getpid()) + "-" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path write(const std::string& name, const std::string& text) {
+    std::ofstream(dir_ / name, std::ios::binary) << text;
+    return dir_ / name;
+  }
+  // A small experiment file: a 9.5 mm ball in a 51.4 mm vial, released level with the axis.
+  fs::path experiment(const std::string& track_file, const std::string& extra = "") {
+    return write("exp.toml", "[vial]\ndiameter_mm = 51.4\nlength_mm = 100\n[ball]\ndiameter_mm = 9.5\n"
+                             "[release]\nangle_deg = 90\n[track]\nfile = \"" + track_file +
+                                 "\"\nframe_rate_fps = 30\nheight_noise_mm = 0.5\n[model]\ntime_step_s = 2e-5\n" + extra);
+  }
+  struct Outcome {
+    int status = -1;
+    std::string out, err;
+  };
+  Outcome run(const std::string& args) {
+    const std::string cmd = "cd " + dir_.string() + " && " + kMilltwin + " " + args + " >stdout 2>stderr </dev/null";
+    const int rc = std::system(cmd.c_str());
+    return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(dir_ / "stdout"), slurp(dir_ / "stderr")};
+  }
+  fs::path dir_;
+};
+
+// The model at reduced cost (a 20 µs step: heights within 0.06 mm of a 2 µs step's, far
+// below the 0.5 mm noise; data and fit use the same model).
+calibrate::RollingBallExperiment small_experiment() {
+  calibrate::RollingBallExperiment e;
+  e.vial_radius_m = 0.0257;
+  e.ball_radius_m = 4.75e-3;
+  e.time_step_s = 2e-5;
+  e.max_evaluations = 90;
+  e.starts = 2;
+  e.ball_wall = {0.5, 0.3, 0.03};  // starting point
+  return e;
+}
+
+TEST_F(Calibrate, ThreeKnownFrictionPairsAreRecoveredWithinTheirUncertainty) {
+  struct Pair {
+    double mu_s, mu_r;
+    std::uint64_t seed;
+  };
+  for (const Pair p : {Pair{0.30, 0.05, 1}, Pair{0.20, 0.02, 2}, Pair{0.45, 0.035, 3}}) {
+    calibrate::RollingBallExperiment e = small_experiment();
+    auto truth = calibrate::predict_rocking(e, {0.5, p.mu_s, p.mu_r}, 1000);
+    ASSERT_TRUE(truth);
+    std::size_t peaks = 0;  // the peaks a camera tells from rest (above the noise)
+    while (peaks < truth->peak_height_mm.size() && truth->peak_height_mm[peaks] >= 0.5) ++peaks;
+    auto track = calibrate::synthesize_track(e, {0.5, p.mu_s, p.mu_r}, peaks, 0.5, p.seed);
+    ASSERT_TRUE(track);
+    e.track = *track;
+    auto fit = calibrate::fit_rolling_ball(e);
+    ASSERT_TRUE(fit) << fit.error();
+    SCOPED_TRACE("mu_s " + std::to_string(p.mu_s) + " mu_r " + std::to_string(p.mu_r) + ": " + std::to_string(peaks) +
+                 " peaks, fitted " + std::to_string(fit->static_friction.value) + " +- " +
+                 std::to_string(fit->static_friction.sigma) + ", " + std::to_string(fit->rolling_friction.value) +
+                 " +- " + std::to_string(fit->rolling_friction.sigma));
+    std::printf("mu_s %.3f mu_r %.3f (%zu peaks): fitted %.4f +- %.4f, %.4f +- %.4f, correlation %.2f, RMS %.3f mm, %d "
+                "evaluations, %.1f s\n",
+                p.mu_s, p.mu_r, peaks, fit->static_friction.value, fit->static_friction.sigma, fit->rolling_friction.value,
+                fit->rolling_friction.sigma, fit->correlation, fit->residual_rms_mm, fit->evaluations, fit->wall_s);
+    EXPECT_TRUE(fit->fits) << fit->verdict;
+    // within two standard uncertainties (a 95 % interval: one would miss a third of the time)
+    EXPECT_LE(std::abs(fit->static_friction.value - p.mu_s), 2 * fit->static_friction.sigma);
+    EXPECT_LE(std::abs(fit->rolling_friction.value - p.mu_r), 2 * fit->rolling_friction.sigma);
+    // and the uncertainty is useful at this noise
+    EXPECT_LT(fit->static_friction.sigma, 0.2 * p.mu_s);
+    EXPECT_LT(fit->rolling_friction.sigma, 0.2 * p.mu_r);
+    EXPECT_GT(fit->static_friction.sigma, 0.0);
+    EXPECT_LE(fit->residual_rms_mm, 1.0);
+    EXPECT_GT(fit->evaluations, 10);
+  }
+}
+
+TEST_F(Calibrate, ModelPeaksFallAndStayBelowTheRelease) {
+  calibrate::RollingBallExperiment e = small_experiment();
+  auto p = calibrate::predict_rocking(e, {0.5, 0.3, 0.05}, 100);
+  ASSERT_TRUE(p);
+  ASSERT_GE(p->peak_height_mm.size(), 5u);
+  EXPECT_LT(p->peak_height_mm[0], (e.vial_radius_m - e.ball_radius_m) * 1e3);
+  for (std::size_t i = 1; i < p->peak_height_mm.size(); ++i) EXPECT_LT(p->peak_height_mm[i], p->peak_height_mm[i - 1]);
+  // more rolling friction: every peak lower
+  auto q = calibrate::predict_rocking(e, {0.5, 0.3, 0.07}, 100);
+  ASSERT_TRUE(q);
+  for (std::size_t i = 0; i < q->peak_height_mm.size(); ++i) EXPECT_LT(q->peak_height_mm[i], p->peak_height_mm[i]);
+}
+
+TEST_F(Calibrate, OnePointTrackIsRefused) {
+  write("one.csv", "t_s,height_mm\n0.18,12.9\n");
+  auto e = calibrate::load_rolling_ball(experiment("one.csv").string());
+  ASSERT_TRUE(e) << e.error();
+  auto fit = calibrate::fit_rolling_ball(*e);
+  ASSERT_FALSE(fit);
+  EXPECT_NE(fit.error().find("one.csv:2:"), std::string::npos) << fit.error();
+  EXPECT_NE(fit.error().find("at least 3"), std::string::npos) << fit.error();
+  const auto r = run("calibrate rolling-ball exp.toml --svg fit.svg");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("1 peak"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "fit.svg"));
+}
+
+TEST_F(Calibrate, RisingPeaksAreNoFit) {
+  write("rising.csv", "t_s,height_mm,frame\n0.17,4.0,5\n0.37,6.5,11\n0.54,9.0,16\n0.74,11.5,22\n0.90,14.0,27\n");
+  experiment("rising.csv", "[fit]\nmax_evaluations = 40\nstarts = 1\n");
+  const auto r = run("calibrate rolling-ball exp.toml --svg fit.svg --json");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no friction"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("rise at "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("rising.csv:3"), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty());
+  EXPECT_FALSE(fs::exists(dir_ / "fit.svg"));
+}
+
+TEST_F(Calibrate, BadExperimentFilesNameFileLineAndKey) {
+  write("t.csv", "t_s,height_mm\n0.18,12.9\n0.37,8.1\n0.55,5.7\n");
+  auto bad = write("bad.toml", "[vial]\ndiameter_mm = -3\nlength_mm = 100\ncolour = \"red\"\n[ball]\ndiameter_mm = 9.5\n"
+                               "material = \"wood\"\n[release]\nangle_deg = 90\n[track]\nfile = \"t.csv\"\n");
+  auto e = calibrate::load_rolling_ball(bad.string());
+  ASSERT_FALSE(e);
+  EXPECT_NE(e.error().find("bad.toml:2: vial.diameter_mm must be in"), std::string::npos) << e.error();
+  EXPECT_NE(e.error().find("bad.toml:4: vial.colour is an unknown key"), std::string::npos) << e.error();
+  EXPECT_NE(e.error().find("bad.toml:7: ball.material must be one of"), std::string::npos) << e.error();
+  // the release given twice, the track missing
+  write("twice.toml", "[vial]\ndiameter_mm = 51.4\n[ball]\ndiameter_mm = 9.5\n[release]\nangle_deg = 90\nheight_mm = 10\n"
+                      "[track]\nfile = \"t.csv\"\n");
+  auto twice = calibrate::load_rolling_ball((dir_ / "twice.toml").string());
+  ASSERT_FALSE(twice);
+  EXPECT_NE(twice.error().find("twice.toml:7: release.height_mm conflicts"), std::string::npos) << twice.error();
+  auto missing = calibrate::load_rolling_ball(experiment("nope.csv").string());
+  ASSERT_FALSE(missing);
+  EXPECT_NE(missing.error().find("nope.csv:0: cannot open"), std::string::npos) << missing.error();
+  // a broken track row
+  write("broken.csv", "time_ms;height_mm\n180;12.9\n370;8,1\n");
+  auto broken = calibrate::load_rolling_ball(experiment("broken.csv").string());
+  ASSERT_FALSE(broken);
+  EXPECT_NE(broken.error().find("broken.csv:3: not a number in the height column"), std::string::npos) << broken.error();
+  write("back.csv", "t_s,height_mm\n0.4,12.9\n0.3,8.1\n");
+  auto back = calibrate::load_rolling_ball(experiment("back.csv").string());
+  ASSERT_FALSE(back);
+  EXPECT_NE(back.error().find("back.csv:3: time must increase"), std::string::npos) << back.error();
+  // the command: exit 1, nothing written
+  const auto r = run("calibrate rolling-ball bad.toml --svg fit.svg --toml frag.toml");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("bad.toml:2: vial.diameter_mm"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "fit.svg"));
+  EXPECT_FALSE(fs::exists(dir_ / "frag.toml"));
+}
+
+TEST_F(Calibrate, TrackReaderAutodetectsLikeTheBurstReader) {
+  write("ms.csv", "\xEF\xBB\xBF\"frame\";\"t_ms\";\"height_mm\"\r\n5;180;12.9\r\n11;370;8.1\r\n\r\n16;550;5.7");
+  auto t = calibrate::read_track((dir_ / "ms.csv").string());
+  ASSERT_TRUE(t) << t.error();
+  ASSERT_EQ(t->t_s.size(), 3u);
+  EXPECT_DOUBLE_EQ(t->t_s[1], 0.37);
+  EXPECT_DOUBLE_EQ(t->height_mm[2], 5.7);
+  EXPECT_EQ(t->line[2], 5u);
+  write("nohead.csv", "t_s,x\n0.1,2\n");
+  auto n = calibrate::read_track((dir_ / "nohead.csv").string());
+  ASSERT_FALSE(n);
+  EXPECT_NE(n.error().find("nohead.csv:1: missing required height column"), std::string::npos) << n.error();
+}
+
+// The shipped example (a track generated at 0.30 / 0.05): recovered within its reported
+// uncertainty, the SVG and the fragment written.
+TEST_F(Calibrate, ShippedAlMgOExampleIsRecovered) {
+  const auto exp = (kSource / "configs/calibration/rolling-ball-almgo.toml").string();
+  const auto r = run("calibrate rolling-ball " + exp + " --json --svg fit.svg --toml frag.toml");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* k : {"fitted", "correlation", "residual_rms_mm", "evaluations", "wall_s"}) EXPECT_TRUE(j.contains(k)) << k;
+  const double ms = j["fitted"]["static_friction"]["value"], ss = j["fitted"]["static_friction"]["sigma"];
+  const double mr = j["fitted"]["rolling_friction"]["value"], sr = j["fitted"]["rolling_friction"]["sigma"];
+  EXPECT_LE(std::abs(ms - 0.30), ss);
+  EXPECT_LE(std::abs(mr - 0.05), sr);
+  EXPECT_LT(ss, 0.2 * 0.30);
+  EXPECT_LT(sr, 0.2 * 0.05);
+  EXPECT_FALSE(j.contains("restitution"));
+  EXPECT_NE(slurp(dir_ / "fit.svg").find("<svg"), std::string::npos);
+  EXPECT_NE(slurp(dir_ / "frag.toml").find("contact.ball_wall.static_friction = "), std::string::npos);
+}
+
+}  // namespace
