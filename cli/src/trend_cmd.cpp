@@ -21,8 +21,8 @@ struct Indicator {
   bool std_dev;         // the standard deviation instead of the mean
   bool sign_reads_refinement;   // its trend's sign means refinement or not (docs/science.md §6)
 };
-// Power, torque and the variation of speed are the indicators whose trend reads as refinement (docs/science.md §6)
-// (section 6); mean speed is shown but its drift is not read as refinement.
+// Power, torque and the variation of speed are the indicators whose trend reads as
+// refinement (docs/science.md §6); mean speed is shown but its drift is not read as refinement.
 constexpr Indicator kIndicators[] = {
     {"power_W.mean", "power_W", false, true},     {"power_W.std", "power_W", true, true},
     {"torque_Nm.mean", "torque_Nm", false, true}, {"torque_Nm.std", "torque_Nm", true, true},
