@@ -1,6 +1,6 @@
-# Composes replay, signal and store: settings (TOML), one burst's analysis and its record.
-add_library(milltwin_pipeline src/settings.cpp src/analyse.cpp)
+# Composes replay, signal and store: settings (TOML), one burst's analysis, its record and its pictures.
+add_library(milltwin_pipeline src/settings.cpp src/analyse.cpp src/figures.cpp)
 add_library(milltwin::pipeline ALIAS milltwin_pipeline)
 target_include_directories(milltwin_pipeline PUBLIC include)
-target_link_libraries(milltwin_pipeline PUBLIC milltwin::replay milltwin::signal milltwin::store
+target_link_libraries(milltwin_pipeline PUBLIC milltwin::replay milltwin::signal milltwin::store milltwin::plot
                                         PRIVATE tomlplusplus::tomlplusplus)

@@ -3,4 +3,4 @@
 add_library(milltwin_twin src/config.cpp src/twin.cpp src/outputs.cpp)
 add_library(milltwin::twin ALIAS milltwin_twin)
 target_include_directories(milltwin_twin PUBLIC include)
-target_link_libraries(milltwin_twin PUBLIC milltwin::dem PRIVATE milltwin::replay milltwin::signal tomlplusplus::tomlplusplus)
+target_link_libraries(milltwin_twin PUBLIC milltwin::dem PRIVATE milltwin::plot milltwin::replay milltwin::signal tomlplusplus::tomlplusplus)

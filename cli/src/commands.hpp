@@ -22,12 +22,14 @@ struct ReplayArgs {
   std::vector<double> milling_time_h;        // none, one for all, or one per file
   bool json = false;
   bool quiet = false;
+  std::string plot_dir;                      // non-empty: SVG pictures of each burst written here
 };
 int run_replay(const ReplayArgs& args);
 
 struct TrendArgs {
   pipeline::Settings settings;
   bool json = false;
+  std::string plot_file;  // non-empty: the indicators against milling time as SVG
 };
 int run_trend(const TrendArgs& args);
 

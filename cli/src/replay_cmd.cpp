@@ -10,6 +10,7 @@
 
 #include "commands.hpp"
 #include "milltwin/pipeline/analyse.hpp"
+#include "milltwin/pipeline/figures.hpp"
 #include "term.hpp"
 
 namespace milltwin::cli {
@@ -151,6 +152,16 @@ int run_replay(const ReplayArgs& args) {
     return kExitUsage;
   }
 
+  if (!args.plot_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(args.plot_dir, ec);
+    if (ec || !fs::is_directory(args.plot_dir)) {
+      std::fprintf(stderr, "milltwin replay: --plot %s: cannot create the folder%s%s\n", args.plot_dir.c_str(),
+                   ec ? ": " : "", ec ? ec.message().c_str() : "");
+      return kExitUsage;
+    }
+  }
+  std::size_t plot_errors = 0;
   std::map<std::string, std::int64_t> batch_ids;
   signal::PeriodFinder finder;  // plans reused across bursts of the same length
   std::size_t rejected = 0, stored_count = 0, duplicates = 0;
@@ -175,6 +186,15 @@ int run_replay(const ReplayArgs& args) {
       const auto result = db->insert_burst(id->second, record);
       result.already_stored ? ++duplicates : ++stored_count;
       progress.finish();
+      if (!args.plot_dir.empty()) {
+        try {
+          for (const auto& f : pipeline::write_burst_figures(burst, analysed, finder, args.plot_dir))
+            if (!args.quiet) std::fprintf(stderr, "milltwin: wrote %s\n", f.c_str());
+        } catch (const std::exception& e) {
+          std::fprintf(stderr, "milltwin replay: --plot: %s (the burst is stored)\n", e.what());
+          ++plot_errors;
+        }
+      }
       if (args.json) {
         std::cout << burst_json(burst, analysed, in.batch.name, milling_time_h, result).dump() << '\n' << std::flush;
       } else {
@@ -199,6 +219,7 @@ int run_replay(const ReplayArgs& args) {
   if (!args.quiet)
     std::fprintf(stderr, "milltwin replay: %zu stored, %zu already stored, %zu rejected, in %s\n", stored_count,
                  duplicates, rejected, args.settings.store.db.c_str());
+  if (plot_errors) return kExitUsage;
   return rejected ? kExitRejected : kExitOk;
 }
 

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "milltwin/pipeline/figures.hpp"
 #include "milltwin/signal/signal.hpp"
 #include "milltwin/store/store.hpp"
 
@@ -40,6 +41,13 @@ std::string verdict(const signal::Trend& t, const Indicator& ind, const std::opt
   if (!ind.read_by_brief) return t.slope_per_h > 0 ? "rising" : "falling";
   if (!powder_vs_media) return std::string(t.slope_per_h > 0 ? "rising" : "falling") + " (set batch.powder_vs_media to interpret)";
   return signal::interpret_trend(t, *powder_vs_media == "harder" ? signal::PowderVsMedia::harder : signal::PowderVsMedia::softer);
+}
+
+// The axis label of an indicator, with its unit.
+std::string label_of(const Indicator& ind) {
+  const std::string ch = ind.channel;
+  const std::string what = ch == "power_W" ? "power, W" : ch == "torque_Nm" ? "torque, N·m" : "speed, rpm";
+  return (ind.std_dev ? "std of " : "mean ") + what;
 }
 
 }  // namespace
@@ -80,6 +88,7 @@ int run_trend(const TrendArgs& args) {
     }
     out["bursts"] = rows;
     json trends;
+    std::vector<pipeline::TrendSeries> pictured;
     for (const auto& ind : kIndicators) {
       std::vector<double> t, v;
       for (const auto* b : timed)
@@ -94,6 +103,15 @@ int run_trend(const TrendArgs& args) {
                           {"p_value", tr.p_value},
                           {"detectable", tr.detectable},
                           {"verdict", verdict(tr, ind, info->powder_vs_media)}};
+      pictured.push_back({ind.name, label_of(ind), t, v, tr, verdict(tr, ind, info->powder_vs_media)});
+    }
+    if (!args.plot_file.empty()) {
+      const auto fig = pipeline::trend_figure(name, pictured, args.settings.signal.trend_alpha);
+      if (auto e = plot::write_svg(fig, args.plot_file); !e.empty()) {
+        std::fprintf(stderr, "milltwin trend: --plot %s\n", e.c_str());
+        return kExitUsage;
+      }
+      std::fprintf(stderr, "milltwin trend: wrote %s\n", args.plot_file.c_str());
     }
     out["trends"] = trends;
 

@@ -21,45 +21,6 @@ Status finish(File& f, const std::string& path) {
 }
 }  // namespace
 
-Result<std::string> SnapshotWriter::write(const Simulation& sim) {
-  const std::string path = prefix_ + "_" + std::to_string(count_) + ".vtk";
-  auto opened = open_for_writing(path);
-  if (!opened) return Error{opened.error()};
-  File f = std::move(opened).value();
-  const int n = sim.ball_count();
-  const double span = sim.time_s() - last_t_s_;
-  last_dissipated_J_.resize(static_cast<std::size_t>(n), 0.0);
-  std::FILE* o = f.get();
-  std::fprintf(o, "# vtk DataFile Version 3.0\nmilltwin dem t=%.9g s\nASCII\nDATASET POLYDATA\nPOINTS %d double\n",
-               sim.time_s(), n);
-  for (int i = 0; i < n; ++i) {
-    const Vec3 p = sim.position_m(i);
-    std::fprintf(o, "%.9g %.9g %.9g\n", p.x, p.y, p.z);
-  }
-  std::fprintf(o, "VERTICES %d %d\n", n, 2 * n);
-  for (int i = 0; i < n; ++i) std::fprintf(o, "1 %d\n", i);
-  std::fprintf(o, "POINT_DATA %d\nSCALARS radius_m double 1\nLOOKUP_TABLE default\n", n);
-  for (int i = 0; i < n; ++i) std::fprintf(o, "%.9g\n", sim.radius_m(i));
-  std::fprintf(o, "SCALARS speed_m_per_s double 1\nLOOKUP_TABLE default\n");
-  for (int i = 0; i < n; ++i) std::fprintf(o, "%.9g\n", norm(sim.velocity_m_per_s(i)));
-  std::fprintf(o, "SCALARS dissipated_power_W double 1\nLOOKUP_TABLE default\n");
-  for (int i = 0; i < n; ++i) {
-    const double e = sim.dissipated_by_ball_J(i);
-    const double pw = span > 0.0 ? (e - last_dissipated_J_[static_cast<std::size_t>(i)]) / span : 0.0;
-    std::fprintf(o, "%.9g\n", pw);
-    last_dissipated_J_[static_cast<std::size_t>(i)] = e;
-  }
-  std::fprintf(o, "VECTORS velocity_m_per_s double\n");
-  for (int i = 0; i < n; ++i) {
-    const Vec3 v = sim.velocity_m_per_s(i);
-    std::fprintf(o, "%.9g %.9g %.9g\n", v.x, v.y, v.z);
-  }
-  if (auto st = finish(f, path); !st) return Error{st.error()};
-  last_t_s_ = sim.time_s();
-  ++count_;
-  return path;
-}
-
 Status write_series_csv(const Simulation& sim, const std::string& path) {
   auto opened = open_for_writing(path);
   if (!opened) return Error{opened.error()};

@@ -1841,6 +1841,14 @@ Vec3 Simulation::body_velocity_at_m_per_s(int body, const Vec3& p) const {
 double Simulation::body_angle_rad(int b) const { return impl_->bodies[static_cast<std::size_t>(b)].angle_rad; }
 double Simulation::body_speed_rad_s(int b) const { return impl_->bodies[static_cast<std::size_t>(b)].speed_rad_s; }
 const std::string& Simulation::body_name(int b) const { return impl_->bodies[static_cast<std::size_t>(b)].s.name; }
+std::vector<Primitive> Simulation::body_primitives_now(int b) const {
+  // before the first step the walls are where they were given (the world at t = 0)
+  const auto& prims = impl_->prims_world.size() == impl_->prims.size() ? impl_->prims_world : impl_->prims;
+  std::vector<Primitive> out;
+  for (std::size_t p = 0; p < prims.size(); ++p)
+    if (impl_->prim_body[p] == b) out.push_back(prims[p]);
+  return out;
+}
 const Dissipation& Simulation::dissipation() const { return impl_->diss; }
 EnergyState Simulation::energy() const { return impl_->energy(); }
 const BodyAccount& Simulation::body_account(int b) const { return impl_->bodies[static_cast<std::size_t>(b)].account; }

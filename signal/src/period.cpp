@@ -113,6 +113,7 @@ struct PeriodFinder::Impl {
     it->second->last_used = tick;
     return *it->second;
   }
+  Plan* transform(std::span<const double> t_s, std::span<const double> x, double sample_period_s);
 };
 
 PeriodFinder::PeriodFinder() : impl_(std::make_unique<Impl>()) {}
@@ -120,13 +121,13 @@ PeriodFinder::~PeriodFinder() = default;
 
 std::size_t PeriodFinder::plans_made() const { return impl_->made; }
 
-std::optional<double> PeriodFinder::dominant_period_s(std::span<const double> t_s, std::span<const double> x,
-                                                      double sample_period_s, double min_frequency_Hz) {
+// Puts the samples on the grid, removes the mean, applies the window and transforms;
+// nullptr when there are too few grid points.
+Plan* PeriodFinder::Impl::transform(std::span<const double> t_s, std::span<const double> x, double sample_period_s) {
   if (t_s.size() != x.size()) bad("t_s and x differ in length");
   if (!(sample_period_s > 0.0) || !std::isfinite(sample_period_s)) bad("sample_period_s must be positive and finite");
-  if (std::isnan(min_frequency_Hz)) bad("min_frequency_Hz is NaN");
   const std::size_t m = t_s.size();
-  if (m == 0) return std::nullopt;
+  if (m == 0) return nullptr;
 
   for (std::size_t i = 0; i < m; ++i) {
     if (!std::isfinite(t_s[i]) || !std::isfinite(x[i])) bad("non-finite time or value at index " + std::to_string(i));
@@ -144,7 +145,7 @@ std::optional<double> PeriodFinder::dominant_period_s(std::span<const double> t_
     bad(msg.str());
   }
   const std::size_t n = static_cast<std::size_t>(std::llround(span_steps)) + 1;
-  if (n < 4) return std::nullopt;
+  if (n < 4) return nullptr;
 
   // Mean relative to the first sample: exact for a constant signal, so it maps to
   // an all-zero grid and reports no peak instead of a rounding-noise one.
@@ -153,7 +154,7 @@ std::optional<double> PeriodFinder::dominant_period_s(std::span<const double> t_
   for (std::size_t i = 0; i < m; ++i) sum += x[i] - shift;
   const double mean_d = sum / static_cast<double>(m);
 
-  Plan& p = impl_->plan_for(n);
+  Plan& p = plan_for(n);
   std::fill(p.in, p.in + n, 0.0);
   // Samples landing on the same grid point (timestamp jitter) are averaged; k is
   // non-decreasing because t_s is, so such samples are consecutive.
@@ -176,6 +177,16 @@ std::optional<double> PeriodFinder::dominant_period_s(std::span<const double> t_
   for (std::size_t k = 0; k < n; ++k) p.in[k] *= p.window[k];
 
   fftw_execute(p.plan);
+  return &p;
+}
+
+std::optional<double> PeriodFinder::dominant_period_s(std::span<const double> t_s, std::span<const double> x,
+                                                      double sample_period_s, double min_frequency_Hz) {
+  if (std::isnan(min_frequency_Hz)) bad("min_frequency_Hz is NaN");
+  Plan* planned = impl_->transform(t_s, x, sample_period_s);
+  if (planned == nullptr) return std::nullopt;
+  Plan& p = *planned;
+  const std::size_t n = p.n;
 
   const std::size_t last = n / 2;
   const double df = 1.0 / (static_cast<double>(n) * sample_period_s);
@@ -206,6 +217,23 @@ std::optional<double> PeriodFinder::dominant_period_s(std::span<const double> t_
   }
   const double f = (static_cast<double>(best) + delta) * df;
   return 1.0 / f;
+}
+
+Spectrum PeriodFinder::amplitude_spectrum(std::span<const double> t_s, std::span<const double> x,
+                                          double sample_period_s) {
+  Spectrum out;
+  Plan* planned = impl_->transform(t_s, x, sample_period_s);
+  if (planned == nullptr) return out;
+  const Plan& p = *planned;
+  // |X_k| x 2 / sum(w): a sine of amplitude A at a bin's frequency reads A.
+  double wsum = 0.0;
+  for (double w : p.window) wsum += w;
+  const double df = 1.0 / (static_cast<double>(p.n) * sample_period_s);
+  for (std::size_t k = 1; k <= p.n / 2; ++k) {
+    out.frequency_Hz.push_back(static_cast<double>(k) * df);
+    out.amplitude.push_back(2.0 * std::hypot(p.out[k][0], p.out[k][1]) / wsum);
+  }
+  return out;
 }
 
 }  // namespace milltwin::signal

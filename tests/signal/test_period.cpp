@@ -4,6 +4,7 @@
 #include <milltwin/signal/signal.hpp>
 
 #include <cmath>
+#include <algorithm>
 #include <functional>
 #include <limits>
 #include <numbers>
@@ -204,4 +205,24 @@ TEST(MedianTimeStep, MedianOfDifferences) {
   EXPECT_NEAR(median_time_step_s(t), 1e-3, 1e-15);
   EXPECT_TRUE(std::isnan(median_time_step_s(std::vector<double>{1.0})));
   EXPECT_TRUE(std::isnan(median_time_step_s(std::vector<double>{})));
+}
+
+// The spectrum behind the period: a sine of amplitude A on a bin reads A there (the Hann
+// window's amplitude correction), and its peak is the dominant period's frequency.
+TEST(AmplitudeSpectrum, ReadsASineAmplitudeAtItsFrequency) {
+  const double dt = 1e-3, f0 = 25.0, A = 3.0;  // 10 s: bins every 0.1 Hz, 25 Hz on one
+  std::vector<double> t, x;
+  for (int i = 0; i <= 10000; ++i) {
+    t.push_back(i * dt);
+    x.push_back(7.0 + A * std::sin(2 * std::numbers::pi * f0 * i * dt));
+  }
+  milltwin::signal::PeriodFinder finder;
+  const auto s = finder.amplitude_spectrum(t, x, dt);
+  ASSERT_EQ(s.frequency_Hz.size(), s.amplitude.size());
+  ASSERT_EQ(s.frequency_Hz.size(), 10001u / 2);
+  const auto peak = std::max_element(s.amplitude.begin(), s.amplitude.end()) - s.amplitude.begin();
+  EXPECT_NEAR(s.frequency_Hz[static_cast<std::size_t>(peak)], f0, 0.1);
+  EXPECT_NEAR(s.amplitude[static_cast<std::size_t>(peak)], A, 0.01 * A);
+  EXPECT_NEAR(1.0 / *finder.dominant_period_s(t, x, dt), f0, 0.05);
+  EXPECT_TRUE(finder.amplitude_spectrum(std::vector<double>{0, 1e-3}, std::vector<double>{1, 2}, dt).amplitude.empty());
 }

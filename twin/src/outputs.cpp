@@ -1,5 +1,5 @@
-// The run's files for people: CSV tables and hand-written SVG plots (polylines and bars
-// with axes and labels; no plotting library).
+// The run's files for people: CSV tables, the plots (milltwin::plot) and the picture of
+// the mill's geometry.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -7,18 +7,12 @@
 #include <fstream>
 #include <sstream>
 
+#include "milltwin/plot/plot.hpp"
 #include "milltwin/twin/twin.hpp"
 
 namespace milltwin::twin {
 
 namespace {
-
-struct Plot {
-  std::string title, xlabel, ylabel;
-  bool log_x = false;
-  bool bars = false;               // histogram: xs are bin edges (n+1), ys the n heights
-  std::vector<double> xs, ys;
-};
 
 std::string num(double v) {
   char b[32];
@@ -35,68 +29,6 @@ std::string esc(const std::string& s) {
     else o += c;
   }
   return o;
-}
-
-std::string svg(const Plot& p) {
-  const double W = 640, H = 400, L = 88, R = 20, T = 40, B = 55;
-  auto tx = [&](double x) { return p.log_x ? std::log10(std::max(x, 1e-300)) : x; };
-  double x0 = 1e300, x1 = -1e300, y0 = 0, y1 = -1e300;
-  for (double x : p.xs) {
-    x0 = std::min(x0, tx(x));
-    x1 = std::max(x1, tx(x));
-  }
-  for (double y : p.ys) {
-    y0 = std::min(y0, y);
-    y1 = std::max(y1, y);
-  }
-  if (!(x1 > x0)) x1 = x0 + 1;
-  if (!(y1 > y0)) y1 = y0 + 1;
-  y1 += 0.05 * (y1 - y0);
-  auto X = [&](double x) { return L + (tx(x) - x0) / (x1 - x0) * (W - L - R); };
-  auto Y = [&](double y) { return H - B - (y - y0) / (y1 - y0) * (H - T - B); };
-  std::ostringstream o;
-  o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
-  o << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  o << "<text x=\"" << W / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">" << esc(p.title) << "</text>\n";
-  // axes
-  o << "<line x1=\"" << L << "\" y1=\"" << H - B << "\" x2=\"" << W - R << "\" y2=\"" << H - B << "\" stroke=\"black\"/>\n";
-  o << "<line x1=\"" << L << "\" y1=\"" << T << "\" x2=\"" << L << "\" y2=\"" << H - B << "\" stroke=\"black\"/>\n";
-  // ticks: 5 on each axis (log x: at the decades)
-  if (p.log_x) {
-    for (int d = static_cast<int>(std::ceil(x0)); d <= static_cast<int>(std::floor(x1)); ++d) {
-      const double px = L + (d - x0) / (x1 - x0) * (W - L - R);
-      o << "<line x1=\"" << px << "\" y1=\"" << H - B << "\" x2=\"" << px << "\" y2=\"" << H - B + 5 << "\" stroke=\"black\"/>";
-      o << "<text x=\"" << px << "\" y=\"" << H - B + 18 << "\" text-anchor=\"middle\">1e" << d << "</text>\n";
-    }
-  } else {
-    for (int k = 0; k <= 5; ++k) {
-      const double v = x0 + (x1 - x0) * k / 5.0, px = L + (v - x0) / (x1 - x0) * (W - L - R);
-      o << "<line x1=\"" << px << "\" y1=\"" << H - B << "\" x2=\"" << px << "\" y2=\"" << H - B + 5 << "\" stroke=\"black\"/>";
-      o << "<text x=\"" << px << "\" y=\"" << H - B + 18 << "\" text-anchor=\"middle\">" << num(v) << "</text>\n";
-    }
-  }
-  for (int k = 0; k <= 5; ++k) {
-    const double v = y0 + (y1 - y0) * k / 5.0, py = Y(v);
-    o << "<line x1=\"" << L - 5 << "\" y1=\"" << py << "\" x2=\"" << L << "\" y2=\"" << py << "\" stroke=\"black\"/>";
-    o << "<text x=\"" << L - 8 << "\" y=\"" << py + 4 << "\" text-anchor=\"end\">" << num(v) << "</text>\n";
-  }
-  o << "<text x=\"" << (L + W - R) / 2 << "\" y=\"" << H - 12 << "\" text-anchor=\"middle\">" << esc(p.xlabel) << "</text>\n";
-  o << "<text x=\"16\" y=\"" << (T + H - B) / 2 << "\" text-anchor=\"middle\" transform=\"rotate(-90 16 " << (T + H - B) / 2
-    << ")\">" << esc(p.ylabel) << "</text>\n";
-  if (p.bars) {
-    for (std::size_t i = 0; i < p.ys.size() && i + 1 < p.xs.size(); ++i) {
-      if (p.ys[i] == 0) continue;
-      const double a = X(p.xs[i]), b = X(p.xs[i + 1]);
-      o << "<rect x=\"" << a << "\" y=\"" << Y(p.ys[i]) << "\" width=\"" << std::max(0.5, b - a) << "\" height=\""
-        << Y(y0) - Y(p.ys[i]) << "\" fill=\"steelblue\" stroke=\"white\" stroke-width=\"0.5\"/>\n";
-    }
-  } else {
-    o << "<polyline fill=\"none\" stroke=\"steelblue\" stroke-width=\"1.2\" points=\"";
-    for (std::size_t i = 0; i < p.xs.size() && i < p.ys.size(); ++i) o << X(p.xs[i]) << ',' << Y(p.ys[i]) << ' ';
-    o << "\"/>\n";
-  }
-  o << "</svg>\n";
-  return o.str();
 }
 
 Status write_text(const std::string& path, const std::string& text, std::vector<std::string>& files) {
@@ -249,6 +181,152 @@ std::string geometry_svg(const RunResult& r) {
   return o.str();
 }
 
+// The bins that hold events, [a, b).
+std::pair<std::size_t, std::size_t> occupied(const std::vector<std::int64_t>& c) {
+  std::size_t a = 0, b = c.size();
+  while (a < b && c[a] == 0) ++a;
+  while (b > a && c[b - 1] == 0) --b;
+  if (a == b) b = std::min(c.size(), a + 1);
+  return {a, b};
+}
+
+std::string percent(double fraction) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g %%", 100 * fraction);
+  return b;
+}
+
+// The 1 ms dissipated power with the window means (and their screened part) over it.
+plot::Figure power_figure(const RunResult& r) {
+  plot::Panel p;
+  p.x.label = "time since the drive started, s";
+  p.y.label = "dissipated power, W";
+  p.y.include_zero = true;
+  plot::Series ms{"1 ms samples", plot::Style::line, {}, {}, {}, "#56b4e9", 1.0, false, 0.9};
+  for (const auto& s : r.series) {
+    ms.x.push_back(s.t_end_s);
+    ms.y.push_back(s.dissipated_power_W);
+  }
+  plot::Series wm{"window means", plot::Style::line, {}, {}, {}, "#d55e00", 3.0, false, 1.0};
+  plot::Series sm{"window means of the screened power (events up to the threshold)", plot::Style::line, {}, {}, {},
+                  "#000000", 1.8, true, 1.0};
+  for (const Window& w : r.windows) {
+    // one segment per window, broken between windows (NaN)
+    wm.x.insert(wm.x.end(), {w.t0_s, w.t1_s, w.t1_s});
+    wm.y.insert(wm.y.end(), {w.dissipated_W, w.dissipated_W, std::nan("")});
+    sm.x.insert(sm.x.end(), {w.t0_s, w.t1_s, w.t1_s});
+    sm.y.insert(sm.y.end(), {w.screened_W, w.screened_W, std::nan("")});
+  }
+  p.series = {ms, wm, sm};
+  char note[160];
+  std::snprintf(note, sizeof note, "%zu windows: %.4g ± %.2g W (mean ± std of the window means)", r.windows.size(),
+                r.dissipated_W.mean, r.dissipated_W.std);
+  p.notes.push_back(note);
+  plot::Figure f;
+  f.title = r.config + ": dissipated power";
+  f.panels.push_back(std::move(p));
+  return f;
+}
+
+// Two panels over the same log axis: the dissipated energy per bin (where the energy
+// goes, so rare strong events show) and the event count per bin (log, so one event shows).
+plot::Figure histogram_figure(const RunResult& r, const std::string& what, const std::string& xlabel,
+                              const std::vector<double>& edges, const std::vector<std::int64_t>& counts,
+                              const std::vector<double>& energy_J, bool threshold) {
+  const auto [a, b] = occupied(counts);
+  double total_J = 0;
+  for (double e : energy_J) total_J += e;
+  plot::Series es{"share of the dissipated energy", plot::Style::bars, {}, {}, {}, "#d55e00", 1.5, false, 1.0};
+  plot::Series cs{"events", plot::Style::bars, {}, {}, {}, "#0072b2", 1.5, false, 1.0};
+  for (std::size_t i = a; i <= b && i < edges.size(); ++i) {
+    es.x.push_back(edges[i]);
+    cs.x.push_back(edges[i]);
+  }
+  for (std::size_t i = a; i < b; ++i) {
+    es.y.push_back(total_J > 0 ? 100 * energy_J[i] / total_J : 0.0);
+    cs.y.push_back(static_cast<double>(counts[i]));
+  }
+  plot::Panel pe, pc;
+  pe.title = "dissipated energy by " + what + " (energy-weighted)";
+  pe.x = {xlabel, plot::Scale::log, std::nullopt, std::nullopt, false};
+  pe.y = {"share of the dissipated energy per bin, %", plot::Scale::automatic, std::nullopt, std::nullopt, true};
+  pe.series = {es};
+  pc.title = "events by " + what;
+  pc.x = pe.x;
+  pc.y = {"events per bin (count)", plot::Scale::log, std::nullopt, std::nullopt, false};
+  pc.series = {cs};
+  if (threshold) {
+    const std::string label = "screening threshold " + plot::tick_label(r.screening_force_N, r.screening_force_N) + " N";
+    pe.markers.push_back({true, r.screening_force_N, label, "#000000"});
+    pc.markers.push_back({true, r.screening_force_N, label, "#000000"});
+    char note[160];
+    std::snprintf(note, sizeof note, "above the threshold: %lld of %lld events, %s of the dissipated energy",
+                  static_cast<long long>(r.events_above_threshold), static_cast<long long>(r.events),
+                  percent(r.dissipated_above_threshold_fraction).c_str());
+    pe.notes.push_back(note);
+  }
+  plot::Figure f;
+  f.title = r.config + ": contact events by " + what + " (measuring time)";
+  f.panels = {pe, pc};
+  f.panel_height_px = 300;
+  return f;
+}
+
+plot::Figure cumulative_figure(const RunResult& r, const std::string& what, const std::string& xlabel,
+                               const std::vector<double>& edges, const std::vector<std::int64_t>& counts,
+                               const std::vector<double>& frac, bool threshold) {
+  const auto [a, b] = occupied(counts);
+  plot::Series s{"", plot::Style::line, {}, {}, {}, "#0072b2", 2.0, false, 1.0};
+  if (a < b) {
+    s.x.push_back(edges[a]);
+    s.y.push_back(a > 0 ? frac[a - 1] : 0.0);
+  }
+  for (std::size_t i = a; i < b; ++i) {
+    s.x.push_back(edges[i + 1]);
+    s.y.push_back(frac[i]);
+  }
+  plot::Panel p;
+  p.x = {xlabel, plot::Scale::log, std::nullopt, std::nullopt, false};
+  p.y = {"fraction of the dissipated energy in events below (0 to 1)", plot::Scale::linear, 0.0, 1.04, false};
+  p.series = {s};
+  if (threshold) {
+    p.markers.push_back({true, r.screening_force_N,
+                         "screening threshold " + plot::tick_label(r.screening_force_N, r.screening_force_N) + " N",
+                         "#000000"});
+    p.notes.push_back("above the threshold: " + percent(r.dissipated_above_threshold_fraction) +
+                      " of the dissipated energy");
+  }
+  plot::Figure f;
+  f.title = r.config + ": cumulative dissipated energy by " + what;
+  f.panels.push_back(std::move(p));
+  return f;
+}
+
+Status write_plot(const plot::Figure& f, const std::string& path, std::vector<std::string>& files) {
+  if (auto e = plot::write_svg(f, path); !e.empty()) return dem::Error{e};
+  files.push_back(path);
+  return dem::Ok{};
+}
+
+Status write_plots(const RunResult& r, const std::string& dir, std::vector<std::string>& files) {
+  const Histograms& h = r.histograms;
+  const auto cf = h.cumulative_fraction_by_force(), cd = h.cumulative_fraction_by_duration();
+  const std::string force = "average normal force, N", duration = "contact duration, s";
+  for (Status st :
+       {write_plot(power_figure(r), dir + "/dissipated_power.svg", files),
+        write_plot(histogram_figure(r, "force", force, h.force_edges_N, h.force_counts, h.force_energy_J, true),
+                   dir + "/events_by_force.svg", files),
+        write_plot(histogram_figure(r, "duration", duration, h.duration_edges_s, h.duration_counts,
+                                    h.duration_energy_J, false),
+                   dir + "/events_by_duration.svg", files),
+        write_plot(cumulative_figure(r, "force", force, h.force_edges_N, h.force_counts, cf, true),
+                   dir + "/cumulative_energy_by_force.svg", files),
+        write_plot(cumulative_figure(r, "duration", duration, h.duration_edges_s, h.duration_counts, cd, false),
+                   dir + "/cumulative_energy_by_duration.svg", files)})
+    if (!st) return st;
+  return dem::Ok{};
+}
+
 }  // namespace
 
 Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::string& dir) {
@@ -289,54 +367,7 @@ Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::st
         << h.duration_energy_J[b] << ',' << cd[b] << '\n';
     if (auto st = write_text(dir + "/events_by_duration.csv", o.str(), files); !st) return dem::Error{st.error()};
   }
-  // Plots. Histograms and cumulative curves are trimmed to the bins that hold events.
-  auto span = [](const std::vector<std::int64_t>& c) {
-    std::size_t a = 0, b = c.size();
-    while (a < b && c[a] == 0) ++a;
-    while (b > a && c[b - 1] == 0) --b;
-    return std::pair<std::size_t, std::size_t>{a, b};
-  };
-  {
-    Plot p{r.config + ": dissipated power (1 ms)", "time since the drive started, s", "dissipated power, W", false, false, {}, {}};
-    for (const auto& s : r.series) {
-      p.xs.push_back(s.t_end_s);
-      p.ys.push_back(s.dissipated_power_W);
-    }
-    if (auto st = write_text(dir + "/dissipated_power.svg", svg(p), files); !st) return dem::Error{st.error()};
-  }
-  auto hist = [&](const std::string& file, const std::string& title, const std::string& xl,
-                  const std::vector<double>& edges, const std::vector<std::int64_t>& counts) -> Status {
-    auto [a, b] = span(counts);
-    Plot p{r.config + ": " + title, xl, "events", true, true, {}, {}};
-    if (a == b) b = std::min(counts.size(), a + 1);
-    for (std::size_t i = a; i <= b && i < edges.size(); ++i) p.xs.push_back(edges[i]);
-    for (std::size_t i = a; i < b; ++i) p.ys.push_back(static_cast<double>(counts[i]));
-    return write_text(dir + "/" + file, svg(p), files);
-  };
-  auto cumul = [&](const std::string& file, const std::string& title, const std::string& xl,
-                   const std::vector<double>& edges, const std::vector<std::int64_t>& counts,
-                   const std::vector<double>& frac) -> Status {
-    auto [a, b] = span(counts);
-    Plot p{r.config + ": " + title, xl, "fraction of dissipated energy", true, false, {}, {}};
-    if (a < b) {
-      p.xs.push_back(edges[a]);
-      p.ys.push_back(a > 0 ? frac[a - 1] : 0.0);
-    }
-    for (std::size_t i = a; i < b; ++i) {
-      p.xs.push_back(edges[i + 1]);
-      p.ys.push_back(frac[i]);
-    }
-    return write_text(dir + "/" + file, svg(p), files);
-  };
-  for (Status st : {hist("events_by_force.svg", "events by average normal force", "average normal force, N",
-                         h.force_edges_N, h.force_counts),
-                    hist("events_by_duration.svg", "events by duration", "contact duration, s", h.duration_edges_s,
-                         h.duration_counts),
-                    cumul("cumulative_energy_by_force.svg", "cumulative dissipated energy vs force",
-                          "average normal force, N", h.force_edges_N, h.force_counts, cf),
-                    cumul("cumulative_energy_by_duration.svg", "cumulative dissipated energy vs duration",
-                          "contact duration, s", h.duration_edges_s, h.duration_counts, cd)})
-    if (!st) return dem::Error{st.error()};
+  if (auto st = write_plots(r, dir, files); !st) return dem::Error{st.error()};
   return files;
 }
 

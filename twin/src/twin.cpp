@@ -378,6 +378,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   dem::Simulation& sim = built->sim;
   const int imp = built->impeller;  // -1: no impeller (planetary, shaker)
   res.kind = c.kind;
+  res.screening_force_N = c.screening_force_N;
   res.driven_body = built->driven();
   res.driven_name = sim.body_name(res.driven_body);
   res.balls = sim.ball_count();
@@ -396,7 +397,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     if (!snaps) return dem::Ok{};
     auto f = snaps->write(sim);
     if (!f) return dem::Error{f.error()};
-    res.files.push_back(*f);
+    res.files.insert(res.files.end(), snaps->last_written().begin(), snaps->last_written().end());
     return dem::Ok{};
   };
   const auto wall0 = std::chrono::steady_clock::now();

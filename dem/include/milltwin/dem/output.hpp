@@ -1,4 +1,4 @@
-// milltwin::dem — files for people: ParaView snapshots (VTK legacy, ASCII) and CSV
+// milltwin::dem — files for people: ParaView snapshots (VTK XML, binary) and CSV
 // time series / event logs. Errors as values: nothing here throws.
 #pragma once
 
@@ -10,19 +10,37 @@
 
 namespace milltwin::dem {
 
-// Writes numbered snapshots `<prefix>_<n>.vtk`: ball positions as points with radius,
-// velocity, speed and the dissipated power per ball since the previous snapshot.
+enum class SnapshotFormat {
+  vtp,         // VTK XML PolyData, binary (appended raw), balls and walls, with a .pvd time collection
+  legacy_vtk,  // VTK legacy ASCII, the balls only (for tools that read nothing newer)
+};
+
+// Writes numbered ParaView snapshots. As vtp (the default), snapshot n is two files:
+// `<prefix>_<n>.vtp`, the balls as points (ball_id, radius_m, speed_m_per_s,
+// dissipated_power_W since the previous snapshot, velocity_m_per_s), and
+// `<prefix>_walls_<n>.vtp`, every body's walls where they are at that time as polygons
+// (body_id per polygon, the surface's velocity_m_per_s per point; unbounded planes as a
+// square as wide as the scene); `<prefix>.pvd` lists them all by time (open that one).
+// As legacy_vtk: `<prefix>_<n>.vtk`, the balls only.
 class SnapshotWriter {
  public:
-  explicit SnapshotWriter(std::string path_prefix) : prefix_(std::move(path_prefix)) {}
-  // Returns the file written.
+  explicit SnapshotWriter(std::string path_prefix, SnapshotFormat format = SnapshotFormat::vtp);
+  // Returns the balls' file written.
   Result<std::string> write(const Simulation& sim);
+  // Every file the last write() wrote (the .pvd with the first snapshot only).
+  const std::vector<std::string>& last_written() const { return last_written_; }
 
  private:
+  Result<std::string> write_xml(const Simulation& sim);
+  Result<std::string> write_legacy(const Simulation& sim);
+  std::vector<double> ball_power_W(const Simulation& sim);
   std::string prefix_;
+  SnapshotFormat format_;
   int count_ = 0;
   double last_t_s_ = 0;
   std::vector<double> last_dissipated_J_;
+  std::vector<std::string> last_written_;
+  std::string collection_;  // the .pvd's entries so far
 };
 
 // The time series (one row per sample): t_end_s, dissipated_power_W, then for every body

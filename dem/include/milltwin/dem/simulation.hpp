@@ -92,6 +92,8 @@ class Simulation {
   double body_angle_rad(int body) const;
   double body_speed_rad_s(int body) const;
   const std::string& body_name(int body) const;
+  // The body's walls where they are now, in world coordinates (for pictures: ParaView snapshots).
+  std::vector<Primitive> body_primitives_now(int body) const;
 
   const Dissipation& dissipation() const;
   EnergyState energy() const;

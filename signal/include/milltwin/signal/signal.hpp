@@ -60,6 +60,10 @@ class RollingIndicators {
 // Median of successive time differences; the nominal sample period. NaN if < 2 samples.
 double median_time_step_s(std::span<const double> t_s);
 
+struct Spectrum {
+  std::vector<double> frequency_Hz, amplitude;
+};
+
 // Dominant oscillation period by FFTW. Holds the plans (one per length, made
 // once and reused) and their aligned buffers; not thread-safe — one per thread.
 class PeriodFinder {
@@ -79,6 +83,11 @@ class PeriodFinder {
   // than 4 grid points, no bin at or above min_frequency_Hz).
   std::optional<double> dominant_period_s(std::span<const double> t_s, std::span<const double> x,
                                           double sample_period_s, double min_frequency_Hz = 0.5);
+  // The one-sided amplitude spectrum the period is read from (the same grid, mean removal
+  // and Hann window): bins k = 1 .. n/2 at k / (n sample_period_s), amplitude
+  // 2 |X_k| / sum(w), so a sine of amplitude A on a bin reads A (in the signal's unit).
+  // Empty when there are fewer than 4 grid points.
+  Spectrum amplitude_spectrum(std::span<const double> t_s, std::span<const double> x, double sample_period_s);
   std::size_t plans_made() const;  // distinct lengths planned so far (for tests)
 
  private:

@@ -210,6 +210,7 @@ struct RunResult {
   double work_in_J = 0, kinetic_change_J = 0, potential_change_J = 0, elastic_change_J = 0, dissipated_J = 0;
   // events closed during the measuring time
   std::int64_t events = 0, events_above_threshold = 0;
+  double screening_force_N = 1000;  // the threshold of events_above_threshold (run.screening_force_N)
   double dissipated_above_threshold_fraction = 0;
   Histograms histograms;           // events closed during the measuring time
   std::vector<dem::SeriesSample> series;  // measuring time only, 1 ms
