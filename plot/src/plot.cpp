@@ -61,6 +61,12 @@ double text_width(const std::string& s, double size) {
   return 0.58 * size * static_cast<double>(chars);
 }
 
+// The font size (at most `size`) at which s fits in `room` pixels, not below 9.
+double fitting(const std::string& s, double size, double room) {
+  const double w = text_width(s, size);
+  return w <= room ? size : std::max(9.0, size * room / w);
+}
+
 struct Range {
   double lo = 0, hi = 1;
   bool log = false;
@@ -210,7 +216,8 @@ void draw_panel(std::ostringstream& o, const Panel& p, const Frame& f, double y0
                 const std::vector<std::string>& colours) {
   const double cx = (f.left + f.right) / 2;
   if (!p.title.empty())
-    o << "<text x=\"" << px(cx) << "\" y=\"" << px(y0 + 18) << "\" text-anchor=\"middle\" font-size=\"14\" "
+    o << "<text x=\"" << px(cx) << "\" y=\"" << px(y0 + 18) << "\" text-anchor=\"middle\" font-size=\""
+      << px(fitting(p.title, 14, (f.right - f.left) / 1.12)) << "\" "
       << "font-weight=\"bold\">" << esc(p.title) << "</text>\n";
   // grid: minor, then major
   o << "<g stroke=\"#e8e8e8\" stroke-width=\"0.8\">\n";
@@ -364,16 +371,17 @@ void draw_panel(std::ostringstream& o, const Panel& p, const Frame& f, double y0
   }
   o << "</g>\n";
   o << "<text class=\"axis-label x\" x=\"" << px(cx) << "\" y=\"" << px(f.bottom + 38)
-    << "\" text-anchor=\"middle\" font-size=\"13\">" << esc(p.x.label) << "</text>\n";
+    << "\" text-anchor=\"middle\" font-size=\"" << px(fitting(p.x.label, 13, f.right - f.left)) << "\">"
+    << esc(p.x.label) << "</text>\n";
   const double ly = (f.top + f.bottom) / 2;
-  o << "<text class=\"axis-label y\" x=\"16\" y=\"" << px(ly) << "\" text-anchor=\"middle\" font-size=\"13\" "
+  o << "<text class=\"axis-label y\" x=\"16\" y=\"" << px(ly) << "\" text-anchor=\"middle\" font-size=\""
+    << px(fitting(p.y.label, 13, f.bottom - f.top + 30)) << "\" "
     << "transform=\"rotate(-90 16 " << px(ly) << ")\">" << esc(p.y.label) << "</text>\n";
-  // notes, top left inside the frame
+  // notes, in the lines just above the frame (never over the data or a marker's label)
   for (std::size_t i = 0; i < p.notes.size(); ++i) {
-    const double ty = f.top + 6 + 15 * static_cast<double>(i);
-    o << "<rect x=\"" << px(f.left + 4) << "\" y=\"" << px(ty) << "\" width=\"" << px(text_width(p.notes[i], 11) + 6)
-      << "\" height=\"15\" fill=\"white\" fill-opacity=\"0.85\"/><text class=\"note\" x=\"" << px(f.left + 7)
-      << "\" y=\"" << px(ty + 11) << "\" font-size=\"11\" fill=\"#222\">" << esc(p.notes[i]) << "</text>\n";
+    const double ty = f.top - 15 * static_cast<double>(p.notes.size() - i) + 7;
+    o << "<text class=\"note\" x=\"" << px(f.left + 2) << "\" y=\"" << px(ty) << "\" font-size=\""
+      << px(fitting(p.notes[i], 11.5, f.right - f.left)) << "\" fill=\"#333\">" << esc(p.notes[i]) << "</text>\n";
   }
   (void)width;
 }
@@ -541,7 +549,9 @@ std::string to_svg(const Figure& fig) {
     const Panel& p = fig.panels[i];
     const double head = p.title.empty() ? 8 : 28;
     const LegendLayout ll = layout_legend(res[i].legend, left, right);
-    Frame f{left, right, y0 + head + 16.0 * ll.rows + (ll.rows ? 6 : 0), y0 + PH - 48, res[i].x, res[i].y};
+    const double notes = static_cast<double>(p.notes.size());
+    Frame f{left, right, y0 + head + 16.0 * ll.rows + (ll.rows ? 6 : 0) + 15 * notes + (notes > 0 ? 4 : 0), y0 + PH - 48,
+            res[i].x, res[i].y};
     if (f.bottom - f.top < 80) f.bottom = f.top + 80;
     draw_panel(body, p, f, y0, W, static_cast<int>(i), res[i].colours);
     if (ll.rows) draw_legend(body, res[i].legend, ll, y0 + head + 10);
@@ -552,7 +562,8 @@ std::string to_svg(const Figure& fig) {
     << "\" height=\"" << px(H) << "\" viewBox=\"0 0 " << px(W) << ' ' << px(H)
     << "\" font-family=\"DejaVu Sans, Verdana, sans-serif\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   if (!fig.title.empty())
-    o << "<text x=\"" << px(W / 2) << "\" y=\"23\" text-anchor=\"middle\" font-size=\"16\" font-weight=\"bold\">"
+    o << "<text x=\"" << px(W / 2) << "\" y=\"23\" text-anchor=\"middle\" font-size=\""
+      << px(fitting(fig.title, 16, (W - 24) / 1.12)) << "\" font-weight=\"bold\">"
       << esc(fig.title) << "</text>\n";
   o << body.str() << "</svg>\n";
   return o.str();

@@ -208,7 +208,7 @@ plot::Figure power_figure(const RunResult& r) {
     ms.y.push_back(s.dissipated_power_W);
   }
   plot::Series wm{"window means", plot::Style::line, {}, {}, {}, "#d55e00", 3.0, false, 1.0};
-  plot::Series sm{"window means of the screened power (events up to the threshold)", plot::Style::line, {}, {}, {},
+  plot::Series sm{"screened", plot::Style::line, {}, {}, {},
                   "#000000", 1.8, true, 1.0};
   for (const Window& w : r.windows) {
     // one segment per window, broken between windows (NaN)
@@ -217,14 +217,25 @@ plot::Figure power_figure(const RunResult& r) {
     sm.x.insert(sm.x.end(), {w.t0_s, w.t1_s, w.t1_s});
     sm.y.insert(sm.y.end(), {w.screened_W, w.screened_W, std::nan("")});
   }
-  p.series = {ms, wm, sm};
+  p.title = "1 ms samples and the window means";
+  p.series = {ms, wm};
+  // the means alone, on their own scale: the 1 ms peaks would flatten them
+  plot::Panel q;
+  q.title = "window means";
+  q.x = p.x;
+  q.y = p.y;
+  wm.label = "dissipated";
+  sm.label = "screened (events up to the threshold)";
+  q.series = {wm, sm};
+  q.markers.push_back({false, r.dissipated_W.mean, "mean of the windows", "#d55e00"});
   char note[160];
-  std::snprintf(note, sizeof note, "%zu windows: %.4g ± %.2g W (mean ± std of the window means)", r.windows.size(),
-                r.dissipated_W.mean, r.dissipated_W.std);
-  p.notes.push_back(note);
+  std::snprintf(note, sizeof note, "%zu windows: %.4g ± %.2g W (mean ± std of the window means); screened %.4g W",
+                r.windows.size(), r.dissipated_W.mean, r.dissipated_W.std, r.screened_W.mean);
+  q.notes.push_back(note);
   plot::Figure f;
   f.title = r.config + ": dissipated power";
-  f.panels.push_back(std::move(p));
+  f.panels = {p, q};
+  f.panel_height_px = 300;
   return f;
 }
 
@@ -249,7 +260,7 @@ plot::Figure histogram_figure(const RunResult& r, const std::string& what, const
   plot::Panel pe, pc;
   pe.title = "dissipated energy by " + what + " (energy-weighted)";
   pe.x = {xlabel, plot::Scale::log, std::nullopt, std::nullopt, false};
-  pe.y = {"share of the dissipated energy per bin, %", plot::Scale::automatic, std::nullopt, std::nullopt, true};
+  pe.y = {"energy share per bin, %", plot::Scale::automatic, std::nullopt, std::nullopt, true};
   pe.series = {es};
   pc.title = "events by " + what;
   pc.x = pe.x;
