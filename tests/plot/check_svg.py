@@ -168,9 +168,17 @@ def check_file(path, png_dir, contains):
     if r.returncode != 0:
         errs.append(f"{path}: rsvg-convert failed ({r.returncode}): {r.stderr.strip()}")
         return errs
-    pw, ph, ink = png_pixels(out)
+    pw, ph = struct.unpack(">II", open(out, "rb").read()[16:24])
     if (pw, ph) != (round(w), round(h)):
         errs.append(f"{path}: rendered {pw}x{ph}, the SVG says {w:g}x{h:g}")
+    # the ink is counted on a smaller rendering (pure Python decodes slowly)
+    small = out[:-4] + ".small.png"
+    r = subprocess.run(["rsvg-convert", "-z", "0.4", "-f", "png", "-o", small, path], capture_output=True, text=True)
+    if r.returncode != 0:
+        errs.append(f"{path}: rsvg-convert -z 0.4 failed ({r.returncode}): {r.stderr.strip()}")
+        return errs
+    _, _, ink = png_pixels(small)
+    os.remove(small)
     if ink < 0.01:
         errs.append(f"{path}: rendered almost blank ({100 * ink:.2f} % of the pixels not white)")
     return errs

@@ -52,7 +52,11 @@ def read_vtp(path):
         if da.get("format") != "appended":
             continue
         off = int(da.get("offset"))
+        if off + 8 > len(blob):
+            raise VtpError(f"{path}: array {da.get('Name')} at offset {off}, past the appended section")
         (nbytes,) = struct.unpack(endian + "Q", blob[off:off + 8])
+        if off + 8 + nbytes > len(blob):
+            raise VtpError(f"{path}: array {da.get('Name')}: {nbytes} bytes declared, the section ends before")
         code, size = SIZES[da.get("type")]
         if nbytes % size:
             raise VtpError(f"{path}: array {da.get('Name')}: {nbytes} bytes is not a whole number of {da.get('type')}")
