@@ -200,9 +200,10 @@ plot::Figure trend_figure(const std::string& batch, const std::vector<TrendSerie
       if (with_band) p.series.push_back(band);
       p.series.push_back(line);
       char note[240];
-      std::snprintf(note, sizeof note, "slope %+.4g ± %.2g per h (s.e.), p = %.3g: %s", t.slope_per_h, t.slope_stderr,
-                    t.p_value, s.verdict.c_str());
+      std::snprintf(note, sizeof note, "slope %+.4g ± %.2g per h (standard error), p = %.3g", t.slope_per_h,
+                    t.slope_stderr, t.p_value);
       p.notes.push_back(note);
+      p.notes.push_back(s.verdict);
     } else {
       p.notes.push_back("fewer than 3 bursts with a milling time: no trend");
     }

@@ -78,7 +78,7 @@ struct Range {
 
 bool usable(double v, bool log) { return std::isfinite(v) && (!log || v > 0); }
 
-Range resolve(const Axis& a, const std::vector<double>& values) {
+Range resolve(const Axis& a, const std::vector<double>& values, bool pad = false) {
   Range r;
   bool all_positive = true;
   double mn = std::numeric_limits<double>::infinity(), mx = -mn, mn_pos = mn;
@@ -113,6 +113,11 @@ Range resolve(const Axis& a, const std::vector<double>& values) {
   if (a.include_zero && std::isfinite(mn)) {
     mn = std::min(mn, 0.0);
     mx = std::max(mx, 0.0);
+  }
+  if (pad && std::isfinite(mn) && mx > mn) {  // dots stay clear of the frame
+    const double d = 0.03 * (mx - mn);
+    if (!(a.include_zero && mn == 0)) mn -= d;
+    if (!(a.include_zero && mx == 0)) mx += d;
   }
   double lo = a.min.value_or(mn), hi = a.max.value_or(mx);
   if (!std::isfinite(lo) && !std::isfinite(hi)) lo = 0, hi = 1;
@@ -300,13 +305,13 @@ void draw_panel(std::ostringstream& o, const Panel& p, const Frame& f, double y0
           break;
         }
         case Style::points: {
-          // one dot per occupied half pixel: many thousand samples draw as what they cover
+          // one dot per occupied pixel: many thousand samples draw as what they cover
           std::unordered_set<std::int64_t> seen;
           o << "<g fill=\"" << c << "\" fill-opacity=\"" << s.opacity << "\">";
           for (std::size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
             const double X = f.X(s.x[i]), Y = f.Y(s.y[i]);
             if (!std::isfinite(X) || !std::isfinite(Y)) continue;
-            const std::int64_t key = (std::llround(2 * X) << 24) ^ std::llround(2 * Y);
+            const std::int64_t key = (std::llround(X) << 24) ^ std::llround(Y);
             if (!seen.insert(key).second) continue;
             o << "<circle cx=\"" << px(X) << "\" cy=\"" << px(Y) << "\" r=\"" << s.width << "\"/>";
           }
@@ -532,8 +537,10 @@ std::string to_svg(const Figure& fig) {
     for (const Marker& m : p.markers) (m.vertical ? xs : ys).push_back(m.at);
     if (xlog) std::erase_if(xs, [](double v) { return !(v > 0); });
     if (p.y.scale == Scale::log) std::erase_if(ys, [](double v) { return !(v > 0); });
-    r.x = resolve(p.x, xs);
-    r.y = resolve(p.y, ys);
+    bool dots = false;
+    for (const Series& s : p.series) dots = dots || s.style == Style::points;
+    r.x = resolve(p.x, xs, dots);
+    r.y = resolve(p.y, ys, dots);
     for (const auto& l : tick_labels(r.y)) ylabel_w = std::max(ylabel_w, text_width(l, 12));
     std::size_t next = 0;
     for (const Series& s : p.series)
