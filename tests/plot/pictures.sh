@@ -26,8 +26,8 @@ for f in fifths blank; do
 done
 grep -q "tick step" "$work/bad/fifths.log" && grep -q "almost blank" "$work/bad/blank.log"
 
-"$mt" dem run "$src/configs/mills/attritor-400rpm-0.45kg.toml" --no-restart --threads 2 \
-  --set balls.count=30 --set fill.height_mm=100 --set fill.settle_min_s=0.08 \
+"$mt" dem run "$src/configs/mills/attritor-400rpm-0.45kg.toml" --no-restart --threads 1 \
+  --set balls.count=30 --set fill.height_mm=100 --set fill.settle_min_s=0.08 --set fill.settle_max_s=0.12 \
   --set run.spinup_s=0.02 --set run.window_s=0.01 --out "$work/twin" >"$work/twin.log"
 "$py" "$here/check_svg.py" "$work/twin" --min-files 6 --png-dir "$work/png/twin" \
   --contains "events_by_force.svg=screening threshold 1000 N" \
