@@ -1,5 +1,7 @@
 // `milltwin calibrate rolling-ball EXPERIMENT.toml`: the ball–wall friction from a rocking
-// ball's track (milltwin::calibrate; docs/calibration.md). Thin: read, fit, report, write.
+// ball's track; `milltwin calibrate drive BURSTS... --config MILL.toml --fit KEY[=LO:HI]...`:
+// mill keys from the drive's bursts (milltwin::calibrate; docs/calibration.md). Thin: read,
+// fit, report, write.
 #include "calibrate_cmd.hpp"
 
 #include <cmath>
@@ -11,6 +13,7 @@
 
 #include "commands.hpp"
 #include "milltwin/calibrate/calibrate.hpp"
+#include "milltwin/replay/csv_burst.hpp"
 #include "term.hpp"
 
 namespace milltwin::cli {
@@ -22,6 +25,14 @@ using json = nlohmann::ordered_json;
 struct Args {
   CLI::App* calibrate = nullptr;
   CLI::App* rolling = nullptr;
+  CLI::App* drive = nullptr;
+  // drive
+  std::vector<std::string> bursts, fits, sets;
+  std::vector<double> load_kg;
+  std::string config, out, no_load_burst;
+  double no_load_power_W = NAN, max_wall_s = 0, measuring_s = 1.0;
+  int max_evaluations = 30, threads = 0;
+  bool quick = false;
   std::string experiment, svg, toml_out;
   bool json_out = false, quiet = false;
 };
@@ -104,6 +115,128 @@ int run_rolling_ball() {
   return kExitOk;
 }
 
+int run_drive() {
+  Args& a = args();
+  calibrate::DriveOptions o;
+  o.config = a.config;
+  o.sets = a.sets;
+  o.threads = a.threads;
+  o.max_wall_s = a.max_wall_s;
+  o.measuring_s = a.measuring_s;
+  o.max_evaluations = a.max_evaluations;
+  if (a.quick) {
+    // CI: one key, the half-size bed, short runs
+    if (a.fits.size() != 1) {
+      std::fprintf(stderr, "milltwin calibrate drive: --quick fits exactly one --fit KEY\n");
+      return kExitUsage;
+    }
+    o.sets.insert(o.sets.begin(), "reduced.length_scale=0.5");
+    o.spinup_s = 0.1;
+    if (!a.drive->count("--measuring")) o.measuring_s = 0.3;
+    if (!a.drive->count("--max-evaluations")) o.max_evaluations = 8;
+  }
+  for (const auto& f : a.fits) {
+    auto k = calibrate::parse_fit_key(f, a.config);
+    if (!k) {
+      std::fprintf(stderr, "milltwin calibrate drive: %s\n", k.error().c_str());
+      return kExitUsage;
+    }
+    o.keys.push_back(*k);
+  }
+  if (!a.load_kg.empty() && a.load_kg.size() != 1 && a.load_kg.size() != a.bursts.size()) {
+    std::fprintf(stderr, "milltwin calibrate drive: give --load-kg once for all bursts or once per burst\n");
+    return kExitUsage;
+  }
+  for (std::size_t i = 0; i < a.bursts.size(); ++i) {
+    calibrate::DriveBurst b;
+    b.file = a.bursts[i];
+    std::optional<double> powder;
+    if (!a.load_kg.empty()) {
+      b.load_kg = a.load_kg.size() == 1 ? a.load_kg[0] : a.load_kg[i];
+    } else if (auto l = calibrate::batch_load_kg(b.file, &powder)) {
+      b.load_kg = *l;
+      b.powder_mass_g = powder;
+    } else {
+      std::fprintf(stderr,
+                   "milltwin calibrate drive: %s: no ball load: give --load-kg or batch.ball_load_kg in the batch.toml "
+                   "beside it\n",
+                   b.file.c_str());
+      return kExitUsage;
+    }
+    o.bursts.push_back(b);
+  }
+  if (!std::isnan(a.no_load_power_W)) o.no_load_power_W = a.no_load_power_W;
+  if (!a.no_load_burst.empty()) {
+    try {
+      const auto nb = replay::read_csv_burst(a.no_load_burst);
+      double m = 0;
+      for (double p : nb.power_W) m += p;
+      o.no_load_power_W = m / static_cast<double>(nb.power_W.size());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "milltwin calibrate drive: --no-load: %s\n", e.what());
+      return kExitUsage;
+    }
+  }
+  Progress bar("drive fit", static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
+  o.progress = [&](int done, int total, double best, double wall) {
+    (void)total;
+    char d[96];
+    std::snprintf(d, sizeof d, "best chi2 %.3g, %.0f s", best, wall);
+    bar.update(static_cast<std::size_t>(done), d);
+  };
+  auto fit = calibrate::fit_drive(o);
+  bar.finish();
+  if (!fit) {
+    std::fprintf(stderr, "milltwin calibrate drive: %s\n", fit.error().c_str());
+    return kExitUsage;
+  }
+  std::string toml;
+  if (!a.out.empty()) {
+    auto t = calibrate::calibrated_mill_toml(o, *fit);
+    if (!t) {
+      std::fprintf(stderr, "milltwin calibrate drive: %s\n", t.error().c_str());
+      return kExitUsage;
+    }
+    toml = *t;
+  }
+  const std::string svg = a.svg.empty() ? "drive-fit.svg" : a.svg;
+  if (!write_file(svg, calibrate::drive_svg(*fit))) return kExitUsage;
+  if (!a.out.empty() && !write_file(a.out, toml)) return kExitUsage;
+  if (a.json_out) {
+    json f = json::object();
+    for (std::size_t k = 0; k < fit->keys.size(); ++k) f[fit->keys[k].key] = fitted(fit->fitted[k]);
+    json rows = json::array();
+    auto target = [](const calibrate::Target& t) {
+      return json{{"measured", number(t.measured)}, {"measured_se", number(t.measured_se)}, {"twin", number(t.twin)},
+                  {"twin_se", number(t.twin_se)}};
+    };
+    for (const auto& r : fit->bursts)
+      rows.push_back({{"burst", r.file}, {"load_kg", r.load_kg}, {"power_mean_W", target(r.power_mean_W)},
+                      {"power_std_W", target(r.power_std_W)}, {"rpm_mean", target(r.rpm_mean)}});
+    json out{{"fitted", f},           {"chi2", number(fit->chi2)},      {"dof", fit->dof},
+             {"bursts", rows},        {"evaluations", fit->evaluations}, {"wall_s", fit->wall_s},
+             {"stopped_by_max_wall", fit->stopped_by_wall}, {"no_load_subtracted", fit->no_load_subtracted},
+             {"notes", fit->notes}};
+    std::printf("%s\n", out.dump(2).c_str());
+    return kExitOk;
+  }
+  std::printf("drive calibration of %s against %zu burst(s): %d evaluations, %.1f s wall%s\n", a.config.c_str(),
+              o.bursts.size(), fit->evaluations, fit->wall_s, fit->stopped_by_wall ? " (stopped by --max-wall)" : "");
+  for (std::size_t k = 0; k < fit->keys.size(); ++k)
+    std::printf("  %s = %.6g ± %.3g   (range %g:%g)\n", fit->keys[k].key.c_str(), fit->fitted[k].value, fit->fitted[k].sigma,
+                fit->keys[k].lo, fit->keys[k].hi);
+  std::printf("  chi2 %.3g for %d degrees of freedom\n", fit->chi2, fit->dof);
+  std::printf("  %-40s %7s %21s %21s %21s\n", "burst", "load_kg", "power_W meas/twin", "std_1ms_W meas/twin",
+              "rpm meas/twin");
+  for (const auto& r : fit->bursts)
+    std::printf("  %-40s %7.2f %10.3g %10.3g %10.3g %10.3g %10.4g %10.4g\n",
+                std::filesystem::path(r.file).filename().string().c_str(), r.load_kg, r.power_mean_W.measured,
+                r.power_mean_W.twin, r.power_std_W.measured, r.power_std_W.twin, r.rpm_mean.measured, r.rpm_mean.twin);
+  for (const auto& n : fit->notes) std::printf("  note: %s\n", n.c_str());
+  std::printf("  wrote %s%s%s\n", svg.c_str(), a.out.empty() ? "" : ", ", a.out.c_str());
+  return kExitOk;
+}
+
 }  // namespace
 
 void add_calibrate_commands(CLI::App& app) {
@@ -117,12 +250,32 @@ void add_calibrate_commands(CLI::App& app) {
   a.rolling->add_option("--svg", a.svg, "picture of measured vs fitted peaks (default: <EXPERIMENT stem>-fit.svg)");
   a.rolling->add_option("--toml", a.toml_out, "also write the TOML fragment for a mill file here");
   a.rolling->add_flag("--quiet,-q", a.quiet, "no progress bar");
+
+  a.drive = a.calibrate->add_subcommand(
+      "drive", "Fit numeric mill-file keys so that the responsive twin reproduces the bursts' power and speed.");
+  a.drive->add_option("BURSTS", a.bursts, "drive bursts (CSV, docs/csv-format.md)")->required()->check(CLI::ExistingFile);
+  a.drive->add_option("--config", a.config, "the mill file (impeller.drive = \"responsive\")")->required()->check(CLI::ExistingFile);
+  a.drive->add_option("--fit", a.fits, "KEY or KEY=LO:HI: a numeric key of the mill file to fit (repeatable)")->required();
+  a.drive->add_option("--set", a.sets, "KEY=VALUE: a fixed override of the mill file (repeatable)");
+  a.drive->add_option("--load-kg", a.load_kg, "ball load per burst (once for all, or once per burst; default: batch.toml)");
+  a.drive->add_option("--no-load-power-W", a.no_load_power_W, "the empty mill's power, subtracted from the measured");
+  a.drive->add_option("--no-load", a.no_load_burst, "a burst of the empty mill: its mean power is subtracted")->check(CLI::ExistingFile);
+  a.drive->add_option("--measuring", a.measuring_s, "simulated seconds per burst and evaluation (default 1)")->check(CLI::PositiveNumber);
+  a.drive->add_option("--max-evaluations", a.max_evaluations, "optimiser evaluations at most (default 30)")->check(CLI::PositiveNumber);
+  a.drive->add_option("--max-wall", a.max_wall_s, "stop after S seconds of wall time with the best point so far")->check(CLI::PositiveNumber);
+  a.drive->add_option("--out", a.out, "write the calibrated mill TOML here");
+  a.drive->add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
+  a.drive->add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
+  a.drive->add_flag("--quick", a.quick, "CI mode: one key, half-size beds, 0.3 s runs, 8 evaluations");
+  a.drive->add_flag("--json", a.json_out, "the fit as JSON on stdout");
+  a.drive->add_flag("--quiet,-q", a.quiet, "no progress bar");
 }
 
 std::optional<int> run_calibrate_if_parsed() {
   const Args& a = args();
   if (!a.calibrate || !a.calibrate->parsed()) return std::nullopt;
   if (a.rolling->parsed()) return run_rolling_ball();
+  if (a.drive->parsed()) return run_drive();
   return kExitUsage;
 }
 

@@ -118,3 +118,72 @@ std::string rolling_ball_svg(const RollingBallExperiment& e, const RollingBallFi
 std::string rolling_ball_toml_fragment(const RollingBallExperiment& e, const RollingBallFit& f);
 
 }  // namespace milltwin::calibrate
+
+// ---------------------------------------------------------------------------------------
+// Drive calibration: named numeric keys of a mill file fitted so that the responsive twin,
+// driven by each burst's own fitted torque–speed law (as twin::compare does), reproduces
+// the burst's mean motor power (less the no-load power), its 1 ms standard deviation and
+// the mean speed. Objective: chi-square, each target weighed by its standard error (the
+// measurement's and the twin's, from block means). Optimiser: NLopt's Sbplx within bounds.
+// Uncertainties: cov = (J^T J)^-1 of the weighted residuals, scaled by chi2/dof when > 1.
+// The twin's power is its motor power T·w from the 1 ms series (motor torque x speed).
+namespace milltwin::calibrate {
+
+struct DriveBurst {
+  std::string file;
+  double load_kg = 0;                 // balls.load_kg of this burst
+  std::optional<double> powder_mass_g;
+};
+struct FitKey {
+  std::string key;                    // a numeric key of the mill file ("impeller.inertia_kg_m2")
+  double lo = 0, hi = 0;
+};
+// Parses "KEY" or "KEY=LO:HI"; without bounds, [value / 2, value * 2] of the key's value in
+// the mill file (which must then have it).
+Result<FitKey> parse_fit_key(const std::string& spec, const std::string& config_path);
+// A burst's load from the batch.toml beside it (batch.ball_load_kg, batch.powder_mass_g).
+std::optional<double> batch_load_kg(const std::string& burst_path, std::optional<double>* powder_mass_g = nullptr);
+
+struct DriveOptions {
+  std::string config;                 // the mill file (impeller.drive = "responsive")
+  std::vector<std::string> sets;      // fixed overrides, as --set
+  std::vector<FitKey> keys;
+  std::vector<DriveBurst> bursts;
+  std::optional<double> no_load_power_W;  // subtracted from each burst's mean power
+  double measuring_s = 1.0;           // simulated per burst and evaluation (after spin-up)
+  std::optional<double> spinup_s;     // replaces run.spinup_s
+  int max_evaluations = 30;
+  double max_wall_s = 0;              // > 0: stop there, report the best point so far
+  double xtol_rel = 0.01;
+  int threads = 0;
+  bool restart_cache = true;          // settled states cached (~/.cache/milltwin) when the fitted keys leave them unchanged
+  // (evaluations done, at most, best chi2 so far, wall s so far)
+  std::function<void(int, int, double, double)> progress;
+};
+struct Target {
+  double measured = 0, measured_se = 0, twin = 0, twin_se = 0;
+};
+struct DriveBurstResult {
+  std::string file;
+  double load_kg = 0;
+  Target power_mean_W, power_std_W, rpm_mean;
+};
+struct DriveFit {
+  std::vector<FitKey> keys;
+  std::vector<Fitted> fitted;         // per key
+  double chi2 = 0;
+  int dof = 0;
+  int evaluations = 0;
+  double wall_s = 0;
+  bool stopped_by_wall = false;       // --max-wall hit: best point so far, sigmas may be NaN
+  bool no_load_subtracted = false;
+  std::vector<DriveBurstResult> bursts;  // at the fitted point
+  std::vector<std::string> notes;
+};
+Result<DriveFit> fit_drive(const DriveOptions& o);
+// The mill file with the fitted values set (comments are not kept; a header says what was fitted).
+Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& f);
+// Measured vs twin power (mean ± 1 ms std) against the load.
+std::string drive_svg(const DriveFit& f);
+
+}  // namespace milltwin::calibrate

@@ -1,0 +1,452 @@
+// Drive calibration (docs/calibration.md): the responsive twin against the drive's bursts.
+#include <nlopt.h>
+#include <toml++/toml.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <numbers>
+#include <sstream>
+
+#include "milltwin/calibrate/calibrate.hpp"
+#include "milltwin/replay/csv_burst.hpp"
+#include "milltwin/twin/twin.hpp"
+
+namespace milltwin::calibrate {
+
+namespace {
+
+constexpr double kRpmPerRadS = 60.0 / (2.0 * std::numbers::pi);
+
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+// Mean, 1 ms std and their standard errors from the scatter of block means and block stds
+// (blocks of `block` samples: consecutive 1 ms samples are correlated, blocks nearly not).
+struct Stats {
+  double mean = 0, mean_se = 0, std = 0, std_se = 0;
+};
+Stats block_stats(const std::vector<double>& x, std::size_t block) {
+  Stats s;
+  const std::size_t n = x.size();
+  if (n == 0) return s;
+  double m = 0;
+  for (double v : x) m += v;
+  m /= static_cast<double>(n);
+  double q = 0;
+  for (double v : x) q += (v - m) * (v - m);
+  s.mean = m;
+  s.std = n > 1 ? std::sqrt(q / static_cast<double>(n - 1)) : 0;
+  block = std::max<std::size_t>(2, std::min(block, n / 4 > 1 ? n / 4 : 2));
+  std::vector<double> bm, bs;
+  for (std::size_t i = 0; i + block <= n; i += block) {
+    double a = 0, b = 0;
+    for (std::size_t k = i; k < i + block; ++k) a += x[k];
+    a /= static_cast<double>(block);
+    for (std::size_t k = i; k < i + block; ++k) b += (x[k] - a) * (x[k] - a);
+    bm.push_back(a);
+    bs.push_back(std::sqrt(b / static_cast<double>(block - 1)));
+  }
+  auto se = [](const std::vector<double>& v) -> double {
+    if (v.size() < 2) return INFINITY;
+    double a = 0;
+    for (double e : v) a += e;
+    a /= static_cast<double>(v.size());
+    double q2 = 0;
+    for (double e : v) q2 += (e - a) * (e - a);
+    return std::sqrt(q2 / static_cast<double>(v.size() - 1) / static_cast<double>(v.size()));
+  };
+  s.mean_se = se(bm);
+  s.std_se = se(bs);
+  return s;
+}
+
+// The motor's power in a 1 ms sample: the interval's mean motor torque times its mean speed
+// (the engine's series; a twin result's own motor power, once it has one, replaces this).
+double twin_motor_power_W(const dem::SeriesSample& smp, int body) {
+  const auto b = static_cast<std::size_t>(body);
+  return smp.torque_Nm[b] * smp.speed_rad_s[b];
+}
+
+struct Measured {
+  Stats power, rpm;
+};
+
+struct Problem {
+  const DriveOptions& o;
+  std::vector<Measured> measured;
+  std::chrono::steady_clock::time_point t0;
+  int evaluations = 0, budget = 0;
+  double best_chi2 = INFINITY;
+  std::vector<double> best_p;
+  std::vector<DriveBurstResult> best_bursts;
+  bool wall_hit = false;
+  std::string error;
+  nlopt_opt opt = nullptr;
+
+  explicit Problem(const DriveOptions& opts) : o(opts), t0(std::chrono::steady_clock::now()) {}
+  double elapsed() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
+
+  std::vector<std::string> overrides(const std::vector<double>& p, const DriveBurst& b) const {
+    std::vector<std::string> s = o.sets;
+    s.push_back("balls.load_kg=" + fmt(b.load_kg));
+    if (b.powder_mass_g) s.push_back("powder.mass_g=" + fmt(*b.powder_mass_g));
+    if (o.spinup_s) s.push_back("run.spinup_s=" + fmt(*o.spinup_s));
+    for (std::size_t k = 0; k < p.size(); ++k) s.push_back(o.keys[k].key + "=" + fmt(p[k]));
+    return s;
+  }
+
+  // Weighted residuals (twin - measured) / sqrt(se_m^2 + se_t^2), three per burst.
+  std::vector<double> residuals(const std::vector<double>& p, std::vector<DriveBurstResult>* out = nullptr) {
+    std::vector<double> r;
+    std::vector<DriveBurstResult> rows;
+    ++evaluations;
+    for (std::size_t i = 0; i < o.bursts.size(); ++i) {
+      const DriveBurst& b = o.bursts[i];
+      auto c = twin::load_config(o.config, overrides(p, b));
+      if (!c) {
+        error = c.error();
+        return {};
+      }
+      twin::CompareOptions co;
+      co.run.threads = o.threads;
+      co.run.measuring_s = o.measuring_s;
+      if (o.restart_cache) {
+        const char* xdg = std::getenv("XDG_CACHE_HOME");
+        const char* home = std::getenv("HOME");
+        const std::filesystem::path dir =
+            xdg && *xdg ? std::filesystem::path(xdg) / "milltwin" : std::filesystem::path(home ? home : "/tmp") / ".cache/milltwin";
+        std::error_code ec;
+        std::filesystem::create_directories(dir, ec);
+        char name[64];
+        std::snprintf(name, sizeof name, "settled-%016llx.txt", static_cast<unsigned long long>(c->settle_fingerprint()));
+        co.run.restart_path = (dir / name).string();
+      }
+      auto cr = twin::compare(b.file, *c, co);
+      if (!cr) {
+        error = cr.error();
+        return {};
+      }
+      // The twin's motor power T·w per 1 ms (what the drive measures) and its speed; a
+      // reduced twin's figures scaled back (speed x s, power / s^3).
+      const double s = c->length_scale;
+      const int body = cr->twin.driven_body;
+      std::vector<double> pw, rpm;
+      for (const auto& smp : cr->twin.series) {
+        pw.push_back(twin_motor_power_W(smp, body) / (s * s * s));
+        rpm.push_back(smp.speed_rad_s[static_cast<std::size_t>(body)] * kRpmPerRadS * s);
+      }
+      const Stats tp = block_stats(pw, 50), tr = block_stats(rpm, 50);
+      const Measured& m = measured[i];
+      const double no_load = o.no_load_power_W.value_or(0.0);
+      DriveBurstResult row{b.file, b.load_kg, {m.power.mean - no_load, m.power.mean_se, tp.mean, tp.mean_se},
+                           {m.power.std, m.power.std_se, tp.std, tp.std_se},
+                           {m.rpm.mean, m.rpm.mean_se, tr.mean, tr.mean_se}};
+      for (const Target* t : {&row.power_mean_W, &row.power_std_W, &row.rpm_mean}) {
+        const double se = std::sqrt(t->measured_se * t->measured_se + t->twin_se * t->twin_se);
+        r.push_back((t->twin - t->measured) / std::max(se, 1e-9));
+      }
+      rows.push_back(row);
+    }
+    double chi2 = 0;
+    for (double v : r) chi2 += v * v;
+    if (chi2 < best_chi2) {
+      best_chi2 = chi2;
+      best_p = p;
+      best_bursts = rows;
+    }
+    if (out) *out = rows;
+    if (o.progress) o.progress(evaluations, budget, best_chi2, elapsed());
+    return r;
+  }
+};
+
+double objective(unsigned n, const double* x, double* grad, void* data) {
+  (void)grad;
+  auto* pr = static_cast<Problem*>(data);
+  if (pr->o.max_wall_s > 0 && pr->elapsed() > pr->o.max_wall_s) {
+    pr->wall_hit = true;
+    nlopt_force_stop(pr->opt);
+    return pr->best_chi2;
+  }
+  std::vector<double> p(n);
+  for (unsigned k = 0; k < n; ++k) p[k] = pr->o.keys[k].lo + x[k] * (pr->o.keys[k].hi - pr->o.keys[k].lo);
+  const auto r = pr->residuals(p);
+  if (!pr->error.empty()) {
+    nlopt_force_stop(pr->opt);
+    return HUGE_VAL;
+  }
+  double chi2 = 0;
+  for (double v : r) chi2 += v * v;
+  return chi2;
+}
+
+const toml::node* find_key(const toml::table& t, const std::string& key) { return t.at_path(key).node(); }
+
+}  // namespace
+
+Result<FitKey> parse_fit_key(const std::string& spec, const std::string& config_path) {
+  FitKey k;
+  const auto eq = spec.find('=');
+  k.key = spec.substr(0, eq);
+  if (k.key.empty()) return dem::Error{"--fit " + spec + ": expected KEY or KEY=LO:HI"};
+  if (eq != std::string::npos) {
+    const std::string range = spec.substr(eq + 1);
+    const auto colon = range.find(':');
+    char* end = nullptr;
+    if (colon == std::string::npos) return dem::Error{"--fit " + spec + ": expected KEY=LO:HI"};
+    const std::string a = range.substr(0, colon), b = range.substr(colon + 1);
+    k.lo = std::strtod(a.c_str(), &end);
+    const bool ok_a = !a.empty() && end && *end == '\0';
+    k.hi = std::strtod(b.c_str(), &end);
+    const bool ok_b = !b.empty() && end && *end == '\0';
+    if (!ok_a || !ok_b || !std::isfinite(k.lo) || !std::isfinite(k.hi) || !(k.lo < k.hi))
+      return dem::Error{"--fit " + spec + ": LO:HI must be two numbers with LO < HI"};
+  } else {
+    toml::table t;
+    try {
+      t = toml::parse_file(config_path);
+    } catch (const toml::parse_error& e) {
+      return dem::Error{config_path + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
+    }
+    const toml::node* n = find_key(t, k.key);
+    const auto v = n ? n->value<double>() : std::nullopt;
+    if (!v || !(*v > 0))
+      return dem::Error{"--fit " + spec + ": " + config_path + " has no positive numeric " + k.key +
+                        " to take a default range from; give KEY=LO:HI"};
+    k.lo = *v / 2;
+    k.hi = *v * 2;
+  }
+  // the key must be a numeric key the mill file accepts at both bounds
+  for (double v : {k.lo, k.hi}) {
+    auto c = twin::load_config(config_path, {k.key + "=" + fmt(v)});
+    if (!c) return dem::Error{"--fit " + spec + ": " + c.error()};
+  }
+  return k;
+}
+
+std::optional<double> batch_load_kg(const std::string& burst_path, std::optional<double>* powder_mass_g) {
+  const auto p = std::filesystem::path(burst_path).parent_path() / "batch.toml";
+  if (!std::filesystem::exists(p)) return std::nullopt;
+  try {
+    const toml::table t = toml::parse_file(p.string());
+    if (powder_mass_g) *powder_mass_g = t.at_path("batch.powder_mass_g").value<double>();
+    return t.at_path("batch.ball_load_kg").value<double>();
+  } catch (const toml::parse_error&) {
+    return std::nullopt;
+  }
+}
+
+Result<DriveFit> fit_drive(const DriveOptions& o) {
+  if (o.keys.empty()) return dem::Error{"give at least one --fit KEY"};
+  if (o.bursts.empty()) return dem::Error{"give at least one burst"};
+  {
+    auto c = twin::load_config(o.config, o.sets);
+    if (!c) return dem::Error{c.error()};
+    if (c->drive != twin::Drive::responsive)
+      return dem::Error{o.config + ": impeller.drive must be \"responsive\" (the drive's law turns the twin)"};
+  }
+  Problem pr(o);
+  for (const auto& b : o.bursts) {
+    replay::Burst burst;
+    try {
+      burst = replay::read_csv_burst(b.file);
+    } catch (const std::exception& e) {
+      return dem::Error{e.what()};
+    }
+    pr.measured.push_back({block_stats(burst.power_W, 100), block_stats(burst.rpm, 100)});
+  }
+  const std::size_t np = o.keys.size();
+  pr.budget = o.max_evaluations + 2 * static_cast<int>(np) + 1;
+  DriveFit fit;
+  fit.keys = o.keys;
+  fit.no_load_subtracted = o.no_load_power_W.has_value();
+
+  nlopt_opt opt = nlopt_create(NLOPT_LN_SBPLX, static_cast<unsigned>(np));
+  struct Free {
+    nlopt_opt o;
+    ~Free() { nlopt_destroy(o); }
+  } free_opt{opt};
+  pr.opt = opt;
+  const std::vector<double> zero(np, 0.0), one(np, 1.0), step(np, 0.25);
+  nlopt_set_lower_bounds(opt, zero.data());
+  nlopt_set_upper_bounds(opt, one.data());
+  nlopt_set_min_objective(opt, objective, &pr);
+  nlopt_set_xtol_abs1(opt, o.xtol_rel);  // in units of each key's range
+  nlopt_set_maxeval(opt, o.max_evaluations);
+  nlopt_set_initial_step(opt, step.data());
+  std::vector<double> x(np, 0.5);
+  double f = 0;
+  const nlopt_result rc = nlopt_optimize(opt, x.data(), &f);
+  if (!pr.error.empty()) return dem::Error{pr.error};
+  if (rc < 0 && rc != NLOPT_ROUNDOFF_LIMITED && rc != NLOPT_FORCED_STOP)
+    return dem::Error{std::string("optimiser: ") + nlopt_result_to_string(rc)};
+  if (pr.best_p.empty()) return dem::Error{"--max-wall: no evaluation finished in the time given"};
+  const std::vector<double> best = pr.best_p;
+  fit.bursts = pr.best_bursts;
+  fit.chi2 = pr.best_chi2;
+  fit.dof = static_cast<int>(3 * o.bursts.size()) - static_cast<int>(np);
+  fit.stopped_by_wall = pr.wall_hit;
+
+  // Uncertainties: Jacobian of the weighted residuals by central differences, steps of
+  // 10 % of each key's range (the twin's chaotic scatter makes smaller steps noise).
+  std::vector<Fitted> out(np);
+  for (std::size_t k = 0; k < np; ++k) out[k] = {best[k], NAN};
+  const bool time_left = !(o.max_wall_s > 0 && pr.elapsed() > o.max_wall_s);
+  if (time_left) {
+    const std::size_t nr = 3 * o.bursts.size();
+    Eigen::MatrixXd J(static_cast<Eigen::Index>(nr), static_cast<Eigen::Index>(np));
+    bool ok = true;
+    for (std::size_t k = 0; k < np && ok; ++k) {
+      const double h = 0.1 * (o.keys[k].hi - o.keys[k].lo);
+      std::vector<double> a = best, b = best;
+      a[k] = std::min(best[k] + h, o.keys[k].hi);
+      b[k] = std::max(best[k] - h, o.keys[k].lo);
+      const auto ra = pr.residuals(a), rb = pr.residuals(b);
+      if (!pr.error.empty()) return dem::Error{pr.error};
+      ok = ra.size() == nr && rb.size() == nr;
+      for (std::size_t i = 0; ok && i < nr; ++i)
+        J(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = (ra[i] - rb[i]) / (a[k] - b[k]);
+    }
+    Eigen::FullPivLU<Eigen::MatrixXd> lu(J.transpose() * J);
+    if (ok && lu.isInvertible()) {
+      const double scale = fit.dof > 0 ? std::max(1.0, fit.chi2 / fit.dof) : 1.0;
+      const Eigen::MatrixXd cov = scale * lu.inverse();
+      for (std::size_t k = 0; k < np; ++k)
+        out[k].sigma = std::sqrt(std::max(0.0, cov(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k))));
+      if (scale > 1) fit.notes.push_back("sigmas scaled by sqrt(chi2/dof) = " + fmt(std::sqrt(scale)));
+    } else {
+      fit.notes.push_back("the bursts do not determine the keys (singular Jacobian): no sigmas");
+    }
+  } else {
+    fit.notes.push_back("--max-wall reached: the best point so far, no uncertainties");
+  }
+  fit.fitted = out;
+  if (pr.wall_hit) fit.notes.push_back("--max-wall reached before the stop rule: the best point so far");
+  for (std::size_t k = 0; k < np; ++k) {
+    const double tol = 1e-3 * (o.keys[k].hi - o.keys[k].lo);
+    if (best[k] - o.keys[k].lo < tol || o.keys[k].hi - best[k] < tol)
+      fit.notes.push_back(o.keys[k].key + " ended on a bound: widen its range");
+  }
+  if (!fit.no_load_subtracted)
+    fit.notes.push_back("no no-load power given: the measured power includes the drive's own losses");
+  fit.evaluations = pr.evaluations;
+  fit.wall_s = pr.elapsed();
+  return fit;
+}
+
+Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& f) {
+  toml::table t;
+  try {
+    t = toml::parse_file(o.config);
+  } catch (const toml::parse_error& e) {
+    return dem::Error{o.config + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
+  }
+  auto put = [&](const std::string& key, const std::string& value_text) {
+    toml::table* cur = &t;
+    std::size_t start = 0;
+    for (;;) {
+      const auto dot = key.find('.', start);
+      const std::string part = key.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+      if (dot == std::string::npos) {
+        toml::table parsed = toml::parse("v = " + value_text);
+        cur->insert_or_assign(part, std::move(*parsed.get("v")));
+        return;
+      }
+      if (!cur->get(part)) cur->insert(part, toml::table{});
+      cur = cur->get(part)->as_table();
+      if (!cur) return;
+      start = dot + 1;
+    }
+  };
+  try {
+    for (const auto& s : o.sets) {
+      const auto eq = s.find('=');
+      if (eq != std::string::npos && s.rfind("reduced.", 0) != 0 && s.rfind("run.", 0) != 0) put(s.substr(0, eq), s.substr(eq + 1));
+    }
+    for (std::size_t k = 0; k < f.keys.size(); ++k) put(f.keys[k].key, fmt(f.fitted[k].value));
+  } catch (const toml::parse_error& e) {
+    return dem::Error{std::string("--set: ") + std::string(e.description())};
+  }
+  std::ostringstream out;
+  out << "# Calibrated by `milltwin calibrate drive` from " << o.config << " against " << o.bursts.size()
+      << " burst(s):\n";
+  for (std::size_t k = 0; k < f.keys.size(); ++k)
+    out << "#   " << f.keys[k].key << " = " << fmt(f.fitted[k].value) << " +- " << fmt(f.fitted[k].sigma) << "\n";
+  out << "# chi2 " << fmt(f.chi2) << " for " << f.dof << " degrees of freedom. (The original file's comments are not kept.)\n\n";
+  out << t << "\n";
+  // the result must load as a mill file
+  auto check = twin::parse_config("(calibrated)", out.str());
+  if (!check) return dem::Error{"the calibrated file does not load: " + check.error()};
+  return out.str();
+}
+
+std::string drive_svg(const DriveFit& f) {
+  const double W = 640, H = 400, ml = 70, mr = 20, mt = 50, mb = 50;
+  double lmax = 0, pmax = 0;
+  for (const auto& b : f.bursts) {
+    lmax = std::max(lmax, b.load_kg);
+    pmax = std::max({pmax, b.power_mean_W.measured + b.power_std_W.measured, b.power_mean_W.twin + b.power_std_W.twin});
+  }
+  lmax = lmax > 0 ? lmax * 1.15 : 1;
+  pmax = pmax > 0 ? pmax * 1.1 : 1;
+  auto X = [&](double l) { return ml + (W - ml - mr) * l / lmax; };
+  auto Y = [&](double p) { return H - mb - (H - mt - mb) * std::max(0.0, p) / pmax; };
+  char b[512];
+  std::string s = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"400\" font-family=\"sans-serif\" "
+                  "font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  std::string title = "drive calibration:";
+  for (std::size_t k = 0; k < f.keys.size(); ++k)
+    title += " " + f.keys[k].key + " = " + fmt(f.fitted[k].value) + " ± " + fmt(f.fitted[k].sigma);
+  s += "<text x=\"70\" y=\"18\">" + title + "</text>\n<text x=\"70\" y=\"34\">power (mean ± 1 ms std) against the ball load" +
+       std::string(f.no_load_subtracted ? ", no-load power subtracted" : ", including the drive's losses") + "</text>\n";
+  std::snprintf(b, sizeof b, "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"black\"/>\n", ml, H - mb, W - mr, H - mb);
+  s += b;
+  std::snprintf(b, sizeof b, "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"black\"/>\n", ml, mt, ml, H - mb);
+  s += b;
+  const double lstep = lmax > 1.5 ? 0.5 : 0.2;
+  for (double l = 0; l <= lmax; l += lstep) {
+    std::snprintf(b, sizeof b, "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\">%g</text>\n", X(l), H - mb + 16, l);
+    s += b;
+  }
+  const double pstep = std::pow(10.0, std::floor(std::log10(pmax))) * (pmax / std::pow(10.0, std::floor(std::log10(pmax))) > 4 ? 1 : 0.5);
+  for (double p = 0; p <= pmax; p += pstep) {
+    std::snprintf(b, sizeof b,
+                  "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"end\">%g</text><line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" "
+                  "y2=\"%.1f\" stroke=\"#eee\"/>\n",
+                  ml - 6, Y(p) + 4, p, ml, Y(p), W - mr, Y(p));
+    s += b;
+  }
+  std::snprintf(b, sizeof b, "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\">ball load (kg)</text>\n", (W + ml) / 2, H - 12);
+  s += b;
+  std::snprintf(b, sizeof b,
+                "<text transform=\"translate(16,%.1f) rotate(-90)\" text-anchor=\"middle\">motor power (W)</text>\n",
+                (H - mb + mt) / 2);
+  s += b;
+  for (const auto& r : f.bursts) {
+    const double xm = X(r.load_kg) - 5, xt = X(r.load_kg) + 5;
+    std::snprintf(b, sizeof b,
+                  "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#1f77b4\"/><circle cx=\"%.1f\" cy=\"%.1f\" "
+                  "r=\"4\" fill=\"#1f77b4\"/>\n",
+                  xm, Y(r.power_mean_W.measured - r.power_std_W.measured), xm, Y(r.power_mean_W.measured + r.power_std_W.measured),
+                  xm, Y(r.power_mean_W.measured));
+    s += b;
+    std::snprintf(b, sizeof b,
+                  "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#d62728\"/><rect x=\"%.1f\" y=\"%.1f\" "
+                  "width=\"8\" height=\"8\" fill=\"#d62728\"/>\n",
+                  xt, Y(r.power_mean_W.twin - r.power_std_W.twin), xt, Y(r.power_mean_W.twin + r.power_std_W.twin), xt - 4,
+                  Y(r.power_mean_W.twin) - 4);
+    s += b;
+  }
+  s += "<circle cx=\"445\" cy=\"62\" r=\"4\" fill=\"#1f77b4\"/><text x=\"455\" y=\"66\">measured</text>\n"
+       "<rect x=\"441\" y=\"76\" width=\"8\" height=\"8\" fill=\"#d62728\"/><text x=\"455\" y=\"84\">calibrated twin</text>\n</svg>\n";
+  return s;
+}
+
+}  // namespace milltwin::calibrate
