@@ -56,7 +56,8 @@ int main(int argc, char** argv) {
   replay->add_option("--period", r_period, "nominal sample period in seconds (default: the median time step)");
   replay->add_option("--gap-factor", r_gap, "a time step above this many periods is a gap (default 1.5)");
   replay->add_option("--plot", rargs.plot_dir,
-                     "write SVG pictures of each burst into DIR: channels over time, spectra, torque against speed");
+                     "write SVG pictures of each burst into DIR: channels over time, spectra, torque against speed")
+      ->option_text("DIR");
   replay->add_option("FILE", rargs.files, "CSV bursts")->check(CLI::ExistingPath);
 
   // trend
@@ -67,7 +68,8 @@ int main(int argc, char** argv) {
   trend->add_option("--batch", t_batch, "batch name")->required();
   trend->add_option("--config", t_config, "TOML settings file")->check(CLI::ExistingFile);
   trend->add_flag("--json", targs.json, "JSON on stdout");
-  trend->add_option("--plot", targs.plot_file, "write the indicators against milling time, with trends, to FILE.svg");
+  trend->add_option("--plot", targs.plot_file, "write the indicators against milling time, with trends, to FILE.svg")
+      ->option_text("FILE.svg");
 
   cli::add_simulate_command(app);
   cli::add_dem_commands(app);

@@ -144,14 +144,6 @@ int run_replay(const ReplayArgs& args) {
     return kExitUsage;
   }
 
-  std::optional<store::Store> db;
-  try {
-    db.emplace(args.settings.store.db);
-  } catch (const store::StoreError& e) {
-    std::fprintf(stderr, "milltwin replay: %s\n", e.what());
-    return kExitUsage;
-  }
-
   if (!args.plot_dir.empty()) {
     std::error_code ec;
     fs::create_directories(args.plot_dir, ec);
@@ -161,6 +153,14 @@ int run_replay(const ReplayArgs& args) {
       return kExitUsage;
     }
   }
+  std::optional<store::Store> db;
+  try {
+    db.emplace(args.settings.store.db);
+  } catch (const store::StoreError& e) {
+    std::fprintf(stderr, "milltwin replay: %s\n", e.what());
+    return kExitUsage;
+  }
+
   std::size_t plot_errors = 0;
   std::map<std::string, std::int64_t> batch_ids;
   signal::PeriodFinder finder;  // plans reused across bursts of the same length

@@ -217,7 +217,7 @@ void polylines(std::ostringstream& o, const std::vector<std::pair<double, double
   }
 }
 
-void draw_panel(std::ostringstream& o, const Panel& p, const Frame& f, double y0, double width, int index,
+void draw_panel(std::ostringstream& o, const Panel& p, const Frame& f, double y0, int index,
                 const std::vector<std::string>& colours) {
   const double cx = (f.left + f.right) / 2;
   if (!p.title.empty())
@@ -388,7 +388,6 @@ void draw_panel(std::ostringstream& o, const Panel& p, const Frame& f, double y0
     o << "<text class=\"note\" x=\"" << px(f.left + 2) << "\" y=\"" << px(ty) << "\" font-size=\""
       << px(fitting(p.notes[i], 11.5, f.right - f.left)) << "\" fill=\"#333\">" << esc(p.notes[i]) << "</text>\n";
   }
-  (void)width;
 }
 
 // The legend's entries of a panel, in series order, spans once per label.
@@ -560,7 +559,7 @@ std::string to_svg(const Figure& fig) {
     Frame f{left, right, y0 + head + 16.0 * ll.rows + (ll.rows ? 6 : 0) + 15 * notes + (notes > 0 ? 4 : 0), y0 + PH - 48,
             res[i].x, res[i].y};
     if (f.bottom - f.top < 80) f.bottom = f.top + 80;
-    draw_panel(body, p, f, y0, W, static_cast<int>(i), res[i].colours);
+    draw_panel(body, p, f, y0, static_cast<int>(i), res[i].colours);
     if (ll.rows) draw_legend(body, res[i].legend, ll, y0 + head + 10);
     y0 = f.bottom + 48;
   }

@@ -60,4 +60,14 @@ sed '3001,3200d' "$bursts/almgo_400rpm_t1.50h.csv" >"$work/almgo_gappy_t1.75h.cs
 "$mt" trend --db "$work/replay.db" --batch almgo --plot "$work/trend.svg" >"$work/trend.log"
 "$py" "$here/check_svg.py" "$work/trend.svg" --png-dir "$work/png/trend" \
   --contains "trend.svg=confidence band" --contains "trend.svg=least-squares trend"
+# a folder that cannot be made: exit 1 before anything is read or stored
+if "$mt" replay --quiet --db "$work/none.db" --plot /proc/no/such "$bursts/almgo_400rpm_t0.25h.csv" 2>"$work/noplot.log"; then
+  echo "replay --plot into /proc/no/such succeeded"; exit 1
+fi
+grep -q -- "--plot /proc/no/such: cannot create the folder" "$work/noplot.log"
+[ ! -e "$work/none.db" ] || { echo "replay --plot into /proc/no/such created the database"; exit 1; }
+if "$mt" trend --db "$work/replay.db" --batch almgo --plot /proc/no/such.svg 2>"$work/notrend.log" >/dev/null; then
+  echo "trend --plot /proc/no/such.svg succeeded"; exit 1
+fi
+grep -q "cannot write" "$work/notrend.log"
 echo "pictures: all checked; PNGs under $work/png"
