@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
                     torque * rpm * 2 * std::numbers::pi / 60.0);
       out << line;
     }
-    std::fprintf(stderr, "%s: %zu samples, %d balls, twin drive power %.3g W (reduced), %.1f s wall\n", path.c_str(),
+    std::fprintf(stderr, "%s: %zu samples, %d balls, twin drive power %.3g W (twin units), %.1f s wall\n", path.c_str(),
                  r->series.size(), r->balls, r->drive_power_W.mean, r->wall_s);
   }
   return 0;

@@ -86,6 +86,7 @@ struct Problem {
   double best_chi2 = INFINITY;
   std::vector<double> best_p;
   std::vector<DriveBurstResult> best_bursts;
+  std::vector<std::pair<std::vector<double>, std::vector<double>>> history;  // (p, residuals) of every evaluation
   bool wall_hit = false;
   std::string error;
   nlopt_opt opt = nullptr;
@@ -156,6 +157,7 @@ struct Problem {
     }
     double chi2 = 0;
     for (double v : r) chi2 += v * v;
+    history.emplace_back(p, r);
     if (chi2 < best_chi2) {
       best_chi2 = chi2;
       best_p = p;
@@ -294,26 +296,34 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
   fit.dof = static_cast<int>(3 * o.bursts.size()) - static_cast<int>(np);
   fit.stopped_by_wall = pr.wall_hit;
 
-  // Uncertainties: Jacobian of the weighted residuals by central differences, steps of
-  // 10 % of each key's range (the twin's chaotic scatter makes smaller steps noise).
+  // Uncertainties: the Jacobian of the weighted residuals. A chaotic twin's figures scatter
+  // from one parameter value to the next, so a two-point difference would be mostly that
+  // scatter; instead each residual is regressed linearly on the parameters over every
+  // evaluation (the optimiser's and two probes at ±25 % of each range), and J is the slopes.
   std::vector<Fitted> out(np);
   for (std::size_t k = 0; k < np; ++k) out[k] = {best[k], NAN};
   const bool time_left = !(o.max_wall_s > 0 && pr.elapsed() > o.max_wall_s);
   if (time_left) {
     const std::size_t nr = 3 * o.bursts.size();
-    Eigen::MatrixXd J(static_cast<Eigen::Index>(nr), static_cast<Eigen::Index>(np));
-    bool ok = true;
-    for (std::size_t k = 0; k < np && ok; ++k) {
-      const double h = 0.1 * (o.keys[k].hi - o.keys[k].lo);
+    for (std::size_t k = 0; k < np; ++k) {
+      const double h = 0.25 * (o.keys[k].hi - o.keys[k].lo);
       std::vector<double> a = best, b = best;
       a[k] = std::min(best[k] + h, o.keys[k].hi);
       b[k] = std::max(best[k] - h, o.keys[k].lo);
-      const auto ra = pr.residuals(a), rb = pr.residuals(b);
+      pr.residuals(a);
+      pr.residuals(b);
       if (!pr.error.empty()) return dem::Error{pr.error};
-      ok = ra.size() == nr && rb.size() == nr;
-      for (std::size_t i = 0; ok && i < nr; ++i)
-        J(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = (ra[i] - rb[i]) / (a[k] - b[k]);
     }
+    const auto m = static_cast<Eigen::Index>(pr.history.size());
+    Eigen::MatrixXd X(m, static_cast<Eigen::Index>(np + 1)), R(m, static_cast<Eigen::Index>(nr));
+    for (Eigen::Index i = 0; i < m; ++i) {
+      X(i, 0) = 1.0;
+      for (std::size_t k = 0; k < np; ++k) X(i, static_cast<Eigen::Index>(k + 1)) = pr.history[static_cast<std::size_t>(i)].first[k] - best[k];
+      for (std::size_t j = 0; j < nr; ++j) R(i, static_cast<Eigen::Index>(j)) = pr.history[static_cast<std::size_t>(i)].second[j];
+    }
+    const Eigen::MatrixXd coef = X.colPivHouseholderQr().solve(R);  // (np+1) x nr
+    const bool ok = m > static_cast<Eigen::Index>(np + 1);
+    const Eigen::MatrixXd J = coef.bottomRows(static_cast<Eigen::Index>(np)).transpose();  // nr x np
     Eigen::FullPivLU<Eigen::MatrixXd> lu(J.transpose() * J);
     if (ok && lu.isInvertible()) {
       const double scale = fit.dof > 0 ? std::max(1.0, fit.chi2 / fit.dof) : 1.0;

@@ -125,15 +125,14 @@ int run_drive() {
   o.measuring_s = a.measuring_s;
   o.max_evaluations = a.max_evaluations;
   if (a.quick) {
-    // CI: one key, the half-size bed, short runs
+    // CI: one key, short runs, few evaluations (give it bursts of a light load: a small bed)
     if (a.fits.size() != 1) {
       std::fprintf(stderr, "milltwin calibrate drive: --quick fits exactly one --fit KEY\n");
       return kExitUsage;
     }
-    o.sets.insert(o.sets.begin(), "reduced.length_scale=0.5");
     o.spinup_s = 0.1;
     if (!a.drive->count("--measuring")) o.measuring_s = 0.3;
-    if (!a.drive->count("--max-evaluations")) o.max_evaluations = 8;
+    if (!a.drive->count("--max-evaluations")) o.max_evaluations = 6;
   }
   for (const auto& f : a.fits) {
     auto k = calibrate::parse_fit_key(f, a.config);
@@ -266,7 +265,7 @@ void add_calibrate_commands(CLI::App& app) {
   a.drive->add_option("--out", a.out, "write the calibrated mill TOML here");
   a.drive->add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
   a.drive->add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
-  a.drive->add_flag("--quick", a.quick, "CI mode: one key, half-size beds, 0.3 s runs, 8 evaluations");
+  a.drive->add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 6 evaluations");
   a.drive->add_flag("--json", a.json_out, "the fit as JSON on stdout");
   a.drive->add_flag("--quiet,-q", a.quiet, "no progress bar");
 }

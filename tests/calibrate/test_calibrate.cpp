@@ -218,3 +218,51 @@ TEST_F(Calibrate, ShippedAlMgOExampleIsRecovered) {
 }
 
 }  // namespace
+
+namespace {
+
+const std::string kResponsive = (kSource / "configs/mills/attritor-responsive-400rpm.toml").string();
+const std::string kLightBurst = (kSource / "data/bursts/calibration/twin-load-0.45kg/twin_load0.45kg.csv").string();
+
+// The bundled synthetic 0.45 kg burst was made by the twin at impeller.inertia_kg_m2 =
+// 1.2e-4 (another fill seed): the quick fit of that one key recovers it within two sigma.
+TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
+  const auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
+                     " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --json --out cal.toml --svg d.svg --threads 2");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const double v = j["fitted"]["impeller.inertia_kg_m2"]["value"];
+  ASSERT_TRUE(j["fitted"]["impeller.inertia_kg_m2"]["sigma"].is_number()) << r.out;
+  const double s = j["fitted"]["impeller.inertia_kg_m2"]["sigma"];
+  std::printf("quick drive fit: inertia %.4g +- %.3g kg m2 (true 1.2e-4), chi2 %.3g, %d evaluations, %.1f s\n", v, s,
+              j["chi2"].get<double>(), j["evaluations"].get<int>(), j["wall_s"].get<double>());
+  EXPECT_GT(s, 0.0);
+  EXPECT_LE(std::abs(v - 1.2e-4), 2 * s);
+  EXPECT_LT(s, 1.2e-4);  // it says something
+  EXPECT_EQ(j["bursts"].size(), 1u);
+  EXPECT_DOUBLE_EQ(j["bursts"][0]["load_kg"].get<double>(), 0.45);  // from the batch.toml beside the burst
+  EXPECT_FALSE(j["no_load_subtracted"].get<bool>());
+  const std::string cal = slurp(dir_ / "cal.toml");
+  EXPECT_NE(cal.find("inertia_kg_m2 = "), std::string::npos);
+  EXPECT_NE(slurp(dir_ / "d.svg").find("<svg"), std::string::npos);
+}
+
+TEST_F(Calibrate, DriveRefusesBadKeysAndLoadsByName) {
+  auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive + " --fit impeller.no_such_key=1:2 --quick");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("--set impeller.no_such_key"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("unknown key"), std::string::npos) << r.err;
+  r = run("calibrate drive " + kLightBurst + " --config " + kResponsive + " --fit impeller.inertia=1:2 --quick");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("must be a string"), std::string::npos) << r.err;
+  r = run("calibrate drive " + kLightBurst + " --config " + kResponsive + " --fit impeller.inertia_kg_m2=2e-4:1e-4");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("LO < HI"), std::string::npos) << r.err;
+  write("b.csv", slurp(kLightBurst));  // no batch.toml beside it, no --load-kg
+  r = run("calibrate drive b.csv --config " + kResponsive + " --fit impeller.inertia_kg_m2=1e-4:2e-4");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("b.csv: no ball load"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "drive-fit.svg"));
+}
+
+}  // namespace
