@@ -354,3 +354,18 @@ TEST(TwinCompare, FitsTheBurstAndRunsTheResponsiveTwin) {
   EXPECT_LE(r->measured_rpm.min, r->measured_rpm.max);
   EXPECT_FALSE(twin::compare(burst, config("attritor-400rpm.toml", {}), o).ok());  // constant drive: refused
 }
+
+// impeller.bar_heights_offset_mm shifts every bar (a key for calibration) and is checked.
+TEST(TwinConfig, BarHeightsOffsetShiftsEveryBar) {
+  const std::string base = "[mill]\nname = \"o\"\n[contact.ball_ball]\nrestitution = 0.6\n[contact.ball_wall]\nrestitution = 0.6\n";
+  auto plain = milltwin::twin::parse_config("m.toml", base);
+  auto shifted = milltwin::twin::parse_config("m.toml", base, {"impeller.bar_heights_offset_mm=3"});
+  ASSERT_TRUE(plain && shifted);
+  ASSERT_EQ(plain->bar_heights_m.size(), shifted->bar_heights_m.size());
+  for (std::size_t i = 0; i < plain->bar_heights_m.size(); ++i)
+    EXPECT_NEAR(shifted->bar_heights_m[i] - plain->bar_heights_m[i], 3e-3, 1e-12);
+  EXPECT_NE(plain->settle_fingerprint(), shifted->settle_fingerprint());
+  auto off = milltwin::twin::parse_config("m.toml", base, {"impeller.bar_heights_offset_mm=80"});
+  ASSERT_FALSE(off);
+  EXPECT_NE(off.error().find("impeller.bar_heights_mm"), std::string::npos) << off.error();
+}

@@ -203,6 +203,9 @@ Result<MillConfig> read(Reader& r) {
     auto h = r.num_array("impeller.bar_heights_mm", {12, 24, 36, 48}, 0, 1000);
     c.bar_heights_m.clear();
     for (double v : h) c.bar_heights_m.push_back(v * kMm);
+    // one shift of every bar, for calibration (milltwin calibrate drive --fit): the heights are assumptions
+    const double offset_m = r.num("impeller.bar_heights_offset_mm", 0, -1000, 1000, false, false) * kMm;
+    for (double& b : c.bar_heights_m) b += offset_m;
   }
   c.bar_angle_step_deg = r.num("impeller.bar_angle_step_deg", 90, -360, 360, false, false);
   c.impeller_density_kg_per_m3 = r.num("impeller.density_kg_per_m3", 7800, 0, 50000, true, false);
