@@ -413,7 +413,11 @@ std::string drive_svg(const DriveFit& f) {
                   "font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   std::string title = "drive calibration:";
   for (std::size_t k = 0; k < f.keys.size(); ++k)
-    title += " " + f.keys[k].key + " = " + fmt(f.fitted[k].value) + " ± " + fmt(f.fitted[k].sigma);
+  {
+    char v[96];
+    std::snprintf(v, sizeof v, " %s = %.4g ± %.2g", f.keys[k].key.c_str(), f.fitted[k].value, f.fitted[k].sigma);
+    title += v;
+  }
   s += "<text x=\"70\" y=\"18\">" + title + "</text>\n<text x=\"70\" y=\"34\">power (mean ± 1 ms std) against the ball load" +
        std::string(f.no_load_subtracted ? ", no-load power subtracted" : ", including the drive's losses") + "</text>\n";
   std::snprintf(b, sizeof b, "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"black\"/>\n", ml, H - mb, W - mr, H - mb);
