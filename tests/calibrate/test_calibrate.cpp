@@ -266,3 +266,19 @@ TEST_F(Calibrate, DriveRefusesBadKeysAndLoadsByName) {
 }
 
 }  // namespace
+
+namespace {
+
+// --max-wall: the search stops after the first evaluation and reports it, without sigmas.
+TEST_F(Calibrate, DriveMaxWallReportsTheBestPointSoFar) {
+  const auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
+                     " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --max-wall 0.5 --json --threads 2");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["stopped_by_max_wall"].get<bool>());
+  EXPECT_EQ(j["evaluations"].get<int>(), 1);
+  EXPECT_TRUE(j["fitted"]["impeller.inertia_kg_m2"]["sigma"].is_null());
+  EXPECT_DOUBLE_EQ(j["fitted"]["impeller.inertia_kg_m2"]["value"].get<double>(), 1.4e-4);  // the start: mid-range
+}
+
+}  // namespace
