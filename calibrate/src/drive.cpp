@@ -378,7 +378,7 @@ Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& 
   try {
     for (const auto& s : o.sets) {
       const auto eq = s.find('=');
-      if (eq != std::string::npos && s.rfind("reduced.", 0) != 0 && s.rfind("run.", 0) != 0) put(s.substr(0, eq), s.substr(eq + 1));
+      if (eq != std::string::npos) put(s.substr(0, eq), s.substr(eq + 1));
     }
     for (std::size_t k = 0; k < f.keys.size(); ++k) put(f.keys[k].key, fmt(f.fitted[k].value));
   } catch (const toml::parse_error& e) {
