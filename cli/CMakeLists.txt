@@ -9,3 +9,4 @@ target_link_libraries(milltwin PRIVATE milltwin::acquire PkgConfig::MODBUS)
 target_link_libraries(milltwin PRIVATE milltwin::dem)
 target_link_libraries(milltwin PRIVATE milltwin::scaleup tomlplusplus::tomlplusplus)
 target_link_libraries(milltwin PRIVATE milltwin::twin)
+target_sources(milltwin PRIVATE src/dem_stability.cpp)  # the time-step and energy-balance guards of dem run/compare

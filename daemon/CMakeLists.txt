@@ -1,5 +1,5 @@
 # milltwind: the live daemon. A thin executable over milltwin_daemon (docs/daemon.md).
-add_library(milltwin_daemon src/settings.cpp src/daemon.cpp src/http.cpp)
+add_library(milltwin_daemon src/settings.cpp src/daemon.cpp src/http.cpp src/health.cpp src/instance.cpp src/api_extra.cpp)
 add_library(milltwin::daemon ALIAS milltwin_daemon)
 target_include_directories(milltwin_daemon PUBLIC include)
 target_link_libraries(milltwin_daemon PUBLIC milltwin::acquire milltwin::pipeline Boost::headers

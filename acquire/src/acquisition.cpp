@@ -11,6 +11,7 @@
 #include <cmath>
 #include <vector>
 
+#include "milltwin/acquire/modbus_tcp.hpp"
 #include "milltwin/replay/csv_burst.hpp"
 
 namespace milltwin::acquire {
@@ -20,7 +21,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 struct ReadOutcome {
-  enum Kind { ok, exception, fault, end } kind = ok;
+  // fault: the link is broken (reconnect); bad: a bad answer on an intact link
+  enum Kind { ok, exception, fault, bad, end } kind = ok;
   std::string message;
 };
 
@@ -32,6 +34,7 @@ class Transport {
   virtual ReadOutcome read(double out[3]) = 0;
   virtual void close() = 0;
   virtual double period_s(double configured) const { return configured; }
+  virtual std::uint64_t discarded_bytes() const { return 0; }
 };
 
 class ModbusTransport final : public Transport {
@@ -44,10 +47,13 @@ class ModbusTransport final : public Transport {
 
   bool connect(std::string& error) override {
     close();
-    if (const auto* t = std::get_if<TcpSource>(&src_)) {
-      ctx_ = modbus_new_tcp_pi(t->host.c_str(), std::to_string(t->port).c_str());
-      if (ctx_) modbus_set_slave(ctx_, t->unit);
-    } else {
+    if (const auto* t = std::get_if<TcpSource>(&src_)) {  // our own client: every answer field is checked
+      if (!tcp_) tcp_ = std::make_unique<ModbusTcpClient>(t->host, t->port, t->unit, timeout_s_);
+      if (tcp_->connect(error)) return true;
+      error += " (" + to_string(src_) + ")";
+      return false;
+    }
+    {
       const auto& r = std::get<RtuSource>(src_);
       ctx_ = modbus_new_rtu(r.device.c_str(), r.baud, r.parity, r.data_bits, r.stop_bits);
       if (ctx_) modbus_set_slave(ctx_, r.unit);
@@ -71,6 +77,17 @@ class ModbusTransport final : public Transport {
   ReadOutcome read(double out[3]) override {
     for (std::size_t i = 0; i < plan_.requests.size(); ++i) {
       const ReadRequest& r = plan_.requests[i];
+      if (tcp_) {
+        const auto res = tcp_->read(r.function == Function::holding ? 0x03 : 0x04, r.address, r.count, buffers_[i].data());
+        if (res.kind == ModbusTcpClient::Result::ok) continue;
+        ReadOutcome o;
+        o.kind = res.kind == ModbusTcpClient::Result::exception ? ReadOutcome::exception
+                 : res.kind == ModbusTcpClient::Result::bad     ? ReadOutcome::bad
+                                                                : ReadOutcome::fault;
+        o.message = std::string("read ") + to_string(r.function) + " " + std::to_string(r.address) + "+" +
+                    std::to_string(r.count) + ": " + (o.kind == ReadOutcome::bad ? "bad answer: " : "") + res.message;
+        return o;
+      }
       const int rc = r.function == Function::holding
                          ? modbus_read_registers(ctx_, r.address, r.count, buffers_[i].data())
                          : modbus_read_input_registers(ctx_, r.address, r.count, buffers_[i].data());
@@ -91,7 +108,10 @@ class ModbusTransport final : public Transport {
     return {};
   }
 
+  std::uint64_t discarded_bytes() const override { return tcp_ ? tcp_->discarded_bytes() : 0; }
+
   void close() override {
+    if (tcp_) tcp_->close();
     if (ctx_) {
       modbus_close(ctx_);
       modbus_free(ctx_);
@@ -104,7 +124,8 @@ class ModbusTransport final : public Transport {
   RegisterMap map_;
   ReadPlan plan_;
   double timeout_s_;
-  modbus_t* ctx_ = nullptr;
+  modbus_t* ctx_ = nullptr;                // RTU (libmodbus checks the CRC and the unit)
+  std::unique_ptr<ModbusTcpClient> tcp_;   // TCP
   std::vector<std::vector<std::uint16_t>> buffers_;
 };
 
@@ -172,7 +193,13 @@ struct Acquisition::Impl {
   std::int64_t last_good_k = -1;
   double last_good_t = 0;
   bool connected = false, ever_connected = false, in_fault = false, stopping = false;
-  bool fault_since_last_sample = false;  // names the next gap "fault" rather than "missed"
+  // What the slots since the last sample gave instead of a sample (names the next
+  // gap); the most serious one wins: fault > bad_answer > invalid > out_of_range > missed.
+  int gap_rank = 0;
+  Clock::time_point last_fault_log{};
+  std::uint64_t episodes_not_logged = 0;
+  bool episode_logged = false;
+  static constexpr auto kFaultLogEvery = std::chrono::seconds(10);
   double backoff_s = 0;
   Clock::time_point fault_since;
   std::uint64_t faults_in_episode = 0;
@@ -186,26 +213,73 @@ struct Acquisition::Impl {
   double wall_of(std::int64_t slot) const { return wall_at_start_s + static_cast<double>(slot) * period_s; }
   Clock::time_point due(std::int64_t slot) const { return start + slot * period; }
 
-  void fault(const std::string& message, bool exception) {
+  void fault(const std::string& message, bool exception, int rank = 4) {
     std::lock_guard lk(mu);
     ++stats.faults;
     if (exception) ++stats.modbus_exceptions;
     stats.last_fault = message;
     ++faults_in_episode;
-    fault_since_last_sample = true;
+    note_gap(rank);
     if (!in_fault) {
       in_fault = true;
       fault_since = Clock::now();
       ++stats.fault_episodes;
-      log(4, "acquire: fault: " + message + " (further faults of this episode are counted, not logged)");
+      // At most one episode's start per kFaultLogEvery: a peer that fails every few
+      // polls must not write a line pair each time (the counters say how many).
+      episode_logged = last_fault_log == Clock::time_point{} || fault_since - last_fault_log >= kFaultLogEvery;
+      if (episode_logged) {
+        last_fault_log = fault_since;
+        std::string more;
+        if (episodes_not_logged)
+          more = "; " + std::to_string(episodes_not_logged) + " fault episode(s) since the last such line were not logged";
+        log(4, "acquire: fault: " + message + " (further faults of this episode are counted, not logged" + more + ")");
+        episodes_not_logged = 0;
+      } else {
+        ++episodes_not_logged;
+      }
     }
+  }
+
+  void note_gap(int rank) { gap_rank = std::max(gap_rank, rank); }
+  static const char* gap_reason(int rank) {
+    switch (rank) {
+      case 4: return "fault";
+      case 3: return "bad_answer";
+      case 2: return "invalid";
+      case 1: return "out_of_range";
+      default: return "missed";
+    }
+  }
+
+  // A read gave values: is it a sample? Non-finite values and values outside the
+  // channel's valid range are counted and leave a gap, never a sample.
+  bool plausible(const double v[3]) {
+    for (int c = 0; c < 3; ++c)
+      if (!std::isfinite(v[c])) {
+        std::lock_guard lk(mu);
+        ++stats.invalid_polls;
+        note_gap(2);
+        return false;
+      }
+    bool ok = true;
+    for (int c = 0; c < 3; ++c) {
+      const ChannelMap& ch = settings.registers.channel(c);
+      if ((ch.valid_min && v[c] < *ch.valid_min) || (ch.valid_max && v[c] > *ch.valid_max)) {
+        std::lock_guard lk(mu);
+        ++stats.out_of_range_polls[c];
+        ok = false;
+      }
+    }
+    if (!ok) note_gap(1);
+    return ok;
   }
 
   void recovered() {
     if (!in_fault) return;
     const double s = std::chrono::duration<double>(Clock::now() - fault_since).count();
-    log(5, "acquire: recovered after " + std::to_string(s) + " s, " + std::to_string(faults_in_episode) +
-               " failed operation(s)");
+    if (episode_logged)
+      log(5, "acquire: recovered after " + std::to_string(s) + " s, " + std::to_string(faults_in_episode) +
+                 " failed operation(s)");
     in_fault = false;
     faults_in_episode = 0;
   }
@@ -224,8 +298,7 @@ struct Acquisition::Impl {
     if (stopping) return;
     std::string err;
     if (transport->connect(err)) {
-      connected = true;
-      backoff_s = settings.reconnect_min_s;
+      connected = true;  // the backoff is reset by the first good read, not by a connect
       {
         std::lock_guard lk(mu);
         stats.connected = true;
@@ -233,7 +306,6 @@ struct Acquisition::Impl {
       }
       if (!ever_connected) log(6, "acquire: connected to " + settings.source);
       ever_connected = true;
-      recovered();
       if (settings.as_fast_as_possible && is_csv) {
         boost::asio::post(io, [this] { fast_step(); });
         return;
@@ -264,8 +336,8 @@ struct Acquisition::Impl {
   void deliver(std::int64_t slot, const double v[3]) {
     const double t = wall_of(slot);
     if (last_good_k >= 0 && slot - last_good_k > 1)
-      sink.on_gap(last_good_t, t, slot - last_good_k - 1, fault_since_last_sample ? "fault" : "missed");
-    fault_since_last_sample = false;
+      sink.on_gap(last_good_t, t, slot - last_good_k - 1, gap_reason(gap_rank));
+    gap_rank = 0;
     sink.on_sample({t, v[0], v[1], v[2]});
     last_good_k = slot;
     last_good_t = t;
@@ -296,6 +368,8 @@ struct Acquisition::Impl {
     switch (o.kind) {
       case ReadOutcome::ok:
         recovered();
+        backoff_s = settings.reconnect_min_s;
+        if (!plausible(v)) break;
         {
           std::lock_guard lk(mu);
           ++stats.samples;
@@ -304,6 +378,14 @@ struct Acquisition::Impl {
         break;
       case ReadOutcome::end: end(); return;
       case ReadOutcome::exception: fault(o.message, true); break;
+      case ReadOutcome::bad:  // counted as a fault; the link stays up (the client resynchronised)
+        fault(o.message, false, 3);
+        {
+          std::lock_guard lk(mu);
+          ++stats.bad_answers;
+          stats.discarded_bytes = transport->discarded_bytes();
+        }
+        break;
       case ReadOutcome::fault:
         fault(o.message, false);
         transport->close();
@@ -335,6 +417,13 @@ struct Acquisition::Impl {
       {
         std::lock_guard lk(mu);
         ++stats.polls;
+      }
+      if (!plausible(v)) {
+        ++k;
+        continue;
+      }
+      {
+        std::lock_guard lk(mu);
         ++stats.samples;
       }
       deliver(k++, v);

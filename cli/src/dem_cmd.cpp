@@ -2,6 +2,7 @@
 // the same ones the test suite runs, as a self-check after installing.
 // `milltwin dem run` and `milltwin dem compare`: the mill twins (milltwin::twin), thin.
 #include "dem_cmd.hpp"
+#include "dem_stability.hpp"
 
 #include <unistd.h>
 
@@ -189,6 +190,10 @@ int run_twin(const DemArgs& a) {
     std::fprintf(stderr, "%s\n", cfg.error().c_str());
     return 1;
   }
+  if (const auto p = time_step_problem(*cfg)) {
+    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
+    return 1;
+  }
   twin::RunOptions o;
   std::unique_ptr<Progress> bar;
   if (!run_options(a, *cfg, o, bar)) return 1;
@@ -198,6 +203,10 @@ int run_twin(const DemArgs& a) {
   bar->finish();
   if (!r) {
     std::fprintf(stderr, "%s\n", r.error().c_str());
+    return 1;
+  }
+  if (const auto p = result_problem(*r)) {
+    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
     return 1;
   }
   if (!a.out_dir.empty()) {
@@ -240,6 +249,10 @@ int run_compare(const DemArgs& a) {
     std::fprintf(stderr, "%s\n", cfg.error().c_str());
     return 1;
   }
+  if (const auto p = time_step_problem(*cfg)) {
+    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
+    return 1;
+  }
   twin::CompareOptions co;
   std::unique_ptr<Progress> bar;
   if (!run_options(a, *cfg, co.run, bar)) return 1;
@@ -248,6 +261,10 @@ int run_compare(const DemArgs& a) {
   bar->finish();
   if (!r) {
     std::fprintf(stderr, "%s\n", r.error().c_str());
+    return 1;
+  }
+  if (const auto p = result_problem(r->twin)) {
+    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
     return 1;
   }
   if (!a.out_dir.empty()) {

@@ -17,6 +17,7 @@
 #include <mutex>
 #include <thread>
 
+#include "instance.hpp"
 #include "milltwin/pipeline/analyse.hpp"
 #include "milltwin/signal/signal.hpp"
 #include "milltwin/twin/twin.hpp"
@@ -28,6 +29,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 struct BurstJob {
+  std::int64_t batch_id = 0;
   std::vector<acquire::Sample> samples;
   double milling_time_h = 0;
   std::string trigger;  // "schedule" or "request"
@@ -62,19 +64,121 @@ std::string iso_utc(double t_s) {
 
 struct Daemon::Impl final : acquire::SampleSink {
   Impl(DaemonSettings settings, acquire::Logger l) : s(std::move(settings)), log(std::move(l)) {
+    lock = std::make_unique<InstanceLock>(s.pipeline.store.db);  // before the store: one writer per file
     store = std::make_unique<store::Store>(s.pipeline.store.db);
-    batch_id = store->ensure_batch(s.pipeline.batch);
+    db_identity = FileIdentity(s.pipeline.store.db);
     ring.resize(s.stream.queue_samples);
     period_s = s.acquire.period_s;
     bursts = s.bursts;
     dose = s.dose;
     powder_mass_g = s.pipeline.batch.powder_mass_g;
+    open_batch();
     started = Clock::now();
+  }
+
+  // ---- the batch, persisted in batch_state (schema v4) ----
+  // The daemon runs the batch named by batch.name (--batch), or the one started by
+  // POST /api/batch since that name was last given. A batch with a stored state is
+  // resumed: its dose energy, milling time and settings carry on.
+  std::string batch_name;  // under live_mu
+  double milling_s = 0, downtime_s = 0, batch_started_t_s = 0;
+  std::int64_t restarts = 0;
+  std::string started_by = "config";
+  std::optional<std::string> material;
+  std::optional<double> restart_from_t;  // last stored sample before this start: a "restart" gap to the first new one
+  std::optional<double> last_burst_end_t;  // the last cut burst's last sample (bursts never overlap)
+  bool schedule_due = false;             // a scheduled burst waits for its window to clear the last one
+  struct BatchSwitch {
+    std::int64_t id = 0;
+    std::string name;
+    store::BatchState state;
+  };
+  std::optional<BatchSwitch> pending_switch;  // under live_mu; done by the writer
+  std::atomic<bool> switch_requested{false};
+
+  store::BatchState state_now() const {  // live_mu held
+    store::BatchState b;
+    b.batch_id = batch_id;
+    b.started_t_s = batch_started_t_s;
+    b.started_by = started_by;
+    b.material = material;
+    b.powder_mass_g = powder_mass_g;
+    b.reference_Wh_per_g = dose.reference_Wh_per_g;
+    b.energy_J = energy_J;
+    b.milling_s = milling_s;
+    b.uncovered_s = uncovered_s;
+    b.downtime_s = downtime_s;
+    b.restarts = restarts;
+    if (last) b.last_t_s = last->t_s;
+    b.updated_t_s = now_unix_s();
+    return b;
+  }
+  void adopt(const store::BatchState& b) {  // live_mu held (or before start)
+    batch_started_t_s = b.started_t_s;
+    started_by = b.started_by;
+    material = b.material;
+    if (b.powder_mass_g) powder_mass_g = b.powder_mass_g;
+    if (b.reference_Wh_per_g) dose.reference_Wh_per_g = b.reference_Wh_per_g;
+    energy_J = b.energy_J;
+    milling_s = b.milling_s;
+    uncovered_s = b.uncovered_s;
+    downtime_s = b.downtime_s;
+    restarts = b.restarts;
+  }
+
+  void open_batch() {
+    const std::string cfg = s.pipeline.batch.name;
+    std::string name = cfg;
+    if (store->daemon_value("config_batch") == cfg)
+      if (auto a = store->daemon_value("active_batch")) name = *a;
+    store::BatchInfo info = s.pipeline.batch;
+    if (name != cfg) info = store::BatchInfo{name, {}, {}, {}, {}};
+    batch_id = store->ensure_batch(info);
+    batch_name = name;
+    store->set_daemon_value("config_batch", cfg);
+    store->set_daemon_value("active_batch", name);
+    if (auto st = store->batch_state(batch_id)) {
+      adopt(*st);
+      ++restarts;
+      const auto c = store->stream_counts(batch_id);
+      restart_from_t = c.last_t_s ? c.last_t_s : st->last_t_s;
+      char msg[320];
+      std::snprintf(msg, sizeof msg,
+                    "batch '%s' resumed: started %s, %.4g W·h integrated over %.1f s of milling, %.1f s of downtime "
+                    "before this start",
+                    name.c_str(), iso_utc(batch_started_t_s).c_str(), energy_J / 3600, milling_s, downtime_s);
+      log(6, msg);
+    } else {
+      batch_started_t_s = now_unix_s();
+      material = info.material;
+      const auto c = store->stream_counts(batch_id);  // a stream stored before batch states existed
+      restart_from_t = c.last_t_s;
+      store->save_batch_state(state_now());
+      log(6, "batch '" + name + "' started");
+    }
   }
 
   DaemonSettings s;
   acquire::Logger log;
+  std::unique_ptr<InstanceLock> lock;
   std::unique_ptr<store::Store> store;
+  FileIdentity db_identity;
+  Clock::time_point db_checked{};
+  mutable std::mutex problem_mu;
+  std::string db_problem;  // set once the database file is found deleted or replaced
+
+  // The path must still name the file the store writes (checked once a second).
+  void check_db_file() {
+    const auto now = Clock::now();
+    if (now - db_checked < std::chrono::seconds(1)) return;
+    db_checked = now;
+    const std::string what = db_identity.check();
+    std::lock_guard lk(problem_mu);
+    if (what.empty() || !db_problem.empty()) return;
+    db_problem = "the database file " + s.pipeline.store.db + " was " + what + " while running";
+    log(2, "writer: " + db_problem +
+               ": what is committed from now on does not reach that path; unhealthy until milltwind is restarted");
+  }
   std::int64_t batch_id = 0;
   std::unique_ptr<acquire::Acquisition> acq;
   std::thread writer;
@@ -259,7 +363,11 @@ struct Daemon::Impl final : acquire::SampleSink {
     BurstJob job;
     job.samples.assign(window.begin(), window.end());
     job.trigger = trigger;
-    job.milling_time_h = bursts.milling_time_at_start_h + (window.front().t_s - *first_t) / 3600.0;
+    job.batch_id = batch_id;
+    last_burst_end_t = window.back().t_s;
+    // The batch's milling time at the window's start (time with the mill running).
+    const double span_s = window.back().t_s - window.front().t_s;
+    job.milling_time_h = bursts.milling_time_at_start_h + std::max(0.0, milling_s - span_s) / 3600.0;
     std::lock_guard lk(qmu);
     if (jobs.size() >= kMaxPendingBursts) {
       bursts_dropped.fetch_add(1);
@@ -278,20 +386,53 @@ struct Daemon::Impl final : acquire::SampleSink {
       next_burst_end_t = x.t_s + (bursts.at_start ? 0.0 : bursts.every_s) + bursts.duration_s - period_s / 2;
       rolling = std::make_unique<signal::RollingIndicators>(pipeline::samples_in(s.pipeline.signal.rolling_window_s, period_s));
     }
+    if (restart_from_t) {  // the first sample after a restart: the time the daemon was away is a gap
+      const double dt = x.t_s - *restart_from_t;
+      if (dt > 0) {
+        downtime_s += dt;
+        const double missing = std::max(0.0, std::round(dt / period_s) - 1);
+        std::lock_guard q(qmu);
+        if (missing >= 1 && gaps.size() < kMaxPendingGaps)
+          gaps.push_back({*restart_from_t, x.t_s, static_cast<std::int64_t>(std::min(missing, 9e15)), "restart"});
+      }
+      restart_from_t.reset();
+    }
     if (last) {
       const double dt = x.t_s - last->t_s;
-      if (dt <= s.pipeline.csv.gap_factor * period_s) energy_J += 0.5 * (x.power_W + last->power_W) * dt;
-      else uncovered_s += dt;
+      // A stopped mill does not mill: dose and milling time only while the speed is up.
+      const bool running = std::fabs(0.5 * (x.rpm + last->rpm)) >= dose.milling_rpm_min;
+      if (running) {
+        if (dt <= s.pipeline.csv.gap_factor * period_s) {
+          energy_J += 0.5 * (x.power_W + last->power_W) * dt;
+          milling_s += dt;
+        } else {
+          uncovered_s += dt;
+        }
+      }
     }
     last = x;
     rolling->push(x.rpm, x.torque_Nm, x.power_W);
     window.push_back(x);
     while (!window.empty() && window.front().t_s <= x.t_s - bursts.duration_s + period_s / 2) window.pop_front();
     if (x.t_s >= *next_burst_end_t) {
-      cut_burst("schedule");
+      schedule_due = true;
       while (*next_burst_end_t <= x.t_s) *next_burst_end_t += bursts.every_s;
     }
-    if (burst_requested.exchange(false)) cut_burst("request");
+    // A burst (scheduled or requested) waits until its window no longer overlaps the last one.
+    if ((schedule_due || burst_requested.load()) && window_clear()) {
+      const bool requested = burst_requested.exchange(false);
+      cut_burst(schedule_due ? "schedule" : requested ? "request" : "schedule");
+      schedule_due = false;
+    }
+  }
+
+  bool window_clear() const {  // live_mu held
+    return !last_burst_end_t || window.empty() || window.front().t_s > *last_burst_end_t + period_s / 2;
+  }
+  // Seconds until a burst cut now would clear the last one (0: now).
+  double wait_for_clear_s() const {  // live_mu held
+    if (!last_burst_end_t || !last) return 0;
+    return std::max(0.0, *last_burst_end_t + bursts.duration_s - last->t_s);
   }
 
   void on_gap(double t_last, double t_next, std::int64_t missing, std::string_view reason) override {
@@ -341,7 +482,7 @@ struct Daemon::Impl final : acquire::SampleSink {
       const auto analysed = pipeline::analyse_burst(b, s.pipeline.signal, finder);
       const bool raw = !s.stream.raw && s.pipeline.store.raw_samples;  // the stream already holds them
       store::BurstRecord rec = pipeline::to_record(b, analysed, job.milling_time_h, raw);
-      const auto res = store->insert_burst(batch_id, rec);
+      const auto res = store->insert_burst(job.batch_id, rec);
       bursts_stored.fetch_add(1);
       if (twin_cfg && !res.already_stored) submit_twin(res.burst_id, b);
       rec.rolling.clear();
@@ -374,6 +515,25 @@ struct Daemon::Impl final : acquire::SampleSink {
     retry_gaps.swap(g);
   }
 
+  // The batch's state after each flush (and the old batch's at a switch). Its failure
+  // is logged once; the next flush tries again.
+  bool state_error_logged = false;
+  void save_batch_states(const std::optional<store::BatchState>& old_state) {
+    store::BatchState now;
+    {
+      std::lock_guard lk(live_mu);
+      now = state_now();
+    }
+    try {
+      if (old_state) store->save_batch_state(*old_state);
+      store->save_batch_state(now);
+      state_error_logged = false;
+    } catch (const store::StoreError& e) {
+      if (!state_error_logged) log(3, std::string("writer: batch state: ") + e.what());
+      state_error_logged = true;
+    }
+  }
+
   void writer_loop() {
     signal::PeriodFinder finder;
     std::vector<store::StreamSample> batch;
@@ -396,6 +556,33 @@ struct Daemon::Impl final : acquire::SampleSink {
         stop = stopping;
       }
       space_cv.notify_all();
+      // A new batch (POST /api/batch): what is queued until now belongs to the old one.
+      std::int64_t commit_id;
+      std::optional<store::BatchState> old_state;
+      {
+        std::lock_guard l1(live_mu);
+        commit_id = batch_id;
+        if (switch_requested.exchange(false) && pending_switch) {
+          std::lock_guard l2(qmu);
+          for (std::size_t i = 0; i < count; ++i) batch.push_back(ring[(head + i) % ring.size()]);
+          head = (head + count) % ring.size();
+          count = 0;
+          g.insert(g.end(), gaps.begin(), gaps.end());
+          gaps.clear();
+          old_state = state_now();
+          const std::string old_name = batch_name;
+          batch_id = pending_switch->id;
+          batch_name = pending_switch->name;
+          energy_J = milling_s = uncovered_s = downtime_s = 0;
+          restarts = 0;
+          adopt(pending_switch->state);
+          window.clear();
+          last_burst_end_t.reset();
+          restart_from_t.reset();
+          pending_switch.reset();
+          log(6, "batch '" + batch_name + "' started (POST /api/batch); batch '" + old_name + "' ends here");
+        }
+      }
       // Samples of a failed commit (disk full, I/O error) are retried first.
       if (!retry.empty() || !retry_gaps.empty()) {
         batch.insert(batch.begin(), retry.begin(), retry.end());
@@ -405,7 +592,7 @@ struct Daemon::Impl final : acquire::SampleSink {
       }
       if (!batch.empty() || !g.empty()) {
         try {
-          store->append_stream(batch_id, s.stream.raw ? std::span<const store::StreamSample>(batch)
+          store->append_stream(commit_id, s.stream.raw ? std::span<const store::StreamSample>(batch)
                                                       : std::span<const store::StreamSample>(),
                                g);
           if (s.stream.raw) committed.fetch_add(batch.size());
@@ -427,6 +614,8 @@ struct Daemon::Impl final : acquire::SampleSink {
       }
       batch.clear();
       g.clear();
+      save_batch_states(old_state);
+      check_db_file();
       for (const auto& job : j) process_burst(job, finder);
       j.clear();
       if (s.stream.retention_h > 0 && Clock::now() - last_retention > std::chrono::seconds(60)) {
@@ -487,7 +676,15 @@ void Daemon::stop() {
   Impl& m = *impl_;
   if (!m.running) return;
   m.running = false;
-  if (m.acq) m.acq->stop();  // no more samples after this
+  if (m.acq) {
+    m.acq->stop();  // no more samples after this
+    const auto a = m.acq->stats();
+    m.log(6, "acquire: stopped: " + std::to_string(a.polls) + " polls, " + std::to_string(a.samples) + " samples, " +
+                 std::to_string(a.faults) + " faults, " + std::to_string(a.bad_answers) + " bad answers, " +
+                 std::to_string(a.invalid_polls) + " invalid, " +
+                 std::to_string(a.out_of_range_polls[0] + a.out_of_range_polls[1] + a.out_of_range_polls[2]) +
+                 " out of range, " + std::to_string(a.reconnects) + " reconnects");
+  }
   {
     std::lock_guard lk(m.qmu);
     m.stopping = true;
@@ -540,6 +737,43 @@ void Daemon::set_dose(std::optional<double> reference_Wh_per_g, std::optional<do
 }
 
 bool Daemon::request_burst() { return !impl_->burst_requested.exchange(true); }
+
+void Daemon::start_batch(const NewBatch& b) {
+  if (b.name.empty() || b.name.size() > 200) throw std::invalid_argument("name must be 1 to 200 characters");
+  for (unsigned char c : b.name)
+    if (c < 0x20 || c == 0x7f) throw std::invalid_argument("name must not hold control characters");
+  auto positive = [](const std::optional<double>& v, const char* name, double max) {
+    if (v && !(*v >= 1e-9 && *v <= max))
+      throw std::invalid_argument(std::string(name) + " must be a number in [1e-9, " + std::to_string(max) + "]");
+  };
+  positive(b.powder_mass_g, "powder_mass_g", 1e7);
+  positive(b.reference_Wh_per_g, "reference_Wh_per_g", 1e6);
+  Impl& m = *impl_;
+  {
+    std::lock_guard lk(m.live_mu);
+    if (m.pending_switch) throw std::invalid_argument("batch '" + m.pending_switch->name + "' is still being started");
+  }
+  std::lock_guard rl(m.read_mu);  // the HTTP thread's own connection
+  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
+  if (m.reader->batch(b.name)) throw std::invalid_argument("batch '" + b.name + "' already exists");
+  Impl::BatchSwitch sw;
+  sw.name = b.name;
+  sw.id = m.reader->ensure_batch({b.name, {}, b.material, b.powder_mass_g, {}});
+  sw.state.batch_id = sw.id;
+  sw.state.started_t_s = now_unix_s();
+  sw.state.started_by = "api";
+  sw.state.material = b.material;
+  sw.state.powder_mass_g = b.powder_mass_g;
+  sw.state.reference_Wh_per_g = b.reference_Wh_per_g;
+  sw.state.updated_t_s = sw.state.started_t_s;
+  m.reader->save_batch_state(sw.state);
+  m.reader->set_daemon_value("active_batch", b.name);
+  std::lock_guard lk(m.live_mu);
+  if (!b.powder_mass_g) sw.state.powder_mass_g = m.powder_mass_g;  // carried over unless given
+  if (!b.reference_Wh_per_g) sw.state.reference_Wh_per_g = m.dose.reference_Wh_per_g;
+  m.pending_switch = std::move(sw);
+  m.switch_requested = true;
+}
 bool Daemon::source_ended() const { return impl_->ended.load(); }
 const DaemonSettings& Daemon::settings() const { return impl_->s; }
 
@@ -571,11 +805,22 @@ Snapshot Daemon::snapshot() const {
   out.twin_runs = m.twin_runs;
   out.twin_skipped = m.twin_skipped;
   out.twin_failed = m.twin_failed;
-  out.batch = m.s.pipeline.batch.name;
   out.source = m.s.acquire.source;
   out.db = m.s.pipeline.store.db;
   out.uptime_s = std::chrono::duration<double>(Clock::now() - m.started).count();
+  {
+    std::lock_guard lk(m.problem_mu);
+    out.db_problem = m.db_problem;
+  }
   std::lock_guard lk(m.live_mu);
+  out.batch = m.batch_name;
+  out.batch_since_t_s = m.batch_started_t_s;
+  out.batch_started_by = m.started_by;
+  out.material = m.material;
+  out.milling_s = m.milling_s;
+  out.downtime_s = m.downtime_s;
+  out.restarts = m.restarts;
+  out.burst_wait_s = m.wait_for_clear_s();
   out.last_sample = m.last;
   if (m.rolling && m.rolling->count() > 0 && m.last) {
     const auto v = m.rolling->value();
@@ -606,7 +851,12 @@ std::vector<store::StoredBurst> Daemon::bursts() const {
   const Impl& m = *impl_;
   std::lock_guard lk(m.read_mu);
   if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
-  return m.reader->batch_bursts(m.s.pipeline.batch.name);
+  std::string name;
+  {
+    std::lock_guard lk(m.live_mu);
+    name = m.batch_name;
+  }
+  return m.reader->batch_bursts(name);
 }
 
 }  // namespace milltwin::daemon

@@ -1,4 +1,6 @@
 #include "milltwin/daemon/http.hpp"
+#include "milltwin/daemon/health.hpp"
+#include "api_extra.hpp"
 
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
@@ -63,6 +65,7 @@ std::string latest_json(const Snapshot& s) {
                                           {"power_W", s.last_sample->power_W}}
                                    : json(nullptr);
   j["rolling"] = s.rolling ? rolling_json(*s.rolling) : json(nullptr);
+  j["batch_state"] = batch_state_json(s);
   if (s.last_burst) {
     const auto& b = *s.last_burst;
     j["last_burst"] = {{"burst_id", *s.last_burst_id},
@@ -181,16 +184,17 @@ std::string metrics_text(const Snapshot& s) {
     metric("milltwin_rolling_power_mean_watts", "gauge", "trailing-window mean power", s.rolling->power_mean_W);
     metric("milltwin_rolling_rpm_std", "gauge", "trailing-window speed standard deviation", s.rolling->rpm_std);
   }
+  o << robustness_metrics_text(s);
   return o.str();
 }
 
 HttpResponse handle_request(Daemon& d, const std::string& method, const std::string& target) {
   const std::string path = target.substr(0, target.find('?'));
   try {
+    if (auto r = handle_extra(d, method, target)) return *r;  // api_extra.cpp
     if (path == "/healthz" && method == "GET") {
-      const auto s = d.snapshot();
-      const bool ok = s.acquire.connected || s.acquire.ended;
-      return {ok ? 200 : 503, "text/plain", ok ? "ok\n" : "source not connected\n"};
+      const Health h = health_of(d.snapshot());
+      return {h.status, "text/plain", h.body()};
     }
     if (path == "/metrics" && method == "GET") return {200, "text/plain; version=0.0.4", metrics_text(d.snapshot())};
     if (path == "/api/latest" && method == "GET") return {200, "application/json", latest_json(d.snapshot())};

@@ -5,6 +5,7 @@
 #include "milltwin/twin/twin.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -73,6 +74,16 @@ void add_channel(std::map<std::string, Setter>& t, int c) {
     s.acquire.registers.channel(c).scale = v;
   };
   t[p + "offset"] = [c](DaemonSettings& s, const toml::node& n) { s.acquire.registers.channel(c).offset = number(n); };
+  t[p + "valid_min"] = [c](DaemonSettings& s, const toml::node& n) {
+    const double v = number(n);
+    if (!std::isfinite(v)) throw Bad{"must be a finite number"};
+    s.acquire.registers.channel(c).valid_min = v;
+  };
+  t[p + "valid_max"] = [c](DaemonSettings& s, const toml::node& n) {
+    const double v = number(n);
+    if (!std::isfinite(v)) throw Bad{"must be a finite number"};
+    s.acquire.registers.channel(c).valid_max = v;
+  };
 }
 
 const std::map<std::string, Setter>& setters() {
@@ -94,6 +105,12 @@ const std::map<std::string, Setter>& setters() {
          [](DaemonSettings& s, const toml::node& n) { s.bursts.milling_time_at_start_h = non_negative(n); }},
         {"dose.reference_Wh_per_g",
          [](DaemonSettings& s, const toml::node& n) { s.dose.reference_Wh_per_g = positive(n); }},
+        {"dose.milling_rpm_min",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v >= 0 && v <= 1e5)) throw Bad{"must be between 0 and 1e5 rpm"};
+           s.dose.milling_rpm_min = v;
+         }},
         {"stream.raw", [](DaemonSettings& s, const toml::node& n) { s.stream.raw = boolean(n); }},
         {"stream.retention_h", [](DaemonSettings& s, const toml::node& n) { s.stream.retention_h = non_negative(n); }},
         {"stream.queue_samples",
@@ -198,6 +215,12 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
     acquire::plan_reads(s.acquire.registers);
   } catch (const acquire::RegisterMapError& e) {
     errors.push_back(e.what());
+  }
+  for (int c = 0; c < 3; ++c) {
+    const auto& ch = s.acquire.registers.channel(c);
+    if (ch.valid_min && ch.valid_max && !(*ch.valid_min < *ch.valid_max))
+      errors.push_back(std::string("registers.") + acquire::kChannelNames[c] + ".valid_min must be below registers." +
+                       acquire::kChannelNames[c] + ".valid_max");
   }
   if (s.acquire.reconnect_max_s < s.acquire.reconnect_min_s)
     errors.push_back("source.reconnect_max_s must be >= source.reconnect_min_s");

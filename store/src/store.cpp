@@ -189,6 +189,46 @@ CREATE TABLE twin_comparisons (
   created_utc            TEXT    NOT NULL
 );
 )sql",
+    // ---- v4: the daemon's batch state and more gap reasons ---------------------
+    // stream_gaps is rebuilt (SQLite cannot change a CHECK in place) to take the
+    // reasons of rejected answers and of restarts. batch_state keeps what a batch has
+    // accumulated (dose energy, milling time, downtime) and its settings across
+    // restarts; daemon_state names the batch the daemon is running.
+    R"sql(
+CREATE TABLE stream_gaps_v4 (
+  batch_id        INTEGER NOT NULL REFERENCES batches(id),
+  t_start_s       REAL    NOT NULL,
+  t_end_s         REAL    NOT NULL,
+  missing_samples INTEGER NOT NULL,
+  reason          TEXT    NOT NULL CHECK (reason IN ('missed', 'fault', 'queue_full', 'write_failed',
+                                                     'bad_answer', 'invalid', 'out_of_range', 'restart'))
+);
+INSERT INTO stream_gaps_v4 (batch_id, t_start_s, t_end_s, missing_samples, reason)
+  SELECT batch_id, t_start_s, t_end_s, missing_samples, reason FROM stream_gaps;
+DROP TABLE stream_gaps;
+ALTER TABLE stream_gaps_v4 RENAME TO stream_gaps;
+CREATE INDEX stream_gaps_by_batch_time ON stream_gaps (batch_id, t_start_s);
+
+CREATE TABLE batch_state (
+  batch_id           INTEGER PRIMARY KEY REFERENCES batches(id),
+  started_t_s        REAL    NOT NULL,  -- when the batch started (Unix s)
+  started_by         TEXT    NOT NULL CHECK (started_by IN ('config', 'api')),
+  material           TEXT,
+  powder_mass_g      REAL,
+  reference_Wh_per_g REAL,
+  energy_J           REAL    NOT NULL DEFAULT 0,  -- integrated while the mill runs
+  milling_s          REAL    NOT NULL DEFAULT 0,  -- time with the speed above the threshold
+  uncovered_s        REAL    NOT NULL DEFAULT 0,  -- time in gaps while running (not integrated)
+  downtime_s         REAL    NOT NULL DEFAULT 0,  -- time the daemon was not running
+  restarts           INTEGER NOT NULL DEFAULT 0,
+  last_t_s           REAL,                        -- the last sample accounted
+  updated_t_s        REAL    NOT NULL
+);
+CREATE TABLE daemon_state (
+  key   TEXT PRIMARY KEY,
+  value TEXT NOT NULL
+) WITHOUT ROWID;
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -875,6 +915,89 @@ std::vector<StreamSample> Store::stream_window(std::int64_t batch_id, double t_f
     return out;
   } catch (const SqlFailure& e) {
     throw store_error(path_, "reading the stream", e.what());
+  }
+}
+
+}  // namespace milltwin::store
+
+// ---------------------------------------------------------------------------
+// The daemon's batch state (schema v4)
+// ---------------------------------------------------------------------------
+
+namespace milltwin::store {
+
+std::optional<BatchState> Store::batch_state(std::int64_t batch_id) const {
+  try {
+    Stmt st(db_,
+            "SELECT started_t_s, started_by, material, powder_mass_g, reference_Wh_per_g, energy_J, milling_s, "
+            "uncovered_s, downtime_s, restarts, last_t_s, updated_t_s FROM batch_state WHERE batch_id = ?1");
+    Use q(st);
+    q.bind(1, batch_id);
+    if (!q.step()) return std::nullopt;
+    BatchState b;
+    b.batch_id = batch_id;
+    b.started_t_s = q.real(0);
+    b.started_by = q.text(1);
+    b.material = q.opt_text(2);
+    b.powder_mass_g = q.opt_real(3);
+    b.reference_Wh_per_g = q.opt_real(4);
+    b.energy_J = q.real(5);
+    b.milling_s = q.real(6);
+    b.uncovered_s = q.real(7);
+    b.downtime_s = q.real(8);
+    b.restarts = q.int64(9);
+    b.last_t_s = q.opt_real(10);
+    b.updated_t_s = q.real(11);
+    return b;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the batch state", e.what());
+  }
+}
+
+void Store::save_batch_state(const BatchState& b) {
+  try {
+    Stmt st(db_,
+            "INSERT OR REPLACE INTO batch_state (batch_id, started_t_s, started_by, material, powder_mass_g, "
+            "reference_Wh_per_g, energy_J, milling_s, uncovered_s, downtime_s, restarts, last_t_s, updated_t_s) "
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)");
+    Use(st)
+        .bind(1, b.batch_id)
+        .bind(2, b.started_t_s)
+        .bind(3, b.started_by)
+        .bind(4, b.material)
+        .bind(5, b.powder_mass_g)
+        .bind(6, b.reference_Wh_per_g)
+        .bind(7, b.energy_J)
+        .bind(8, b.milling_s)
+        .bind(9, b.uncovered_s)
+        .bind(10, b.downtime_s)
+        .bind(11, b.restarts)
+        .bind(12, b.last_t_s)
+        .bind(13, b.updated_t_s)
+        .run();
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "saving the batch state", e.what());
+  }
+}
+
+std::optional<std::string> Store::daemon_value(const std::string& key) const {
+  try {
+    Stmt st(db_, "SELECT value FROM daemon_state WHERE key = ?1");
+    Use q(st);
+    q.bind(1, key);
+    if (!q.step()) return std::nullopt;
+    return q.text(0);
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading daemon_state '" + key + "'", e.what());
+  }
+}
+
+void Store::set_daemon_value(const std::string& key, const std::string& value) {
+  try {
+    Stmt st(db_, "INSERT OR REPLACE INTO daemon_state (key, value) VALUES (?1, ?2)");
+    Use(st).bind(1, key).bind(2, value).run();
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "writing daemon_state '" + key + "'", e.what());
   }
 }
 

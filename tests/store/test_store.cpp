@@ -181,7 +181,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 3);
+    EXPECT_EQ(kSchemaVersion, 4);
   }
   RawDb raw(db_);
   EXPECT_EQ(raw.i64("PRAGMA user_version"), kSchemaVersion);
@@ -192,7 +192,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
   });
   for (const char* want :
        {"batches", "bursts", "gaps", "samples", "indicators", "torque_speed_law", "rolling", "burst_summary",
-        "stream_samples", "stream_gaps", "twin_comparisons"})
+        "stream_samples", "stream_gaps", "twin_comparisons", "batch_state", "daemon_state"})
     EXPECT_TRUE(names.count(want)) << want;
   // The two big tables are clustered on their primary key.
   EXPECT_NE(raw.text("SELECT sql FROM sqlite_schema WHERE name = 'samples'").find("WITHOUT ROWID"),
@@ -230,7 +230,7 @@ TEST_F(StoreTest, VersionOneFileMigratesToVersionTwoKeepingItsBursts) {
     // Put the file back as version 1 wrote it: no stream tables, no twin comparisons.
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
     raw.exec(
-        "DROP TABLE twin_comparisons; DROP TABLE stream_samples; DROP TABLE stream_gaps; PRAGMA user_version = 1;");
+        "DROP TABLE batch_state; DROP TABLE daemon_state; DROP TABLE twin_comparisons; DROP TABLE stream_samples; DROP TABLE stream_gaps; PRAGMA user_version = 1;");
   }
   Store s(db_.string());
   EXPECT_EQ(s.schema_version(), kSchemaVersion);
@@ -269,7 +269,8 @@ TEST_F(StoreTest, NewerSchemaIsRefusedNamingTheVersion) {
     FAIL() << "opened a database of schema version 99";
   } catch (const StoreError& e) {
     EXPECT_EQ(std::string(e.what()),
-              db_.string() + ": schema version 99 is newer than this milltwin supports (3)");
+              db_.string() + ": schema version 99 is newer than this milltwin supports (" +
+                  std::to_string(kSchemaVersion) + ")");
   }
   // Refused before anything was changed: still version 99, still a rollback journal.
   RawDb raw(db_);
@@ -848,3 +849,55 @@ TEST_F(StoreTest, ShellReadersSeeConsistentDataWhileAWriterInserts) {
 }
 
 }  // namespace
+
+// Schema v4: a v3 file's stream gaps survive the rebuild of stream_gaps, which then
+// takes the new reasons; a batch state and the daemon's keys round-trip.
+TEST_F(StoreTest, VersionThreeFileMigratesToFourKeepingGapsAndTakingNewReasons) {
+  {
+    Store s(db_.string());
+    const auto b = s.ensure_batch({"live", {}, {}, {}, {}});
+    const StreamGap g{10.0, 10.5, 499, "fault"};
+    s.append_stream(b, {}, std::span<const StreamGap>(&g, 1));
+  }
+  {
+    RawDb raw(db_, SQLITE_OPEN_READWRITE);
+    raw.exec("DROP TABLE batch_state; DROP TABLE daemon_state; PRAGMA user_version = 3;");
+  }
+  Store s(db_.string());
+  EXPECT_EQ(s.schema_version(), kSchemaVersion);
+  const auto b = s.ensure_batch({"live", {}, {}, {}, {}});
+  EXPECT_EQ(s.stream_counts(b).gaps, 1);
+  EXPECT_EQ(s.stream_counts(b).missing_samples, 499);
+  for (const char* reason : {"bad_answer", "invalid", "out_of_range", "restart"}) {
+    const StreamGap g{11.0, 11.5, 1, reason};
+    EXPECT_NO_THROW(s.append_stream(b, {}, std::span<const StreamGap>(&g, 1))) << reason;
+  }
+  const StreamGap unknown{12.0, 12.5, 1, "gremlins"};
+  EXPECT_THROW(s.append_stream(b, {}, std::span<const StreamGap>(&unknown, 1)), StoreError);
+  EXPECT_FALSE(s.batch_state(b));
+  BatchState st;
+  st.batch_id = b;
+  st.started_t_s = 1000;
+  st.started_by = "api";
+  st.material = "Al-MgO";
+  st.powder_mass_g = 50;
+  st.energy_J = 3600;
+  st.milling_s = 12.5;
+  st.downtime_s = 0.25;
+  st.restarts = 2;
+  st.last_t_s = 1012.5;
+  st.updated_t_s = 1013;
+  s.save_batch_state(st);
+  const auto back = s.batch_state(b);
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->started_by, "api");
+  EXPECT_EQ(*back->material, "Al-MgO");
+  EXPECT_DOUBLE_EQ(back->energy_J, 3600);
+  EXPECT_DOUBLE_EQ(back->milling_s, 12.5);
+  EXPECT_EQ(back->restarts, 2);
+  EXPECT_FALSE(back->reference_Wh_per_g);
+  EXPECT_FALSE(s.daemon_value("active_batch"));
+  s.set_daemon_value("active_batch", "live");
+  s.set_daemon_value("active_batch", "next");
+  EXPECT_EQ(*s.daemon_value("active_batch"), "next");
+}

@@ -53,6 +53,10 @@ struct AcquireStats {
   std::uint64_t fault_episodes = 0; // runs of consecutive faults
   std::uint64_t reconnects = 0;     // successful connects after the first
   std::uint64_t modbus_exceptions = 0;
+  std::uint64_t bad_answers = 0;    // answers that were not a valid answer to the request (also faults)
+  std::uint64_t invalid_polls = 0;  // answers with a non-finite decoded value (NaN, ±inf): no sample
+  std::uint64_t out_of_range_polls[3] = {0, 0, 0};  // per channel: value outside valid_min/valid_max
+  std::uint64_t discarded_bytes = 0;  // bytes thrown away to resynchronise after bad frames
   double period_s = 0;              // the schedule's period (a CSV source: the file's)
   double rate_Hz = 0;               // samples per second over the last whole second
   double jitter_p50_s = 0, jitter_p99_s = 0, jitter_max_s = 0;  // wake-up lateness vs the slot

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -26,6 +27,9 @@ struct ChannelMap {
   WordOrder order = WordOrder::ABCD;
   double scale = 1.0;
   double offset = 0.0;
+  // Plausible range of the decoded value (engineering units); a poll with a value
+  // outside it gives no sample and a gap with reason "out_of_range".
+  std::optional<double> valid_min, valid_max;
 };
 
 // The three channels the pipeline needs, in the order rpm, torque_Nm, power_W.

@@ -49,6 +49,15 @@ struct Snapshot {
   std::optional<TwinSnapshot> twin;  // the last comparison stored
   std::string batch, source, db;
   double uptime_s = 0;
+  std::string db_problem;
+  // the batch's state (persisted; resumed after a restart)
+  double batch_since_t_s = 0;        // when the batch started (Unix s)
+  std::string batch_started_by;      // "config" or "api"
+  std::optional<std::string> material;
+  double milling_s = 0;              // time with |rpm| >= dose.milling_rpm_min
+  double downtime_s = 0;             // time the daemon was not running during the batch
+  std::int64_t restarts = 0;
+  double burst_wait_s = 0;           // a burst requested now would start after this (no overlap)  // non-empty once the database file was deleted or replaced (unhealthy)
 };
 
 class Daemon {
@@ -68,7 +77,17 @@ class Daemon {
   // as `POST /api/dose` does; values must be > 0 (std::invalid_argument otherwise).
   void set_dose(std::optional<double> reference_Wh_per_g, std::optional<double> powder_mass_g);
   // Asks for a burst of the last bursts.duration_s now; false if one is already pending.
+  // A burst never overlaps the one before: it is cut once its window clears it.
   bool request_burst();
+  // Starts a new batch (POST /api/batch): the stream, dose, milling time and bursts from
+  // the next flush on belong to it. std::invalid_argument for a bad or existing name or
+  // a value not > 0; the batch is persisted and survives restarts.
+  struct NewBatch {
+    std::string name;
+    std::optional<std::string> material;
+    std::optional<double> powder_mass_g, reference_Wh_per_g;
+  };
+  void start_batch(const NewBatch& b);
   // True once a CSV source is exhausted.
   bool source_ended() const;
 

@@ -22,6 +22,7 @@ struct BurstSettings {
 
 struct DoseSettings {
   std::optional<double> reference_Wh_per_g;  // the dose that means "done" (scale-up result or typed in)
+  double milling_rpm_min = 10;  // milling time and dose accumulate only while |rpm| is at least this
 };
 
 struct StreamSettings {

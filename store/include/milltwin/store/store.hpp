@@ -25,7 +25,8 @@ class StoreError : public std::runtime_error {
 // Schema version (PRAGMA user_version): v1 the burst tables of replay, v2 adds the
 // live stream tables (stream_samples, stream_gaps; docs/schema.md). Every Store
 // migrates a file forward to kSchemaVersion; a newer file is refused.
-inline constexpr int kSchemaVersion = 3;
+// v3 twin_comparisons; v4 batch_state, daemon_state and the new stream_gaps reasons.
+inline constexpr int kSchemaVersion = 4;
 
 // One sample of the live stream (t_s: seconds since the Unix epoch).
 struct StreamSample {
@@ -39,7 +40,10 @@ struct StreamGap {
   double t_end_s = 0;    // first sample after it
   std::int64_t missing_samples = 0;
   // "missed" (late polls), "fault" (peer/link), "queue_full" (dropped before the disk),
-  // "write_failed" (kept through failed commits until more than a queue's worth waited)
+  // "write_failed" (kept through failed commits until more than a queue's worth waited),
+  // "bad_answer" (answers failing the Modbus checks), "invalid" (a non-finite value),
+  // "out_of_range" (outside registers.<ch>.valid_min/valid_max), "restart" (the daemon
+  // was not running)
   std::string reason;
 };
 
@@ -124,6 +128,19 @@ struct TwinComparisonRecord {
   std::string created_utc;
 };
 
+// What a batch has accumulated in the daemon, kept across restarts (schema v4).
+struct BatchState {
+  std::int64_t batch_id = 0;
+  double started_t_s = 0;          // Unix s
+  std::string started_by = "config";  // "config" or "api" (POST /api/batch)
+  std::optional<std::string> material;
+  std::optional<double> powder_mass_g, reference_Wh_per_g;
+  double energy_J = 0, milling_s = 0, uncovered_s = 0, downtime_s = 0;
+  std::int64_t restarts = 0;
+  std::optional<double> last_t_s;  // the last sample accounted
+  double updated_t_s = 0;
+};
+
 // One connection to the database. Not thread-safe: use one Store per thread
 // (several Stores, in one process or many, may share a file).
 class Store {
@@ -160,6 +177,12 @@ class Store {
   std::int64_t delete_stream_before(std::int64_t batch_id, double t_s);
   // Stores one twin comparison (replacing one already stored for that burst).
   void insert_twin_comparison(const TwinComparisonRecord& r);
+
+  // The daemon's batch state (one row per batch) and its key/value state.
+  std::optional<BatchState> batch_state(std::int64_t batch_id) const;
+  void save_batch_state(const BatchState& b);  // inserts or replaces
+  std::optional<std::string> daemon_value(const std::string& key) const;
+  void set_daemon_value(const std::string& key, const std::string& value);
 
   StreamCounts stream_counts(std::int64_t batch_id) const;
   // Samples with t_from_s <= t_s < t_to_s, in time order.

@@ -1,0 +1,28 @@
+// The HTTP endpoints of the batch (POST/GET /api/batch), the burst request that never
+// overlaps (POST /api/bursts) and the strictly checked dose (POST /api/dose), kept out
+// of http.cpp. handle_extra answers the requests it owns and nullopt for the others.
+#pragma once
+
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "milltwin/daemon/http.hpp"
+
+namespace milltwin::daemon {
+
+std::optional<HttpResponse> handle_extra(Daemon& d, const std::string& method, const std::string& target);
+
+// "batch_state" of /api/latest: since when the batch runs, its milling time and downtime.
+nlohmann::json batch_state_json(const Snapshot& s);
+
+// A number from an HTTP parameter: plain decimal (no hex, inf or nan), finite and in
+// [lo, hi]; the error names the parameter and the range.
+double parameter_number(const std::string& name, const std::string& text, double lo, double hi);
+
+// key=value pairs of a query string (percent-decoded); throws std::invalid_argument on
+// a part without '=' or a repeated key.
+std::map<std::string, std::string> parse_query(const std::string& target);
+
+}  // namespace milltwin::daemon

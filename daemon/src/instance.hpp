@@ -1,0 +1,39 @@
+// One writer per database: an exclusive lock on a file beside it, and the identity
+// (device, inode) of the database file, to notice it being deleted or replaced.
+#pragma once
+
+#include <sys/types.h>
+
+#include <string>
+
+namespace milltwin::daemon {
+
+// Holds `<db>.lock` (flock, exclusive) while alive. A second milltwind on the same
+// database gets std::runtime_error naming the holder's pid and the lock file.
+class InstanceLock {
+ public:
+  explicit InstanceLock(const std::string& db_path);
+  ~InstanceLock();
+  InstanceLock(const InstanceLock&) = delete;
+  InstanceLock& operator=(const InstanceLock&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+};
+
+// The database file as opened; check() says what happened to it since, or "".
+class FileIdentity {
+ public:
+  FileIdentity() = default;
+  explicit FileIdentity(const std::string& path);
+  std::string check() const;  // "" when the path still names the same file
+
+ private:
+  std::string path_;
+  dev_t dev_ = 0;
+  ino_t ino_ = 0;
+};
+
+}  // namespace milltwin::daemon
