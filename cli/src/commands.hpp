@@ -28,6 +28,8 @@ int run_replay(const ReplayArgs& args);
 struct TrendArgs {
   pipeline::Settings settings;
   bool json = false;
+  // Bursts whose milling times span less than this carry no trend (--min-span-h).
+  double min_span_h = 0.1;
 };
 int run_trend(const TrendArgs& args);
 

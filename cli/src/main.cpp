@@ -65,6 +65,9 @@ int main(int argc, char** argv) {
   trend->add_option("--batch", t_batch, "batch name")->required();
   trend->add_option("--config", t_config, "TOML settings file")->check(CLI::ExistingFile);
   trend->add_flag("--json", targs.json, "JSON on stdout");
+  trend->add_option("--min-span-h", targs.min_span_h,
+                    "bursts spanning less milling time than this (h) carry no trend (default 0.1)")
+      ->check(CLI::Range(0.0, 1e4));
 
   cli::add_simulate_command(app);
   cli::add_dem_commands(app);

@@ -59,8 +59,24 @@ int run_trend(const TrendArgs& args) {
     }
     const auto bursts = db.batch_bursts(name);
     std::vector<const store::StoredBurst*> timed;
-    for (const auto& b : bursts)
-      if (b.milling_time_h) timed.push_back(&b);
+    // Bursts closer in milling time than the earlier one lasts share samples (or, for
+    // recorded files, measure the same moment twice): the later one is left out of
+    // the fits, and said so.
+    json overlapping = json::array();
+    for (const auto& b : bursts) {
+      if (!b.milling_time_h) continue;
+      if (!timed.empty()) {
+        const auto* prev = timed.back();
+        if ((*b.milling_time_h - *prev->milling_time_h) * 3600.0 < prev->duration_s) {
+          overlapping.push_back({{"burst_id", b.burst_id}, {"overlaps_burst_id", prev->burst_id},
+                                 {"milling_time_h", *b.milling_time_h}});
+          continue;
+        }
+      }
+      timed.push_back(&b);
+    }
+    const double span_h = timed.size() >= 2 ? *timed.back()->milling_time_h - *timed.front()->milling_time_h : 0.0;
+    const bool too_close = timed.size() >= 2 && span_h < args.min_span_h;
 
     json out;
     out["batch"] = name;
@@ -68,7 +84,10 @@ int run_trend(const TrendArgs& args) {
     out["material"] = info->material ? json(*info->material) : json(nullptr);
     out["powder_vs_media"] = info->powder_vs_media ? json(*info->powder_vs_media) : json(nullptr);
     out["bursts_total"] = bursts.size();
-    out["bursts_with_milling_time"] = timed.size();
+    out["bursts_with_milling_time"] = timed.size() + overlapping.size();
+    out["bursts_overlapping"] = overlapping;  // left out of the trends
+    out["milling_time_span_h"] = span_h;
+    out["too_close_for_a_trend"] = too_close;
     json rows = json::array();
     for (const auto* b : timed) {
       json r{{"burst_id", b->burst_id}, {"file", b->source_file}, {"milling_time_h", *b->milling_time_h}};
@@ -87,13 +106,15 @@ int run_trend(const TrendArgs& args) {
           t.push_back(*b->milling_time_h);
           v.push_back(*x);
         }
-      const auto tr = signal::fit_trend(t, v, args.settings.signal.trend_alpha);
+      auto tr = signal::fit_trend(t, v, args.settings.signal.trend_alpha);
+      if (too_close) tr.detectable = false;
       trends[ind.name] = {{"n", tr.n},
                           {"slope_per_h", tr.slope_per_h},
                           {"slope_stderr", tr.slope_stderr},
                           {"p_value", tr.p_value},
                           {"detectable", tr.detectable},
-                          {"verdict", verdict(tr, ind, info->powder_vs_media)}};
+                          {"verdict", too_close ? std::string("no trend: the bursts span too little milling time")
+                                                : verdict(tr, ind, info->powder_vs_media)}};
     }
     out["trends"] = trends;
 
@@ -124,6 +145,14 @@ int run_trend(const TrendArgs& args) {
                   tr["slope_stderr"].get<double>(), tr["p_value"].get<double>(), tr["verdict"].get<std::string>().c_str());
     }
     if (timed.size() < 3) std::printf("\n(fewer than 3 bursts with a milling time: no trend can be detected)\n");
+    for (const auto& o : overlapping)
+      std::printf("\nburst %lld overlaps burst %lld (closer in milling time than the burst lasts): left out of the trends",
+                  static_cast<long long>(o["burst_id"].get<std::int64_t>()),
+                  static_cast<long long>(o["overlaps_burst_id"].get<std::int64_t>()));
+    if (!overlapping.empty()) std::printf("\n");
+    if (too_close)
+      std::printf("\nthe bursts span %.4g h of milling, less than --min-span-h %.4g h: too close to carry a trend\n",
+                  span_h, args.min_span_h);
     return kExitOk;
   } catch (const store::StoreError& e) {
     std::fprintf(stderr, "milltwin trend: %s\n", e.what());

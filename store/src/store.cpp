@@ -420,7 +420,7 @@ struct Store::Statements {
         bursts_of_batch(db,
                         "SELECT b.id, b.source_file, b.milling_time_h, b.samples, b.gaps, "
                         "l.slope_Nm_per_rpm, l.intercept_Nm, l.r2, l.torque_rpm_corr, l.revolution_period_s, "
-                        "l.main_period_s, l.period_matches_revolution "
+                        "l.main_period_s, l.period_matches_revolution, b.t0_s, b.duration_s "
                         "FROM bursts b JOIN batches a ON a.id = b.batch_id "
                         "LEFT JOIN torque_speed_law l ON l.burst_id = b.id "
                         "WHERE a.name = ?1 "
@@ -772,6 +772,8 @@ std::vector<StoredBurst> Store::batch_bursts(const std::string& batch_name) cons
         b.law.revolution_period_s = q.real(9);
         b.law.main_period_s = q.opt_real(10);
         b.law.period_matches_revolution = q.int64(11) != 0;
+        b.t0_s = q.real(12);
+        b.duration_s = q.real(13);
         out.push_back(std::move(b));
       }
     }

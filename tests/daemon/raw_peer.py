@@ -18,6 +18,7 @@ MODE, the spoiled answer (its rpm register reads -777 where the frame carries va
   silent        accepts connections and never answers (EVERY ignored)
   dribble       every answer sent one byte per 150 ms (EVERY ignored)
   none          every answer good
+  stopped       every answer good, of a stopped mill: rpm 0, torque 0.5, power 20 W
 """
 import socket
 import socketserver
@@ -36,7 +37,7 @@ def regs(rpm, torque=4.0, power=167.5):
 
 
 def answer(tid, unit, fc, addr, count, spoil):
-    data = regs(400.0)
+    data = regs(0.0, 0.5, 20.0) if MODE == "stopped" else regs(400.0)
     if spoil:
         data = regs({"nan": float("nan"), "inf": float("inf")}.get(MODE, -777.0))
     data = (data + b"\0" * 250)[addr * 2:addr * 2 + 2 * count]
@@ -88,7 +89,7 @@ class Handler(socketserver.BaseRequestHandler):
                     tid, _, _, unit, fc, addr, count = struct.unpack(">HHHBBHH", buf[:12])
                     buf = buf[12:]
                     n += 1
-                    spoil = MODE not in ("none", "dribble") and EVERY > 0 and n % EVERY == 0
+                    spoil = MODE not in ("none", "dribble", "stopped") and EVERY > 0 and n % EVERY == 0
                     frame = answer(tid, unit, fc, addr, count, spoil)
                     with lock:
                         if spoil:

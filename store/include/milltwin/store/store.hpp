@@ -114,6 +114,7 @@ struct StoredBurst {
   std::int64_t samples = 0, gaps = 0;
   std::vector<ChannelRecord> channels;
   LawRecord law;
+  double t0_s = 0, duration_s = 0;  // the burst's first time and its length
 };
 
 // The twin run compared with one stored burst (the daemon's twin coupling, schema v3).
