@@ -500,6 +500,10 @@ AcquireStats Acquisition::stats() const {
   const Impl& m = *impl_;
   std::lock_guard lk(m.mu);
   AcquireStats s = m.stats;
+  // The rate is refreshed by the polls themselves; when they stall (a peer dribbling
+  // bytes, a long timeout) the window since the last refresh says what is arriving now.
+  const double since = std::chrono::duration<double>(Clock::now() - m.rate_since).count();
+  if (since > 1.5) s.rate_Hz = std::min(s.rate_Hz, static_cast<double>(m.stats.samples - m.rate_samples) / since);
   std::uint64_t total = 0;
   for (auto c : m.jitter) total += c;
   if (total) {

@@ -808,6 +808,8 @@ Snapshot Daemon::snapshot() const {
   out.source = m.s.acquire.source;
   out.db = m.s.pipeline.store.db;
   out.uptime_s = std::chrono::duration<double>(Clock::now() - m.started).count();
+  out.min_rate_fraction = m.s.min_rate_fraction;
+  out.csv_source = m.s.acquire.source.rfind("csv://", 0) == 0;
   {
     std::lock_guard lk(m.problem_mu);
     out.db_problem = m.db_problem;

@@ -1,5 +1,6 @@
 #include "milltwin/daemon/health.hpp"
 
+#include <cstdio>
 #include <sstream>
 
 namespace milltwin::daemon {
@@ -12,6 +13,14 @@ std::string Health::body() const {
   return out;
 }
 
+// Samples arrive, but too few: below source.min_rate_fraction of the poll rate, once the
+// rate has had two seconds to settle (a replay at its own pace is not judged).
+bool rate_degraded(const Snapshot& s) {
+  if (s.min_rate_fraction <= 0 || s.csv_source || s.acquire.ended || !(s.acquire.period_s > 0)) return false;
+  if (s.uptime_s < 2.5) return false;
+  return s.acquire.rate_Hz < s.min_rate_fraction / s.acquire.period_s;
+}
+
 Health health_of(const Snapshot& s) {
   Health h;
   auto unhealthy = [&](std::string why) {
@@ -21,6 +30,14 @@ Health health_of(const Snapshot& s) {
   };
   if (!s.db_problem.empty()) unhealthy(s.db_problem);
   if (!s.acquire.connected && !s.acquire.ended) unhealthy("source not connected");
+  if (h.status == 200 && rate_degraded(s)) {
+    char why[160];
+    std::snprintf(why, sizeof why, "sample rate %.3g Hz is below %.0f %% of the poll rate %.4g Hz",
+                  s.acquire.rate_Hz, 100 * s.min_rate_fraction, 1 / s.acquire.period_s);
+    h.state = "degraded";
+    h.status = 503;
+    h.reasons.push_back(why);
+  }
   return h;
 }
 
@@ -47,6 +64,16 @@ std::string robustness_metrics_text(const Snapshot& s) {
          s.db_problem.empty() ? 1 : 0);
   const Health h = health_of(s);
   metric("milltwin_healthy", "gauge", "1 when /healthz answers 200", h.status == 200 ? 1 : 0);
+  metric("milltwin_degraded", "gauge",
+         "1 while samples arrive below source.min_rate_fraction of the poll rate (the reason: milltwin_health_reason)",
+         h.state == "degraded" ? 1 : 0);
+  o << "# HELP milltwin_health_reason why /healthz is not ok (one series per reason, value 1)\n"
+       "# TYPE milltwin_health_reason gauge\n";
+  for (const auto& r : h.reasons) {
+    std::string label;
+    for (char c : r) label += c == '"' || c == '\\' ? ' ' : c;
+    o << "milltwin_health_reason{state=\"" << h.state << "\",reason=\"" << label << "\"} 1\n";
+  }
   return o.str();
 }
 

@@ -96,6 +96,12 @@ const std::map<std::string, Setter>& setters() {
          [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_min_s = positive(n); }},
         {"source.reconnect_max_s",
          [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_max_s = positive(n); }},
+        {"source.min_rate_fraction",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v >= 0 && v <= 1)) throw Bad{"must be between 0 and 1"};
+           s.min_rate_fraction = v;
+         }},
         {"source.as_fast_as_possible",
          [](DaemonSettings& s, const toml::node& n) { s.acquire.as_fast_as_possible = boolean(n); }},
         {"bursts.duration_s", [](DaemonSettings& s, const toml::node& n) { s.bursts.duration_s = positive(n); }},

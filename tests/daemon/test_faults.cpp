@@ -287,3 +287,97 @@ TEST_F(FaultTest, DatabaseFileDeletedOrReplacedMakesTheDaemonUnhealthy) {
   })) << body;
   EXPECT_NE(body.find("was replaced by another file while running"), std::string::npos) << body;
 }
+
+// ---- peers that misbehave slowly -------------------------------------------------------
+
+// A peer that accepts and never answers: a connect is not a recovery, so the backoff
+// grows to reconnect_max_s, and the whole thing is one fault episode, logged once.
+TEST_F(FaultTest, APeerThatNeverAnswersGetsAGrowingBackoffAndOneLogLine) {
+  auto p = peer("silent");
+  std::ofstream(dir_ / "silent.toml") << "[source]\nreconnect_min_s = 0.1\nreconnect_max_s = 2\ntimeout_s = 0.2\n"
+                                      << "[stream]\nflush_every_s = 0.05\n";
+  Proc d({kBin + "milltwind", "--config", (dir_ / "silent.toml").string(), "--source",
+          "modbus-tcp://127.0.0.1:" + std::to_string(modbus_port_), "--db", db_.string(), "--http",
+          "127.0.0.1:" + std::to_string(http_port_)},
+         dir_ / "milltwind.log");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_faults_total") >= 1; })) << read_file(dir_ / "milltwind.log");
+  std::this_thread::sleep_for(5s);
+  // Backoff 0.1, 0.2, 0.4, 0.8, 1.6, 2 s after 0.2 s timeouts: about 5 reconnects in 5 s;
+  // a backoff reset at each connect would make ~16.
+  const double reconnects = metric_now("milltwin_reconnects_total");
+  EXPECT_GE(reconnects, 3);
+  EXPECT_LE(reconnects, 7);
+  EXPECT_EQ(metric_now("milltwin_samples_total"), 0);
+  EXPECT_EQ(metric_now("milltwin_fault_episodes_total"), 1);
+  d.signal(SIGTERM);
+  EXPECT_EQ(d.wait(20s), 0);
+  const std::string log = read_file(dir_ / "milltwind.log");
+  std::size_t faults = 0;
+  for (auto pos = log.find("acquire: fault:"); pos != std::string::npos; pos = log.find("acquire: fault:", pos + 1)) ++faults;
+  EXPECT_EQ(faults, 1u) << log;
+  EXPECT_EQ(log.find("acquire: recovered"), std::string::npos) << log;
+}
+
+// A peer answering one byte per 150 ms: each answer misses the 200 ms response timeout
+// (a fault, never a sample half-read), and /healthz is not 200.
+TEST_F(FaultTest, ADribblingPeerIsAFaultAndNotHealthy) {
+  auto p = peer("dribble");
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_faults_total") >= 2; })) << read_file(dir_ / "milltwind.log");
+  int code = 0;
+  std::string body;
+  EXPECT_TRUE(eventually([&] {
+    body = http("/healthz", "GET", &code);
+    return code == 503;
+  })) << body;
+  EXPECT_EQ(metric_now("milltwin_samples_total"), 0);
+  EXPECT_EQ(metric_now("milltwin_healthy"), 0);
+}
+
+class SlowPymodbusTest : public FaultTest {
+ protected:
+  void SetUp() override {
+    FaultTest::SetUp();
+    if (std::system("/usr/bin/python3 -c 'import pymodbus.server' >/dev/null 2>&1") != 0)
+      GTEST_SKIP() << "python3-pymodbus is not installed (scripts/deps.sh installs it)";
+  }
+  std::unique_ptr<Proc> slow_peer() {
+    auto p = std::make_unique<Proc>(
+        std::vector<std::string>{"/usr/bin/python3", std::string(MILLTWIN_SOURCE_DIR) + "/tests/daemon/pymodbus_peer.py",
+                                 std::to_string(modbus_port_), "slow"},
+        dir_ / "peer.log");
+    std::this_thread::sleep_for(1500ms);  // pymodbus starts slowly; the daemon retries anyway
+    return p;
+  }
+};
+
+// 50 ms per answer: ~20 Hz against a 1 kHz schedule, no fault ever: "degraded".
+TEST_F(SlowPymodbusTest, ASlowPeerMakesHealthDegradedWithTheRate) {
+  auto p = slow_peer();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 20; }, 30s))
+      << read_file(dir_ / "milltwind.log");
+  int code = 0;
+  std::string body;
+  ASSERT_TRUE(eventually([&] {
+    body = http("/healthz", "GET", &code);
+    return code == 503;
+  })) << body;
+  EXPECT_EQ(body.rfind("degraded: sample rate ", 0), 0u) << body;
+  EXPECT_NE(body.find("is below 50 % of the poll rate 1000 Hz"), std::string::npos) << body;
+  const std::string m = http("/metrics");
+  EXPECT_EQ(metric(m, "milltwin_degraded"), 1);
+  EXPECT_NE(m.find("milltwin_health_reason{state=\"degraded\",reason=\"sample rate "), std::string::npos) << m;
+  EXPECT_EQ(metric(m, "milltwin_up"), 1);
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+  // The check can be turned off.
+  std::ofstream(dir_ / "off.toml") << "[source]\nmin_rate_fraction = 0\n";
+  Proc d2({kBin + "milltwind", "--config", (dir_ / "off.toml").string(), "--source",
+           "modbus-tcp://127.0.0.1:" + std::to_string(modbus_port_), "--db", db_.string(), "--http",
+           "127.0.0.1:" + std::to_string(http_port_)},
+          dir_ / "off.log");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 20; }, 30s));
+  std::this_thread::sleep_for(3s);
+  EXPECT_EQ(http("/healthz", "GET", &code), "ok\n");
+}

@@ -58,7 +58,7 @@ struct AcquireStats {
   std::uint64_t out_of_range_polls[3] = {0, 0, 0};  // per channel: value outside valid_min/valid_max
   std::uint64_t discarded_bytes = 0;  // bytes thrown away to resynchronise after bad frames
   double period_s = 0;              // the schedule's period (a CSV source: the file's)
-  double rate_Hz = 0;               // samples per second over the last whole second
+  double rate_Hz = 0;               // samples per second over the last whole second (or since, when polls stall)
   double jitter_p50_s = 0, jitter_p99_s = 0, jitter_max_s = 0;  // wake-up lateness vs the slot
   bool connected = false;
   bool ended = false;               // CSV exhausted

@@ -57,6 +57,8 @@ struct Snapshot {
   double milling_s = 0;              // time with |rpm| >= dose.milling_rpm_min
   double downtime_s = 0;             // time the daemon was not running during the batch
   std::int64_t restarts = 0;
+  double min_rate_fraction = 0;      // settings' min_rate_fraction (health)
+  bool csv_source = false;
   double burst_wait_s = 0;           // a burst requested now would start after this (no overlap)  // non-empty once the database file was deleted or replaced (unhealthy)
 };
 

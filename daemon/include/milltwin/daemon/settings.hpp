@@ -50,6 +50,9 @@ struct DaemonSettings {
   StreamSettings stream;
   TwinSettings twin;
   std::string http = "127.0.0.1:8080";  // HOST:PORT; "off" disables the HTTP server
+  // /healthz says "degraded" while samples arrive at less than this fraction of the
+  // poll rate (1 / source.period_s); 0 turns the check off.
+  double min_rate_fraction = 0.5;
 };
 
 // Reads FILE over `base`. Every bad key is named ("FILE:LINE: key 'a.b' ..."); the
