@@ -86,6 +86,24 @@ double parameter_number(const std::string& name, const std::string& text, double
   return v;
 }
 
+std::optional<HttpResponse> check_mutation(const DaemonSettings& s, const std::string& method,
+                                           const std::string& authorization) {
+  if (method != "POST") return std::nullopt;
+  if (!s.http_token.empty()) {
+    const std::string want = "Bearer " + s.http_token;
+    // Compared over the whole length whatever differs first (no early exit to time).
+    unsigned diff = authorization.size() == want.size() ? 0u : 1u;
+    for (std::size_t i = 0; i < want.size(); ++i)
+      diff |= static_cast<unsigned char>(want[i]) ^ static_cast<unsigned char>(i < authorization.size() ? authorization[i] : 0);
+    if (diff == 0) return std::nullopt;
+    return HttpResponse{401, "text/plain", "this endpoint needs 'Authorization: Bearer <http.token>'\n"};
+  }
+  if (s.http != "off" && !listens_on_loopback_only(s.http))
+    return HttpResponse{403, "text/plain",
+                        "read-only: milltwind listens beyond loopback without http.token, so POST endpoints are off\n"};
+  return std::nullopt;
+}
+
 json batch_state_json(const Snapshot& s) {
   return {{"name", s.batch},
           {"since_t_s", s.batch_since_t_s},

@@ -21,6 +21,12 @@ nlohmann::json batch_state_json(const Snapshot& s);
 // [lo, hi]; the error names the parameter and the range.
 double parameter_number(const std::string& name, const std::string& text, double lo, double hi);
 
+// May this request change anything? POST needs "Authorization: Bearer <http.token>"
+// when a token is set; without one, POST is refused when listening beyond loopback
+// (read-only). nullopt: allowed; else the 401/403 answer.
+std::optional<HttpResponse> check_mutation(const DaemonSettings& s, const std::string& method,
+                                           const std::string& authorization);
+
 // key=value pairs of a query string (percent-decoded); throws std::invalid_argument on
 // a part without '=' or a repeated key.
 std::map<std::string, std::string> parse_query(const std::string& target);

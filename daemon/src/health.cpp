@@ -41,6 +41,11 @@ Health health_of(const Snapshot& s) {
   return h;
 }
 
+HttpCounters& http_counters() {
+  static HttpCounters c;
+  return c;
+}
+
 std::string robustness_metrics_text(const Snapshot& s) {
   std::ostringstream o;
   o.precision(10);
@@ -62,6 +67,14 @@ std::string robustness_metrics_text(const Snapshot& s) {
          static_cast<double>(a.discarded_bytes));
   metric("milltwin_db_file_ok", "gauge", "0 once the database file was deleted or replaced while running",
          s.db_problem.empty() ? 1 : 0);
+  auto& hc = http_counters();
+  metric("milltwin_http_sessions", "gauge", "HTTP connections being served", hc.sessions.load());
+  metric("milltwin_http_sessions_refused_total", "counter", "HTTP connections closed at accept (http.max_sessions)",
+         static_cast<double>(hc.refused.load()));
+  metric("milltwin_http_accept_errors_total", "counter", "failed accepts (each followed by a growing pause)",
+         static_cast<double>(hc.accept_errors.load()));
+  metric("milltwin_http_unauthorised_total", "counter", "POST requests refused for want of the bearer token",
+         static_cast<double>(hc.unauthorised.load()));
   const Health h = health_of(s);
   metric("milltwin_healthy", "gauge", "1 when /healthz answers 200", h.status == 200 ? 1 : 0);
   metric("milltwin_degraded", "gauge",

@@ -3,6 +3,7 @@
 #include "api_extra.hpp"
 
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <chrono>
@@ -259,7 +260,8 @@ namespace {
 
 class Session : public std::enable_shared_from_this<Session> {
  public:
-  Session(tcp::socket socket, Daemon& d) : stream_(std::move(socket)), daemon_(d) {}
+  Session(tcp::socket socket, Daemon& d) : stream_(std::move(socket)), daemon_(d) { ++http_counters().sessions; }
+  ~Session() { --http_counters().sessions; }
   void start() { read(); }
 
  private:
@@ -272,7 +274,10 @@ class Session : public std::enable_shared_from_this<Session> {
     });
   }
   void answer() {
-    const HttpResponse r = handle_request(daemon_, std::string(req_.method_string()), std::string(req_.target()));
+    const std::string method(req_.method_string());
+    auto denied = check_mutation(daemon_.settings(), method, std::string(req_[http::field::authorization]));
+    if (denied) ++http_counters().unauthorised;
+    const HttpResponse r = denied ? *denied : handle_request(daemon_, method, std::string(req_.target()));
     res_ = {};
     res_.version(req_.version());
     res_.result(static_cast<http::status>(r.status));
@@ -303,13 +308,33 @@ class Session : public std::enable_shared_from_this<Session> {
 }  // namespace
 
 struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
-  Impl(asio::io_context& io, Daemon& d) : acceptor(io), daemon(d) {}
+  Impl(asio::io_context& io, Daemon& d) : acceptor(io), retry(io), daemon(d) {}
   tcp::acceptor acceptor;
+  asio::steady_timer retry;  // the pause after a failed accept
+  double pause_s = 0;
   Daemon& daemon;
   void accept() {
     acceptor.async_accept([self = shared_from_this()](beast::error_code ec, tcp::socket socket) {
       if (ec == asio::error::operation_aborted || !self->acceptor.is_open()) return;
-      if (!ec) std::make_shared<Session>(std::move(socket), self->daemon)->start();
+      if (ec) {
+        // Out of file descriptors (or the like): retrying at once spins; pause 10 ms,
+        // doubling to 1 s, while the served sessions end and free theirs.
+        ++http_counters().accept_errors;
+        self->pause_s = std::min(1.0, self->pause_s > 0 ? self->pause_s * 2 : 0.01);
+        self->retry.expires_after(std::chrono::milliseconds(static_cast<int>(self->pause_s * 1000)));
+        self->retry.async_wait([self](beast::error_code e) {
+          if (!e) self->accept();
+        });
+        return;
+      }
+      self->pause_s = 0;
+      if (http_counters().sessions.load() >= self->daemon.settings().http_max_sessions) {
+        ++http_counters().refused;  // http.max_sessions: closed at once
+        beast::error_code ignored;
+        socket.close(ignored);
+      } else {
+        std::make_shared<Session>(std::move(socket), self->daemon)->start();
+      }
       self->accept();
     });
   }
@@ -344,6 +369,7 @@ unsigned short HttpServer::port() const {
 void HttpServer::close() {
   beast::error_code ec;
   impl_->acceptor.close(ec);
+  impl_->retry.cancel();
 }
 
 }  // namespace milltwin::daemon

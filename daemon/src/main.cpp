@@ -97,6 +97,10 @@ int main(int argc, char** argv) {
     daemon::Daemon d(settings, log);
     std::unique_ptr<daemon::HttpServer> http;
     if (settings.http != "off") http = std::make_unique<daemon::HttpServer>(io, settings.http, d);
+    if (http && !daemon::listens_on_loopback_only(settings.http))
+      log(4, "http: listening on " + settings.http + " beyond this machine (http.allow_remote); POST endpoints " +
+                 (settings.http_token.empty() ? std::string("are refused (read-only: no http.token)")
+                                              : std::string("need 'Authorization: Bearer <http.token>'")));
     d.start();
     log(6, "started: source " + settings.acquire.source + ", db " + settings.pipeline.store.db + ", batch " +
                settings.pipeline.batch.name + (http ? ", http " + settings.http : std::string(", no http")));

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -33,6 +34,17 @@ bool boolean(const toml::node& n) {
 double positive(const toml::node& n) {
   const double v = number(n);
   if (!(v > 0)) throw Bad{"must be > 0"};
+  return v;
+}
+// A finite number in [lo, hi]: the error names the range.
+double in_range(const toml::node& n, double lo, double hi) {
+  const double v = number(n);
+  if (lo > 0 && !(v > 0)) throw Bad{"must be > 0"};
+  if (!(v >= lo && v <= hi)) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "must be between %g and %g", lo, hi);
+    throw Bad{buf};
+  }
   return v;
 }
 double non_negative(const toml::node& n) {
@@ -90,12 +102,12 @@ const std::map<std::string, Setter>& setters() {
   static const std::map<std::string, Setter> table = [] {
     std::map<std::string, Setter> t = {
         {"source.url", [](DaemonSettings& s, const toml::node& n) { s.acquire.source = text(n); }},
-        {"source.period_s", [](DaemonSettings& s, const toml::node& n) { s.acquire.period_s = positive(n); }},
-        {"source.timeout_s", [](DaemonSettings& s, const toml::node& n) { s.acquire.timeout_s = positive(n); }},
+        {"source.period_s", [](DaemonSettings& s, const toml::node& n) { s.acquire.period_s = in_range(n, 1e-5, 60); }},
+        {"source.timeout_s", [](DaemonSettings& s, const toml::node& n) { s.acquire.timeout_s = in_range(n, 1e-3, 60); }},
         {"source.reconnect_min_s",
-         [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_min_s = positive(n); }},
+         [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_min_s = in_range(n, 1e-3, 3600); }},
         {"source.reconnect_max_s",
-         [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_max_s = positive(n); }},
+         [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_max_s = in_range(n, 1e-3, 3600); }},
         {"source.min_rate_fraction",
          [](DaemonSettings& s, const toml::node& n) {
            const double v = number(n);
@@ -104,13 +116,13 @@ const std::map<std::string, Setter>& setters() {
          }},
         {"source.as_fast_as_possible",
          [](DaemonSettings& s, const toml::node& n) { s.acquire.as_fast_as_possible = boolean(n); }},
-        {"bursts.duration_s", [](DaemonSettings& s, const toml::node& n) { s.bursts.duration_s = positive(n); }},
-        {"bursts.every_min", [](DaemonSettings& s, const toml::node& n) { s.bursts.every_s = positive(n) * 60; }},
+        {"bursts.duration_s", [](DaemonSettings& s, const toml::node& n) { s.bursts.duration_s = in_range(n, 0.01, 600); }},
+        {"bursts.every_min", [](DaemonSettings& s, const toml::node& n) { s.bursts.every_s = in_range(n, 0.01, 525600) * 60; }},
         {"bursts.at_start", [](DaemonSettings& s, const toml::node& n) { s.bursts.at_start = boolean(n); }},
         {"bursts.milling_time_at_start_h",
-         [](DaemonSettings& s, const toml::node& n) { s.bursts.milling_time_at_start_h = non_negative(n); }},
+         [](DaemonSettings& s, const toml::node& n) { s.bursts.milling_time_at_start_h = in_range(n, 0, 1e5); }},
         {"dose.reference_Wh_per_g",
-         [](DaemonSettings& s, const toml::node& n) { s.dose.reference_Wh_per_g = positive(n); }},
+         [](DaemonSettings& s, const toml::node& n) { s.dose.reference_Wh_per_g = in_range(n, 1e-6, 1e6); }},
         {"dose.milling_rpm_min",
          [](DaemonSettings& s, const toml::node& n) {
            const double v = number(n);
@@ -118,14 +130,19 @@ const std::map<std::string, Setter>& setters() {
            s.dose.milling_rpm_min = v;
          }},
         {"stream.raw", [](DaemonSettings& s, const toml::node& n) { s.stream.raw = boolean(n); }},
-        {"stream.retention_h", [](DaemonSettings& s, const toml::node& n) { s.stream.retention_h = non_negative(n); }},
+        {"stream.retention_h",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v == 0 || (v >= 0.01 && v <= 876000))) throw Bad{"must be 0 (keep all) or between 0.01 and 876000 h"};
+           s.stream.retention_h = v;
+         }},
         {"stream.queue_samples",
          [](DaemonSettings& s, const toml::node& n) {
            const double v = number(n);
            if (!(v >= 1024 && v <= 1e8)) throw Bad{"must be between 1024 and 1e8"};
            s.stream.queue_samples = static_cast<std::size_t>(v);
          }},
-        {"stream.flush_every_s", [](DaemonSettings& s, const toml::node& n) { s.stream.flush_every_s = positive(n); }},
+        {"stream.flush_every_s", [](DaemonSettings& s, const toml::node& n) { s.stream.flush_every_s = in_range(n, 0.001, 60); }},
         {"twin.config", [](DaemonSettings& s, const toml::node& n) { s.twin.config = text(n); }},
         {"twin.set",
          [](DaemonSettings& s, const toml::node& n) {
@@ -140,7 +157,7 @@ const std::map<std::string, Setter>& setters() {
            }
            s.twin.set = std::move(v);
          }},
-        {"twin.tolerance", [](DaemonSettings& s, const toml::node& n) { s.twin.tolerance = positive(n); }},
+        {"twin.tolerance", [](DaemonSettings& s, const toml::node& n) { s.twin.tolerance = in_range(n, 1e-6, 100); }},
         {"twin.threads",
          [](DaemonSettings& s, const toml::node& n) {
            const double v = number(n);
@@ -148,6 +165,21 @@ const std::map<std::string, Setter>& setters() {
            s.twin.threads = static_cast<int>(v);
          }},
         {"http.listen", [](DaemonSettings& s, const toml::node& n) { s.http = text(n); }},
+        {"http.allow_remote", [](DaemonSettings& s, const toml::node& n) { s.http_allow_remote = boolean(n); }},
+        {"http.token",
+         [](DaemonSettings& s, const toml::node& n) {
+           const std::string t = text(n);
+           if (t.size() < 16) throw Bad{"must be at least 16 characters"};
+           for (unsigned char c : t)
+             if (c <= 0x20 || c >= 0x7f) throw Bad{"must be printable ASCII without spaces"};
+           s.http_token = t;
+         }},
+        {"http.max_sessions",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v >= 1 && v <= 10000 && v == static_cast<int>(v))) throw Bad{"must be an integer in [1, 10000]"};
+           s.http_max_sessions = static_cast<int>(v);
+         }},
     };
     for (int c = 0; c < 3; ++c) add_channel(t, c);
     return t;
@@ -206,6 +238,12 @@ DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings s, s
   return s;
 }
 
+bool listens_on_loopback_only(const std::string& listen) {
+  std::string host = listen.substr(0, listen.rfind(':'));
+  if (host.size() > 2 && host.front() == '[') host = host.substr(1, host.size() - 2);
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
 void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
   try {
     pipeline::validate(s.pipeline);
@@ -245,6 +283,10 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
     const auto c = s.http.rfind(':');
     if (c == std::string::npos || c == 0 || c + 1 == s.http.size())
       errors.push_back("http.listen (--http) '" + s.http + "' must be HOST:PORT or \"off\"");
+    else if (!listens_on_loopback_only(s.http) && !s.http_allow_remote)
+      errors.push_back("http.listen (--http) '" + s.http +
+                       "' listens beyond this machine: set http.allow_remote = true (and http.token, which POST "
+                       "endpoints then require as 'Authorization: Bearer TOKEN'; without a token they are refused)");
   }
 }
 

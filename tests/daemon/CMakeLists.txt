@@ -1,4 +1,4 @@
 milltwin_test(test_daemon SOURCES test_daemon.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_daemon milltwind milltwin)
-milltwin_test(test_daemon_faults SOURCES test_faults.cpp test_batch.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
+milltwin_test(test_daemon_faults SOURCES test_faults.cpp test_batch.cpp test_http_limits.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_daemon_faults milltwind milltwin)

@@ -68,6 +68,7 @@ class Proc {
     }
   }
   void signal(int sig) { kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
   // Exit status (or 128+signal); -1 if still running after `timeout`.
   int wait(std::chrono::milliseconds timeout) {
     const auto end = std::chrono::steady_clock::now() + timeout;

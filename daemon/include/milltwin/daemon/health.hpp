@@ -2,6 +2,8 @@
 // apart from http.cpp: what makes the daemon unhealthy or degraded, and why.
 #pragma once
 
+#include <atomic>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -17,6 +19,15 @@ struct Health {
 };
 
 Health health_of(const Snapshot& s);
+
+// The HTTP server's own counters (one server per process).
+struct HttpCounters {
+  std::atomic<int> sessions{0};                 // connections being served now
+  std::atomic<std::uint64_t> refused{0};        // closed at accept: http.max_sessions reached
+  std::atomic<std::uint64_t> accept_errors{0};  // failed accepts (out of file descriptors, ...)
+  std::atomic<std::uint64_t> unauthorised{0};   // POSTs refused (no or wrong token, read-only)
+};
+HttpCounters& http_counters();
 
 // Prometheus text of the counters and gauges added for faults and rejected data.
 std::string robustness_metrics_text(const Snapshot& s);

@@ -53,6 +53,13 @@ struct DaemonSettings {
   // /healthz says "degraded" while samples arrive at less than this fraction of the
   // poll rate (1 / source.period_s); 0 turns the check off.
   double min_rate_fraction = 0.5;
+  // HTTP exposure (docs/daemon.md "HTTP"): listening beyond loopback needs
+  // http.allow_remote; with http.token set, POST endpoints need "Authorization: Bearer
+  // TOKEN"; remote without a token is read-only. At most http.max_sessions connections
+  // are served at once (more are closed at accept).
+  bool http_allow_remote = false;
+  std::string http_token;
+  int http_max_sessions = 64;
 };
 
 // Reads FILE over `base`. Every bad key is named ("FILE:LINE: key 'a.b' ..."); the
@@ -61,5 +68,8 @@ DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings base
 
 // Cross-field checks after flags: source URL, register map, ranges. Appends to errors.
 void validate(const DaemonSettings& s, std::vector<std::string>& errors);
+
+// True for 127.0.0.0/8, ::1 and localhost: nothing beyond this machine can connect.
+bool listens_on_loopback_only(const std::string& listen);
 
 }  // namespace milltwin::daemon
