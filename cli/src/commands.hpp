@@ -30,6 +30,8 @@ struct TrendArgs {
   pipeline::Settings settings;
   bool json = false;
   std::string plot_file;  // non-empty: the indicators against milling time as SVG
+  // Bursts whose milling times span less than this carry no trend (--min-span-h).
+  double min_span_h = 0.1;
 };
 int run_trend(const TrendArgs& args);
 

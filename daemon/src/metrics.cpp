@@ -7,6 +7,7 @@
 #include <cmath>
 #include <string>
 
+#include "milltwin/daemon/health.hpp"
 #include "milltwin/daemon/http.hpp"
 
 #ifndef MILLTWIN_VERSION
@@ -197,6 +198,8 @@ std::string metrics_text(const Snapshot& s) {
                a.jitter_p50_s);
   e.deprecated("milltwin_poll_jitter_p99_seconds", "gauge",
                "histogram_quantile(0.99, milltwin_poll_jitter_seconds_bucket)", a.jitter_p99_s);
+  // Answers refused, HTTP limits and health (health.cpp)
+  e.text() += robustness_metrics_text(s);
   return std::move(e.text());
 }
 
