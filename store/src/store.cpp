@@ -189,6 +189,28 @@ CREATE TABLE twin_comparisons (
   created_utc            TEXT    NOT NULL
 );
 )sql",
+    // ---- v4: the stream's 1 s rollup (dashboards read it; kept longer than the raw rows) ----
+    // Existing stream rows are rolled up here, once (sqrt: SQLite's math functions).
+    R"sql(
+CREATE TABLE stream_rollup_1s (
+  batch_id       INTEGER NOT NULL,  -- batches.id; no REFERENCES, as for stream_samples
+  t_s            INTEGER NOT NULL,  -- the second: samples with t_s <= sample time < t_s + 1 (Unix seconds)
+  n              INTEGER NOT NULL,  -- samples in it
+  rpm_mean       REAL, rpm_min       REAL, rpm_max       REAL, rpm_std       REAL,
+  torque_mean_Nm REAL, torque_min_Nm REAL, torque_max_Nm REAL, torque_std_Nm REAL,
+  power_mean_W   REAL, power_min_W   REAL, power_max_W   REAL, power_std_W   REAL,
+  PRIMARY KEY (batch_id, t_s)
+) WITHOUT ROWID;
+INSERT INTO stream_rollup_1s
+SELECT batch_id, CAST(t_s AS INTEGER) AS sec, count(*),
+  avg(rpm), min(rpm), max(rpm),
+  CASE WHEN count(*) > 1 THEN sqrt(max(0.0, (sum(rpm * rpm) - count(*) * avg(rpm) * avg(rpm)) / (count(*) - 1))) END,
+  avg(torque_Nm), min(torque_Nm), max(torque_Nm),
+  CASE WHEN count(*) > 1 THEN sqrt(max(0.0, (sum(torque_Nm * torque_Nm) - count(*) * avg(torque_Nm) * avg(torque_Nm)) / (count(*) - 1))) END,
+  avg(power_W), min(power_W), max(power_W),
+  CASE WHEN count(*) > 1 THEN sqrt(max(0.0, (sum(power_W * power_W) - count(*) * avg(power_W) * avg(power_W)) / (count(*) - 1))) END
+FROM stream_samples GROUP BY batch_id, sec;
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -411,8 +433,25 @@ struct Store::StreamStatements {
         count_gaps(db, "SELECT count(*), coalesce(sum(missing_samples), 0) FROM stream_gaps WHERE batch_id = ?1"),
         window(db,
                "SELECT t_s, rpm, torque_Nm, power_W FROM stream_samples WHERE batch_id = ?1 AND t_s >= ?2 "
-               "AND t_s < ?3 ORDER BY t_s") {}
+               "AND t_s < ?3 ORDER BY t_s"),
+        rollup_insert(db,
+                      "INSERT INTO stream_rollup_1s (batch_id, t_s, n, rpm_mean, rpm_min, rpm_max, rpm_std, "
+                      "torque_mean_Nm, torque_min_Nm, torque_max_Nm, torque_std_Nm, power_mean_W, power_min_W, "
+                      "power_max_W, power_std_W) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, "
+                      "?14, ?15) ON CONFLICT (batch_id, t_s) DO NOTHING"),
+        rollup_replace(db,
+                       "INSERT OR REPLACE INTO stream_rollup_1s (batch_id, t_s, n, rpm_mean, rpm_min, rpm_max, "
+                       "rpm_std, torque_mean_Nm, torque_min_Nm, torque_max_Nm, torque_std_Nm, power_mean_W, "
+                       "power_min_W, power_max_W, power_std_W) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, "
+                       "?11, ?12, ?13, ?14, ?15)"),
+        rollup_window(db,
+                      "SELECT t_s, n, rpm_mean, rpm_min, rpm_max, rpm_std, torque_mean_Nm, torque_min_Nm, "
+                      "torque_max_Nm, torque_std_Nm, power_mean_W, power_min_W, power_max_W, power_std_W "
+                      "FROM stream_rollup_1s WHERE batch_id = ?1 AND t_s >= ?2 AND t_s < ?3 ORDER BY t_s"),
+        rollup_newest(db, "SELECT max(t_s) FROM stream_rollup_1s WHERE batch_id = ?1"),
+        rollup_delete(db, "DELETE FROM stream_rollup_1s WHERE batch_id = ?1 AND t_s < ?2") {}
   Stmt sample_insert, gap_insert, delete_samples, delete_gaps, count_samples, count_gaps, window;
+  Stmt rollup_insert, rollup_replace, rollup_window, rollup_newest, rollup_delete;
 };
 
 namespace {
@@ -763,6 +802,44 @@ std::vector<StoredBurst> Store::batch_bursts(const std::string& batch_name) cons
 
 std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
                                   std::span<const StreamGap> gaps) {
+  return append_stream(batch_id, samples, gaps, {});
+}
+
+namespace {
+
+// Two summaries of disjoint sample sets, pooled (Chan et al.'s parallel variance).
+RollupStats pool(const RollupStats& a, std::int64_t na, const RollupStats& b, std::int64_t nb) {
+  const double n1 = static_cast<double>(na), n2 = static_cast<double>(nb), n = n1 + n2;
+  const double d = b.mean - a.mean;
+  const double m2a = na > 1 ? a.std * a.std * (n1 - 1) : 0.0, m2b = nb > 1 ? b.std * b.std * (n2 - 1) : 0.0;
+  RollupStats out;
+  out.mean = a.mean + d * n2 / n;
+  out.min = std::min(a.min, b.min);
+  out.max = std::max(a.max, b.max);
+  out.std = n > 1 ? std::sqrt((m2a + m2b + d * d * n1 * n2 / n) / (n - 1)) : kNaN;
+  return out;
+}
+
+RollupRow read_rollup_row(const Use& q) {
+  RollupRow r;
+  r.second_s = q.int64(0);
+  r.n = q.int64(1);
+  RollupStats* ch[] = {&r.rpm, &r.torque_Nm, &r.power_W};
+  for (int c = 0; c < 3; ++c) *ch[c] = {q.real(2 + 4 * c), q.real(3 + 4 * c), q.real(4 + 4 * c), q.real(5 + 4 * c)};
+  return r;
+}
+
+void bind_rollup_row(Use& q, std::int64_t batch_id, const RollupRow& r) {
+  q.bind(1, batch_id).bind(2, r.second_s).bind(3, r.n);
+  const RollupStats* ch[] = {&r.rpm, &r.torque_Nm, &r.power_W};
+  for (int c = 0; c < 3; ++c)
+    q.bind(4 + 4 * c, ch[c]->mean).bind(5 + 4 * c, ch[c]->min).bind(6 + 4 * c, ch[c]->max).bind(7 + 4 * c, ch[c]->std);
+}
+
+}  // namespace
+
+std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
+                                  std::span<const StreamGap> gaps, std::span<const RollupRow> rollup) {
   try {
     auto& s = *stmts_;
     Transaction tx(db_, s.begin_write, s.commit, s.rollback);
@@ -788,6 +865,31 @@ std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamS
         q.bind(2, g.t_start_s).bind(3, g.t_end_s).bind(4, g.missing_samples).bind(5, g.reason);
         q.run_and_reset();
       }
+    }
+    for (const RollupRow& r : rollup) {
+      if (r.n <= 0) continue;
+      {
+        Use q(stream_->rollup_insert);
+        bind_rollup_row(q, batch_id, r);
+        q.run();
+      }
+      if (sqlite3_changes(db_) > 0) continue;
+      // The second is already stored (the daemon restarted within it): pool the two.
+      RollupRow old;
+      {
+        Use q(stream_->rollup_window);
+        q.bind(1, batch_id).bind(2, r.second_s).bind(3, r.second_s + 1);
+        if (!q.step()) throw SqlFailure("rollup row " + std::to_string(r.second_s) + " vanished");
+        old = read_rollup_row(q);
+      }
+      RollupRow merged = r;
+      merged.n = old.n + r.n;
+      merged.rpm = pool(old.rpm, old.n, r.rpm, r.n);
+      merged.torque_Nm = pool(old.torque_Nm, old.n, r.torque_Nm, r.n);
+      merged.power_W = pool(old.power_W, old.n, r.power_W, r.n);
+      Use q(stream_->rollup_replace);
+      bind_rollup_row(q, batch_id, merged);
+      q.run();
     }
     tx.commit();
     return written;
@@ -875,6 +977,42 @@ std::vector<StreamSample> Store::stream_window(std::int64_t batch_id, double t_f
     return out;
   } catch (const SqlFailure& e) {
     throw store_error(path_, "reading the stream", e.what());
+  }
+}
+
+// ---------------------------------------------------------------------------
+// The stream's 1 s rollup (schema v4)
+// ---------------------------------------------------------------------------
+
+std::int64_t Store::delete_rollup_before(std::int64_t batch_id, double t_s) {
+  try {
+    Use(stream_->rollup_delete).bind(1, batch_id).bind(2, t_s).run();
+    return sqlite3_changes(db_);
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "deleting old rollup rows", e.what());
+  }
+}
+
+std::vector<RollupRow> Store::rollup_window(std::int64_t batch_id, double t_from_s, double t_to_s) const {
+  try {
+    std::vector<RollupRow> out;
+    Use q(stream_->rollup_window);
+    q.bind(1, batch_id).bind(2, t_from_s).bind(3, t_to_s);
+    while (q.step()) out.push_back(read_rollup_row(q));
+    return out;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the rollup", e.what());
+  }
+}
+
+std::optional<std::int64_t> Store::rollup_newest(std::int64_t batch_id) const {
+  try {
+    Use q(stream_->rollup_newest);
+    q.bind(1, batch_id);
+    if (!q.step() || q.is_null(0)) return std::nullopt;
+    return q.int64(0);
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the rollup", e.what());
   }
 }
 

@@ -181,7 +181,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 3);
+    EXPECT_EQ(kSchemaVersion, 4);
   }
   RawDb raw(db_);
   EXPECT_EQ(raw.i64("PRAGMA user_version"), kSchemaVersion);
@@ -192,7 +192,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
   });
   for (const char* want :
        {"batches", "bursts", "gaps", "samples", "indicators", "torque_speed_law", "rolling", "burst_summary",
-        "stream_samples", "stream_gaps", "twin_comparisons"})
+        "stream_samples", "stream_gaps", "twin_comparisons", "stream_rollup_1s"})
     EXPECT_TRUE(names.count(want)) << want;
   // The two big tables are clustered on their primary key.
   EXPECT_NE(raw.text("SELECT sql FROM sqlite_schema WHERE name = 'samples'").find("WITHOUT ROWID"),
@@ -230,7 +230,8 @@ TEST_F(StoreTest, VersionOneFileMigratesToVersionTwoKeepingItsBursts) {
     // Put the file back as version 1 wrote it: no stream tables, no twin comparisons.
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
     raw.exec(
-        "DROP TABLE twin_comparisons; DROP TABLE stream_samples; DROP TABLE stream_gaps; PRAGMA user_version = 1;");
+        "DROP TABLE stream_rollup_1s; DROP TABLE twin_comparisons; DROP TABLE stream_samples; DROP TABLE stream_gaps; "
+        "PRAGMA user_version = 1;");
   }
   Store s(db_.string());
   EXPECT_EQ(s.schema_version(), kSchemaVersion);
@@ -269,7 +270,8 @@ TEST_F(StoreTest, NewerSchemaIsRefusedNamingTheVersion) {
     FAIL() << "opened a database of schema version 99";
   } catch (const StoreError& e) {
     EXPECT_EQ(std::string(e.what()),
-              db_.string() + ": schema version 99 is newer than this milltwin supports (3)");
+              db_.string() + ": schema version 99 is newer than this milltwin supports (" +
+                  std::to_string(kSchemaVersion) + ")");
   }
   // Refused before anything was changed: still version 99, still a rollback journal.
   RawDb raw(db_);

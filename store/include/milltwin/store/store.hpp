@@ -23,9 +23,10 @@ class StoreError : public std::runtime_error {
 };
 
 // Schema version (PRAGMA user_version): v1 the burst tables of replay, v2 adds the
-// live stream tables (stream_samples, stream_gaps; docs/schema.md). Every Store
-// migrates a file forward to kSchemaVersion; a newer file is refused.
-inline constexpr int kSchemaVersion = 3;
+// live stream tables (stream_samples, stream_gaps), v3 the twin comparisons, v4 the
+// stream's 1 s rollup (stream_rollup_1s; docs/schema.md). Every Store migrates a
+// file forward to kSchemaVersion; a newer file is refused.
+inline constexpr int kSchemaVersion = 4;
 
 // One sample of the live stream (t_s: seconds since the Unix epoch).
 struct StreamSample {
@@ -41,6 +42,20 @@ struct StreamGap {
   // "missed" (late polls), "fault" (peer/link), "queue_full" (dropped before the disk),
   // "write_failed" (kept through failed commits until more than a queue's worth waited)
   std::string reason;
+};
+
+// One channel over one second of the stream. std is the sample standard deviation
+// (n - 1), NaN (stored as NULL) when the second holds a single sample.
+struct RollupStats {
+  double mean = 0, min = 0, max = 0, std = 0;
+};
+
+// One second of the stream (schema v4, table stream_rollup_1s): the samples with
+// second_s <= t_s < second_s + 1.
+struct RollupRow {
+  std::int64_t second_s = 0;  // Unix seconds, floor of the samples' t_s
+  std::int64_t n = 0;         // samples in that second
+  RollupStats rpm, torque_Nm, power_W;
 };
 
 struct StreamCounts {
@@ -156,8 +171,20 @@ class Store {
   // for the batch is skipped (a restart cannot duplicate rows); returns the rows written.
   std::int64_t append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
                              std::span<const StreamGap> gaps);
+  // The same, with rollup rows in the same transaction. A row for a second already
+  // stored (a restart within that second) is merged into it: counts add, means and
+  // standard deviations are pooled, min and max widen.
+  std::int64_t append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
+                             std::span<const StreamGap> gaps, std::span<const RollupRow> rollup);
   // Deletes the stream's samples and gaps older than t_s (retention); returns the samples deleted.
+  // The rollup is kept (delete_rollup_before has its own retention).
   std::int64_t delete_stream_before(std::int64_t batch_id, double t_s);
+  // Deletes the rollup rows of seconds before t_s; returns the rows deleted.
+  std::int64_t delete_rollup_before(std::int64_t batch_id, double t_s);
+  // Rollup rows with t_from_s <= second_s < t_to_s, in time order.
+  std::vector<RollupRow> rollup_window(std::int64_t batch_id, double t_from_s, double t_to_s) const;
+  // The newest second in the rollup of the batch, if any.
+  std::optional<std::int64_t> rollup_newest(std::int64_t batch_id) const;
   // Stores one twin comparison (replacing one already stored for that burst).
   void insert_twin_comparison(const TwinComparisonRecord& r);
 
