@@ -6,7 +6,7 @@ packages=(
   build-essential cmake ccache pkg-config
   libeigen3-dev libfftw3-dev libsqlite3-dev sqlite3 libssl-dev
   libboost-dev libmodbus-dev libsystemd-dev mbpoll curl
-  python3-pymodbus python3-serial python3-serial-asyncio socat
+  chromium python3-pymodbus python3-serial python3-serial-asyncio socat
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libbenchmark-dev
 )

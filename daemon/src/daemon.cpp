@@ -20,6 +20,7 @@
 #include "milltwin/pipeline/analyse.hpp"
 #include "milltwin/signal/signal.hpp"
 #include "milltwin/twin/twin.hpp"
+#include "rollup.hpp"
 
 namespace milltwin::daemon {
 
@@ -374,6 +375,10 @@ struct Daemon::Impl final : acquire::SampleSink {
     retry_gaps.swap(g);
   }
 
+  // The 1 s rollup (writer thread): rows wait here until a commit stores them.
+  RollupAccumulator rollup;
+  std::vector<store::RollupRow> rollup_rows;
+
   void writer_loop() {
     signal::PeriodFinder finder;
     std::vector<store::StreamSample> batch;
@@ -396,6 +401,9 @@ struct Daemon::Impl final : acquire::SampleSink {
         stop = stopping;
       }
       space_cv.notify_all();
+      // The rollup sees each sample once (before retried samples join the batch).
+      rollup.add(batch, rollup_rows);
+      if (stop) rollup.finish(rollup_rows);
       // Samples of a failed commit (disk full, I/O error) are retried first.
       if (!retry.empty() || !retry_gaps.empty()) {
         batch.insert(batch.begin(), retry.begin(), retry.end());
@@ -403,11 +411,12 @@ struct Daemon::Impl final : acquire::SampleSink {
         retry.clear();
         retry_gaps.clear();
       }
-      if (!batch.empty() || !g.empty()) {
+      if (!batch.empty() || !g.empty() || !rollup_rows.empty()) {
         try {
           store->append_stream(batch_id, s.stream.raw ? std::span<const store::StreamSample>(batch)
                                                       : std::span<const store::StreamSample>(),
-                               g);
+                               g, rollup_rows);
+          rollup_rows.clear();
           if (s.stream.raw) committed.fetch_add(batch.size());
           commits.fetch_add(1);
           if (!batch.empty()) {
@@ -429,11 +438,14 @@ struct Daemon::Impl final : acquire::SampleSink {
       g.clear();
       for (const auto& job : j) process_burst(job, finder);
       j.clear();
-      if (s.stream.retention_h > 0 && Clock::now() - last_retention > std::chrono::seconds(60)) {
+      if ((s.stream.retention_h > 0 || s.stream.rollup_retention_h > 0) &&
+          Clock::now() - last_retention > std::chrono::seconds(60)) {
         last_retention = Clock::now();
         const double now_s = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
         try {
-          store->delete_stream_before(batch_id, now_s - s.stream.retention_h * 3600);
+          if (s.stream.retention_h > 0) store->delete_stream_before(batch_id, now_s - s.stream.retention_h * 3600);
+          if (s.stream.rollup_retention_h > 0)
+            store->delete_rollup_before(batch_id, now_s - s.stream.rollup_retention_h * 3600);
         } catch (const store::StoreError& e) {
           log(3, std::string("writer: retention: ") + e.what());
         }
@@ -600,6 +612,20 @@ Snapshot Daemon::snapshot() const {
   out.last_burst = m.last_burst;
   out.twin = m.last_twin;
   return out;
+}
+
+std::vector<store::RollupRow> Daemon::rollup(double since_s, double until_s) const {
+  const Impl& m = *impl_;
+  std::lock_guard lk(m.read_mu);
+  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
+  return m.reader->rollup_window(m.batch_id, since_s, until_s);
+}
+
+std::optional<std::int64_t> Daemon::rollup_newest() const {
+  const Impl& m = *impl_;
+  std::lock_guard lk(m.read_mu);
+  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
+  return m.reader->rollup_newest(m.batch_id);
 }
 
 std::vector<store::StoredBurst> Daemon::bursts() const {

@@ -1,5 +1,7 @@
 #include "milltwin/daemon/http.hpp"
 
+#include "milltwin/daemon/dashboard.hpp"
+
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -187,6 +189,7 @@ std::string metrics_text(const Snapshot& s) {
 HttpResponse handle_request(Daemon& d, const std::string& method, const std::string& target) {
   const std::string path = target.substr(0, target.find('?'));
   try {
+    if (auto r = dashboard_request(d, method, target)) return *r;  // /, /static/*, /api/series, /api/trend
     if (path == "/healthz" && method == "GET") {
       const auto s = d.snapshot();
       const bool ok = s.acquire.connected || s.acquire.ended;

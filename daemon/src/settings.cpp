@@ -96,6 +96,8 @@ const std::map<std::string, Setter>& setters() {
          [](DaemonSettings& s, const toml::node& n) { s.dose.reference_Wh_per_g = positive(n); }},
         {"stream.raw", [](DaemonSettings& s, const toml::node& n) { s.stream.raw = boolean(n); }},
         {"stream.retention_h", [](DaemonSettings& s, const toml::node& n) { s.stream.retention_h = non_negative(n); }},
+        {"stream.rollup_retention_h",
+         [](DaemonSettings& s, const toml::node& n) { s.stream.rollup_retention_h = non_negative(n); }},
         {"stream.queue_samples",
          [](DaemonSettings& s, const toml::node& n) {
            const double v = number(n);
@@ -203,6 +205,10 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
     errors.push_back("source.reconnect_max_s must be >= source.reconnect_min_s");
   if (s.bursts.duration_s > s.bursts.every_s) errors.push_back("bursts.duration_s must not exceed bursts.every_min");
   if (s.bursts.duration_s > 600) errors.push_back("bursts.duration_s must be <= 600 (the window is held in memory)");
+  if (s.stream.rollup_retention_h > 0 &&
+      (s.stream.retention_h <= 0 || s.stream.rollup_retention_h < s.stream.retention_h))
+    errors.push_back("stream.rollup_retention_h must be 0 (keep all) or at least stream.retention_h (> 0): "
+                     "the 1 s rollup outlives the raw samples it summarises");
   if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
     auto c = twin::load_config(s.twin.config, s.twin.set);
     if (!c) errors.push_back("twin.config: " + c.error());

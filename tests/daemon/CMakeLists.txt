@@ -1,2 +1,5 @@
 milltwin_test(test_daemon SOURCES test_daemon.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_daemon milltwind milltwin)
+# The dashboard: rollup, /api/series, the page in headless Chromium, the Grafana queries.
+milltwin_test(test_dashboard SOURCES test_dashboard.cpp LIBS Boost::headers SQLite::SQLite3 nlohmann_json::nlohmann_json)
+add_dependencies(test_dashboard milltwind milltwin)

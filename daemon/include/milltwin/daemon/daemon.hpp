@@ -74,6 +74,9 @@ class Daemon {
 
   Snapshot snapshot() const;
   std::vector<store::StoredBurst> bursts() const;  // this batch's stored bursts (own read connection)
+  // This batch's 1 s rollup rows with since_s <= second < until_s, and its newest second.
+  std::vector<store::RollupRow> rollup(double since_s, double until_s) const;
+  std::optional<std::int64_t> rollup_newest() const;
   const DaemonSettings& settings() const;
 
   struct Impl;

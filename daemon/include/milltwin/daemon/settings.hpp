@@ -27,6 +27,7 @@ struct DoseSettings {
 struct StreamSettings {
   bool raw = true;                    // store every sample in stream_samples
   double retention_h = 0;             // delete stream samples older than this; 0 keeps all
+  double rollup_retention_h = 0;      // delete 1 s rollup rows older than this; 0 keeps all (≥ retention_h)
   std::size_t queue_samples = 262144; // writer queue bound (~4 min at 1 kHz); beyond: newest dropped, counted
   double flush_every_s = 0.25;        // one transaction per flush
 };

@@ -1,0 +1,821 @@
+// The dashboard: the 1 s rollup and /api/series against the raw stream, the page in
+// a real headless Chromium (numbers equal /api/latest, charts have the rollup's
+// points, no console error, also behind a path-prefix reverse proxy, a screenshot
+// kept), and the Grafana dashboard's SQL run against a store milltwind wrote.
+// Real processes on loopback: `milltwin simulate`, `milltwind`, `chromium`.
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "cdp.hpp"
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+namespace {
+
+const std::string kBin = std::string(MILLTWIN_BINARY_DIR) + "/bin/";
+const std::string kSrc = MILLTWIN_SOURCE_DIR;
+const std::string kCsv = kSrc + "/data/bursts/almgo-400rpm/almgo_400rpm_t1.00h.csv";
+const fs::path kArtifacts = fs::path(MILLTWIN_BINARY_DIR) / "test-artifacts";
+
+int free_port() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+// A child process; killed (SIGKILL) if still running at destruction.
+class Proc {
+ public:
+  Proc(std::vector<std::string> argv, const fs::path& log) {
+    pid_ = fork();
+    if (pid_ == 0) {
+      FILE* f = std::fopen(log.c_str(), "a");
+      dup2(fileno(f), 1);
+      dup2(fileno(f), 2);
+      std::vector<char*> args;
+      for (auto& a : argv) args.push_back(a.data());
+      args.push_back(nullptr);
+      execv(args[0], args.data());
+      _exit(127);
+    }
+  }
+  ~Proc() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+  void signal(int sig) { kill(pid_, sig); }
+  int wait(std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      int st = 0;
+      if (waitpid(pid_, &st, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      }
+      std::this_thread::sleep_for(20ms);
+    }
+    return -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+std::string run(const std::string& cmd) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  pclose(p);
+  return out;
+}
+
+bool eventually(const std::function<bool()>& pred, std::chrono::seconds timeout = 30s) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(100ms);
+  }
+  return pred();
+}
+
+std::string read_file(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+double metric(const std::string& text, const std::string& name) {
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind(name + " ", 0) == 0) return std::stod(line.substr(name.size() + 1));
+  return NAN;
+}
+
+// Rows of a query on a read-only connection of the test's own, as JSON arrays
+// (NULL as null). Throws with SQLite's message when the query fails.
+std::vector<json> rows(const fs::path& db, const std::string& sql) {
+  sqlite3* h = nullptr;
+  if (sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK)
+    throw std::runtime_error("open " + db.string());
+  sqlite3_busy_timeout(h, 5000);
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(h, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) {
+    const std::string msg = sqlite3_errmsg(h);
+    sqlite3_close(h);
+    throw std::runtime_error(msg + " in: " + sql);
+  }
+  std::vector<json> out;
+  int rc;
+  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    json r = json::array();
+    for (int c = 0; c < sqlite3_column_count(st); ++c) {
+      switch (sqlite3_column_type(st, c)) {
+        case SQLITE_NULL: r.push_back(nullptr); break;
+        case SQLITE_INTEGER: r.push_back(sqlite3_column_int64(st, c)); break;
+        case SQLITE_FLOAT: r.push_back(sqlite3_column_double(st, c)); break;
+        default: r.push_back(std::string(reinterpret_cast<const char*>(sqlite3_column_text(st, c))));
+      }
+    }
+    out.push_back(r);
+  }
+  const std::string msg = sqlite3_errmsg(h);
+  sqlite3_finalize(st);
+  sqlite3_close(h);
+  if (rc != SQLITE_DONE) throw std::runtime_error(msg + " in: " + sql);
+  return out;
+}
+
+// One number; NaN when there is none or the store is not there yet (polled while
+// the daemon creates it).
+double scalar(const fs::path& db, const std::string& sql) {
+  try {
+    if (!fs::exists(db)) return NAN;
+    const auto r = rows(db, sql);
+    return r.empty() || r[0][0].is_null() ? NAN : r[0][0].get<double>();
+  } catch (const std::exception&) {
+    return NAN;
+  }
+}
+
+const std::string kMill = kSrc + "/configs/mills/attritor-responsive-400rpm.toml";
+// The small twin of the daemon tests: about a second of CPU per comparison.
+const std::string kTwin = "[twin]\nconfig = \"" + kMill +
+                          "\"\nset = [\"balls.count=30\", \"run.spinup_s=0.01\", \"run.window_s=0.01\", "
+                          "\"fill.height_mm=100\", \"fill.settle_min_s=0.05\"]\ntolerance = 0.25\n";
+
+class DashboardTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("milltwin-dash-" + std::to_string(getpid()) + "-" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    modbus_port_ = free_port();
+    http_port_ = free_port();
+    db_ = dir_ / "live.db";
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(dir_);
+    else std::fprintf(stderr, "logs kept in %s\n", dir_.c_str());
+  }
+  std::unique_ptr<Proc> simulator() {
+    return std::make_unique<Proc>(std::vector<std::string>{kBin + "milltwin", "simulate", "--modbus-tcp",
+                                                           "127.0.0.1:" + std::to_string(modbus_port_), "--from", kCsv},
+                                  dir_ / "simulate.log");
+  }
+  std::unique_ptr<Proc> daemon(const std::string& extra_toml = "") {
+    std::ofstream(dir_ / "milltwind.toml") << "[batch]\nname = \"live\"\npowder_mass_g = 50\n"
+                                           << "[dose]\nreference_Wh_per_g = 0.5\n"
+                                           << "[stream]\nflush_every_s = 0.05\n"
+                                           << extra_toml;
+    return std::make_unique<Proc>(
+        std::vector<std::string>{kBin + "milltwind", "--config", (dir_ / "milltwind.toml").string(), "--source",
+                                 "modbus-tcp://127.0.0.1:" + std::to_string(modbus_port_), "--db", db_.string(),
+                                 "--http", "127.0.0.1:" + std::to_string(http_port_)},
+        dir_ / "milltwind.log");
+  }
+  // GET or another method; the body, with the status in *code.
+  std::string http(const std::string& path, const std::string& method = "GET", int* code = nullptr,
+                   std::string* type = nullptr) {
+    std::string out = run("curl -s -m 10 -X " + method + " -w '\\n%{http_code} %{content_type}' 'http://127.0.0.1:" +
+                          std::to_string(http_port_) + path + "'");
+    const auto nl = out.rfind('\n');
+    if (nl == std::string::npos) return out;
+    const std::string tail = out.substr(nl + 1);
+    if (code) *code = std::atoi(tail.c_str());
+    if (type) *type = tail.substr(tail.find(' ') + 1);
+    return out.substr(0, nl);
+  }
+  json get_json(const std::string& path) { return json::parse(http(path)); }
+  double metric_now(const std::string& name) { return metric(http("/metrics"), name); }
+  std::string log() { return read_file(dir_ / "milltwind.log"); }
+
+  // A daemon with three bursts at three milling times (at start, then two asked
+  // for), each compared with the small twin or skipped while it ran; the twin idle.
+  // A long reconnect wait: once the simulator is killed, nothing the daemon shows
+  // changes for 30 s.
+  std::unique_ptr<Proc> three_bursts_and_a_twin() {
+    auto d = daemon("[source]\nreconnect_min_s = 30\nreconnect_max_s = 60\n[bursts]\nduration_s = 2\n"
+                    "milling_time_at_start_h = 1\n" + kTwin);
+    EXPECT_TRUE(eventually([&] { return metric_now("milltwin_bursts_stored_total") >= 1; }, 60s)) << log();
+    for (int k = 2; k <= 3; ++k) {
+      std::this_thread::sleep_for(1500ms);
+      int code = 0;
+      http("/api/bursts", "POST", &code);
+      EXPECT_EQ(code, 202);
+      EXPECT_TRUE(eventually([&] { return metric_now("milltwin_bursts_stored_total") >= k; }, 60s)) << log();
+    }
+    const bool settled = eventually(
+        [&] {
+          const auto m = http("/metrics");
+          return metric(m, "milltwin_twin_runs_total") >= 1 && metric(m, "milltwin_twin_running") == 0 &&
+                 metric(m, "milltwin_twin_runs_total") + metric(m, "milltwin_twin_skipped_total") +
+                         metric(m, "milltwin_twin_failed_total") >= 3;
+        },
+        120s);
+    [&] { ASSERT_TRUE(settled) << log(); }();
+    return d;
+  }
+  // Kills the simulator and waits until the daemon has noticed and written its last rows.
+  void freeze(std::unique_ptr<Proc>& sim) {
+    sim.reset();
+    ASSERT_TRUE(eventually([&] { return get_json("/api/latest")["connected"] == false; }, 20s));
+    std::this_thread::sleep_for(1500ms);
+  }
+
+  fs::path dir_, db_;
+  int modbus_port_ = 0, http_port_ = 0;
+};
+
+// Every second the daemon rolled up, as the raw stream gives it by SQL.
+std::map<std::int64_t, json> rollup_from_raw(const fs::path& db) {
+  std::map<std::int64_t, json> out;
+  for (auto& r : rows(db,
+                      "SELECT CAST(t_s AS INTEGER) AS sec, count(*), avg(power_W), min(power_W), max(power_W), "
+                      "sum(power_W * power_W), avg(rpm), sum(rpm * rpm) FROM stream_samples GROUP BY sec"))
+    out[r[0].get<std::int64_t>()] = r;
+  return out;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// The rollup and /api/series
+// ---------------------------------------------------------------------------
+
+TEST_F(DashboardTest, RollupMatchesTheRawStreamAndSeriesServesIt) {
+  auto sim = simulator();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return scalar(db_, "SELECT count(*) FROM stream_rollup_1s") >= 4; }, 60s)) << log();
+
+  // /api/series: the rollup rows of the last minute, each exactly as stored.
+  int code = 0;
+  std::string type;
+  const auto s = json::parse(http("/api/series?channel=power_W&since=-60", "GET", &code, &type));
+  ASSERT_EQ(code, 200);
+  EXPECT_EQ(type, "application/json");
+  EXPECT_EQ(s["channel"], "power_W");
+  EXPECT_EQ(s["unit"], "W");
+  EXPECT_EQ(s["step_s"], 1);
+  ASSERT_GE(s["t_s"].size(), 3u);
+  for (std::size_t i = 0; i < s["t_s"].size(); ++i) {
+    const auto t = s["t_s"][i].get<std::int64_t>();
+    const auto r = rows(db_, "SELECT n, power_mean_W, power_min_W, power_max_W, power_std_W FROM stream_rollup_1s "
+                             "WHERE t_s = " + std::to_string(t));
+    ASSERT_EQ(r.size(), 1u) << t;
+    EXPECT_EQ(s["n"][i], r[0][0]);
+    EXPECT_EQ(s["mean"][i].get<double>(), r[0][1].get<double>());
+    EXPECT_EQ(s["min"][i].get<double>(), r[0][2].get<double>());
+    EXPECT_EQ(s["max"][i].get<double>(), r[0][3].get<double>());
+    EXPECT_EQ(s["std"][i].get<double>(), r[0][4].get<double>());
+    if (i) {
+      EXPECT_GT(t, s["t_s"][i - 1].get<std::int64_t>());  // in time order, one row per second
+    }
+  }
+  EXPECT_EQ(s["until_s"].get<double>(), s["t_s"].back().get<double>() + 1);
+
+  // step_s = 2: n-weighted means, the min and max, the mean of the 1 s stds.
+  const auto s2 = get_json("/api/series?channel=rpm&since=-60&step_s=2");
+  ASSERT_GE(s2["t_s"].size(), 2u);
+  for (std::size_t i = 0; i < s2["t_s"].size(); ++i) {
+    const auto t = s2["t_s"][i].get<std::int64_t>();
+    EXPECT_EQ(t % 2, 0);
+    const auto r = rows(db_, "SELECT sum(n), sum(n * rpm_mean) / sum(n), min(rpm_min), max(rpm_max), "
+                             "sum(n * rpm_std) / sum(n) FROM stream_rollup_1s WHERE t_s >= " + std::to_string(t) +
+                             " AND t_s < " + std::to_string(t + 2));
+    EXPECT_EQ(s2["n"][i], r[0][0]);
+    EXPECT_NEAR(s2["mean"][i].get<double>(), r[0][1].get<double>(), 1e-9);
+    EXPECT_EQ(s2["min"][i].get<double>(), r[0][2].get<double>());
+    EXPECT_EQ(s2["max"][i].get<double>(), r[0][3].get<double>());
+    EXPECT_NEAR(s2["std"][i].get<double>(), r[0][4].get<double>(), 1e-9);
+  }
+
+  // Bad parameters: 400 with a message naming the parameter.
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"/api/series", "channel is missing"},
+      {"/api/series?channel=speed", "channel 'speed' is not one of rpm, torque_Nm, power_W"},
+      {"/api/series?channel=rpm&since=yesterday", "since 'yesterday' is not a number"},
+      {"/api/series?channel=rpm&step_s=0", "step_s '0' must be a whole number"},
+      {"/api/series?channel=rpm&step_s=1.5", "step_s '1.5' must be a whole number"},
+      {"/api/series?channel=rpm&colour=red", "unknown parameter 'colour'"},
+      {"/api/series?channel=rpm&channel=rpm", "parameter 'channel' is given twice"},
+      {"/api/series?channel=rpm&since=1&step_s=1", "points, more than 20000: raise step_s"},
+  };
+  for (const auto& [path, want] : bad) {
+    const std::string body = http(path, "GET", &code);
+    EXPECT_EQ(code, 400) << path;
+    EXPECT_NE(body.find(want), std::string::npos) << path << ": " << body;
+  }
+  http("/api/series?channel=rpm", "POST", &code);
+  EXPECT_EQ(code, 405);
+  // An absolute since: the rows from there on.
+  const auto first = s["t_s"][1].get<std::int64_t>();
+  const auto abs = get_json("/api/series?channel=torque_Nm&since=" + std::to_string(first));
+  EXPECT_EQ(abs["t_s"][0].get<std::int64_t>(), first);
+
+  // SIGTERM: the open second is written too; then every raw sample is in exactly one
+  // rollup row, and each row equals the SQL aggregate of its second's raw rows.
+  d->signal(SIGTERM);
+  ASSERT_EQ(d->wait(20s), 0) << log();
+  const auto raw = rollup_from_raw(db_);
+  const auto rolled = rows(db_, "SELECT t_s, n, power_mean_W, power_min_W, power_max_W, power_std_W, rpm_mean, rpm_std "
+                                "FROM stream_rollup_1s ORDER BY t_s");
+  ASSERT_EQ(rolled.size(), raw.size());
+  EXPECT_EQ(scalar(db_, "SELECT sum(n) FROM stream_rollup_1s"), scalar(db_, "SELECT count(*) FROM stream_samples"));
+  for (const auto& r : rolled) {
+    const auto sec = r[0].get<std::int64_t>();
+    ASSERT_TRUE(raw.count(sec)) << sec;
+    const auto& q = raw.at(sec);
+    const double n = q[1].get<double>();
+    EXPECT_EQ(r[1].get<double>(), n) << sec;
+    EXPECT_NEAR(r[2].get<double>(), q[2].get<double>(), 1e-9 * q[2].get<double>()) << sec;
+    EXPECT_EQ(r[3].get<double>(), q[3].get<double>()) << sec;
+    EXPECT_EQ(r[4].get<double>(), q[4].get<double>()) << sec;
+    if (n > 1) {
+      const double pm = q[2].get<double>(), rm = q[6].get<double>();
+      const double power_std = std::sqrt((q[5].get<double>() - n * pm * pm) / (n - 1));
+      const double rpm_std = std::sqrt((q[7].get<double>() - n * rm * rm) / (n - 1));
+      EXPECT_NEAR(r[5].get<double>(), power_std, 1e-6 * power_std + 1e-9) << sec;
+      EXPECT_NEAR(r[7].get<double>(), rpm_std, 1e-5 * rpm_std + 1e-9) << sec;
+      EXPECT_NEAR(r[6].get<double>(), rm, 1e-9 * rm) << sec;
+    }
+  }
+}
+
+TEST_F(DashboardTest, PageAndItsFilesAreServedWithRelativeUrlsOnly) {
+  auto sim = simulator();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 0; })) << log();
+  int code = 0;
+  std::string type;
+  const std::string html = http("/", "GET", &code, &type);
+  EXPECT_EQ(code, 200);
+  EXPECT_EQ(type, "text/html; charset=utf-8");
+  EXPECT_EQ(html, read_file(kSrc + "/daemon/web/index.html"));
+  EXPECT_EQ(http("/index.html"), html);
+  const std::vector<std::pair<std::string, std::string>> files = {
+      {"static/dashboard.js", "text/javascript; charset=utf-8"},
+      {"static/dashboard.css", "text/css; charset=utf-8"},
+      {"static/vendor/uplot/uPlot.iife.min.js", "text/javascript; charset=utf-8"},
+      {"static/vendor/uplot/uPlot.min.css", "text/css; charset=utf-8"},
+      {"static/vendor/uplot/LICENSE", "text/plain; charset=utf-8"}};
+  for (const auto& [f, want] : files) {
+    const std::string body = http("/" + f, "GET", &code, &type);
+    EXPECT_EQ(code, 200) << f;
+    EXPECT_EQ(type, want) << f;
+    EXPECT_EQ(body, read_file(kSrc + "/daemon/web/" + f)) << f;  // byte for byte
+    EXPECT_NE(html.find(f == "static/vendor/uplot/LICENSE" ? "static/vendor/uplot/" : f), std::string::npos) << f;
+  }
+  // No absolute path in the page or its script: behind a proxy at /mill/ they would miss.
+  const std::regex absolute(R"((src|href)\s*=\s*"/|fetch\(\s*["'`]/|url\(\s*["']?/)");
+  EXPECT_FALSE(std::regex_search(html, absolute));
+  EXPECT_FALSE(std::regex_search(read_file(kSrc + "/daemon/web/static/dashboard.js"), absolute));
+  http("/static/nothing.js", "GET", &code);
+  EXPECT_EQ(code, 404);
+  http("/", "POST", &code);
+  EXPECT_EQ(code, 405);
+  const auto trend = get_json("/api/trend");
+  for (const char* k : {"power_W.mean", "power_W.std", "torque_Nm.std", "rpm.std"})
+    EXPECT_TRUE(trend["indicators"].contains(k)) << k;
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0);
+}
+
+TEST_F(DashboardTest, RollupRetentionMustOutliveTheRawRows) {
+  std::ofstream(dir_ / "bad.toml") << "[stream]\nretention_h = 24\nrollup_retention_h = 12\n";
+  const std::string out = run(kBin + "milltwind --check-config --config " + (dir_ / "bad.toml").string() + " 2>&1; echo rc=$?");
+  EXPECT_NE(out.find("stream.rollup_retention_h must be 0 (keep all) or at least stream.retention_h"), std::string::npos)
+      << out;
+  EXPECT_NE(out.find("rc=1"), std::string::npos) << out;
+  std::ofstream(dir_ / "good.toml") << "[stream]\nretention_h = 24\nrollup_retention_h = 2160\n";
+  const std::string ok = run(kBin + "milltwind --check-config --config " + (dir_ / "good.toml").string() + " 2>&1; echo rc=$?");
+  EXPECT_NE(ok.find("rc=0"), std::string::npos) << ok;
+}
+
+// ---------------------------------------------------------------------------
+// The page in a real browser
+// ---------------------------------------------------------------------------
+
+namespace {
+
+// Console errors, uncaught exceptions and failed loads the page produced.
+std::vector<std::string> page_errors(const milltwin::test::Cdp& cdp) {
+  std::vector<std::string> out;
+  for (const auto& e : cdp.events()) {
+    const std::string m = e["method"];
+    if (m == "Runtime.exceptionThrown") out.push_back("exception: " + e["params"]["exceptionDetails"].dump());
+    if (m == "Runtime.consoleAPICalled" && (e["params"]["type"] == "error" || e["params"]["type"] == "assert"))
+      out.push_back("console." + e["params"]["type"].get<std::string>() + ": " + e["params"]["args"].dump());
+    if (m == "Log.entryAdded" && e["params"]["entry"]["level"] == "error")
+      out.push_back("log: " + e["params"]["entry"].dump());
+  }
+  return out;
+}
+
+// What the page's number elements show: field → {value as the page holds it, text}.
+constexpr const char* kReadFields = R"js(
+  (() => {
+    const out = {};
+    for (const el of document.querySelectorAll('[data-field]'))
+      out[el.dataset.field + '#' + Object.keys(out).length] = {
+        field: el.dataset.field, value: el.dataset.value, text: el.textContent,
+        format: el.dataset.format || 'number', scale: Number(el.dataset.scale || 1),
+        digits: Number(el.dataset.digits || 4), yes: el.dataset.yes || '', no: el.dataset.no || '' };
+    return out;
+  })()
+)js";
+
+json at(const json& j, const std::string& path) {
+  const json* v = &j;
+  std::size_t pos = 0;
+  while (pos <= path.size()) {
+    const auto dot = std::min(path.find('.', pos), path.size());
+    const std::string k = path.substr(pos, dot - pos);
+    if (!v->is_object() || !v->contains(k)) return nullptr;
+    v = &(*v)[k];
+    pos = dot + 1;
+  }
+  return *v;
+}
+
+double parse_duration(const std::string& s) {  // "h:mm:ss"
+  int h = 0, m = 0, sec = 0;
+  if (std::sscanf(s.c_str(), "%d:%d:%d", &h, &m, &sec) != 3) return NAN;
+  return h * 3600.0 + m * 60.0 + sec;
+}
+
+}  // namespace
+
+TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
+  ASSERT_TRUE(fs::exists(milltwin::test::Chromium::kBinary))
+      << "Debian's chromium is needed for this test: scripts/deps.sh installs it";
+  auto sim = simulator();
+  auto d = three_bursts_and_a_twin();
+  if (HasFatalFailure()) return;
+
+  // A reverse proxy that serves the daemon under /mill/ (as nginx's
+  // `location /mill/ { proxy_pass http://127.0.0.1:8080/; }` does).
+  const int proxy_port = free_port();
+  Proc proxy({"/usr/bin/python3", kSrc + "/tests/daemon/prefix_proxy.py", std::to_string(proxy_port), "/mill/",
+              "http://127.0.0.1:" + std::to_string(http_port_)},
+             dir_ / "proxy.log");
+
+  milltwin::test::Chromium browser(dir_ / "chromium-profile", dir_ / "chromium.log");
+  const json targets = json::parse(run("curl -s -m 10 http://127.0.0.1:" + browser.port() + "/json/list"));
+  std::string ws;
+  for (const auto& t : targets)
+    if (t["type"] == "page") ws = t["webSocketDebuggerUrl"];
+  ASSERT_FALSE(ws.empty()) << targets.dump();
+  const std::string path = ws.substr(ws.find('/', std::string("ws://").size()));
+  milltwin::test::Cdp cdp("127.0.0.1", browser.port(), path);
+  cdp.call("Runtime.enable");
+  cdp.call("Log.enable");
+  cdp.call("Page.enable");
+  cdp.call("Emulation.setDeviceMetricsOverride",
+           {{"width", 1400}, {"height", 1000}, {"deviceScaleFactor", 1}, {"mobile", false}});
+
+  auto page_ready = [&](int updates) {
+    return cdp.pump_until(
+        [&] {
+          const auto v = cdp.eval(
+              "window.milltwin ? [milltwin.updates, milltwin.seriesUpdates, milltwin.burstUpdates, "
+              "milltwin.charts.power_W.data[0].length] : [0, 0, 0, 0]");
+          return v[0].get<int>() >= updates && v[1].get<int>() >= 2 && v[2].get<int>() >= 1 && v[3].get<int>() > 0;
+        },
+        60s);
+  };
+
+  // Behind the proxy first: everything it fetches goes through /mill/.
+  cdp.call("Page.navigate", {{"url", "http://127.0.0.1:" + std::to_string(proxy_port) + "/mill/"}});
+  ASSERT_TRUE(page_ready(3)) << read_file(dir_ / "proxy.log");
+  EXPECT_EQ(cdp.eval("milltwin.errors").get<int>(), 0);
+  EXPECT_EQ(cdp.eval("document.querySelector('[data-field=\"batch\"]').textContent"), "live");
+  const std::string proxied = read_file(dir_ / "proxy.log");
+  for (const char* p : {"GET /mill/ ", "GET /mill/static/dashboard.js", "GET /mill/api/latest", "GET /mill/api/series",
+                        "GET /mill/api/bursts", "GET /mill/api/trend"})
+    EXPECT_NE(proxied.find(p), std::string::npos) << p << "\n" << proxied;
+
+  // Then straight from the daemon.
+  cdp.call("Page.navigate", {{"url", "http://127.0.0.1:" + std::to_string(http_port_) + "/"}});
+  ASSERT_TRUE(page_ready(3));
+
+  // Freeze: the source goes away, the daemon waits 30 s before trying again.
+  freeze(sim);
+  const json latest = get_json("/api/latest");
+  const int seen = cdp.eval("milltwin.updates").get<int>();
+  const int seen_series = cdp.eval("milltwin.seriesUpdates").get<int>();
+  ASSERT_TRUE(cdp.pump_until(
+      [&] {
+        return cdp.eval("milltwin.updates").get<int>() >= seen + 2 &&
+               cdp.eval("milltwin.seriesUpdates").get<int>() >= seen_series + 2;
+      },
+      30s));
+  const json fields = cdp.eval(kReadFields);
+  const json series = get_json("/api/series?channel=power_W&since=-300&step_s=1");
+  const json bursts = get_json("/api/bursts");
+  const json again = get_json("/api/latest");
+  ASSERT_EQ(latest.dump(), again.dump()) << "the daemon's state changed while the page was read";
+  ASSERT_TRUE(latest["twin"].is_object() && latest["twin"]["burst_id"].is_number()) << latest.dump();
+
+  // Every number on the page is /api/latest's: the value it holds exactly, the text
+  // as rounded to its digits.
+  std::set<std::string> checked;
+  for (const auto& [key, f] : fields.items()) {
+    const std::string field = f["field"];
+    const json want = at(latest, field);
+    SCOPED_TRACE(field + " = " + want.dump() + ", page " + f.dump());
+    const std::string format = f["format"];
+    if (want.is_null()) {
+      EXPECT_EQ(f["value"], "null");
+      continue;
+    }
+    if (format == "text") {
+      EXPECT_EQ(f["value"], want.get<std::string>());
+      EXPECT_EQ(f["text"], want.get<std::string>());
+    } else if (format == "yesno") {
+      EXPECT_EQ(f["value"], want.get<bool>() ? "true" : "false");
+      EXPECT_EQ(f["text"], want.get<bool>() ? f["yes"] : f["no"]);
+    } else {
+      const double v = std::stod(f["value"].get<std::string>());
+      EXPECT_EQ(v, want.get<double>());
+      const std::string text = f["text"];
+      if (format == "int") {
+        EXPECT_EQ(text, std::to_string(want.get<std::int64_t>()));
+      } else if (format == "duration") {
+        EXPECT_NEAR(parse_duration(text), want.get<double>(), 0.5 + 1e-9);
+      } else {
+        const double shown = std::stod(text), exact = want.get<double>() * f["scale"].get<double>();
+        const int digits = f["digits"].get<int>();
+        EXPECT_NEAR(shown, exact, std::abs(exact) * std::pow(10.0, 1 - digits) + 1e-12);
+      }
+    }
+    checked.insert(field);
+  }
+  for (const char* must : {"last_sample.rpm", "last_sample.torque_Nm", "last_sample.power_W", "rolling.rpm_std",
+                           "rolling.torque_std_Nm", "dose.progress", "dose.time_left_s", "twin.ratio",
+                           "twin.diverged", "twin.measured_power_mean_W", "twin.twin_dissipated_mean_W",
+                           "acquisition.rate_Hz", "acquisition.missed_polls", "acquisition.faults"})
+    EXPECT_TRUE(checked.count(must)) << must << " is not on the page (or is null)";
+  EXPECT_NEAR(cdp.eval("parseFloat(document.getElementById('dose-bar').style.width)").get<double>(),
+              std::min(1.0, latest["dose"]["progress"].get<double>()) * 100, 1e-3);  // CSS keeps ~6 digits
+
+  // The charts hold the rollup: the power chart's points are /api/series's.
+  const json chart = cdp.eval("milltwin.charts.power_W.data");
+  ASSERT_GE(chart[0].size(), 3u);
+  EXPECT_EQ(chart[0], series["t_s"]);
+  EXPECT_EQ(chart[1], series["mean"]);
+  EXPECT_EQ(chart[2], series["min"]);
+  EXPECT_EQ(chart[3], series["max"]);
+  EXPECT_GE(cdp.eval("milltwin.charts.std.data[1].filter(v => v !== null).length").get<int>(), 3);
+  EXPECT_GE(cdp.eval("milltwin.charts.rpm.data[1].length").get<int>(), 3);
+  // The bursts: one table row each, and the trend plots' points.
+  ASSERT_GE(bursts.size(), 3u);
+  const json ids = cdp.eval("[...document.querySelectorAll('#bursts-body tr')].map(r => Number(r.dataset.burstId))");
+  ASSERT_EQ(ids.size(), bursts.size());
+  for (std::size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(ids[i], bursts[i]["burst_id"]);
+  EXPECT_EQ(cdp.eval("milltwin.charts.trend['power_W.std'].data[1].length").get<std::size_t>(), bursts.size());
+  EXPECT_EQ(cdp.eval("milltwin.charts.trend['power_W.std'].data[2].filter(v => v !== null).length").get<std::size_t>(),
+            bursts.size());  // the trend line over the bursts' milling times
+
+  // The screenshot: the whole page, kept as a test artefact.
+  const int height = cdp.eval("document.documentElement.scrollHeight").get<int>();
+  cdp.call("Emulation.setDeviceMetricsOverride",
+           {{"width", 1400}, {"height", height}, {"deviceScaleFactor", 1}, {"mobile", false}});
+  cdp.pump_for(1500ms);  // charts resize on the viewport change
+  const auto shot = cdp.call("Page.captureScreenshot", {{"format", "png"}, {"captureBeyondViewport", true}});
+  const std::string b64 = shot["data"];
+  std::string png;
+  {
+    // base64 decode
+    int val = 0, bits = -8;
+    for (unsigned char c : b64) {
+      const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+      const char* p = std::strchr(tbl, c);
+      if (!p || c == 0) continue;
+      val = (val << 6) + static_cast<int>(p - tbl);
+      bits += 6;
+      if (bits >= 0) {
+        png.push_back(static_cast<char>((val >> bits) & 0xFF));
+        bits -= 8;
+      }
+    }
+  }
+  fs::create_directories(kArtifacts);
+  const fs::path out = kArtifacts / "dashboard.png";
+  std::ofstream(out, std::ios::binary) << png;
+  ASSERT_GT(png.size(), 20000u);
+  EXPECT_EQ(png.substr(1, 3), "PNG");
+  std::fprintf(stderr, "screenshot: %s (%zu bytes, 1400 x %d)\n", out.c_str(), png.size(), height);
+
+  const auto errors = page_errors(cdp);
+  for (const auto& e : errors) ADD_FAILURE() << e;
+  EXPECT_EQ(cdp.eval("milltwin.errors").get<int>(), 0);
+
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(30s), 0) << log();
+}
+
+// ---------------------------------------------------------------------------
+// The Grafana dashboard's queries against a store milltwind wrote
+// ---------------------------------------------------------------------------
+
+namespace {
+
+std::vector<std::string> column_names(const fs::path& db, const std::string& sql) {
+  sqlite3* h = nullptr;
+  sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr);
+  sqlite3_stmt* st = nullptr;
+  std::vector<std::string> out;
+  if (sqlite3_prepare_v2(h, sql.c_str(), -1, &st, nullptr) == SQLITE_OK)
+    for (int c = 0; c < sqlite3_column_count(st); ++c) out.emplace_back(sqlite3_column_name(st, c));
+  sqlite3_finalize(st);
+  sqlite3_close(h);
+  return out;
+}
+
+// What Grafana and the SQLite plugin make of a query before it reaches SQLite:
+// dashboard variables replaced, then the plugin's one macro,
+// $__unixEpochGroupSeconds(col, N) → cast((col / N) as int) * N, and the global
+// $__from / $__to (milliseconds since the epoch).
+std::string expand(std::string sql, const std::map<std::string, std::string>& vars, double from_ms, double to_ms) {
+  for (const auto& [k, v] : vars) sql = std::regex_replace(sql, std::regex("\\$" + k + "\\b"), v);
+  sql = std::regex_replace(sql, std::regex(R"(\$__unixEpochGroupSeconds\(\s*([^,()]+?)\s*,\s*(\d+)\s*\))"),
+                           "cast(($1 / $2) as int) * $2");
+  char f[32], t[32];
+  std::snprintf(f, sizeof f, "%.0f", from_ms);
+  std::snprintf(t, sizeof t, "%.0f", to_ms);
+  sql = std::regex_replace(sql, std::regex(R"(\$__from\b)"), f);
+  sql = std::regex_replace(sql, std::regex(R"(\$__to\b)"), t);
+  return sql;
+}
+
+void each_target(const json& panels, const std::function<void(const json& panel, const json& target)>& f) {
+  for (const auto& p : panels) {
+    if (p.contains("panels")) each_target(p["panels"], f);
+    if (p.contains("targets"))
+      for (const auto& t : p["targets"]) f(p, t);
+  }
+}
+
+}  // namespace
+
+TEST_F(DashboardTest, GrafanaDashboardQueriesRunAgainstADaemonStore) {
+  const json dash = json::parse(read_file(kSrc + "/deploy/grafana/dashboards/milltwin.json"));
+  auto sim = simulator();
+  auto d = three_bursts_and_a_twin();
+  if (HasFatalFailure()) return;
+
+  // The Prometheus panels use metrics the daemon exports.
+  const std::string metrics = http("/metrics");
+  int prom = 0;
+  each_target(dash["panels"], [&](const json& p, const json& t) {
+    if (!t.contains("expr")) return;
+    ++prom;
+    const std::string expr = t["expr"];
+    const std::regex name(R"(milltwin_[a-z0-9_]+)");
+    for (auto it = std::sregex_iterator(expr.begin(), expr.end(), name); it != std::sregex_iterator(); ++it)
+      EXPECT_NE(metrics.find("\n" + it->str() + " "), std::string::npos)
+          << p["title"] << ": " << it->str() << " is not in /metrics";
+  });
+  EXPECT_GE(prom, 4);
+
+  freeze(sim);
+  const json latest = get_json("/api/latest");
+  const json trend = get_json("/api/trend");
+  d->signal(SIGTERM);
+  ASSERT_EQ(d->wait(30s), 0) << log();
+
+  // The dashboard's variables as Grafana fills them: batch from its own query.
+  std::map<std::string, std::string> vars;
+  for (const auto& v : dash["templating"]["list"]) {
+    if (v["type"] == "query") {
+      const auto r = rows(db_, v["query"]["rawQueryText"]);
+      ASSERT_FALSE(r.empty()) << v["name"];
+      vars[v["name"]] = r[0][0].get<std::string>();
+    } else {
+      vars[v["name"]] = v["current"]["value"];
+    }
+  }
+  EXPECT_EQ(vars["batch"], "live");
+  const double first = scalar(db_, "SELECT min(t_s) FROM stream_rollup_1s");
+  const double last = scalar(db_, "SELECT max(t_s) FROM stream_rollup_1s");
+  const double from_ms = (first - 60) * 1000, to_ms = (last + 60) * 1000;
+
+  int queries = 0;
+  for (const std::string step : {"1", "60"}) {
+    vars["step_s"] = step;
+    auto check = [&](const std::string& title, const json& t) {
+      if (!t.contains("rawQueryText")) return;
+      ++queries;
+      const std::string sql = expand(t["rawQueryText"], vars, from_ms, to_ms);
+      SCOPED_TRACE(title + " (step_s " + step + "):\n" + sql);
+      EXPECT_EQ(sql.find('$'), std::string::npos);  // every macro and variable replaced
+      EXPECT_EQ(t["rawQueryText"], t["queryText"]);
+      std::vector<json> r;
+      try {
+        r = rows(db_, sql);
+      } catch (const std::exception& e) {
+        ADD_FAILURE() << e.what();
+        return;
+      }
+      // Every panel has rows on this store but the gaps one (a run may miss no poll).
+      if (sql.find("FROM stream_gaps") == std::string::npos) {
+        EXPECT_FALSE(r.empty());
+      }
+      const auto cols = column_names(db_, sql);
+      for (const auto& tc : t.value("timeColumns", json::array()))
+        EXPECT_NE(std::find(cols.begin(), cols.end(), tc.get<std::string>()), cols.end()) << tc;
+      if (title == "Energy and dose in the time range") {
+        // Every stored sample for one period: the raw stream's sum. The daemon's own
+        // integral (trapezoids, none across a gap) is at most the gaps' time less.
+        ASSERT_EQ(r.size(), 1u);
+        const double panel_Wh = r[0][0].get<double>();
+        const double raw_Wh = scalar(db_, "SELECT sum(power_W) * 0.001 / 3600 FROM stream_samples");
+        EXPECT_NEAR(panel_Wh, raw_Wh, 1e-9 * raw_Wh);
+        const double daemon_Wh = latest["dose"]["energy_Wh"].get<double>();
+        const double p_max = scalar(db_, "SELECT max(power_max_W) FROM stream_rollup_1s");
+        EXPECT_GE(panel_Wh, 0.99 * daemon_Wh);
+        EXPECT_LE(panel_Wh, 1.01 * daemon_Wh + p_max * latest["dose"]["uncovered_s"].get<double>() / 3600);
+        EXPECT_NEAR(r[0][1].get<double>(), panel_Wh / 50.0, 1e-12);
+      }
+      if (title == "Power std") {
+        // The SQL trend line is /api/trend's least-squares fit.
+        const auto& tr = trend["indicators"]["power_W.std"];
+        ASSERT_EQ(r.size(), tr["value"].size());
+        for (const auto& row : r) {
+          const double x = row[0].get<double>();
+          const double want = tr["intercept"].get<double>() + tr["slope_per_h"].get<double>() * x;
+          EXPECT_NEAR(row[2].get<double>(), want, 1e-9 * std::abs(want));
+        }
+      }
+    };
+    each_target(dash["panels"], [&](const json& p, const json& t) { check(p["title"], t); });
+    for (const auto& a : dash["annotations"]["list"])
+      if (a.contains("target")) check(a["name"], a["target"]);
+  }
+  EXPECT_GE(queries, 2 * 15);
+
+  // The example queries of docs/schema.md run on the same store; the ones on the
+  // daemon's stream and rollup return rows (a daemon burst's raw power among them).
+  const std::string schema = read_file(kSrc + "/docs/schema.md");
+  const std::regex block(R"(```sql\n([\s\S]*?)```)");
+  const auto burst = rows(db_, "SELECT min(id) FROM bursts")[0][0].get<std::int64_t>();
+  int doc_queries = 0;
+  vars = {{"batch", "live"}, {"burst", std::to_string(burst)}};
+  for (auto it = std::sregex_iterator(schema.begin(), schema.end(), block); it != std::sregex_iterator(); ++it) {
+    const std::string sql = expand((*it)[1].str(), vars, from_ms, to_ms);
+    SCOPED_TRACE("docs/schema.md:\n" + sql);
+    ++doc_queries;
+    try {
+      const auto r = rows(db_, sql);
+      if (sql.find("stream_rollup_1s") != std::string::npos || sql.find("JOIN stream_samples") != std::string::npos) {
+        EXPECT_FALSE(r.empty());
+      }
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << e.what();
+    }
+  }
+  EXPECT_GE(doc_queries, 15);
+  // Units on the signal panels.
+  std::map<std::string, std::string> units;
+  each_target(dash["panels"], [&](const json& p, const json&) {
+    units[p["title"]] = p["fieldConfig"]["defaults"].value("unit", "");
+  });
+  EXPECT_EQ(units["Speed"], "rotrpm");
+  EXPECT_EQ(units["Torque"], "forceNm");
+  EXPECT_EQ(units["Power"], "watt");
+}
