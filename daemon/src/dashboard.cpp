@@ -1,6 +1,8 @@
 #include "milltwin/daemon/dashboard.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <map>
 #include <nlohmann/json.hpp>
