@@ -9,7 +9,9 @@
 #include <regex>
 
 #include "commands.hpp"
+#include "share.hpp"
 #include "milltwin/pipeline/analyse.hpp"
+#include "milltwin/pipeline/figures.hpp"
 #include "term.hpp"
 
 namespace milltwin::cli {
@@ -24,11 +26,14 @@ struct Input {
   store::BatchInfo batch;
 };
 
-// The bundled sample bursts: one batch per folder of data/bursts, described by
-// the folder's batch.toml (mill, material, powder_vs_media) when it has one.
+// The bundled sample bursts: one batch per folder of data/bursts (found by
+// find_data_dir: installed share folder or beside the build), described by the
+// folder's batch.toml (mill, material, powder_vs_media) when it has one.
 std::vector<Input> bundled_inputs(const pipeline::Settings& settings) {
   std::vector<Input> out;
-  const fs::path root = fs::path(MILLTWIN_DATA_DIR) / "bursts";
+  const fs::path data = find_data_dir();
+  if (data.empty()) return out;
+  const fs::path root = data / "bursts";
   std::vector<fs::path> dirs;
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(root, ec))
@@ -129,7 +134,10 @@ int run_replay(const ReplayArgs& args) {
   if (args.files.empty()) {
     inputs = bundled_inputs(args.settings);
     if (inputs.empty()) {
-      std::fprintf(stderr, "milltwin replay: no FILE given and no bundled bursts under %s/bursts\n", MILLTWIN_DATA_DIR);
+      std::string looked;
+      for (const auto& d : data_dir_candidates()) looked += "\n  " + (d / "bursts").string();
+      std::fprintf(stderr, "milltwin replay: no FILE given and no bundled bursts found; looked in:%s\n"
+                   "  (set MILLTWIN_DATA_DIR to the folder that holds bursts/)\n", looked.c_str());
       return kExitUsage;
     }
     if (args.batch_given)
@@ -151,6 +159,16 @@ int run_replay(const ReplayArgs& args) {
     return kExitUsage;
   }
 
+  if (!args.plot_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(args.plot_dir, ec);
+    if (ec || !fs::is_directory(args.plot_dir)) {
+      std::fprintf(stderr, "milltwin replay: --plot %s: cannot create the folder%s%s\n", args.plot_dir.c_str(),
+                   ec ? ": " : "", ec ? ec.message().c_str() : "");
+      return kExitUsage;
+    }
+  }
+  std::size_t plot_errors = 0;
   std::map<std::string, std::int64_t> batch_ids;
   signal::PeriodFinder finder;  // plans reused across bursts of the same length
   std::size_t rejected = 0, stored_count = 0, duplicates = 0;
@@ -175,6 +193,15 @@ int run_replay(const ReplayArgs& args) {
       const auto result = db->insert_burst(id->second, record);
       result.already_stored ? ++duplicates : ++stored_count;
       progress.finish();
+      if (!args.plot_dir.empty()) {
+        try {
+          for (const auto& f : pipeline::write_burst_figures(burst, analysed, finder, args.plot_dir))
+            if (!args.quiet) std::fprintf(stderr, "milltwin: wrote %s\n", f.c_str());
+        } catch (const std::exception& e) {
+          std::fprintf(stderr, "milltwin replay: --plot: %s (the burst is stored)\n", e.what());
+          ++plot_errors;
+        }
+      }
       if (args.json) {
         std::cout << burst_json(burst, analysed, in.batch.name, milling_time_h, result).dump() << '\n' << std::flush;
       } else {
@@ -199,6 +226,7 @@ int run_replay(const ReplayArgs& args) {
   if (!args.quiet)
     std::fprintf(stderr, "milltwin replay: %zu stored, %zu already stored, %zu rejected, in %s\n", stored_count,
                  duplicates, rejected, args.settings.store.db.c_str());
+  if (plot_errors) return kExitUsage;
   return rejected ? kExitRejected : kExitOk;
 }
 

@@ -378,6 +378,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   dem::Simulation& sim = built->sim;
   const int imp = built->impeller;  // -1: no impeller (planetary, shaker)
   res.kind = c.kind;
+  res.screening_force_N = c.screening_force_N;
   res.driven_body = built->driven();
   res.driven_name = sim.body_name(res.driven_body);
   res.balls = sim.ball_count();
@@ -396,7 +397,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     if (!snaps) return dem::Ok{};
     auto f = snaps->write(sim);
     if (!f) return dem::Error{f.error()};
-    res.files.push_back(*f);
+    res.files.insert(res.files.end(), snaps->last_written().begin(), snaps->last_written().end());
     return dem::Ok{};
   };
   const auto wall0 = std::chrono::steady_clock::now();
@@ -547,7 +548,7 @@ Result<CompareResult> compare(const std::string& burst_csv, const std::vector<do
   out.fitted_intercept_Nm = law.intercept_Nm;
   out.fitted_r2 = law.r2;
   MillConfig tc = c;
-  // The fit replaces the linear branch T = intercept + slope * w (brief section 5); the
+  // The fit replaces the linear branch T = intercept + slope * w (docs/science.md §5); the
   // saturation torque and the speed bound below which it applies stay the config's.
   tc.torque_law.intercept_Nm = law.intercept_Nm;
   tc.torque_law.slope_Nm_s_per_rad = law.slope_Nm_per_rpm * 60.0 / kTwoPi;

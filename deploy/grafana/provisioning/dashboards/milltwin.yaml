@@ -1,5 +1,6 @@
-# Loads the milltwin dashboard from files. Copy to /etc/grafana/provisioning/dashboards/
-# and put deploy/grafana/dashboards/milltwin.json in the folder named by `path`.
+# Loads the milltwin dashboard from files. Copy to /etc/grafana/provisioning/dashboards/.
+# `path`: where the milltwin package installs deploy/grafana/dashboards/; from a source
+# checkout, copy milltwin.json there or point `path` at the checkout's folder.
 apiVersion: 1
 providers:
   - name: milltwin
@@ -9,4 +10,4 @@ providers:
     allowUiUpdates: true
     updateIntervalSeconds: 60
     options:
-      path: /var/lib/grafana/dashboards/milltwin
+      path: /usr/share/milltwin/grafana/dashboards
