@@ -18,7 +18,7 @@ install(FILES deploy/etc/milltwind.toml configs/milltwin.toml DESTINATION /etc/m
 set(_share ${CMAKE_INSTALL_DATADIR}/milltwin)
 install(DIRECTORY configs/mills configs/experiments DESTINATION ${_share} FILES_MATCHING PATTERN "*.toml")
 install(DIRECTORY data/bursts data/formats DESTINATION ${_share}/data)
-install(DIRECTORY deploy/prometheus DESTINATION ${_share})
+install(DIRECTORY deploy/prometheus deploy/grafana DESTINATION ${_share})
 install(FILES configs/milltwind.toml DESTINATION ${_share}/examples RENAME milltwind-simulate.toml)
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

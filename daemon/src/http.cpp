@@ -2,6 +2,8 @@
 #include "milltwin/daemon/health.hpp"
 #include "api_extra.hpp"
 
+#include "milltwin/daemon/dashboard.hpp"
+
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
@@ -133,6 +135,7 @@ HttpResponse handle_request(Daemon& d, const std::string& method, const std::str
   const std::string path = target.substr(0, target.find('?'));
   try {
     if (auto r = handle_extra(d, method, target)) return *r;  // api_extra.cpp
+    if (auto r = dashboard_request(d, method, target)) return *r;  // /, /static/*, /api/series, /api/trend
     if (path == "/healthz" && method == "GET") {
       const Health h = health_of(d.snapshot());
       return {h.status, "text/plain", h.body()};

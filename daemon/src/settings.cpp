@@ -137,6 +137,12 @@ const std::map<std::string, Setter>& setters() {
            if (!(v == 0 || (v >= 0.01 && v <= 876000))) throw Bad{"must be 0 (keep all) or between 0.01 and 876000 h"};
            s.stream.retention_h = v;
          }},
+        {"stream.rollup_retention_h",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v == 0 || (v >= 0.01 && v <= 876000))) throw Bad{"must be 0 (keep all) or between 0.01 and 876000 h"};
+           s.stream.rollup_retention_h = v;
+         }},
         {"stream.queue_samples",
          [](DaemonSettings& s, const toml::node& n) {
            const double v = number(n);
@@ -287,6 +293,10 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
     errors.push_back("source.reconnect_max_s must be >= source.reconnect_min_s");
   if (s.bursts.duration_s > s.bursts.every_s) errors.push_back("bursts.duration_s must not exceed bursts.every_min");
   if (s.bursts.duration_s > 600) errors.push_back("bursts.duration_s must be <= 600 (the window is held in memory)");
+  if (s.stream.rollup_retention_h > 0 &&
+      (s.stream.retention_h <= 0 || s.stream.rollup_retention_h < s.stream.retention_h))
+    errors.push_back("stream.rollup_retention_h must be 0 (keep all) or at least stream.retention_h (> 0): "
+                     "the 1 s rollup outlives the raw samples it summarises");
   if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
     auto c = twin::load_config(s.twin.config, s.twin.set);
     if (!c) errors.push_back("twin.config: " + c.error());
