@@ -22,6 +22,7 @@ struct ReplayArgs {
   std::vector<double> milling_time_h;        // none, one for all, or one per file
   bool json = false;
   bool quiet = false;
+  bool replace = false;                      // --replace: a stored burst of the same content is re-imported
 };
 int run_replay(const ReplayArgs& args);
 

@@ -185,6 +185,10 @@ bool run_options(const DemArgs& a, const twin::MillConfig& c, twin::RunOptions& 
 }
 
 int run_twin(const DemArgs& a) {
+  if (const auto p = config_file_problem(a.config)) {
+    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
+    return 1;
+  }
   auto cfg = twin::load_config(a.config, a.sets);
   if (!cfg) {
     std::fprintf(stderr, "%s\n", cfg.error().c_str());
@@ -244,6 +248,10 @@ int run_twin(const DemArgs& a) {
 }
 
 int run_compare(const DemArgs& a) {
+  if (const auto p = config_file_problem(a.config)) {
+    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
+    return 1;
+  }
   auto cfg = twin::load_config(a.config, a.sets);
   if (!cfg) {
     std::fprintf(stderr, "%s\n", cfg.error().c_str());
@@ -324,7 +332,16 @@ void add_dem_commands(CLI::App& app) {
 
   auto common = [&](CLI::App* c) {
     c->add_option("--set", a.sets, "override a config key, KEY=VALUE (repeatable)")->take_all()->allow_extra_args(false);
-    c->add_option("--duration", a.duration_s, "measuring time in s (default: run.windows x run.window_s)");
+    c->add_option("--duration", a.duration_s, "measuring time in s (default: run.windows x run.window_s)")
+        ->check(CLI::Validator(
+            [](std::string& v) -> std::string {
+              char* end = nullptr;
+              const double d = std::strtod(v.c_str(), &end);
+              if (v.empty() || *end != '\0' || !std::isfinite(d) || !(d > 0) || d > 1e4)
+                return "--duration '" + v + "' must be a number of seconds in (0, 1e4]";
+              return {};
+            },
+            "SECONDS"));
     c->add_option("--threads", a.threads, "OpenMP threads (0: default)");
     c->add_option("--out", a.out_dir, "write series, histograms, plots (SVG) and VTK snapshots here");
     c->add_option("--restart", a.restart, "settled-state file (default: ~/.cache/milltwin/settled-<fingerprint>.txt)");

@@ -1,6 +1,10 @@
 #include "dem_stability.hpp"
 
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <cstdio>
 
@@ -46,6 +50,16 @@ std::optional<std::string> result_problem(const twin::RunResult& r) {
                   r.work_in_J, r.kinetic_change_J, r.potential_change_J, r.elastic_change_J, r.dissipated_J, residual);
     return std::string(msg);
   }
+  return std::nullopt;
+}
+
+std::optional<std::string> config_file_problem(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return std::string("cannot open: ") + std::strerror(errno);
+  if (!S_ISREG(st.st_mode)) return std::string("not a regular file (a mill file is a TOML text file)");
+  if (st.st_size > kMaxConfigBytes)
+    return "is " + std::to_string(st.st_size) + " bytes; a mill file is at most " + std::to_string(kMaxConfigBytes) +
+           " bytes";
   return std::nullopt;
 }
 

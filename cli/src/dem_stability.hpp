@@ -27,4 +27,9 @@ std::optional<std::string> time_step_problem(const twin::MillConfig& c);
 // largest term (a stable run balances to well under 1 %).
 std::optional<std::string> result_problem(const twin::RunResult& r);
 
+// A mill file must be a regular file of at most kMaxConfigBytes (not /dev/zero, a FIFO
+// or a directory): the reason, or nullopt.
+inline constexpr long long kMaxConfigBytes = 1 << 20;
+std::optional<std::string> config_file_problem(const std::string& path);
+
 }  // namespace milltwin::cli

@@ -55,7 +55,9 @@ int main(int argc, char** argv) {
   replay->add_option("--power-column", r_power_col, "name of the power column (W)");
   replay->add_option("--period", r_period, "nominal sample period in seconds (default: the median time step)");
   replay->add_option("--gap-factor", r_gap, "a time step above this many periods is a gap (default 1.5)");
-  replay->add_option("FILE", rargs.files, "CSV bursts")->check(CLI::ExistingPath);
+  replay->add_option("FILE", rargs.files, "CSV bursts (one that cannot be read is a rejection; the others go on)");
+  replay->add_flag("--replace", rargs.replace,
+                   "re-import a burst already stored in the batch with these settings (its rows replaced in one transaction)");
 
   // trend
   auto* trend = app.add_subcommand("trend", "A batch's indicators against milling time, with their trends.");

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <new>
+#include <stdexcept>
 #include <nlohmann/json.hpp>
 #include <regex>
 
@@ -76,6 +78,7 @@ json burst_json(const replay::Burst& b, const pipeline::AnalysedBurst& a, const 
   j["milling_time_h"] = optional_number(milling_time_h);
   j["burst_id"] = stored.burst_id;
   j["already_stored"] = stored.already_stored;
+  j["replaced"] = stored.replaced;
   j["content_sha256"] = b.content_sha256;
   j["power_computed"] = b.power_computed;
   j["channels"] = {{"rpm", channel(ind.rpm)}, {"torque_Nm", channel(ind.torque_Nm)}, {"power_W", channel(ind.power_W)}};
@@ -105,7 +108,9 @@ void print_table(const replay::Burst& b, const pipeline::AnalysedBurst& a, const
   std::printf("  %zu samples, %.3f s at %.3g ms, %zu gaps (%lld missing), batch '%s'", b.samples(), b.duration_s(),
               b.sample_period_s * 1e3, b.gaps.size(), static_cast<long long>(b.missing_samples()), batch.c_str());
   if (milling_time_h) std::printf(", milling time %.3g h", *milling_time_h);
-  std::printf(stored.already_stored ? ", already stored as burst %lld\n" : ", stored as burst %lld\n",
+  std::printf(stored.already_stored ? ", already stored as burst %lld (--replace re-imports it)\n"
+              : stored.replaced      ? ", replaced the earlier import: now burst %lld\n"
+                                     : ", stored as burst %lld\n",
               static_cast<long long>(stored.burst_id));
   std::printf("  %-10s %12s %12s %12s %12s %10s\n", "channel", "mean", "std", "min", "max", "period_s");
   auto row = [](const char* name, const signal::ChannelStats& c) {
@@ -172,7 +177,7 @@ int run_replay(const ReplayArgs& args) {
       auto id = batch_ids.find(in.batch.name);
       if (id == batch_ids.end()) id = batch_ids.emplace(in.batch.name, db->ensure_batch(in.batch)).first;
       const auto record = pipeline::to_record(burst, analysed, milling_time_h, args.settings.store.raw_samples);
-      const auto result = db->insert_burst(id->second, record);
+      const auto result = db->insert_burst(id->second, record, args.replace);
       result.already_stored ? ++duplicates : ++stored_count;
       progress.finish();
       if (args.json) {
@@ -191,7 +196,9 @@ int run_replay(const ReplayArgs& args) {
       ++rejected;
     } catch (const std::exception& e) {
       progress.finish();
-      std::fprintf(stderr, "milltwin: rejected: %s:0: %s\n", in.file.c_str(), e.what());
+      const bool memory = dynamic_cast<const std::bad_alloc*>(&e) || dynamic_cast<const std::length_error*>(&e);
+      std::fprintf(stderr, "milltwin: rejected: %s: %s\n", in.file.c_str(),
+                   memory ? "too large to hold in memory" : e.what());
       ++rejected;
     }
   }

@@ -1,5 +1,6 @@
 #include "milltwin/daemon/settings.hpp"
 
+#include <sys/stat.h>
 #include <toml++/toml.h>
 
 #include "milltwin/twin/twin.hpp"
@@ -270,7 +271,13 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
     errors.push_back("source.reconnect_max_s must be >= source.reconnect_min_s");
   if (s.bursts.duration_s > s.bursts.every_s) errors.push_back("bursts.duration_s must not exceed bursts.every_min");
   if (s.bursts.duration_s > 600) errors.push_back("bursts.duration_s must be <= 600 (the window is held in memory)");
-  if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
+  struct stat twin_st {};
+  if (s.twin.enabled() && ::stat(s.twin.config.c_str(), &twin_st) == 0 &&
+      (!S_ISREG(twin_st.st_mode) || twin_st.st_size > (1 << 20))) {
+    errors.push_back("twin.config: " + s.twin.config + ": " +
+                     (S_ISREG(twin_st.st_mode) ? std::string("larger than 1 MiB") : std::string("not a regular file")) +
+                     " (a mill file is a TOML text file)");
+  } else if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
     auto c = twin::load_config(s.twin.config, s.twin.set);
     if (!c) errors.push_back("twin.config: " + c.error());
     else if (c->drive != twin::Drive::responsive)

@@ -80,6 +80,9 @@ const std::map<std::string, Setter>& setters() {
        }},
       {"csv.nominal_period_s", number_key([](Settings& s) -> auto& { return s.csv.nominal_period_s; }, positive, "> 0")},
       {"csv.gap_factor", number_key([](Settings& s) -> auto& { return s.csv.gap_factor; }, above_one, "> 1")},
+      {"csv.max_period_s",
+       number_key([](Settings& s) -> auto& { return s.csv.max_period_s; },
+                  [](double v) { return v > 0 && v <= 3600; }, "in (0, 3600]")},
       {"csv.max_line_bytes",
        [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
          const double v = number(f, n, k);

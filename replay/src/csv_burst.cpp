@@ -12,6 +12,8 @@
 #include <cstring>
 #include <fcntl.h>
 #include <memory>
+#include <new>
+#include <stdexcept>
 #include <optional>
 #include <string_view>
 #include <sys/stat.h>
@@ -20,7 +22,7 @@
 namespace milltwin::replay {
 
 CsvError::CsvError(std::string file, std::size_t line, std::string reason)
-    : std::runtime_error(file + ":" + std::to_string(line) + ": " + reason),
+    : std::runtime_error(line ? file + ":" + std::to_string(line) + ": " + reason : file + ": " + reason),
       file_(std::move(file)),
       line_(line),
       reason_(std::move(reason)) {}
@@ -172,6 +174,8 @@ class Parser {
   Burst finish(std::size_t last_line, std::string sha) {
     if (!have_header_) fail(last_line == 0 ? 1 : last_line, "empty file: no header and no data");
     if (b_.t_s.empty()) fail(last_line + 1, "no data rows after the header");
+    if (b_.t_s.size() < 2)
+      fail(line_of_row_[0], "only one data row: a burst needs at least two (a single row has no sample period)");
     b_.file = name_;
     b_.content_sha256 = std::move(sha);
     find_gaps();
@@ -373,9 +377,26 @@ class Parser {
     }
     b_.sample_period_s = period;
     if (period <= 0) return;
+    // Times read in the wrong unit: epoch milliseconds taken for seconds lie beyond any
+    // date (1e11 s is the year 5138); a millisecond count read as seconds steps by ~1 s.
+    const bool read_as_seconds = time_scale_ == 1.0;
+    const bool ms_hint = read_as_seconds && opt_.time_unit != TimeUnit::seconds;
+    if (read_as_seconds && std::fabs(t.front()) > 1e11)
+      fail(line_of_row_[0], "time " + fmt_g(t.front()) + " s lies beyond any date (year 5000 and later)" +
+                                (ms_hint ? ": epoch milliseconds? use --time-unit ms (csv.time_unit = \"ms\")" : ""));
+    if (!opt_.nominal_period_s && period > opt_.max_period_s)
+      fail(line_of_row_[1], "median time step " + fmt_g(period) + " s is longer than csv.max_period_s (" +
+                                fmt_g(opt_.max_period_s) + " s)" +
+                                (ms_hint ? ": if the time column holds milliseconds, use --time-unit ms "
+                                           "(csv.time_unit = \"ms\"); a slower recording needs a larger csv.max_period_s"
+                                         : ": a slower recording needs a larger csv.max_period_s"));
     for (std::size_t i = 1; i < t.size(); ++i) {
       const double step = t[i] - t[i - 1];
       if (step > opt_.gap_factor * period) {
+        // llround of more than 2^63 is undefined: such a jump is a corrupt row or a wrong unit.
+        if (!(step / period < 1e15))
+          fail(line_of_row_[i], "time jumps by " + fmt_g(step) + " s after t = " + fmt_g(t[i - 1]) +
+                                    " s: more than 1e15 sample periods (a corrupt time or the wrong time unit)");
         const auto missing = std::max<std::int64_t>(1, std::llround(step / period) - 1);
         b_.gaps.push_back({t[i - 1], t[i], missing, line_of_row_[i]});
       }
@@ -474,6 +495,8 @@ Burst parse_csv_burst(const std::string& name, const std::string& text, const Cs
   return parser.finish(lines.finish(), sha256_hex(text.data(), text.size()));
 }
 
+static Burst read_open_file(const std::string& path, int fd, const struct stat& st, const CsvOptions& options);
+
 Burst read_csv_burst(const std::string& path, const CsvOptions& options) {
   check_options(path, options);
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
@@ -484,6 +507,18 @@ Burst read_csv_burst(const std::string& path, const CsvOptions& options) {
   } closer{fd};
   struct stat st {};
   if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) throw CsvError(path, 0, "is a directory, not a CSV file");
+  if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode) || S_ISSOCK(st.st_mode))
+    throw CsvError(path, 0, "is a device or socket, not a CSV file");
+  try {
+    return read_open_file(path, fd, st, options);
+  } catch (const std::bad_alloc&) {
+    throw CsvError(path, 0, "too large to hold in memory");
+  } catch (const std::length_error&) {
+    throw CsvError(path, 0, "too large to hold in memory");
+  }
+}
+
+static Burst read_open_file(const std::string& path, int fd, const struct stat& st, const CsvOptions& options) {
 
   Parser parser(path, options);
   // Rows are ~25-40 bytes; reserving from the size avoids regrowth on the hot path.

@@ -613,7 +613,7 @@ std::optional<BatchInfo> Store::batch(const std::string& name) const {
   }
 }
 
-InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst) {
+InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst, bool replace) {
   const std::string what = "storing burst '" + burst.source_file + "'";
 
   // Checks that need no database: fail before anything is written.
@@ -639,9 +639,18 @@ InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst
       q.bind(1, batch_id).bind(2, burst.content_sha256);
       if (q.step()) existing = q.int64(0);
     }
-    if (existing) {  // same content already in this batch: write nothing
+    if (existing && !replace) {  // same content already in this batch: write nothing
       tx.rollback();
       return {*existing, true};
+    }
+    if (existing) {  // replace: the old rows go in this same transaction
+      // Every child table by name: samples has no foreign key (insert rate), so no cascade.
+      for (const char* table : {"twin_comparisons", "samples", "rolling", "gaps", "indicators", "torque_speed_law"}) {
+        Stmt del(db_, std::string("DELETE FROM ") + table + " WHERE burst_id = ?1");
+        Use(del).bind(1, *existing).run();
+      }
+      Stmt del(db_, "DELETE FROM bursts WHERE id = ?1");
+      Use(del).bind(1, *existing).run();
     }
 
     Use(s.burst_insert)
@@ -743,7 +752,7 @@ InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst
     }
 
     tx.commit();
-    return {id, false};
+    return {id, false, existing.has_value()};
   } catch (const SqlFailure& e) {
     throw store_error(path_, what, e.what());
   }

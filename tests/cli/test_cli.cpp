@@ -224,7 +224,11 @@ TEST_F(CliTest, GapsAreStoredAsGaps) {
 
 TEST_F(CliTest, UsageErrorsExitOne) {
   EXPECT_EQ(run("replay --no-such-flag").status, 1);
-  EXPECT_EQ(run("replay --db " + db_ + " /no/such/file.csv").status, 1);
+  // A path that cannot be read is a per-file rejection (exit 2), not a usage error.
+  const Outcome missing = run("replay --db " + db_ + ".other /no/such/file.csv");
+  EXPECT_EQ(missing.status, 2);
+  EXPECT_NE(missing.err.find("rejected: /no/such/file.csv: cannot open: No such file or directory"), std::string::npos)
+      << missing.err;
   EXPECT_EQ(run("").status, 1);
   EXPECT_EQ(run("trend --db " + db_).status, 1);  // --batch is required
   const std::string f = (kData / "formats" / "comma.csv").string();

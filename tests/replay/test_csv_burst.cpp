@@ -278,7 +278,7 @@ TEST(CsvBurst, FileErrorsNameTheFile) {
     read_csv_burst((temp_dir() / "absent.csv").string());
     FAIL();
   } catch (const CsvError& e) {
-    EXPECT_NE(std::string(e.what()).find("absent.csv:0: cannot open"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("absent.csv: cannot open"), std::string::npos) << e.what();
   }
   try {
     read_csv_burst(temp_dir().string());
@@ -338,7 +338,7 @@ TEST(CsvBurst, FastDecimalPathGivesTheSameDoublesAsFromChars) {
   // double, bit for bit what std::from_chars gives.
   std::mt19937_64 rng(42);
   std::uniform_real_distribution<double> mag(-6, 6);
-  std::string text = "time_s,rpm,torque_Nm\n";
+  std::string text = "time_ms,rpm,torque_Nm\n";  // 1 ms steps
   std::vector<std::string> fields;
   const char* formats[] = {"%.0f", "%.3f", "%.6f", "%.9f", "%.12f", "%.17g", "%.15e", "%+.4f"};
   for (int i = 0; i < 20000; ++i) {

@@ -20,6 +20,9 @@ struct CsvOptions {
   TimeUnit time_unit = TimeUnit::auto_detect;   // from the time column's name
   std::optional<double> nominal_period_s;       // default: the median time step
   double gap_factor = 1.5;                      // a step > gap_factor × period is a gap
+  // A median time step beyond this (s) is taken for a wrong time unit (milliseconds
+  // read as seconds) and the file is refused with a suggestion.
+  double max_period_s = 0.5;
   std::size_t max_line_bytes = 64 * 1024;       // longer lines are rejected
 };
 

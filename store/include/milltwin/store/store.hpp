@@ -103,7 +103,8 @@ struct BurstRecord {
 
 struct InsertResult {
   std::int64_t burst_id = 0;
-  bool already_stored = false;  // same content already in this batch: nothing written
+  bool already_stored = false;  // same content already in this batch: nothing written (not with replace)
+  bool replaced = false;        // with replace: an earlier import of this content was replaced
 };
 
 // One burst as read back for trends.
@@ -164,7 +165,9 @@ class Store {
   // Writes the burst with its gaps, indicators, law, rolling rows and raw samples
   // in one transaction: either all of it is stored or none. A burst whose
   // content hash is already in the batch is not written again.
-  InsertResult insert_burst(std::int64_t batch_id, const BurstRecord& burst);
+  // With replace, a burst of the same content already in the batch is deleted (with its
+  // rows and twin comparison) and written anew, in the same transaction.
+  InsertResult insert_burst(std::int64_t batch_id, const BurstRecord& burst, bool replace = false);
 
   // Bursts of a batch ordered by milling time (NULL last), then id.
   std::vector<StoredBurst> batch_bursts(const std::string& batch_name) const;
