@@ -23,6 +23,7 @@ struct ReplayArgs {
   bool json = false;
   bool quiet = false;
   std::string plot_dir;                      // non-empty: SVG pictures of each burst written here
+  bool replace = false;                      // --replace: a stored burst of the same content is re-imported
 };
 int run_replay(const ReplayArgs& args);
 

@@ -59,7 +59,9 @@ int main(int argc, char** argv) {
   replay->add_option("--plot", rargs.plot_dir,
                      "write SVG pictures of each burst into DIR: channels over time, spectra, torque against speed")
       ->option_text("DIR");
-  replay->add_option("FILE", rargs.files, "CSV bursts")->check(CLI::ExistingPath);
+  replay->add_option("FILE", rargs.files, "CSV bursts (one that cannot be read is a rejection; the others go on)");
+  replay->add_flag("--replace", rargs.replace,
+                   "re-import a burst already stored in the batch with these settings (its rows replaced in one transaction)");
 
   // trend
   auto* trend = app.add_subcommand("trend", "A batch's indicators against milling time, with their trends.");

@@ -1,5 +1,6 @@
 #include "milltwin/daemon/settings.hpp"
 
+#include <sys/stat.h>
 #include <toml++/toml.h>
 
 #include "milltwin/twin/twin.hpp"
@@ -297,7 +298,13 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
       (s.stream.retention_h <= 0 || s.stream.rollup_retention_h < s.stream.retention_h))
     errors.push_back("stream.rollup_retention_h must be 0 (keep all) or at least stream.retention_h (> 0): "
                      "the 1 s rollup outlives the raw samples it summarises");
-  if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
+  struct stat twin_st {};
+  if (s.twin.enabled() && ::stat(s.twin.config.c_str(), &twin_st) == 0 &&
+      (!S_ISREG(twin_st.st_mode) || twin_st.st_size > (1 << 20))) {
+    errors.push_back("twin.config: " + s.twin.config + ": " +
+                     (S_ISREG(twin_st.st_mode) ? std::string("larger than 1 MiB") : std::string("not a regular file")) +
+                     " (a mill file is a TOML text file)");
+  } else if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
     auto c = twin::load_config(s.twin.config, s.twin.set);
     if (!c) errors.push_back("twin.config: " + c.error());
     else if (c->drive != twin::Drive::responsive)
