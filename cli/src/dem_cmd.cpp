@@ -42,6 +42,10 @@ struct DemArgs {
   std::string out_dir, restart, events;
   bool no_restart = false;
   double burst_start_s = 0;
+  // ensembles
+  int seeds = 1, max_seeds = 16;
+  double target_sem = 0, max_wall_s = 0;
+  bool ensemble() const { return seeds > 1 || target_sem > 0; }
 };
 DemArgs& args() {
   static DemArgs a;
@@ -85,6 +89,12 @@ int run_verify(bool as_json) {
 
 json mean_std(const twin::MeanStd& m) { return {{"mean", number(m.mean)}, {"std", number(m.std)}}; }
 
+// The motor-side balance's residual relative to everything dissipated (contacts, damper, drag).
+double balance_relative(const twin::RunResult& r) {
+  const double d = r.dissipated_J + r.damper_dissipated_J + r.drag_dissipated_J;
+  return d > 0 ? r.balance_residual_J / d : 0.0;
+}
+
 json run_json(const twin::RunResult& r) {
   json w = json::array();
   for (const auto& x : r.windows)
@@ -92,7 +102,8 @@ json run_json(const twin::RunResult& r) {
                  {"t1_s", x.t1_s},
                  {"dissipated_W", number(x.dissipated_W)},
                  {"screened_W", number(x.screened_W)},
-                 {"drive_power_W", number(x.drive_power_W)}});
+                 {"drive_power_W", number(x.drive_power_W)},
+                 {"motor_power_W", number(x.motor_power_W)}});
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
   json out = {{"config", r.config},
           {"source", r.source},
@@ -110,6 +121,10 @@ json run_json(const twin::RunResult& r) {
           {"dissipated_W", mean_std(r.dissipated_W)},
           {"screened_W", mean_std(r.screened_W)},
           {"drive_power_W", mean_std(r.drive_power_W)},
+          {"motor_power_W", mean_std(r.motor_power_W)},
+          {"screening_sensitivity",
+           {{"half_threshold_W", number(r.screening_half_threshold_W)},
+            {"double_threshold_W", number(r.screening_double_threshold_W)}}},
           {"dissipated_W_per_g", g > 0 ? number(r.dissipated_W.mean / g) : json(nullptr)},
           {"screened_W_per_g", g > 0 ? number(r.screened_W.mean / g) : json(nullptr)},
           {"dissipated_1ms_std_W", number(r.dissipated_1ms_std_W)},
@@ -127,7 +142,15 @@ json run_json(const twin::RunResult& r) {
             {"kinetic_change_J", number(r.kinetic_change_J)},
             {"potential_change_J", number(r.potential_change_J)},
             {"elastic_change_J", number(r.elastic_change_J)},
-            {"dissipated_J", number(r.dissipated_J)}}},
+            {"dissipated_J", number(r.dissipated_J)},
+            {"motor_work_J", number(r.motor_work_J)},
+            {"work_on_balls_J", number(r.work_on_balls_J)},
+            {"body_kinetic_change_J", number(r.body_kinetic_change_J)},
+            {"lateral_elastic_change_J", number(r.lateral_elastic_change_J)},
+            {"damper_dissipated_J", number(r.damper_dissipated_J)},
+            {"drag_dissipated_J", number(r.drag_dissipated_J)},
+            {"balance_residual_J", number(r.balance_residual_J)},
+            {"balance_relative", number(balance_relative(r))}}},
           {"events",
            {{"count", r.events},
             {"above_threshold", r.events_above_threshold},
@@ -142,7 +165,50 @@ json run_json(const twin::RunResult& r) {
   return out;
 }
 
+json ensemble_stat(const twin::EnsembleStat& s) {
+  json per = json::array();
+  for (double v : s.per_seed) per.push_back(number(v));
+  return {{"mean", number(s.mean)}, {"sem", number(s.sem)}, {"relative_sem", number(s.relative_sem())},
+          {"windows", s.windows}, {"per_seed", per}};
+}
+
 }  // namespace
+
+json ensemble_json(const twin::EnsembleResult& e) {
+  return {{"seeds", e.seeds},
+          {"seed_values", e.seed_values},
+          {"converged", e.converged},
+          {"target_sem", e.target_sem > 0 ? number(e.target_sem) : json(nullptr)},
+          {"ended_by", e.ended_by},
+          {"wall_s", e.wall_s},
+          {"dissipated_W", ensemble_stat(e.dissipated_W)},
+          {"screened_W", ensemble_stat(e.screened_W)},
+          {"motor_power_W", ensemble_stat(e.motor_power_W)}};
+}
+
+twin::EnsembleOptions ensemble_options(const twin::RunOptions& run, int seeds, double target_sem, int max_seeds,
+                                       double max_wall_s, bool restart) {
+  twin::EnsembleOptions eo;
+  eo.seeds = seeds;
+  eo.target_sem = target_sem;
+  eo.max_seeds = max_seeds;
+  eo.max_wall_s = max_wall_s;
+  eo.run = run;
+  eo.run.progress = nullptr;
+  if (restart) eo.restart_path_for = [](const twin::MillConfig& c) { return default_restart_path(c); };
+  return eo;
+}
+
+std::unique_ptr<Progress> ensemble_progress(const std::string& what, twin::EnsembleOptions& eo) {
+  auto bar = std::make_unique<Progress>(what, 1000, isatty(2) != 0);
+  Progress* p = bar.get();
+  eo.progress = [p](int done, int wanted, int most, double frac) {
+    char d[96];
+    std::snprintf(d, sizeof d, "seeds %d/%d (at most %d), batch %.0f %%", done, wanted, most, 100 * frac);
+    p->update(static_cast<std::size_t>(std::llround(1000.0 * frac)), d);
+  };
+  return bar;
+}
 
 std::unique_ptr<Progress> twin_progress(const std::string& what, const twin::MillConfig& c, twin::RunOptions& o) {
   const double total = c.spinup_s + o.measuring_s.value_or(c.windows * c.window_s);
@@ -194,8 +260,28 @@ int run_twin(const DemArgs& a) {
   if (!run_options(a, *cfg, o, bar)) return 1;
   if (!a.json_out) std::fprintf(stderr, "%s: %d balls, settling%s\n", cfg->name.c_str(), cfg->ball_count(),
                                 o.restart_path.empty() ? "" : (" (restart file " + o.restart_path + ")").c_str());
-  auto r = twin::run(*cfg, o);
-  bar->finish();
+  std::optional<twin::EnsembleResult> ens;
+  twin::Result<twin::RunResult> r = dem::Error{"not run"};
+  if (a.ensemble()) {
+    bar->finish();
+    if (!a.out_dir.empty() || !a.events.empty()) {
+      std::fprintf(stderr, "error: --out and --events are one run's; not with --seeds or --target-sem\n");
+      return 1;
+    }
+    auto eo = ensemble_options(o, a.seeds, a.target_sem, a.max_seeds, a.max_wall_s, !a.no_restart && a.restart.empty());
+    auto ebar = ensemble_progress("ensemble", eo);
+    auto e = twin::run_ensemble(*cfg, eo);
+    ebar->finish();
+    if (!e) {
+      std::fprintf(stderr, "%s\n", e.error().c_str());
+      return 1;
+    }
+    ens = std::move(e).value();
+    r = ens->runs.front();
+  } else {
+    r = twin::run(*cfg, o);
+    bar->finish();
+  }
   if (!r) {
     std::fprintf(stderr, "%s\n", r.error().c_str());
     return 1;
@@ -209,8 +295,32 @@ int run_twin(const DemArgs& a) {
     r->files.insert(r->files.end(), f->begin(), f->end());
   }
   if (a.json_out) {
-    std::printf("%s\n", run_json(*r).dump(2).c_str());
+    json out = run_json(*r);
+    if (ens) out["ensemble"] = ensemble_json(*ens);
+    std::printf("%s\n", out.dump(2).c_str());
     return 0;
+  }
+  if (ens) {
+    const auto& e = *ens;
+    std::printf("%s  (%s)\n", r->config.c_str(), r->source.c_str());
+    std::printf("ensemble of %d seeds (fill.seed %llu..%llu), %d windows in all, %.1f s wall; ended by %s%s\n", e.seeds,
+                static_cast<unsigned long long>(e.seed_values.front()),
+                static_cast<unsigned long long>(e.seed_values.back()), e.dissipated_W.windows, e.wall_s,
+                e.ended_by.c_str(),
+                e.target_sem > 0 ? (e.converged ? " (converged)" : " (NOT converged)") : "");
+    auto line = [](const char* what, const twin::EnsembleStat& s) {
+      std::printf("%-12s %.4g ± %.2g W (sem, %.1f %% of the mean); per seed:", what, s.mean, s.sem,
+                  100 * s.relative_sem());
+      for (double v : s.per_seed) std::printf(" %.4g", v);
+      std::printf("\n");
+    };
+    line("dissipated", e.dissipated_W);
+    line("screened", e.screened_W);
+    line("motor power", e.motor_power_W);
+    if (r->powder_mass_g > 0)
+      std::printf("per gram of powder (%.4g g): dissipated %.4g ± %.2g W/g\n", r->powder_mass_g,
+                  e.dissipated_W.mean / r->powder_mass_g, e.dissipated_W.sem / r->powder_mass_g);
+    std::printf("first seed's run (fill.seed %llu):\n", static_cast<unsigned long long>(e.seed_values.front()));
   }
   std::printf("%s  (%s)\n", r->config.c_str(), r->source.c_str());
   std::printf("balls %d, settling %s (%.3f s), driven %.3f s in %.1f s wall, %" PRId64 " steps\n", r->balls,
@@ -220,6 +330,13 @@ int run_twin(const DemArgs& a) {
     std::printf("%10.3f %10.3f %14.4g %12.4g %14.4g\n", w.t0_s, w.t1_s, w.dissipated_W, w.screened_W, w.drive_power_W);
   std::printf("dissipated %.4g ± %.4g W, screened %.4g ± %.4g W, drive %.4g ± %.4g W\n", r->dissipated_W.mean,
               r->dissipated_W.std, r->screened_W.mean, r->screened_W.std, r->drive_power_W.mean, r->drive_power_W.std);
+  std::printf("screened at 0.5x / 2x the threshold: %.4g / %.4g W\n", r->screening_half_threshold_W,
+              r->screening_double_threshold_W);
+  std::printf("motor %.4g ± %.4g W (T w at the motor); work %.5g J = balls %.5g J + bodies' kinetic %.3g J + lateral "
+              "elastic %.3g J + damper %.4g J + drag %.3g J (residual %.2g %% of the dissipation)\n",
+              r->motor_power_W.mean, r->motor_power_W.std, r->motor_work_J, r->work_on_balls_J,
+              r->body_kinetic_change_J, r->lateral_elastic_change_J, r->damper_dissipated_J, r->drag_dissipated_J,
+              100 * balance_relative(*r));
   if (r->powder_mass_g > 0)
     std::printf("per gram of powder (%.4g g): dissipated %.4g W/g, screened %.4g W/g\n", r->powder_mass_g,
                 r->dissipated_W.mean / r->powder_mass_g, r->screened_W.mean / r->powder_mass_g);
@@ -244,6 +361,15 @@ int run_compare(const DemArgs& a) {
   std::unique_ptr<Progress> bar;
   if (!run_options(a, *cfg, co.run, bar)) return 1;
   co.burst_start_s = a.burst_start_s;
+  co.seeds = a.seeds;
+  co.target_sem = a.target_sem;
+  co.max_seeds = a.max_seeds;
+  co.max_wall_s = a.max_wall_s;
+  if (a.ensemble()) {
+    co.run.progress = nullptr;  // one bar per run does not fit seeds running side by side
+    if (!a.no_restart && a.restart.empty())
+      co.restart_path_for = [](const twin::MillConfig& c) { return default_restart_path(c); };
+  }
   auto r = twin::compare(a.burst, *cfg, co);
   bar->finish();
   if (!r) {
@@ -271,13 +397,25 @@ int run_compare(const DemArgs& a) {
                                 {"slope_Nm_per_rpm", r->law.slope_Nm_s_per_rad / k}}},
                 {"window_s", r->window_s},
                 {"measured", {{"samples", r->measured_samples},
-                              {"power_W", mean_std(r->measured_power_W)},
+                              {"power_W", {{"mean", number(r->measured_power_W.mean)},
+                                           {"std", number(r->measured_power_W.std)},
+                                           {"sem", number(r->measured_power_sem_W)}}},
                               {"rpm", {{"min", r->measured_rpm.min}, {"max", r->measured_rpm.max}}},
                               {"torque_Nm", {{"min", r->measured_torque_Nm.min}, {"max", r->measured_torque_Nm.max}}}}},
-                {"twin", {{"power_W", mean_std(r->twin_power_W)},
+                {"twin", {{"seeds", r->twin_seeds},
+                          {"converged", r->twin_converged},
+                          {"ended_by", r->twin_ended_by},
+                          {"power_W", mean_std(r->twin_power_W)},
+                          {"motor_power_W", {{"mean", number(r->twin_motor_power_W.mean)},
+                                             {"std", number(r->twin_motor_power_W.std)},
+                                             {"sem", number(r->twin_motor_power_sem_W)}}},
+                          {"dissipated_W", {{"mean", number(r->twin_power_W.mean)},
+                                            {"std", number(r->twin_power_W.std)},
+                                            {"sem", number(r->twin_dissipated_sem_W)}}},
                           {"rpm", {{"min", number(r->twin_rpm.min)}, {"max", number(r->twin_rpm.max)}}},
                           {"torque_Nm", {{"min", number(r->twin_torque_Nm.min)}, {"max", number(r->twin_torque_Nm.max)}}}}},
                 {"ratio", number(r->ratio)},
+                {"ratio_dissipated", number(r->ratio_dissipated)},
                 {"run", run_json(r->twin)}};
     std::printf("%s\n", out.dump(2).c_str());
     return 0;
@@ -285,13 +423,23 @@ int run_compare(const DemArgs& a) {
   std::printf("burst %s: fitted T = %.4g * rpm + %.4g N m (R^2 %.3f)\n", r->burst.c_str(), r->fitted_slope_Nm_per_rpm,
               r->fitted_intercept_Nm, r->fitted_r2);
   std::printf("window %.3f s (%d measured samples; the twin at 1 ms)\n", r->window_s, r->measured_samples);
-  std::printf("%-10s %12s %12s %20s %22s\n", "", "power_W", "std_W", "rpm range", "torque range N m");
-  std::printf("%-10s %12.4g %12.4g %9.2f..%-9.2f %10.4g..%-10.4g\n", "measured", r->measured_power_W.mean,
-              r->measured_power_W.std, r->measured_rpm.min, r->measured_rpm.max, r->measured_torque_Nm.min,
-              r->measured_torque_Nm.max);
-  std::printf("%-10s %12.4g %12.4g %9.2f..%-9.2f %10.4g..%-10.4g\n", "twin", r->twin_power_W.mean, r->twin_power_W.std,
+  std::printf("T w at the motor, mean ± standard error of the mean (%zu blocks%s), 1 ms std; E_d beside it\n",
+              r->twin.windows.size(), r->twin_seeds > 1 ? " per seed, all seeds' windows for the twin" : "");
+  if (r->twin_seeds > 1 || a.target_sem > 0)
+    std::printf("twin: ensemble of %d seeds, ended by %s%s\n", r->twin_seeds, r->twin_ended_by.c_str(),
+                a.target_sem > 0 ? (r->twin_converged ? " (converged)" : " (NOT converged)") : "");
+  std::printf("%-10s %22s %12s %22s %20s %22s\n", "", "T*w W", "std_W", "E_d W", "rpm range", "torque range N m");
+  char pa[64], pb[64];
+  std::snprintf(pa, sizeof pa, "%.4g ± %.2g", r->measured_power_W.mean, r->measured_power_sem_W);
+  std::printf("%-10s %22s %12.4g %22s %9.2f..%-9.2f %10.4g..%-10.4g\n", "measured", pa, r->measured_power_W.std, "-",
+              r->measured_rpm.min, r->measured_rpm.max, r->measured_torque_Nm.min, r->measured_torque_Nm.max);
+  std::snprintf(pa, sizeof pa, "%.4g ± %.2g", r->twin_motor_power_W.mean, r->twin_motor_power_sem_W);
+  std::snprintf(pb, sizeof pb, "%.4g ± %.2g", r->twin_power_W.mean, r->twin_dissipated_sem_W);
+  std::printf("%-10s %22s %12.4g %22s %9.2f..%-9.2f %10.4g..%-10.4g\n", "twin", pa, r->twin_motor_power_W.std, pb,
               r->twin_rpm.min, r->twin_rpm.max, r->twin_torque_Nm.min, r->twin_torque_Nm.max);
-  std::printf("ratio twin/measured %.4g\n", r->ratio);
+  const double comb = std::hypot(r->measured_power_sem_W, r->twin_motor_power_sem_W);
+  std::printf("ratio twin motor power / measured %.4g (difference %.4g ± %.2g W); twin E_d / measured %.4g\n",
+              r->ratio, r->twin_motor_power_W.mean - r->measured_power_W.mean, comb, r->ratio_dissipated);
   return 0;
 }
 
@@ -316,6 +464,15 @@ void add_dem_commands(CLI::App& app) {
                   "mean and max normal force, dissipated energy)");
     c->add_flag("--no-restart", a.no_restart, "settle every time; write no restart file");
     c->add_flag("--json", a.json_out, "JSON on stdout");
+    c->add_option("--seeds", a.seeds, "run an ensemble of N fill seeds (fill.seed, fill.seed+1, ...)")
+        ->check(CLI::Range(1, 1000));
+    c->add_option("--target-sem", a.target_sem,
+                  "add seeds until the standard error of the mean of E_d, relative to the mean, is at most F")
+        ->check(CLI::Range(0.0, 1.0));
+    c->add_option("--max-seeds", a.max_seeds, "at most this many seeds with --target-sem (default 16)")
+        ->check(CLI::Range(1, 1000));
+    c->add_option("--max-wall", a.max_wall_s, "with --target-sem: start no seeds after S seconds of wall time")
+        ->check(CLI::NonNegativeNumber);
   };
   a.run = a.dem->add_subcommand("run", "Run a mill twin: settle (or reuse), spin up, measure over windows.");
   a.run->add_option("CONFIG", a.config, "mill file (configs/mills/*.toml)")->required();

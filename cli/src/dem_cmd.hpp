@@ -27,4 +27,10 @@ std::string default_restart_path(const twin::MillConfig& c);
 // (spin-up + measuring time) advances; hooked into o.progress. Keep it alive for the run.
 std::unique_ptr<Progress> twin_progress(const std::string& what, const twin::MillConfig& c, twin::RunOptions& o);
 
+// Ensemble options from the run's (threads) and the ensemble flags; `restart`: each seed's
+// settled state cached at its default_restart_path. And a progress bar for it.
+twin::EnsembleOptions ensemble_options(const twin::RunOptions& run, int seeds, double target_sem, int max_seeds,
+                                       double max_wall_s, bool restart);
+std::unique_ptr<Progress> ensemble_progress(const std::string& what, twin::EnsembleOptions& eo);
+
 }  // namespace milltwin::cli

@@ -44,6 +44,11 @@ struct Experiment {
   scaleup::Mill mill;
   std::optional<scaleup::Uncertain> measured_time_h;
   std::string e_d_from;  // where E_d came from: "file", "twin result FILE" or "twin run CONFIG"
+  // what E_d's ± is: "sem" (standard error of the mean: twin runs, ensemble results),
+  // "std" (a run's window std: a one-seed result file), "given" (the file's value)
+  std::string sigma_is = "given";
+  int seeds = 0;           // twin seeds behind E_d (0: not known)
+  bool converged = false;  // the ensemble met its target_sem
 };
 
 // Every key of an experiment file; anything else is refused by name.
@@ -51,34 +56,121 @@ const std::vector<std::string> kKeys = {
     "experiment.name",       "experiment.powder_mass_g", "experiment.time_h",      "experiment.time_error_h",
     "twin.dissipated_W",     "twin.dissipated_std_W",    "twin.config",            "twin.set",
     "twin.result",           "twin.power",               "coating.per_ball_g",     "coating.per_ball_error_g",
-    "coating.balls",         "coating.ball_diameter_mm", "coating.coated_vial_area_mm2"};
+    "coating.balls",         "coating.ball_diameter_mm", "coating.coated_vial_area_mm2",
+    "twin.seeds",            "twin.target_sem",          "twin.max_seeds"};
 
-// The twin runs of this invocation, by config path and overrides (a config shared by two
-// experiments runs once).
-std::map<std::string, twin::RunResult>& twin_runs() {
-  static std::map<std::string, twin::RunResult> runs;
+// What scaleup needs of a twin ensemble: E_d and screened E_d (mean, sem over all windows
+// of all seeds), the seeds and whether the target was met, the ball count.
+struct TwinFigures {
+  twin::EnsembleStat dissipated_W, screened_W;
+  int seeds = 0, balls = 0;
+  bool converged = false;
+  double target_sem = 0, wall_s = 0;
+  std::string ended_by;
+};
+
+// The twin runs of this invocation, by config path, overrides and ensemble (a config
+// shared by two experiments runs once).
+std::map<std::string, TwinFigures>& twin_runs() {
+  static std::map<std::string, TwinFigures> runs;
   return runs;
 }
 
-const twin::RunResult& run_twin_for(const std::string& exp_path, const twin::MillConfig& c,
-                                    const std::vector<std::string>& sets) {
+// A finished ensemble's figures are cached beside the settled states, by a fingerprint of
+// the mill file's text, its overrides, the ensemble's settings and the settled state's
+// fingerprint (which carries the engine revision): the same request reuses them.
+std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std::string>& sets, int seeds,
+                                double target_sem, int max_seeds) {
+  std::ifstream in(c.source, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  char head[160];
+  std::snprintf(head, sizeof head, "\n%d\n%.17g\n%d\n%016llx\n", seeds, target_sem, max_seeds,
+                static_cast<unsigned long long>(c.settle_fingerprint()));
+  text += head;
+  for (const auto& s : sets) text += s + "\n";
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a
+  for (unsigned char ch : text) h = (h ^ ch) * 1099511628211ull;
+  char name[64];
+  std::snprintf(name, sizeof name, "ensemble-%016llx.json", static_cast<unsigned long long>(h));
+  return (std::filesystem::path(default_restart_path(c)).parent_path() / name).string();
+}
+
+nlohmann::json stat_json(const twin::EnsembleStat& s) {
+  return {{"mean", s.mean}, {"sem", s.sem}, {"windows", s.windows}, {"per_seed", s.per_seed}};
+}
+twin::EnsembleStat stat_of(const nlohmann::json& j) {
+  twin::EnsembleStat s;
+  s.mean = j.at("mean").get<double>();
+  s.sem = j.at("sem").get<double>();
+  s.windows = j.at("windows").get<int>();
+  s.per_seed = j.at("per_seed").get<std::vector<double>>();
+  return s;
+}
+
+const TwinFigures& run_twin_for(const std::string& exp_path, const twin::MillConfig& c,
+                                const std::vector<std::string>& sets, int seeds, double target_sem, int max_seeds) {
   std::string key = c.source;
   for (const auto& s : sets) key += "\n" + s;
+  key += "\n" + std::to_string(seeds) + " " + std::to_string(target_sem) + " " + std::to_string(max_seeds);
   auto it = twin_runs().find(key);
   if (it != twin_runs().end()) return it->second;
-  twin::RunOptions o;
-  o.threads = g.threads;
-  o.restart_path = default_restart_path(c);
-  const auto bar = twin_progress("twin " + c.name, c, o);
-  std::fprintf(stderr, "scaleup: %s: running the twin %s (%d balls)\n", exp_path.c_str(), c.source.c_str(),
-               c.ball_count());
-  auto r = twin::run(c, o);
-  bar->finish();
-  if (!r) throw ExperimentError(exp_path + ": twin.config: " + r.error());
-  std::fprintf(stderr, "scaleup: %s: dissipated %.4g ± %.2g W, screened %.4g ± %.2g W (%.1f s wall)\n",
-               c.name.c_str(), r->dissipated_W.mean, r->dissipated_W.std, r->screened_W.mean, r->screened_W.std,
-               r->wall_s);
-  return twin_runs().emplace(key, std::move(r).value()).first->second;
+  const std::string cache = ensemble_cache_path(c, sets, seeds, target_sem, max_seeds);
+  TwinFigures f;
+  bool cached = false;
+  if (std::ifstream in(cache); in) {
+    try {
+      const auto j = nlohmann::json::parse(in);
+      f.dissipated_W = stat_of(j.at("dissipated_W"));
+      f.screened_W = stat_of(j.at("screened_W"));
+      f.seeds = j.at("seeds").get<int>();
+      f.balls = j.at("balls").get<int>();
+      f.converged = j.at("converged").get<bool>();
+      f.target_sem = j.at("target_sem").get<double>();
+      f.ended_by = j.at("ended_by").get<std::string>();
+      f.wall_s = j.at("wall_s").get<double>();
+      cached = true;
+    } catch (const std::exception&) {
+      cached = false;  // not ours or truncated: run again
+    }
+  }
+  if (!cached) {
+    twin::RunOptions o;
+    o.threads = g.threads;
+    auto eo = ensemble_options(o, seeds, target_sem, max_seeds, 0, true);
+    const auto bar = ensemble_progress("twin " + c.name, eo);
+    std::fprintf(stderr, "scaleup: %s: running the twin %s (%d balls, %s)\n", exp_path.c_str(), c.source.c_str(),
+                 c.ball_count(),
+                 target_sem > 0 ? ("seeds until a relative sem of " + std::to_string(target_sem)).c_str()
+                                : (std::to_string(seeds) + " seed(s)").c_str());
+    auto e = twin::run_ensemble(c, eo);
+    bar->finish();
+    if (!e) throw ExperimentError(exp_path + ": twin.config: " + e.error());
+    f.dissipated_W = e->dissipated_W;
+    f.screened_W = e->screened_W;
+    f.seeds = e->seeds;
+    f.balls = e->runs.front().balls;
+    f.converged = e->converged;
+    f.target_sem = e->target_sem;
+    f.ended_by = e->ended_by;
+    f.wall_s = e->wall_s;
+    std::error_code ec;
+    std::filesystem::create_directories(std::filesystem::path(cache).parent_path(), ec);
+    if (std::ofstream out(cache); out)
+      out << nlohmann::json{{"dissipated_W", stat_json(f.dissipated_W)}, {"screened_W", stat_json(f.screened_W)},
+                            {"seeds", f.seeds}, {"balls", f.balls}, {"converged", f.converged},
+                            {"target_sem", f.target_sem}, {"ended_by", f.ended_by}, {"wall_s", f.wall_s},
+                            {"config", c.source}, {"set", sets}}
+                 .dump(2)
+          << '\n';
+  }
+  std::fprintf(stderr,
+               "scaleup: %s: dissipated %.4g ± %.2g W, screened %.4g ± %.2g W (± standard error of the mean over %d "
+               "windows of %d seed(s); %s; %.1f s wall%s)\n",
+               c.name.c_str(), f.dissipated_W.mean, f.dissipated_W.sem, f.screened_W.mean, f.screened_W.sem,
+               f.dissipated_W.windows, f.seeds,
+               f.target_sem > 0 ? (f.converged ? "converged" : "NOT converged") : "no target set", f.wall_s,
+               cached ? ", cached result reused" : "");
+  return twin_runs().emplace(key, f).first->second;
 }
 
 Experiment load_experiment(const std::string& path) {
@@ -143,7 +235,7 @@ Experiment load_experiment(const std::string& path) {
   std::optional<double> twin_area_m2, twin_powder_g;
   if (t.at_path("twin.dissipated_W")) {
     e.mill.dissipation_W = {*number("twin.dissipated_W", true), number("twin.dissipated_std_W", false).value_or(0)};
-    e.e_d_from = "file";
+    e.e_d_from = "file (± as given)";
   } else if (const auto cfg = text("twin.config")) {
     std::vector<std::string> sets;
     if (const auto node = t.at_path("twin.set")) {
@@ -157,13 +249,24 @@ Experiment load_experiment(const std::string& path) {
     }
     auto c = twin::load_config(relative(*cfg), sets);
     if (!c) throw ExperimentError(path + ": twin.config: " + c.error());
-    const twin::RunResult& r = run_twin_for(path, *c, sets);
-    const twin::MeanStd& m = power == "screened" ? r.screened_W : r.dissipated_W;
-    e.mill.dissipation_W = {m.mean, m.std};
+    const int seeds = static_cast<int>(number("twin.seeds", false).value_or(1));
+    const double target_sem = number("twin.target_sem", false).value_or(0);
+    const int max_seeds = static_cast<int>(number("twin.max_seeds", false).value_or(16));
+    if (seeds < 1 || max_seeds < 1)
+      throw ExperimentError(path + ": twin.seeds and twin.max_seeds must be integers >= 1");
+    if (target_sem > 1) throw ExperimentError(path + ":" + line("twin.target_sem") + ": twin.target_sem must be in [0, 1]");
+    const TwinFigures& r = run_twin_for(path, *c, sets, seeds, target_sem, max_seeds);
+    const twin::EnsembleStat& m = power == "screened" ? r.screened_W : r.dissipated_W;
+    e.mill.dissipation_W = {m.mean, m.sem};  // the standard error of the mean, not the window std
+    e.seeds = r.seeds;
+    e.converged = r.converged;
+    e.sigma_is = "sem";
     twin_balls = r.balls;
     twin_area_m2 = twin::coated_vial_area_m2(*c);
     twin_powder_g = c->powder_mass_g;
-    e.e_d_from = "twin run " + c->source + (power == "screened" ? " (screened)" : "");
+    e.e_d_from = "twin run " + c->source + (power == "screened" ? " (screened)" : "") + ", " +
+                 std::to_string(r.seeds) + " seed(s), ± sem" +
+                 (r.target_sem > 0 ? (r.converged ? ", converged" : ", NOT converged") : "");
   } else {
     const std::string res = relative(*text("twin.result"));
     std::ifstream in(res);
@@ -171,15 +274,29 @@ Experiment load_experiment(const std::string& path) {
     nlohmann::json j;
     try {
       j = nlohmann::json::parse(in);
-      const auto& m = j.at(power == "screened" ? "screened_W" : "dissipated_W");
-      e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("std").get<double>()};
+      if (j.contains("ensemble")) {  // an ensemble's mean and its standard error
+        const auto& en = j.at("ensemble");
+        const auto& m = en.at(power == "screened" ? "screened_W" : "dissipated_W");
+        e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("sem").get<double>()};
+        e.sigma_is = "sem";
+        e.seeds = en.at("seeds").get<int>();
+        e.converged = en.at("converged").get<bool>();
+      } else {
+        const auto& m = j.at(power == "screened" ? "screened_W" : "dissipated_W");
+        e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("std").get<double>()};
+        e.sigma_is = "std";
+        e.seeds = 1;
+      }
       twin_balls = j.at("balls").get<int>();
       if (j.contains("powder_mass_g")) twin_powder_g = j.at("powder_mass_g").get<double>();
     } catch (const std::exception& x) {
       throw ExperimentError(path + ": twin.result: " + res + ": not a `milltwin dem run --json` output (" + x.what() +
                             ")");
     }
-    e.e_d_from = "twin result " + res + (power == "screened" ? " (screened)" : "");
+    e.e_d_from = "twin result " + res + (power == "screened" ? " (screened)" : "") +
+                 (e.sigma_is == "sem" ? ", " + std::to_string(e.seeds) + " seed(s), ± sem" +
+                                            (e.converged ? ", converged" : "")
+                                      : ", one run, ± window std");
   }
   if (const auto m = number("experiment.powder_mass_g", !twin_powder_g.has_value())) e.mill.powder_mass_g = *m;
   else e.mill.powder_mass_g = *twin_powder_g;
@@ -239,6 +356,9 @@ json experiment_json(const Experiment& e) {
           {"file", e.path},
           {"dissipated_W", uncertain(e.mill.dissipation_W)},
           {"dissipated_from", e.e_d_from},
+          {"dissipated_sigma_is", e.sigma_is},
+          {"seeds", e.seeds},
+          {"converged", e.converged},
           {"powder_mass_g", e.mill.powder_mass_g},
           {"coated_mass_g", e.mill.coating ? uncertain(scaleup::coated_mass_g(*e.mill.coating)) : json(nullptr)},
           {"measured_time_h", e.measured_time_h ? uncertain(*e.measured_time_h) : json(nullptr)}};

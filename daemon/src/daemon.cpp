@@ -173,6 +173,13 @@ struct Daemon::Impl final : acquire::SampleSink {
     twin::CompareOptions co;
     co.run.threads = s.twin.threads;
     co.run.restart_path = s.pipeline.store.db + ".twin-settled";
+    co.seeds = s.twin.seeds;
+    co.target_sem = s.twin.target_sem;
+    co.max_seeds = s.twin.max_seeds;
+    if (s.twin.seeds > 1 || s.twin.target_sem > 0) {  // each seed its own settled state
+      const std::string base = co.run.restart_path;
+      co.restart_path_for = [base](const twin::MillConfig& c) { return base + "-seed" + std::to_string(c.seed); };
+    }
     co.run.progress = [this](double, double) {
       if (twin_cancel.load(std::memory_order_relaxed)) throw TwinCancelled{};
     };
@@ -192,7 +199,11 @@ struct Daemon::Impl final : acquire::SampleSink {
       rec.measured_power_std_W = r->measured_power_W.std;
       rec.twin_dissipated_mean_W = r->twin_power_W.mean;
       rec.twin_dissipated_std_W = r->twin_power_W.std;
-      rec.ratio = r->ratio;
+      rec.twin_motor_power_mean_W = r->twin_motor_power_W.mean;
+      rec.twin_motor_power_std_W = r->twin_motor_power_W.std;
+      rec.twin_motor_power_sem_W = r->twin_motor_power_sem_W;
+      rec.measured_power_sem_W = r->measured_power_sem_W;
+      rec.ratio = r->ratio;  // T w at the motor against the measured T w
       rec.diverged = !(std::fabs(r->ratio - 1.0) <= s.twin.tolerance);
       rec.config = twin_label;
       rec.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
@@ -205,8 +216,9 @@ struct Daemon::Impl final : acquire::SampleSink {
       db->insert_twin_comparison(rec);
       twin_runs.fetch_add(1);
       char msg[256];
-      std::snprintf(msg, sizeof msg, "twin: burst %lld: measured %.4g W, twin %.4g W, ratio %.3f%s (%.1f s)",
-                    static_cast<long long>(job.burst_id), rec.measured_power_mean_W, rec.twin_dissipated_mean_W,
+      std::snprintf(msg, sizeof msg, "twin: burst %lld: measured %.4g W, twin motor %.4g W (E_d %.4g W), ratio %.3f%s (%.1f s)",
+                    static_cast<long long>(job.burst_id), rec.measured_power_mean_W, rec.twin_motor_power_mean_W,
+                    rec.twin_dissipated_mean_W,
                     rec.ratio, rec.diverged ? ", DIVERGED beyond twin.tolerance" : "", rec.wall_s);
       log(rec.diverged ? 4 : 6, msg);
       std::lock_guard lk(live_mu);

@@ -86,6 +86,10 @@ std::string latest_json(const Snapshot& s) {
                  {"measured_power_std_W", num(r.measured_power_std_W)},
                  {"twin_dissipated_mean_W", num(r.twin_dissipated_mean_W)},
                  {"twin_dissipated_std_W", num(r.twin_dissipated_std_W)},
+                 {"twin_motor_power_mean_W", num(r.twin_motor_power_mean_W)},
+                 {"twin_motor_power_std_W", num(r.twin_motor_power_std_W)},
+                 {"twin_motor_power_sem_W", num(r.twin_motor_power_sem_W)},
+                 {"measured_power_sem_W", num(r.measured_power_sem_W)},
                  {"ratio", num(r.ratio)},
                  {"diverged", r.diverged},
                  {"config", r.config},
@@ -167,7 +171,7 @@ std::string metrics_text(const Snapshot& s) {
     metric("milltwin_twin_failed_total", "counter", "twin comparisons that failed", static_cast<double>(s.twin_failed));
     metric("milltwin_twin_running", "gauge", "1 while a twin run is going", s.twin_running ? 1 : 0);
     if (s.twin) {
-      metric("milltwin_twin_ratio", "gauge", "last comparison: twin dissipated / measured mean power",
+      metric("milltwin_twin_ratio", "gauge", "last comparison: twin motor power / measured mean power",
              s.twin->record.ratio);
       metric("milltwin_twin_diverged", "gauge", "1 when the last comparison is beyond twin.tolerance",
              s.twin->record.diverged ? 1 : 0);

@@ -124,6 +124,24 @@ const std::map<std::string, Setter>& setters() {
            if (!(v >= 0 && v <= 256 && v == static_cast<int>(v))) throw Bad{"must be an integer in [0, 256]"};
            s.twin.threads = static_cast<int>(v);
          }},
+        {"twin.seeds",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v >= 1 && v <= 1000 && v == static_cast<int>(v))) throw Bad{"must be an integer in [1, 1000]"};
+           s.twin.seeds = static_cast<int>(v);
+         }},
+        {"twin.target_sem",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v >= 0 && v <= 1)) throw Bad{"must be in [0, 1]"};
+           s.twin.target_sem = v;
+         }},
+        {"twin.max_seeds",
+         [](DaemonSettings& s, const toml::node& n) {
+           const double v = number(n);
+           if (!(v >= 1 && v <= 1000 && v == static_cast<int>(v))) throw Bad{"must be an integer in [1, 1000]"};
+           s.twin.max_seeds = static_cast<int>(v);
+         }},
         {"http.listen", [](DaemonSettings& s, const toml::node& n) { s.http = text(n); }},
     };
     for (int c = 0; c < 3; ++c) add_channel(t, c);

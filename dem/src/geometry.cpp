@@ -47,7 +47,14 @@ Status validate_body(const BodySettings& b, const std::string& f) {
       return bad("lateral_stiffness_N_per_m", "must be >= 0");
     if (!(b.lateral_damping_N_s_per_m >= 0.0) || !std::isfinite(b.lateral_damping_N_s_per_m))
       return bad("lateral_damping_N_s_per_m", "must be >= 0");
-    if (b.lateral_stiffness_N_per_m > 0.0 && !(b.lateral_mass_kg > 0.0 && std::isfinite(b.lateral_mass_kg)))
+    if (!(b.lateral_clearance_m >= 0.0) || !std::isfinite(b.lateral_clearance_m))
+      return bad("lateral_clearance_m", "must be >= 0");
+    if (!(b.lateral_stop_stiffness_N_per_m >= 0.0) || !std::isfinite(b.lateral_stop_stiffness_N_per_m))
+      return bad("lateral_stop_stiffness_N_per_m", "must be >= 0");
+    if (!(b.lateral_stop_damping_N_s_per_m >= 0.0) || !std::isfinite(b.lateral_stop_damping_N_s_per_m))
+      return bad("lateral_stop_damping_N_s_per_m", "must be >= 0");
+    if ((b.lateral_stiffness_N_per_m > 0.0 || b.lateral_stop_stiffness_N_per_m > 0.0) &&
+        !(b.lateral_mass_kg > 0.0 && std::isfinite(b.lateral_mass_kg)))
       return bad("lateral_mass_kg", "must be > 0 when the axis has lateral play");
     const auto& L = b.torque_law;
     if (!std::isfinite(L.saturation_torque_Nm) || !std::isfinite(L.speed_bound_rad_s) ||

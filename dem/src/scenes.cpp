@@ -41,6 +41,12 @@ Result<StirredBed> make_stirred_bed(const StirredBedSettings& s) {
   imp.axis = axis;
   imp.speed_rad_s = s.impeller_speed_rad_s;
   imp.inertia_kg_m2 = s.impeller_inertia_kg_m2;
+  imp.lateral_mass_kg = s.lateral_mass_kg;
+  imp.lateral_stiffness_N_per_m = s.lateral_stiffness_N_per_m;
+  imp.lateral_damping_N_s_per_m = s.lateral_damping_N_s_per_m;
+  imp.lateral_clearance_m = s.lateral_clearance_m;
+  imp.lateral_stop_stiffness_N_per_m = s.lateral_stop_stiffness_N_per_m;
+  imp.lateral_stop_damping_N_s_per_m = s.lateral_stop_damping_N_s_per_m;
   imp.torque_law = s.torque_law;
   const double h = s.bar_height_m;
   const double shaft_r = s.shaft_radius_m < 0 ? s.bar_radius_m : s.shaft_radius_m;

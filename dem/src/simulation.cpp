@@ -61,6 +61,11 @@ struct ContactCold {
   double ev_start_s = 0;
   std::int64_t ev_steps = 0;
   double ev_force_sum_N = 0, ev_force_max_N = 0, ev_dissipated_J = 0;
+  // exact screening: the event's dissipation since the current window (ev_win) began,
+  // and its parts in earlier windows (a chain in Impl::parts; -1: none)
+  double ev_win_J = 0;
+  int ev_win = 0;
+  int ev_parts = -1;
 };
 
 // This step's work of each force component (J), written in parallel, summed serially.
@@ -175,6 +180,25 @@ struct BodyState {
   bool lateral = false;
   Vec3 u, vu, vu_half, f_balls, f_sd, u_rb;
   Vec3 axis_at() const { return lateral ? s.axis_point_m + u : s.axis_point_m; }
+  // The lateral spring–damper and stop on the offset u moving at vel: elastic part into
+  // f_el, damping part into f_damp (their sum acts on the moving mass).
+  void lateral_forces(const Vec3& uu, const Vec3& vel, Vec3& f_el, Vec3& f_damp) const {
+    f_el = uu * (-s.lateral_stiffness_N_per_m);
+    f_damp = vel * (-s.lateral_damping_N_s_per_m);
+    const double r = norm(uu);
+    if (s.lateral_stop_stiffness_N_per_m > 0.0 && r > s.lateral_clearance_m) {
+      const Vec3 n = uu * (1.0 / r);
+      f_el -= n * (s.lateral_stop_stiffness_N_per_m * (r - s.lateral_clearance_m));
+      f_damp -= n * (s.lateral_stop_damping_N_s_per_m * dot(vel, n));
+    }
+  }
+  double lateral_elastic_J() const {
+    double e = 0.5 * s.lateral_stiffness_N_per_m * norm2(u);
+    const double r = norm(u);
+    if (s.lateral_stop_stiffness_N_per_m > 0.0 && r > s.lateral_clearance_m)
+      e += 0.5 * s.lateral_stop_stiffness_N_per_m * (r - s.lateral_clearance_m) * (r - s.lateral_clearance_m);
+    return e;
+  }
   Vec3 perp(const Vec3& f) const { return f - axis * dot(f, axis); }
   // prescribed motion: pose world = T + R q (R by columns), the velocity field
   // v(P) = p_dot + wc x (P - o1) + ws x (P - o2) at the half step and at the full step,
@@ -189,7 +213,7 @@ struct BodyState {
   Vec3 T_rb;
   std::vector<std::pair<Vec3, double>> bounds;
   // series accumulators
-  double win_work_J = 0, win_speed_sum = 0, win_torque_sum = 0;
+  double win_work_J = 0, win_motor_J = 0, win_speed_sum = 0, win_torque_sum = 0;
 };
 
 // ThreadSanitizer annotations of libgomp's fork and join (see Impl::run_team); nothing in
@@ -359,6 +383,15 @@ struct Simulation::Impl {
   double win_diss_J = 0;
   std::vector<SeriesSample> series;
   EventStatistics event_stats;
+  // exact screening (begin_window, screen_event)
+  struct Part {
+    int window;
+    double J;
+    int next;
+  };
+  int screen_window = 0;
+  std::vector<Part> parts;
+  std::vector<ScreeningWindow> screened_by_window;
   std::vector<ContactEvent> event_log;
   struct FileCloser {
     void operator()(std::FILE* f) const { std::fclose(f); }
@@ -430,6 +463,7 @@ struct Simulation::Impl {
         list->cold[k].u_t_J = touching ? list->out[k].u_t_new_J : 0.0;
         list->flags[k] = touching ? static_cast<std::uint8_t>(kTouch | kActive) : std::uint8_t{0};
         list->cold[k].ev_start_s = t;
+        list->cold[k].ev_win = screen_window;
       }
     for (auto& b : bodies) b.account.ball_torque_Nm = b.ball_torque_Nm;
     prepared = true;
@@ -739,6 +773,7 @@ struct Simulation::Impl {
     diss.sliding_J += c.u_t_J;  // its spring energy goes with it
     win_diss_J += c.u_t_J;
     c.ev_dissipated_J += c.u_t_J;
+    c.ev_win_J += c.u_t_J;
     c.u_t_J = 0.0;
     close_event(L, k, wall);
   }
@@ -1128,6 +1163,7 @@ struct Simulation::Impl {
     e.max_normal_force_N = c.ev_force_max_N;
     e.dissipated_J = c.ev_dissipated_J;
     event_stats.add(e);
+    screen_event(c, e.mean_normal_force_N);
     if (set.keep_events) event_log.push_back(e);
     if (event_file) {
       const char* kind = wall ? bodies[static_cast<std::size_t>(e.partner)].s.name.c_str() : "ball";
@@ -1136,7 +1172,46 @@ struct Simulation::Impl {
     }
     L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~kActive);
     c.ev_steps = 0;
-    c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = 0.0;
+    c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = c.ev_win_J = 0.0;
+    c.ev_parts = -1;
+  }
+
+  // Exact screening: an event's dissipation in each window it lived in (per step), booked
+  // when it closes against the thresholds 0.5x, 1x and 2x run.screening_force_N.
+  void screen_event(const ContactCold& c, double mean_force_N) {
+    const double th = set.events.screening_force_N;
+    const double factor[3] = {0.5, 1.0, 2.0};
+    auto book = [&](int w, double J) {
+      if (static_cast<std::size_t>(w) >= screened_by_window.size()) screened_by_window.resize(static_cast<std::size_t>(w) + 1);
+      ScreeningWindow& sw = screened_by_window[static_cast<std::size_t>(w)];
+      double* out[3] = {&sw.half_threshold_J, &sw.threshold_J, &sw.double_threshold_J};
+      for (int j = 0; j < 3; ++j)
+        if (mean_force_N > factor[j] * th) *out[j] += J;
+    };
+    book(c.ev_win, c.ev_win_J);
+    for (int p = c.ev_parts; p >= 0; p = parts[static_cast<std::size_t>(p)].next)
+      book(parts[static_cast<std::size_t>(p)].window, parts[static_cast<std::size_t>(p)].J);
+  }
+
+  void begin_window() {
+    ++screen_window;
+    for (auto* list : {&bb, &bw})
+      for (std::size_t k = 0; k < list->size(); ++k) {
+        if (!(list->flags[k] & kActive)) continue;
+        ContactCold& c = list->cold[k];
+        if (c.ev_win_J != 0.0) {
+          parts.push_back({c.ev_win, c.ev_win_J, c.ev_parts});
+          c.ev_parts = static_cast<int>(parts.size()) - 1;
+        }
+        c.ev_win_J = 0.0;
+        c.ev_win = screen_window;
+      }
+  }
+
+  void close_open_events() {
+    for (auto* list : {&bb, &bw})
+      for (std::size_t k = 0; k < list->size(); ++k)
+        if (list->flags[k] & kActive) close_event(*list, k, list == &bw);
   }
 
   // Every touching contact's force components' work with the full-step velocities
@@ -1202,6 +1277,7 @@ struct Simulation::Impl {
           diss.sliding_J += c.u_t_J;
           step_diss += c.u_t_J;
           c.ev_dissipated_J += c.u_t_J;
+          c.ev_win_J += c.u_t_J;
           dissipated_J[static_cast<std::size_t>(L.a[k])] += wall ? c.u_t_J : 0.5 * c.u_t_J;
           if (!wall) dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * c.u_t_J;
           c.u_t_J = 0.0;
@@ -1214,7 +1290,9 @@ struct Simulation::Impl {
           L.flags[k] = static_cast<std::uint8_t>(fl | kActive);
           c.ev_start_s = t;
           c.ev_steps = 0;
-          c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = 0.0;
+          c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = c.ev_win_J = 0.0;
+          c.ev_win = screen_window;
+          c.ev_parts = -1;
         }
         const double fh = L.out[k].f_hertz_N;
         ++c.ev_steps;
@@ -1227,6 +1305,10 @@ struct Simulation::Impl {
           BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
           body.account.work_on_balls_J += ew.work;
           body.win_work_J += ew.work;
+          if (body.s.motion == BodyMotion::rotating || body.s.motion == BodyMotion::prescribed) {  // its motor does just this work
+            body.account.motor_work_J += ew.work;
+            body.win_motor_J += ew.work;
+          }
           work_total_J += ew.work;
         }
         diss.normal_damping_J += ew.nd;
@@ -1236,6 +1318,7 @@ struct Simulation::Impl {
         diss.rolling_J += ew.roll;
         step_diss += ew.total;
         c.ev_dissipated_J += ew.total;
+        c.ev_win_J += ew.total;
         if (wall) {
           dissipated_J[static_cast<std::size_t>(L.a[k])] += ew.total;
         } else {
@@ -1260,9 +1343,10 @@ struct Simulation::Impl {
       s.dissipated_power_W = win_diss_J / span;
       for (auto& b : bodies) {
         s.drive_power_W.push_back(b.win_work_J / span);
+        s.motor_power_W.push_back(b.win_motor_J / span);
         s.speed_rad_s.push_back(b.win_speed_sum / static_cast<double>(win_steps));
         s.torque_Nm.push_back(b.win_torque_sum / static_cast<double>(win_steps));
-        b.win_work_J = b.win_speed_sum = b.win_torque_sum = 0.0;
+        b.win_work_J = b.win_motor_J = b.win_speed_sum = b.win_torque_sum = 0.0;
       }
       series.push_back(std::move(s));
       win_steps = 0;
@@ -1496,12 +1580,22 @@ struct Simulation::Impl {
     for (auto& b : bodies) {
       if (b.s.motion == BodyMotion::responsive) {
         const double wh = b.speed_half_rad_s;
-        b.motor_torque_Nm = b.s.torque_law.torque_Nm(wh) - b.s.drag_Nm_s_per_rad * wh;
+        const double t_law = b.s.torque_law.torque_Nm(wh), t_drag = b.s.drag_Nm_s_per_rad * wh;
+        b.motor_torque_Nm = t_law - t_drag;
         b.speed_rad_s = wh + (b.motor_torque_Nm + b.ball_torque_Nm) * (h / b.s.inertia_kg_m2);
-        b.account.motor_work_J += b.motor_torque_Nm * b.speed_rad_s * dt;
+        // the books use the full-step speed, as the contacts' works do
+        b.account.motor_work_J += t_law * b.speed_rad_s * dt;
+        b.win_motor_J += t_law * b.speed_rad_s * dt;
+        b.account.drag_dissipated_J += t_drag * b.speed_rad_s * dt;
+        b.account.kinetic_J = 0.5 * b.s.inertia_kg_m2 * b.speed_rad_s * b.speed_rad_s;
         if (b.lateral) {
-          b.f_sd = b.u * (-b.s.lateral_stiffness_N_per_m) - b.vu_half * b.s.lateral_damping_N_s_per_m;
+          Vec3 f_el, f_damp;
+          b.lateral_forces(b.u, b.vu_half, f_el, f_damp);
+          b.f_sd = f_el + f_damp;
           b.vu = b.vu_half + (b.f_balls + b.f_sd) * (h / b.s.lateral_mass_kg);
+          b.account.damper_dissipated_J -= dot(f_damp, b.vu_half) * dt;
+          b.account.kinetic_J += 0.5 * b.s.lateral_mass_kg * norm2(b.vu);
+          b.account.lateral_elastic_J = b.lateral_elastic_J();
         }
       } else if (b.s.motion == BodyMotion::rotating || b.s.motion == BodyMotion::prescribed) {
         b.motor_torque_Nm = -b.ball_torque_Nm;
@@ -1762,11 +1856,15 @@ Result<int> Simulation::add_body(const BodySettings& b) {
   s.speed_rad_s = b.motion == BodyMotion::fixed ? 0.0 : b.speed_rad_s;
   s.speed_half_rad_s = s.speed_rad_s;
   for (const auto& p : b.primitives) s.reach_m = std::max(s.reach_m, primitive_reach(p, b.axis_point_m, s.axis));
-  if (b.motion == BodyMotion::responsive && b.lateral_stiffness_N_per_m > 0.0) {
+  if (b.motion == BodyMotion::responsive && (b.lateral_stiffness_N_per_m > 0.0 || b.lateral_stop_stiffness_N_per_m > 0.0)) {
     s.lateral = true;
     s.u = s.perp(b.lateral_offset_m);
-    s.f_sd = s.u * (-b.lateral_stiffness_N_per_m);
+    Vec3 f_el, f_damp;
+    s.lateral_forces(s.u, Vec3{}, f_el, f_damp);
+    s.f_sd = f_el;
+    s.account.lateral_elastic_J = s.lateral_elastic_J();
   }
+  if (b.motion == BodyMotion::responsive) s.account.kinetic_J = 0.5 * b.inertia_kg_m2 * s.speed_rad_s * s.speed_rad_s;
   if (b.motion == BodyMotion::prescribed) {
     // the body's axis for its torque and speed: the carrier's
     s.axis = normalized(b.prescribed.carrier_axis);
@@ -1866,6 +1964,16 @@ Status Simulation::close_event_log() {
   return Ok{};
 }
 std::int64_t Simulation::neighbour_rebuilds() const { return impl_->rebuilds; }
+int Simulation::begin_window() {
+  impl_->begin_window();
+  return impl_->screen_window;
+}
+int Simulation::window() const { return impl_->screen_window; }
+void Simulation::close_open_events() { impl_->close_open_events(); }
+ScreeningWindow Simulation::screening(int window) const {
+  const auto& v = impl_->screened_by_window;
+  return window >= 0 && static_cast<std::size_t>(window) < v.size() ? v[static_cast<std::size_t>(window)] : ScreeningWindow{};
+}
 
 std::uint64_t Simulation::state_hash() const {
   std::uint64_t h = 1469598103934665603ull;

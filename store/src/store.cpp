@@ -189,6 +189,15 @@ CREATE TABLE twin_comparisons (
   created_utc            TEXT    NOT NULL
 );
 )sql",
+    // ---- v4: twin comparisons like for like: the twin's T w at the motor ---------
+    // (ratio is twin motor power / measured from v4 on; older rows keep theirs: twin
+    // dissipated / measured, and NULL in these columns)
+    R"sql(
+ALTER TABLE twin_comparisons ADD COLUMN twin_motor_power_mean_W REAL;  -- the twin's T w at the motor (1 ms samples)
+ALTER TABLE twin_comparisons ADD COLUMN twin_motor_power_std_W  REAL;
+ALTER TABLE twin_comparisons ADD COLUMN twin_motor_power_sem_W  REAL;  -- standard error of its mean (window means)
+ALTER TABLE twin_comparisons ADD COLUMN measured_power_sem_W    REAL;  -- the same for the measured mean (blocks)
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -804,8 +813,9 @@ void Store::insert_twin_comparison(const TwinComparisonRecord& r) {
   try {
     Stmt st(db_,
             "INSERT OR REPLACE INTO twin_comparisons (burst_id, measured_power_mean_W, measured_power_std_W, "
-            "twin_dissipated_mean_W, twin_dissipated_std_W, ratio, diverged, config, wall_s, created_utc) "
-            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)");
+            "twin_dissipated_mean_W, twin_dissipated_std_W, ratio, diverged, config, wall_s, created_utc, "
+            "twin_motor_power_mean_W, twin_motor_power_std_W, twin_motor_power_sem_W, measured_power_sem_W) "
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)");
     Use(st)
         .bind(1, r.burst_id)
         .bind(2, r.measured_power_mean_W)
@@ -817,6 +827,10 @@ void Store::insert_twin_comparison(const TwinComparisonRecord& r) {
         .bind(8, r.config)
         .bind(9, r.wall_s)
         .bind(10, r.created_utc)
+        .bind(11, r.twin_motor_power_mean_W)
+        .bind(12, r.twin_motor_power_std_W)
+        .bind(13, r.twin_motor_power_sem_W)
+        .bind(14, r.measured_power_sem_W)
         .run();
   } catch (const SqlFailure& e) {
     throw store_error(path_, "storing a twin comparison", e.what());

@@ -519,6 +519,11 @@ TEST_F(DaemonTest, TwinComparisonIsStoredAndShown) {
   ASSERT_TRUE(stored) << read_file(dir_ / "milltwind.log");
   EXPECT_GT(query(db_, "SELECT ratio FROM twin_comparisons ORDER BY burst_id LIMIT 1"), 0);
   EXPECT_GT(query(db_, "SELECT measured_power_mean_W FROM twin_comparisons ORDER BY burst_id LIMIT 1"), 0);
+  // like for like (schema v4): the twin's T w at the motor, and the ratio on it
+  EXPECT_GT(query(db_, "SELECT twin_motor_power_mean_W FROM twin_comparisons ORDER BY burst_id LIMIT 1"), 0);
+  EXPECT_GT(query(db_, "SELECT twin_motor_power_sem_W FROM twin_comparisons ORDER BY burst_id LIMIT 1"), 0);
+  EXPECT_GT(query(db_, "SELECT count(*) FROM twin_comparisons WHERE abs(ratio * measured_power_mean_W - "
+                       "twin_motor_power_mean_W) <= 1e-9 * twin_motor_power_mean_W"), 0);
   EXPECT_EQ(query(db_, "SELECT count(*) FROM twin_comparisons c JOIN bursts b ON b.id = c.burst_id"),
             query(db_, "SELECT count(*) FROM twin_comparisons"));
   ASSERT_TRUE(eventually([&] { return metric_now("milltwin_twin_runs_total") >= 1; }));

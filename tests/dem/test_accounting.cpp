@@ -126,6 +126,41 @@ TEST(Accounting, ResponsiveImpellerBooksClose) {
   EXPECT_GT(sim.series().back().speed_rad_s[static_cast<std::size_t>(bed.impeller)], 10.0);
 }
 
+// The motor's side of the books with lateral play (a spring–damper, or a free clearance
+// with a damped hard stop): the torque law's work = the work on the balls + the rotor's
+// kinetic energy (turning and sideways) + the spring/stop's energy + the damper's
+// dissipation + the drag's. Each is booked separately; their sum closes to 1e-3.
+TEST(Accounting, LateralPlayHasItsOwnBooks) {
+  for (const bool stop : {false, true}) {
+    StirredBedSettings s;
+    s.balls = 20;
+    s.responsive = true;
+    s.impeller_speed_rad_s = 0.0;
+    s.lateral_mass_kg = 0.05;
+    if (stop) {
+      s.lateral_clearance_m = 0.5e-3;
+      s.lateral_stop_stiffness_N_per_m = 1e6;
+      s.lateral_stop_damping_N_s_per_m = 50;
+    } else {
+      s.lateral_stiffness_N_per_m = 2e4;
+      s.lateral_damping_N_s_per_m = 30;
+    }
+    auto bed = std::move(make_stirred_bed(s)).value();
+    Simulation& sim = bed.sim;
+    sim.run_for(0.1);
+    const BodyAccount& acc = sim.body_account(bed.impeller);
+    EXPECT_GT(acc.damper_dissipated_J, 0.0) << stop;
+    EXPECT_GT(acc.kinetic_J, 0.0);
+    const double books = acc.work_on_balls_J + acc.kinetic_J + acc.lateral_elastic_J + acc.damper_dissipated_J +
+                         acc.drag_dissipated_J;  // all started at 0 (at rest, centred)
+    EXPECT_NEAR(books / acc.motor_work_J, 1.0, 1e-3) << "stop " << stop;
+    // the motor's power in the series integrates to its work
+    double w = 0;
+    for (const auto& smp : sim.series()) w += smp.motor_power_W[static_cast<std::size_t>(bed.impeller)] * 1e-3;
+    EXPECT_NEAR(w / acc.motor_work_J, 1.0, 1e-9);
+  }
+}
+
 // Balls placed in contact: their Hertz energy counts before the first step too.
 TEST(Accounting, InitialOverlapCountsAsElasticEnergy) {
   SceneSettings s;

@@ -181,7 +181,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 3);
+    EXPECT_EQ(kSchemaVersion, 4);
   }
   RawDb raw(db_);
   EXPECT_EQ(raw.i64("PRAGMA user_version"), kSchemaVersion);
@@ -247,7 +247,14 @@ TEST_F(StoreTest, TwinComparisonIsStoredOncePerBurst) {
   const auto burst_id = s.insert_burst(batch_id, b->rec).burst_id;
   TwinComparisonRecord r{burst_id, 160, 17, 150, 40, 150.0 / 160, false, "mill.toml balls.count=30", 1.5,
                          "2026-01-01T00:00:00.000Z"};
+  r.twin_motor_power_mean_W = 158;  // v4
+  r.measured_power_sem_W = 3.5;
   s.insert_twin_comparison(r);
+  {
+    RawDb raw(db_);
+    EXPECT_EQ(raw.i64("SELECT twin_motor_power_mean_W FROM twin_comparisons"), 158);
+    EXPECT_EQ(raw.text("SELECT measured_power_sem_W FROM twin_comparisons"), "3.5");
+  }
   r.ratio = 2;
   r.diverged = true;
   s.insert_twin_comparison(r);  // replaces
@@ -269,7 +276,7 @@ TEST_F(StoreTest, NewerSchemaIsRefusedNamingTheVersion) {
     FAIL() << "opened a database of schema version 99";
   } catch (const StoreError& e) {
     EXPECT_EQ(std::string(e.what()),
-              db_.string() + ": schema version 99 is newer than this milltwin supports (3)");
+              db_.string() + ": schema version 99 is newer than this milltwin supports (4)");
   }
   // Refused before anything was changed: still version 99, still a rollback journal.
   RawDb raw(db_);

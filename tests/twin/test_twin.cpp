@@ -318,6 +318,83 @@ TEST(TwinRun, LateralPlayMovesTheImpellerAndKeepsTheBooks) {
   EXPECT_LT(std::abs(balance), 2e-2 * play.dissipated_J) << balance;
 }
 
+// The full bed (1.8 kg, 514 balls) with the responsive impeller's lateral play: the
+// books close on the motor's work (T w at the motor): work on the balls + the impeller's
+// kinetic and lateral elastic energy + its damper + drag, to 1 % of the dissipation.
+TEST(TwinRun, FullBedClosesTheBooksOnTheMotorsWork) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  const auto& r = cached("attritor-responsive-400rpm.toml",
+                         small({"fill.height_mm=160", "fill.settle_min_s=0.15", "run.spinup_s=0.1", "run.window_s=0.02"}));
+  ASSERT_EQ(r.balls, 514);
+  const double dissipated = r.dissipated_J + r.damper_dissipated_J + r.drag_dissipated_J;
+  ASSERT_GT(r.dissipated_J, 0);
+  EXPECT_GT(r.damper_dissipated_J, 0);  // the lateral damper takes its share
+  EXPECT_GT(r.motor_work_J, r.work_on_balls_J);
+  EXPECT_LT(std::abs(r.balance_residual_J), 1e-2 * dissipated) << r.balance_residual_J;
+  const double measuring = r.windows.back().t1_s - r.windows.front().t0_s;
+  EXPECT_NEAR(r.motor_power_W.mean * measuring / r.motor_work_J, 1.0, 1e-6);
+  double series_J = 0;
+  for (const auto& smp : r.series) series_J += smp.motor_power_W[1] * 1e-3;
+  EXPECT_NEAR(series_J / r.motor_work_J, 1.0, 1e-6);
+  std::printf("full bed: motor %.4g J, balls %.4g J, damper %.4g J, residual %.3g %% of the dissipation\n",
+              r.motor_work_J, r.work_on_balls_J, r.damper_dissipated_J, 100 * r.balance_residual_J / dissipated);
+}
+
+// Exact screening on a jam-heavy run (constant-speed impeller, full 1.8 kg bed, measured
+// from the drive's start so that every event lies in the windows; those still open at the
+// end are cut there and logged): the screened-out energy of the windows equals, to 1e-9
+// relative, the sum over the --events rows with mean force above the threshold, and the
+// windows' dissipation the sum over all rows.
+TEST(TwinRun, ExactScreeningEqualsTheEventRows) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  const auto c = config("attritor-400rpm.toml",
+                        small({"fill.height_mm=160", "fill.settle_min_s=0.15", "run.spinup_s=0", "run.window_s=0.01"}));
+  ASSERT_EQ(c.ball_count(), 514);
+  twin::RunOptions o;
+  o.threads = 2;
+  const auto log = scratch() / "screening_events.csv";
+  o.event_log_path = log.string();
+  auto r = twin::run(c, o);
+  ASSERT_TRUE(r.ok()) << r.error();
+  double windows_J = 0, screened_out_J = 0;
+  for (const auto& w : r->windows) {
+    windows_J += w.dissipated_W * (w.t1_s - w.t0_s);
+    screened_out_J += (w.dissipated_W - w.screened_W) * (w.t1_s - w.t0_s);
+  }
+  std::ifstream in(log);
+  std::string line;
+  std::getline(in, line);
+  ASSERT_EQ(line, "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J");
+  double rows_J = 0, above_J = 0;
+  long rows = 0, above = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::size_t p0 = 0;
+    for (std::size_t p; (p = line.find(',', p0)) != std::string::npos; p0 = p + 1) f.push_back(line.substr(p0, p - p0));
+    f.push_back(line.substr(p0));
+    ASSERT_EQ(f.size(), 8u) << line;
+    const double start = std::stod(f[3]), dur = std::stod(f[4]), mean = std::stod(f[5]), e = std::stod(f[7]);
+    EXPECT_GE(start, r->windows.front().t0_s - 1e-12);
+    EXPECT_LE(start + dur, r->windows.back().t1_s + 2 * c.time_step_s);  // start + duration may pass the end by a step (duration counts steps)
+    ++rows;
+    rows_J += e;
+    if (mean > c.screening_force_N) {
+      ++above;
+      above_J += e;
+    }
+  }
+  ASSERT_GT(rows, 1000);
+  ASSERT_GT(above, 0);
+  EXPECT_GT(above_J, 0.05 * rows_J);  // jam-heavy: a real share above 1000 N
+  EXPECT_NEAR(rows_J / windows_J, 1.0, 1e-9);
+  EXPECT_NEAR(above_J / screened_out_J, 1.0, 1e-9);
+  EXPECT_LE(r->screening_half_threshold_W, r->screened_W.mean * (1 + 1e-12));
+  EXPECT_GE(r->screening_double_threshold_W, r->screened_W.mean * (1 - 1e-12));
+  std::printf("exact screening: %ld events, %ld above %.0f N with %.4g of %.4g J; rows/windows - 1 = %.2g, above/screened-out - 1 = %.2g\n",
+              rows, above, c.screening_force_N, above_J, rows_J, rows_J / windows_J - 1, above_J / screened_out_J - 1);
+  std::filesystem::remove(log);
+}
+
 TEST(TwinRun, WritesFilesAndPlots) {
   const auto& r = cached("attritor-400rpm-0.45kg.toml", small({"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.002"}));
   const auto dir = scratch() / "out";
@@ -338,6 +415,64 @@ TEST(TwinRun, WritesFilesAndPlots) {
   std::filesystem::remove_all(dir.parent_path());
 }
 
+// Ensembles: seeds fill.seed, fill.seed + 1, ... run side by side on two threads, each
+// bit-identical to a one-seed run of that seed on one thread; the pooled mean and its
+// standard error over all windows; the target ends it when met, max_seeds when not.
+TEST(TwinEnsemble, SeedsRunInParallelAsOneSeedRunsDo) {
+  const std::vector<std::string> sets = small({"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.004"});
+  const auto c = config("attritor-400rpm-0.45kg.toml", sets);
+  twin::EnsembleOptions eo;
+  eo.seeds = 3;
+  eo.run.threads = 2;
+  auto e = twin::run_ensemble(c, eo);
+  ASSERT_TRUE(e.ok()) << e.error();
+  ASSERT_EQ(e->seeds, 3);
+  EXPECT_EQ(e->ended_by, "seeds");
+  EXPECT_FALSE(e->converged);
+  ASSERT_EQ(e->dissipated_W.per_seed.size(), 3u);
+  double sum = 0;
+  int n = 0;
+  for (int k = 0; k < 3; ++k) {
+    auto one_sets = sets;
+    one_sets.push_back("fill.seed=" + std::to_string(c.seed + static_cast<std::uint64_t>(k)));
+    twin::RunOptions o;
+    o.threads = 1;
+    auto r = twin::run(config("attritor-400rpm-0.45kg.toml", one_sets), o);
+    ASSERT_TRUE(r.ok()) << r.error();
+    const auto& er = e->runs[static_cast<std::size_t>(k)];
+    EXPECT_EQ(er.state_hash, r->state_hash) << "seed " << k;
+    EXPECT_EQ(er.dissipated_W.mean, r->dissipated_W.mean) << "seed " << k;
+    EXPECT_EQ(e->seed_values[static_cast<std::size_t>(k)], c.seed + static_cast<std::uint64_t>(k));
+    EXPECT_EQ(e->dissipated_W.per_seed[static_cast<std::size_t>(k)], r->dissipated_W.mean);
+    for (const auto& w : r->windows) {
+      sum += w.dissipated_W;
+      ++n;
+    }
+  }
+  EXPECT_EQ(e->dissipated_W.windows, n);
+  EXPECT_NEAR(e->dissipated_W.mean, sum / n, 1e-12 * std::abs(sum / n));
+  EXPECT_GT(e->dissipated_W.sem, 0);
+  EXPECT_NE(e->runs[0].state_hash, e->runs[1].state_hash);  // other fills
+
+  twin::EnsembleOptions loose = eo;
+  loose.seeds = 1;
+  loose.target_sem = 10;  // met at once
+  auto l = twin::run_ensemble(c, loose);
+  ASSERT_TRUE(l.ok()) << l.error();
+  EXPECT_TRUE(l->converged);
+  EXPECT_EQ(l->ended_by, "target_sem");
+  EXPECT_EQ(l->seeds, 2);  // the first batch fills the two threads
+  twin::EnsembleOptions tight = loose;
+  tight.target_sem = 1e-9;
+  tight.max_seeds = 3;
+  auto t = twin::run_ensemble(c, tight);
+  ASSERT_TRUE(t.ok()) << t.error();
+  EXPECT_FALSE(t->converged);
+  EXPECT_EQ(t->ended_by, "max_seeds");
+  EXPECT_EQ(t->seeds, 3);
+  EXPECT_EQ(t->runs[2].state_hash, e->runs[2].state_hash);
+}
+
 TEST(TwinCompare, FitsTheBurstAndRunsTheResponsiveTwin) {
   const std::string burst = std::string(MILLTWIN_SOURCE_DIR) + "/data/bursts/almgo-400rpm/almgo_400rpm_t1.00h.csv";
   const auto c = config("attritor-responsive-400rpm.toml",
@@ -350,7 +485,13 @@ TEST(TwinCompare, FitsTheBurstAndRunsTheResponsiveTwin) {
   EXPECT_NEAR(r->law.slope_Nm_s_per_rad, r->fitted_slope_Nm_per_rpm * 60 / (2 * 3.14159265358979323846), 1e-12);
   EXPECT_EQ(r->measured_samples, 50);  // the twin's 5 x 10 ms measuring time at 1 ms
   EXPECT_GT(r->measured_power_W.mean, 0);
-  EXPECT_DOUBLE_EQ(r->ratio, r->twin_power_W.mean / r->measured_power_W.mean);
+  // like for like: the twin's T w at the motor against the measured T w; E_d beside it
+  EXPECT_DOUBLE_EQ(r->ratio, r->twin_motor_power_W.mean / r->measured_power_W.mean);
+  EXPECT_DOUBLE_EQ(r->ratio_dissipated, r->twin_power_W.mean / r->measured_power_W.mean);
+  EXPECT_GT(r->twin_motor_power_W.mean, 0);
+  EXPECT_GT(r->measured_power_sem_W, 0);
+  EXPECT_GT(r->twin_motor_power_sem_W, 0);
+  EXPECT_LT(r->measured_power_sem_W, r->measured_power_W.std);  // of the mean, not of a sample
   EXPECT_LE(r->measured_rpm.min, r->measured_rpm.max);
   EXPECT_FALSE(twin::compare(burst, config("attritor-400rpm.toml", {}), o).ok());  // constant drive: refused
 }

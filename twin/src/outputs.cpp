@@ -260,12 +260,13 @@ Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::st
   {
     std::ostringstream o;
     const std::string& b = r.driven_name;
-    o << "t_end_s,dissipated_power_W," << b << ".drive_power_W," << b << ".rpm," << b << ".torque_Nm\n";
+    o << "t_end_s,dissipated_power_W," << b << ".drive_power_W," << b << ".rpm," << b << ".torque_Nm," << b << ".motor_power_W\n";
     for (const auto& s : r.series) {
       const auto i = static_cast<std::size_t>(imp);
       o << num(s.t_end_s) << ',' << s.dissipated_power_W << ',' << (i < s.drive_power_W.size() ? s.drive_power_W[i] : 0.0)
         << ',' << (i < s.speed_rad_s.size() ? s.speed_rad_s[i] * 60.0 / (2.0 * 3.14159265358979323846) : 0.0) << ','
-        << (i < s.torque_Nm.size() ? s.torque_Nm[i] : 0.0) << '\n';
+        << (i < s.torque_Nm.size() ? s.torque_Nm[i] : 0.0) << ','
+        << (i < s.motor_power_W.size() ? s.motor_power_W[i] : 0.0) << '\n';
     }
     if (auto st = write_text(dir + "/series.csv", o.str(), files); !st) return dem::Error{st.error()};
   }

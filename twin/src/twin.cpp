@@ -415,34 +415,66 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   const double t0 = sim.time_s();
   const dem::EnergyState e0 = sim.energy();
   const double d0 = sim.dissipation().total_J(), w0 = sim.work_on_balls_J();
+  // the bodies' books, summed over the bodies
+  struct BodyBooks {
+    double motor = 0, kinetic = 0, elastic = 0, damper = 0, drag = 0;
+  };
+  auto body_books = [&sim] {
+    BodyBooks b;
+    for (int k = 0; k < sim.body_count(); ++k) {
+      const dem::BodyAccount& a = sim.body_account(k);
+      b.motor += a.motor_work_J;
+      b.kinetic += a.kinetic_J;
+      b.elastic += a.lateral_elastic_J;
+      b.damper += a.damper_dissipated_J;
+      b.drag += a.drag_dissipated_J;
+    }
+    return b;
+  };
+  const BodyBooks b0 = body_books();
   const dem::EventStatistics ev0 = sim.event_statistics();
   const std::size_t series0 = sim.series().size();
   if (auto s1 = snapshot(); !s1) return dem::Error{s1.error()};
   if (!o.event_log_path.empty())
     if (auto st = sim.open_event_log(o.event_log_path); !st) return dem::Error{st.error()};
-  double dprev = d0, wprev = w0, sprev = ev0.screened_out_J(), cprev = ev0.dissipated_J(), tprev = t0;
+  const int first_window = sim.begin_window();  // exact screening: window k is first_window + k
+  double dprev = d0, wprev = w0, tprev = t0;
+  double mprev = b0.motor;
   for (int k = 0; k < c.windows; ++k) {
     advance_to(c.spinup_s + (k + 1) * window);
     const double t = sim.time_s();
-    const double d = sim.dissipation().total_J(), w = sim.work_on_balls_J(), so = sim.event_statistics().screened_out_J();
+    const double d = sim.dissipation().total_J(), w = sim.work_on_balls_J();
     Window win;
     win.t0_s = tprev;
     win.t1_s = t;
     win.dissipated_W = (d - dprev) / (t - tprev);
-    // Events are booked when they close, and a jam can outlast a window: the window's
-    // dissipation is screened by the share of the energy of the events that closed in it
-    // which lay above the threshold (so 0 <= screened <= dissipated).
-    const double closed = sim.event_statistics().dissipated_J() - cprev;
-    const double share = closed > 0 ? std::clamp((so - sprev) / closed, 0.0, 1.0) : 0.0;
-    win.screened_W = win.dissipated_W * (1.0 - share);
-    cprev = sim.event_statistics().dissipated_J();
     win.drive_power_W = (w - wprev) / (t - tprev);
+    const double m = body_books().motor;
+    win.motor_power_W = (m - mprev) / (t - tprev);
+    mprev = m;
     res.windows.push_back(win);
     dprev = d;
     wprev = w;
-    sprev = so;
     tprev = t;
     if (auto s2 = snapshot(); !s2) return dem::Error{s2.error()};
+    if (k + 1 < c.windows) sim.begin_window();
+  }
+  // Exact screening: every event's dissipation was booked per step to the window it was
+  // dissipated in; the events still open are cut at the end of the measuring time, so
+  // that each is classified (by its mean force so far) and booked.
+  sim.close_open_events();
+  {
+    std::vector<double> half, dbl;
+    for (int k = 0; k < c.windows; ++k) {
+      Window& win = res.windows[static_cast<std::size_t>(k)];
+      const dem::ScreeningWindow sw = sim.screening(first_window + k);
+      const double len = win.t1_s - win.t0_s;
+      win.screened_W = win.dissipated_W - sw.threshold_J / len;
+      half.push_back(win.dissipated_W - sw.half_threshold_J / len);
+      dbl.push_back(win.dissipated_W - sw.double_threshold_J / len);
+    }
+    res.screening_half_threshold_W = mean_std(half).mean;
+    res.screening_double_threshold_W = mean_std(dbl).mean;
   }
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   if (!o.event_log_path.empty()) {
@@ -451,15 +483,17 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   }
   res.sim_time_s = sim.time_s();
   res.steps = sim.step_count();
-  std::vector<double> dw, sw, pw;
+  std::vector<double> dw, sw, pw, mw;
   for (const Window& w : res.windows) {
     dw.push_back(w.dissipated_W);
     sw.push_back(w.screened_W);
     pw.push_back(w.drive_power_W);
+    mw.push_back(w.motor_power_W);
   }
   res.dissipated_W = mean_std(dw);
   res.screened_W = mean_std(sw);
   res.drive_power_W = mean_std(pw);
+  res.motor_power_W = mean_std(mw);
 
   const auto& series = sim.series();
   res.series.assign(series.begin() + static_cast<std::ptrdiff_t>(series0), series.end());
@@ -492,6 +526,17 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   res.elastic_change_J =
       (e1.elastic_normal_J + e1.elastic_tangential_J) - (e0.elastic_normal_J + e0.elastic_tangential_J);
   res.dissipated_J = sim.dissipation().total_J() - d0;
+  const BodyBooks b1 = body_books();
+  res.work_on_balls_J = res.work_in_J;
+  res.motor_work_J = b1.motor - b0.motor;
+  res.body_kinetic_change_J = b1.kinetic - b0.kinetic;
+  res.lateral_elastic_change_J = b1.elastic - b0.elastic;
+  res.damper_dissipated_J = b1.damper - b0.damper;
+  res.drag_dissipated_J = b1.drag - b0.drag;
+  res.balance_residual_J = res.motor_work_J - (res.kinetic_change_J + res.potential_change_J + res.elastic_change_J +
+                                               res.dissipated_J + res.body_kinetic_change_J +
+                                               res.lateral_elastic_change_J + res.damper_dissipated_J +
+                                               res.drag_dissipated_J);
 
   const dem::EventStatistics& ev = sim.event_statistics();
   Histograms& h = res.histograms;
@@ -566,16 +611,64 @@ Result<CompareResult> compare(const std::string& burst_csv, const std::vector<do
   if (p.empty()) return dem::Error{burst_csv + ": no samples in the measured window (check --burst-start)"};
   out.measured_samples = static_cast<int>(p.size());
   out.measured_power_W = mean_std(p);
+  {
+    // the measured window in c.windows equal blocks of samples, as the twin's windows
+    std::vector<double> blocks;
+    const std::size_t n = p.size(), nb = static_cast<std::size_t>(std::max(1, c.windows));
+    for (std::size_t b = 0; b < nb; ++b) {
+      const std::size_t i0 = b * n / nb, i1 = (b + 1) * n / nb;
+      if (i1 > i0) blocks.push_back(mean_std(std::vector<double>(p.begin() + static_cast<std::ptrdiff_t>(i0),
+                                                                 p.begin() + static_cast<std::ptrdiff_t>(i1))).mean);
+    }
+    out.measured_power_sem_W = blocks.size() > 1 ? mean_std(blocks).std / std::sqrt(double(blocks.size())) : 0.0;
+  }
   out.measured_rpm = {*std::min_element(rpm.begin(), rpm.end()), *std::max_element(rpm.begin(), rpm.end())};
   out.measured_torque_Nm = {*std::min_element(tq.begin(), tq.end()), *std::max_element(tq.begin(), tq.end())};
 
-  auto r = run(tc, o.run);
-  if (!r) return dem::Error{r.error()};
-  out.twin = std::move(r).value();
-  std::vector<double> tp;
-  for (const auto& smp : out.twin.series) tp.push_back(smp.dissipated_power_W);
+  std::vector<RunResult> runs;
+  std::optional<EnsembleResult> ens;
+  if (o.seeds > 1 || o.target_sem > 0) {
+    EnsembleOptions eo;
+    eo.seeds = o.seeds;
+    eo.target_sem = o.target_sem;
+    eo.max_seeds = o.max_seeds;
+    eo.max_wall_s = o.max_wall_s;
+    eo.run = o.run;
+    eo.restart_path_for = o.restart_path_for;
+    auto e = run_ensemble(tc, eo);
+    if (!e) return dem::Error{e.error()};
+    ens = std::move(e).value();
+    out.twin_seeds = ens->seeds;
+    out.twin_converged = ens->converged;
+    out.twin_ended_by = ens->ended_by;
+    runs = std::move(ens->runs);
+  } else {
+    auto r = run(tc, o.run);
+    if (!r) return dem::Error{r.error()};
+    runs.push_back(std::move(r).value());
+  }
+  // the 1 ms samples of all seeds
+  std::vector<double> tp, tm;
+  for (const RunResult& rr : runs) {
+    const auto drv = static_cast<std::size_t>(rr.driven_body);
+    for (const auto& smp : rr.series) {
+      tp.push_back(smp.dissipated_power_W);
+      tm.push_back(drv < smp.motor_power_W.size() ? smp.motor_power_W[drv] : 0.0);
+    }
+  }
+  out.twin = std::move(runs.front());
   out.twin_power_W = mean_std(tp);
-  out.ratio = out.measured_power_W.mean != 0 ? out.twin_power_W.mean / out.measured_power_W.mean : 0.0;
+  out.twin_motor_power_W = mean_std(tm);
+  if (ens) {
+    out.twin_motor_power_sem_W = ens->motor_power_W.sem;
+    out.twin_dissipated_sem_W = ens->dissipated_W.sem;
+  } else {
+    const double nw = static_cast<double>(out.twin.windows.size());
+    out.twin_motor_power_sem_W = nw > 1 ? out.twin.motor_power_W.std / std::sqrt(nw) : 0.0;
+    out.twin_dissipated_sem_W = nw > 1 ? out.twin.dissipated_W.std / std::sqrt(nw) : 0.0;
+  }
+  out.ratio = out.measured_power_W.mean != 0 ? out.twin_motor_power_W.mean / out.measured_power_W.mean : 0.0;
+  out.ratio_dissipated = out.measured_power_W.mean != 0 ? out.twin_power_W.mean / out.measured_power_W.mean : 0.0;
   out.twin_rpm = {out.twin.rpm_min, out.twin.rpm_max};
   out.twin_torque_Nm = {out.twin.torque_min_Nm, out.twin.torque_max_Nm};
   return out;

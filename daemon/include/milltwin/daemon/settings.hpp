@@ -38,6 +38,9 @@ struct TwinSettings {
   std::vector<std::string> set;   // "key=value" overrides, as `milltwin dem compare --set`
   double tolerance = 0.25;        // flagged as diverged when |twin/measured - 1| exceeds this
   int threads = 1;                // the twin run's threads (0: the engine's default, every core)
+  // an ensemble twin (seeds > 1 or target_sem > 0; as `milltwin dem compare --seeds/--target-sem`)
+  int seeds = 1, max_seeds = 16;
+  double target_sem = 0;
   bool enabled() const { return !config.empty(); }
 };
 

@@ -41,7 +41,15 @@ struct EnergyState {
 // Per driven body (rotating or responsive), cumulative.
 struct BodyAccount {
   double work_on_balls_J = 0;   // work done on the balls by the body's walls
-  double motor_work_J = 0;      // responsive: work of the torque law (and drag), integral of T w dt
+  // Work the motor does, integral of T w dt at the motor: responsive: the torque law's
+  // (bearing drag booked apart); rotating and prescribed: the work that keeps the
+  // prescribed motion, which is all done on the balls (= work_on_balls_J).
+  double motor_work_J = 0;
+  double drag_dissipated_J = 0;    // responsive: bearing drag, integral of drag w^2 dt
+  // Responsive with lateral play: dissipated by the lateral damper (and the stop's damping).
+  double damper_dissipated_J = 0;
+  double kinetic_J = 0;            // current: responsive: 1/2 I w^2 + 1/2 m |du/dt|^2 (lateral)
+  double lateral_elastic_J = 0;    // current: energy stored in the lateral spring / stop
   double speed_rad_s = 0;       // current
   double motor_torque_Nm = 0;   // current: responsive: T(w) - drag w; rotating: torque that keeps the speed
   double ball_torque_Nm = 0;    // current torque of the balls on the body about its axis
@@ -52,6 +60,7 @@ struct SeriesSample {
   double t_end_s = 0;
   double dissipated_power_W = 0;
   std::vector<double> drive_power_W;  // per body (index = body id); 0 for fixed bodies
+  std::vector<double> motor_power_W;  // per body: the motor's T w (BodyAccount::motor_work_J per second)
   std::vector<double> speed_rad_s;    // per body, mean over the interval
   std::vector<double> torque_Nm;      // per body, mean motor torque over the interval
 };
@@ -68,6 +77,12 @@ struct ContactEvent {
   double mean_normal_force_N = 0;  // time average of the Hertz force over the contact
   double max_normal_force_N = 0;
   double dissipated_J = 0;         // all mechanisms
+};
+
+// What the closed events above a force threshold dissipated in one window (J): at 0.5x,
+// 1x and 2x the screening threshold (Simulation::screening).
+struct ScreeningWindow {
+  double half_threshold_J = 0, threshold_J = 0, double_threshold_J = 0;
 };
 
 // Streaming statistics of closed events: histograms by mean force (log bins) and by

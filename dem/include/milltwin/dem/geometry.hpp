@@ -101,6 +101,12 @@ struct BodySettings {
   // axis's offset perpendicular to itself. Stiffness 0: no play.
   double lateral_stiffness_N_per_m = 0;
   double lateral_damping_N_s_per_m = 0;
+  // A free clearance with a hard stop (the shaft meeting the edge of the opening that
+  // holds it): beyond |u| = clearance a stiff radial spring with its own damping along the
+  // offset. Either this or the spring above (or both) gives the axis play.
+  double lateral_clearance_m = 0;
+  double lateral_stop_stiffness_N_per_m = 0;   // 0: no stop
+  double lateral_stop_damping_N_s_per_m = 0;
   double lateral_mass_kg = 0;    // > 0 with play
   Vec3 lateral_offset_m;         // initial offset (its part along the axis is dropped)
   // prescribed only

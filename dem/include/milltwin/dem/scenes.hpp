@@ -28,6 +28,9 @@ struct StirredBedSettings {
   double impeller_speed_rad_s = 400.0 * 2.0 * 3.14159265358979323846 / 60.0;
   double impeller_inertia_kg_m2 = 2e-4;  // responsive only
   TorqueLaw torque_law;                  // responsive only
+  // responsive only: lateral play of the axis (BodySettings' lateral_* fields); mass 0: none
+  double lateral_mass_kg = 0, lateral_stiffness_N_per_m = 0, lateral_damping_N_s_per_m = 0;
+  double lateral_clearance_m = 0, lateral_stop_stiffness_N_per_m = 0, lateral_stop_damping_N_s_per_m = 0;
   InteractionSettings ball_ball{0.6, 0.3, 0.05};
   InteractionSettings ball_wall{0.6, 0.3, 0.05};
   std::uint64_t seed = 1;                // jitter of the initial lattice and velocities

@@ -107,6 +107,19 @@ class Simulation {
   Status close_event_log();
   std::int64_t neighbour_rebuilds() const;
 
+  // Exact screening. Every event's dissipation is booked, step by step, to the window it
+  // was dissipated in; when the event closes, its parts count against the windows it lived
+  // in if its mean normal force exceeds 0.5x, 1x and 2x events.screening_force_N.
+  // begin_window() starts a new window at the current step (windows are numbered from 0,
+  // the time before the first call) and returns its number; screening(w) is what closed
+  // events above each threshold dissipated in window w. close_open_events() closes every
+  // event still open now (cut at this step: into the statistics, the log, the screening;
+  // a contact that goes on touching starts a new event at the next step).
+  int begin_window();
+  int window() const;
+  void close_open_events();
+  ScreeningWindow screening(int window) const;
+
   // FNV-1a over the bits of positions, velocities and angular velocities (in id order)
   // and the bodies' angles and speeds.
   std::uint64_t state_hash() const;

@@ -25,7 +25,7 @@ class StoreError : public std::runtime_error {
 // Schema version (PRAGMA user_version): v1 the burst tables of replay, v2 adds the
 // live stream tables (stream_samples, stream_gaps; docs/schema.md). Every Store
 // migrates a file forward to kSchemaVersion; a newer file is refused.
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;  // v3: twin_comparisons; v4: its motor-power columns
 
 // One sample of the live stream (t_s: seconds since the Unix epoch).
 struct StreamSample {
@@ -117,11 +117,15 @@ struct TwinComparisonRecord {
   std::int64_t burst_id = 0;
   double measured_power_mean_W = 0, measured_power_std_W = 0;
   double twin_dissipated_mean_W = 0, twin_dissipated_std_W = 0;
-  double ratio = 0;        // twin mean / measured mean
+  double ratio = 0;        // twin motor power mean / measured mean (v3 rows: twin dissipated / measured)
   bool diverged = false;   // |ratio - 1| above the configured tolerance
   std::string config;      // the mill file and its overrides
   double wall_s = 0;       // of the twin run
   std::string created_utc;
+  // v4 (after the v3 fields, so that brace initialisers of v3 still fit): the twin's T w at the motor (like for like with the measured power), and the
+  // standard errors of both means (block means over the twin's windows)
+  double twin_motor_power_mean_W = 0, twin_motor_power_std_W = 0, twin_motor_power_sem_W = 0;
+  double measured_power_sem_W = 0;
 };
 
 // One connection to the database. Not thread-safe: use one Store per thread

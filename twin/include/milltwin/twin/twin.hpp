@@ -175,6 +175,7 @@ struct MeanStd {
 };
 struct Window {
   double t0_s = 0, t1_s = 0, dissipated_W = 0, screened_W = 0, drive_power_W = 0;
+  double motor_power_W = 0;  // the motors' T w (all driven bodies)
 };
 // Event histograms (log bins of the engine's EventStatistics), differenced to the
 // measuring time. Bin b covers [edges[b], edges[b+1]).
@@ -202,12 +203,22 @@ struct RunResult {
   std::int64_t steps = 0;
   std::vector<Window> windows;
   MeanStd dissipated_W, screened_W, drive_power_W;  // over the window means
+  MeanStd motor_power_W;  // T w at the motor(s), over the window means
+  // screened power (mean over the windows) at 0.5x and 2x run.screening_force_N, same run
+  double screening_half_threshold_W = 0, screening_double_threshold_W = 0;
   // over the 1 ms samples of the measuring time (the impeller's; attritor only)
   double rpm_mean = 0, rpm_std = 0, rpm_min = 0, rpm_max = 0;
   double torque_mean_Nm = 0, torque_std_Nm = 0, torque_min_Nm = 0, torque_max_Nm = 0;
   double dissipated_1ms_std_W = 0;
   // energy books over the measuring time
   double work_in_J = 0, kinetic_change_J = 0, potential_change_J = 0, elastic_change_J = 0, dissipated_J = 0;
+  // the driven bodies' side: the motors' work (integral of T w dt), what it went into
+  // besides the balls (the bodies' kinetic energy, the lateral spring/stop's energy, the
+  // lateral damper and the bearing drag), and the balance that closes on the motor's work:
+  // motor_work - (work_on_balls + body changes + damper + drag)
+  double motor_work_J = 0, work_on_balls_J = 0, body_kinetic_change_J = 0, lateral_elastic_change_J = 0;
+  double damper_dissipated_J = 0, drag_dissipated_J = 0;
+  double balance_residual_J = 0;  // motor work - every book (balls' and bodies')
   // events closed during the measuring time
   std::int64_t events = 0, events_above_threshold = 0;
   double dissipated_above_threshold_fraction = 0;
@@ -222,15 +233,55 @@ struct RunResult {
 // Settles (or reuses the restart), builds the scene, runs spin-up and the measuring time.
 Result<RunResult> run(const MillConfig& c, const RunOptions& o = {});
 
+// Ensembles: the same mill filled with seeds fill.seed, fill.seed + 1, ..., each settled and
+// run as run() does, several at a time (run.threads in all, shared among the seeds of a
+// batch; each seed's result is bit-identical to a one-seed run of that seed, whatever the
+// threads). With target_sem > 0 seeds are added, a batch at a time, up to max_seeds, until
+// the standard error of the mean of E_d over all windows of all seeds, relative to the
+// mean, is at most target_sem, or max_wall_s has passed (no batch starts after it).
+struct EnsembleOptions {
+  int seeds = 1;
+  double target_sem = 0;   // 0: exactly `seeds` seeds
+  int max_seeds = 16;
+  double max_wall_s = 0;   // 0: no limit
+  RunOptions run;          // threads: all the ensemble's; restart_path, out_dir, event_log_path: not used
+  std::function<std::string(const MillConfig&)> restart_path_for;  // each seed's restart file; empty: none
+  // (seeds done, seeds wanted now, at most, fraction of the running batch done)
+  std::function<void(int, int, int, double)> progress;
+};
+struct EnsembleStat {
+  double mean = 0, sem = 0;  // over all windows of all seeds: mean, std / sqrt(windows)
+  int windows = 0;
+  std::vector<double> per_seed;  // each seed's mean over its windows
+  double relative_sem() const;
+};
+struct EnsembleResult {
+  int seeds = 0;
+  bool converged = false;  // target_sem > 0 and met
+  double target_sem = 0;
+  std::string ended_by;    // "seeds" (no target), "target_sem", "max_seeds", "max_wall"
+  EnsembleStat dissipated_W, screened_W, motor_power_W;
+  double wall_s = 0;
+  std::vector<std::uint64_t> seed_values;
+  std::vector<RunResult> runs;  // in seed order
+};
+Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o);
+
 // Writes the series, histograms, cumulative fractions (CSV), plots (SVG) and a picture of
 // the mill's geometry with its settled balls (geometry.svg: side and top views) into dir.
 // Returns the files written.
 Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::string& dir);
 
 // Twin against a measured burst (brief section 5).
+struct EnsembleResult;
 struct CompareOptions {
   RunOptions run;
   double burst_start_s = 0;  // measured window starts here (burst's own time), lasts the twin's measuring time
+  // An ensemble twin (seeds > 1 or target_sem > 0; as EnsembleOptions): the twin's means
+  // and standard errors are the ensemble's; `twin` is its first seed's run.
+  int seeds = 1, max_seeds = 16;
+  double target_sem = 0, max_wall_s = 0;
+  std::function<std::string(const MillConfig&)> restart_path_for;  // the seeds' restart files (ensembles)
 };
 struct Range {
   double min = 0, max = 0;
@@ -242,9 +293,19 @@ struct CompareResult {
   double window_s = 0;
   int measured_samples = 0;
   MeanStd measured_power_W, twin_power_W;  // twin: dissipated power, 1 ms samples
-  double ratio = 0;                        // twin mean / measured mean
+  // Like for like: the twin's T w at the motor (1 ms samples) against the measured T w.
+  MeanStd twin_motor_power_W;
+  // Standard errors of the means: of the block means over run.windows equal blocks of the
+  // measuring time (the twin's windows; the measured window cut the same way).
+  double measured_power_sem_W = 0, twin_motor_power_sem_W = 0, twin_dissipated_sem_W = 0;
+  double ratio = 0;                        // twin motor power mean / measured mean
+  double ratio_dissipated = 0;             // twin dissipated mean / measured mean
   Range measured_rpm, measured_torque_Nm, twin_rpm, twin_torque_Nm;
   RunResult twin;
+  // ensembles: the seeds and whether the target was met (1 seed, false without one)
+  int twin_seeds = 1;
+  bool twin_converged = false;
+  std::string twin_ended_by = "seeds";
 };
 // The fitted law T = slope * rpm + intercept replaces the responsive impeller's linear
 // branch (intercept and slope, converted to rad/s); the saturation torque and the speed

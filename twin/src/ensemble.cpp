@@ -1,0 +1,144 @@
+// Ensembles of fill seeds: independent twin runs of fill.seed, fill.seed + 1, ..., run in
+// parallel (each on its share of the threads), pooled into a mean with its standard error.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <mutex>
+#include <thread>
+
+#include "milltwin/twin/twin.hpp"
+
+namespace milltwin::twin {
+
+namespace {
+
+struct SeedAborted {};  // another seed of the batch failed or was cancelled: stop this one
+
+EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean) {
+  EnsembleStat s;
+  std::vector<double> x;
+  for (const RunResult& r : runs) {
+    s.per_seed.push_back((r.*run_mean).mean);
+    for (const Window& w : r.windows) x.push_back(w.*field);
+  }
+  if (x.empty()) return s;
+  double m = 0;
+  for (double v : x) m += v;
+  m /= static_cast<double>(x.size());
+  s.mean = m;
+  s.windows = static_cast<int>(x.size());
+  if (x.size() > 1) {
+    double ss = 0;
+    for (double v : x) ss += (v - m) * (v - m);
+    s.sem = std::sqrt(ss / static_cast<double>(x.size() - 1)) / std::sqrt(static_cast<double>(x.size()));
+  }
+  return s;
+}
+
+}  // namespace
+
+double EnsembleStat::relative_sem() const { return mean != 0 ? sem / std::abs(mean) : 0.0; }
+
+Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o) {
+  if (o.seeds < 1) return dem::Error{"--seeds must be >= 1"};
+  if (o.max_seeds < 1) return dem::Error{"--max-seeds must be >= 1"};
+  if (!(o.target_sem >= 0) || !std::isfinite(o.target_sem)) return dem::Error{"--target-sem must be >= 0"};
+  if (!(o.max_wall_s >= 0) || !std::isfinite(o.max_wall_s)) return dem::Error{"--max-wall must be >= 0"};
+  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = o.run.threads > 0 ? o.run.threads : hw;
+  const int planned_max = o.target_sem > 0 ? std::max(o.seeds, o.max_seeds) : o.seeds;
+  EnsembleResult out;
+  out.target_sem = o.target_sem;
+  const auto wall0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count(); };
+  // with a target, the first batch fills the threads
+  int wanted = o.target_sem > 0 ? std::max(o.seeds, std::min(threads, planned_max)) : o.seeds;
+  while (true) {
+    // the next batch: as many seeds as threads, up to the number wanted
+    const int first = static_cast<int>(out.runs.size());
+    const int batch = std::min(wanted - first, threads);
+    if (batch > 0) {
+      const int per_seed_threads = std::max(1, threads / batch);
+      std::vector<Result<RunResult>> results(static_cast<std::size_t>(batch), dem::Error{"not run"});
+      std::vector<std::exception_ptr> errors(static_cast<std::size_t>(batch));
+      std::vector<double> done(static_cast<std::size_t>(batch), 0.0), total(static_cast<std::size_t>(batch), 0.0);
+      std::atomic<bool> abort{false};
+      std::mutex mu;
+      auto one = [&](int k) {
+        const auto ks = static_cast<std::size_t>(k);
+        try {
+          MillConfig sc = c;
+          sc.seed = c.seed + static_cast<std::uint64_t>(first + k);
+          RunOptions ro = o.run;
+          ro.threads = per_seed_threads;
+          ro.restart_path = o.restart_path_for ? o.restart_path_for(sc) : std::string();
+          ro.out_dir.clear();         // snapshots and event logs are one run's, not an ensemble's
+          ro.event_log_path.clear();
+          ro.progress = [&, ks](double t, double tot) {
+            if (abort.load(std::memory_order_relaxed)) throw SeedAborted{};
+            std::lock_guard<std::mutex> lock(mu);
+            done[ks] = t;
+            total[ks] = tot;
+            if (o.progress) {
+              double d = 0, T = 0;
+              for (std::size_t i = 0; i < done.size(); ++i) {
+                d += done[i];
+                T += total[i] > 0 ? total[i] : tot;
+              }
+              o.progress(first, std::max(wanted, first + batch), planned_max, T > 0 ? d / T : 0.0);
+            }
+            if (o.run.progress) o.run.progress(t, tot);  // e.g. the daemon's cancellation check
+          };
+          results[ks] = run(sc, ro);
+        } catch (const SeedAborted&) {
+        } catch (...) {
+          errors[ks] = std::current_exception();
+          abort.store(true);
+        }
+      };
+      std::vector<std::thread> pool;
+      for (int k = 1; k < batch; ++k) pool.emplace_back(one, k);
+      one(0);
+      for (auto& t : pool) t.join();
+      for (auto& e : errors)
+        if (e) std::rethrow_exception(e);
+      for (int k = 0; k < batch; ++k) {
+        auto& r = results[static_cast<std::size_t>(k)];
+        if (!r) return dem::Error{"fill.seed " + std::to_string(c.seed + static_cast<std::uint64_t>(first + k)) + ": " +
+                                  r.error()};
+        out.seed_values.push_back(c.seed + static_cast<std::uint64_t>(first + k));
+        out.runs.push_back(std::move(r).value());
+      }
+    }
+    out.seeds = static_cast<int>(out.runs.size());
+    const bool wall_out = o.max_wall_s > 0 && elapsed() >= o.max_wall_s;
+    if (out.seeds < wanted && !wall_out) continue;  // the next batch of the seeds wanted
+    out.dissipated_W = pooled(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
+    out.screened_W = pooled(out.runs, &Window::screened_W, &RunResult::screened_W);
+    out.motor_power_W = pooled(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
+    out.converged = o.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_sem() <= o.target_sem;
+    if (o.target_sem <= 0) {
+      out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
+      break;
+    }
+    if (out.converged) {
+      out.ended_by = "target_sem";
+      break;
+    }
+    if (out.seeds >= planned_max) {
+      out.ended_by = "max_seeds";
+      break;
+    }
+    if (wall_out) {
+      out.ended_by = "max_wall";
+      break;
+    }
+    wanted = std::min(planned_max, out.seeds + threads);
+  }
+  out.wall_s = elapsed();
+  return out;
+}
+
+}  // namespace milltwin::twin
