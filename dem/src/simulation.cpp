@@ -960,7 +960,10 @@ struct Simulation::Impl {
     // contact_model.hpp's rolling_torque_Nm for both balls, one division for the two:
     // -mu_r F_n R_i w_i/|w_i| with 1/|w_i| = |w_j| / (|w_i| |w_j|)
     const double wa = norm(w[i]), wb = norm(w[j]), wab = wa * wb;
-    if (wab > 1e-150 && wab < 1e150) {
+    if (set.rolling_model == RollingModel::relative) {
+      o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, L.pk[k].r_eff, w[i] - w[j]);
+      o.roll_b = -o.roll_a;
+    } else if (wab > 1e-150 && wab < 1e150) {
       const double s = -pc.rolling_friction * fh / wab;
       o.roll_a = w[i] * (s * radius[i] * wb);
       o.roll_b = w[j] * (s * radius[j] * wa);

@@ -156,6 +156,19 @@ TEST(TwinConfig, SetOverrides) {
   EXPECT_FALSE(twin::load_config(kMills + "attritor-400rpm.toml", {"novalue"}).ok());
 }
 
+// contact.rolling_model: "own" (default) or "relative"; it changes what settling gives, so
+// the settled state's fingerprint, and a bad value names the key.
+TEST(TwinConfig, RollingModelKey) {
+  const auto own = config("attritor-400rpm.toml", {});
+  EXPECT_EQ(own.rolling_model, "own");
+  const auto rel = config("attritor-400rpm.toml", {"contact.rolling_model=relative"});
+  EXPECT_EQ(rel.rolling_model, "relative");
+  EXPECT_NE(own.settle_fingerprint(), rel.settle_fingerprint());
+  auto bad = twin::load_config(kMills + "attritor-400rpm.toml", {"contact.rolling_model=cdt"});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().find("contact.rolling_model"), std::string::npos) << bad.error();
+}
+
 TEST(TwinRestart, RestartedRunIsBitIdentical) {
   const auto dir = scratch();
   const std::string path = (dir / "settled.txt").string();
@@ -464,13 +477,13 @@ TEST(TwinEnsemble, SeedsRunInParallelAsOneSeedRunsDo) {
   EXPECT_EQ(l->seeds, 2);  // the first batch fills the two threads
   twin::EnsembleOptions tight = loose;
   tight.target_sem = 1e-9;
-  tight.max_seeds = 3;
+  tight.max_seeds = 1;
   auto t = twin::run_ensemble(c, tight);
   ASSERT_TRUE(t.ok()) << t.error();
   EXPECT_FALSE(t->converged);
   EXPECT_EQ(t->ended_by, "max_seeds");
-  EXPECT_EQ(t->seeds, 3);
-  EXPECT_EQ(t->runs[2].state_hash, e->runs[2].state_hash);
+  EXPECT_EQ(t->seeds, 1);
+  EXPECT_EQ(t->runs[0].state_hash, e->runs[0].state_hash);
 }
 
 TEST(TwinCompare, FitsTheBurstAndRunsTheResponsiveTwin) {

@@ -238,6 +238,7 @@ Result<MillConfig> read(Reader& r) {
   std::vector<std::string> coatings;
   for (const auto& f : friction_table()) coatings.push_back(f.name);
   c.coating = r.str("contact.coating", "steel", coatings);
+  c.rolling_model = r.str("contact.rolling_model", "own", {"own", "relative"});
   FrictionRow row = friction_table()[0];
   for (const auto& f : friction_table())
     if (c.coating == f.name) row = f;
@@ -438,6 +439,7 @@ std::uint64_t MillConfig::settle_fingerprint() const {
   // the kind and where its vial stands at rest (the planetary's sits on the sun wheel)
   mix(is_attritor() ? 0.0 : kind == "planetary" ? 1.0 : 2.0);
   if (kind == "planetary") mix(planetary.sun_radius_m);
+  if (rolling_model == "relative") mix(11.0);  // (today's states keep their fingerprint)
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.
   mix(3.0);

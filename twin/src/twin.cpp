@@ -104,6 +104,7 @@ dem::SceneSettings scene_settings(const MillConfig& c, int threads) {
   s.simulation.time_step_s = c.time_step_s;
   s.simulation.threads = threads;
   s.simulation.events.screening_force_N = c.screening_force_N;
+  s.simulation.rolling_model = c.rolling_model == "relative" ? dem::RollingModel::relative : dem::RollingModel::own;
   dem::MaterialSettings ball = c.ball_material, wall = c.wall_material;
   ball.name = "ball";
   wall.name = "wall";

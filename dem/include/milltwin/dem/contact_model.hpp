@@ -1,7 +1,7 @@
 // milltwin::dem — the contact model: Hertz–Mindlin (no slip) with restitution damping,
 // tangential history with a Coulomb limit, and constant-directional-torque rolling
-// friction, exactly as shared/domain/milling-twin.md section 3 writes it (the form EDEM
-// and LIGGGHTS use). Each part is a pure function of the contact geometry and the pair
+// friction (which angular velocity and lever arm it is given is the engine's rolling model:
+// dem::RollingModel). Each part is a pure function of the contact geometry and the pair
 // constants: no state, no allocation, no virtual call; the engine composes them.
 //
 // Conventions: overlap d_n > 0 in contact; n is the unit normal from the ball towards its

@@ -89,6 +89,9 @@ struct MillConfig {
   dem::MaterialSettings ball_material;  // steel
   dem::MaterialSettings wall_material;  // steel
   std::string coating = "steel";
+  // contact.rolling_model: "own" (each ball's own w and radius) or "relative" (relative
+  // rotation and R*, LIGGGHTS's cdt); see dem::RollingModel
+  std::string rolling_model = "own";
   dem::InteractionSettings ball_ball, ball_wall;
   // powder (per gram figures; no powder in the DEM)
   double powder_mass_g = 50;
