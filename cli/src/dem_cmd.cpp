@@ -162,6 +162,10 @@ json run_json(const twin::RunResult& r) {
            }()},
           {"files", r.files}};
   if (r.kind != "attritor") out.erase("impeller");  // the closed vials have no impeller
+  if (r.kind == "planetary")  // one jar's figures above; the mill's beside them (planetary.jars)
+    out["planetary"] = {{"jars", r.jars},
+                        {"mill_dissipated_W", number(r.jars * r.dissipated_W.mean)},
+                        {"mill_powder_mass_g", r.jars * r.powder_mass_g}};
   return out;
 }
 

@@ -169,6 +169,16 @@ TEST(TwinConfig, RollingModelKey) {
   EXPECT_NE(bad.error().find("contact.rolling_model"), std::string::npos) << bad.error();
 }
 
+TEST(TwinConfig, PlanetaryJarsKey) {
+  EXPECT_EQ(config("planetary-350rpm.toml", {}).planetary.jars, 1);
+  EXPECT_EQ(config("planetary-350rpm.toml", {"planetary.jars=4"}).planetary.jars, 4);
+  for (const char* bad : {"planetary.jars=0", "planetary.jars=5", "planetary.jars=2.5"}) {
+    auto c = twin::load_config(kMills + "planetary-350rpm.toml", {bad});
+    ASSERT_FALSE(c.ok()) << bad;
+    EXPECT_NE(c.error().find("planetary.jars"), std::string::npos) << c.error();
+  }
+}
+
 TEST(TwinRestart, RestartedRunIsBitIdentical) {
   const auto dir = scratch();
   const std::string path = (dir / "settled.txt").string();

@@ -184,6 +184,7 @@ Result<MillConfig> read(Reader& r) {
     c.planetary.sun_speed_rpm = r.num("planetary.sun_speed_rpm", 300, 0, 2000, true, false);
     c.planetary.sun_radius_m = r.num("planetary.sun_radius_mm", 150, 0, 2000, true, false) * kMm;
     c.planetary.vial_speed_ratio = r.num("planetary.vial_speed_ratio", -2, -10, 10, false, false);
+    c.planetary.jars = static_cast<int>(r.integer("planetary.jars", 1, 1, 4));
   } else if (c.kind == "shaker") {
     c.shaker.frequency_rpm = r.num("shaker.frequency_rpm", 1054, 0, 5000, true, false);
     c.shaker.axial_amplitude_m = r.num("shaker.axial_amplitude_mm", 25, 0, 200, false, false) * kMm;

@@ -368,6 +368,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   res.source = c.source;
   res.ball_load_kg = c.ball_load_kg;
   res.powder_mass_g = c.powder_mass_g;
+  res.jars = c.kind == "planetary" ? c.planetary.jars : 1;
   res.length_scale = c.length_scale;
   auto st = settled_state(c, o.restart_path, o.threads, &res.settled_reused);
   if (!st) return dem::Error{st.error()};

@@ -53,6 +53,10 @@ struct MillConfig {
     double sun_speed_rpm = 300;
     double sun_radius_m = 0.15;
     double vial_speed_ratio = -2;
+    // planetary.jars: how many jars the mill carries (the PM 400: four). The twin models
+    // one jar; E_d of the mill would be jars x one jar's (an open assumption: the doses
+    // quote one jar's E_d with one jar's powder). Reported beside, never folded in.
+    int jars = 1;
   } planetary;
   // shaker (mill.kind = "shaker"): the vial's axis horizontal (world x), the clamp moving
   // on a periodic three-dimensional figure-eight at frequency_rpm cycles per minute:
@@ -199,6 +203,7 @@ struct RunResult {
   std::string driven_name = "impeller";
   int balls = 0;
   double ball_load_kg = 0, powder_mass_g = 0, length_scale = 1;
+  int jars = 1;                // planetary.jars (1 for the other kinds)
   bool settled_reused = false;
   double settle_time_s = 0;
   double sim_time_s = 0;       // driven time (spin-up + measuring)
