@@ -172,7 +172,7 @@ std::string metrics_text(const Snapshot& s) {
     e.counter("milltwin_twin_failed_total", "twin comparisons that failed", u(s.twin_failed));
     e.gauge("milltwin_twin_running", "1 while a twin run is going", s.twin_running ? 1 : 0);
     if (s.twin) {
-      e.gauge("milltwin_twin_ratio", "last comparison: twin dissipated / measured mean power", s.twin->record.ratio);
+      e.gauge("milltwin_twin_ratio", "last comparison: twin motor power / measured mean power", s.twin->record.ratio);
       e.gauge("milltwin_twin_diverged", "1 when the last comparison is beyond twin.tolerance",
               s.twin->record.diverged ? 1 : 0);
     }

@@ -184,6 +184,7 @@ Result<MillConfig> read(Reader& r) {
     c.planetary.sun_speed_rpm = r.num("planetary.sun_speed_rpm", 300, 0, 2000, true, false);
     c.planetary.sun_radius_m = r.num("planetary.sun_radius_mm", 150, 0, 2000, true, false) * kMm;
     c.planetary.vial_speed_ratio = r.num("planetary.vial_speed_ratio", -2, -10, 10, false, false);
+    c.planetary.jars = static_cast<int>(r.integer("planetary.jars", 1, 1, 4));
   } else if (c.kind == "shaker") {
     c.shaker.frequency_rpm = r.num("shaker.frequency_rpm", 1054, 0, 5000, true, false);
     c.shaker.axial_amplitude_m = r.num("shaker.axial_amplitude_mm", 25, 0, 200, false, false) * kMm;
@@ -241,6 +242,7 @@ Result<MillConfig> read(Reader& r) {
   std::vector<std::string> coatings;
   for (const auto& f : friction_table()) coatings.push_back(f.name);
   c.coating = r.str("contact.coating", "steel", coatings);
+  c.rolling_model = r.str("contact.rolling_model", "own", {"own", "relative"});
   FrictionRow row = friction_table()[0];
   for (const auto& f : friction_table())
     if (c.coating == f.name) row = f;
@@ -441,6 +443,7 @@ std::uint64_t MillConfig::settle_fingerprint() const {
   // the kind and where its vial stands at rest (the planetary's sits on the sun wheel)
   mix(is_attritor() ? 0.0 : kind == "planetary" ? 1.0 : 2.0);
   if (kind == "planetary") mix(planetary.sun_radius_m);
+  if (rolling_model == "relative") mix(11.0);  // (today's states keep their fingerprint)
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.
   mix(3.0);

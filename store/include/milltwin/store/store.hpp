@@ -26,8 +26,8 @@ class StoreError : public std::runtime_error {
 // live stream tables (stream_samples, stream_gaps; docs/schema.md). Every Store
 // migrates a file forward to kSchemaVersion; a newer file is refused.
 // v3 twin_comparisons; v4 batch_state, daemon_state and the new stream_gaps reasons;
-// v5 the stream's 1 s rollup (stream_rollup_1s).
-inline constexpr int kSchemaVersion = 5;
+// v5 the stream's 1 s rollup (stream_rollup_1s); v6 twin_comparisons' motor-power columns.
+inline constexpr int kSchemaVersion = 6;
 
 // One sample of the live stream (t_s: seconds since the Unix epoch).
 struct StreamSample {
@@ -138,11 +138,15 @@ struct TwinComparisonRecord {
   std::int64_t burst_id = 0;
   double measured_power_mean_W = 0, measured_power_std_W = 0;
   double twin_dissipated_mean_W = 0, twin_dissipated_std_W = 0;
-  double ratio = 0;        // twin mean / measured mean
+  double ratio = 0;        // twin motor power mean / measured mean (v3 rows: twin dissipated / measured)
   bool diverged = false;   // |ratio - 1| above the configured tolerance
   std::string config;      // the mill file and its overrides
   double wall_s = 0;       // of the twin run
   std::string created_utc;
+  // v4 (after the v3 fields, so that brace initialisers of v3 still fit): the twin's T w at the motor (like for like with the measured power), and the
+  // standard errors of both means (block means over the twin's windows)
+  double twin_motor_power_mean_W = 0, twin_motor_power_std_W = 0, twin_motor_power_sem_W = 0;
+  double measured_power_sem_W = 0;
 };
 
 // What a batch has accumulated in the daemon, kept across restarts (schema v4).
