@@ -51,7 +51,10 @@ daemon::DaemonSettings settings_from(const Flags& f, std::vector<std::string>& e
   if (!f.config.empty()) s = daemon::load_daemon_settings(f.config, s, errors);
   if (!f.source.empty()) s.acquire.source = f.source;
   if (!f.db.empty()) s.pipeline.store.db = f.db;
-  if (!f.http.empty()) s.http = f.http;
+  if (!f.http.empty()) {
+    s.http = f.http;
+    s.key_origin.erase("http.listen");  // from the flag, not the file
+  }
   if (!f.batch.empty()) s.pipeline.batch.name = f.batch;
   if (f.fast) s.acquire.as_fast_as_possible = true;
   daemon::validate(s, errors);

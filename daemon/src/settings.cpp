@@ -233,6 +233,7 @@ void walk(const std::string& file, const std::string& prefix, const toml::table&
     }
     try {
       it->second(s, value);
+      s.key_origin[full] = where(file, value);
     } catch (const Bad& b) {
       errors.push_back(where(file, value) + ": key '" + full + "' " + b.why);
     }
@@ -287,6 +288,13 @@ bool listens_on_loopback_only(const std::string& listen) {
 }
 
 void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
+  // A check across keys names where the last of its keys (in the list given) was set.
+  auto at = [&](std::initializer_list<const char*> keys) {
+    std::string where_set;
+    for (const char* k : keys)
+      if (auto it = s.key_origin.find(k); it != s.key_origin.end()) where_set = it->second + ": ";
+    return where_set;
+  };
   try {
     pipeline::validate(s.pipeline);
   } catch (const pipeline::ConfigError& e) {
@@ -305,38 +313,43 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
   for (int c = 0; c < 3; ++c) {
     const auto& ch = s.acquire.registers.channel(c);
     if (ch.valid_min && ch.valid_max && !(*ch.valid_min < *ch.valid_max))
-      errors.push_back(std::string("registers.") + acquire::kChannelNames[c] + ".valid_min must be below registers." +
+      errors.push_back(at({(std::string("registers.") + acquire::kChannelNames[c] + ".valid_min").c_str(),
+                           (std::string("registers.") + acquire::kChannelNames[c] + ".valid_max").c_str()}) +
+                       std::string("registers.") + acquire::kChannelNames[c] + ".valid_min must be below registers." +
                        acquire::kChannelNames[c] + ".valid_max");
   }
   if (s.acquire.reconnect_max_s < s.acquire.reconnect_min_s)
-    errors.push_back("source.reconnect_max_s must be >= source.reconnect_min_s");
-  if (s.bursts.duration_s > s.bursts.every_s) errors.push_back("bursts.duration_s must not exceed bursts.every_min");
-  if (s.bursts.duration_s > 600) errors.push_back("bursts.duration_s must be <= 600 (the window is held in memory)");
+    errors.push_back(at({"source.reconnect_min_s", "source.reconnect_max_s"}) +
+                     "source.reconnect_max_s must be >= source.reconnect_min_s");
+  if (s.bursts.duration_s > s.bursts.every_s)
+    errors.push_back(at({"bursts.every_min", "bursts.duration_s"}) + "bursts.duration_s must not exceed bursts.every_min");
+  if (s.bursts.duration_s > 600)
+    errors.push_back(at({"bursts.duration_s"}) + "bursts.duration_s must be <= 600 (the window is held in memory)");
   if (s.stream.rollup_retention_h > 0 &&
       (s.stream.retention_h <= 0 || s.stream.rollup_retention_h < s.stream.retention_h))
-    errors.push_back("stream.rollup_retention_h must be 0 (keep all) or at least stream.retention_h (> 0): "
+    errors.push_back(at({"stream.retention_h", "stream.rollup_retention_h"}) + "stream.rollup_retention_h must be 0 (keep all) or at least stream.retention_h (> 0): "
                      "the 1 s rollup outlives the raw samples it summarises");
   struct stat twin_st {};
   if (s.twin.enabled() && ::stat(s.twin.config.c_str(), &twin_st) == 0 &&
       (!S_ISREG(twin_st.st_mode) || twin_st.st_size > (1 << 20))) {
-    errors.push_back("twin.config: " + s.twin.config + ": " +
+    errors.push_back(at({"twin.config"}) + "twin.config: " + s.twin.config + ": " +
                      (S_ISREG(twin_st.st_mode) ? std::string("larger than 1 MiB") : std::string("not a regular file")) +
                      " (a mill file is a TOML text file)");
   } else if (s.twin.enabled()) {  // the mill file and its overrides, checked as the twin will read them
     auto c = twin::load_config(s.twin.config, s.twin.set);
-    if (!c) errors.push_back("twin.config: " + c.error());
+    if (!c) errors.push_back(at({"twin.config"}) + "twin.config: " + c.error());
     else if (c->drive != twin::Drive::responsive)
-      errors.push_back("twin.config: " + s.twin.config +
+      errors.push_back(at({"twin.config"}) + "twin.config: " + s.twin.config +
                        ": impeller.drive must be \"responsive\" (the twin is driven by the burst's fitted law)");
   } else if (!s.twin.set.empty()) {
-    errors.push_back("twin.set is given but twin.config is not (the coupling is off)");
+    errors.push_back(at({"twin.set"}) + "twin.set is given but twin.config is not (the coupling is off)");
   }
   if (s.http != "off") {
     const auto c = s.http.rfind(':');
     if (c == std::string::npos || c == 0 || c + 1 == s.http.size())
-      errors.push_back("http.listen (--http) '" + s.http + "' must be HOST:PORT or \"off\"");
+      errors.push_back(at({"http.listen"}) + "http.listen (--http) '" + s.http + "' must be HOST:PORT or \"off\"");
     else if (!listens_on_loopback_only(s.http) && !s.http_allow_remote)
-      errors.push_back("http.listen (--http) '" + s.http +
+      errors.push_back(at({"http.listen", "http.allow_remote"}) + "http.listen (--http) '" + s.http +
                        "' listens beyond this machine: set http.allow_remote = true (and http.token, which POST "
                        "endpoints then require as 'Authorization: Bearer TOKEN'; without a token they are refused)");
   }

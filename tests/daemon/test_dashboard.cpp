@@ -559,7 +559,14 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
   const json series = get_json("/api/series?channel=power_W&since=-300&step_s=1");
   const json bursts = get_json("/api/bursts");
   const json again = get_json("/api/latest");
-  ASSERT_EQ(latest.dump(), again.dump()) << "the daemon's state changed while the page was read";
+  // With the source gone the sample rate decays (samples since its last refresh over the
+  // time since): the one figure that moves. The rest of the state must not.
+  const auto without_rate = [](json j) {
+    j["acquisition"].erase("rate_Hz");
+    return j.dump();
+  };
+  ASSERT_EQ(without_rate(latest), without_rate(again)) << "the daemon's state changed while the page was read";
+  const double rate_hi = latest["acquisition"]["rate_Hz"].get<double>(), rate_lo = again["acquisition"]["rate_Hz"].get<double>();
   ASSERT_TRUE(latest["twin"].is_object() && latest["twin"]["burst_id"].is_number()) << latest.dump();
 
   // Every number on the page is /api/latest's: the value it holds exactly, the text
@@ -570,6 +577,13 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
     const json want = at(latest, field);
     SCOPED_TRACE(field + " = " + want.dump() + ", page " + f.dump());
     const std::string format = f["format"];
+    if (field == "acquisition.rate_Hz") {  // read by the page between the two reads above
+      const double v = std::stod(f["value"].get<std::string>());
+      EXPECT_GE(v, rate_lo);
+      EXPECT_LE(v, rate_hi);
+      checked.insert(field);
+      continue;
+    }
     if (want.is_null()) {
       EXPECT_EQ(f["value"], "null");
       continue;

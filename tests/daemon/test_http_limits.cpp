@@ -146,6 +146,23 @@ TEST_F(HttpLimitsTest, OutOfFileDescriptorsTheAcceptLoopPausesInsteadOfSpinning)
       << read_file(dir_ / "milltwind.log");
 }
 
+// Checks across two keys name the file and the line of the key set last in the file.
+TEST_F(HttpLimitsTest, ChecksAcrossKeysNameFileAndLine) {
+  std::ofstream(dir_ / "cross.toml") << "[source]\nreconnect_min_s = 5\nreconnect_max_s = 1\n"
+                                     << "[bursts]\nevery_min = 0.05\nduration_s = 10\n"
+                                     << "[stream]\nretention_h = 10\nrollup_retention_h = 1\n"
+                                     << "[http]\nlisten = \"0.0.0.0:1\"\n";
+  int st = 0;
+  const std::string f = (dir_ / "cross.toml").string();
+  const std::string out = run(kBin + "milltwind --check-config --config " + f + " 2>&1", &st);
+  EXPECT_EQ(st, 1);
+  for (const std::string& want : {f + ":3: source.reconnect_max_s must be >= source.reconnect_min_s",
+                                  f + ":6: bursts.duration_s must not exceed bursts.every_min",
+                                  f + ":9: stream.rollup_retention_h must be 0",
+                                  f + ":11: http.listen (--http) '0.0.0.0:1' listens beyond this machine"})
+    EXPECT_NE(out.find(want), std::string::npos) << want << "\n" << out;
+}
+
 TEST_F(HttpLimitsTest, NumbersOutsideSaneRangesAreRefusedNamingWhere) {
   std::ofstream(dir_ / "bad.toml") << "[dose]\nreference_Wh_per_g = inf\n"
                                    << "[stream]\nflush_every_s = 1e9\nretention_h = 5e-324\n"

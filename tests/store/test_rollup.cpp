@@ -87,9 +87,14 @@ TEST_F(RollupTest, VersionThreeStreamIsRolledUpByTheMigration) {
     a.insert(a.end(), c.begin(), c.end());
     s.append_stream(batch, a, {});  // raw rows only: as a version-3 daemon wrote them
   }
-  exec("DROP TABLE stream_rollup_1s; PRAGMA user_version = 3;");
+  // back to version 3: what versions 4 to 6 added goes
+  exec("DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; "
+       "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_mean_W; "
+       "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_std_W; "
+       "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_sem_W; "
+       "ALTER TABLE twin_comparisons DROP COLUMN measured_power_sem_W; PRAGMA user_version = 3;");
   Store s(db_);
-  EXPECT_EQ(s.schema_version(), 5);
+  EXPECT_EQ(s.schema_version(), kSchemaVersion);
   const auto rows = s.rollup_window(batch, 0, 1e10);
   ASSERT_EQ(rows.size(), 3u);
   EXPECT_EQ(rows[0].second_s, 1000);

@@ -869,7 +869,12 @@ TEST_F(StoreTest, VersionThreeFileMigratesToFourKeepingGapsAndTakingNewReasons) 
   }
   {
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
-    raw.exec("DROP TABLE batch_state; DROP TABLE daemon_state; PRAGMA user_version = 3;");
+    // back to version 3: what versions 4 to 6 added goes
+    raw.exec("DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; "
+        "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_mean_W; "
+        "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_std_W; "
+        "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_sem_W; "
+        "ALTER TABLE twin_comparisons DROP COLUMN measured_power_sem_W; PRAGMA user_version = 3;");
   }
   Store s(db_.string());
   EXPECT_EQ(s.schema_version(), kSchemaVersion);

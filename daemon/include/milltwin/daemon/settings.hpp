@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -53,6 +54,8 @@ struct DaemonSettings {
   DoseSettings dose;
   StreamSettings stream;
   TwinSettings twin;
+  // "FILE:LINE" of each key read from a config file, so checks across keys name where.
+  std::map<std::string, std::string> key_origin;
   std::string http = "127.0.0.1:8080";  // HOST:PORT; "off" disables the HTTP server
   // /healthz says "degraded" while samples arrive at less than this fraction of the
   // poll rate (1 / source.period_s); 0 turns the check off.
