@@ -151,6 +151,7 @@ HttpResponse series(const Daemon& d, const std::string& target) {
       const std::int64_t bucket = rows[i].second_s - ((rows[i].second_s % step) + step) % step;
       std::int64_t count = 0, std_count = 0;
       double sum = 0, std_sum = 0, lo = INFINITY, hi = -INFINITY;
+      const std::size_t first = i;
       for (; i < rows.size() && rows[i].second_s < bucket + step; ++i) {
         const auto& st = rows[i].*(channel->stats);
         const auto k = rows[i].n;
@@ -165,10 +166,16 @@ HttpResponse series(const Daemon& d, const std::string& target) {
       }
       t.push_back(bucket);
       n.push_back(count);
-      mean.push_back(num(count ? sum / static_cast<double>(count) : NAN));
+      if (i - first == 1) {  // one stored second: its values as stored (x*n/n need not round back to x)
+        const auto& st = rows[first].*(channel->stats);
+        mean.push_back(num(count ? st.mean : NAN));
+        sd.push_back(num(std::isfinite(st.std) ? st.std : NAN));
+      } else {
+        mean.push_back(num(count ? sum / static_cast<double>(count) : NAN));
+        sd.push_back(num(std_count ? std_sum / static_cast<double>(std_count) : NAN));
+      }
       mn.push_back(num(lo));
       mx.push_back(num(hi));
-      sd.push_back(num(std_count ? std_sum / static_cast<double>(std_count) : NAN));
     }
   } else {
     out["since_s"] = nullptr;
