@@ -1,4 +1,4 @@
-// Helpers shared by the daemon's fault tests (test_faults.cpp): child processes, HTTP
+// Helpers shared by the daemon's tests (test_daemon.cpp, test_faults.cpp): child processes, HTTP
 // through curl, metrics, one-scalar SQLite queries and the fixture that starts
 // milltwind on loopback ports with its own temporary directory.
 #pragma once
