@@ -613,6 +613,7 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
   for (const char* must : {"last_sample.rpm", "last_sample.torque_Nm", "last_sample.power_W", "rolling.rpm_std",
                            "rolling.torque_std_Nm", "dose.progress", "dose.time_left_s", "twin.ratio",
                            "twin.diverged", "twin.measured_power_mean_W", "twin.twin_dissipated_mean_W",
+                           "twin.twin_motor_power_mean_W", "twin.measured_power_sem_W",
                            "acquisition.rate_Hz", "acquisition.missed_polls", "acquisition.faults"})
     EXPECT_TRUE(checked.count(must)) << must << " is not on the page (or is null)";
   EXPECT_NEAR(cdp.eval("parseFloat(document.getElementById('dose-bar').style.width)").get<double>(),
