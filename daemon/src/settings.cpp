@@ -33,11 +33,6 @@ bool boolean(const toml::node& n) {
   if (auto v = n.value<bool>(); v && n.is_boolean()) return *v;
   throw Bad{"must be true or false"};
 }
-double positive(const toml::node& n) {
-  const double v = number(n);
-  if (!(v > 0)) throw Bad{"must be > 0"};
-  return v;
-}
 // A finite number in [lo, hi]: the error names the range.
 double in_range(const toml::node& n, double lo, double hi) {
   const double v = number(n);
@@ -47,11 +42,6 @@ double in_range(const toml::node& n, double lo, double hi) {
     std::snprintf(buf, sizeof buf, "must be between %g and %g", lo, hi);
     throw Bad{buf};
   }
-  return v;
-}
-double non_negative(const toml::node& n) {
-  const double v = number(n);
-  if (!(v >= 0)) throw Bad{"must be >= 0"};
   return v;
 }
 

@@ -106,8 +106,9 @@ TEST_P(MalformedAnswerTest, StoredRowsEqualGoodAnswersAndEveryBadAnswerIsCounted
   const double want = mode == "length_long" ? 120 : 700;
   ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > want; }, 40s))
       << read_file(dir_ / "milltwind.log");
-  if (mode != "length_long")  // a bad frame on an intact link costs no reconnect
+  if (mode != "length_long") {  // a bad frame on an intact link costs no reconnect
     EXPECT_EQ(metric_now("milltwin_reconnects_total"), 0) << read_file(dir_ / "milltwind.log");
+  }
   d->signal(SIGTERM);
   ASSERT_EQ(d->wait(20s), 0);
   const auto [good, bad] = peer_counts();

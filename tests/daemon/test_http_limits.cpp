@@ -181,9 +181,9 @@ TEST_F(HttpLimitsTest, NumbersOutsideSaneRangesAreRefusedNamingWhere) {
   auto sim = simulator();
   auto d = daemon();
   ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 50; })) << read_file(dir_ / "milltwind.log");
-  for (const std::string& v : {"1e-300", "5e-324", "0x10", "inf", "nan", "1e400", "", "12abc"}) {
+  for (const char* v : {"1e-300", "5e-324", "0x10", "inf", "nan", "1e400", "", "12abc"}) {
     int code = 0;
-    const std::string body = http("/api/dose?reference_Wh_per_g=" + v, "POST", &code);
+    const std::string body = http(std::string("/api/dose?reference_Wh_per_g=") + v, "POST", &code);
     EXPECT_EQ(code, 400) << v << ": " << body;
     EXPECT_NE(body.find("parameter 'reference_Wh_per_g'"), std::string::npos) << v << ": " << body;
   }
