@@ -73,6 +73,14 @@ calibrate::RollingBallExperiment small_experiment() {
   return e;
 }
 
+// Whole fits of the shipped example and of the drive are minutes under ASan: they run in
+// the Release build; the sanitizers still see every fitting path through the shorter cases.
+#if defined(__SANITIZE_ADDRESS__)
+#define MILLTWIN_SKIP_UNDER_SANITIZERS() GTEST_SKIP() << "a whole fit: run in the Release build (too slow under ASan)"
+#else
+#define MILLTWIN_SKIP_UNDER_SANITIZERS() (void)0
+#endif
+
 TEST_F(Calibrate, ThreeKnownFrictionPairsAreRecoveredWithinTheirUncertainty) {
   struct Pair {
     double mu_s, mu_r;
@@ -201,6 +209,7 @@ TEST_F(Calibrate, TrackReaderAutodetectsLikeTheBurstReader) {
 // The shipped example (a track generated at 0.30 / 0.05): recovered within its reported
 // uncertainty, the SVG and the fragment written.
 TEST_F(Calibrate, ShippedAlMgOExampleIsRecovered) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
   const auto exp = (kSource / "configs/calibration/rolling-ball-almgo.toml").string();
   const auto r = run("calibrate rolling-ball " + exp + " --json --svg fit.svg --toml frag.toml");
   ASSERT_EQ(r.status, 0) << r.err;
@@ -227,6 +236,7 @@ const std::string kLightBurst = (kSource / "data/bursts/calibration/twin-load-0.
 // The bundled synthetic 0.45 kg burst was made by the twin at impeller.inertia_kg_m2 =
 // 1.2e-4 (another fill seed): the quick fit of that one key recovers it within two sigma.
 TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
   const auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
                      " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --json --out cal.toml --svg d.svg --threads 2");
   ASSERT_EQ(r.status, 0) << r.err;

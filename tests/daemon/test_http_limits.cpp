@@ -127,6 +127,12 @@ TEST_F(HttpLimitsTest, TheSessionCapClosesExtraConnectionsAndAcquisitionGoesOn) 
 }
 
 TEST_F(HttpLimitsTest, OutOfFileDescriptorsTheAcceptLoopPausesInsteadOfSpinning) {
+#if defined(__SANITIZE_ADDRESS__)
+  // With no descriptor left, UBSan's own check of a vptr (it probes memory through a
+  // pipe) fails and reports a false "invalid vptr" in Boost.System: this case runs in
+  // the Release build only.
+  GTEST_SKIP() << "out of file descriptors the sanitizers cannot check memory; run in the Release build";
+#endif
   auto sim = simulator();
   // Few descriptors, a cap above them: accepts fail with EMFILE.
   auto d = daemon_with("[http]\nmax_sessions = 1000\n", "127.0.0.1:" + std::to_string(http_port_), "ulimit -n 48;");

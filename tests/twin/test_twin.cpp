@@ -442,6 +442,7 @@ TEST(TwinRun, WritesFilesAndPlots) {
 // bit-identical to a one-seed run of that seed on one thread; the pooled mean and its
 // standard error over all windows; the target ends it when met, max_seeds when not.
 TEST(TwinEnsemble, SeedsRunInParallelAsOneSeedRunsDo) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();  // 5 min under ASan; the bit-identity is a Release check
   const std::vector<std::string> sets = small({"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.004"});
   const auto c = config("attritor-400rpm-0.45kg.toml", sets);
   twin::EnsembleOptions eo;
