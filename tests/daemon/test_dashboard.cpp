@@ -4,6 +4,8 @@
 // kept), and the Grafana dashboard's SQL run against a store milltwind wrote.
 // Real processes on loopback: `milltwin simulate`, `milltwind`, `chromium`.
 #include <gtest/gtest.h>
+
+#include "harness.hpp"
 #include <netinet/in.h>
 #include <signal.h>
 #include <sqlite3.h>
@@ -41,68 +43,14 @@ const std::string kSrc = MILLTWIN_SOURCE_DIR;
 const std::string kCsv = kSrc + "/data/bursts/almgo-400rpm/almgo_400rpm_t1.00h.csv";
 const fs::path kArtifacts = fs::path(MILLTWIN_BINARY_DIR) / "test-artifacts";
 
-int free_port() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t len = sizeof a;
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  close(fd);
-  return ntohs(a.sin_port);
-}
+// The process, curl and metric helpers are the daemon tests' (harness.hpp).
+using harness::free_port;
+using harness::metric;
+using harness::Proc;
+using harness::read_file;
+using harness::run;
 
-// A child process; killed (SIGKILL) if still running at destruction.
-class Proc {
- public:
-  Proc(std::vector<std::string> argv, const fs::path& log) {
-    pid_ = fork();
-    if (pid_ == 0) {
-      FILE* f = std::fopen(log.c_str(), "a");
-      dup2(fileno(f), 1);
-      dup2(fileno(f), 2);
-      std::vector<char*> args;
-      for (auto& a : argv) args.push_back(a.data());
-      args.push_back(nullptr);
-      execv(args[0], args.data());
-      _exit(127);
-    }
-  }
-  ~Proc() {
-    if (pid_ > 0) {
-      kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
-  }
-  void signal(int sig) { kill(pid_, sig); }
-  int wait(std::chrono::milliseconds timeout) {
-    const auto end = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < end) {
-      int st = 0;
-      if (waitpid(pid_, &st, WNOHANG) == pid_) {
-        pid_ = -1;
-        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-      }
-      std::this_thread::sleep_for(20ms);
-    }
-    return -1;
-  }
-
- private:
-  pid_t pid_ = -1;
-};
-
-std::string run(const std::string& cmd) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  pclose(p);
-  return out;
-}
-
+// Browser work is slower than the daemon tests' polls: a longer default.
 bool eventually(const std::function<bool()>& pred, std::chrono::seconds timeout = 30s) {
   const auto end = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < end) {
@@ -110,19 +58,6 @@ bool eventually(const std::function<bool()>& pred, std::chrono::seconds timeout 
     std::this_thread::sleep_for(100ms);
   }
   return pred();
-}
-
-std::string read_file(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
-}
-
-double metric(const std::string& text, const std::string& name) {
-  std::istringstream in(text);
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind(name + " ", 0) == 0) return std::stod(line.substr(name.size() + 1));
-  return NAN;
 }
 
 // Rows of a query on a read-only connection of the test's own, as JSON arrays
