@@ -1,7 +1,8 @@
-# Acquisition: register map (pure), source URLs, the polling thread (libmodbus, Asio).
-add_library(milltwin_acquire src/registers.cpp src/source.cpp src/modbus_tcp.cpp src/acquisition.cpp)
+# Acquisition: register map (pure), source URLs, the polling thread (libmodbus, Asio), and
+# the burst simulator (a Modbus server serving a recorded burst: `milltwin simulate`).
+add_library(milltwin_acquire src/registers.cpp src/source.cpp src/modbus_tcp.cpp src/acquisition.cpp src/simulator.cpp)
 add_library(milltwin::acquire ALIAS milltwin_acquire)
 target_include_directories(milltwin_acquire PUBLIC include)
 find_package(Threads REQUIRED)
-target_link_libraries(milltwin_acquire PUBLIC Threads::Threads
-                                       PRIVATE milltwin::replay Boost::headers PkgConfig::MODBUS)
+target_link_libraries(milltwin_acquire PUBLIC Threads::Threads milltwin::replay
+                                       PRIVATE Boost::headers PkgConfig::MODBUS)

@@ -2,3 +2,10 @@
 add_library(milltwin_scaleup src/scaleup.cpp)
 add_library(milltwin::scaleup ALIAS milltwin_scaleup)
 target_include_directories(milltwin_scaleup PUBLIC include)
+
+# The experiment files of `milltwin scaleup` (docs/scaleup.md): E_d from a value, a twin
+# result or a twin run (the caller runs it). Apart from milltwin::scaleup, which stays pure.
+add_library(milltwin_scaleup_experiment src/experiment.cpp)
+add_library(milltwin::scaleup_experiment ALIAS milltwin_scaleup_experiment)
+target_link_libraries(milltwin_scaleup_experiment PUBLIC milltwin::scaleup milltwin::twin
+                                                  PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)

@@ -2,7 +2,7 @@
 // ball's track; `milltwin calibrate drive BURSTS... --config MILL.toml --fit KEY[=LO:HI]...`:
 // mill keys from the drive's bursts (milltwin::calibrate; docs/calibration.md). Thin: read,
 // fit, report, write.
-#include "calibrate_cmd.hpp"
+#include "command.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -22,10 +22,8 @@ namespace {
 
 using json = nlohmann::ordered_json;
 
+// The flags of `calibrate rolling-ball` and `calibrate drive` (each command owns one).
 struct Args {
-  CLI::App* calibrate = nullptr;
-  CLI::App* rolling = nullptr;
-  CLI::App* drive = nullptr;
   // drive
   std::vector<std::string> bursts, fits, sets;
   std::vector<double> load_kg;
@@ -35,12 +33,8 @@ struct Args {
   bool quick = false;
   std::string experiment, svg, toml_out;
   bool json_out = false, quiet = false;
+  bool measuring_given = false, max_evaluations_given = false;  // --measuring, --max-evaluations given
 };
-Args& args() {
-  static Args a;
-  return a;
-}
-
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json fitted(const calibrate::Fitted& f) { return {{"value", number(f.value)}, {"sigma", number(f.sigma)}}; }
 
@@ -55,8 +49,7 @@ bool write_file(const std::string& path, const std::string& text) {
   return true;
 }
 
-int run_rolling_ball() {
-  const Args& a = args();
+int run_rolling_ball(const Args& a) {
   auto e = calibrate::load_rolling_ball(a.experiment);
   if (!e) {
     std::fprintf(stderr, "milltwin calibrate rolling-ball: %s\n", e.error().c_str());
@@ -115,8 +108,7 @@ int run_rolling_ball() {
   return kExitOk;
 }
 
-int run_drive() {
-  Args& a = args();
+int run_drive(Args& a) {
   calibrate::DriveOptions o;
   o.config = a.config;
   o.sets = a.sets;
@@ -131,8 +123,8 @@ int run_drive() {
       return kExitUsage;
     }
     o.spinup_s = 0.1;
-    if (!a.drive->count("--measuring")) o.measuring_s = 0.3;
-    if (!a.drive->count("--max-evaluations")) o.max_evaluations = 6;
+    if (!a.measuring_given) o.measuring_s = 0.3;
+    if (!a.max_evaluations_given) o.max_evaluations = 6;
   }
   for (const auto& f : a.fits) {
     auto k = calibrate::parse_fit_key(f, a.config);
@@ -236,46 +228,57 @@ int run_drive() {
   return kExitOk;
 }
 
+struct RollingBallCommand final : Command {
+  Args a;
+  void declare(CLI::App& c) override {
+    c.add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required();
+    c.add_flag("--json", a.json_out, "the fit as JSON on stdout");
+    c.add_option("--svg", a.svg, "picture of measured vs fitted peaks (default: <EXPERIMENT stem>-fit.svg)");
+    c.add_option("--toml", a.toml_out, "also write the TOML fragment for a mill file here");
+    c.add_flag("--quiet,-q", a.quiet, "no progress bar");
+  }
+  int run() override { return run_rolling_ball(a); }
+};
+
+struct DriveCommand final : Command {
+  Args a;
+  CLI::App* cmd = nullptr;
+  void declare(CLI::App& c) override {
+    cmd = &c;
+    c.add_option("BURSTS", a.bursts, "drive bursts (CSV, docs/csv-format.md)")->required()->check(CLI::ExistingFile);
+    c.add_option("--config", a.config, "the mill file (impeller.drive = \"responsive\")")->required()->check(CLI::ExistingFile);
+    c.add_option("--fit", a.fits, "KEY or KEY=LO:HI: a numeric key of the mill file to fit (repeatable)")->required();
+    c.add_option("--set", a.sets, "KEY=VALUE: a fixed override of the mill file (repeatable)");
+    c.add_option("--load-kg", a.load_kg, "ball load per burst (once for all, or once per burst; default: batch.toml)");
+    c.add_option("--no-load-power-W", a.no_load_power_W, "the empty mill's power, subtracted from the measured");
+    c.add_option("--no-load", a.no_load_burst, "a burst of the empty mill: its mean power is subtracted")->check(CLI::ExistingFile);
+    c.add_option("--measuring", a.measuring_s, "simulated seconds per burst and evaluation (default 1)")->check(CLI::PositiveNumber);
+    c.add_option("--max-evaluations", a.max_evaluations, "optimiser evaluations at most (default 30)")->check(CLI::PositiveNumber);
+    c.add_option("--max-wall", a.max_wall_s, "stop after S seconds of wall time with the best point so far")->check(CLI::PositiveNumber);
+    c.add_option("--out", a.out, "write the calibrated mill TOML here");
+    c.add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
+    c.add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
+    c.add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 6 evaluations");
+    c.add_flag("--json", a.json_out, "the fit as JSON on stdout");
+    c.add_flag("--quiet,-q", a.quiet, "no progress bar");
+  }
+  int run() override {
+    a.measuring_given = cmd->count("--measuring") > 0;
+    a.max_evaluations_given = cmd->count("--max-evaluations") > 0;
+    return run_drive(a);
+  }
+};
+
 }  // namespace
 
-void add_calibrate_commands(CLI::App& app) {
-  Args& a = args();
-  a.calibrate = app.add_subcommand("calibrate", "Fit the twin's interaction parameters to experiments (docs/calibration.md).");
-  a.calibrate->require_subcommand(1);
-  a.rolling = a.calibrate->add_subcommand(
-      "rolling-ball", "Ball–wall static and rolling friction from the track of a ball rocking to rest in a horizontal vial.");
-  a.rolling->add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required();
-  a.rolling->add_flag("--json", a.json_out, "the fit as JSON on stdout");
-  a.rolling->add_option("--svg", a.svg, "picture of measured vs fitted peaks (default: <EXPERIMENT stem>-fit.svg)");
-  a.rolling->add_option("--toml", a.toml_out, "also write the TOML fragment for a mill file here");
-  a.rolling->add_flag("--quiet,-q", a.quiet, "no progress bar");
-
-  a.drive = a.calibrate->add_subcommand(
-      "drive", "Fit numeric mill-file keys so that the responsive twin reproduces the bursts' power and speed.");
-  a.drive->add_option("BURSTS", a.bursts, "drive bursts (CSV, docs/csv-format.md)")->required()->check(CLI::ExistingFile);
-  a.drive->add_option("--config", a.config, "the mill file (impeller.drive = \"responsive\")")->required()->check(CLI::ExistingFile);
-  a.drive->add_option("--fit", a.fits, "KEY or KEY=LO:HI: a numeric key of the mill file to fit (repeatable)")->required();
-  a.drive->add_option("--set", a.sets, "KEY=VALUE: a fixed override of the mill file (repeatable)");
-  a.drive->add_option("--load-kg", a.load_kg, "ball load per burst (once for all, or once per burst; default: batch.toml)");
-  a.drive->add_option("--no-load-power-W", a.no_load_power_W, "the empty mill's power, subtracted from the measured");
-  a.drive->add_option("--no-load", a.no_load_burst, "a burst of the empty mill: its mean power is subtracted")->check(CLI::ExistingFile);
-  a.drive->add_option("--measuring", a.measuring_s, "simulated seconds per burst and evaluation (default 1)")->check(CLI::PositiveNumber);
-  a.drive->add_option("--max-evaluations", a.max_evaluations, "optimiser evaluations at most (default 30)")->check(CLI::PositiveNumber);
-  a.drive->add_option("--max-wall", a.max_wall_s, "stop after S seconds of wall time with the best point so far")->check(CLI::PositiveNumber);
-  a.drive->add_option("--out", a.out, "write the calibrated mill TOML here");
-  a.drive->add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
-  a.drive->add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
-  a.drive->add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 6 evaluations");
-  a.drive->add_flag("--json", a.json_out, "the fit as JSON on stdout");
-  a.drive->add_flag("--quiet,-q", a.quiet, "no progress bar");
-}
-
-std::optional<int> run_calibrate_if_parsed() {
-  const Args& a = args();
-  if (!a.calibrate || !a.calibrate->parsed()) return std::nullopt;
-  if (a.rolling->parsed()) return run_rolling_ball();
-  if (a.drive->parsed()) return run_drive();
-  return kExitUsage;
+void add_calibrate_commands(Commands& commands) {
+  CLI::App& calibrate = commands.group(commands.app(), "calibrate",
+                                       "Fit the twin's interaction parameters to experiments (docs/calibration.md).");
+  commands.add<RollingBallCommand>(
+      calibrate, "rolling-ball",
+      "Ball–wall static and rolling friction from the track of a ball rocking to rest in a horizontal vial.");
+  commands.add<DriveCommand>(
+      calibrate, "drive", "Fit numeric mill-file keys so that the responsive twin reproduces the bursts' power and speed.");
 }
 
 }  // namespace milltwin::cli

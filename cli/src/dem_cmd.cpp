@@ -3,6 +3,7 @@
 // `milltwin dem run` and `milltwin dem compare`: the mill twins (milltwin::twin), thin.
 #include "dem_cmd.hpp"
 #include "dem_stability.hpp"
+#include "command.hpp"
 
 #include <unistd.h>
 
@@ -29,11 +30,8 @@ namespace {
 
 using json = nlohmann::ordered_json;
 
+// The flags of `dem run` and `dem compare` (each command owns its own).
 struct DemArgs {
-  CLI::App* dem = nullptr;
-  CLI::App* verify = nullptr;
-  CLI::App* run = nullptr;
-  CLI::App* compare = nullptr;
   bool json_out = false;
   // run / compare
   std::string config, burst;
@@ -48,11 +46,6 @@ struct DemArgs {
   double target_sem = 0, max_wall_s = 0;
   bool ensemble() const { return seeds > 1 || target_sem > 0; }
 };
-DemArgs& args() {
-  static DemArgs a;
-  return a;
-}
-
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 int run_verify(bool as_json) {
@@ -472,64 +465,73 @@ int run_compare(const DemArgs& a) {
   return 0;
 }
 
-}  // namespace
-
-void add_dem_commands(CLI::App& app) {
-  DemArgs& a = args();
-  a.dem = app.add_subcommand("dem", "The discrete element engine of the twin.");
-  a.dem->require_subcommand(1);
-  a.verify = a.dem->add_subcommand(
-      "verify", "Run the engine's verification cases (closed forms, conservation, determinism); exit 1 if any fails.");
-  a.verify->add_flag("--json", a.json_out, "a JSON array of the cases on stdout");
-
-  auto common = [&](CLI::App* c) {
-    c->add_option("--set", a.sets, "override a config key, KEY=VALUE (repeatable)")->take_all()->allow_extra_args(false);
-    c->add_option("--duration", a.duration_s, "measuring time in s (default: run.windows x run.window_s)")
-        ->check(CLI::Validator(
-            [](std::string& v) -> std::string {
-              char* end = nullptr;
-              const double d = std::strtod(v.c_str(), &end);
-              if (v.empty() || *end != '\0' || !std::isfinite(d) || !(d > 0) || d > 1e4)
-                return "--duration '" + v + "' must be a number of seconds in (0, 1e4]";
-              return {};
-            },
-            "SECONDS"));
-    c->add_option("--threads", a.threads, "OpenMP threads (0: default)");
-    c->add_option("--out", a.out_dir, "write series, histograms, plots (SVG) and VTK snapshots here");
-    c->add_option("--restart", a.restart, "settled-state file (default: ~/.cache/milltwin/settled-<fingerprint>.txt)");
-    c->add_option("--events", a.events,
-                  "write every contact event of the measuring time to this CSV (ball, partner kind, start, duration, "
-                  "mean and max normal force, dissipated energy)");
-    c->add_flag("--no-restart", a.no_restart, "settle every time; write no restart file");
-    c->add_flag("--json", a.json_out, "JSON on stdout");
-    c->add_option("--seeds", a.seeds, "run an ensemble of N fill seeds (fill.seed, fill.seed+1, ...)")
-        ->check(CLI::Range(1, 1000));
-    c->add_option("--target-sem", a.target_sem,
-                  "add seeds until the standard error of the mean of E_d, relative to the mean, is at most F")
-        ->check(CLI::Range(0.0, 1.0));
-    c->add_option("--max-seeds", a.max_seeds, "at most this many seeds with --target-sem (default 16)")
-        ->check(CLI::Range(1, 1000));
-    c->add_option("--max-wall", a.max_wall_s, "with --target-sem: start no seeds after S seconds of wall time")
-        ->check(CLI::NonNegativeNumber);
-  };
-  a.run = a.dem->add_subcommand("run", "Run a mill twin: settle (or reuse), spin up, measure over windows.");
-  a.run->add_option("CONFIG", a.config, "mill file (configs/mills/*.toml)")->required();
-  common(a.run);
-  a.compare = a.dem->add_subcommand(
-      "compare", "Fit a burst's torque-speed law, run the responsive twin with it, compare powers.");
-  a.compare->add_option("BURST", a.burst, "measured burst CSV")->required();
-  a.compare->add_option("CONFIG", a.config, "responsive-attritor mill file")->required();
-  a.compare->add_option("--burst-start", a.burst_start_s, "start of the measured window in the burst, s (default 0)");
-  common(a.compare);
+// The flags run and compare share.
+void declare_twin_flags(CLI::App& c, DemArgs& a) {
+  c.add_option("--set", a.sets, "override a config key, KEY=VALUE (repeatable)")->take_all()->allow_extra_args(false);
+  c.add_option("--duration", a.duration_s, "measuring time in s (default: run.windows x run.window_s)")
+      ->check(CLI::Validator(
+          [](std::string& v) -> std::string {
+            char* end = nullptr;
+            const double d = std::strtod(v.c_str(), &end);
+            if (v.empty() || *end != '\0' || !std::isfinite(d) || !(d > 0) || d > 1e4)
+              return "--duration '" + v + "' must be a number of seconds in (0, 1e4]";
+            return {};
+          },
+          "SECONDS"));
+  c.add_option("--threads", a.threads, "OpenMP threads (0: default)");
+  c.add_option("--out", a.out_dir, "write series, histograms, plots (SVG) and VTK snapshots here");
+  c.add_option("--restart", a.restart, "settled-state file (default: ~/.cache/milltwin/settled-<fingerprint>.txt)");
+  c.add_option("--events", a.events,
+               "write every contact event of the measuring time to this CSV (ball, partner kind, start, duration, "
+               "mean and max normal force, dissipated energy)");
+  c.add_flag("--no-restart", a.no_restart, "settle every time; write no restart file");
+  c.add_flag("--json", a.json_out, "JSON on stdout");
+  c.add_option("--seeds", a.seeds, "run an ensemble of N fill seeds (fill.seed, fill.seed+1, ...)")
+      ->check(CLI::Range(1, 1000));
+  c.add_option("--target-sem", a.target_sem,
+               "add seeds until the standard error of the mean of E_d, relative to the mean, is at most F")
+      ->check(CLI::Range(0.0, 1.0));
+  c.add_option("--max-seeds", a.max_seeds, "at most this many seeds with --target-sem (default 16)")
+      ->check(CLI::Range(1, 1000));
+  c.add_option("--max-wall", a.max_wall_s, "with --target-sem: start no seeds after S seconds of wall time")
+      ->check(CLI::NonNegativeNumber);
 }
 
-std::optional<int> run_dem_commands_if_parsed() {
-  const DemArgs& a = args();
-  if (a.dem == nullptr || !a.dem->parsed()) return std::nullopt;
-  if (a.verify->parsed()) return run_verify(a.json_out);
-  if (a.run->parsed()) return run_twin(a);
-  if (a.compare->parsed()) return run_compare(a);
-  return 1;
+struct DemVerifyCommand final : Command {
+  bool json_out = false;
+  void declare(CLI::App& c) override { c.add_flag("--json", json_out, "a JSON array of the cases on stdout"); }
+  int run() override { return run_verify(json_out); }
+};
+
+struct DemRunCommand final : Command {
+  DemArgs a;
+  void declare(CLI::App& c) override {
+    c.add_option("CONFIG", a.config, "mill file (configs/mills/*.toml)")->required();
+    declare_twin_flags(c, a);
+  }
+  int run() override { return run_twin(a); }
+};
+
+struct DemCompareCommand final : Command {
+  DemArgs a;
+  void declare(CLI::App& c) override {
+    c.add_option("BURST", a.burst, "measured burst CSV")->required();
+    c.add_option("CONFIG", a.config, "responsive-attritor mill file")->required();
+    c.add_option("--burst-start", a.burst_start_s, "start of the measured window in the burst, s (default 0)");
+    declare_twin_flags(c, a);
+  }
+  int run() override { return run_compare(a); }
+};
+
+}  // namespace
+
+void add_dem_commands(Commands& commands) {
+  CLI::App& dem = commands.group(commands.app(), "dem", "The discrete element engine of the twin.");
+  commands.add<DemVerifyCommand>(
+      dem, "verify", "Run the engine's verification cases (closed forms, conservation, determinism); exit 1 if any fails.");
+  commands.add<DemRunCommand>(dem, "run", "Run a mill twin: settle (or reuse), spin up, measure over windows.");
+  commands.add<DemCompareCommand>(dem, "compare",
+                                  "Fit a burst's torque-speed law, run the responsive twin with it, compare powers.");
 }
 
 }  // namespace milltwin::cli

@@ -1,4 +1,6 @@
-// `milltwin dem ...`: the DEM engine's commands: verify, run (a mill twin), compare (twin vs burst).
+// Helpers of `milltwin dem run/compare` other commands share (scaleup, calibrate): the
+// restart-file path, progress bars, ensemble options.
+// The commands themselves register through add_dem_commands (command.hpp).
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -11,13 +13,6 @@
 #include "term.hpp"
 
 namespace milltwin::cli {
-
-// Registers the subcommand `dem` (with `dem verify [--json]`) on app.
-void add_dem_commands(CLI::App& app);
-
-// After app.parse(): the exit status of the dem command that was parsed, or nullopt when
-// none was. `dem verify`: 0 when every case passes, 1 when any fails.
-std::optional<int> run_dem_commands_if_parsed();
 
 // Where a twin's settled state is cached by default:
 // $XDG_CACHE_HOME (or ~/.cache)/milltwin/settled-<fingerprint>.txt.

@@ -1,7 +1,6 @@
-// Experiment files (TOML, docs/scaleup.md) -> milltwin::scaleup -> table or JSON.
-#include "scaleup_cmd.hpp"
-
-#include <toml++/toml.h>
+// `milltwin scaleup`: experiment files (milltwin::scaleup_experiment) -> milltwin::scaleup ->
+// table or JSON; the twin runs experiments ask for, cached beside the settled states.
+#include "command.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -17,6 +16,7 @@
 
 #include "commands.hpp"
 #include "dem_cmd.hpp"
+#include "milltwin/scaleup/experiment.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 
 namespace milltwin::cli {
@@ -25,56 +25,20 @@ namespace {
 
 using json = nlohmann::ordered_json;
 
-struct Options {
-  CLI::App* cmd = nullptr;
+// The flags of `milltwin scaleup`, and the twin runs of this invocation by config path,
+// overrides and ensemble (a config shared by two experiments runs once).
+struct ScaleupFlags {
   std::string reference;
   std::vector<std::string> targets;
   bool json = false;
   bool cross = false;
   int threads = 0;
-} g;
-
-class ExperimentError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
+  std::map<std::string, scaleup::TwinFigures> twin_runs;
 };
 
-struct Experiment {
-  std::string path;
-  scaleup::Mill mill;
-  std::optional<scaleup::Uncertain> measured_time_h;
-  std::string e_d_from;  // where E_d came from: "file", "twin result FILE" or "twin run CONFIG"
-  // what E_d's ± is: "sem" (standard error of the mean: twin runs, ensemble results),
-  // "std" (a run's window std: a one-seed result file), "given" (the file's value)
-  std::string sigma_is = "given";
-  int seeds = 0;           // twin seeds behind E_d (0: not known)
-  bool converged = false;  // the ensemble met its target_sem
-};
-
-// Every key of an experiment file; anything else is refused by name.
-const std::vector<std::string> kKeys = {
-    "experiment.name",       "experiment.powder_mass_g", "experiment.time_h",      "experiment.time_error_h",
-    "twin.dissipated_W",     "twin.dissipated_std_W",    "twin.config",            "twin.set",
-    "twin.result",           "twin.power",               "coating.per_ball_g",     "coating.per_ball_error_g",
-    "coating.balls",         "coating.ball_diameter_mm", "coating.coated_vial_area_mm2",
-    "twin.seeds",            "twin.target_sem",          "twin.max_seeds"};
-
-// What scaleup needs of a twin ensemble: E_d and screened E_d (mean, sem over all windows
-// of all seeds), the seeds and whether the target was met, the ball count.
-struct TwinFigures {
-  twin::EnsembleStat dissipated_W, screened_W;
-  int seeds = 0, balls = 0;
-  bool converged = false;
-  double target_sem = 0, wall_s = 0;
-  std::string ended_by;
-};
-
-// The twin runs of this invocation, by config path, overrides and ensemble (a config
-// shared by two experiments runs once).
-std::map<std::string, TwinFigures>& twin_runs() {
-  static std::map<std::string, TwinFigures> runs;
-  return runs;
-}
+using scaleup::Experiment;
+using scaleup::ExperimentError;
+using scaleup::TwinFigures;
 
 // A finished ensemble's figures are cached beside the settled states, by a fingerprint of
 // the mill file's text, its overrides, the ensemble's settings and the settled state's
@@ -107,13 +71,17 @@ twin::EnsembleStat stat_of(const nlohmann::json& j) {
   return s;
 }
 
-const TwinFigures& run_twin_for(const std::string& exp_path, const twin::MillConfig& c,
-                                const std::vector<std::string>& sets, int seeds, double target_sem, int max_seeds) {
+TwinFigures run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q) {
+  const std::string& exp_path = q.experiment_path;
+  const twin::MillConfig& c = q.config;
+  const std::vector<std::string>& sets = q.sets;
+  const int seeds = q.seeds, max_seeds = q.max_seeds;
+  const double target_sem = q.target_sem;
   std::string key = c.source;
   for (const auto& s : sets) key += "\n" + s;
   key += "\n" + std::to_string(seeds) + " " + std::to_string(target_sem) + " " + std::to_string(max_seeds);
-  auto it = twin_runs().find(key);
-  if (it != twin_runs().end()) return it->second;
+  auto it = g.twin_runs.find(key);
+  if (it != g.twin_runs.end()) return it->second;
   const std::string cache = ensemble_cache_path(c, sets, seeds, target_sem, max_seeds);
   TwinFigures f;
   bool cached = false;
@@ -170,150 +138,9 @@ const TwinFigures& run_twin_for(const std::string& exp_path, const twin::MillCon
                f.dissipated_W.windows, f.seeds,
                f.target_sem > 0 ? (f.converged ? "converged" : "NOT converged") : "no target set", f.wall_s,
                cached ? ", cached result reused" : "");
-  return twin_runs().emplace(key, f).first->second;
+  return g.twin_runs.emplace(key, f).first->second;
 }
 
-Experiment load_experiment(const std::string& path) {
-  toml::table t;
-  try {
-    t = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    throw ExperimentError(path + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description()));
-  }
-  for (const auto& [section, node] : t) {
-    const auto* table = node.as_table();
-    if (!table) throw ExperimentError(path + ": '" + std::string(section.str()) + "' must be a table");
-    for (const auto& [key, value] : *table) {
-      const std::string full = std::string(section.str()) + "." + std::string(key.str());
-      if (std::find(kKeys.begin(), kKeys.end(), full) == kKeys.end())
-        throw ExperimentError(path + ":" + std::to_string(value.source().begin.line) + ": unknown key '" + full +
-                              "' (see docs/scaleup.md)");
-    }
-  }
-  auto line = [&](const char* key) { return std::to_string(t.at_path(key).node()->source().begin.line); };
-  auto number = [&](const char* key, bool required) -> std::optional<double> {
-    const auto node = t.at_path(key);
-    if (!node) {
-      if (required) throw ExperimentError(path + ": missing key '" + key + "'");
-      return std::nullopt;
-    }
-    const auto v = node.value<double>();
-    if (!v || !(node.is_integer() || node.is_floating_point()) || !std::isfinite(*v) || *v < 0)
-      throw ExperimentError(path + ":" + line(key) + ": key '" + key + "' must be a number >= 0");
-    return *v;
-  };
-  auto text = [&](const char* key) -> std::optional<std::string> {
-    const auto node = t.at_path(key);
-    if (!node) return std::nullopt;
-    if (!node.is_string()) throw ExperimentError(path + ":" + line(key) + ": key '" + key + "' must be a string");
-    return *node.value<std::string>();
-  };
-  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  auto relative = [&](const std::string& p) {
-    const std::filesystem::path q(p);
-    return (q.is_absolute() ? q : dir / q).lexically_normal().string();
-  };
-
-  Experiment e;
-  e.path = path;
-  e.mill.name = t.at_path("experiment.name").value_or(std::string(path));
-  if (const auto th = number("experiment.time_h", false))
-    e.measured_time_h = scaleup::Uncertain{*th, number("experiment.time_error_h", false).value_or(0)};
-
-  // E_d: given in the file, read from a `dem run --json` result, or from running the twin.
-  const int sources = (t.at_path("twin.dissipated_W") ? 1 : 0) + (t.at_path("twin.config") ? 1 : 0) +
-                      (t.at_path("twin.result") ? 1 : 0);
-  if (sources != 1)
-    throw ExperimentError(path + ": [twin] needs exactly one of dissipated_W (a value), config (a mill file to run) "
-                                 "or result (a `milltwin dem run --json` output)");
-  const std::string power = text("twin.power").value_or("dissipated");
-  if (power != "dissipated" && power != "screened")
-    throw ExperimentError(path + ":" + line("twin.power") + ": twin.power must be \"dissipated\" or \"screened\"");
-  if (t.at_path("twin.set") && !t.at_path("twin.config"))
-    throw ExperimentError(path + ":" + line("twin.set") + ": twin.set needs twin.config");
-  std::optional<int> twin_balls;
-  std::optional<double> twin_area_m2, twin_powder_g;
-  if (t.at_path("twin.dissipated_W")) {
-    e.mill.dissipation_W = {*number("twin.dissipated_W", true), number("twin.dissipated_std_W", false).value_or(0)};
-    e.e_d_from = "file (± as given)";
-  } else if (const auto cfg = text("twin.config")) {
-    std::vector<std::string> sets;
-    if (const auto node = t.at_path("twin.set")) {
-      const toml::array* a = node.as_array();
-      if (!a) throw ExperimentError(path + ":" + line("twin.set") + ": twin.set must be an array of \"key=value\"");
-      for (const auto& x : *a) {
-        if (!x.is_string())
-          throw ExperimentError(path + ":" + line("twin.set") + ": twin.set must be an array of \"key=value\"");
-        sets.push_back(*x.value<std::string>());
-      }
-    }
-    auto c = twin::load_config(relative(*cfg), sets);
-    if (!c) throw ExperimentError(path + ": twin.config: " + c.error());
-    const int seeds = static_cast<int>(number("twin.seeds", false).value_or(1));
-    const double target_sem = number("twin.target_sem", false).value_or(0);
-    const int max_seeds = static_cast<int>(number("twin.max_seeds", false).value_or(16));
-    if (seeds < 1 || max_seeds < 1)
-      throw ExperimentError(path + ": twin.seeds and twin.max_seeds must be integers >= 1");
-    if (target_sem > 1) throw ExperimentError(path + ":" + line("twin.target_sem") + ": twin.target_sem must be in [0, 1]");
-    const TwinFigures& r = run_twin_for(path, *c, sets, seeds, target_sem, max_seeds);
-    const twin::EnsembleStat& m = power == "screened" ? r.screened_W : r.dissipated_W;
-    e.mill.dissipation_W = {m.mean, m.sem};  // the standard error of the mean, not the window std
-    e.seeds = r.seeds;
-    e.converged = r.converged;
-    e.sigma_is = "sem";
-    twin_balls = r.balls;
-    twin_area_m2 = twin::coated_vial_area_m2(*c);
-    twin_powder_g = c->powder_mass_g;
-    e.e_d_from = "twin run " + c->source + (power == "screened" ? " (screened)" : "") + ", " +
-                 std::to_string(r.seeds) + " seed(s), ± sem" +
-                 (r.target_sem > 0 ? (r.converged ? ", converged" : ", NOT converged") : "");
-  } else {
-    const std::string res = relative(*text("twin.result"));
-    std::ifstream in(res);
-    if (!in) throw ExperimentError(path + ":" + line("twin.result") + ": twin.result: " + res + ": cannot open");
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(in);
-      if (j.contains("ensemble")) {  // an ensemble's mean and its standard error
-        const auto& en = j.at("ensemble");
-        const auto& m = en.at(power == "screened" ? "screened_W" : "dissipated_W");
-        e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("sem").get<double>()};
-        e.sigma_is = "sem";
-        e.seeds = en.at("seeds").get<int>();
-        e.converged = en.at("converged").get<bool>();
-      } else {
-        const auto& m = j.at(power == "screened" ? "screened_W" : "dissipated_W");
-        e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("std").get<double>()};
-        e.sigma_is = "std";
-        e.seeds = 1;
-      }
-      twin_balls = j.at("balls").get<int>();
-      if (j.contains("powder_mass_g")) twin_powder_g = j.at("powder_mass_g").get<double>();
-    } catch (const std::exception& x) {
-      throw ExperimentError(path + ": twin.result: " + res + ": not a `milltwin dem run --json` output (" + x.what() +
-                            ")");
-    }
-    e.e_d_from = "twin result " + res + (power == "screened" ? " (screened)" : "") +
-                 (e.sigma_is == "sem" ? ", " + std::to_string(e.seeds) + " seed(s), ± sem" +
-                                            (e.converged ? ", converged" : "")
-                                      : ", one run, ± window std");
-  }
-  if (const auto m = number("experiment.powder_mass_g", !twin_powder_g.has_value())) e.mill.powder_mass_g = *m;
-  else e.mill.powder_mass_g = *twin_powder_g;
-  if (!(e.mill.powder_mass_g > 0)) throw ExperimentError(path + ": the powder mass must be > 0 (experiment.powder_mass_g)");
-
-  if (t.contains("coating")) {
-    scaleup::Coating c;
-    c.per_ball_g = {*number("coating.per_ball_g", true), number("coating.per_ball_error_g", false).value_or(0)};
-    if (const auto b = number("coating.balls", !twin_balls.has_value())) c.balls = static_cast<int>(*b);
-    else c.balls = *twin_balls;
-    c.ball_diameter_m = *number("coating.ball_diameter_mm", true) * 1e-3;
-    if (const auto a = number("coating.coated_vial_area_mm2", !twin_area_m2.has_value())) c.coated_vial_area_m2 = *a * 1e-6;
-    else c.coated_vial_area_m2 = *twin_area_m2;
-    e.mill.coating = c;
-  }
-  return e;
-}
 
 json uncertain(const scaleup::Uncertain& u) { return {{"value", u.value}, {"sigma", u.sigma}}; }
 std::string pm(const scaleup::Uncertain& u) {
@@ -322,28 +149,6 @@ std::string pm(const scaleup::Uncertain& u) {
   return b;
 }
 
-// Targets may name folders: their *.toml files, sorted, the reference's own file left out.
-std::vector<std::string> expand(const std::vector<std::string>& args, const std::string& reference) {
-  std::vector<std::string> out;
-  std::error_code ec;
-  const auto same = [&](const std::string& a) {
-    return !reference.empty() && std::filesystem::equivalent(a, reference, ec);
-  };
-  for (const auto& a : args) {
-    if (std::filesystem::is_directory(a)) {
-      std::vector<std::string> files;
-      for (const auto& f : std::filesystem::directory_iterator(a))
-        if (f.is_regular_file() && f.path().extension() == ".toml") files.push_back(f.path().string());
-      std::sort(files.begin(), files.end());
-      if (files.empty()) throw ExperimentError(a + ": no experiment files (*.toml) in this folder");
-      for (const auto& f : files)
-        if (!same(f)) out.push_back(f);
-    } else if (!same(a)) {
-      out.push_back(a);
-    }
-  }
-  return out;
-}
 
 // The predicted times of one target, as both the reference table and the cross table give them.
 json predicted_json(const scaleup::Prediction& p) {
@@ -365,7 +170,7 @@ json experiment_json(const Experiment& e) {
 }
 
 // Every experiment with a measured time as the reference in turn: the cross-mill table.
-int run_cross(const std::vector<Experiment>& all) {
+int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
   std::vector<const Experiment*> refs;
   for (const auto& e : all)
     if (e.measured_time_h) refs.push_back(&e);
@@ -438,23 +243,24 @@ int run_cross(const std::vector<Experiment>& all) {
   return kExitOk;
 }
 
-int run() {
+int run_scaleup(ScaleupFlags& g) {
+  const scaleup::TwinRunner runner = [&g](const scaleup::TwinRequest& q) { return run_twin_for(g, q); };
   std::vector<Experiment> targets;
   Experiment ref;
   try {
     if (g.reference.empty() && !g.cross) throw ExperimentError("--reference is required (or --cross)");
-    const std::vector<std::string> target_files = expand(g.targets, g.cross ? std::string() : g.reference);
+    const std::vector<std::string> target_files = scaleup::expand_experiment_paths(g.targets, g.cross ? std::string() : g.reference);
     if (g.cross) {
       std::vector<std::string> files = target_files;
       if (!g.reference.empty()) files.insert(files.begin(), g.reference);
       if (files.empty()) throw ExperimentError("--cross needs experiment files or folders");
       std::vector<Experiment> all;
-      for (const auto& f : files) all.push_back(load_experiment(f));
-      return run_cross(all);
+      for (const auto& f : files) all.push_back(scaleup::load_experiment(f, runner));
+      return run_cross(g, all);
     }
-    ref = load_experiment(g.reference);
+    ref = scaleup::load_experiment(g.reference, runner);
     if (!ref.measured_time_h) throw ExperimentError(g.reference + ": the reference needs experiment.time_h (measured)");
-    for (const auto& f : target_files) targets.push_back(load_experiment(f));
+    for (const auto& f : target_files) targets.push_back(scaleup::load_experiment(f, runner));
   } catch (const ExperimentError& e) {
     std::fprintf(stderr, "milltwin scaleup: %s\n", e.what());
     return kExitUsage;
@@ -520,25 +326,27 @@ int run() {
   return kExitOk;
 }
 
+struct ScaleupCommand final : Command {
+  ScaleupFlags g;
+  void declare(CLI::App& c) override {
+    c.add_option("--reference", g.reference, "experiment file of the reference (with its measured time)")
+        ->check(CLI::ExistingFile);
+    c.add_option("--target,TARGET", g.targets, "experiment files of the targets, or folders of them (*.toml)")
+        ->check(CLI::ExistingPath);
+    c.add_flag("--cross", g.cross,
+               "every experiment with a measured time as the reference in turn: the cross-mill table");
+    c.add_option("--threads", g.threads, "OpenMP threads for twin runs (0: default)");
+    c.add_flag("--json", g.json, "JSON on stdout");
+  }
+  int run() override { return run_scaleup(g); }
+};
+
 }  // namespace
 
-void add_scaleup_command(CLI::App& app) {
-  g.cmd = app.add_subcommand("scaleup",
-                             "Milling dose of a reference experiment and predicted milling times for targets "
-                             "(docs/science.md §2; files: docs/scaleup.md)");
-  g.cmd->add_option("--reference", g.reference, "experiment file of the reference (with its measured time)")
-      ->check(CLI::ExistingFile);
-  g.cmd->add_option("--target,TARGET", g.targets, "experiment files of the targets, or folders of them (*.toml)")
-      ->check(CLI::ExistingPath);
-  g.cmd->add_flag("--cross", g.cross,
-                  "every experiment with a measured time as the reference in turn: the cross-mill table");
-  g.cmd->add_option("--threads", g.threads, "OpenMP threads for twin runs (0: default)");
-  g.cmd->add_flag("--json", g.json, "JSON on stdout");
-}
-
-std::optional<int> run_scaleup_if_parsed() {
-  if (!g.cmd || !g.cmd->parsed()) return std::nullopt;
-  return run();
+void add_scaleup_command(Commands& commands) {
+  commands.add<ScaleupCommand>(commands.app(), "scaleup",
+                               "Milling dose of a reference experiment and predicted milling times for targets "
+                               "(docs/science.md §2; files: docs/scaleup.md)");
 }
 
 }  // namespace milltwin::cli
