@@ -41,6 +41,8 @@ find_package(Boost 1.74 REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 pkg_check_modules(SYSTEMD IMPORTED_TARGET libsystemd)
 
+add_subdirectory(base)
+add_subdirectory(config)
 add_subdirectory(plot)
 add_subdirectory(signal)
 add_subdirectory(replay)

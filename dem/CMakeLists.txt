@@ -12,4 +12,4 @@ add_library(milltwin_dem
   src/snapshot.cpp)
 add_library(milltwin::dem ALIAS milltwin_dem)
 target_include_directories(milltwin_dem PUBLIC include)
-target_link_libraries(milltwin_dem PUBLIC OpenMP::OpenMP_CXX)
+target_link_libraries(milltwin_dem PUBLIC milltwin::base OpenMP::OpenMP_CXX)

@@ -8,4 +8,4 @@ target_include_directories(milltwin_scaleup PUBLIC include)
 add_library(milltwin_scaleup_experiment src/experiment.cpp)
 add_library(milltwin::scaleup_experiment ALIAS milltwin_scaleup_experiment)
 target_link_libraries(milltwin_scaleup_experiment PUBLIC milltwin::scaleup milltwin::twin
-                                                  PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
+                                                  PRIVATE milltwin::config nlohmann_json::nlohmann_json)

@@ -37,7 +37,6 @@ struct ScaleupFlags {
 };
 
 using scaleup::Experiment;
-using scaleup::ExperimentError;
 using scaleup::TwinFigures;
 
 // A finished ensemble's figures are cached beside the settled states, by a fingerprint of
@@ -71,7 +70,7 @@ twin::EnsembleStat stat_of(const nlohmann::json& j) {
   return s;
 }
 
-TwinFigures run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q) {
+Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q) {
   const std::string& exp_path = q.experiment_path;
   const twin::MillConfig& c = q.config;
   const std::vector<std::string>& sets = q.sets;
@@ -112,7 +111,7 @@ TwinFigures run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q) {
                                 : (std::to_string(seeds) + " seed(s)").c_str());
     auto e = twin::run_ensemble(c, eo);
     bar->finish();
-    if (!e) throw ExperimentError(exp_path + ": twin.config: " + e.error());
+    if (!e) return Error{exp_path + ": twin.config: " + e.error()};
     f.dissipated_W = e->dissipated_W;
     f.screened_W = e->screened_W;
     f.seeds = e->seeds;
@@ -245,29 +244,38 @@ int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
 
 int run_scaleup(ScaleupFlags& g) {
   const scaleup::TwinRunner runner = [&g](const scaleup::TwinRequest& q) { return run_twin_for(g, q); };
+  auto fail = [](const std::string& why) {
+    std::fprintf(stderr, "milltwin scaleup: %s\n", why.c_str());
+    return kExitUsage;
+  };
+  auto load = [&](const std::string& file, std::vector<Experiment>& into) {
+    auto e = scaleup::load_experiment(file, runner);
+    if (!e) return fail(e.error());
+    into.push_back(std::move(*e));
+    return kExitOk;
+  };
+  if (g.reference.empty() && !g.cross) return fail("--reference is required (or --cross)");
+  const auto target_files = scaleup::expand_experiment_paths(g.targets, g.cross ? std::string() : g.reference);
+  if (!target_files) return fail(target_files.error());
   std::vector<Experiment> targets;
-  Experiment ref;
-  try {
-    if (g.reference.empty() && !g.cross) throw ExperimentError("--reference is required (or --cross)");
-    const std::vector<std::string> target_files = scaleup::expand_experiment_paths(g.targets, g.cross ? std::string() : g.reference);
-    if (g.cross) {
-      std::vector<std::string> files = target_files;
-      if (!g.reference.empty()) files.insert(files.begin(), g.reference);
-      if (files.empty()) throw ExperimentError("--cross needs experiment files or folders");
-      std::vector<Experiment> all;
-      for (const auto& f : files) all.push_back(scaleup::load_experiment(f, runner));
-      return run_cross(g, all);
+  if (g.cross) {
+    std::vector<std::string> files = *target_files;
+    if (!g.reference.empty()) files.insert(files.begin(), g.reference);
+    if (files.empty()) return fail("--cross needs experiment files or folders");
+    for (const auto& f : files)
+      if (load(f, targets) != kExitOk) return kExitUsage;
+    try {
+      return run_cross(g, targets);
+    } catch (const std::invalid_argument& e) {
+      return fail(e.what());
     }
-    ref = scaleup::load_experiment(g.reference, runner);
-    if (!ref.measured_time_h) throw ExperimentError(g.reference + ": the reference needs experiment.time_h (measured)");
-    for (const auto& f : target_files) targets.push_back(scaleup::load_experiment(f, runner));
-  } catch (const ExperimentError& e) {
-    std::fprintf(stderr, "milltwin scaleup: %s\n", e.what());
-    return kExitUsage;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "milltwin scaleup: %s\n", e.what());
-    return kExitUsage;
   }
+  std::vector<Experiment> refs;
+  if (load(g.reference, refs) != kExitOk) return kExitUsage;
+  const Experiment& ref = refs.front();
+  if (!ref.measured_time_h) return fail(g.reference + ": the reference needs experiment.time_h (measured)");
+  for (const auto& f : *target_files)
+    if (load(f, targets) != kExitOk) return kExitUsage;
   std::vector<scaleup::Mill> mills;
   for (const auto& t : targets) mills.push_back(t.mill);
   scaleup::ScaleUp result;

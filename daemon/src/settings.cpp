@@ -1,8 +1,8 @@
 #include "milltwin/daemon/settings.hpp"
 
 #include <sys/stat.h>
-#include <toml++/toml.h>
 
+#include "milltwin/config/config.hpp"
 #include "milltwin/twin/twin.hpp"
 
 #include <algorithm>
@@ -203,9 +203,7 @@ const std::map<std::string, Setter>& setters() {
   return table;
 }
 
-std::string where(const std::string& file, const toml::node& node) {
-  return file + ":" + std::to_string(node.source().begin.line);
-}
+std::string where(const std::string& file, const toml::node& node) { return config::place(file, node); }
 
 // Walks a table; leaves are looked up as "a.b[.c]".
 void walk(const std::string& file, const std::string& prefix, const toml::table& table, DaemonSettings& s,
@@ -256,7 +254,12 @@ DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings s, s
     errors.push_back(e.what());
     return s;
   }
-  toml::table root = toml::parse_file(path);  // parsed fine just above
+  auto parsed = config::parse_file(path);  // parsed fine just above, unless it changed since
+  if (!parsed) {
+    errors.push_back(parsed.error());
+    return s;
+  }
+  const toml::table& root = *parsed;
   for (const auto& [section, node] : root) {
     const std::string sec(section.str());
     if (std::find(kOwnSections.begin(), kOwnSections.end(), sec) == kOwnSections.end()) continue;

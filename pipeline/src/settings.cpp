@@ -1,6 +1,6 @@
 #include "milltwin/pipeline/settings.hpp"
 
-#include <toml++/toml.h>
+#include "milltwin/config/config.hpp"
 
 #include <algorithm>
 #include <functional>
@@ -11,9 +11,7 @@ namespace milltwin::pipeline {
 
 namespace {
 
-std::string where(const std::string& file, const toml::node& node) {
-  return file + ":" + std::to_string(node.source().begin.line);
-}
+std::string where(const std::string& file, const toml::node& node) { return config::place(file, node); }
 
 [[noreturn]] void bad(const std::string& file, const toml::node& node, const std::string& key, const std::string& why) {
   throw ConfigError(where(file, node) + ": key '" + key + "' " + why);
@@ -124,14 +122,9 @@ Settings load_settings(const std::string& path, Settings s) { return load_settin
 
 Settings load_settings(const std::string& path, Settings s, const std::vector<std::string>& foreign_sections,
                        std::vector<std::string>* errors) {
-  toml::table root;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream msg;
-    msg << path << ":" << e.source().begin.line << ": " << e.description();
-    throw ConfigError(msg.str());
-  }
+  auto parsed = config::parse_file(path);
+  if (!parsed) throw ConfigError(parsed.error());
+  const toml::table& root = *parsed;
   auto fail = [&](const std::string& msg) {
     if (!errors) throw ConfigError(msg);
     errors->push_back(msg);

@@ -93,7 +93,9 @@ TEST(ScaleUpCli, ExperimentFilesGiveTheHandComputedTable) {
   rc = std::system((bin + " scaleup --reference " + (dir / "ref.toml").string() + " " + (dir / "bad.toml").string() +
                     " >" + out.string() + " 2>" + err.string()).c_str());
   EXPECT_EQ(WEXITSTATUS(rc), 1);
-  EXPECT_NE(slurp(err).find("bad.toml:4: unknown key 'twin.disipated_W'"), std::string::npos) << slurp(err);
+  // milltwin::config's one style, FILE:LINE: key what; every problem of the file at once
+  EXPECT_NE(slurp(err).find("bad.toml:4: twin.disipated_W is an unknown key"), std::string::npos) << slurp(err);
+  EXPECT_NE(slurp(err).find("bad.toml: [twin] needs exactly one of"), std::string::npos) << slurp(err);
   fs::remove_all(dir);
 }
 

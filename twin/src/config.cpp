@@ -1,6 +1,6 @@
-// Mill files: TOML read against a fixed list of keys, each checked for type and range, with
-// the place of the offending value (file:line, or "--set" for an override) in the message.
-#include <toml++/toml.h>
+// Mill files: TOML read (milltwin::config) against a fixed list of keys, each checked for
+// type and range, with the place of the offending value (file:line, or "--set" for an
+// override) in the message.
 
 #include <cmath>
 #include <cstring>
@@ -9,6 +9,7 @@
 #include <set>
 #include <sstream>
 
+#include "milltwin/config/config.hpp"
 #include "milltwin/twin/twin.hpp"
 
 namespace milltwin::twin {
@@ -22,142 +23,7 @@ const std::vector<FrictionRow>& friction_table() {
 
 namespace {
 
-std::string fmt(double v) {
-  std::ostringstream o;
-  o << v;
-  return o.str();
-}
-
-struct Reader {
-  std::string file;
-  const toml::table* root = nullptr;
-  std::set<std::string> overridden;
-  std::set<std::string> known;
-  std::set<std::string> skipped;  // tables already reported as a whole
-  std::vector<std::string> errors;
-
-  std::string where(const std::string& path, const toml::node* n) const {
-    for (const auto& o : overridden)
-      if (o == path || o.rfind(path + ".", 0) == 0) return "--set " + path;
-    if (n && n->source().begin.line > 0) return file + ":" + std::to_string(n->source().begin.line) + ": " + path;
-    return file + ": " + path;
-  }
-  const toml::node* get(const std::string& path) {
-    known.insert(path);
-    return root->at_path(path).node();
-  }
-  void fail(const std::string& path, const toml::node* n, const std::string& what) {
-    errors.push_back(where(path, n) + " " + what);
-  }
-
-  // lo/hi with open (exclusive) or closed bounds.
-  double num(const std::string& path, double def, double lo, double hi, bool lo_open, bool hi_open,
-             bool required = false) {
-    const toml::node* n = get(path);
-    if (!n) {
-      if (required) errors.push_back(file + ": " + path + " is required (no default)");
-      return def;
-    }
-    std::optional<double> v;
-    if (n->is_integer() || n->is_floating_point()) v = n->value<double>();
-    if (!v) {
-      fail(path, n, "must be a number");
-      return def;
-    }
-    const bool below = lo_open ? !(*v > lo) : !(*v >= lo);
-    const bool above = hi_open ? !(*v < hi) : !(*v <= hi);
-    if (!std::isfinite(*v) || below || above) {
-      fail(path, n,
-           "must be in " + std::string(lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hi_open ? ")" : "]") +
-               ", got " + fmt(*v));
-      return def;
-    }
-    return *v;
-  }
-  std::optional<double> opt_num(const std::string& path, double lo, double hi, bool lo_open, bool hi_open) {
-    if (!root->at_path(path).node()) {
-      known.insert(path);
-      return std::nullopt;
-    }
-    return num(path, 0, lo, hi, lo_open, hi_open);
-  }
-  std::int64_t integer(const std::string& path, std::int64_t def, std::int64_t lo, std::int64_t hi) {
-    const toml::node* n = get(path);
-    if (!n) return def;
-    if (!n->is_integer()) {
-      fail(path, n, "must be an integer");
-      return def;
-    }
-    const std::int64_t v = *n->value<std::int64_t>();
-    if (v < lo || v > hi) {
-      fail(path, n, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + std::to_string(v));
-      return def;
-    }
-    return v;
-  }
-  std::string str(const std::string& path, const std::string& def, const std::vector<std::string>& allowed,
-                  bool required = false) {
-    const toml::node* n = get(path);
-    if (!n) {
-      if (required) errors.push_back(file + ": " + path + " is required (no default)");
-      return def;
-    }
-    if (!n->is_string()) {
-      fail(path, n, "must be a string");
-      return def;
-    }
-    std::string v = *n->value<std::string>();
-    if (!allowed.empty()) {
-      bool ok = false;
-      std::string list;
-      for (const auto& a : allowed) {
-        ok = ok || a == v;
-        list += (list.empty() ? "" : ", ") + a;
-      }
-      if (!ok) {
-        fail(path, n, "must be one of " + list + ", got \"" + v + "\"");
-        return def;
-      }
-    }
-    return v;
-  }
-  std::vector<double> num_array(const std::string& path, const std::vector<double>& def, double lo, double hi) {
-    const toml::node* n = get(path);
-    if (!n) return def;
-    const toml::array* a = n->as_array();
-    if (!a || a->empty()) {
-      fail(path, n, "must be a non-empty array of numbers");
-      return def;
-    }
-    std::vector<double> out;
-    for (const auto& e : *a) {
-      std::optional<double> v;
-      if (e.is_integer() || e.is_floating_point()) v = e.value<double>();
-      if (!v || !(*v >= lo && *v <= hi)) {
-        fail(path, n, "elements must be numbers in [" + fmt(lo) + ", " + fmt(hi) + "]");
-        return def;
-      }
-      out.push_back(*v);
-    }
-    return out;
-  }
-  void unknown(const toml::table& t, const std::string& prefix) {
-    for (const auto& [k, v] : t) {
-      const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
-      if (skipped.count(path)) continue;
-      if (const toml::table* sub = v.as_table()) {
-        bool any = false;
-        for (const auto& kn : known) any = any || kn.rfind(path + ".", 0) == 0;
-        if (!any)
-          fail(path, &v, "is an unknown table");
-        else
-          unknown(*sub, path);
-      } else if (!known.count(path)) {
-        fail(path, &v, "is an unknown key");
-      }
-    }
-  }
-};
+using config::Reader;
 
 constexpr double kMm = 1e-3;
 double rpm_to_rad_s(double rpm) { return rpm * 2.0 * std::numbers::pi / 60.0; }
@@ -274,7 +140,7 @@ Result<MillConfig> read(Reader& r) {
 
   if (c.is_attritor()) c.length_scale = r.num("reduced.length_scale", 1.0, 0, 1, true, false);
 
-  r.unknown(*r.root, "");
+  r.check_unknown();
 
   // cross-key checks (the place named is the file: they involve several keys)
   auto cross = [&](bool bad, const std::string& msg) {
@@ -301,59 +167,14 @@ Result<MillConfig> read(Reader& r) {
       cross(c.planetary.sun_radius_m <= c.vial_radius_m,
             "planetary.sun_radius_mm must exceed the vial's radius (vial.diameter_mm / 2)");
   }
-  if (!r.errors.empty()) {
-    std::string all;
-    for (const auto& e : r.errors) all += (all.empty() ? "" : "\n") + e;
-    return dem::Error{all};
-  }
+  if (!r.ok()) return Error{r.joined()};
   return c;
 }
 
-// Puts `value` (TOML) at dotted `path`, creating tables on the way.
-std::string set_path(toml::table& root, const std::string& path, const std::string& value_text) {
-  std::vector<std::string> parts;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t dot = path.find('.', start);
-    parts.push_back(path.substr(start, dot == std::string::npos ? std::string::npos : dot - start));
-    if (dot == std::string::npos) break;
-    start = dot + 1;
-  }
-  for (const auto& p : parts)
-    if (p.empty()) return "--set " + path + ": malformed key";
-  toml::table* t = &root;
-  for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
-    toml::node* n = t->get(parts[i]);
-    if (!n) {
-      t->insert(parts[i], toml::table{});
-      n = t->get(parts[i]);
-    }
-    t = n->as_table();
-    if (!t) return "--set " + path + ": " + parts[i] + " is not a table";
-  }
-  // the value as TOML (numbers, booleans, strings in quotes, arrays), else as a bare string
-  toml::node_view<toml::node> unused;
-  (void)unused;
-  try {
-    toml::table parsed = toml::parse("v = " + value_text);
-    t->insert_or_assign(parts.back(), std::move(*parsed.get("v")));
-  } catch (const toml::parse_error&) {
-    t->insert_or_assign(parts.back(), value_text);
-  }
-  return {};
-}
-
 Result<MillConfig> from_table(const std::string& name, toml::table& t, const std::vector<std::string>& overrides) {
-  Reader r;
-  r.file = name;
-  for (const auto& o : overrides) {
-    const std::size_t eq = o.find('=');
-    if (eq == std::string::npos || eq == 0) return dem::Error{"--set " + o + ": expected key=value"};
-    const std::string key = o.substr(0, eq);
-    if (std::string e = set_path(t, key, o.substr(eq + 1)); !e.empty()) return dem::Error{e};
-    r.overridden.insert(key);
-  }
-  r.root = &t;
+  auto keys = config::apply_overrides(t, overrides);
+  if (!keys) return Error{keys.error()};
+  Reader r(name, t, std::move(*keys));
   return read(r);
 }
 
@@ -361,21 +182,15 @@ Result<MillConfig> from_table(const std::string& name, toml::table& t, const std
 
 Result<MillConfig> parse_config(const std::string& name, const std::string& text,
                                 const std::vector<std::string>& overrides) {
-  toml::table t;
-  try {
-    t = toml::parse(text, name);
-  } catch (const toml::parse_error& e) {
-    return dem::Error{name + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
-  }
-  return from_table(name, t, overrides);
+  auto t = config::parse_text(name, text);
+  if (!t) return Error{t.error()};
+  return from_table(name, *t, overrides);
 }
 
 Result<MillConfig> load_config(const std::string& path, const std::vector<std::string>& overrides) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return dem::Error{path + ": cannot open"};
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_config(path, ss.str(), overrides);
+  auto t = config::parse_file(path);
+  if (!t) return Error{t.error()};
+  return from_table(path, *t, overrides);
 }
 
 double coated_vial_area_m2(const MillConfig& c) {

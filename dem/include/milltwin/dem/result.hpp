@@ -1,38 +1,13 @@
-// milltwin::dem — a value or an error message naming the offending field.
+// milltwin::dem's results are the project's one Result (milltwin/base/result.hpp).
 #pragma once
 
-#include <cassert>
-#include <string>
-#include <utility>
-#include <variant>
+#include "milltwin/base/result.hpp"
 
 namespace milltwin::dem {
 
-struct Error {
-  std::string message;  // e.g. "interactions.ball_wall[0].restitution must be in (0, 1]"
-};
-
-template <class T>
-class Result {
- public:
-  Result(T value) : v_(std::move(value)) {}            // NOLINT: implicit by design
-  Result(Error error) : v_(std::move(error)) {}        // NOLINT
-  bool ok() const { return v_.index() == 0; }
-  explicit operator bool() const { return ok(); }
-  T& value() & { assert(ok()); return std::get<0>(v_); }
-  const T& value() const& { assert(ok()); return std::get<0>(v_); }
-  T&& value() && { assert(ok()); return std::get<0>(std::move(v_)); }
-  T* operator->() { return &value(); }
-  const T* operator->() const { return &value(); }
-  T& operator*() & { return value(); }
-  const std::string& error() const { assert(!ok()); return std::get<1>(v_).message; }
-
- private:
-  std::variant<T, Error> v_;
-};
-
-// For operations that return nothing on success.
-struct Ok {};
-using Status = Result<Ok>;
+using milltwin::Error;
+using milltwin::Ok;
+using milltwin::Result;
+using milltwin::Status;
 
 }  // namespace milltwin::dem

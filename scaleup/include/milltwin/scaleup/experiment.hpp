@@ -7,20 +7,14 @@
 
 #include <functional>
 #include <optional>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "milltwin/base/result.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 #include "milltwin/twin/twin.hpp"
 
 namespace milltwin::scaleup {
-
-// A file that cannot be used: the message starts "FILE:LINE: " or "FILE: " and names the key.
-class ExperimentError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
 
 struct Experiment {
   std::string path;
@@ -53,15 +47,17 @@ struct TwinRequest {
   double target_sem = 0;
   int max_seeds = 16;
 };
-// Runs (or reuses) the ensemble; throws ExperimentError when it cannot.
-using TwinRunner = std::function<TwinFigures(const TwinRequest&)>;
+// Runs (or reuses) the ensemble; the error when it cannot.
+using TwinRunner = std::function<Result<TwinFigures>(const TwinRequest&)>;
 
-// Reads one experiment file. Unknown keys, wrong types and missing keys are errors naming
-// FILE:LINE and the key. Throws ExperimentError.
-Experiment load_experiment(const std::string& path, const TwinRunner& run_twin);
+// Reads one experiment file (milltwin::config): unknown keys, wrong types, values out of
+// range and missing keys are all reported at once, each naming FILE:LINE and the key. The
+// twin runs only once the rest of the file is sound.
+Result<Experiment> load_experiment(const std::string& path, const TwinRunner& run_twin);
 
 // The experiment files named by args: files as given, folders as their *.toml files
-// (sorted), the reference's own file left out. Throws ExperimentError for an empty folder.
-std::vector<std::string> expand_experiment_paths(const std::vector<std::string>& args, const std::string& reference);
+// (sorted), the reference's own file left out. An empty folder is an error.
+Result<std::vector<std::string>> expand_experiment_paths(const std::vector<std::string>& args,
+                                                         const std::string& reference);
 
 }  // namespace milltwin::scaleup

@@ -5,7 +5,7 @@
 // then windows) with the figures of docs/science.md §3 and §5; the settled state as a restart
 // file; and the twin-against-measurement comparison the daemon calls after a burst.
 //
-// Errors are values (dem::Result / dem::Status); a config error names the place
+// Errors are values (milltwin::Result, milltwin/base/result.hpp); a config error names the place
 // ("mill.toml:12: impeller.speed_rpm must be in (0, 2000]", "--set balls.load_kg: ...").
 #pragma once
 
@@ -19,7 +19,7 @@
 
 namespace milltwin::twin {
 
-using dem::Result;
+using milltwin::Result;
 using dem::Status;
 
 // The friction rows of docs/science.md §3 (rolling-ball experiments), by coating name:
