@@ -6,6 +6,14 @@ add_library(milltwin_dem
   src/geometry.cpp
   src/accounting.cpp
   src/simulation.cpp
+  src/stepper.cpp
+  src/team.cpp
+  src/contact_list.cpp
+  src/bodies.cpp
+  src/neighbours.cpp
+  src/forces.cpp
+  src/books.cpp
+  src/integrator.cpp
   src/scenes.cpp
   src/verification.cpp
   src/output.cpp

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <memory>
+#include <string>
 
 namespace milltwin::dem {
 
@@ -41,17 +42,25 @@ Status write_series_csv(const Simulation& sim, const std::string& path) {
   return finish(f, path);
 }
 
+const char* const kEventsCsvHeader =
+    "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J\n";
+const std::string kBallPartnerKind = "ball";
+
+std::string event_csv_row(const ContactEvent& e, const std::string& partner_kind) {
+  char tail[192];
+  std::snprintf(tail, sizeof tail, ",%d,%.9g,%.9g,%.9g,%.9g,%.9g\n", e.partner, e.start_s, e.duration_s,
+                e.mean_normal_force_N, e.max_normal_force_N, e.dissipated_J);
+  return std::to_string(e.ball) + "," + partner_kind + tail;
+}
+
 Status write_events_csv(const Simulation& sim, const std::string& path) {
   auto opened = open_for_writing(path);
   if (!opened) return Error{opened.error()};
   File f = std::move(opened).value();
   std::FILE* o = f.get();
-  std::fprintf(o, "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J\n");
-  for (const auto& e : sim.events()) {
-    const char* kind = e.partner_kind == PartnerKind::ball ? "ball" : sim.body_name(e.partner).c_str();
-    std::fprintf(o, "%d,%s,%d,%.9g,%.9g,%.9g,%.9g,%.9g\n", e.ball, kind, e.partner, e.start_s, e.duration_s,
-                 e.mean_normal_force_N, e.max_normal_force_N, e.dissipated_J);
-  }
+  std::fputs(kEventsCsvHeader, o);
+  for (const auto& e : sim.events())
+    std::fputs(event_csv_row(e, e.partner_kind == PartnerKind::ball ? kBallPartnerKind : sim.body_name(e.partner)).c_str(), o);
   return finish(f, path);
 }
 

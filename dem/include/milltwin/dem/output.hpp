@@ -50,4 +50,11 @@ Status write_series_csv(const Simulation& sim, const std::string& path);
 // The event log (SimulationSettings::keep_events): one row per closed contact event.
 Status write_events_csv(const Simulation& sim, const std::string& path);
 
+// The event log's format, shared by write_events_csv and Simulation::open_event_log's
+// streamed log: the header line, and one event's row (partner_kind: "ball" or the body's
+// name), both ending in a newline.
+extern const char* const kEventsCsvHeader;
+extern const std::string kBallPartnerKind;
+std::string event_csv_row(const ContactEvent& e, const std::string& partner_kind);
+
 }  // namespace milltwin::dem

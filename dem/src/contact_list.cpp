@@ -1,0 +1,99 @@
+// The candidate-pair list: building, binning by gap, the merge of a rebuild.
+#include "contact_list.hpp"
+
+#include <algorithm>
+
+namespace milltwin::dem::detail {
+
+void ContactList::clear() {
+  a.clear(); b.clear(); pc.clear(); pk.clear(); rs2.clear(); flags.clear(); disp.clear(); cold.clear(); gap0.clear();
+}
+
+void ContactList::push_candidate(int ia, int ib, int ipc, const PairK& k, double r2, double gap) {
+  a.push_back(ia); b.push_back(ib); pc.push_back(ipc); pk.push_back(k); rs2.push_back(r2);
+  flags.push_back(0);
+  disp.emplace_back();
+  cold.emplace_back();
+  gap0.push_back(gap);
+}
+
+void ContactList::bin_by_gap(double skin) {
+  const std::size_t m = a.size();
+  bin_width = skin / kGapBins;
+  const double inv_w = 1.0 / bin_width;
+  auto bin_of = [&](std::size_t k) {
+    if (gap0[k] <= 0.0 || (flags[k] & kActive)) return 0;
+    return 1 + std::min(kGapBins - 1, static_cast<int>(gap0[k] * inv_w));
+  };
+  bin_start.fill(0);
+  for (std::size_t k = 0; k < m; ++k) ++bin_start[static_cast<std::size_t>(bin_of(k)) + 1];
+  for (int q = 0; q <= kGapBins; ++q) bin_start[static_cast<std::size_t>(q) + 1] += bin_start[static_cast<std::size_t>(q)];
+  std::array<int, kGapBins + 2> fill = bin_start;
+  bin_items.resize(m);
+  for (std::size_t k = 0; k < m; ++k)
+    bin_items[static_cast<std::size_t>(fill[static_cast<std::size_t>(bin_of(k))]++)] = static_cast<int>(k);
+  live.assign((m + 63) / 64, 0);
+  live_bins = 0;
+}
+
+void ContactList::grow_live(double closing, double margin) {
+  while (live_bins <= kGapBins &&
+         (live_bins == 0 || static_cast<double>(live_bins - 1) * bin_width <= closing + margin)) {
+    const auto q = static_cast<std::size_t>(live_bins);
+    for (int e = bin_start[q]; e < bin_start[q + 1]; ++e) {
+      const auto k = static_cast<std::size_t>(bin_items[static_cast<std::size_t>(e)]);
+      live[k >> 6] |= std::uint64_t{1} << (k & 63);
+    }
+    ++live_bins;
+  }
+}
+
+void ContactList::size_slots() {
+  const std::size_t m = a.size();
+  fa.resize(m); ta.resize(m); tb.resize(m); out.resize(m); e.resize(m);
+}
+
+void ContactList::swap(ContactList& o) {
+  a.swap(o.a); b.swap(o.b); pc.swap(o.pc); pk.swap(o.pk); rs2.swap(o.rs2); flags.swap(o.flags); disp.swap(o.disp);
+  fa.swap(o.fa); ta.swap(o.ta); tb.swap(o.tb); out.swap(o.out); cold.swap(o.cold); e.swap(o.e);
+  off.swap(o.off); ent.swap(o.ent); gap0.swap(o.gap0);
+}
+
+void ContactList::build_csr(int balls, bool two_sided, std::vector<int>& fill) {
+  const auto N = static_cast<std::size_t>(balls);
+  off.assign(N + 1, 0);
+  for (std::size_t k = 0; k < size(); ++k) {
+    ++off[static_cast<std::size_t>(a[k]) + 1];
+    if (two_sided) ++off[static_cast<std::size_t>(b[k]) + 1];
+  }
+  for (std::size_t i = 0; i < N; ++i) off[i + 1] += off[i];
+  ent.assign(static_cast<std::size_t>(off[N]), 0);
+  fill.assign(off.begin(), off.end() - 1);
+  // entries in contact order: fixed for a given list, whatever the thread count
+  for (int k = 0; k < static_cast<int>(size()); ++k) {
+    ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(a[static_cast<std::size_t>(k)])]++)] = 2 * k;
+    if (two_sided) ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(b[static_cast<std::size_t>(k)])]++)] = 2 * k + 1;
+  }
+}
+
+void merge(ContactList& old, ContactList& fresh, bool wall, std::vector<LostContact>& lost) {
+  std::size_t k = 0;
+  auto less = [](int a1, int b1, int a2, int b2) { return a1 != a2 ? a1 < a2 : b1 < b2; };
+  auto lose = [&](std::size_t q) {
+    if (old.flags[q] & kActive) lost.push_back({old.a[q], old.b[q], wall, old.cold[q]});
+  };
+  for (std::size_t c = 0; c < fresh.size(); ++c) {
+    while (k < old.size() && less(old.a[k], old.b[k], fresh.a[c], fresh.b[c])) lose(k++);
+    if (k < old.size() && old.a[k] == fresh.a[c] && old.b[k] == fresh.b[c]) {
+      fresh.disp[c] = old.disp[k];
+      fresh.cold[c] = old.cold[k];
+      fresh.flags[c] = static_cast<std::uint8_t>(old.flags[k] & kActive);
+      ++k;
+    }
+  }
+  for (; k < old.size(); ++k) lose(k);
+  fresh.size_slots();
+  old.swap(fresh);
+}
+
+}  // namespace milltwin::dem::detail

@@ -1,0 +1,116 @@
+// Private: the engine's candidate pairs of a ball and a partner (ball or wall primitive),
+// structure of arrays. What the force pass reads and writes every step is in compact
+// arrays of its own; the books' inputs (written only for touching pairs) and the event
+// records (touched once a step for touching pairs) are apart, so a non-touching
+// candidate costs a few bytes. Data and declarations; contact_list.cpp defines them.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "milltwin/dem/vec3.hpp"
+
+namespace milltwin::dem::detail {
+
+enum : std::uint8_t {
+  kTouch = 1,    // touching at this step's force pass
+  kActive = 2,   // an event is open (touching at the last step)
+  kSliding = 4,  // at the Coulomb limit at this step
+  kClosed = 8,   // was active, separated at this step
+};
+
+// Written by the force pass of a touching pair, read by the books.
+struct ContactOut {
+  Vec3 n;                   // unit normal from a towards b
+  Vec3 damp_n, damp_t;      // damping parts of the force on a (damp_t = 0 while sliding)
+  Vec3 spring_t;            // the rest of the tangential force (all of it while sliding)
+  Vec3 roll_a, roll_b;      // rolling-friction torques on a and b; wall pairs: roll_b is the contact point
+  double f_hertz_N = 0;
+  double u_n_J = 0, u_t_new_J = 0;
+  double body_torque_Nm = 0;  // wall pairs: torque of the ball on the body about its axis
+};
+
+// Persistent per pair: spring energy at the last step and the running event.
+struct ContactCold {
+  double u_t_J = 0;
+  double ev_start_s = 0;
+  std::int64_t ev_steps = 0;
+  double ev_force_sum_N = 0, ev_force_max_N = 0, ev_dissipated_J = 0;
+  // exact screening: the event's dissipation since the current window (ev_win) began,
+  // and its parts in earlier windows (a chain in Impl::parts; -1: none)
+  double ev_win_J = 0;
+  int ev_win = 0;
+  int ev_parts = -1;
+};
+
+// This step's work of each force component (J), written in parallel, summed serially.
+struct ContactWork {
+  double nd = 0, td = 0, sl = 0, roll = 0, total = 0, work = 0;
+};
+
+// A candidate's constants that depend on its balls, computed at the rebuild: R* and the
+// damping coefficients' factors c = c0 (R* d_n)^(1/4) (c0 = -2 sqrt(5/6) beta sqrt(k Y m*),
+// k Y = 2 Y* normal, 8 G* tangential), so the contact law takes one square root for both
+// coefficients and no division for R* and m*.
+struct PairK {
+  double r_eff = 0, cn0 = 0, ct0 = 0;
+};
+
+// A contact the merge of a rebuild found missing among the new candidates while its event
+// was open (internal ball indices after the rebuild's sort; b: a ball or a primitive).
+struct LostContact {
+  int a = 0, b = 0;
+  bool wall = false;
+  ContactCold cold;
+};
+
+struct ContactList {
+  std::vector<int> a, b, pc;          // ball (internal index); ball (a < b) or primitive; pair constants
+  std::vector<PairK> pk;              // per candidate, set at the rebuild
+  std::vector<double> rs2;            // ball pairs: (r_a + r_b)^2, the force pass's first test; walls: 0
+  std::vector<std::uint8_t> flags;
+  std::vector<Vec3> disp;             // tangential displacement (m), persistent
+  std::vector<Vec3> fa, ta, tb;       // force on a, torques on a and b (b: ball pairs only)
+  std::vector<ContactOut> out;
+  std::vector<ContactCold> cold;
+  std::vector<ContactWork> e;
+  std::vector<int> off, ent;          // CSR: per ball, entries (pair index * 2 + side)
+  // Live candidates. A candidate whose gap at the rebuild exceeds how far the pair can have
+  // closed since (twice the largest ball displacement; ball–wall: that plus the walls'
+  // displacement bound) is apart and was apart at the last step: the force pass would
+  // only find so. Candidates are binned by that gap at the rebuild, the bins' bits are
+  // set as the bound grows, and the force pass visits the set bits only (in index order).
+  static constexpr int kGapBins = 8;  // bins of positive gaps; bin 0: touching or active at the rebuild
+  std::vector<double> gap0;           // at the rebuild (ball pairs: or at the re-base): gap (m); <= 0 for touching or active pairs
+  std::vector<int> bin_items;         // candidates by bin
+  std::array<int, kGapBins + 2> bin_start{};
+  double bin_width = 0;
+  int live_bins = 0;                  // bins [0, live_bins) are live
+  std::vector<std::uint64_t> live;    // bit k: candidate k is visited by the force pass
+
+  std::size_t size() const { return a.size(); }
+  // The per-step slots (fa, ta, tb, out, e) are read only for pairs touching at this
+  // step, which the force pass has just written: a rebuild only sizes them (size_slots)
+  // instead of zeroing ~250 bytes per candidate.
+  void clear();
+  void push_candidate(int ia, int ib, int ipc, const PairK& k, double r2, double gap);
+  // After the merge (flags known): bin the candidates by gap0; none live yet.
+  void bin_by_gap(double skin);
+  // Makes live every bin whose smallest gap may be within `closing` (m); `margin` covers
+  // the rounding of the gaps and displacements.
+  void grow_live(double closing, double margin);
+  void size_slots();
+  void swap(ContactList& o);
+  // The per-ball entries (CSR) of a list in contact order; `two_sided`: ball pairs.
+  void build_csr(int balls, bool two_sided, std::vector<int>& fill);
+};
+
+// New candidates (sorted by (a, b)) take over the persistent state of the old contacts
+// with the same key; `fresh` becomes the list (`old` is left as scratch). An old contact
+// still touching is always among the candidates (its gap is below the skin); should one
+// with an open event be missing, it is appended to `lost` for the books.
+void merge(ContactList& old, ContactList& fresh, bool wall, std::vector<LostContact>& lost);
+
+}  // namespace milltwin::dem::detail

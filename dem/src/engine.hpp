@@ -1,0 +1,204 @@
+// Private: the engine's shared state (Simulation::Impl) — data and declarations only. Each
+// stage of the step is defined in its own file:
+//   team.hpp/.cpp        the parallel team's barrier
+//   contact_list.*       the candidate pairs and the merge of a rebuild
+//   bodies.cpp           the bodies (body_state.hpp): every branch on a body's motion
+//   neighbours.cpp       the neighbour lists: rebuild, spatial sort, live bins
+//   forces.cpp           the force pass and the sums of forces
+//   books.cpp            energy books, events (to the event sink), screening, series
+//   integrator.cpp       velocity Verlet's kicks and drift
+//   stepper.cpp          preparation and the step: the only caller of every stage
+//   simulation.cpp       the public face
+// Stages depend on this header and the data headers only, never on each other.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "body_state.hpp"
+#include "contact_list.hpp"
+#include "milltwin/dem/simulation.hpp"
+#include "team.hpp"
+
+namespace milltwin::dem {
+
+struct Simulation::Impl {
+  using ContactList = detail::ContactList;
+  using BodyState = detail::BodyState;
+  using LostContact = detail::LostContact;
+
+  SimulationSettings set;
+  MaterialTable table;
+  int threads = 1;
+
+  // --- balls, hot state (SoA, internal order: canonical, see prepare())
+  std::vector<Vec3> x, v, w, f, tq;
+  std::vector<double> radius, mass, inv_mass, inertia, inv_inertia;
+  // --- balls, cold
+  std::vector<int> material, id;   // id: creation order
+  std::vector<int> rank;           // canonical rank (the order after prepare()): breaks ties of the spatial sort
+  std::vector<int> index_of_id;    // id -> internal index
+  std::vector<double> dissipated_J;  // per ball (internal index)
+  std::vector<Vec3> x_at_rebuild;
+  std::vector<double> disp2;         // squared displacement since the rebuild (this step's drift)
+
+  // --- bodies and their primitives (flattened)
+  std::vector<BodyState> bodies;
+  std::vector<Primitive> prims;       // as given (the body's frame at its start)
+  std::vector<Primitive> prims_world; // where they are now (updated with the bodies' poses)
+  std::vector<int> prim_body;
+
+  // --- contacts: two lists (ball–ball, ball–wall) of candidate pairs, sorted by (a, b)
+  ContactList bb, bw;
+  ContactList scratch;
+  std::vector<LostContact> lost;      // the last rebuild's lost contacts, for the books
+
+  // --- scratch of the neighbour search (kept to avoid allocation at each rebuild)
+  std::vector<int> cell_head;  // at a rebuild: the first ball of each cell (balls are in cell order)
+  struct PrimBox {
+    Vec3 lo, hi;
+    bool bounded = false;
+  };
+  std::vector<PrimBox> prim_box;  // at a rebuild: boxes of the bounded walls, grown by ball and skin
+  double live_margin = 0;         // see ContactList::grow_live
+  std::vector<double> prim_disp;  // per wall: bound on its displacement since the rebuild (its body's)
+  std::vector<std::tuple<long, int, int>> sort_keys;  // spatial sort: (cell, rank, index)
+  std::vector<int> perm, inv_perm, contact_order;
+  std::vector<double> thread_max;  // per thread: largest squared displacement since the rebuild, [+1] speed
+  // Re-based bins of the ball pairs (see rebase_bb): the bound on any ball's travel since
+  // (the sum of the steps' largest speed times dt) and whether the bins are re-based.
+  double bb_travel = 0;
+  bool bb_rebased = false;
+  static constexpr int kRebaseBins = 2;
+  // Reused buffers of the permutations (one per element type).
+  std::vector<Vec3> buf_vec3;
+  std::vector<double> buf_double;
+  std::vector<int> buf_int;
+  std::vector<std::uint8_t> buf_u8;
+  std::vector<detail::ContactCold> buf_cold;
+  struct PairKCache {
+    int ipc = -1;
+    double ri = 0, rj = 0, mi = 0, mj = 0;
+    detail::PairK k;
+  } pk_cache;
+
+  // Per thread: the pairs its share of the force pass found touching or just separated,
+  // in increasing index. Static schedules give thread t the t-th chunk, so reading the
+  // lists in thread order visits the pairs in index order, whatever the thread count.
+  struct alignas(64) Touched {
+    std::vector<int> bb, bw;
+  };
+  std::vector<Touched> touched;
+  int team_size = 1;  // threads of the last force pass
+  char tsan_sync = 0;  // the address ThreadSanitizer's annotations of the region's fork and join use
+
+  // --- time and books
+  double t = 0;
+  std::int64_t steps = 0;
+  bool prepared = false;
+  std::int64_t rebuilds = 0;
+  Dissipation diss;
+  double work_total_J = 0;
+  std::int64_t steps_per_sample = 1;
+  std::int64_t win_steps = 0;
+  double win_diss_J = 0;
+  std::vector<SeriesSample> series;
+  EventStatistics event_stats;
+  // exact screening (begin_window, screen_event)
+  struct Part {
+    int window;
+    double J;
+    int next;
+  };
+  int screen_window = 0;
+  std::vector<Part> parts;
+  std::vector<ScreeningWindow> screened_by_window;
+  // The event sink: events closed by the books, handed on between steps (flush_events)
+  // to the kept log and the streamed file.
+  std::vector<ContactEvent> closed_events;
+  std::vector<ContactEvent> event_log;
+  struct FileCloser {
+    void operator()(std::FILE* f) const { std::fclose(f); }
+  };
+  std::unique_ptr<std::FILE, FileCloser> event_file;  // streamed event log, if open
+  std::string event_file_path;
+
+  // --- the team of a run (run_team reads its arguments from members: libgomp hands the
+  // region only `this`, its one hand-over ThreadSanitizer cannot see, see docs/dem.md)
+  detail::TeamBarrier barrier;
+  std::int64_t team_count = 0;
+  bool team_pending = false;
+  int threads_now = 1;
+
+  explicit Impl(const SimulationSettings& s, MaterialTable tab);
+  int n() const { return static_cast<int>(x.size()); }
+
+  // --- stepper.cpp: preparation and the step
+  void prepare();
+  void run(std::int64_t count);
+  void one_step(int team, bool pending, bool books_pending, double& step_diss);
+  void run_team(std::int64_t count, int nt, bool pending);
+  void half_step_and_neighbours(double dt, int team);
+  void sync(int team) {
+    if (team > 1) barrier.wait(team);
+  }
+
+  // --- bodies.cpp (Impl's part): the walls where their bodies are now, the bodies' half step
+  void update_world_primitives();
+  void bodies_half_step(double dt, double& rebuild_disp, double& walls_disp);
+  void bodies_full_step(double dt);
+
+  // --- neighbours.cpp
+  void rebuild();  // fills `lost`
+  void ball_pair_candidates();
+  void wall_candidates();
+  void spatial_sort(const Vec3& lo, double cell, const std::array<long, 3>& d);
+  void rename_contacts(ContactList& L, bool ball_pairs);
+  void grow_live_after_step(double max_disp, double max_speed2, double walls_disp);
+  void rebase_bb();
+  const PairConstants* pc_bb_base() const { return &table.ball_ball(0, 0); }
+  const PairConstants* pc_bw_base() const { return &table.ball_wall(0, 0); }
+  int pair_index_bb(int i, int j) const;
+  int pair_index_bw(int i, int p) const;
+  detail::PairK pair_k_bb(int ipc, int i, int j);
+
+  // --- forces.cpp
+  void contacts_pass(ContactList& L, bool wall, double dt_hist);
+  void ball_ball(std::size_t k, double dt_hist);
+  void ball_wall(std::size_t k, double dt_hist);
+  void scatter_forces();
+  void gather_forces();
+  void reset_touched_forces();
+  void body_torques();
+
+  // --- books.cpp
+  void book_lost_contacts();
+  void close_event(detail::ContactCold& c, int a, int b, bool wall);
+  void screen_event(const detail::ContactCold& c, double mean_force_N);
+  void begin_window();
+  void close_open_events();
+  void contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h);
+  void account_pass(ContactList& L, bool wall);
+  void account_serial(double& step_diss, bool with_work);
+  void book_separation(ContactList& L, std::size_t k, bool wall, double& step_diss);
+  void book_touching(ContactList& L, std::size_t k, bool wall, double& step_diss, bool with_work);
+  void series_books(double step_diss);
+  void flush_events();
+  EnergyState energy() const;
+  EnergyState energy_before_start() const;
+
+  // --- integrator.cpp
+  Vec3 kick_v(std::size_t i, double h) const { return f[i] * (h * inv_mass[i]); }
+  Vec3 kick_w(std::size_t i, double h) const { return tq[i] * (h * inv_inertia[i]); }
+  template <bool Pending>
+  double kick_drift_pairs(long pairs, double dt, double h, double& vm2);
+  void kick_drift(double dt, double h, bool pending);
+  void finish_kick(double h);
+};
+
+}  // namespace milltwin::dem

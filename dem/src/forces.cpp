@@ -1,0 +1,322 @@
+// The force pass: the contact law on every live candidate (in parallel, into per-contact
+// slots), then the sums of forces and torques per ball and the balls' torque on the bodies.
+#include <algorithm>
+#include <cmath>
+
+#include "engine.hpp"
+#include "milltwin/dem/contact_model.hpp"
+#include "surface_contact_inline.hpp"
+
+namespace milltwin::dem {
+
+using namespace detail;
+
+namespace {
+
+// contact_model.hpp's tangential_force with one division where it takes two: at the
+// Coulomb limit, limit/|F| and 1/S_t both from 1/(|F| S_t) (S_t > 0: overlap > 0 here).
+contact::TangentialOutcome tangential(const Vec3& displacement_m, const Vec3& v_t, double s_t, double c_t,
+                                      double static_friction, double hertz_force_N) {
+  contact::TangentialOutcome out;
+  const Vec3 damp = v_t * (-c_t);
+  const Vec3 trial = displacement_m * (-s_t) + damp;
+  const double limit = static_friction * hertz_force_N;
+  const double mag2 = norm2(trial);
+  out.damping_N = damp;
+  if (mag2 > limit * limit) {
+    const double mag = std::sqrt(mag2);
+    out.sliding = true;
+    if (s_t > 0.0) {
+      const double inv = 1.0 / (mag * s_t);
+      out.force_N = trial * (limit * s_t * inv);
+      out.displacement_m = (out.force_N - damp) * (-mag * inv);
+    } else {
+      out.force_N = trial * (limit / mag);
+    }
+  } else {
+    out.force_N = trial;
+    out.displacement_m = displacement_m;
+  }
+  return out;
+}
+
+// The contact law of docs/science.md §3 on one contact; `u` is the relative velocity of the
+// ball with respect to its partner at the contact point (half-step velocities). Writes
+// the stored displacement, the flags and the parts of the force the books need; returns
+// the tangential force.
+Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConstants& pc, double overlap,
+                 const Vec3& u, double dt_hist, double& fh_out) {
+  using namespace contact;
+  ContactOut& o = L.out[k];
+  const double vn = dot(u, nrm);
+  const Vec3 vt = u - nrm * vn;
+  // contact_model.hpp's hertz_force_N, hertz_energy_J and stiffnesses with their common
+  // sqrt(R* d_n) taken once (overlap > 0 here); the damping coefficients
+  // -2 sqrt(5/6) beta sqrt(S m*) as the pair's factor times (R* d_n)^(1/4) (PairK).
+  const PairK& q = L.pk[k];
+  const double sqrt_rd = std::sqrt(q.r_eff * overlap);
+  const double fourth_rd = std::sqrt(sqrt_rd);
+  const double fh = (4.0 / 3.0) * pc.youngs_eff_Pa * sqrt_rd * overlap;
+  const double s_t = 8.0 * pc.shear_eff_Pa * sqrt_rd;
+  const double c_n = q.cn0 * fourth_rd;
+  const double c_t = q.ct0 * fourth_rd;
+  Vec3 disp = project_history(L.disp[k], nrm) + vt * dt_hist;
+  const TangentialOutcome tang = tangential(disp, vt, s_t, c_t, pc.static_friction, fh);
+  L.disp[k] = tang.displacement_m;
+  const Vec3 damp_n = nrm * (-c_n * vn);
+  std::uint8_t fl = static_cast<std::uint8_t>((L.flags[k] & kActive) | kTouch);
+  if (tang.sliding) {
+    // At the Coulomb limit the whole tangential force is friction: its work (less the
+    // change of the spring's energy) is booked as sliding, none as damping.
+    fl |= kSliding;
+    o.damp_t = Vec3{};
+    o.spring_t = tang.force_N;
+  } else {
+    o.damp_t = tang.damping_N;
+    o.spring_t = tang.force_N - tang.damping_N;
+  }
+  L.flags[k] = fl;
+  o.n = nrm;
+  o.damp_n = damp_n;
+  L.fa[k] = nrm * (-fh) + damp_n + tang.force_N;
+  o.f_hertz_N = fh;
+  o.u_n_J = (8.0 / 15.0) * pc.youngs_eff_Pa * sqrt_rd * overlap * overlap;
+  o.u_t_new_J = 0.5 * s_t * norm2(tang.displacement_m);
+  fh_out = fh;
+  return o.damp_t + o.spring_t;
+}
+
+void separated(ContactList& L, std::size_t k) {
+  const std::uint8_t fl = L.flags[k];
+  if (!(fl & (kTouch | kActive))) return;  // a candidate that was not touching: nothing to reset
+  L.flags[k] = static_cast<std::uint8_t>((fl & kActive) ? (kActive | kClosed) : 0);
+  L.disp[k] = Vec3{};
+  L.fa[k] = L.ta[k] = L.tb[k] = Vec3{};  // non-touching pairs add zero (sum_forces adds all)
+  ContactOut& o = L.out[k];
+  o.u_t_new_J = 0.0;
+  o.u_n_J = 0.0;
+  o.f_hertz_N = 0.0;
+}
+
+// True only where surface_contact_inline finds no overlap (overlap <= 0 or no valid
+// contact), decided without its square root and division: the common case of a
+// candidate near a wall but not on it. The margins dwarf the rounding of either test.
+bool surely_apart(const Primitive& p, const Vec3& c, double r) {
+  switch (p.kind) {
+    case PrimitiveKind::plane: return r - dot(c - p.point_m, p.direction) <= 0.0;  // the exact test itself
+    case PrimitiveKind::cylinder_inside: {
+      const Vec3 q = c - p.point_m;
+      const double s_ax = dot(q, p.direction);
+      if (s_ax < 0.0 || s_ax > p.length_m) return true;  // as the exact test: no contact
+      const double inner = p.radius_m - r;
+      return inner > 0.0 && norm2(q - p.direction * s_ax) < inner * inner * (1.0 - 1e-9);
+    }
+    case PrimitiveKind::capsule: {
+      const Vec3 ab = p.point_b_m - p.point_m, ac = c - p.point_m;
+      const double len2 = norm2(ab), num = dot(ac, ab), reach = r + p.radius_m;
+      const double lim = reach * reach * (1.0 + 1e-9);
+      if (!(len2 > 0.0) || num <= 0.0) return norm2(ac) > lim;
+      if (num >= len2) return norm2(c - p.point_b_m) > lim;
+      return norm2(ac) * len2 - num * num > lim * len2;  // distance to the axis, times len2
+    }
+    default: return false;
+  }
+}
+
+}  // namespace
+
+void Simulation::Impl::ball_ball(std::size_t k, double dt_hist) {
+  ContactList& L = bb;
+  const auto i = static_cast<std::size_t>(L.a[k]), j = static_cast<std::size_t>(L.b[k]);
+  const Vec3 dxv = x[j] - x[i];
+  const double rs = radius[i] + radius[j];
+  const double d2 = norm2(dxv);
+  if (d2 >= rs * rs || d2 == 0.0) { separated(L, k); return; }
+  const double dist = std::sqrt(d2);
+  const Vec3 nrm = dxv * (1.0 / dist);
+  const double overlap = rs - dist;
+  const PairConstants& pc = pc_bb_base()[L.pc[k]];
+  const Vec3 u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], nrm);
+  double fh;
+  const Vec3 ft = contact_law(L, k, nrm, pc, overlap, u, dt_hist, fh);
+  ContactOut& o = L.out[k];
+  // contact_model.hpp's rolling_torque_Nm for both balls, one division for the two:
+  // -mu_r F_n R_i w_i/|w_i| with 1/|w_i| = |w_j| / (|w_i| |w_j|)
+  const double wa = norm(w[i]), wb = norm(w[j]), wab = wa * wb;
+  if (set.rolling_model == RollingModel::relative) {
+    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, L.pk[k].r_eff, w[i] - w[j]);
+    o.roll_b = -o.roll_a;
+  } else if (wab > 1e-150 && wab < 1e150) {
+    const double s = -pc.rolling_friction * fh / wab;
+    o.roll_a = w[i] * (s * radius[i] * wb);
+    o.roll_b = w[j] * (s * radius[j] * wa);
+  } else {
+    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i]);
+    o.roll_b = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[j], w[j]);
+  }
+  L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
+  L.tb[k] = cross(nrm * radius[j], ft) + o.roll_b;
+}
+
+void Simulation::Impl::ball_wall(std::size_t k, double dt_hist) {
+  ContactList& L = bw;
+  const auto i = static_cast<std::size_t>(L.a[k]);
+  const auto p = static_cast<std::size_t>(L.b[k]);
+  const BodyState& body = bodies[static_cast<std::size_t>(prim_body[p])];
+  const SurfaceContact sc = detail::surface_contact_inline(prims_world[p], x[i], radius[i]);
+  if (!sc.valid || sc.overlap_m <= 0.0) { separated(L, k); return; }
+  const Vec3 nrm = sc.normal;
+  const Vec3 cp = x[i] + nrm * radius[i];
+  const PairConstants& pc = pc_bw_base()[L.pc[k]];
+  const Vec3 vw = wall_velocity(body, cp, false);
+  const Vec3 u = v[i] + cross(w[i] * radius[i], nrm) - vw;
+  double fh;
+  const Vec3 ft = contact_law(L, k, nrm, pc, sc.overlap_m, u, dt_hist, fh);
+  ContactOut& o = L.out[k];
+  // Rolling friction against a moving wall uses the ball's spin relative to the wall.
+  o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i] - body_omega(body, false));
+  o.roll_b = cp;  // wall contacts keep the contact point in roll_b's slot
+  L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
+  // reaction on the body: force -f_a at the contact point, torque -roll_a
+  const Vec3 ap = torque_axis_point(body);
+  o.body_torque_Nm = dot(cross(cp - ap, -L.fa[k]) - o.roll_a, body.axis);
+}
+
+// The force pass over the live candidates. An orphaned work-sharing loop over the words
+// of the live bits: inside run_team's parallel region thread t takes the t-th range of
+// words (static schedule), so its touched list continues the previous thread's in index
+// order; outside one it runs on the calling thread.
+void Simulation::Impl::contacts_pass(ContactList& L, bool wall, double dt_hist) {
+  std::vector<int>& mine = wall ? touched[static_cast<std::size_t>(thread_id())].bw
+                                : touched[static_cast<std::size_t>(thread_id())].bb;
+  mine.clear();
+  const long words = static_cast<long>(L.live.size());
+  const std::uint64_t* live = L.live.data();
+  if (wall) {
+    const double* gap0 = L.gap0.data();
+    const double* d2 = disp2.data();
+    const std::uint8_t* fl = L.flags.data();
+#pragma omp for schedule(static) nowait
+    for (long wd = 0; wd < words; ++wd)
+      for (std::uint64_t bits = live[wd]; bits != 0; bits &= bits - 1) {
+        const auto sk = static_cast<std::size_t>(wd) * 64 + static_cast<std::size_t>(__builtin_ctzll(bits));
+        // apart now (the gap at the rebuild exceeds this ball's and the wall's
+        // displacement since) and at the last step: nothing to compute or reset
+        if (!(fl[sk] & (kTouch | kActive))) {
+          const auto p = static_cast<std::size_t>(L.b[sk]);
+          const auto i = static_cast<std::size_t>(L.a[sk]);
+          const double g = gap0[sk] - prim_disp[p] - live_margin;
+          if (g > 0.0 && d2[i] < g * g) continue;
+          if (surely_apart(prims_world[p], x[i], radius[i])) continue;
+        }
+        ball_wall(sk, dt_hist);
+        if (L.flags[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(sk));
+      }
+  } else {
+    const int* pa = L.a.data();
+    const int* pb = L.b.data();
+    const std::uint8_t* fl = L.flags.data();
+    const Vec3* px = x.data();
+    const double* prs2 = L.rs2.data();
+#pragma omp for schedule(static) nowait
+    for (long wd = 0; wd < words; ++wd)
+      for (std::uint64_t bits = live[wd]; bits != 0; bits &= bits - 1) {
+        const auto sk = static_cast<std::size_t>(wd) * 64 + static_cast<std::size_t>(__builtin_ctzll(bits));
+        const auto i = static_cast<std::size_t>(pa[sk]), j = static_cast<std::size_t>(pb[sk]);
+        // apart now and at the last step: nothing to compute or reset
+        if (norm2(px[j] - px[i]) >= prs2[sk] && !(fl[sk] & (kTouch | kActive))) continue;
+        ball_ball(sk, dt_hist);
+        if (fl[sk] & (kTouch | kClosed)) mine.push_back(static_cast<int>(sk));
+      }
+  }
+}
+
+// The force on each ball: its weight, then its ball–ball pairs by index, then its
+// ball–wall pairs by index. One thread scatters the touching pairs of the lists in index
+// order onto f = weight (reset_touched_forces); a team gathers per ball in the fixed
+// order of its CSR entries. Both add the same terms to each ball in the same order (the
+// same bits). No kick here: the second kick is deferred to the next drift pass.
+void Simulation::Impl::scatter_forces() {
+  for (int tid = 0; tid < team_size; ++tid)
+    for (int kk : touched[static_cast<std::size_t>(tid)].bb) {
+      const auto k = static_cast<std::size_t>(kk);
+      if (!(bb.flags[k] & kTouch)) continue;
+      const auto i = static_cast<std::size_t>(bb.a[k]), j = static_cast<std::size_t>(bb.b[k]);
+      f[i] += bb.fa[k]; tq[i] += bb.ta[k];
+      f[j] -= bb.fa[k]; tq[j] += bb.tb[k];
+    }
+  for (int tid = 0; tid < team_size; ++tid)
+    for (int kk : touched[static_cast<std::size_t>(tid)].bw) {
+      const auto k = static_cast<std::size_t>(kk);
+      if (!(bw.flags[k] & kTouch)) continue;
+      const auto i = static_cast<std::size_t>(bw.a[k]);
+      f[i] += bw.fa[k]; tq[i] += bw.ta[k];
+    }
+}
+
+void Simulation::Impl::gather_forces() {
+  const long N = n();
+  const Vec3 g = set.gravity_m_per_s2;
+#pragma omp for schedule(static) nowait
+  for (long i = 0; i < N; ++i) {
+    const auto si = static_cast<std::size_t>(i);
+    Vec3 fi = g * mass[si];
+    Vec3 ti;
+    for (int e = bb.off[si]; e < bb.off[si + 1]; ++e) {
+      const int code = bb.ent[static_cast<std::size_t>(e)];
+      const auto k = static_cast<std::size_t>(code >> 1);
+      if (!(bb.flags[k] & kTouch)) continue;
+      if ((code & 1) == 0) { fi += bb.fa[k]; ti += bb.ta[k]; }
+      else { fi -= bb.fa[k]; ti += bb.tb[k]; }
+    }
+    for (int e = bw.off[si]; e < bw.off[si + 1]; ++e) {
+      const auto k = static_cast<std::size_t>(bw.ent[static_cast<std::size_t>(e)] >> 1);
+      if (!(bw.flags[k] & kTouch)) continue;
+      fi += bw.fa[k];
+      ti += bw.ta[k];
+    }
+    f[si] = fi;
+    tq[si] = ti;
+  }
+}
+
+// One thread's sums start from the weight (scatter_forces). Only balls of the last
+// step's touched pairs hold more than their weight (gather_forces and scatter_forces
+// leave the others at exactly g m), so only they are reset, after the ball pass has
+// read the force and before a rebuild renames the pairs.
+void Simulation::Impl::reset_touched_forces() {
+  const Vec3 g = set.gravity_m_per_s2;
+  auto reset = [&](int i) {
+    const auto si = static_cast<std::size_t>(i);
+    f[si] = g * mass[si];
+    tq[si] = Vec3{};
+  };
+  for (int tid = 0; tid < team_size; ++tid) {
+    const Touched& t = touched[static_cast<std::size_t>(tid)];
+    for (int k : t.bb) {
+      reset(bb.a[static_cast<std::size_t>(k)]);
+      reset(bb.b[static_cast<std::size_t>(k)]);
+    }
+    for (int k : t.bw) reset(bw.a[static_cast<std::size_t>(k)]);
+  }
+}
+
+void Simulation::Impl::body_torques() {
+  for (auto& b : bodies) {
+    b.ball_torque_Nm = 0.0;
+    b.f_balls = Vec3{};
+  }
+  // the touching wall pairs are in the touched lists, in index order (the sums' order)
+  for (int tid = 0; tid < team_size; ++tid)
+    for (int kk : touched[static_cast<std::size_t>(tid)].bw) {
+      const auto k = static_cast<std::size_t>(kk);
+      if (!(bw.flags[k] & kTouch)) continue;
+      BodyState& b = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(bw.b[k])])];
+      b.ball_torque_Nm += bw.out[k].body_torque_Nm;
+      if (b.lateral) b.f_balls -= bw.fa[k];
+    }
+  for (auto& b : bodies)
+    if (b.lateral) b.f_balls = b.perp(b.f_balls);
+}
+
+}  // namespace milltwin::dem
