@@ -11,20 +11,45 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(MILLTWIN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(MILLTWIN_BUILD_TESTS "Build the test suite" ON)
-option(MILLTWIN_BUILD_BENCH "Build the benchmarks" ON)
+option(MILLTWIN_TSAN "Build with ThreadSanitizer (not with MILLTWIN_SANITIZE)" OFF)
+option(MILLTWIN_WERROR "Treat warnings in milltwin's own targets as errors" OFF)
+# Tests and benchmarks only when milltwin is the top-level project (not as a subproject).
+option(MILLTWIN_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
+option(MILLTWIN_BUILD_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
+if(MILLTWIN_SANITIZE AND MILLTWIN_TSAN)
+  message(FATAL_ERROR "MILLTWIN_SANITIZE and MILLTWIN_TSAN cannot be combined")
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
-# Warnings everywhere; no FMA contraction so results are the same on every build
-# of the same source (the DEM's determinism promise relies on it).
-add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
+# Warnings are milltwin's own business: PRIVATE to each of its targets (milltwin_warnings,
+# applied below to every target of this tree), never passed on to a consumer. With them,
+# no FMA contraction, so results are the same on every build of the same source (the DEM's
+# determinism promise relies on it).
+set(MILLTWIN_WARNING_FLAGS -Wall -Wextra -Wpedantic -ffp-contract=off $<$<BOOL:${MILLTWIN_WERROR}>:-Werror>)
+function(milltwin_warnings dir)
+  get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
+  foreach(t IN LISTS targets)
+    get_target_property(type ${t} TYPE)
+    if(type MATCHES "^(STATIC_LIBRARY|SHARED_LIBRARY|MODULE_LIBRARY|OBJECT_LIBRARY|EXECUTABLE)$")
+      target_compile_options(${t} PRIVATE ${MILLTWIN_WARNING_FLAGS})
+    endif()
+  endforeach()
+  get_property(subdirs DIRECTORY ${dir} PROPERTY SUBDIRECTORIES)
+  foreach(d IN LISTS subdirs)
+    milltwin_warnings(${d})
+  endforeach()
+endfunction()
 if(MILLTWIN_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(MILLTWIN_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -69,3 +94,5 @@ if(MILLTWIN_BUILD_BENCH AND NOT MILLTWIN_SANITIZE)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+milltwin_warnings(${PROJECT_SOURCE_DIR})

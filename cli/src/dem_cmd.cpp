@@ -101,7 +101,7 @@ json run_json(const twin::RunResult& r) {
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
   json out = {{"config", r.config},
           {"source", r.source},
-          {"kind", r.kind},
+          {"kind", twin::mill_kind_name(r.kind)},
           {"balls", r.balls},
           {"ball_load_kg", r.ball_load_kg},
           {"length_scale", r.length_scale},
@@ -155,8 +155,8 @@ json run_json(const twin::RunResult& r) {
              return std::string(b);
            }()},
           {"files", r.files}};
-  if (r.kind != "attritor") out.erase("impeller");  // the closed vials have no impeller
-  if (r.kind == "planetary")  // one jar's figures above; the mill's beside them (planetary.jars)
+  if (r.kind != twin::MillKind::attritor) out.erase("impeller");  // the closed vials have no impeller
+  if (r.kind == twin::MillKind::planetary)  // one jar's figures above; the mill's beside them (planetary.jars)
     out["planetary"] = {{"jars", r.jars},
                         {"mill_dissipated_W", number(r.jars * r.dissipated_W.mean)},
                         {"mill_powder_mass_g", r.jars * r.powder_mass_g}};
@@ -350,7 +350,7 @@ int run_twin(const DemArgs& a) {
   if (r->powder_mass_g > 0)
     std::printf("per gram of powder (%.4g g): dissipated %.4g W/g, screened %.4g W/g\n", r->powder_mass_g,
                 r->dissipated_W.mean / r->powder_mass_g, r->screened_W.mean / r->powder_mass_g);
-  if (r->kind == "attritor")
+  if (r->kind == twin::MillKind::attritor)
     std::printf("impeller %.2f ± %.2f rpm, torque %.4g ± %.4g N m\n", r->rpm_mean, r->rpm_std, r->torque_mean_Nm,
                 r->torque_std_Nm);
   std::printf("dissipated power over 1 ms bins: std %.4g W, coefficient of variation %.3g\n", r->dissipated_1ms_std_W,

@@ -15,9 +15,11 @@
 #include <stdexcept>
 #include <deque>
 #include <mutex>
+#include <stop_token>
 #include <thread>
 
 #include "instance.hpp"
+#include "milltwin/replay/gaps.hpp"
 #include "milltwin/pipeline/analyse.hpp"
 #include "milltwin/signal/signal.hpp"
 #include "milltwin/twin/twin.hpp"
@@ -44,7 +46,6 @@ struct TwinJob {
 };
 
 // Thrown from the twin run's progress callback to end it early when the daemon stops.
-struct TwinCancelled {};
 
 double now_unix_s() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -228,7 +229,7 @@ struct Daemon::Impl final : acquire::SampleSink {
   std::condition_variable tcv;
   std::optional<TwinJob> twin_pending;  // at most one: a newer burst replaces it (counted as skipped)
   bool twin_running = false, twin_stop = false;
-  std::atomic<bool> twin_cancel{false};
+  std::stop_source twin_cancel;  // requested at shutdown: the running twin stops within a simulated ms
   std::atomic<std::uint64_t> twin_runs{0}, twin_skipped{0}, twin_failed{0};
   std::optional<TwinSnapshot> last_twin;  // under live_mu
 
@@ -285,13 +286,15 @@ struct Daemon::Impl final : acquire::SampleSink {
       const std::string base = co.run.restart_path;
       co.restart_path_for = [base](const twin::MillConfig& c) { return base + "-seed" + std::to_string(c.seed); };
     }
-    co.run.progress = [this](double, double) {
-      if (twin_cancel.load(std::memory_order_relaxed)) throw TwinCancelled{};
-    };
+    co.run.stop = twin_cancel.get_token();
     log(6, "twin: comparing burst " + std::to_string(job.burst_id) + " (" + twin_label + ")");
     const auto wall0 = Clock::now();
     try {
       auto r = twin::compare(job.name, job.t_s, job.rpm, job.torque_Nm, job.power_W, *twin_cfg, co);
+      if (!r && co.run.stop.stop_requested()) {
+        log(6, "twin: the comparison of burst " + std::to_string(job.burst_id) + " was stopped (shutdown)");
+        return;
+      }
       if (!r) {
         twin_failed.fetch_add(1);
         log(3, "twin: burst " + std::to_string(job.burst_id) + ": " + r.error());
@@ -328,8 +331,6 @@ struct Daemon::Impl final : acquire::SampleSink {
       log(rec.diverged ? 4 : 6, msg);
       std::lock_guard lk(live_mu);
       last_twin = std::move(t);
-    } catch (const TwinCancelled&) {
-      log(6, "twin: the comparison of burst " + std::to_string(job.burst_id) + " was stopped (shutdown)");
     } catch (const std::exception& e) {
       twin_failed.fetch_add(1);
       log(3, "twin: burst " + std::to_string(job.burst_id) + ": " + e.what());
@@ -403,10 +404,10 @@ struct Daemon::Impl final : acquire::SampleSink {
       const double dt = x.t_s - *restart_from_t;
       if (dt > 0) {
         downtime_s += dt;
-        const double missing = std::max(0.0, std::round(dt / period_s) - 1);
         std::lock_guard q(qmu);
-        if (missing >= 1 && gaps.size() < kMaxPendingGaps)
-          gaps.push_back({*restart_from_t, x.t_s, static_cast<std::int64_t>(std::min(missing, 9e15)), "restart"});
+        // Away for more than gap_factor periods: a gap by the rule replay uses.
+        if (dt > s.pipeline.csv.gap_factor * period_s && gaps.size() < kMaxPendingGaps)
+          gaps.push_back({*restart_from_t, x.t_s, replay::missing_samples_in(dt, period_s), "restart"});
       }
       restart_from_t.reset();
     }
@@ -484,11 +485,7 @@ struct Daemon::Impl final : acquire::SampleSink {
       period = period_s;
     }
     b.sample_period_s = period;
-    for (std::size_t i = 1; i < n; ++i) {
-      const double dt = b.t_s[i] - b.t_s[i - 1];
-      if (dt > s.pipeline.csv.gap_factor * period)
-        b.gaps.push_back({b.t_s[i - 1], b.t_s[i], std::llround(dt / period) - 1, i});
-    }
+    b.gaps = replay::find_gaps(b.t_s, period, s.pipeline.csv.gap_factor);  // the rule replay uses
     b.file = "live:" + s.acquire.source + "@" + iso_utc(b.t_s.front());
     b.content_sha256 = replay::sha256_hex(job.samples.data(), n * sizeof(acquire::Sample));
     try {
@@ -682,7 +679,7 @@ void Daemon::start() {
       std::lock_guard lk(m.tmu);
       m.twin_stop = false;
     }
-    m.twin_cancel = false;
+    m.twin_cancel = std::stop_source();  // before the worker starts: no other thread reads it yet
     m.twin_worker = std::thread([&m] { m.twin_loop(); });
   }
   m.writer = std::thread([&m] { m.writer_loop(); });
@@ -723,7 +720,7 @@ void Daemon::stop() {
     m.twin_stop = true;
     m.twin_pending.reset();
   }
-  m.twin_cancel = true;
+  m.twin_cancel.request_stop();
   m.tcv.notify_all();
   if (m.twin_worker.joinable()) m.twin_worker.join();
   m.log(6, "writer: flushed; " + std::to_string(m.committed.load()) + " samples committed, " +

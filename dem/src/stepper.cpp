@@ -17,6 +17,7 @@
 #endif
 
 #include "engine.hpp"
+#include "milltwin/base/fp_trap.hpp"
 
 namespace milltwin::dem {
 
@@ -176,6 +177,7 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 #pragma omp parallel num_threads(threads_now)
   {
     tsan_acquire(&tsan_sync);
+    const FpTrapScope trap;  // Debug: each team thread stops at a NaN's birth
     const std::int64_t n_steps = team_count;
     const bool first_pending = team_pending;
 #ifdef _OPENMP
@@ -198,6 +200,7 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 // within a run each step's second kick is fused into the next step's ball pass.
 void Simulation::Impl::run(std::int64_t count) {
   if (count <= 0) return;
+  const FpTrapScope trap;  // Debug builds: SIGFPE at the first NaN, division by zero or overflow
   if (!prepared) prepare();
   const int nt = threads;
   const bool par = nt > 1 && n() + static_cast<int>(bb.size() + bw.size()) > set.min_parallel_items;

@@ -1,5 +1,6 @@
 // CSV burst reader: streaming, validating, auto-detecting. Rules: docs/csv-format.md.
 #include "milltwin/replay/csv_burst.hpp"
+#include "milltwin/replay/gaps.hpp"
 
 #include <openssl/evp.h>
 
@@ -390,16 +391,14 @@ class Parser {
                                 (ms_hint ? ": if the time column holds milliseconds, use --time-unit ms "
                                            "(csv.time_unit = \"ms\"); a slower recording needs a larger csv.max_period_s"
                                          : ": a slower recording needs a larger csv.max_period_s"));
-    for (std::size_t i = 1; i < t.size(); ++i) {
-      const double step = t[i] - t[i - 1];
-      if (step > opt_.gap_factor * period) {
-        // llround of more than 2^63 is undefined: such a jump is a corrupt row or a wrong unit.
-        if (!(step / period < 1e15))
-          fail(line_of_row_[i], "time jumps by " + fmt_g(step) + " s after t = " + fmt_g(t[i - 1]) +
-                                    " s: more than 1e15 sample periods (a corrupt time or the wrong time unit)");
-        const auto missing = std::max<std::int64_t>(1, std::llround(step / period) - 1);
-        b_.gaps.push_back({t[i - 1], t[i], missing, line_of_row_[i]});
-      }
+    b_.gaps = replay::find_gaps(t, period, opt_.gap_factor);
+    for (Gap& g : b_.gaps) {
+      const std::size_t row = g.line;
+      g.line = line_of_row_[row];
+      // Such a jump is a corrupt row or a wrong unit, not a gap.
+      if (!((g.t_end_s - g.t_start_s) / period < kMaxGapPeriods))
+        fail(g.line, "time jumps by " + fmt_g(g.t_end_s - g.t_start_s) + " s after t = " + fmt_g(g.t_start_s) +
+                         " s: more than 1e15 sample periods (a corrupt time or the wrong time unit)");
     }
     if (!b_.gaps.empty())
       b_.notices.push_back(name_ + ": " + std::to_string(b_.gaps.size()) + " gap(s), " +

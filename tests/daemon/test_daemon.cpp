@@ -486,3 +486,61 @@ TEST(StoreStream, AppendSkipsDuplicatesCountsWindowsAndRetention) {
   EXPECT_EQ(again.stream_counts(b).samples, 5);
   fs::remove_all(dir);
 }
+
+// The stored live burst (the first) and the replay of its samples as a CSV, at each
+// gap_factor (below and above 1.5): the same gaps and missing samples, since both take them
+// from replay::find_gaps. The simulator is stopped for 60 ms mid-burst so that there is a
+// gap to count.
+TEST_F(DaemonTest, LiveBurstAndItsReplayCountTheSameGapsAtEveryGapFactor) {
+  for (const double factor : {1.1, 1.3, 1.5, 2.5}) {
+    SCOPED_TRACE("gap_factor " + std::to_string(factor));
+    fs::remove(db_);
+    fs::remove(fs::path(db_.string() + "-wal"));
+    fs::remove(fs::path(db_.string() + "-shm"));
+    auto sim = simulator();
+    char extra[128];
+    std::snprintf(extra, sizeof extra, "[csv]\ngap_factor = %g\n[bursts]\nduration_s = 2\n", factor);
+    auto d = daemon(extra);
+    ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 300; })) << read_file(dir_ / "milltwind.log");
+    sim->signal(SIGSTOP);  // a pause in the peer: missed polls, a gap in the live burst
+    std::this_thread::sleep_for(60ms);
+    sim->signal(SIGCONT);
+    ASSERT_TRUE(eventually([&] { return metric_now("milltwin_bursts_stored_total") >= 1; })) << read_file(dir_ / "milltwind.log");
+    d->signal(SIGTERM);
+    ASSERT_EQ(d->wait(20s), 0);
+
+    const double id = query(db_, "SELECT min(id) FROM bursts");
+    const std::string where = " FROM bursts WHERE id = " + std::to_string(static_cast<long long>(id));
+    const double live_gaps = query(db_, "SELECT gaps" + where), live_missing = query(db_, "SELECT missing_samples" + where);
+    const double period = query(db_, "SELECT sample_period_s" + where), t0 = query(db_, "SELECT t0_s" + where);
+    const double duration = query(db_, "SELECT duration_s" + where);
+    EXPECT_GE(live_gaps, 1) << "no gap to compare";
+
+    // The burst's samples out of the stream, as a CSV.
+    sqlite3* h = nullptr;
+    ASSERT_EQ(sqlite3_open_v2(db_.c_str(), &h, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+    sqlite3_stmt* st = nullptr;
+    ASSERT_EQ(sqlite3_prepare_v2(h, "SELECT t_s, rpm, torque_Nm, power_W FROM stream_samples WHERE t_s >= ? AND "
+                                    "t_s <= ? ORDER BY t_s", -1, &st, nullptr), SQLITE_OK);
+    sqlite3_bind_double(st, 1, t0 - period / 2);
+    sqlite3_bind_double(st, 2, t0 + duration + period / 2);
+    std::ostringstream csv;
+    csv.precision(17);
+    csv << "time_s,rpm,torque_Nm,power_W\n";
+    int rows = 0;
+    while (sqlite3_step(st) == SQLITE_ROW) {
+      for (int c = 0; c < 4; ++c) csv << (c ? "," : "") << sqlite3_column_double(st, c);
+      csv << "\n";
+      ++rows;
+    }
+    sqlite3_finalize(st);
+    sqlite3_close(h);
+    EXPECT_EQ(rows, static_cast<int>(query(db_, "SELECT samples" + where)));
+    milltwin::replay::CsvOptions o;
+    o.nominal_period_s = period;
+    o.gap_factor = factor;
+    const auto replayed = milltwin::replay::parse_csv_burst("live.csv", csv.str(), o);
+    EXPECT_EQ(static_cast<double>(replayed.gaps.size()), live_gaps);
+    EXPECT_EQ(static_cast<double>(replayed.missing_samples()), live_missing);
+  }
+}

@@ -67,12 +67,12 @@ TEST(TwinConfig, ShippedFilesLoad) {
   EXPECT_DOUBLE_EQ(c.ball_ball.rolling_friction, 0.05);
   // docs/science.md §4: 90 g of balls in the PM 400's vial, 50 g in the SPEX 8000's
   const auto p = config("planetary-300rpm.toml", {});
-  EXPECT_EQ(p.kind, "planetary");
+  EXPECT_EQ(p.kind, twin::MillKind::planetary);
   EXPECT_EQ(p.ball_count(), 26);
   EXPECT_DOUBLE_EQ(p.vial_radius_m, 0.0257);
   EXPECT_DOUBLE_EQ(config("planetary-350rpm.toml", {}).planetary.sun_speed_rpm, 350);
   const auto k = config("shaker-1054rpm.toml", {});
-  EXPECT_EQ(k.kind, "shaker");
+  EXPECT_EQ(k.kind, twin::MillKind::shaker);
   EXPECT_EQ(k.ball_count(), 14);
   EXPECT_DOUBLE_EQ(k.shaker.frequency_rpm, 1054);
   // coated vial surfaces (docs/science.md §2): attritor wall + bottom, planetary wall, shaker wall + both ends

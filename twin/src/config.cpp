@@ -32,26 +32,29 @@ Result<MillConfig> read(Reader& r) {
   MillConfig c;
   c.source = r.file;
   c.name = r.str("mill.name", "", {}, true);
-  c.kind = r.str("mill.kind", "attritor", {"attritor", "planetary", "shaker"});
+  std::vector<std::string> kinds;
+  for (MillKind k : kMillKinds) kinds.emplace_back(mill_kind_name(k));
+  c.kind = *parse_mill_kind(r.str("mill.kind", "attritor", kinds));
   // The sections that belong to one kind of mill only: named when found in another's file.
-  for (const auto& [table, kind] : {std::pair<const char*, const char*>{"impeller", "attritor"},
-                                    {"planetary", "planetary"},
-                                    {"shaker", "shaker"},
-                                    {"reduced", "attritor"}})
+  for (const auto& [table, kind] : {std::pair<const char*, MillKind>{"impeller", MillKind::attritor},
+                                    {"planetary", MillKind::planetary},
+                                    {"shaker", MillKind::shaker},
+                                    {"reduced", MillKind::attritor}})
     if (c.kind != kind)
       if (const toml::node* n = r.root->get(table)) {
-        r.fail(table, n, std::string("is only for mill.kind = \"") + kind + "\" (this file is \"" + c.kind + "\")");
+        r.fail(table, n, "is only for mill.kind = \"" + std::string(mill_kind_name(kind)) + "\" (this file is \"" +
+                             std::string(mill_kind_name(c.kind)) + "\")");
         r.skipped.insert(table);  // reported once, not again key by key
       }
 
   c.vial_radius_m = r.num("vial.diameter_mm", 101.6, 10, 1000, true, false) * kMm / 2;
   c.vial_height_m = r.num("vial.height_mm", 92.5, 10, 1000, true, false) * kMm;
-  if (c.kind == "planetary") {
+  if (c.kind == MillKind::planetary) {
     c.planetary.sun_speed_rpm = r.num("planetary.sun_speed_rpm", 300, 0, 2000, true, false);
     c.planetary.sun_radius_m = r.num("planetary.sun_radius_mm", 150, 0, 2000, true, false) * kMm;
     c.planetary.vial_speed_ratio = r.num("planetary.vial_speed_ratio", -2, -10, 10, false, false);
     c.planetary.jars = static_cast<int>(r.integer("planetary.jars", 1, 1, 4));
-  } else if (c.kind == "shaker") {
+  } else if (c.kind == MillKind::shaker) {
     c.shaker.frequency_rpm = r.num("shaker.frequency_rpm", 1054, 0, 5000, true, false);
     c.shaker.axial_amplitude_m = r.num("shaker.axial_amplitude_mm", 25, 0, 200, false, false) * kMm;
     c.shaker.lateral_amplitude_m = r.num("shaker.lateral_amplitude_mm", 6, 0, 200, false, false) * kMm;
@@ -163,7 +166,7 @@ Result<MillConfig> read(Reader& r) {
     cross(c.ball_count() < 1, "balls: the load gives no ball at this reduced.length_scale");
     cross(2 * c.ball_radius_m >= c.vial_radius_m || 2 * c.ball_radius_m >= c.vial_height_m,
           "balls.diameter_mm must be below vial.diameter_mm / 2 and vial.height_mm");
-    if (c.kind == "planetary")
+    if (c.kind == MillKind::planetary)
       cross(c.planetary.sun_radius_m <= c.vial_radius_m,
             "planetary.sun_radius_mm must exceed the vial's radius (vial.diameter_mm / 2)");
   }
@@ -196,8 +199,8 @@ Result<MillConfig> load_config(const std::string& path, const std::vector<std::s
 double coated_vial_area_m2(const MillConfig& c) {
   const double R = c.vial_radius_m * c.length_scale, H = c.vial_height_m * c.length_scale;
   const double wall = 2.0 * std::numbers::pi * R * H, end = std::numbers::pi * R * R;
-  if (c.kind == "planetary") return wall;
-  if (c.kind == "shaker") return wall + 2.0 * end;
+  if (c.kind == MillKind::planetary) return wall;
+  if (c.kind == MillKind::shaker) return wall + 2.0 * end;
   return wall + end;
 }
 
@@ -256,8 +259,8 @@ std::uint64_t MillConfig::settle_fingerprint() const {
     mix(v);
   for (double v : bar_heights_m) mix(v);
   // the kind and where its vial stands at rest (the planetary's sits on the sun wheel)
-  mix(is_attritor() ? 0.0 : kind == "planetary" ? 1.0 : 2.0);
-  if (kind == "planetary") mix(planetary.sun_radius_m);
+  mix(is_attritor() ? 0.0 : kind == MillKind::planetary ? 1.0 : 2.0);
+  if (kind == MillKind::planetary) mix(planetary.sun_radius_m);
   if (rolling_model == "relative") mix(11.0);  // (today's states keep their fingerprint)
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <exception>
 #include <mutex>
+#include <stop_token>
 #include <thread>
 
 #include "milltwin/twin/twin.hpp"
@@ -14,7 +15,6 @@ namespace milltwin::twin {
 
 namespace {
 
-struct SeedAborted {};  // another seed of the batch failed or was cancelled: stop this one
 
 EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean) {
   EnsembleStat s;
@@ -64,7 +64,9 @@ Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& 
       std::vector<Result<RunResult>> results(static_cast<std::size_t>(batch), dem::Error{"not run"});
       std::vector<std::exception_ptr> errors(static_cast<std::size_t>(batch));
       std::vector<double> done(static_cast<std::size_t>(batch), 0.0), total(static_cast<std::size_t>(batch), 0.0);
-      std::atomic<bool> abort{false};
+      // Stops the batch's seeds: when one of them fails, or when the caller's token asks.
+      std::stop_source seeds_stop;
+      const std::stop_callback forward(o.run.stop, [&seeds_stop] { seeds_stop.request_stop(); });
       std::mutex mu;
       auto one = [&](int k) {
         const auto ks = static_cast<std::size_t>(k);
@@ -76,8 +78,8 @@ Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& 
           ro.restart_path = o.restart_path_for ? o.restart_path_for(sc) : std::string();
           ro.out_dir.clear();         // snapshots and event logs are one run's, not an ensemble's
           ro.event_log_path.clear();
+          ro.stop = seeds_stop.get_token();
           ro.progress = [&, ks](double t, double tot) {
-            if (abort.load(std::memory_order_relaxed)) throw SeedAborted{};
             std::lock_guard<std::mutex> lock(mu);
             done[ks] = t;
             total[ks] = tot;
@@ -89,13 +91,12 @@ Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& 
               }
               o.progress(first, std::max(wanted, first + batch), planned_max, T > 0 ? d / T : 0.0);
             }
-            if (o.run.progress) o.run.progress(t, tot);  // e.g. the daemon's cancellation check
+            if (o.run.progress) o.run.progress(t, tot);
           };
           results[ks] = run(sc, ro);
-        } catch (const SeedAborted&) {
         } catch (...) {
           errors[ks] = std::current_exception();
-          abort.store(true);
+          seeds_stop.request_stop();  // the batch's other seeds stop at their next millisecond
         }
       };
       std::vector<std::thread> pool;

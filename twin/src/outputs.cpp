@@ -69,7 +69,7 @@ std::string geometry_svg(const RunResult& r) {
         default: break;  // the vial holds the rest; what sticks out of it (the shaft) is clipped
       }
     }
-  const bool planetary = r.kind == "planetary";
+  const bool planetary = r.kind == MillKind::planetary;
   if (planetary) grow({0, 0, 0}, 0.01);  // show the sun wheel's axis
   const double panel = 360, margin = 30;
   double span = 0;
@@ -80,7 +80,7 @@ std::string geometry_svg(const RunResult& r) {
   o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
     << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   o << "<text x=\"" << W / 2 << "\" y=\"20\" text-anchor=\"middle\" font-size=\"15\">" << esc(r.config) << ": "
-    << r.settled_balls.size() << " balls as settled (" << esc(r.kind) << ")</text>\n";
+    << r.settled_balls.size() << " balls as settled (" << esc(std::string(mill_kind_name(r.kind))) << ")</text>\n";
   for (int vi = 0; vi < 2; ++vi) {
     const View& v = views[vi];
     const double ox = vi * panel;

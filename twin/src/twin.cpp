@@ -57,8 +57,8 @@ struct VialFrame {
   Vec3 base, axis, across1, across2;
 };
 VialFrame vial_frame(const MillConfig& c) {
-  if (c.kind == "planetary") return {{c.planetary.sun_radius_m, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
-  if (c.kind == "shaker") return {{-0.5 * c.vial_height_m, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  if (c.kind == MillKind::planetary) return {{c.planetary.sun_radius_m, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
+  if (c.kind == MillKind::shaker) return {{-0.5 * c.vial_height_m, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
   return {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
 }
 
@@ -83,7 +83,7 @@ dem::BodySettings vial_body(const MillConfig& c, double lid_m, bool driven) {
   if (!driven) return b;
   b.motion = dem::BodyMotion::prescribed;
   dem::PrescribedMotion& m = b.prescribed;
-  if (c.kind == "planetary") {
+  if (c.kind == MillKind::planetary) {
     const double sun = c.planetary.sun_speed_rpm * kTwoPi / 60.0;
     m.carrier_point_m = {0, 0, 0};
     m.carrier_axis = {0, 0, 1};
@@ -368,7 +368,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   res.source = c.source;
   res.ball_load_kg = c.ball_load_kg;
   res.powder_mass_g = c.powder_mass_g;
-  res.jars = c.kind == "planetary" ? c.planetary.jars : 1;
+  res.jars = c.kind == MillKind::planetary ? c.planetary.jars : 1;
   res.length_scale = c.length_scale;
   auto st = settled_state(c, o.restart_path, o.threads, &res.settled_reused);
   if (!st) return dem::Error{st.error()};
@@ -404,16 +404,19 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   };
   const auto wall0 = std::chrono::steady_clock::now();
   // Advances to simulated time t (from the drive's start), 1 ms at a time for the progress.
+  // False when o.stop was requested (checked every simulated millisecond).
   auto advance_to = [&](double t) {
     const std::int64_t target = std::llround(t / sim.time_step_s());
     const std::int64_t per_ms = std::max<std::int64_t>(1, std::llround(1e-3 / sim.time_step_s()));
     while (sim.step_count() < target) {
+      if (o.stop.stop_requested()) return false;
       sim.run_steps(std::min(per_ms, target - sim.step_count()));
       if (o.progress) o.progress(sim.time_s(), total);
     }
+    return true;
   };
   if (auto s0 = snapshot(); !s0) return dem::Error{s0.error()};
-  advance_to(c.spinup_s);
+  if (!advance_to(c.spinup_s)) return Error{kStoppedMessage};
 
   const double t0 = sim.time_s();
   const dem::EnergyState e0 = sim.energy();
@@ -444,7 +447,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   double dprev = d0, wprev = w0, tprev = t0;
   double mprev = b0.motor;
   for (int k = 0; k < c.windows; ++k) {
-    advance_to(c.spinup_s + (k + 1) * window);
+    if (!advance_to(c.spinup_s + (k + 1) * window)) return Error{kStoppedMessage};
     const double t = sim.time_s();
     const double d = sim.dissipation().total_J(), w = sim.work_on_balls_J();
     Window win;

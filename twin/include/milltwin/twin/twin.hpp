@@ -12,7 +12,9 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <stop_token>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "milltwin/dem/dem.hpp"
@@ -36,11 +38,28 @@ enum class Drive { constant, responsive };
 // Everything a twin run needs, in SI units (the TOML file is in mm, rpm, kg; see
 // load_config for the keys). Lengths are the full-size mill's; `length_scale` < 1 makes a
 // reduced twin (see reduced_*).
+// mill.kind: which machine the twin is. Its name in files and JSON is mill_kind_name().
+enum class MillKind { attritor, planetary, shaker };
+inline constexpr MillKind kMillKinds[] = {MillKind::attritor, MillKind::planetary, MillKind::shaker};
+constexpr std::string_view mill_kind_name(MillKind k) {
+  switch (k) {
+    case MillKind::attritor: return "attritor";
+    case MillKind::planetary: return "planetary";
+    case MillKind::shaker: return "shaker";
+  }
+  return "attritor";
+}
+constexpr std::optional<MillKind> parse_mill_kind(std::string_view name) {
+  for (MillKind k : kMillKinds)
+    if (mill_kind_name(k) == name) return k;
+  return std::nullopt;
+}
+
 struct MillConfig {
   std::string source;            // the file it came from
   std::string name;              // mill.name
-  std::string kind = "attritor"; // mill.kind: "attritor", "planetary" or "shaker"
-  bool is_attritor() const { return kind == "attritor"; }
+  MillKind kind = MillKind::attritor;  // mill.kind
+  bool is_attritor() const { return kind == MillKind::attritor; }
 
   // vial (docs/science.md §4); height is the length along the vial's axis (the shaker's lies
   // horizontal)
@@ -175,7 +194,11 @@ struct RunOptions {
   std::string event_log_path;         // non-empty: every event closed in the measuring time, as CSV
   // Called every simulated millisecond: (simulated s done, simulated s total).
   std::function<void(double, double)> progress;
+  // Checked every simulated millisecond: once stop is requested, run (and ensembles and
+  // comparisons built on it) returns the error kStoppedMessage instead of a result.
+  std::stop_token stop;
 };
+inline constexpr const char* kStoppedMessage = "stopped (the run's stop token was requested)";
 
 struct MeanStd {
   double mean = 0, std = 0;
@@ -198,7 +221,7 @@ struct Histograms {
 struct RunResult {
   std::string config;          // mill.name
   std::string source;
-  std::string kind = "attritor";  // mill.kind
+  MillKind kind = MillKind::attritor;  // mill.kind
   int driven_body = 1;         // index of the driven body in the series (impeller; vial without one)
   std::string driven_name = "impeller";
   int balls = 0;
