@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "milltwin/dem/contact_model.hpp"
 #include "milltwin/dem/vec3.hpp"
 
 namespace milltwin::dem::detail {
@@ -50,13 +51,9 @@ struct ContactWork {
   double nd = 0, td = 0, sl = 0, roll = 0, total = 0, work = 0;
 };
 
-// A candidate's constants that depend on its balls, computed at the rebuild: R* and the
-// damping coefficients' factors c = c0 (R* d_n)^(1/4) (c0 = -2 sqrt(5/6) beta sqrt(k Y m*),
-// k Y = 2 Y* normal, 8 G* tangential), so the contact law takes one square root for both
-// coefficients and no division for R* and m*.
-struct PairK {
-  double r_eff = 0, cn0 = 0, ct0 = 0;
-};
+// A candidate's factors of the law that depend on its balls (contact_model.hpp),
+// computed at the rebuild: the law takes no division for R* and m* per step.
+using PairK = contact::PairFactors;
 
 // A contact the merge of a rebuild found missing among the new candidates while its event
 // was open (internal ball indices after the rebuild's sort; b: a ball or a primitive).

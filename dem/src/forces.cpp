@@ -13,77 +13,28 @@ using namespace detail;
 
 namespace {
 
-// contact_model.hpp's tangential_force with one division where it takes two: at the
-// Coulomb limit, limit/|F| and 1/S_t both from 1/(|F| S_t) (S_t > 0: overlap > 0 here).
-contact::TangentialOutcome tangential(const Vec3& displacement_m, const Vec3& v_t, double s_t, double c_t,
-                                      double static_friction, double hertz_force_N) {
-  contact::TangentialOutcome out;
-  const Vec3 damp = v_t * (-c_t);
-  const Vec3 trial = displacement_m * (-s_t) + damp;
-  const double limit = static_friction * hertz_force_N;
-  const double mag2 = norm2(trial);
-  out.damping_N = damp;
-  if (mag2 > limit * limit) {
-    const double mag = std::sqrt(mag2);
-    out.sliding = true;
-    if (s_t > 0.0) {
-      const double inv = 1.0 / (mag * s_t);
-      out.force_N = trial * (limit * s_t * inv);
-      out.displacement_m = (out.force_N - damp) * (-mag * inv);
-    } else {
-      out.force_N = trial * (limit / mag);
-    }
-  } else {
-    out.force_N = trial;
-    out.displacement_m = displacement_m;
-  }
-  return out;
-}
-
-// The contact law of docs/science.md §3 on one contact; `u` is the relative velocity of the
-// ball with respect to its partner at the contact point (half-step velocities). Writes
-// the stored displacement, the flags and the parts of the force the books need; returns
+// The law (contact_model.hpp's hertz_mindlin) on one contact; `u` is the relative velocity
+// of the ball with respect to its partner at the contact point (half-step velocities).
+// Stores the displacement, the flags and the parts of the force the books need; returns
 // the tangential force.
 Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConstants& pc, double overlap,
                  const Vec3& u, double dt_hist, double& fh_out) {
-  using namespace contact;
+  const contact::ContactForces r = contact::hertz_mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist);
   ContactOut& o = L.out[k];
-  const double vn = dot(u, nrm);
-  const Vec3 vt = u - nrm * vn;
-  // contact_model.hpp's hertz_force_N, hertz_energy_J and stiffnesses with their common
-  // sqrt(R* d_n) taken once (overlap > 0 here); the damping coefficients
-  // -2 sqrt(5/6) beta sqrt(S m*) as the pair's factor times (R* d_n)^(1/4) (PairK).
-  const PairK& q = L.pk[k];
-  const double sqrt_rd = std::sqrt(q.r_eff * overlap);
-  const double fourth_rd = std::sqrt(sqrt_rd);
-  const double fh = (4.0 / 3.0) * pc.youngs_eff_Pa * sqrt_rd * overlap;
-  const double s_t = 8.0 * pc.shear_eff_Pa * sqrt_rd;
-  const double c_n = q.cn0 * fourth_rd;
-  const double c_t = q.ct0 * fourth_rd;
-  Vec3 disp = project_history(L.disp[k], nrm) + vt * dt_hist;
-  const TangentialOutcome tang = tangential(disp, vt, s_t, c_t, pc.static_friction, fh);
-  L.disp[k] = tang.displacement_m;
-  const Vec3 damp_n = nrm * (-c_n * vn);
-  std::uint8_t fl = static_cast<std::uint8_t>((L.flags[k] & kActive) | kTouch);
-  if (tang.sliding) {
-    // At the Coulomb limit the whole tangential force is friction: its work (less the
-    // change of the spring's energy) is booked as sliding, none as damping.
-    fl |= kSliding;
-    o.damp_t = Vec3{};
-    o.spring_t = tang.force_N;
-  } else {
-    o.damp_t = tang.damping_N;
-    o.spring_t = tang.force_N - tang.damping_N;
-  }
-  L.flags[k] = fl;
+  L.disp[k] = r.displacement_m;
+  // At the Coulomb limit the whole tangential force is friction: its work (less the
+  // change of the spring's energy) is booked as sliding, none as damping.
+  L.flags[k] = static_cast<std::uint8_t>((L.flags[k] & kActive) | kTouch | (r.sliding ? kSliding : 0));
+  o.damp_t = r.tangential_damping_N;
+  o.spring_t = r.tangential_spring_N;
   o.n = nrm;
-  o.damp_n = damp_n;
-  L.fa[k] = nrm * (-fh) + damp_n + tang.force_N;
-  o.f_hertz_N = fh;
-  o.u_n_J = (8.0 / 15.0) * pc.youngs_eff_Pa * sqrt_rd * overlap * overlap;
-  o.u_t_new_J = 0.5 * s_t * norm2(tang.displacement_m);
-  fh_out = fh;
-  return o.damp_t + o.spring_t;
+  o.damp_n = r.normal_damping_N;
+  L.fa[k] = r.force_N;
+  o.f_hertz_N = r.hertz_force_N;
+  o.u_n_J = r.normal_energy_J;
+  o.u_t_new_J = r.tangential_energy_J;
+  fh_out = r.hertz_force_N;
+  return r.tangential_N;
 }
 
 void separated(ContactList& L, std::size_t k) {
@@ -140,19 +91,13 @@ void Simulation::Impl::ball_ball(std::size_t k, double dt_hist) {
   double fh;
   const Vec3 ft = contact_law(L, k, nrm, pc, overlap, u, dt_hist, fh);
   ContactOut& o = L.out[k];
-  // contact_model.hpp's rolling_torque_Nm for both balls, one division for the two:
-  // -mu_r F_n R_i w_i/|w_i| with 1/|w_i| = |w_j| / (|w_i| |w_j|)
-  const double wa = norm(w[i]), wb = norm(w[j]), wab = wa * wb;
   if (set.rolling_model == RollingModel::relative) {
-    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, L.pk[k].r_eff, w[i] - w[j]);
+    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, L.pk[k].r_eff_m, w[i] - w[j]);
     o.roll_b = -o.roll_a;
-  } else if (wab > 1e-150 && wab < 1e150) {
-    const double s = -pc.rolling_friction * fh / wab;
-    o.roll_a = w[i] * (s * radius[i] * wb);
-    o.roll_b = w[j] * (s * radius[j] * wa);
   } else {
-    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i]);
-    o.roll_b = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[j], w[j]);
+    const contact::RollingPair rp = contact::rolling_torques_own_Nm(pc.rolling_friction, fh, radius[i], w[i], radius[j], w[j]);
+    o.roll_a = rp.on_a_Nm;
+    o.roll_b = rp.on_b_Nm;
   }
   L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
   L.tb[k] = cross(nrm * radius[j], ft) + o.roll_b;

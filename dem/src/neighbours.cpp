@@ -38,12 +38,6 @@ void nearly_sorted(std::vector<T>& v, Less less) {
   }
 }
 
-// The PairK of a pair of constants, R* and m*.
-PairK pair_k(const PairConstants& pc, double r_eff, double m_eff) {
-  const double c = -2.0 * std::sqrt(5.0 / 6.0) * pc.beta;
-  return {r_eff, c * std::sqrt(2.0 * pc.youngs_eff_Pa * m_eff), c * std::sqrt(8.0 * pc.shear_eff_Pa * m_eff)};
-}
-
 // The reused buffer of a permutation, by element type.
 struct Buffers {
   Simulation::Impl& m;
@@ -74,7 +68,7 @@ PairK Simulation::Impl::pair_k_bb(int ipc, int i, int j) {
   PairKCache& c = pk_cache;
   if (c.ipc != ipc || c.ri != radius[si] || c.rj != radius[sj] || c.mi != mass[si] || c.mj != mass[sj]) {
     c = {ipc, radius[si], radius[sj], mass[si], mass[sj],
-         pair_k(pc_bb_base()[ipc], contact::effective_radius_m(radius[si], radius[sj]),
+         contact::pair_factors(pc_bb_base()[ipc], contact::effective_radius_m(radius[si], radius[sj]),
                 contact::effective_mass_kg(mass[si], mass[sj]))};
   }
   return c.k;
@@ -218,7 +212,7 @@ void Simulation::Impl::wall_candidates() {
         // A wall is flat and immovable for the contact model (as in EDEM and LIGGGHTS):
         // R* = R, m* = m of the ball.
         const int ipc = pair_index_bw(i, p);
-        scratch.push_candidate(i, p, ipc, pair_k(pc_bw_base()[ipc], radius[si], mass[si]), 0.0, -sc.overlap_m);
+        scratch.push_candidate(i, p, ipc, contact::pair_factors(pc_bw_base()[ipc], radius[si], mass[si]), 0.0, -sc.overlap_m);
       }
     }
   }

@@ -77,3 +77,41 @@ TEST(ContactModel, HistoryProjectionKeepsLength) {
   EXPECT_NEAR(p.z, 0.0, 1e-20);
   EXPECT_NEAR(norm(p), norm(d), 1e-18);
 }
+
+// hertz_mindlin (the law the engine runs) against the closed-form parts above.
+TEST(ContactModel, HertzMindlinComposesTheParts) {
+  PairConstants pc;
+  const MaterialSettings s = MaterialSettings::steel();
+  pc.youngs_eff_Pa = contact::effective_youngs_Pa(s, s);
+  pc.shear_eff_Pa = contact::effective_shear_Pa(s, s);
+  pc.beta = contact::damping_beta(0.6);
+  pc.static_friction = 0.3;
+  const double R = 2.375e-3, m = 1.75e-3, d = 1e-5;
+  const contact::PairFactors k = contact::pair_factors(pc, R, m);
+  const Vec3 n{0, 0, 1}, u{0.05, 0, 0.3};
+  const auto r = contact::hertz_mindlin(pc, k, {n, d, u}, Vec3{}, 0.0);
+  const double fh = contact::hertz_force_N(pc.youngs_eff_Pa, R, d);
+  const double cn = contact::damping_coefficient_N_s_per_m(pc.beta, contact::normal_stiffness_N_per_m(pc.youngs_eff_Pa, R, d), m);
+  const double ct = contact::damping_coefficient_N_s_per_m(pc.beta, contact::tangential_stiffness_N_per_m(pc.shear_eff_Pa, R, d), m);
+  EXPECT_NEAR(r.hertz_force_N, fh, 1e-12 * fh);
+  EXPECT_NEAR(r.force_N.z, -fh - cn * 0.3, 1e-12 * fh);
+  EXPECT_NEAR(r.force_N.x, -ct * 0.05, 1e-12 * fh);
+  EXPECT_FALSE(r.sliding);
+  EXPECT_NEAR(r.normal_energy_J, contact::hertz_energy_J(pc.youngs_eff_Pa, R, d), 1e-20);
+  // fast enough sideways and it slides: |F_t| = mu F_n, the damping part booked as friction
+  const auto s2 = contact::hertz_mindlin(pc, k, {n, d, Vec3{5.0, 0, 0}}, Vec3{}, 1e-6);
+  EXPECT_TRUE(s2.sliding);
+  EXPECT_NEAR(norm(s2.tangential_N), 0.3 * s2.hertz_force_N, 1e-12 * fh);
+  EXPECT_EQ(s2.tangential_damping_N, Vec3{});
+}
+
+TEST(ContactModel, OwnRollingPairIsEachBallsTorque) {
+  const Vec3 wa{0, 3.0, 1.0}, wb{-2.0, 0, 0};
+  const auto p = contact::rolling_torques_own_Nm(0.05, 20.0, 4.75e-3, wa, 3e-3, wb);
+  const Vec3 ta = contact::rolling_torque_Nm(0.05, 20.0, 4.75e-3, wa), tb = contact::rolling_torque_Nm(0.05, 20.0, 3e-3, wb);
+  EXPECT_NEAR(norm(p.on_a_Nm - ta), 0.0, 1e-16);
+  EXPECT_NEAR(norm(p.on_b_Nm - tb), 0.0, 1e-16);
+  const auto q = contact::rolling_torques_own_Nm(0.05, 20.0, 4.75e-3, wa, 3e-3, Vec3{});
+  EXPECT_EQ(q.on_b_Nm, Vec3{});
+  EXPECT_NEAR(norm(q.on_a_Nm - ta), 0.0, 1e-16);
+}

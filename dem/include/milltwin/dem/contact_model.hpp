@@ -2,7 +2,10 @@
 // tangential history with a Coulomb limit, and constant-directional-torque rolling
 // friction as docs/science.md §3 writes it (which angular velocity and lever arm it is given is the engine's rolling model:
 // dem::RollingModel). Each part is a pure function of the contact geometry and the pair
-// constants: no state, no allocation, no virtual call; the engine composes them.
+// constants: no state, no allocation, no virtual call. hertz_mindlin() composes them on
+// one contact: it is the law the engine runs, in the form it runs it (the common
+// sqrt(R* d_n) taken once, one division at the Coulomb limit), so what is tested here is
+// what steps.
 //
 // Conventions: overlap d_n > 0 in contact; n is the unit normal from the ball towards its
 // partner; v_n = (relative velocity of the ball w.r.t. the partner at the contact) . n,
@@ -30,15 +33,26 @@ inline double damping_beta(double restitution) {
   return le / std::sqrt(le * le + std::numbers::pi * std::numbers::pi);
 }
 
+// The Hertz parts from the root sqrt(R* d_n) (root_m), which a contact takes once.
+inline double hertz_force_from_root_N(double youngs_eff_Pa, double root_m, double overlap_m) {
+  return (4.0 / 3.0) * youngs_eff_Pa * root_m * overlap_m;
+}
+inline double hertz_energy_from_root_J(double youngs_eff_Pa, double root_m, double overlap_m) {
+  return (8.0 / 15.0) * youngs_eff_Pa * root_m * overlap_m * overlap_m;
+}
+inline double tangential_stiffness_from_root_N_per_m(double shear_eff_Pa, double root_m) {
+  return 8.0 * shear_eff_Pa * root_m;
+}
+
 // Hertz normal force F_n = 4/3 Y* sqrt(R*) d_n^1.5 (N); 0 for d_n <= 0.
 inline double hertz_force_N(double youngs_eff_Pa, double radius_eff_m, double overlap_m) {
   if (overlap_m <= 0.0) return 0.0;
-  return (4.0 / 3.0) * youngs_eff_Pa * std::sqrt(radius_eff_m * overlap_m) * overlap_m;
+  return hertz_force_from_root_N(youngs_eff_Pa, std::sqrt(radius_eff_m * overlap_m), overlap_m);
 }
 // Energy stored in the Hertz spring, the integral of F_n: 8/15 Y* sqrt(R*) d_n^2.5 (J).
 inline double hertz_energy_J(double youngs_eff_Pa, double radius_eff_m, double overlap_m) {
   if (overlap_m <= 0.0) return 0.0;
-  return (8.0 / 15.0) * youngs_eff_Pa * std::sqrt(radius_eff_m * overlap_m) * overlap_m * overlap_m;
+  return hertz_energy_from_root_J(youngs_eff_Pa, std::sqrt(radius_eff_m * overlap_m), overlap_m);
 }
 // S_n = 2 Y* sqrt(R* d_n) (N/m).
 inline double normal_stiffness_N_per_m(double youngs_eff_Pa, double radius_eff_m, double overlap_m) {
@@ -46,7 +60,7 @@ inline double normal_stiffness_N_per_m(double youngs_eff_Pa, double radius_eff_m
 }
 // S_t = 8 G* sqrt(R* d_n) (N/m).
 inline double tangential_stiffness_N_per_m(double shear_eff_Pa, double radius_eff_m, double overlap_m) {
-  return 8.0 * shear_eff_Pa * std::sqrt(radius_eff_m * overlap_m);
+  return tangential_stiffness_from_root_N_per_m(shear_eff_Pa, std::sqrt(radius_eff_m * overlap_m));
 }
 // Damping coefficient c = -2 sqrt(5/6) beta sqrt(S m*) >= 0 (N s/m); the damping force is
 // -c v, opposing the relative velocity (normal with S_n, tangential with S_t).
@@ -63,7 +77,8 @@ struct TangentialOutcome {
 };
 // F_t = -S_t d_t - c_t v_t; when |F_t| > mu_s F_n the force is scaled back to the limit and
 // the stored displacement rescaled so the spring and damper give exactly that force:
-// d_t = -(F_t + c_t v_t) / S_t.
+// d_t = -(F_t + c_t v_t) / S_t. At the limit, limit/|F_t| and 1/S_t both come from one
+// division, 1/(|F_t| S_t).
 inline TangentialOutcome tangential_force(const Vec3& displacement_m, const Vec3& v_t_m_per_s,
                                           double s_t_N_per_m, double c_t_N_s_per_m,
                                           double static_friction, double hertz_force_N) {
@@ -72,15 +87,19 @@ inline TangentialOutcome tangential_force(const Vec3& displacement_m, const Vec3
   const Vec3 trial = displacement_m * (-s_t_N_per_m) + damp;
   const double limit = static_friction * hertz_force_N;
   const double mag2 = norm2(trial);
+  out.damping_N = damp;
   if (mag2 > limit * limit) {
     const double mag = std::sqrt(mag2);
-    out.force_N = trial * (limit / mag);
     out.sliding = true;
-    out.damping_N = damp;
-    out.displacement_m = (s_t_N_per_m > 0.0) ? (out.force_N - damp) * (-1.0 / s_t_N_per_m) : Vec3{};
+    if (s_t_N_per_m > 0.0) {
+      const double inv = 1.0 / (mag * s_t_N_per_m);
+      out.force_N = trial * (limit * s_t_N_per_m * inv);
+      out.displacement_m = (out.force_N - damp) * (-mag * inv);
+    } else {
+      out.force_N = trial * (limit / mag);  // no spring: no history to keep
+    }
   } else {
     out.force_N = trial;
-    out.damping_N = damp;
     out.displacement_m = displacement_m;
   }
   return out;
@@ -94,6 +113,22 @@ inline Vec3 rolling_torque_Nm(double rolling_friction, double hertz_force_N, dou
   return omega * (-rolling_friction * hertz_force_N * lever_m / w);
 }
 
+// Both balls' torques of the own rolling model (dem::RollingModel::own) in one division:
+// -mu_r F_n R_i w_i/|w_i| with 1/|w_a| = |w_b| / (|w_a| |w_b|).
+struct RollingPair {
+  Vec3 on_a_Nm, on_b_Nm;
+};
+inline RollingPair rolling_torques_own_Nm(double rolling_friction, double hertz_force_N, double r_a_m,
+                                          const Vec3& w_a, double r_b_m, const Vec3& w_b) {
+  const double wa = norm(w_a), wb = norm(w_b), wab = wa * wb;
+  if (wab > 1e-150 && wab < 1e150) {
+    const double s = -rolling_friction * hertz_force_N / wab;
+    return {w_a * (s * r_a_m * wb), w_b * (s * r_b_m * wa)};
+  }
+  return {rolling_torque_Nm(rolling_friction, hertz_force_N, r_a_m, w_a),
+          rolling_torque_Nm(rolling_friction, hertz_force_N, r_b_m, w_b)};
+}
+
 // Keeps the stored tangential displacement in the tangent plane of the (turned) contact
 // normal, preserving its length so the spring's energy is not changed by the turn.
 inline Vec3 project_history(const Vec3& displacement_m, const Vec3& n) {
@@ -103,6 +138,75 @@ inline Vec3 project_history(const Vec3& displacement_m, const Vec3& n) {
   const double after2 = norm2(p);
   if (after2 == 0.0) return Vec3{};
   return p * std::sqrt(before2 / after2);
+}
+
+// A pair's factors of the law that depend on its balls only, computed once per pair (at
+// a neighbour-list rebuild): R* and the damping coefficients at unit sqrt(R* d_n), so that
+// c_n = cn0 (R* d_n)^(1/4) (S_n = 2 Y* sqrt(R* d_n)) and c_t = ct0 (R* d_n)^(1/4)
+// (S_t = 8 G* sqrt(R* d_n)); a wall pair passes the ball's radius and mass.
+struct PairFactors {
+  double r_eff_m = 0, cn0 = 0, ct0 = 0;
+};
+inline PairFactors pair_factors(const PairConstants& pc, double r_eff_m, double m_eff_kg) {
+  return {r_eff_m, damping_coefficient_N_s_per_m(pc.beta, 2.0 * pc.youngs_eff_Pa, m_eff_kg),
+          damping_coefficient_N_s_per_m(pc.beta, 8.0 * pc.shear_eff_Pa, m_eff_kg)};
+}
+
+// One contact's geometry and motion: the unit normal from the ball towards its partner,
+// the overlap (> 0) and the velocity of the ball relative to the partner at the contact.
+struct ContactGeometry {
+  Vec3 normal;
+  double overlap_m = 0;
+  Vec3 velocity_m_per_s;
+};
+
+// The law's values on one contact, the force and its parts as the books split them.
+struct ContactForces {
+  Vec3 force_N;                 // total force on the ball: -F_n n + normal damping + tangential
+  Vec3 normal_damping_N;        // -c_n v_n n
+  Vec3 tangential_damping_N;    // -c_t v_t; 0 at the Coulomb limit (all of it is friction then)
+  Vec3 tangential_spring_N;     // the rest of the tangential force (all of it at the limit)
+  Vec3 tangential_N;            // tangential_damping_N + tangential_spring_N
+  Vec3 displacement_m;          // stored tangential displacement to keep
+  double hertz_force_N = 0;     // F_n
+  double normal_energy_J = 0;   // Hertz spring
+  double tangential_energy_J = 0;  // S_t |d_t|^2 / 2 after this step
+  bool sliding = false;
+};
+
+// Hertz–Mindlin on one contact: the stored displacement `displacement_m` is turned into the
+// tangent plane and grows by v_t dt_hist (dt_hist = 0: the first evaluation of a step-less
+// start), then the tangential force with its Coulomb limit.
+inline ContactForces hertz_mindlin(const PairConstants& pc, const PairFactors& k, const ContactGeometry& g,
+                                   const Vec3& displacement_m, double dt_hist_s) {
+  ContactForces out;
+  const Vec3& n = g.normal;
+  const double d = g.overlap_m;
+  const double vn = dot(g.velocity_m_per_s, n);
+  const Vec3 vt = g.velocity_m_per_s - n * vn;
+  const double root = std::sqrt(k.r_eff_m * d);
+  const double fourth = std::sqrt(root);
+  const double fh = hertz_force_from_root_N(pc.youngs_eff_Pa, root, d);
+  const double s_t = tangential_stiffness_from_root_N_per_m(pc.shear_eff_Pa, root);
+  const double c_n = k.cn0 * fourth;
+  const double c_t = k.ct0 * fourth;
+  const Vec3 disp = project_history(displacement_m, n) + vt * dt_hist_s;
+  const TangentialOutcome tang = tangential_force(disp, vt, s_t, c_t, pc.static_friction, fh);
+  out.displacement_m = tang.displacement_m;
+  out.normal_damping_N = n * (-c_n * vn);
+  out.sliding = tang.sliding;
+  if (tang.sliding) {
+    out.tangential_spring_N = tang.force_N;
+  } else {
+    out.tangential_damping_N = tang.damping_N;
+    out.tangential_spring_N = tang.force_N - tang.damping_N;
+  }
+  out.tangential_N = out.tangential_damping_N + out.tangential_spring_N;
+  out.force_N = n * (-fh) + out.normal_damping_N + tang.force_N;
+  out.hertz_force_N = fh;
+  out.normal_energy_J = hertz_energy_from_root_J(pc.youngs_eff_Pa, root, d);
+  out.tangential_energy_J = 0.5 * s_t * norm2(tang.displacement_m);
+  return out;
 }
 
 }  // namespace milltwin::dem::contact
