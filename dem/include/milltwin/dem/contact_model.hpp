@@ -79,9 +79,10 @@ struct TangentialOutcome {
 // the stored displacement rescaled so the spring and damper give exactly that force:
 // d_t = -(F_t + c_t v_t) / S_t. At the limit, limit/|F_t| and 1/S_t both come from one
 // division, 1/(|F_t| S_t).
-inline TangentialOutcome tangential_force(const Vec3& displacement_m, const Vec3& v_t_m_per_s,
-                                          double s_t_N_per_m, double c_t_N_s_per_m,
-                                          double static_friction, double hertz_force_N) {
+[[gnu::always_inline]] inline TangentialOutcome tangential_force(const Vec3& displacement_m,
+                                                                 const Vec3& v_t_m_per_s, double s_t_N_per_m,
+                                                                 double c_t_N_s_per_m, double static_friction,
+                                                                 double hertz_force_N) {
   TangentialOutcome out;
   const Vec3 damp = v_t_m_per_s * (-c_t_N_s_per_m);
   const Vec3 trial = displacement_m * (-s_t_N_per_m) + damp;
@@ -174,11 +175,13 @@ struct ContactForces {
   bool sliding = false;
 };
 
-// Hertz–Mindlin on one contact: the stored displacement `displacement_m` is turned into the
-// tangent plane and grows by v_t dt_hist (dt_hist = 0: the first evaluation of a step-less
-// start), then the tangential force with its Coulomb limit.
-inline ContactForces hertz_mindlin(const PairConstants& pc, const PairFactors& k, const ContactGeometry& g,
-                                   const Vec3& displacement_m, double dt_hist_s) {
+// Hertz–Mindlin on one contact (always inlined: the force pass calls it per touching pair).
+// The stored displacement `displacement_m` is turned into the tangent plane and grows by
+// v_t dt_hist (dt_hist = 0: the first evaluation of a step-less start), then the
+// tangential force with its Coulomb limit.
+[[gnu::always_inline]] inline ContactForces hertz_mindlin(const PairConstants& pc, const PairFactors& k,
+                                                          const ContactGeometry& g, const Vec3& displacement_m,
+                                                          double dt_hist_s) {
   ContactForces out;
   const Vec3& n = g.normal;
   const double d = g.overlap_m;
