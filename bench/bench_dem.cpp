@@ -11,10 +11,15 @@
 //   --run-ms T  --settle-ms T  --sizes a,b,c  --threads a,b  --skin-mm S
 //   --force-parallel               use the team even below SimulationSettings::min_parallel_items
 //                                  (by default scenes under 16384 balls + pairs step on one thread)
+//   --cache DIR                    where the scaled series keeps its settled beds (default
+//                                  bench-cache): each size is settled once (--settle-scaled-ms,
+//                                  default 20 ms from the lattice) and later runs start from it
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -36,8 +41,8 @@ struct Figures {
 double g_skin_m = 0;  // 0: the engine's default
 bool g_force_parallel = false;
 
-StirredBed make(int balls, int threads) {
-  StirredBedSettings s = attritor_bed(balls);
+StirredBed make(int balls, int threads, const StirredBedSettings* from = nullptr) {
+  StirredBedSettings s = from ? *from : attritor_bed(balls);
   s.simulation.threads = threads;
   if (g_skin_m > 0) s.simulation.skin_m = g_skin_m;
   if (g_force_parallel) s.simulation.min_parallel_items = 0;
@@ -111,6 +116,57 @@ bool write_data(const Simulation& sim, const StirredBedSettings& s, const std::s
   return std::fclose(f) == 0;
 }
 
+// A settled scaled bed: read from the cache, or settled now (on every core: the same
+// bits whatever the thread count) and written there. The start holds the balls' state
+// and the impeller's angle; the tangential history starts afresh.
+StirredBedSettings settled_bed(int n, double settle_ms, const std::string& cache_dir) {
+  StirredBedSettings s = attritor_bed(n);
+  const std::string path = cache_dir + "/attritor_" + std::to_string(n) + "_settled_" +
+                           std::to_string(static_cast<int>(settle_ms)) + "ms.txt";
+  std::ifstream in(path);
+  double angle = 0;
+  if (in >> angle) {
+    BallSettings b;
+    while (in >> b.radius_m >> b.position_m.x >> b.position_m.y >> b.position_m.z >> b.velocity_m_per_s.x >>
+           b.velocity_m_per_s.y >> b.velocity_m_per_s.z >> b.angular_velocity_rad_s.x >> b.angular_velocity_rad_s.y >>
+           b.angular_velocity_rad_s.z)
+      s.given_balls.push_back(b);
+  }
+  if (static_cast<int>(s.given_balls.size()) == n) {
+    s.impeller_angle_rad = angle;
+    std::printf("# %d balls: settled bed from %s\n", n, path.c_str());
+    return s;
+  }
+  s.given_balls.clear();
+  const double t0 = now_s();
+  StirredBed bed = make(n, 0);
+  bed.sim.run_steps(std::llround(settle_ms * 1e3));
+  std::filesystem::create_directories(cache_dir);
+  FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) {
+    std::fprintf(stderr, "bench_dem: cannot write %s\n", path.c_str());
+    std::exit(1);
+  }
+  const double a = std::fmod(bed.sim.body_angle_rad(bed.impeller), 2.0 * 3.14159265358979323846);
+  std::fprintf(f, "%.17g\n", a);
+  for (int id : bed.ball_of_site) {
+    BallSettings b;
+    b.radius_m = bed.sim.radius_m(id);
+    b.position_m = bed.sim.position_m(id);
+    b.velocity_m_per_s = bed.sim.velocity_m_per_s(id);
+    b.angular_velocity_rad_s = bed.sim.angular_velocity_rad_s(id);
+    std::fprintf(f, "%.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", b.radius_m, b.position_m.x,
+                 b.position_m.y, b.position_m.z, b.velocity_m_per_s.x, b.velocity_m_per_s.y, b.velocity_m_per_s.z,
+                 b.angular_velocity_rad_s.x, b.angular_velocity_rad_s.y, b.angular_velocity_rad_s.z);
+    s.given_balls.push_back(b);
+  }
+  if (std::fclose(f) != 0) std::exit(1);
+  s.impeller_angle_rad = a;
+  std::printf("# %d balls: settled %.0f ms from the lattice in %.1f s wall, %d touching pairs; cached in %s\n", n,
+              settle_ms, now_s() - t0, bed.sim.contact_count(), path.c_str());
+  return s;
+}
+
 void print(const char* label, int balls, int threads, const Figures& f) {
   std::printf("%-10s balls=%-6d threads=%d  sim=%7.4f s wall=%7.3f s  s_wall_per_s_sim=%7.3f  ball_steps_per_s=%.4g  "
               "contacts=%.0f contacts_per_s=%.4g  impeller_power_W=%.2f\n",
@@ -124,7 +180,8 @@ void print(const char* label, int balls, int threads, const Figures& f) {
 int main(int argc, char** argv) {
   bool attritor = true, scaling = true;
   std::string export_dir;
-  double run_ms = 100, settle_ms = 100;
+  double run_ms = 100, settle_ms = 100, settle_scaled_ms = 20;
+  std::string cache_dir = "bench-cache";
   std::vector<int> sizes{500, 2000, 5000, 20000, 50000};
   std::vector<int> threads{1, 2};
   for (int i = 1; i < argc; ++i) {
@@ -142,6 +199,8 @@ int main(int argc, char** argv) {
     else if (a == "--threads") threads = parse_list(next());
     else if (a == "--skin-mm") g_skin_m = std::atof(next()) * 1e-3;
     else if (a == "--force-parallel") g_force_parallel = true;
+    else if (a == "--cache") cache_dir = next();
+    else if (a == "--settle-scaled-ms") settle_scaled_ms = std::atof(next());
     else { std::fprintf(stderr, "bench_dem: unknown argument %s\n", a.c_str()); return 2; }
   }
   const std::int64_t settle_steps = std::llround(settle_ms * 1e3), run_steps = std::llround(run_ms * 1e3);
@@ -176,15 +235,21 @@ int main(int argc, char** argv) {
     }
   }
   if (scaling) {
-    // Each size: 2 ms from the dense lattice (the bed packs and the bars start to stir),
-    // then a span of about 5e7 ball-steps measured.
-    std::printf("# scaled attritor: lengths x (N/514)^(1/3); 2 ms warm-up, ~5e7 ball-steps measured\n");
+    // Each size: a settled bed (cached), 1 ms to rebuild the tangential history, then a
+    // span of about 5e7 ball-steps measured on each thread count from the same start.
+    std::printf("# scaled attritor: lengths x (N/514)^(1/3); settled %.0f ms from the lattice (cached), 1 ms warm-up, "
+                "~5e7 ball-steps measured\n", settle_scaled_ms);
     for (int n : sizes) {
+      const StirredBedSettings start = settled_bed(n, settle_scaled_ms, cache_dir);
       const std::int64_t steps = std::max<std::int64_t>(500, static_cast<std::int64_t>(5e7 / n));
+      double one = 0;
       for (int nt : threads) {
-        StirredBed bed = make(n, nt);
-        bed.sim.run_steps(2000);
-        print("scaled", bed.sim.ball_count(), nt, measure(bed, steps));
+        StirredBed bed = make(n, nt, &start);
+        bed.sim.run_steps(1000);
+        const Figures f = measure(bed, steps);
+        print("scaled", bed.sim.ball_count(), nt, f);
+        if (nt == threads.front()) one = f.wall_s;
+        else std::printf("# %d balls: %d threads / %d thread(s): %.2fx\n", n, nt, threads.front(), one / f.wall_s);
       }
     }
   }

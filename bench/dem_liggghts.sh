@@ -3,8 +3,10 @@
 # versions (bench_dem), then the same 514-ball bed in LIGGGHTS (Debian's `liggghts`),
 # started from the same state, with the same contact model (hertz, tangential history,
 # rolling friction cdt), the vial as primitive walls and the impeller as a coarse STL
-# written here, turning with fix move/mesh. Prints the throughput ratio of the two
-# engines measured in this run on one core, and the impeller power from both.
+# written here, turning with fix move/mesh. Prints our one- and two-thread figures, the
+# throughput ratio of the two engines measured in this run (LIGGGHTS on one core against
+# ours on one and on two threads), and the impeller power from both. The scaled series
+# starts from settled beds cached in $BUILD_DIR/bench-cache (settled once, on first use).
 #
 # Usage: bench/dem_liggghts.sh [--no-scaling] [--run-ms T]   (figures: docs/dem.md)
 # Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts)
@@ -34,15 +36,16 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$build" -j2 --target bench_dem >/dev/null
 bench="$build/bin/bench_dem"
 
+echo "# load before the run: $(uptime)"
 if [ "$scaling" = 1 ]; then
-  "$bench"
+  "$bench" --force-parallel --cache "$build/bench-cache"
 fi
 
 work=$(mktemp -d)
 [ -n "${KEEP:-}" ] && echo "# work dir kept: $work" || trap 'rm -rf "$work"' EXIT
 settle_ms=50
-echo "# same bed in both engines: settled ${settle_ms} ms in milltwin, then ${run_ms} ms measured in each, one core"
-"$bench" --export "$work" --threads 1 --settle-ms "$settle_ms" --run-ms "$run_ms" | tee "$work/ours.txt"
+echo "# same bed in both engines: settled ${settle_ms} ms in milltwin, then ${run_ms} ms measured in each (milltwin on 1 and 2 threads, LIGGGHTS on one core)"
+"$bench" --export "$work" --threads 1,2 --force-parallel --settle-ms "$settle_ms" --run-ms "$run_ms" | tee "$work/ours.txt"
 
 if ! command -v "$lig" >/dev/null 2>&1; then
   echo "(LIGGGHTS not installed: apt-get install -y liggghts; no ratio)"
@@ -138,8 +141,12 @@ python3 - "$work/ours.txt" "$loop" "$tz" "$steps" <<'PY'
 import sys, re, math
 ours = open(sys.argv[1]).read()
 loop, tz, steps = float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
-ball_steps = float(re.search(r"ball_steps_per_s=(\S+)", ours).group(1))
-power_ours = float(re.search(r"impeller_power_W=(\S+)", ours).group(1))
+def figure(threads, key):
+    m = re.search(r"^milltwin .*threads=%d .*%s=(\S+)" % (threads, key), ours, re.M)
+    return float(m.group(1)) if m else None
+ball_steps = figure(1, "ball_steps_per_s")
+ball_steps_2 = figure(2, "ball_steps_per_s")
+power_ours = figure(1, "impeller_power_W")
 omega = 400 * 2 * math.pi / 60
 lig_bs = 514 * steps / loop
 # LIGGGHTS reports the torque the balls exert on the mesh; the impeller's power on the
@@ -148,5 +155,9 @@ power_lig = -tz * omega
 print(f"liggghts   balls=514    threads=1  sim={steps*1e-6:.4f} s wall={loop:.3f} s  s_wall_per_s_sim={loop/(steps*1e-6):.3f}  "
       f"ball_steps_per_s={lig_bs:.4g}  impeller_power_W={power_lig:.2f}")
 print(f"throughput ratio milltwin/LIGGGHTS (one core, same bed, same span): {ball_steps/lig_bs:.2f}x")
+if ball_steps_2:
+    print(f"throughput ratio milltwin on 2 threads/LIGGGHTS on one core: {ball_steps_2/lig_bs:.2f}x; "
+          f"milltwin 2 threads/1 thread: {ball_steps_2/ball_steps:.2f}x")
 print(f"impeller power: milltwin {power_ours:.2f} W, LIGGGHTS {power_lig:.2f} W")
 PY
+echo "# load after the run: $(uptime)"

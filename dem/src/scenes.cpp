@@ -40,6 +40,7 @@ Result<StirredBed> make_stirred_bed(const StirredBedSettings& s) {
   imp.motion = s.responsive ? BodyMotion::responsive : BodyMotion::rotating;
   imp.axis = axis;
   imp.speed_rad_s = s.impeller_speed_rad_s;
+  imp.angle_rad = s.impeller_angle_rad;
   imp.inertia_kg_m2 = s.impeller_inertia_kg_m2;
   imp.lateral_mass_kg = s.lateral_mass_kg;
   imp.lateral_stiffness_N_per_m = s.lateral_stiffness_N_per_m;
@@ -58,6 +59,15 @@ Result<StirredBed> make_stirred_bed(const StirredBedSettings& s) {
   }
   if (auto r = sim.add_body(imp); !r) return Error{r.error()};
 
+  if (!s.given_balls.empty()) {
+    StirredBed bed{std::move(sim), 0, 1, {}};
+    for (const BallSettings& b : s.given_balls) {
+      auto id = bed.sim.add_ball(b);
+      if (!id) return Error{id.error()};
+      bed.ball_of_site.push_back(id.value());
+    }
+    return bed;
+  }
   // lattice sites above the bar, inside the vial, outside the shaft
   std::mt19937_64 g(s.seed);
   const double r = s.ball_radius_m, pitch = s.lattice_pitch * r;

@@ -35,6 +35,10 @@ struct StirredBedSettings {
   InteractionSettings ball_wall{0.6, 0.3, 0.05};
   std::uint64_t seed = 1;                // jitter of the initial lattice and velocities
   std::uint64_t creation_order_seed = 0; // 0: balls created site by site; else in a shuffled order
+  // A given start instead of the lattice (e.g. a settled bed cached by the benchmark): these
+  // balls (radius and material as given), the impeller turned to impeller_angle_rad.
+  std::vector<BallSettings> given_balls;
+  double impeller_angle_rad = 0;
   SimulationSettings simulation;
 };
 
