@@ -3,6 +3,7 @@
 // `milltwin dem run` and `milltwin dem compare`: the mill twins (milltwin::twin), thin.
 #include "dem_cmd.hpp"
 #include "dem_stability.hpp"
+#include "queue_cmd.hpp"
 
 #include <unistd.h>
 
@@ -47,6 +48,7 @@ struct DemArgs {
   int seeds = 1, max_seeds = 16;
   double target_sem = 0, max_wall_s = 0;
   bool ensemble() const { return seeds > 1 || target_sem > 0; }
+  QueueFlags queue;  // an ensemble's seeds as run-queue jobs (queue_cmd.hpp)
 };
 DemArgs& args() {
   static DemArgs a;
@@ -283,7 +285,7 @@ int run_twin(const DemArgs& a) {
     }
     auto eo = ensemble_options(o, a.seeds, a.target_sem, a.max_seeds, a.max_wall_s, !a.no_restart && a.restart.empty());
     auto ebar = ensemble_progress("ensemble", eo);
-    auto e = twin::run_ensemble(*cfg, eo);
+    auto e = run_ensemble_via(a.config, a.sets, *cfg, eo, a.queue, "ensemble");
     ebar->finish();
     if (!e) {
       std::fprintf(stderr, "%s\n", e.error().c_str());
@@ -515,6 +517,7 @@ void add_dem_commands(CLI::App& app) {
   a.run = a.dem->add_subcommand("run", "Run a mill twin: settle (or reuse), spin up, measure over windows.");
   a.run->add_option("CONFIG", a.config, "mill file (configs/mills/*.toml)")->required();
   common(a.run);
+  add_queue_flags(a.run, a.queue);
   a.compare = a.dem->add_subcommand(
       "compare", "Fit a burst's torque-speed law, run the responsive twin with it, compare powers.");
   a.compare->add_option("BURST", a.burst, "measured burst CSV")->required();

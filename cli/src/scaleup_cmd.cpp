@@ -1,5 +1,6 @@
 // Experiment files (TOML, docs/scaleup.md) -> milltwin::scaleup -> table or JSON.
 #include "scaleup_cmd.hpp"
+#include "queue_cmd.hpp"
 
 #include <toml++/toml.h>
 
@@ -32,6 +33,7 @@ struct Options {
   bool json = false;
   bool cross = false;
   int threads = 0;
+  QueueFlags queue;  // the twins as run-queue jobs (queue_cmd.hpp)
 } g;
 
 class ExperimentError : public std::runtime_error {
@@ -142,7 +144,7 @@ const TwinFigures& run_twin_for(const std::string& exp_path, const twin::MillCon
                  c.ball_count(),
                  target_sem > 0 ? ("seeds until a relative sem of " + std::to_string(target_sem)).c_str()
                                 : (std::to_string(seeds) + " seed(s)").c_str());
-    auto e = twin::run_ensemble(c, eo);
+    auto e = run_ensemble_via(c.source, sets, c, eo, g.queue, "twin " + c.name);
     bar->finish();
     if (!e) throw ExperimentError(exp_path + ": twin.config: " + e.error());
     f.dissipated_W = e->dissipated_W;
@@ -534,6 +536,7 @@ void add_scaleup_command(CLI::App& app) {
                   "every experiment with a measured time as the reference in turn: the cross-mill table");
   g.cmd->add_option("--threads", g.threads, "OpenMP threads for twin runs (0: default)");
   g.cmd->add_flag("--json", g.json, "JSON on stdout");
+  add_queue_flags(g.cmd, g.queue);
 }
 
 std::optional<int> run_scaleup_if_parsed() {

@@ -16,7 +16,9 @@ namespace {
 
 struct SeedAborted {};  // another seed of the batch failed or was cancelled: stop this one
 
-EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean) {
+}  // namespace
+
+EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean) {
   EnsembleStat s;
   std::vector<double> x;
   for (const RunResult& r : runs) {
@@ -37,6 +39,10 @@ EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, c
   return s;
 }
 
+namespace {
+EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean) {
+  return pool_windows(runs, field, run_mean);
+}
 }  // namespace
 
 double EnsembleStat::relative_sem() const { return mean != 0 ? sem / std::abs(mean) : 0.0; }

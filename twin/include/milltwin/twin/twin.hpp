@@ -275,6 +275,9 @@ struct EnsembleResult {
   std::vector<RunResult> runs;  // in seed order
 };
 Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o);
+// The pooling run_ensemble does: `field` over all windows of all runs (mean, sem), and each
+// run's `run_mean`. For ensembles whose seeds ran elsewhere (the run queue, cli/).
+EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean);
 
 // Writes the series, histograms, cumulative fractions (CSV), plots (SVG) and a picture of
 // the mill's geometry with its settled balls (geometry.svg: side and top views) into dir.

@@ -1,0 +1,226 @@
+// The run queue's side of the commands: flags, settings, and ensembles of queued seeds.
+#include "queue_cmd.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cinttypes>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "dem_cmd.hpp"
+#include "term.hpp"
+
+namespace milltwin::cli {
+
+namespace fs = std::filesystem;
+
+void add_queue_flags(CLI::App* cmd, QueueFlags& f) {
+  cmd->add_option("--executor", f.executor,
+                  "run the twins as queued jobs: 'local' (milltwin processes on this machine's cores) or 'slurm' "
+                  "(one Slurm job array); default: runqueue.executor, else in this process")
+      ->check(CLI::IsMember({"local", "slurm"}));
+  cmd->add_option("--slurm-partition", f.partition, "Slurm partition of the job array (runqueue.slurm_partition)");
+  cmd->add_option("--slurm-time", f.time, "time limit of each array task, e.g. 00:30:00 (runqueue.slurm_time)");
+  cmd->add_option("--work-dir", f.work_dir,
+                  "shared folder for the queue's job files, logs and results (runqueue.work_dir; required for slurm)");
+  cmd->add_option("--max-retries", f.max_retries, "resubmit a failed job up to N times (runqueue.max_retries, 2)")
+      ->check(CLI::Range(0, 100));
+  cmd->add_option("--queue-config", f.queue_config, "TOML file whose [runqueue] table sets the keys above")
+      ->check(CLI::ExistingFile);
+}
+
+std::string queue_settings(const QueueFlags& f, runqueue::Settings& s, bool& use) {
+  use = false;
+  bool file_names_executor = false;
+  if (!f.queue_config.empty()) {
+    runqueue::Settings probe;
+    probe.executor.clear();  // stays empty unless the file's [runqueue] table names one
+    if (const auto e = runqueue::load_settings(f.queue_config, probe)) return *e;
+    file_names_executor = !probe.executor.empty();
+    if (!file_names_executor) probe.executor = s.executor;
+    s = probe;
+  }
+  if (!f.executor.empty()) s.executor = f.executor;
+  if (!f.partition.empty()) s.slurm_partition = f.partition;
+  if (!f.time.empty()) s.slurm_time = f.time;
+  if (!f.work_dir.empty()) s.work_dir = f.work_dir;
+  if (f.max_retries >= 0) s.max_retries = f.max_retries;
+  use = !f.executor.empty() || file_names_executor;
+  if (!use) return "";
+  if (!s.work_dir.empty()) s.work_dir = fs::absolute(s.work_dir).string();
+  if (const auto e = runqueue::validate(s)) return *e;
+  return "";
+}
+
+namespace {
+
+using json = nlohmann::json;
+
+double num(const json& j) { return j.is_null() ? std::nan("") : j.get<double>(); }
+twin::MeanStd mean_std_of(const json& j) { return {num(j.at("mean")), num(j.at("std"))}; }
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+}  // namespace
+
+twin::Result<twin::RunResult> run_result_from_json(const std::string& text) {
+  try {
+    const json j = json::parse(text);
+    twin::RunResult r;
+    r.config = j.at("config").get<std::string>();
+    r.source = j.at("source").get<std::string>();
+    r.kind = j.at("kind").get<std::string>();
+    r.balls = j.at("balls").get<int>();
+    r.ball_load_kg = num(j.at("ball_load_kg"));
+    r.length_scale = num(j.at("length_scale"));
+    r.powder_mass_g = num(j.at("powder_mass_g"));
+    r.settled_reused = j.at("settled_reused").get<bool>();
+    r.settle_time_s = num(j.at("settle_time_s"));
+    r.sim_time_s = num(j.at("sim_time_s"));
+    r.wall_s = num(j.at("wall_s"));
+    r.steps = j.at("steps").get<std::int64_t>();
+    for (const auto& w : j.at("windows"))
+      r.windows.push_back({num(w.at("t0_s")), num(w.at("t1_s")), num(w.at("dissipated_W")), num(w.at("screened_W")),
+                           num(w.at("drive_power_W")), num(w.at("motor_power_W"))});
+    r.dissipated_W = mean_std_of(j.at("dissipated_W"));
+    r.screened_W = mean_std_of(j.at("screened_W"));
+    r.drive_power_W = mean_std_of(j.at("drive_power_W"));
+    r.motor_power_W = mean_std_of(j.at("motor_power_W"));
+    r.screening_half_threshold_W = num(j.at("screening_sensitivity").at("half_threshold_W"));
+    r.screening_double_threshold_W = num(j.at("screening_sensitivity").at("double_threshold_W"));
+    r.dissipated_1ms_std_W = num(j.at("dissipated_1ms_std_W"));
+    if (j.contains("impeller")) {
+      const auto& i = j.at("impeller");
+      r.rpm_mean = num(i.at("rpm_mean"));
+      r.rpm_std = num(i.at("rpm_std"));
+      r.rpm_min = num(i.at("rpm_min"));
+      r.rpm_max = num(i.at("rpm_max"));
+      r.torque_mean_Nm = num(i.at("torque_mean_Nm"));
+      r.torque_std_Nm = num(i.at("torque_std_Nm"));
+      r.torque_min_Nm = num(i.at("torque_min_Nm"));
+      r.torque_max_Nm = num(i.at("torque_max_Nm"));
+    }
+    const auto& e = j.at("energy");
+    r.work_in_J = num(e.at("work_in_J"));
+    r.kinetic_change_J = num(e.at("kinetic_change_J"));
+    r.potential_change_J = num(e.at("potential_change_J"));
+    r.elastic_change_J = num(e.at("elastic_change_J"));
+    r.dissipated_J = num(e.at("dissipated_J"));
+    r.motor_work_J = num(e.at("motor_work_J"));
+    r.work_on_balls_J = num(e.at("work_on_balls_J"));
+    r.body_kinetic_change_J = num(e.at("body_kinetic_change_J"));
+    r.lateral_elastic_change_J = num(e.at("lateral_elastic_change_J"));
+    r.damper_dissipated_J = num(e.at("damper_dissipated_J"));
+    r.drag_dissipated_J = num(e.at("drag_dissipated_J"));
+    r.balance_residual_J = num(e.at("balance_residual_J"));
+    r.events = j.at("events").at("count").get<std::int64_t>();
+    r.events_above_threshold = j.at("events").at("above_threshold").get<std::int64_t>();
+    r.dissipated_above_threshold_fraction = num(j.at("events").at("dissipated_above_threshold_fraction"));
+    r.state_hash = std::stoull(j.at("state_hash").get<std::string>(), nullptr, 16);
+    r.files = j.at("files").get<std::vector<std::string>>();
+    if (j.contains("planetary")) r.jars = j.at("planetary").at("jars").get<int>();
+    return r;
+  } catch (const std::exception& ex) {
+    return dem::Error{std::string("not a dem run result: ") + ex.what()};
+  }
+}
+
+twin::Result<twin::EnsembleResult> run_ensemble_via(const std::string& config_path, const std::vector<std::string>& sets,
+                                                    const twin::MillConfig& c, const twin::EnsembleOptions& eo,
+                                                    const QueueFlags& f, const std::string& what) {
+  runqueue::Settings s;
+  bool use = false;
+  if (const auto e = queue_settings(f, s, use); !e.empty()) return dem::Error{e};
+  if (!use) return twin::run_ensemble(c, eo);
+  // results by fingerprint beside the settled states
+  s.cache_dir = (fs::path(default_restart_path(c)).parent_path() / "runs").string();
+  const std::string abs_config = fs::absolute(config_path).string();
+  char fp[64];
+  std::snprintf(fp, sizeof fp, "\nsettle %016" PRIx64 "\nmilltwin " MILLTWIN_VERSION "\n", c.settle_fingerprint());
+  const std::string key_text = slurp(config_path) + fp;
+  // batches as twin::run_ensemble cuts them, so a target_sem ensemble stops at the same seed
+  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = eo.run.threads > 0 ? eo.run.threads : hw;
+  const int planned_max = eo.target_sem > 0 ? std::max(eo.seeds, eo.max_seeds) : eo.seeds;
+  int wanted = eo.target_sem > 0 ? std::max(eo.seeds, std::min(threads, planned_max)) : eo.seeds;
+  twin::EnsembleResult out;
+  out.target_sem = eo.target_sem;
+  const auto wall0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count(); };
+  while (true) {
+    const int first = static_cast<int>(out.runs.size());
+    // the queue takes the whole remainder at once when there is no target to stop at
+    const int batch = eo.target_sem > 0 ? std::min(wanted - first, threads) : wanted - first;
+    if (batch > 0) {
+      std::vector<runqueue::Job> jobs;
+      for (int k = 0; k < batch; ++k) {
+        const std::uint64_t seed = c.seed + static_cast<std::uint64_t>(first + k);
+        runqueue::Job j;
+        j.args = {"dem", "run", abs_config};
+        for (const auto& x : sets) j.args.insert(j.args.end(), {"--set", x});
+        j.args.insert(j.args.end(), {"--set", "fill.seed=" + std::to_string(seed), "--json", "--threads", "1"});
+        if (!eo.restart_path_for) j.args.push_back("--no-restart");
+        if (eo.run.measuring_s) {
+          char d[40];
+          std::snprintf(d, sizeof d, "%.17g", *eo.run.measuring_s);
+          j.args.insert(j.args.end(), {"--duration", d});
+        }
+        j.key_text = key_text;
+        j.label = c.name + " fill.seed=" + std::to_string(seed);
+        jobs.push_back(std::move(j));
+      }
+      Progress bar(what + " (" + s.executor + ")", jobs.size(), isatty(2) != 0);
+      const auto o = runqueue::run_jobs(jobs, s, [&](const runqueue::Progress& p) {
+        char d[128];
+        std::snprintf(d, sizeof d, "done %d, running %d, pending %d, failed %d%s", p.done, p.running, p.pending,
+                      p.failed, p.retries ? (", retries " + std::to_string(p.retries)).c_str() : "");
+        bar.update(static_cast<std::size_t>(p.done), d);
+      });
+      bar.finish();
+      if (!o.ok()) return dem::Error{o.error};
+      for (int k = 0; k < batch; ++k) {
+        auto r = run_result_from_json(o.results[static_cast<std::size_t>(k)]);
+        if (!r) return dem::Error{jobs[static_cast<std::size_t>(k)].label + ": " + r.error()};
+        r->source = c.source;  // the job ran on the absolute path; report the mill file as given
+        out.seed_values.push_back(c.seed + static_cast<std::uint64_t>(first + k));
+        out.runs.push_back(std::move(r).value());
+      }
+    }
+    out.seeds = static_cast<int>(out.runs.size());
+    const bool wall_out = eo.max_wall_s > 0 && elapsed() >= eo.max_wall_s;
+    if (out.seeds < wanted && !wall_out) continue;
+    out.dissipated_W = twin::pool_windows(out.runs, &twin::Window::dissipated_W, &twin::RunResult::dissipated_W);
+    out.screened_W = twin::pool_windows(out.runs, &twin::Window::screened_W, &twin::RunResult::screened_W);
+    out.motor_power_W = twin::pool_windows(out.runs, &twin::Window::motor_power_W, &twin::RunResult::motor_power_W);
+    out.converged = eo.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_sem() <= eo.target_sem;
+    if (eo.target_sem <= 0) {
+      out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
+      break;
+    }
+    if (out.converged) {
+      out.ended_by = "target_sem";
+      break;
+    }
+    if (out.seeds >= planned_max) {
+      out.ended_by = "max_seeds";
+      break;
+    }
+    if (wall_out) {
+      out.ended_by = "max_wall";
+      break;
+    }
+    wanted = std::min(planned_max, out.seeds + threads);
+  }
+  out.wall_s = elapsed();
+  return out;
+}
+
+}  // namespace milltwin::cli
