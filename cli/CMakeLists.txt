@@ -1,5 +1,5 @@
 # The `milltwin` command: thin; each subcommand is a function over the libraries.
-add_executable(milltwin src/main.cpp src/replay_cmd.cpp src/trend_cmd.cpp src/term.cpp src/simulate_cmd.cpp src/dem_cmd.cpp src/scaleup_cmd.cpp src/share.cpp src/calibrate_cmd.cpp src/queue_cmd.cpp)
+add_executable(milltwin src/main.cpp src/replay_cmd.cpp src/trend_cmd.cpp src/term.cpp src/simulate_cmd.cpp src/dem_cmd.cpp src/scaleup_cmd.cpp src/share.cpp src/calibrate_cmd.cpp src/queue_cmd.cpp src/liggghts_cmd.cpp)
 target_link_libraries(milltwin PRIVATE milltwin::pipeline nlohmann_json::nlohmann_json)
 target_include_directories(milltwin PRIVATE src)
 include(GNUInstallDirs)
@@ -14,3 +14,4 @@ target_link_libraries(milltwin PRIVATE milltwin::twin)
 target_link_libraries(milltwin PRIVATE milltwin::calibrate)
 target_sources(milltwin PRIVATE src/dem_stability.cpp)  # the time-step and energy-balance guards of dem run/compare
 target_link_libraries(milltwin PRIVATE milltwin::runqueue)
+target_link_libraries(milltwin PRIVATE milltwin::liggghts)
