@@ -18,17 +18,15 @@ namespace {
 using json = nlohmann::ordered_json;
 
 struct Args {
-  CLI::App* ex = nullptr;
-  CLI::App* im = nullptr;
   std::string dir, config, restart;
   std::vector<std::string> sets;
   int threads = 0, sides = 24, rings = 6;
   bool no_restart = false, json_out = false;
-} g;
+};
 
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
-int run_export() {
+int run_export(const Args& g) {
   if (const auto p = config_file_problem(g.config)) {
     std::fprintf(stderr, "%s: %s\n", g.config.c_str(), p->c_str());
     return 1;
@@ -80,7 +78,7 @@ int run_export() {
   return 0;
 }
 
-int run_import() {
+int run_import(const Args& g) {
   auto r = liggghts::import_run(g.dir);
   if (!r) {
     std::fprintf(stderr, "%s\n", r.error().c_str());
@@ -149,28 +147,36 @@ int run_import() {
   return 0;
 }
 
+struct DemExportCommand final : Command {
+  Args g;
+  void declare(CLI::App& c) override {
+    c.add_option("--liggghts", g.dir, "the folder to write the deck into")->required()->option_text("DIR");
+    c.add_option("CONFIG", g.config, "mill file (configs/mills/*.toml)")->required();
+    c.add_option("--set", g.sets, "override a config key, KEY=VALUE (repeatable)")->take_all()->allow_extra_args(false);
+    c.add_option("--threads", g.threads, "threads for settling (0: default)");
+    c.add_option("--restart", g.restart, "settled-state file (default: ~/.cache/milltwin/settled-<fingerprint>.txt)");
+    c.add_flag("--no-restart", g.no_restart, "settle now; write no restart file");
+    c.add_option("--stl-sides", g.sides, "facets around each impeller capsule (default 24)")->check(CLI::Range(6, 720));
+    c.add_option("--stl-rings", g.rings, "latitude rings of each capsule end (default 6)")->check(CLI::Range(1, 180));
+  }
+  int run() override { return run_export(g); }
+};
+
+struct DemImportCommand final : Command {
+  Args g;
+  void declare(CLI::App& c) override {
+    c.add_option("--liggghts", g.dir, "the folder the deck ran in")->required()->option_text("DIR");
+    c.add_flag("--json", g.json_out, "JSON on stdout (dem run's fields; those LIGGGHTS cannot fill are null)");
+  }
+  int run() override { return run_import(g); }
+};
+
 }  // namespace
 
-void add_liggghts_commands(CLI::App& app) {
-  CLI::App* dem = app.get_subcommand("dem");
-  g.ex = dem->add_subcommand("export", "Write a LIGGGHTS input deck of a constant-speed attritor twin (DIR/in.milltwin)");
-  g.ex->add_option("--liggghts", g.dir, "the folder to write the deck into")->required()->option_text("DIR");
-  g.ex->add_option("CONFIG", g.config, "mill file (configs/mills/*.toml)")->required();
-  g.ex->add_option("--set", g.sets, "override a config key, KEY=VALUE (repeatable)")->take_all()->allow_extra_args(false);
-  g.ex->add_option("--threads", g.threads, "threads for settling (0: default)");
-  g.ex->add_option("--restart", g.restart, "settled-state file (default: ~/.cache/milltwin/settled-<fingerprint>.txt)");
-  g.ex->add_flag("--no-restart", g.no_restart, "settle now; write no restart file");
-  g.ex->add_option("--stl-sides", g.sides, "facets around each impeller capsule (default 24)")->check(CLI::Range(6, 720));
-  g.ex->add_option("--stl-rings", g.rings, "latitude rings of each capsule end (default 6)")->check(CLI::Range(1, 180));
-  g.im = dem->add_subcommand("import", "Read a LIGGGHTS run of an exported deck back into dem run's summary");
-  g.im->add_option("--liggghts", g.dir, "the folder the deck ran in")->required()->option_text("DIR");
-  g.im->add_flag("--json", g.json_out, "JSON on stdout (dem run's fields; those LIGGGHTS cannot fill are null)");
-}
-
-std::optional<int> run_liggghts_if_parsed() {
-  if (g.ex && g.ex->parsed()) return run_export();
-  if (g.im && g.im->parsed()) return run_import();
-  return std::nullopt;
+void add_liggghts_commands(Commands& commands, CLI::App& dem) {
+  commands.add<DemExportCommand>(dem, "export",
+                                 "Write a LIGGGHTS input deck of a constant-speed attritor twin (DIR/in.milltwin)");
+  commands.add<DemImportCommand>(dem, "import", "Read a LIGGGHTS run of an exported deck back into dem run's summary");
 }
 
 }  // namespace milltwin::cli

@@ -5,13 +5,11 @@
 
 #include <CLI/CLI.hpp>
 
-#include <optional>
+#include "command.hpp"
 
 namespace milltwin::cli {
 
-// Adds `export` and `import` under the `dem` subcommand (call after add_dem_commands).
-void add_liggghts_commands(CLI::App& app);
-// After app.parse(): the exit status of dem export/import when one was parsed.
-std::optional<int> run_liggghts_if_parsed();
+// Registers `export` and `import` in the `dem` group.
+void add_liggghts_commands(Commands& commands, CLI::App& dem);
 
 }  // namespace milltwin::cli
