@@ -200,7 +200,7 @@ TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
     ASSERT_NE(text.find("[twin]"), std::string::npos) << f.path();
     ASSERT_EQ(text.find("set ="), std::string::npos) << f.path() << " has a twin.set already";
     text = std::regex_replace(text, std::regex("\\[twin\\][^\n]*\n"),
-                              "[twin]\nset = [\"run.windows=2\", \"run.window_s=0.01\", \"run.spinup_s=0.01\", \"fill.settle_min_s=0.02\", \"fill.settle_max_s=0.08\"]\n");
+                              "[twin]\nset = [\"run.windows=2\", \"run.window_s=0.01\", \"run.spinup_s=0.01\"]\n");
     std::ofstream(d / "experiments" / f.path().filename()) << text;
   }
   const std::string local_env = "XDG_CACHE_HOME=" + (d / "cache-local").string() + " ";
