@@ -4,6 +4,8 @@
 #include "dem_cmd.hpp"
 #include "dem_stability.hpp"
 #include "command.hpp"
+#include "liggghts_cmd.hpp"
+#include "queue_cmd.hpp"
 
 #include <unistd.h>
 
@@ -45,6 +47,7 @@ struct DemArgs {
   int seeds = 1, max_seeds = 16;
   double target_sem = 0, max_wall_s = 0;
   bool ensemble() const { return seeds > 1 || target_sem > 0; }
+  QueueFlags queue;  // an ensemble's seeds as run-queue jobs (queue_cmd.hpp)
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
@@ -276,7 +279,7 @@ int run_twin(const DemArgs& a) {
     }
     auto eo = ensemble_options(o, a.seeds, a.target_sem, a.max_seeds, a.max_wall_s, !a.no_restart && a.restart.empty());
     auto ebar = ensemble_progress("ensemble", eo);
-    auto e = twin::run_ensemble(*cfg, eo);
+    auto e = run_ensemble_via(a.config, a.sets, *cfg, eo, a.queue, "ensemble");
     ebar->finish();
     if (!e) {
       std::fprintf(stderr, "%s\n", e.error().c_str());
@@ -508,6 +511,7 @@ struct DemRunCommand final : Command {
   void declare(CLI::App& c) override {
     c.add_option("CONFIG", a.config, "mill file (configs/mills/*.toml)")->required();
     declare_twin_flags(c, a);
+    add_queue_flags(&c, a.queue);
   }
   int run() override { return run_twin(a); }
 };
@@ -532,6 +536,7 @@ void add_dem_commands(Commands& commands) {
   commands.add<DemRunCommand>(dem, "run", "Run a mill twin: settle (or reuse), spin up, measure over windows.");
   commands.add<DemCompareCommand>(dem, "compare",
                                   "Fit a burst's torque-speed law, run the responsive twin with it, compare powers.");
+  add_liggghts_commands(commands, dem);  // dem export / dem import (liggghts_cmd.cpp)
 }
 
 }  // namespace milltwin::cli
