@@ -16,6 +16,7 @@
 
 #include "commands.hpp"
 #include "dem_cmd.hpp"
+#include "queue_cmd.hpp"
 #include "milltwin/scaleup/experiment.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 
@@ -33,6 +34,7 @@ struct ScaleupFlags {
   bool json = false;
   bool cross = false;
   int threads = 0;
+  QueueFlags queue;  // the twins as run-queue jobs (queue_cmd.hpp)
   std::map<std::string, scaleup::TwinFigures> twin_runs;
 };
 
@@ -109,7 +111,7 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
                  c.ball_count(),
                  target_sem > 0 ? ("seeds until a relative sem of " + std::to_string(target_sem)).c_str()
                                 : (std::to_string(seeds) + " seed(s)").c_str());
-    auto e = twin::run_ensemble(c, eo);
+    auto e = run_ensemble_via(c.source, sets, c, eo, g.queue, "twin " + c.name);
     bar->finish();
     if (!e) return Error{exp_path + ": twin.config: " + e.error()};
     f.dissipated_W = e->dissipated_W;
@@ -345,6 +347,7 @@ struct ScaleupCommand final : Command {
                "every experiment with a measured time as the reference in turn: the cross-mill table");
     c.add_option("--threads", g.threads, "OpenMP threads for twin runs (0: default)");
     c.add_flag("--json", g.json, "JSON on stdout");
+    add_queue_flags(&c, g.queue);
   }
   int run() override { return run_scaleup(g); }
 };
