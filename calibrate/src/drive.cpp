@@ -13,6 +13,7 @@
 
 #include "milltwin/calibrate/calibrate.hpp"
 #include "milltwin/replay/csv_burst.hpp"
+#include "milltwin/signal/signal.hpp"
 #include "milltwin/twin/twin.hpp"
 
 namespace milltwin::calibrate {
@@ -67,16 +68,56 @@ Stats block_stats(const std::vector<double>& x, std::size_t block) {
   return s;
 }
 
-// The motor's power in a 1 ms sample: the interval's mean motor torque times its mean speed
-// (the engine's series; a twin result's own motor power, once it has one, replaces this).
-double twin_motor_power_W(const dem::SeriesSample& smp, int body) {
-  const auto b = static_cast<std::size_t>(body);
-  return smp.torque_Nm[b] * smp.speed_rad_s[b];
+// The drive's torque–speed law from a burst, by least squares trimmed of outliers: fit, drop
+// the samples whose torque lies more than 3 robust deviations (1.4826 MAD) from the line,
+// refit, ten rounds. A 1 ms interval in which a jam drove the speed below the law's bound
+// holds saturated torque, so its mean lies far above the line; the plain fit (dem compare's)
+// lets those few samples double the slope (measured on the bundled series: -0.39 N m/rpm
+// plain, -0.194 trimmed, against the generator's -0.2).
+signal::TorqueSpeedLaw trimmed_law(const std::vector<double>& rpm, const std::vector<double>& torque_Nm) {
+  signal::TorqueSpeedLaw law = signal::fit_torque_speed_law(rpm, torque_Nm);
+  for (int round = 0; round < 10; ++round) {
+    std::vector<double> res(rpm.size());
+    for (std::size_t i = 0; i < rpm.size(); ++i) res[i] = torque_Nm[i] - (law.intercept_Nm + law.slope_Nm_per_rpm * rpm[i]);
+    auto median = [](std::vector<double> v) {
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+      return v[v.size() / 2];
+    };
+    const double med = median(res);
+    std::vector<double> dev(res.size());
+    for (std::size_t i = 0; i < res.size(); ++i) dev[i] = std::abs(res[i] - med);
+    const double mad = 1.4826 * median(dev);
+    if (!(mad > 0)) break;
+    std::vector<double> r2, t2;
+    for (std::size_t i = 0; i < res.size(); ++i)
+      if (std::abs(res[i] - med) < 3 * mad) {
+        r2.push_back(rpm[i]);
+        t2.push_back(torque_Nm[i]);
+      }
+    if (r2.size() < std::max<std::size_t>(3, rpm.size() / 2)) break;  // not a line with outliers: keep the last fit
+    law = signal::fit_torque_speed_law(r2, t2);
+  }
+  return law;
 }
 
 struct Measured {
   Stats power, rpm;
+  double duration_s = 0;  // the burst's length
+  signal::TorqueSpeedLaw law;
 };
+
+double mean_of(const std::vector<double>& v) {
+  double a = 0;
+  for (double e : v) a += e;
+  return v.empty() ? 0.0 : a / static_cast<double>(v.size());
+}
+double sd_of(const std::vector<double>& v) {
+  if (v.size() < 2) return 0;
+  const double m = mean_of(v);
+  double q = 0;
+  for (double e : v) q += (e - m) * (e - m);
+  return std::sqrt(q / static_cast<double>(v.size() - 1));
+}
 
 struct Problem {
   const DriveOptions& o;
@@ -87,12 +128,19 @@ struct Problem {
   std::vector<double> best_p;
   std::vector<DriveBurstResult> best_bursts;
   std::vector<std::pair<std::vector<double>, std::vector<double>>> history;  // (p, residuals) of every evaluation
+  std::vector<double> sigma;  // each target's sigma, fixed at the first evaluation
   bool wall_hit = false;
   std::string error;
   nlopt_opt opt = nullptr;
 
   explicit Problem(const DriveOptions& opts) : o(opts), t0(std::chrono::steady_clock::now()) {}
   double elapsed() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
+  double longest_evaluation_s = 0;
+  // Whether n more evaluations end within --max-wall, judged by the longest one so far (the
+  // first always runs).
+  bool time_for(int n) const {
+    return o.max_wall_s <= 0 || evaluations == 0 || elapsed() + n * longest_evaluation_s <= o.max_wall_s;
+  }
 
   std::vector<std::string> overrides(const std::vector<double>& p, const DriveBurst& b) const {
     std::vector<std::string> s = o.sets;
@@ -103,58 +151,101 @@ struct Problem {
     return s;
   }
 
-  // Weighted residuals (twin - measured) / sqrt(se_m^2 + se_t^2), three per burst.
+  static std::string cache_path(const twin::MillConfig& c) {
+    const char* xdg = std::getenv("XDG_CACHE_HOME");
+    const char* home = std::getenv("HOME");
+    const std::filesystem::path dir =
+        xdg && *xdg ? std::filesystem::path(xdg) / "milltwin" : std::filesystem::path(home ? home : "/tmp") / ".cache/milltwin";
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    char name[64];
+    std::snprintf(name, sizeof name, "settled-%016llx.txt", static_cast<unsigned long long>(c.settle_fingerprint()));
+    return (dir / name).string();
+  }
+
+  // Weighted residuals (twin - measured) / sigma, three per burst (mean power, 1 ms std,
+  // mean speed). Each burst's twin is an ensemble of o.seeds fill seeds, the same seeds at
+  // every evaluation (common random numbers), driven by the burst's trimmed law.
   std::vector<double> residuals(const std::vector<double>& p, std::vector<DriveBurstResult>* out = nullptr) {
     std::vector<double> r;
     std::vector<DriveBurstResult> rows;
+    const double started = elapsed();
     ++evaluations;
     for (std::size_t i = 0; i < o.bursts.size(); ++i) {
       const DriveBurst& b = o.bursts[i];
+      const Measured& m = measured[i];
       auto c = twin::load_config(o.config, overrides(p, b));
       if (!c) {
         error = c.error();
         return {};
       }
-      twin::CompareOptions co;
-      co.run.threads = o.threads;
-      co.run.measuring_s = o.measuring_s;
-      if (o.restart_cache) {
-        const char* xdg = std::getenv("XDG_CACHE_HOME");
-        const char* home = std::getenv("HOME");
-        const std::filesystem::path dir =
-            xdg && *xdg ? std::filesystem::path(xdg) / "milltwin" : std::filesystem::path(home ? home : "/tmp") / ".cache/milltwin";
-        std::error_code ec;
-        std::filesystem::create_directories(dir, ec);
-        char name[64];
-        std::snprintf(name, sizeof name, "settled-%016llx.txt", static_cast<unsigned long long>(c->settle_fingerprint()));
-        co.run.restart_path = (dir / name).string();
+      // the burst's law replaces the responsive impeller's linear branch (saturation and
+      // speed bound stay the config's), as twin::compare does
+      c->torque_law.intercept_Nm = m.law.intercept_Nm;
+      c->torque_law.slope_Nm_s_per_rad = m.law.slope_Nm_per_rpm * kRpmPerRadS;
+      twin::EnsembleOptions eo;
+      eo.seeds = std::max(1, o.seeds);
+      eo.run.threads = o.threads;
+      eo.run.measuring_s = o.measuring_s;
+      if (o.restart_cache) eo.restart_path_for = [](const twin::MillConfig& sc) { return cache_path(sc); };
+      if (o.progress) {
+        const double per_burst = 1.0 / static_cast<double>(o.bursts.size());
+        eo.progress = [&, i, per_burst](int done, int wanted, int, double frac) {
+          const double within = (static_cast<double>(done) + frac * std::max(1, wanted - done)) / std::max(1, wanted);
+          o.progress(evaluations - 1, budget, best_chi2, elapsed(), (static_cast<double>(i) + within) * per_burst);
+        };
       }
-      auto cr = twin::compare(b.file, *c, co);
-      if (!cr) {
-        error = cr.error();
+      auto e = twin::run_ensemble(*c, eo);
+      if (!e) {
+        error = e.error();
         return {};
       }
-      // The twin's motor power T·w per 1 ms (what the drive measures) and its speed; a
-      // reduced twin's figures scaled back (speed x s, power / s^3).
+      // The twin's motor power T·w per 1 ms (its own book: what the drive measures) and its
+      // speed, pooled over the seeds; a reduced twin's figures scaled back (speed x s, power / s^3).
       const double s = c->length_scale;
-      const int body = cr->twin.driven_body;
-      std::vector<double> pw, rpm;
-      for (const auto& smp : cr->twin.series) {
-        pw.push_back(twin_motor_power_W(smp, body) / (s * s * s));
-        rpm.push_back(smp.speed_rad_s[static_cast<std::size_t>(body)] * kRpmPerRadS * s);
+      std::vector<double> pw, rpm, seed_mean, seed_std, seed_rpm;
+      for (const twin::RunResult& run : e->runs) {
+        const auto body = static_cast<std::size_t>(run.driven_body);
+        std::vector<double> spw, srpm;
+        for (const auto& smp : run.series) {
+          spw.push_back((body < smp.motor_power_W.size() ? smp.motor_power_W[body] : 0.0) / (s * s * s));
+          srpm.push_back(smp.speed_rad_s[body] * kRpmPerRadS * s);
+        }
+        seed_mean.push_back(mean_of(spw));
+        seed_std.push_back(sd_of(spw));
+        seed_rpm.push_back(mean_of(srpm));
+        pw.insert(pw.end(), spw.begin(), spw.end());
+        rpm.insert(rpm.end(), srpm.begin(), srpm.end());
       }
       const Stats tp = block_stats(pw, 50), tr = block_stats(rpm, 50);
-      const Measured& m = measured[i];
       const double no_load = o.no_load_power_W.value_or(0.0);
       DriveBurstResult row{b.file, b.load_kg, {m.power.mean - no_load, m.power.mean_se, tp.mean, tp.mean_se},
                            {m.power.std, m.power.std_se, tp.std, tp.std_se},
-                           {m.rpm.mean, m.rpm.mean_se, tr.mean, tr.mean_se}};
+                           {m.rpm.mean, m.rpm.mean_se, tr.mean, tr.mean_se},
+                           m.law.slope_Nm_per_rpm, m.law.intercept_Nm};
+      const std::size_t k = e->runs.size();
+      if (k >= 2) {
+        // Seed-to-seed scatter: the twin's standard errors, and what one burst of the
+        // measured length scatters by (rare jams make a burst's own block errors optimistic).
+        const double to_burst = std::sqrt(o.measuring_s / std::max(m.duration_s, 1e-9));
+        const double rk = std::sqrt(static_cast<double>(k));
+        Target* t3[] = {&row.power_mean_W, &row.power_std_W, &row.rpm_mean};
+        const std::vector<double>* sv[] = {&seed_mean, &seed_std, &seed_rpm};
+        for (int j = 0; j < 3; ++j) {
+          const double sd = sd_of(*sv[j]);
+          t3[j]->twin_se = sd / rk;
+          t3[j]->measured_se = std::max(t3[j]->measured_se, sd * to_burst);
+        }
+      }
       for (const Target* t : {&row.power_mean_W, &row.power_std_W, &row.rpm_mean}) {
         const double se = std::sqrt(t->measured_se * t->measured_se + t->twin_se * t->twin_se);
-        r.push_back((t->twin - t->measured) / std::max(se, 1e-9));
+        r.push_back(t->twin - t->measured);
+        if (sigma.size() < 3 * o.bursts.size()) sigma.push_back(std::max(se, 1e-9));
       }
       rows.push_back(row);
     }
+    longest_evaluation_s = std::max(longest_evaluation_s, elapsed() - started);
+    for (std::size_t j = 0; j < r.size(); ++j) r[j] /= sigma[j];
     double chi2 = 0;
     for (double v : r) chi2 += v * v;
     history.emplace_back(p, r);
@@ -164,7 +255,7 @@ struct Problem {
       best_bursts = rows;
     }
     if (out) *out = rows;
-    if (o.progress) o.progress(evaluations, budget, best_chi2, elapsed());
+    if (o.progress) o.progress(evaluations, budget, best_chi2, elapsed(), 0.0);
     return r;
   }
 };
@@ -172,7 +263,7 @@ struct Problem {
 double objective(unsigned n, const double* x, double* grad, void* data) {
   (void)grad;
   auto* pr = static_cast<Problem*>(data);
-  if (pr->o.max_wall_s > 0 && pr->elapsed() > pr->o.max_wall_s) {
+  if (pr->o.max_wall_s > 0 && !pr->time_for(1)) {
     pr->wall_hit = true;
     nlopt_force_stop(pr->opt);
     return pr->best_chi2;
@@ -262,7 +353,10 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
     } catch (const std::exception& e) {
       return dem::Error{e.what()};
     }
-    pr.measured.push_back({block_stats(burst.power_W, 100), block_stats(burst.rpm, 100)});
+    if (burst.t_s.size() < 3) return dem::Error{b.file + ": too few samples to fit a torque-speed law"};
+    pr.measured.push_back({block_stats(burst.power_W, 100), block_stats(burst.rpm, 100),
+                           burst.t_s.back() - burst.t_s.front() + (burst.t_s[1] - burst.t_s[0]),
+                           trimmed_law(burst.rpm, burst.torque_Nm)});
   }
   const std::size_t np = o.keys.size();
   pr.budget = o.max_evaluations + 2 * static_cast<int>(np) + 1;
@@ -302,7 +396,7 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
   // evaluation (the optimiser's and two probes at ±25 % of each range), and J is the slopes.
   std::vector<Fitted> out(np);
   for (std::size_t k = 0; k < np; ++k) out[k] = {best[k], NAN};
-  const bool time_left = !(o.max_wall_s > 0 && pr.elapsed() > o.max_wall_s);
+  const bool time_left = pr.time_for(2 * static_cast<int>(np));
   if (time_left) {
     const std::size_t nr = 3 * o.bursts.size();
     for (std::size_t k = 0; k < np; ++k) {
@@ -335,7 +429,7 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
       fit.notes.push_back("the bursts do not determine the keys (singular Jacobian): no sigmas");
     }
   } else {
-    fit.notes.push_back("--max-wall reached: the best point so far, no uncertainties");
+    fit.notes.push_back("--max-wall leaves no time for the uncertainty probes: the best point so far, no uncertainties");
   }
   fit.fitted = out;
   if (pr.wall_hit) fit.notes.push_back("--max-wall reached before the stop rule: the best point so far");
@@ -347,6 +441,7 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
   if (!fit.no_load_subtracted)
     fit.notes.push_back("no no-load power given: the measured power includes the drive's own losses");
   fit.evaluations = pr.evaluations;
+  fit.seeds = std::max(1, o.seeds);
   fit.wall_s = pr.elapsed();
   return fit;
 }

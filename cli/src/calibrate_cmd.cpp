@@ -4,6 +4,7 @@
 // fit, report, write.
 #include "calibrate_cmd.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -31,7 +32,7 @@ struct Args {
   std::vector<double> load_kg;
   std::string config, out, no_load_burst;
   double no_load_power_W = NAN, max_wall_s = 0, measuring_s = 1.0;
-  int max_evaluations = 30, threads = 0;
+  int max_evaluations = 30, threads = 0, seeds = 1;
   bool quick = false;
   std::string experiment, svg, toml_out;
   bool json_out = false, quiet = false;
@@ -124,6 +125,7 @@ int run_drive() {
   o.max_wall_s = a.max_wall_s;
   o.measuring_s = a.measuring_s;
   o.max_evaluations = a.max_evaluations;
+  o.seeds = a.seeds;
   if (a.quick) {
     // CI: one key, short runs, few evaluations (give it bursts of a light load: a small bed)
     if (a.fits.size() != 1) {
@@ -132,7 +134,8 @@ int run_drive() {
     }
     o.spinup_s = 0.1;
     if (!a.drive->count("--measuring")) o.measuring_s = 0.3;
-    if (!a.drive->count("--max-evaluations")) o.max_evaluations = 6;
+    if (!a.drive->count("--max-evaluations")) o.max_evaluations = 4;
+    if (!a.drive->count("--seeds")) o.seeds = 2;
   }
   for (const auto& f : a.fits) {
     auto k = calibrate::parse_fit_key(f, a.config);
@@ -176,12 +179,14 @@ int run_drive() {
       return kExitUsage;
     }
   }
-  Progress bar("drive fit", static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
-  o.progress = [&](int done, int total, double best, double wall) {
+  // hundredths of an evaluation, so that the bar moves (and "time left" is estimated) within one
+  Progress bar("drive fit", 100 * static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
+  o.progress = [&](int done, int total, double best, double wall, double running) {
     (void)total;
+    (void)wall;
     char d[96];
-    std::snprintf(d, sizeof d, "best chi2 %.3g, %.0f s", best, wall);
-    bar.update(static_cast<std::size_t>(done), d);
+    std::snprintf(d, sizeof d, "evaluations %d, best chi2 %.3g", done, best);
+    bar.update(static_cast<std::size_t>(100 * done + std::lround(100 * std::clamp(running, 0.0, 0.99))), d);
   };
   auto fit = calibrate::fit_drive(o);
   bar.finish();
@@ -211,16 +216,17 @@ int run_drive() {
     };
     for (const auto& r : fit->bursts)
       rows.push_back({{"burst", r.file}, {"load_kg", r.load_kg}, {"power_mean_W", target(r.power_mean_W)},
-                      {"power_std_W", target(r.power_std_W)}, {"rpm_mean", target(r.rpm_mean)}});
+                      {"power_std_W", target(r.power_std_W)}, {"rpm_mean", target(r.rpm_mean)},
+                      {"law", {{"slope_Nm_per_rpm", number(r.law_slope_Nm_per_rpm)}, {"intercept_Nm", number(r.law_intercept_Nm)}}}});
     json out{{"fitted", f},           {"chi2", number(fit->chi2)},      {"dof", fit->dof},
-             {"bursts", rows},        {"evaluations", fit->evaluations}, {"wall_s", fit->wall_s},
+             {"bursts", rows},        {"evaluations", fit->evaluations}, {"seeds", fit->seeds}, {"wall_s", fit->wall_s},
              {"stopped_by_max_wall", fit->stopped_by_wall}, {"no_load_subtracted", fit->no_load_subtracted},
              {"notes", fit->notes}};
     std::printf("%s\n", out.dump(2).c_str());
     return kExitOk;
   }
-  std::printf("drive calibration of %s against %zu burst(s): %d evaluations, %.1f s wall%s\n", a.config.c_str(),
-              o.bursts.size(), fit->evaluations, fit->wall_s, fit->stopped_by_wall ? " (stopped by --max-wall)" : "");
+  std::printf("drive calibration of %s against %zu burst(s): %d evaluations of %d seed(s) per burst, %.1f s wall%s\n",
+              a.config.c_str(), o.bursts.size(), fit->evaluations, fit->seeds, fit->wall_s, fit->stopped_by_wall ? " (stopped by --max-wall)" : "");
   for (std::size_t k = 0; k < fit->keys.size(); ++k)
     std::printf("  %s = %.6g ± %.3g   (range %g:%g)\n", fit->keys[k].key.c_str(), fit->fitted[k].value, fit->fitted[k].sigma,
                 fit->keys[k].lo, fit->keys[k].hi);
@@ -260,12 +266,15 @@ void add_calibrate_commands(CLI::App& app) {
   a.drive->add_option("--no-load-power-W", a.no_load_power_W, "the empty mill's power, subtracted from the measured");
   a.drive->add_option("--no-load", a.no_load_burst, "a burst of the empty mill: its mean power is subtracted")->check(CLI::ExistingFile);
   a.drive->add_option("--measuring", a.measuring_s, "simulated seconds per burst and evaluation (default 1)")->check(CLI::PositiveNumber);
+  a.drive->add_option("--seeds", a.seeds,
+                      "fill seeds per burst and evaluation, the same at every evaluation (default 1; --quick: 2)")
+      ->check(CLI::Range(1, 64));
   a.drive->add_option("--max-evaluations", a.max_evaluations, "optimiser evaluations at most (default 30)")->check(CLI::PositiveNumber);
   a.drive->add_option("--max-wall", a.max_wall_s, "stop after S seconds of wall time with the best point so far")->check(CLI::PositiveNumber);
   a.drive->add_option("--out", a.out, "write the calibrated mill TOML here");
   a.drive->add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
   a.drive->add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
-  a.drive->add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 6 evaluations");
+  a.drive->add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 2 seeds, 4 evaluations (+ 2 probes)");
   a.drive->add_flag("--json", a.json_out, "the fit as JSON on stdout");
   a.drive->add_flag("--quiet,-q", a.quiet, "no progress bar");
 }

@@ -251,6 +251,13 @@ TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
   EXPECT_LT(s, 1.2e-4);  // it says something
   EXPECT_EQ(j["bursts"].size(), 1u);
   EXPECT_DOUBLE_EQ(j["bursts"][0]["load_kg"].get<double>(), 0.45);  // from the batch.toml beside the burst
+  EXPECT_EQ(j["seeds"].get<int>(), 2);                               // --quick's ensemble per evaluation
+  // the burst's law, trimmed of the saturated intervals, is the generator's -0.2 N m/rpm, 86.3 N m
+  // (the plain fit gives -0.39)
+  EXPECT_NEAR(j["bursts"][0]["law"]["slope_Nm_per_rpm"].get<double>(), -0.2, 0.02);
+  const double zero_torque_rpm = -j["bursts"][0]["law"]["intercept_Nm"].get<double>() /
+                                j["bursts"][0]["law"]["slope_Nm_per_rpm"].get<double>();
+  EXPECT_NEAR(zero_torque_rpm, 431.5, 1.0);  // 86.3 / 0.2
   EXPECT_FALSE(j["no_load_subtracted"].get<bool>());
   const std::string cal = slurp(dir_ / "cal.toml");
   EXPECT_NE(cal.find("inertia_kg_m2 = "), std::string::npos);

@@ -123,10 +123,14 @@ std::string rolling_ball_toml_fragment(const RollingBallExperiment& e, const Rol
 // Drive calibration: named numeric keys of a mill file fitted so that the responsive twin,
 // driven by each burst's own fitted torque–speed law (as twin::compare does), reproduces
 // the burst's mean motor power (less the no-load power), its 1 ms standard deviation and
-// the mean speed. Objective: chi-square, each target weighed by its standard error (the
-// measurement's and the twin's, from block means). Optimiser: NLopt's Sbplx within bounds.
-// Uncertainties: cov = (J^T J)^-1 of the weighted residuals, scaled by chi2/dof when > 1.
-// The twin's power is its motor power T·w from the 1 ms series (motor torque x speed).
+// the mean speed. Each evaluation runs, per burst, an ensemble of `seeds` fill seeds, the
+// same seeds at every evaluation (common random numbers). Objective: chi-square, each target
+// weighed by its standard error (the measurement's and the twin's: block means, and with two
+// or more seeds their seed-to-seed scatter), the weights fixed at the first evaluation.
+// Optimiser: NLopt's Sbplx within bounds. Uncertainties: cov = (J^T J)^-1 of the weighted
+// residuals (J regressed over every evaluation), scaled by chi2/dof when > 1. The twin's
+// power is its own motor-power book (motor-side T·w per 1 ms), like for like with the
+// drive's T·w; the law is fitted to each burst trimmed of saturated intervals.
 namespace milltwin::calibrate {
 
 struct DriveBurst {
@@ -150,15 +154,17 @@ struct DriveOptions {
   std::vector<FitKey> keys;
   std::vector<DriveBurst> bursts;
   std::optional<double> no_load_power_W;  // subtracted from each burst's mean power
-  double measuring_s = 1.0;           // simulated per burst and evaluation (after spin-up)
+  double measuring_s = 1.0;           // simulated per burst, seed and evaluation (after spin-up)
+  int seeds = 1;                      // fill seeds per burst and evaluation: fill.seed, fill.seed + 1, ...
   std::optional<double> spinup_s;     // replaces run.spinup_s
   int max_evaluations = 30;
   double max_wall_s = 0;              // > 0: stop there, report the best point so far
   double xtol_rel = 0.01;
   int threads = 0;
   bool restart_cache = true;          // settled states cached (~/.cache/milltwin) when the fitted keys leave them unchanged
-  // (evaluations done, at most, best chi2 so far, wall s so far)
-  std::function<void(int, int, double, double)> progress;
+  // (evaluations done, at most, best chi2 so far, wall s so far, fraction of the running
+  // evaluation done)
+  std::function<void(int, int, double, double, double)> progress;
 };
 struct Target {
   double measured = 0, measured_se = 0, twin = 0, twin_se = 0;
@@ -167,6 +173,7 @@ struct DriveBurstResult {
   std::string file;
   double load_kg = 0;
   Target power_mean_W, power_std_W, rpm_mean;
+  double law_slope_Nm_per_rpm = 0, law_intercept_Nm = 0;  // the burst's trimmed torque–speed law
 };
 struct DriveFit {
   std::vector<FitKey> keys;
@@ -174,6 +181,7 @@ struct DriveFit {
   double chi2 = 0;
   int dof = 0;
   int evaluations = 0;
+  int seeds = 1;                      // per burst and evaluation
   double wall_s = 0;
   bool stopped_by_wall = false;       // --max-wall hit: best point so far, sigmas may be NaN
   bool no_load_subtracted = false;
