@@ -263,7 +263,8 @@ struct Problem {
 double objective(unsigned n, const double* x, double* grad, void* data) {
   (void)grad;
   auto* pr = static_cast<Problem*>(data);
-  if (pr->o.max_wall_s > 0 && !pr->time_for(1)) {
+  // the search stops while the uncertainty probes still fit in --max-wall
+  if (pr->o.max_wall_s > 0 && !pr->time_for(1 + 2 * static_cast<int>(n))) {
     pr->wall_hit = true;
     nlopt_force_stop(pr->opt);
     return pr->best_chi2;
@@ -490,6 +491,14 @@ Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& 
   auto check = twin::parse_config("(calibrated)", out.str());
   if (!check) return dem::Error{"the calibrated file does not load: " + check.error()};
   return out.str();
+}
+
+std::string drive_toml_fragment(const DriveFit& f) {
+  std::string s;
+  for (std::size_t k = 0; k < f.keys.size(); ++k)
+    s += f.keys[k].key + " = " + fmt(f.fitted[k].value) + "  # ± " + fmt(f.fitted[k].sigma) +
+         " (milltwin calibrate drive)\n";
+  return s;
 }
 
 std::string drive_svg(const DriveFit& f) {

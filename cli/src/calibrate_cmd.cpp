@@ -206,6 +206,8 @@ int run_drive() {
   const std::string svg = a.svg.empty() ? "drive-fit.svg" : a.svg;
   if (!write_file(svg, calibrate::drive_svg(*fit))) return kExitUsage;
   if (!a.out.empty() && !write_file(a.out, toml)) return kExitUsage;
+  const std::string fragment = calibrate::drive_toml_fragment(*fit);
+  if (!a.toml_out.empty() && !write_file(a.toml_out, fragment)) return kExitUsage;
   if (a.json_out) {
     json f = json::object();
     for (std::size_t k = 0; k < fit->keys.size(); ++k) f[fit->keys[k].key] = fitted(fit->fitted[k]);
@@ -238,7 +240,8 @@ int run_drive() {
                 std::filesystem::path(r.file).filename().string().c_str(), r.load_kg, r.power_mean_W.measured,
                 r.power_mean_W.twin, r.power_std_W.measured, r.power_std_W.twin, r.rpm_mean.measured, r.rpm_mean.twin);
   for (const auto& n : fit->notes) std::printf("  note: %s\n", n.c_str());
-  std::printf("  wrote %s%s%s\n", svg.c_str(), a.out.empty() ? "" : ", ", a.out.c_str());
+  std::printf("  wrote %s%s%s%s%s\n\n%s", svg.c_str(), a.out.empty() ? "" : ", ", a.out.c_str(),
+              a.toml_out.empty() ? "" : ", ", a.toml_out.c_str(), fragment.c_str());
   return kExitOk;
 }
 
@@ -273,6 +276,7 @@ void add_calibrate_commands(CLI::App& app) {
   a.drive->add_option("--max-wall", a.max_wall_s, "stop after S seconds of wall time with the best point so far")->check(CLI::PositiveNumber);
   a.drive->add_option("--out", a.out, "write the calibrated mill TOML here");
   a.drive->add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
+  a.drive->add_option("--toml", a.toml_out, "also write the fitted keys as a TOML fragment for a mill file here");
   a.drive->add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
   a.drive->add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 2 seeds, 4 evaluations (+ 2 probes)");
   a.drive->add_flag("--json", a.json_out, "the fit as JSON on stdout");

@@ -238,7 +238,7 @@ const std::string kLightBurst = (kSource / "data/bursts/calibration/twin-load-0.
 TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
   MILLTWIN_SKIP_UNDER_SANITIZERS();
   const auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
-                     " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --json --out cal.toml --svg d.svg --threads 2");
+                     " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --json --out cal.toml --svg d.svg --toml frag.toml --threads 2");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   const double v = j["fitted"]["impeller.inertia_kg_m2"]["value"];
@@ -262,6 +262,7 @@ TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
   const std::string cal = slurp(dir_ / "cal.toml");
   EXPECT_NE(cal.find("inertia_kg_m2 = "), std::string::npos);
   EXPECT_NE(slurp(dir_ / "d.svg").find("<svg"), std::string::npos);
+  EXPECT_EQ(slurp(dir_ / "frag.toml").rfind("impeller.inertia_kg_m2 = ", 0), 0u) << slurp(dir_ / "frag.toml");
 }
 
 TEST_F(Calibrate, DriveRefusesBadKeysAndLoadsByName) {
@@ -296,6 +297,30 @@ TEST_F(Calibrate, DriveMaxWallReportsTheBestPointSoFar) {
   EXPECT_EQ(j["evaluations"].get<int>(), 1);
   EXPECT_TRUE(j["fitted"]["impeller.inertia_kg_m2"]["sigma"].is_null());
   EXPECT_DOUBLE_EQ(j["fitted"]["impeller.inertia_kg_m2"]["value"].get<double>(), 1.4e-4);  // the start: mid-range
+}
+
+}  // namespace
+
+namespace {
+
+// Any numeric key of the mill file can be fitted: here the bars' common height offset (a key
+// that changes the settled bed, so each evaluation settles its own). One evaluation
+// (--max-wall), its value the range's middle, written into the calibrated file. (Both bounds are
+// checked first: -3 mm would put the lowest bar below the shaft, a refusal naming the key.)
+TEST_F(Calibrate, DriveFitsAnyNumericKeyOfTheMillFile) {
+  const auto bad = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
+                       " --fit impeller.bar_heights_offset_mm=-3:3 --quick --json --out off.toml");
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.err.find("impeller.bar_heights_mm: every bar must lie on the shaft"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir_ / "off.toml"));
+  const auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
+                     " --fit impeller.bar_heights_offset_mm=0:2 --quick --seeds 1 --max-wall 0.5 --json --out off.toml --threads 2");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["evaluations"].get<int>(), 1);
+  EXPECT_DOUBLE_EQ(j["fitted"]["impeller.bar_heights_offset_mm"]["value"].get<double>(), 1.0);
+  EXPECT_GT(j["bursts"][0]["power_mean_W"]["twin"].get<double>(), 0.0);
+  EXPECT_NE(slurp(dir_ / "off.toml").find("bar_heights_offset_mm = 1"), std::string::npos) << slurp(dir_ / "off.toml");
 }
 
 }  // namespace

@@ -193,5 +193,7 @@ Result<DriveFit> fit_drive(const DriveOptions& o);
 Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& f);
 // Measured vs twin power (mean ± 1 ms std) against the load.
 std::string drive_svg(const DriveFit& f);
+// The fitted keys as lines to paste into a mill file (dotted keys, each with its sigma).
+std::string drive_toml_fragment(const DriveFit& f);
 
 }  // namespace milltwin::calibrate
