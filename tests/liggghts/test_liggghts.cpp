@@ -16,6 +16,10 @@
 #include <string>
 #include <vector>
 
+#include <algorithm>
+
+#include "milltwin/liggghts/liggghts.hpp"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -135,5 +139,57 @@ TEST(LiggghtsExport, RoundTripUnderMpiOnTwoRanks) {
   EXPECT_GT(p_ours, 0);
   EXPECT_LT(p_lig / p_ours, 10.0) << "LIGGGHTS " << p_lig << " W, milltwin " << p_ours << " W";
   EXPECT_GT(p_lig / p_ours, 0.1) << "LIGGGHTS " << p_lig << " W, milltwin " << p_ours << " W";
+  fs::remove_all(d);
+}
+
+// The impeller's STL against its capsules (closed form): every vertex lies on some capsule's
+// surface (distance to its segment = its radius), the facet count is what the resolution
+// gives, and the data file carries the state's balls exactly.
+TEST(LiggghtsExport, StlVerticesLieOnTheCapsulesAndTheStateIsExact) {
+  auto c = milltwin::twin::load_config(kAttritor);
+  ASSERT_TRUE(c) << c.error();
+  milltwin::twin::SettledState st;
+  st.fingerprint = c->settle_fingerprint();
+  st.balls = {{{0.01, 0.02, 0.03}, {0.1, 0, 0}, {0, 0, 5}, 0.00475},
+              {{-0.0123456789012345, 0.0, 0.01}, {0, 0, 0}, {0, 0, 0}, 0.00475}};
+  const fs::path d = fresh_dir("stl");
+  milltwin::liggghts::ExportOptions o;
+  o.stl_sides = 16;
+  o.stl_cap_rings = 3;
+  auto r = milltwin::liggghts::export_deck(*c, st, d.string(), o);
+  ASSERT_TRUE(r) << r.error();
+  // 5 capsules x (2 x rings + 1 bands) x sides x 2, less one triangle per side at each pole
+  EXPECT_EQ(r->stl_triangles, 5 * ((2 * 3 + 1) * 16 * 2 - 2 * 16));
+  const auto bodies = milltwin::twin::mill_bodies(*c);
+  const auto& caps = bodies.at(1).primitives;
+  const double lid = c->vial_height_m;
+  auto dist_to_segment = [](milltwin::dem::Vec3 p, milltwin::dem::Vec3 a, milltwin::dem::Vec3 b) {
+    const auto ab = b - a;
+    double t = milltwin::dem::dot(p - a, ab) / milltwin::dem::dot(ab, ab);
+    t = std::clamp(t, 0.0, 1.0);
+    return milltwin::dem::norm(p - (a + ab * t));
+  };
+  std::ifstream stl(d / "impeller.stl");
+  int vertices = 0;
+  for (std::string w; stl >> w;) {
+    if (w != "vertex") continue;
+    milltwin::dem::Vec3 p;
+    stl >> p.x >> p.y >> p.z;
+    ++vertices;
+    double best = 1e9;
+    for (const auto& k : caps) {
+      auto a = k.point_m, b = k.point_b_m;
+      a.z = std::min(a.z, lid);  // the shaft ends at the lid in the deck
+      b.z = std::min(b.z, lid);
+      best = std::min(best, std::abs(dist_to_segment(p, a, b) - k.radius_m));
+    }
+    EXPECT_LT(best, 1e-12) << "vertex " << p.x << " " << p.y << " " << p.z;
+  }
+  EXPECT_EQ(vertices, 3 * r->stl_triangles);
+  std::ifstream data(d / "bed.data");
+  std::string text((std::istreambuf_iterator<char>(data)), {});
+  EXPECT_NE(text.find("2 atoms"), std::string::npos);
+  EXPECT_NE(text.find("2 1 0.0094999999999999998 7800 -0.012345678901234501 0 0.01"), std::string::npos) << text;
+  EXPECT_NE(text.find("1 0.10000000000000001 0 0 0 0 5"), std::string::npos) << text;
   fs::remove_all(d);
 }
