@@ -7,7 +7,9 @@
 # contact.rolling_model "relative"; the vial as primitive walls, the impeller as an STL of
 # its capsules turned by fix move/mesh), read back by `milltwin dem import`. Prints the
 # throughput ratio of the two engines measured in this run on one core, and the drive power
-# from both with their standard errors.
+# from both with their standard errors. Also prints milltwin's one- and two-thread figures
+# on the same bed (bench_dem, the team forced on), and their ratios to LIGGGHTS's one core.
+# The scaled series starts from settled beds cached in $BUILD_DIR/bench-cache.
 #
 # Usage: bench/dem_liggghts.sh [--no-scaling] [--run-ms T]   (figures: docs/dem.md, docs/scale.md)
 # Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts)
@@ -33,8 +35,9 @@ cmake --build "$build" -j2 --target bench_dem milltwin >/dev/null
 bench="$build/bin/bench_dem"
 mt="$build/bin/milltwin"
 
+echo "# load before the run: $(uptime)"
 if [ "$scaling" = 1 ]; then
-  "$bench"
+  "$bench" --force-parallel --cache "$build/bench-cache"
 fi
 
 work=$(mktemp -d)
@@ -47,6 +50,8 @@ set_=(--set run.spinup_s=0.05 --set run.windows=5 --set "run.window_s=$win" --se
 echo "# the 01HD twin in both engines: settled, 50 ms spin-up, then ${run_ms} ms measured in each, one core"
 "$mt" dem export --liggghts "$work/deck" $cfg "${set_[@]}" --stl-sides 12 --stl-rings 2
 "$mt" dem run $cfg "${set_[@]}" --threads 1 --json > "$work/ours.json" 2>/dev/null
+# one and two threads on the bench's own copy of the bed (settled 50 ms), the team forced on
+"$bench" --attritor-only --threads 1,2 --force-parallel --settle-ms 50 --run-ms "$run_ms" | tee "$work/threads.txt"
 
 if ! command -v "$lig" >/dev/null 2>&1; then
   echo "(LIGGGHTS not installed: apt-get install -y liggghts; no ratio)"
@@ -55,9 +60,10 @@ fi
 (cd "$work/deck" && "$lig" -in in.milltwin > out.txt 2>&1) || {
   echo "LIGGGHTS failed; its last lines:"; tail -20 "$work/deck/out.txt"; exit 1; }
 "$mt" dem import --liggghts "$work/deck" --json > "$work/lig.json"
-python3 - "$work/ours.json" "$work/lig.json" <<'PY'
-import json, math, sys
+python3 - "$work/ours.json" "$work/lig.json" "$work/threads.txt" <<'PY'
+import json, math, re, sys
 ours, lig = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+threads = open(sys.argv[3]).read()
 def bs(d): return d["balls"] * d["steps"] / d["wall_s"]
 def sem(d): return d["drive_power_W"]["std"] / math.sqrt(len(d["windows"]))
 for name, d in (("milltwin", ours), ("liggghts", lig)):
@@ -65,4 +71,12 @@ for name, d in (("milltwin", ours), ("liggghts", lig)):
           f"s_wall_per_s_sim={d['wall_s'] / d['sim_time_s']:.3f}  ball_steps_per_s={bs(d):.4g}  "
           f"drive_power_W={d['drive_power_W']['mean']:.2f} ± {sem(d):.2f}")
 print(f"throughput ratio milltwin/LIGGGHTS (one core, same bed, same span): {bs(ours) / bs(lig):.2f}x")
+def figure(n):
+    m = re.search(r"^milltwin .*threads=%d .*ball_steps_per_s=(\S+)" % n, threads, re.M)
+    return float(m.group(1)) if m else None
+one, two = figure(1), figure(2)
+if one and two:
+    print(f"bench bed: milltwin 2 threads/1 thread: {two / one:.2f}x; "
+          f"2 threads/LIGGGHTS one core: {two / bs(lig):.2f}x")
 PY
+echo "# load after the run: $(uptime)"
