@@ -5,20 +5,22 @@
 # A benchmark: prints figures, asserts nothing. Load averages are printed with the figures
 # (ratios mean something only within one run of this script).
 #
-# Usage: bench/scale.sh [--timing-ms T] [--spinup-s S] [--windows N] [--window-s W]
+# Usage: bench/scale.sh [--timing-ms T] [--spinup-s S] [--windows N] [--window-s W] [--power-only]
 # Env:   BUILD_DIR (default build), KEEP=1 keeps the work folder
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${BUILD_DIR:-build}
 timing_ms=10
 spinup=0.05 windows=4 window=0.025
+power_only=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --timing-ms) timing_ms=$2; shift ;;
     --spinup-s) spinup=$2; shift ;;
     --windows) windows=$2; shift ;;
     --window-s) window=$2; shift ;;
-    *) echo "usage: $0 [--timing-ms T] [--spinup-s S] [--windows N] [--window-s W]" >&2; exit 2 ;;
+    --power-only) power_only=1 ;;
+    *) echo "usage: $0 [--timing-ms T] [--spinup-s S] [--windows N] [--window-s W] [--power-only]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -32,6 +34,7 @@ field() { python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(eva
 echo "# $(date -u +%FT%TZ) $(nproc) cores; load: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 # 1. wall per simulated second, 1400 cc, T ms after 2 ms of spin-up
+if [ "$power_only" = 0 ]; then
 cfg=configs/mills/attritor-1400cc-400rpm.toml
 half=$(python3 -c "print($timing_ms / 2000)")
 set_t="--set run.spinup_s=0.002 --set run.windows=2 --set run.window_s=$half"
@@ -47,6 +50,7 @@ for n in 1 2; do
   "$mt" dem import --liggghts "$work/t$n" --json > "$work/l$n.json"
   echo "liggghts   $n              $(field "$work/l$n.json" "d['balls'],d['sim_time_s'],round(d['wall_s'],2),round(d['wall_s_per_sim_s'],1)" | tr -d '(),')  $(cut -d' ' -f1 /proc/loadavg)"
 done
+fi
 
 # 2. drive power of the 514-ball attritor, same settled state, both engines
 cfg=configs/mills/attritor-400rpm.toml

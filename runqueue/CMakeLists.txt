@@ -3,4 +3,4 @@
 add_library(milltwin_runqueue src/runqueue.cpp src/local.cpp src/slurm.cpp)
 add_library(milltwin::runqueue ALIAS milltwin_runqueue)
 target_include_directories(milltwin_runqueue PUBLIC include)
-target_link_libraries(milltwin_runqueue PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(milltwin_runqueue PRIVATE milltwin::config)

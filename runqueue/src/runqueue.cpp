@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <toml++/toml.h>
+#include "milltwin/config/config.hpp"
 
 #include "executors.hpp"
 
@@ -36,50 +36,28 @@ std::string self_executable() {
 }
 
 std::optional<std::string> load_settings(const std::string& path, Settings& s) {
-  toml::table t;
-  try {
-    t = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    return path + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description());
+  auto t = config::parse_file(path);
+  if (!t) return t.error();
+  const auto* q = (*t)["runqueue"].as_table();
+  if (!q) return std::nullopt;  // a settings file without a queue table: nothing to change
+  config::Reader r(path, *t);
+  if (const auto v = r.opt_str("runqueue.executor")) {
+    if (*v != "local" && *v != "slurm") r.fail("runqueue.executor", r.get("runqueue.executor"), "must be \"local\" or \"slurm\", not \"" + *v + "\"");
+    else s.executor = *v;
   }
-  const auto* q = t["runqueue"].as_table();
-  if (!q) return std::nullopt;
+  if (const auto v = r.opt_str("runqueue.work_dir")) s.work_dir = *v;
+  if (const auto v = r.opt_str("runqueue.binary")) s.binary = *v;
+  if (const auto v = r.opt_str("runqueue.slurm_partition")) s.slurm_partition = *v;
+  if (const auto v = r.opt_str("runqueue.slurm_time")) s.slurm_time = *v;
+  if (const auto v = r.opt_integer("runqueue.max_retries", 0, 100)) s.max_retries = static_cast<int>(*v);
+  if (const auto v = r.opt_integer("runqueue.local_jobs", 0, 4096)) s.local_jobs = static_cast<int>(*v);
+  if (const auto v = r.opt_num("runqueue.poll_s", 0.05, 600, false, false)) s.poll_s = *v;
+  // unknown keys of the queue's own table (the file's other tables belong to other readers)
   for (const auto& [k, node] : *q) {
-    const std::string key(k.str());
-    const std::string where = path + ":" + std::to_string(node.source().begin.line) + ":runqueue." + key;
-    auto str = [&](std::string& out) -> std::optional<std::string> {
-      if (const auto v = node.value<std::string>()) {
-        out = *v;
-        return std::nullopt;
-      }
-      return where + ": must be a string";
-    };
-    auto integer = [&](int& out, int lo, int hi) -> std::optional<std::string> {
-      const auto v = node.value<std::int64_t>();
-      if (!v || *v < lo || *v > hi)
-        return where + ": must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
-      out = static_cast<int>(*v);
-      return std::nullopt;
-    };
-    std::optional<std::string> err;
-    if (key == "executor") err = str(s.executor);
-    else if (key == "work_dir") err = str(s.work_dir);
-    else if (key == "binary") err = str(s.binary);
-    else if (key == "slurm_partition") err = str(s.slurm_partition);
-    else if (key == "slurm_time") err = str(s.slurm_time);
-    else if (key == "max_retries") err = integer(s.max_retries, 0, 100);
-    else if (key == "local_jobs") err = integer(s.local_jobs, 0, 4096);
-    else if (key == "poll_s") {
-      const auto v = node.value<double>();
-      if (!v || !(*v >= 0.05 && *v <= 600)) err = where + ": must be a number of seconds in [0.05, 600]";
-      else s.poll_s = *v;
-    } else {
-      err = where + ": unknown key (see docs/config.md)";
-    }
-    if (err) return err;
-    if (key == "executor" && s.executor != "local" && s.executor != "slurm")
-      return where + ": must be \"local\" or \"slurm\", not \"" + s.executor + "\"";
+    const std::string key = "runqueue." + std::string(k.str());
+    if (!r.known.count(key)) r.fail(key, &node, "is an unknown key (see docs/config.md)");
   }
+  if (!r.ok()) return r.joined();
   return std::nullopt;
 }
 

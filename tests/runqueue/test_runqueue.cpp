@@ -95,13 +95,13 @@ TEST(RunQueue, SettingsFileErrorsNameFileLineAndKey) {
   milltwin::runqueue::Settings s;
   const auto e = milltwin::runqueue::load_settings((d / "q.toml").string(), s);
   ASSERT_TRUE(e.has_value());
-  EXPECT_NE(e->find("q.toml:3:runqueue.max_retries"), std::string::npos) << *e;
+  EXPECT_NE(e->find("q.toml:3: runqueue.max_retries"), std::string::npos) << *e;
   {
     std::ofstream(d / "q.toml") << "[runqueue]\nexecuter = \"slurm\"\n";
   }
   const auto e2 = milltwin::runqueue::load_settings((d / "q.toml").string(), s);
   ASSERT_TRUE(e2.has_value());
-  EXPECT_NE(e2->find("q.toml:2:runqueue.executer: unknown key"), std::string::npos) << *e2;
+  EXPECT_NE(e2->find("q.toml:2: runqueue.executer is an unknown key"), std::string::npos) << *e2;
   s = {};
   s.executor = "slurm";
   const auto e3 = milltwin::runqueue::validate(s);
