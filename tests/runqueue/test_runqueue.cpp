@@ -232,7 +232,8 @@ TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
 // local one.
 TEST_F(Slurm, TaskKilledByScancelIsResubmitted) {
   const fs::path d = fresh_dir("slurm-scancel");
-  const std::string longer = " --set run.windows=2 --set run.window_s=0.1 --set run.spinup_s=0.05";
+  // long enough (seconds of wall) that the task is still running when scancel reaches it
+  const std::string longer = " --set run.windows=2 --set run.window_s=1.0 --set run.spinup_s=0.05";
   const std::string local_env = "XDG_CACHE_HOME=" + (d / "cache-local").string() + " ";
   const json local = run_json(local_env + kMilltwin + " dem run " + kShaker + " --seeds 2 --json --executor local" + longer);
   const std::string slurm_env = "XDG_CACHE_HOME=" + (d / "cache-slurm").string() + " ";
