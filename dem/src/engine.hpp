@@ -134,6 +134,11 @@ struct Simulation::Impl {
   std::int64_t team_count = 0;
   bool team_pending = false;
   int threads_now = 1;
+  // adaptive team (SimulationSettings::adaptive_team): seconds per step of the last
+  // chunk on the team and on one thread (0: not measured yet), chunks since the slower
+  // way was last tried
+  double team_s_per_step = 0, one_s_per_step = 0;
+  int chunks_since_probe = 0;
 
   explicit Impl(const SimulationSettings& s, MaterialTable tab);
   int n() const { return static_cast<int>(x.size()); }
@@ -141,6 +146,8 @@ struct Simulation::Impl {
   // --- stepper.cpp: preparation and the step
   void prepare();
   void run(std::int64_t count);
+  void run_chunk(std::int64_t count, bool team, bool pending);
+  bool next_chunk_on_team();
   void one_step(int team, bool pending, bool books_pending, double& step_diss);
   void run_team(std::int64_t count, int nt, bool pending);
   void half_step_and_neighbours(double dt, int team);

@@ -36,6 +36,7 @@ Status validate(const SimulationSettings& s) {
   if (!(s.skin_m > 0.0) || !std::isfinite(s.skin_m)) return bad("skin_m", "must be > 0");
   if (s.threads < 0) return bad("threads", "must be >= 0 (0: OpenMP's default)");
   if (s.min_parallel_items < 0) return bad("min_parallel_items", "must be >= 0");
+  if (s.team_chunk_steps < 1) return bad("team_chunk_steps", "must be >= 1");
   if (!(s.series_interval_s >= s.time_step_s)) return bad("series_interval_s", "must be >= time_step_s");
   const auto& e = s.events;
   if (!(e.force_min_N > 0.0 && e.force_max_N > e.force_min_N))

@@ -9,6 +9,7 @@
 //
 // This file is the only one that calls every stage; one_step writes their order once.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 
@@ -194,18 +195,51 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
   tsan_acquire(&tsan_sync);
 }
 
+// `count` steps on the team or on the calling thread; `pending`: the previous step's second
+// kick is still to be made (a chunk continuing a run).
+void Simulation::Impl::run_chunk(std::int64_t count, bool team, bool pending) {
+  if (team) {
+    run_team(count, threads, pending);
+  } else {
+    double step_diss = 0.0;
+    for (std::int64_t s = 0; s < count; ++s) one_step(1, pending || s > 0, false, step_diss);
+  }
+}
+
+// The adaptive team's choice for the next chunk: each way once, then the faster, the
+// slower tried again every 16 chunks (the machine's load changes).
+bool Simulation::Impl::next_chunk_on_team() {
+  if (team_s_per_step == 0.0) return true;
+  if (one_s_per_step == 0.0) return false;
+  const bool faster_team = team_s_per_step <= one_s_per_step;
+  if (++chunks_since_probe >= 16) {
+    chunks_since_probe = 0;
+    return !faster_team;
+  }
+  return faster_team;
+}
+
 // `count` steps. Between runs the state is as after a full step (full-step velocities);
-// within a run each step's second kick is fused into the next step's ball pass.
+// within a run each step's second kick is fused into the next step's ball pass, across
+// chunks too. Team and one thread give the same bits, so the adaptive team may switch
+// between them at any step (wall time decides how fast, never what).
 void Simulation::Impl::run(std::int64_t count) {
   if (count <= 0) return;
   if (!prepared) prepare();
-  const int nt = threads;
-  const bool par = nt > 1 && n() + static_cast<int>(bb.size() + bw.size()) > set.min_parallel_items;
-  if (par) {
-    run_team(count, nt, false);
+  const bool par = threads > 1 && n() + static_cast<int>(bb.size() + bw.size()) > set.min_parallel_items;
+  if (!par || !set.adaptive_team) {
+    run_chunk(count, par, false);
   } else {
-    double step_diss = 0.0;
-    for (std::int64_t s = 0; s < count; ++s) one_step(1, s > 0, false, step_diss);
+    for (std::int64_t done = 0; done < count;) {
+      const std::int64_t k = std::min<std::int64_t>(set.team_chunk_steps, count - done);
+      const bool team = next_chunk_on_team();
+      const auto t0 = std::chrono::steady_clock::now();
+      run_chunk(k, team, done > 0);
+      const double s_per_step =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(k);
+      (team ? team_s_per_step : one_s_per_step) = s_per_step;
+      done += k;
+    }
   }
   finish_kick(0.5 * set.time_step_s);
   flush_events();

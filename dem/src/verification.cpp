@@ -444,6 +444,7 @@ std::vector<VerificationCase> verify_determinism() {
     s.creation_order_seed = order_seed;
     s.simulation.threads = threads;
     s.simulation.min_parallel_items = 0;  // really run the loops in parallel
+    s.simulation.adaptive_team = false;   // on every step
     auto made = make_stirred_bed(s);
     if (!made) return 0;
     StirredBed bed = std::move(made).value();

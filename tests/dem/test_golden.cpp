@@ -61,10 +61,14 @@ constexpr std::int64_t kSteps = 10000;
 // figures move.
 constexpr std::uint64_t kGoldenAttritorHash = 0x47262f5f0d2782c7ull;
 
-std::uint64_t attritor_hash(int threads) {
+// adaptive_chunk 0: the team on every step; else the adaptive team switching between the
+// team and one thread every adaptive_chunk steps at most.
+std::uint64_t attritor_hash(int threads, int adaptive_chunk = 0) {
   StirredBedSettings s = attritor_bed(514);
   s.simulation.threads = threads;
   s.simulation.min_parallel_items = 0;  // a team even for this small bed
+  s.simulation.adaptive_team = adaptive_chunk > 0;
+  if (adaptive_chunk > 0) s.simulation.team_chunk_steps = adaptive_chunk;
   auto made = make_stirred_bed(s);
   EXPECT_TRUE(static_cast<bool>(made));
   StirredBed bed = std::move(made).value();
@@ -82,6 +86,9 @@ std::uint64_t attritor_hash(int threads) {
 
 TEST(Golden, AttritorStateHashOneThread) { EXPECT_EQ(attritor_hash(1), kGoldenAttritorHash); }
 TEST(Golden, AttritorStateHashTwoThreads) { EXPECT_EQ(attritor_hash(2), kGoldenAttritorHash); }
+// The adaptive team tries both ways in 100-step chunks (team first, then one thread, then
+// the faster with the other again every 16 chunks): switching keeps the bits.
+TEST(Golden, AttritorStateHashAdaptiveTeam) { EXPECT_EQ(attritor_hash(2, 100), kGoldenAttritorHash); }
 
 namespace {
 

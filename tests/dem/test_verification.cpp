@@ -36,6 +36,7 @@ TEST(Determinism, AttritorBedThreadsAndCreationOrder) {
     StirredBedSettings s = attritor_bed(514);
     s.simulation.threads = threads;
     s.simulation.min_parallel_items = 0;
+    s.simulation.adaptive_team = false;
     s.creation_order_seed = order_seed;
     auto made = make_stirred_bed(s);
     EXPECT_TRUE(static_cast<bool>(made));

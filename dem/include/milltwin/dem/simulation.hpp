@@ -46,6 +46,13 @@ struct SimulationSettings {
   // can wait for a descheduled thread, more than a small scene's work saves (figures:
   // docs/dem.md, Benchmark). The result is the same bits either way.
   int min_parallel_items = 16384;
+  // A team run times its steps against one thread's, in chunks of team_chunk_steps: on a
+  // machine whose other core is busy the team's barriers wait for a descheduled thread and
+  // cost more than the second core saves, so the run goes on with whichever stepped faster
+  // (trying the other again every 16 chunks). The result is the same bits either way;
+  // off: the team steps every step.
+  bool adaptive_team = true;
+  int team_chunk_steps = 1000;
 };
 
 struct SceneSettings {
