@@ -13,7 +13,7 @@
 //                                  (by default scenes under 16384 balls + pairs step on one thread)
 //   --cache DIR                    where the scaled series keeps its settled beds (default
 //                                  bench-cache): each size is settled once (--settle-scaled-ms,
-//                                  default 20 ms from the lattice) and later runs start from it
+//                                  default 100 ms from the lattice) and later runs start from it
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -180,7 +180,7 @@ void print(const char* label, int balls, int threads, const Figures& f) {
 int main(int argc, char** argv) {
   bool attritor = true, scaling = true;
   std::string export_dir;
-  double run_ms = 100, settle_ms = 100, settle_scaled_ms = 20;
+  double run_ms = 100, settle_ms = 100, settle_scaled_ms = 100;
   std::string cache_dir = "bench-cache";
   std::vector<int> sizes{500, 2000, 5000, 20000, 50000};
   std::vector<int> threads{1, 2};

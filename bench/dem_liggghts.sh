@@ -72,7 +72,7 @@ for name, d in (("milltwin", ours), ("liggghts", lig)):
           f"drive_power_W={d['drive_power_W']['mean']:.2f} ± {sem(d):.2f}")
 print(f"throughput ratio milltwin/LIGGGHTS (one core, same bed, same span): {bs(ours) / bs(lig):.2f}x")
 def figure(n):
-    m = re.search(r"^milltwin .*threads=%d .*ball_steps_per_s=(\S+)" % n, threads, re.M)
+    m = re.search(r"^attritor .*threads=%d .*ball_steps_per_s=(\S+)" % n, threads, re.M)
     return float(m.group(1)) if m else None
 one, two = figure(1), figure(2)
 if one and two:
