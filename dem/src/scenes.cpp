@@ -20,21 +20,10 @@ void mix(std::uint64_t& h, double v) {
 }
 }  // namespace
 
-Result<StirredBed> make_stirred_bed(const StirredBedSettings& s) {
-  SceneSettings sc;
-  sc.simulation = s.simulation;
-  sc.materials.ball_ball = {InteractionRow{0, 0, s.ball_ball}};
-  sc.materials.ball_wall = {InteractionRow{0, 0, s.ball_wall}};
-  auto made = Simulation::create(sc);
-  if (!made) return Error{made.error()};
-  Simulation sim = std::move(made).value();
-
+namespace {
+// The impeller of a stirred bed: a shaft and its bars, turning about the vial's axis.
+BodySettings impeller_of(const StirredBedSettings& s) {
   const Vec3 axis{0, 0, 1};
-  BodySettings vial;
-  vial.name = "vial";
-  vial.primitives = {Primitive::cylinder_inside({0, 0, 0}, axis, s.vial_radius_m, s.vial_height_m),
-                     Primitive::plane({0, 0, 0}, {0, 0, 1}), Primitive::plane({0, 0, s.vial_height_m}, {0, 0, -1})};
-  if (auto r = sim.add_body(vial); !r) return Error{r.error()};
   BodySettings imp;
   imp.name = "impeller";
   imp.motion = s.responsive ? BodyMotion::responsive : BodyMotion::rotating;
@@ -57,6 +46,28 @@ Result<StirredBed> make_stirred_bed(const StirredBedSettings& s) {
     if (k % 2 == 0) imp.primitives.push_back(Primitive::capsule({-L, 0, z}, {L, 0, z}, s.bar_radius_m));
     else imp.primitives.push_back(Primitive::capsule({0, -L, z}, {0, L, z}, s.bar_radius_m));
   }
+  return imp;
+}
+}  // namespace
+
+Result<StirredBed> make_stirred_bed(const StirredBedSettings& s) {
+  SceneSettings sc;
+  sc.simulation = s.simulation;
+  sc.materials.ball_ball = {InteractionRow{0, 0, s.ball_ball}};
+  sc.materials.ball_wall = {InteractionRow{0, 0, s.ball_wall}};
+  auto made = Simulation::create(sc);
+  if (!made) return Error{made.error()};
+  Simulation sim = std::move(made).value();
+
+  const Vec3 axis{0, 0, 1};
+  BodySettings vial;
+  vial.name = "vial";
+  vial.primitives = {Primitive::cylinder_inside({0, 0, 0}, axis, s.vial_radius_m, s.vial_height_m),
+                     Primitive::plane({0, 0, 0}, {0, 0, 1}), Primitive::plane({0, 0, s.vial_height_m}, {0, 0, -1})};
+  if (auto r = sim.add_body(vial); !r) return Error{r.error()};
+  const BodySettings imp = impeller_of(s);
+  const double h = s.bar_height_m;
+  const double shaft_r = s.shaft_radius_m < 0 ? s.bar_radius_m : s.shaft_radius_m;
   if (auto r = sim.add_body(imp); !r) return Error{r.error()};
 
   if (!s.given_balls.empty()) {

@@ -206,13 +206,15 @@ void Simulation::Impl::run_chunk(std::int64_t count, bool team, bool pending) {
   }
 }
 
-// The adaptive team's choice for the next chunk: each way once, then the faster, the
-// slower tried again every 16 chunks (the machine's load changes).
+// The adaptive team's choice for the next chunk: each way once, then the faster; the
+// slower is tried again (the machine's load changes) after 16 chunks times how much slower
+// it was (at most 1024), so re-trying costs about 1/16 of the time at any ratio.
 bool Simulation::Impl::next_chunk_on_team() {
   if (team_s_per_step == 0.0) return true;
   if (one_s_per_step == 0.0) return false;
   const bool faster_team = team_s_per_step <= one_s_per_step;
-  if (++chunks_since_probe >= 16) {
+  const double ratio = faster_team ? one_s_per_step / team_s_per_step : team_s_per_step / one_s_per_step;
+  if (++chunks_since_probe >= std::min(1024.0, 16.0 * ratio)) {
     chunks_since_probe = 0;
     return !faster_team;
   }
