@@ -9,6 +9,11 @@
 //                                  file) and DIR/impeller_angle.txt, then run our engine on
 //                                  the same span as bench/dem_liggghts.sh runs LIGGGHTS
 //   --run-ms T  --settle-ms T  --sizes a,b,c  --threads a,b  --skin-mm S
+//   --rolling-model own|relative   the ball–ball rolling torque (SimulationSettings::rolling_model)
+//   --mu-r X                       rolling friction of both ball–ball and ball–wall (default 0.05)
+//   --seed N                       the lattice's jitter and initial velocities (another start state)
+//   --blocks N                     export run: also the impeller power of N equal blocks, their
+//                                  mean and standard error (std / sqrt(N))
 //   --force-parallel               use the team even below SimulationSettings::min_parallel_items
 //                                  (by default scenes under 16384 balls + pairs step on one thread)
 #include <chrono>
@@ -35,12 +40,18 @@ struct Figures {
 
 double g_skin_m = 0;  // 0: the engine's default
 bool g_force_parallel = false;
+RollingModel g_rolling = RollingModel::own;
+double g_mu_r = -1;  // < 0: the bed's default
+std::uint64_t g_seed = 0;  // 0: the bed's default
 
 StirredBed make(int balls, int threads) {
   StirredBedSettings s = attritor_bed(balls);
   s.simulation.threads = threads;
   if (g_skin_m > 0) s.simulation.skin_m = g_skin_m;
   if (g_force_parallel) s.simulation.min_parallel_items = 0;
+  s.simulation.rolling_model = g_rolling;
+  if (g_mu_r >= 0) s.ball_ball.rolling_friction = s.ball_wall.rolling_friction = g_mu_r;
+  if (g_seed > 0) s.seed = g_seed;
   auto bed = make_stirred_bed(s);
   if (!bed) {
     std::fprintf(stderr, "bench_dem: %s\n", bed.error().c_str());
@@ -127,6 +138,7 @@ int main(int argc, char** argv) {
   double run_ms = 100, settle_ms = 100;
   std::vector<int> sizes{500, 2000, 5000, 20000, 50000};
   std::vector<int> threads{1, 2};
+  int blocks = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> const char* {
@@ -142,6 +154,14 @@ int main(int argc, char** argv) {
     else if (a == "--threads") threads = parse_list(next());
     else if (a == "--skin-mm") g_skin_m = std::atof(next()) * 1e-3;
     else if (a == "--force-parallel") g_force_parallel = true;
+    else if (a == "--rolling-model") {
+      const std::string m = next();
+      if (m != "own" && m != "relative") { std::fprintf(stderr, "bench_dem: --rolling-model own|relative\n"); return 2; }
+      g_rolling = m == "own" ? RollingModel::own : RollingModel::relative;
+    }
+    else if (a == "--mu-r") g_mu_r = std::atof(next());
+    else if (a == "--seed") g_seed = std::strtoull(next(), nullptr, 10);
+    else if (a == "--blocks") blocks = std::atoi(next());
     else { std::fprintf(stderr, "bench_dem: unknown argument %s\n", a.c_str()); return 2; }
   }
   const std::int64_t settle_steps = std::llround(settle_ms * 1e3), run_steps = std::llround(run_ms * 1e3);
@@ -161,6 +181,26 @@ int main(int argc, char** argv) {
         if (!f) return 1;
         std::fprintf(f, "%.17g\n", std::fmod(bed.sim.body_angle_rad(bed.impeller), 2.0 * 3.14159265358979323846));
         std::fclose(f);
+      }
+      if (blocks > 1 && nt == threads.front()) {
+        // the same span in equal blocks: each block's impeller power, their mean and sem
+        const std::int64_t per = run_steps / blocks;
+        std::vector<double> p;
+        const double t0 = now_s();
+        for (int k = 0; k < blocks; ++k) {
+          const double w0 = bed.sim.body_account(bed.impeller).work_on_balls_J;
+          bed.sim.run_steps(per);
+          p.push_back((bed.sim.body_account(bed.impeller).work_on_balls_J - w0) / (per * bed.sim.time_step_s()));
+        }
+        double m = 0, ss = 0;
+        for (double v : p) m += v / blocks;
+        for (double v : p) ss += (v - m) * (v - m);
+        std::printf("milltwin   balls=514    threads=%d  sim=%.4f s wall=%.3f s  blocks_W=", nt,
+                    blocks * per * bed.sim.time_step_s(), now_s() - t0);
+        for (int k = 0; k < blocks; ++k) std::printf("%s%.4f", k ? "," : "", p[static_cast<std::size_t>(k)]);
+        std::printf("  impeller_power_W=%.4f  impeller_power_sem_W=%.4f\n", m, std::sqrt(ss / (blocks - 1) / blocks));
+        std::fflush(stdout);
+        continue;
       }
       print("milltwin", 514, nt, measure(bed, run_steps));
     }

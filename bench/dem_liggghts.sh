@@ -6,7 +6,13 @@
 # written here, turning with fix move/mesh. Prints the throughput ratio of the two
 # engines measured in this run on one core, and the impeller power from both.
 #
-# Usage: bench/dem_liggghts.sh [--no-scaling] [--run-ms T]   (figures: docs/dem.md)
+# Usage: bench/dem_liggghts.sh [--no-scaling] [--run-ms T] [--rolling-model own|relative]
+#                              [--mu-r X] [--states N] [--blocks N]   (figures: docs/dem.md)
+#   --rolling-model  milltwin's ball–ball rolling torque (LIGGGHTS runs cdt, the relative
+#                    form, either way); --mu-r: rolling friction in both (default 0.05);
+#   --states N       N start states (bench_dem --seed 1..N), each settled and run in both;
+#   --blocks N       each run cut into N blocks: the impeller power's mean ± standard error
+#                    over all blocks of all states, for each engine, and their difference.
 # Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,11 +21,19 @@ build=${BUILD_DIR:-build-dem}
 lig=${LIGGGHTS:-liggghts}
 scaling=1
 run_ms=50
+rolling=own
+mu_r=0.05
+states=1
+blocks=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --no-scaling) scaling=0 ;;
     --run-ms) run_ms=$2; shift ;;
-    *) echo "usage: $0 [--no-scaling] [--run-ms T]" >&2; exit 2 ;;
+    --rolling-model) rolling=$2; shift ;;
+    --mu-r) mu_r=$2; shift ;;
+    --states) states=$2; shift ;;
+    --blocks) blocks=$2; shift ;;
+    *) echo "usage: $0 [--no-scaling] [--run-ms T] [--rolling-model own|relative] [--mu-r X] [--states N] [--blocks N]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -38,11 +52,18 @@ if [ "$scaling" = 1 ]; then
   "$bench"
 fi
 
-work=$(mktemp -d)
-[ -n "${KEEP:-}" ] && echo "# work dir kept: $work" || trap 'rm -rf "$work"' EXIT
+top=$(mktemp -d)
+[ -n "${KEEP:-}" ] && echo "# work dir kept: $top" || trap 'rm -rf "$top"' EXIT
 settle_ms=50
-echo "# same bed in both engines: settled ${settle_ms} ms in milltwin, then ${run_ms} ms measured in each, one core"
-"$bench" --export "$work" --threads 1 --settle-ms "$settle_ms" --run-ms "$run_ms" | tee "$work/ours.txt"
+echo "# same bed in both engines: settled ${settle_ms} ms in milltwin, then ${run_ms} ms measured in each, one core;" \
+     "rolling friction ${mu_r}: milltwin ${rolling}, LIGGGHTS cdt; ${states} start state(s), ${blocks} block(s) each"
+extra=()
+[ "$blocks" -gt 1 ] && extra=(--blocks "$blocks")
+for state in $(seq 1 "$states"); do
+work="$top/state$state"
+mkdir -p "$work"
+"$bench" --export "$work" --threads 1 --settle-ms "$settle_ms" --run-ms "$run_ms" --rolling-model "$rolling" \
+  --mu-r "$mu_r" --seed "$state" "${extra[@]}" | tee "$work/ours.txt"
 
 if ! command -v "$lig" >/dev/null 2>&1; then
   echo "(LIGGGHTS not installed: apt-get install -y liggghts; no ratio)"
@@ -110,7 +131,7 @@ fix m1 all property/global youngsModulus peratomtype 2.0e11
 fix m2 all property/global poissonsRatio peratomtype 0.28
 fix m3 all property/global coefficientRestitution peratomtypepair 1 0.6
 fix m4 all property/global coefficientFriction peratomtypepair 1 0.3
-fix m5 all property/global coefficientRollingFriction peratomtypepair 1 0.05
+fix m5 all property/global coefficientRollingFriction peratomtypepair 1 ${mu_r}
 pair_style gran model hertz tangential history rolling_friction cdt
 pair_coeff * *
 timestep 1.0e-6
@@ -124,6 +145,7 @@ fix turn all move/mesh mesh imp rotate origin 0.0 0.0 0.0 axis 0.0 0.0 1.0 perio
 fix integr all nve/sphere
 # torque of the balls on the impeller about z, averaged over the run
 fix tz all ave/time 1 ${steps} ${steps} f_imp[6]
+fix tzb all ave/time 1 $(( steps / blocks )) $(( steps / blocks )) f_imp[6] file torque_blocks.txt
 thermo_style custom step atoms f_imp[6]
 thermo 5000
 run ${steps}
@@ -134,19 +156,49 @@ EOF
 
 loop=$(grep -m1 "^Loop time of" "$work/log.liggghts" | awk '{print $4}')
 tz=$(grep "^impeller_torque_mean_Nm" "$work/log.liggghts" | tail -1 | awk '{print $2}')
-python3 - "$work/ours.txt" "$loop" "$tz" "$steps" <<'PY'
+python3 - "$work/ours.txt" "$loop" "$tz" "$steps" "$work/torque_blocks.txt" "$top/blocks.txt" <<'PY'
 import sys, re, math
 ours = open(sys.argv[1]).read()
 loop, tz, steps = float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
-ball_steps = float(re.search(r"ball_steps_per_s=(\S+)", ours).group(1))
-power_ours = float(re.search(r"impeller_power_W=(\S+)", ours).group(1))
 omega = 400 * 2 * math.pi / 60
-lig_bs = 514 * steps / loop
+wall_ours = float(re.search(r"wall=\s*(\S+) s", ours).group(1))
+power_ours = float(re.search(r"impeller_power_W=(\S+)", ours).group(1))
+m = re.search(r"blocks_W=(\S+)", ours)
+ours_blocks = [float(v) for v in m.group(1).split(",")] if m else [power_ours]
 # LIGGGHTS reports the torque the balls exert on the mesh; the impeller's power on the
 # balls is minus that torque times the speed.
 power_lig = -tz * omega
+lig_blocks = [-float(l.split()[1]) * omega for l in open(sys.argv[5]) if l.strip() and not l.startswith("#")]
+if len(ours_blocks) < 2: lig_blocks = [power_lig]
+with open(sys.argv[6], "a") as f:
+    f.write("milltwin " + " ".join(map(str, ours_blocks)) + "\n")
+    f.write("liggghts " + " ".join(map(str, lig_blocks)) + "\n")
+lig_bs, ours_bs = 514 * steps / loop, 514 * steps / wall_ours
 print(f"liggghts   balls=514    threads=1  sim={steps*1e-6:.4f} s wall={loop:.3f} s  s_wall_per_s_sim={loop/(steps*1e-6):.3f}  "
       f"ball_steps_per_s={lig_bs:.4g}  impeller_power_W={power_lig:.2f}")
-print(f"throughput ratio milltwin/LIGGGHTS (one core, same bed, same span): {ball_steps/lig_bs:.2f}x")
+print(f"throughput ratio milltwin/LIGGGHTS (one core, same bed, same span): {ours_bs/lig_bs:.2f}x")
 print(f"impeller power: milltwin {power_ours:.2f} W, LIGGGHTS {power_lig:.2f} W")
+PY
+done
+
+# Over all blocks of all states: each engine's mean impeller power ± its standard error
+# (blocks' std / sqrt(blocks); blocks of one run are treated as independent), and over the
+# states (their means' std / sqrt(states)).
+python3 - "$top/blocks.txt" "$rolling" "$mu_r" "$states" <<'PY'
+import sys, math
+rows = [l.split() for l in open(sys.argv[1])]
+def stat(xs):
+    n = len(xs); m = sum(xs) / n
+    return m, (math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1) / n) if n > 1 else float("nan"))
+res = {}
+for eng in ("milltwin", "liggghts"):
+    runs = [[float(v) for v in r[1:]] for r in rows if r[0] == eng]
+    allb = [v for r in runs for v in r]
+    res[eng] = (stat(allb), stat([sum(r) / len(r) for r in runs]), len(allb))
+for eng, ((m, s), (ms, ss), n) in res.items():
+    print(f"{eng:9s} impeller power {m:.2f} ± {s:.2f} W (sem over {n} blocks); over {sys.argv[4]} states {ms:.2f} ± {ss:.2f} W")
+(m1, s1), _, _ = res["milltwin"]; (m2, s2), _, _ = res["liggghts"]
+d, e = m1 - m2, math.hypot(s1, s2)
+print(f"difference milltwin - LIGGGHTS ({sys.argv[2]} vs cdt, mu_r {sys.argv[3]}): {d:.2f} ± {e:.2f} W "
+      f"({abs(d) / e if e > 0 else float('nan'):.1f} combined standard errors)")
 PY

@@ -41,6 +41,7 @@ struct DemArgs {
   double duration_s = 0;
   int threads = 0;
   std::string out_dir, restart, events;
+  std::string convergence_dir;  // ensembles: convergence.csv / .svg here
   bool no_restart = false;
   double burst_start_s = 0;
   // ensembles
@@ -104,7 +105,8 @@ json run_json(const twin::RunResult& r) {
                  {"dissipated_W", number(x.dissipated_W)},
                  {"screened_W", number(x.screened_W)},
                  {"drive_power_W", number(x.drive_power_W)},
-                 {"motor_power_W", number(x.motor_power_W)}});
+                 {"motor_power_W", number(x.motor_power_W)},
+                 {"damper_W", number(x.damper_W)}});
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
   json out = {{"config", r.config},
           {"source", r.source},
@@ -123,6 +125,7 @@ json run_json(const twin::RunResult& r) {
           {"screened_W", mean_std(r.screened_W)},
           {"drive_power_W", mean_std(r.drive_power_W)},
           {"motor_power_W", mean_std(r.motor_power_W)},
+          {"damper_W", mean_std(r.damper_W)},
           {"screening_sensitivity",
            {{"half_threshold_W", number(r.screening_half_threshold_W)},
             {"double_threshold_W", number(r.screening_double_threshold_W)}}},
@@ -275,6 +278,11 @@ int run_twin(const DemArgs& a) {
                                 o.restart_path.empty() ? "" : (" (restart file " + o.restart_path + ")").c_str());
   std::optional<twin::EnsembleResult> ens;
   twin::Result<twin::RunResult> r = dem::Error{"not run"};
+  if (!a.convergence_dir.empty() && !a.ensemble()) {
+    bar->finish();
+    std::fprintf(stderr, "error: --convergence is an ensemble's; give --seeds N (N > 1) or --target-sem\n");
+    return 1;
+  }
   if (a.ensemble()) {
     bar->finish();
     if (!a.out_dir.empty() || !a.events.empty()) {
@@ -291,6 +299,14 @@ int run_twin(const DemArgs& a) {
     }
     ens = std::move(e).value();
     r = ens->runs.front();
+    if (!a.convergence_dir.empty()) {
+      auto f = twin::write_convergence(*ens, a.convergence_dir);
+      if (!f) {
+        std::fprintf(stderr, "%s\n", f.error().c_str());
+        return 1;
+      }
+      r->files.insert(r->files.end(), f->begin(), f->end());
+    }
   } else {
     r = twin::run(*cfg, o);
     bar->finish();
@@ -515,6 +531,9 @@ void add_dem_commands(CLI::App& app) {
   a.run = a.dem->add_subcommand("run", "Run a mill twin: settle (or reuse), spin up, measure over windows.");
   a.run->add_option("CONFIG", a.config, "mill file (configs/mills/*.toml)")->required();
   common(a.run);
+  a.run->add_option("--convergence", a.convergence_dir,
+                    "ensembles: write convergence.csv and convergence.svg (running mean of E_d ± its standard error "
+                    "over the windows and the seeds) into DIR");
   a.compare = a.dem->add_subcommand(
       "compare", "Fit a burst's torque-speed law, run the responsive twin with it, compare powers.");
   a.compare->add_option("BURST", a.burst, "measured burst CSV")->required();

@@ -87,6 +87,9 @@ std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std
   std::snprintf(head, sizeof head, "\n%d\n%.17g\n%d\n%016llx\n", seeds, target_sem, max_seeds,
                 static_cast<unsigned long long>(c.settle_fingerprint()));
   text += head;
+  // the twin's own revision: bumped when a mill file's meaning changes without its text
+  // (2: impeller.lateral_model defaults to free_clearance; the sideways mass follows the inertia label)
+  text += "twin-results 2\n";
   for (const auto& s : sets) text += s + "\n";
   std::uint64_t h = 1469598103934665603ull;  // FNV-1a
   for (unsigned char ch : text) h = (h ^ ch) * 1099511628211ull;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "milltwin/dem/dem.hpp"
@@ -181,6 +182,66 @@ TEST(Kinematics, LateralPlayRingsDownAsADampedOscillator) {
   }
   EXPECT_LT(worst, 1e-4 * u0);
   EXPECT_GT(sim.body_speed_rad_s(0), 10.0);  // the torque law keeps turning it meanwhile
+}
+
+// A free clearance with a hard stop (the shaft in the lid's opening): released pressed
+// into the stop, the axis leaves it, crosses the clearance at constant speed (no force
+// within the play), and rebounds from the far edge as a linear spring–dashpot does: the
+// contact lasts pi / wd and the speed comes back times e = exp(-z pi / sqrt(1 - z^2)).
+TEST(Kinematics, FreeClearanceCrossesFreelyAndReboundsFromTheStop) {
+  const double m = 0.5, k = 1e6, cl = 1e-3, d0 = 1e-4, z = 0.16;
+  BodySettings rotor;
+  rotor.name = "impeller";
+  rotor.motion = BodyMotion::responsive;
+  rotor.axis = {0, 0, 1};
+  rotor.inertia_kg_m2 = 2e-3;
+  rotor.primitives = {Primitive::capsule({-0.02, 0, 0.01}, {0.02, 0, 0.01}, 0.004)};
+  rotor.lateral_mass_kg = m;
+  rotor.lateral_clearance_m = cl;
+  rotor.lateral_stop_stiffness_N_per_m = k;
+  rotor.lateral_stop_damping_N_s_per_m = 2 * z * std::sqrt(k * m);
+  rotor.lateral_offset_m = {cl + d0, 0, 0};
+  Simulation sim = make_sim(rotor);
+  const double h = 1e-6;
+  auto offset = [&] { return sim.body_point_m(0, {0, 0, 0}); };
+  // Steps until the axis crosses |u| = cl in the given sense; returns the crossing time
+  // (interpolated within the step).
+  auto until = [&](bool inside) {
+    double r0 = norm(offset()), t0 = sim.time_s();
+    for (int i = 0; i < 2000000; ++i) {
+      sim.run_steps(1);
+      const double r1 = norm(offset()), t1 = sim.time_s();
+      if ((r1 < cl) == inside) return t0 + (t1 - t0) * (cl - r0) / (r1 - r0);
+      r0 = r1, t0 = t1;
+    }
+    ADD_FAILURE() << "the axis never crossed the clearance";
+    return 0.0;
+  };
+  // Velocity in free flight from two positions 1000 steps apart, with the straightness of
+  // the path between them (the midpoint on the chord).
+  auto free_velocity = [&] {
+    sim.run_steps(100);
+    const Vec3 a = offset();
+    sim.run_steps(500);
+    const Vec3 mid = offset();
+    sim.run_steps(500);
+    const Vec3 b = offset();
+    EXPECT_LT(norm(mid - (a + b) * 0.5), 1e-12) << "the axis is pushed within the play";
+    EXPECT_LT(norm(b), cl);
+    return (b - a) * (1.0 / (1000 * h));
+  };
+  until(true);  // leaves the stop it was pressed into
+  const Vec3 v1 = free_velocity();
+  ASSERT_LT(v1.x, 0);
+  const double t_in = until(false), t_out = until(true);
+  const Vec3 v2 = free_velocity();
+  const double w0 = std::sqrt(k / m), wd = w0 * std::sqrt(1 - z * z);
+  const double e = std::exp(-z * std::numbers::pi / std::sqrt(1 - z * z));
+  EXPECT_NEAR(-v2.x / v1.x, e, 1e-4 * e);
+  EXPECT_NEAR(t_out - t_in, std::numbers::pi / wd, 2 * h);
+  EXPECT_LT(std::abs(v2.y) + std::abs(v2.z), 1e-9 * std::abs(v2.x));
+  std::printf("free flight %.6g m/s, rebound %.6g m/s: ratio %.8f (e %.8f); stop contact %.6g s (pi/wd %.6g s)\n",
+              -v1.x, v2.x, -v2.x / v1.x, e, t_out - t_in, std::numbers::pi / wd);
 }
 
 // The rotor's lateral play is validated: stiffness without a moving mass is refused.

@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <unistd.h>
 
@@ -80,6 +82,54 @@ TEST(TwinConfig, ShippedFilesLoad) {
   EXPECT_NEAR(twin::coated_vial_area_m2(c), 2 * pi * 0.0508 * 0.0925 + pi * 0.0508 * 0.0508, 1e-15);
   EXPECT_NEAR(twin::coated_vial_area_m2(p), 2 * pi * 0.0257 * 0.0514, 1e-15);
   EXPECT_NEAR(twin::coated_vial_area_m2(k), 2 * pi * 0.0132 * 0.057 + 2 * pi * 0.0132 * 0.0132, 1e-15);
+}
+
+// The responsive file carries the responsive model's impeller (12.72 mm shaft 140 long,
+// four 64 mm arms) in the lid's 16.7 mm opening: a free clearance of 1.99 mm with a stop
+// whose damping gives the stated restitution; the inertia label scales the rotational
+// inertia and the sideways mass alike. impeller.lateral_model = "spring" keeps the
+// centring spring.
+TEST(TwinConfig, ResponsiveImpellerGeometryAndLateralModels) {
+  const double pi = 3.14159265358979323846, rho = 7800, r = 0.00636;
+  const auto c = config("attritor-responsive-400rpm.toml", {});
+  EXPECT_DOUBLE_EQ(c.shaft_radius_m, r);
+  EXPECT_DOUBLE_EQ(c.bar_half_length_m, 0.032);
+  EXPECT_DOUBLE_EQ(c.lateral_play_m, (16.7 - 12.72) / 2 * 1e-3);
+  EXPECT_EQ(c.lateral_model, "free_clearance");
+  // own mass: the whole 140 mm shaft and four 64 mm arms, solid steel
+  const double own = rho * pi * r * r * (0.140 + 4 * 0.064);
+  EXPECT_NEAR(c.own_mass_kg(), own, 1e-12);
+  EXPECT_NEAR(c.own_inertia_kg_m2(), 0.5 * rho * pi * r * r * 0.140 * r * r +
+                                         4 * rho * pi * r * r * 0.064 * (0.064 * 0.064 / 12 + r * r / 4),
+              1e-15);
+  const auto bodies = twin::mill_bodies(c);
+  ASSERT_EQ(bodies.size(), 2u);
+  const auto& imp = bodies[1];
+  EXPECT_EQ(imp.lateral_stiffness_N_per_m, 0);  // free within the play
+  EXPECT_DOUBLE_EQ(imp.lateral_clearance_m, c.lateral_play_m);
+  EXPECT_DOUBLE_EQ(imp.lateral_stop_stiffness_N_per_m, 1e8);
+  EXPECT_NEAR(imp.lateral_mass_kg, 2 * own, 1e-12);  // inertia B: twice the mass ...
+  EXPECT_NEAR(imp.inertia_kg_m2, 2 * c.own_inertia_kg_m2(), 1e-15);  // ... and twice the inertia
+  // the stop's damping: a linear spring–dashpot rebounding with e = 0.6
+  const double z = imp.lateral_stop_damping_N_s_per_m / (2 * std::sqrt(1e8 * imp.lateral_mass_kg));
+  EXPECT_NEAR(std::exp(-z * pi / std::sqrt(1 - z * z)), 0.6, 1e-12);
+  const auto ci = config("attritor-responsive-400rpm.toml", {"impeller.inertia=C"});
+  EXPECT_NEAR(twin::mill_bodies(ci)[1].lateral_mass_kg, 3 * own, 1e-12);
+  const auto ca = config("attritor-responsive-400rpm.toml", {"impeller.inertia=A"});
+  EXPECT_NEAR(twin::mill_bodies(ca)[1].lateral_mass_kg, own, 1e-12);
+  const auto spring = twin::mill_bodies(config("attritor-responsive-400rpm.toml", {"impeller.lateral_model=spring"}))[1];
+  EXPECT_EQ(spring.lateral_clearance_m, 0);
+  EXPECT_EQ(spring.lateral_stop_stiffness_N_per_m, 0);
+  EXPECT_NEAR(spring.lateral_stiffness_N_per_m, 1000 / c.lateral_play_m, 1e-6);
+  EXPECT_NEAR(spring.lateral_damping_N_s_per_m, 2 * std::sqrt(spring.lateral_stiffness_N_per_m * 2 * own), 1e-9);
+  auto bad = twin::load_config(kMills + "attritor-responsive-400rpm.toml", {"impeller.lateral_model=loose"});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().find("impeller.lateral_model must be one of free_clearance, spring"), std::string::npos)
+      << bad.error();
+  auto short_shaft = twin::load_config(kMills + "attritor-responsive-400rpm.toml", {"impeller.shaft_length_mm=50"});
+  ASSERT_FALSE(short_shaft.ok());
+  EXPECT_NE(short_shaft.error().find("impeller.shaft_length_mm must reach the lid"), std::string::npos)
+      << short_shaft.error();
 }
 
 TEST(TwinConfig, ErrorsNameFileLineAndKey) {
@@ -270,14 +320,20 @@ TEST(TwinRun, ResponsiveImpellerFollowsItsLaw) {
 }
 
 // docs/science.md §3 and §5: the constant-speed impeller jams balls (a share of the energy in
-// events above 1000 N); the responsive impeller with its shaft's lateral play removes most
-// of that tail. Needs the full 1.8 kg bed (in the light CI beds jams are too rare to
-// count): 514 balls, 0.1 s spin-up, 5 x 40 ms.
+// events above 1000 N); the responsive impeller with its shaft's lateral play (the free
+// clearance with its stop) removes most of that tail. Both with the constant-speed files'
+// impeller (25.2 mm shaft, 51.9 mm bars): the responsive file's thinner impeller with
+// longer arms keeps a tail of its own (docs/twins.md). Needs the full 1.8 kg bed (in the
+// light CI beds jams are too rare to count): 514 balls, 0.1 s spin-up, 5 x 40 ms.
 TEST(TwinRun, ResponsiveImpellerRemovesTheJamTail) {
   MILLTWIN_SKIP_UNDER_SANITIZERS();
   const std::vector<std::string> full{"run.spinup_s=0.1", "run.window_s=0.04"};
   const auto& k = cached("attritor-400rpm.toml", full);
-  const auto& r = cached("attritor-responsive-400rpm.toml", full);
+  std::vector<std::string> same_impeller = full;
+  for (const char* s : {"impeller.shaft_diameter_mm=25.2", "impeller.shaft_length_mm=0", "impeller.bar_length_mm=51.9",
+                        "impeller.bar_diameter_mm=10.4", "impeller.bar_heights_mm=[12, 24, 36, 48]"})
+    same_impeller.push_back(s);
+  const auto& r = cached("attritor-responsive-400rpm.toml", same_impeller);
   ASSERT_EQ(k.balls, 514);
   std::printf("share of dissipation in events > 1000 N: constant %.3f (%lld events), responsive %.3f (%lld events)\n",
               k.dissipated_above_threshold_fraction, static_cast<long long>(k.events_above_threshold),
@@ -441,6 +497,48 @@ TEST(TwinRun, WritesFilesAndPlots) {
 // Ensembles: seeds fill.seed, fill.seed + 1, ... run side by side on two threads, each
 // bit-identical to a one-seed run of that seed on one thread; the pooled mean and its
 // standard error over all windows; the target ends it when met, max_seeds when not.
+// The convergence files of an ensemble: the CSV's running mean and standard error after
+// the last window are the ensemble's E_d mean and sem, row by row the mean of the windows
+// so far; the SVG is written.
+TEST(TwinEnsemble, ConvergenceFilesFollowTheWindows) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  const auto c = config("attritor-400rpm-0.45kg.toml",
+                        small({"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.004"}));
+  twin::EnsembleOptions eo;
+  eo.seeds = 2;
+  eo.run.threads = 2;
+  auto e = twin::run_ensemble(c, eo);
+  ASSERT_TRUE(e.ok()) << e.error();
+  const auto dir = scratch() / "convergence";
+  auto files = twin::write_convergence(*e, dir.string());
+  ASSERT_TRUE(files.ok()) << files.error();
+  EXPECT_EQ(files->size(), 2u);
+  std::ifstream csv(dir / "convergence.csv");
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "seed,window,t0_s,t1_s,dissipated_W,running_mean_W,running_sem_W");
+  double sum = 0, mean = 0, sem = 0;
+  int n = 0;
+  while (std::getline(csv, line)) {
+    double v[7];
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf,%lf", &v[0], &v[1], &v[2], &v[3], &v[4], &v[5], &v[6]),
+              7)
+        << line;
+    sum += v[4];
+    ++n;
+    mean = v[5];
+    sem = v[6];
+    EXPECT_NEAR(mean, sum / n, 1e-8 * std::abs(sum / n)) << line;
+  }
+  EXPECT_EQ(n, e->dissipated_W.windows);
+  EXPECT_NEAR(mean, e->dissipated_W.mean, 1e-8 * e->dissipated_W.mean);
+  EXPECT_NEAR(sem, e->dissipated_W.sem, 1e-8 * e->dissipated_W.sem);
+  std::ifstream svg(dir / "convergence.svg");
+  const std::string text((std::istreambuf_iterator<char>(svg)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("convergence of E_d"), std::string::npos);
+  EXPECT_NE(text.find("running mean over the seeds"), std::string::npos);
+}
+
 TEST(TwinEnsemble, SeedsRunInParallelAsOneSeedRunsDo) {
   MILLTWIN_SKIP_UNDER_SANITIZERS();  // 5 min under ASan; the bit-identity is a Release check
   const std::vector<std::string> sets = small({"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.004"});

@@ -216,6 +216,10 @@ Result<MillConfig> read(Reader& r) {
   c.lateral_play_m = r.num("impeller.lateral_play_mm", 0, 0, 10, false, false) * kMm;
   c.lateral_play_force_N = r.num("impeller.lateral_play_force_N", 1000, 0, 1e6, true, false);
   c.lateral_damping_ratio = r.num("impeller.lateral_damping_ratio", 1.0, 0, 10, false, false);
+  c.lateral_model = r.str("impeller.lateral_model", "free_clearance", {"free_clearance", "spring"});
+  c.lateral_stop_stiffness_N_per_m = r.num("impeller.lateral_stop_stiffness_N_per_m", 1e8, 0, 1e12, true, false);
+  c.lateral_stop_restitution = r.num("impeller.lateral_stop_restitution", 0.6, 0, 1, true, false);
+  c.shaft_length_m = r.num("impeller.shaft_length_mm", 0, 0, 5000, false, false) * kMm;
   {
     dem::TorqueLaw& L = c.torque_law;
     L.saturation_torque_Nm = r.num("impeller.torque_law.saturation_torque_Nm", 100, 0, 1e4, false, false);
@@ -291,6 +295,8 @@ Result<MillConfig> read(Reader& r) {
     cross(c.fill_height_m < c.vial_height_m, "fill.height_mm must be >= vial.height_mm");
     cross(c.lateral_play_m > 0 && c.drive != Drive::responsive,
           "impeller.lateral_play_mm needs impeller.drive = \"responsive\" (a prescribed rotor has no play)");
+    cross(c.shaft_length_m > 0 && c.shaft_length_m < c.vial_height_m - c.shaft_bottom_m,
+          "impeller.shaft_length_mm must reach the lid (>= vial.height_mm - impeller.shaft_bottom_mm), or be 0");
   }
   if (r.errors.empty()) {
     cross(c.settle_min_s > c.settle_max_s, "fill.settle_min_s must be <= fill.settle_max_s");
@@ -395,12 +401,20 @@ int MillConfig::ball_count() const {
   return static_cast<int>(std::lround(full * length_scale * length_scale * length_scale));
 }
 
+namespace {
+// The shaft's length for its mass: the whole shaft where the file gives it, else the part
+// from its bottom to the lid.
+double shaft_length_inside_or_whole(const MillConfig& c) {
+  return c.shaft_length_m > 0 ? c.shaft_length_m : c.vial_height_m - c.shaft_bottom_m;
+}
+}  // namespace
+
 double MillConfig::own_inertia_kg_m2() const {
   // Solid steel shaft from its bottom to the lid and solid bars crossing it (their overlap
   // with the shaft counted twice: < 10 % of the bars' part). docs/science.md §5: inertia A is
   // "its own mass".
   const double s = length_scale, rho = impeller_density_kg_per_m3;
-  const double rs = shaft_radius_m * s, ls = (vial_height_m - shaft_bottom_m) * s;
+  const double rs = shaft_radius_m * s, ls = shaft_length_inside_or_whole(*this) * s;
   const double ms = rho * std::numbers::pi * rs * rs * ls;
   double I = 0.5 * ms * rs * rs;
   const double rb = bar_radius_m * s, lb = 2 * bar_half_length_m * s;
@@ -411,7 +425,7 @@ double MillConfig::own_inertia_kg_m2() const {
 
 double MillConfig::own_mass_kg() const {
   const double s = length_scale, rho = impeller_density_kg_per_m3;
-  const double rs = shaft_radius_m * s, ls = (vial_height_m - shaft_bottom_m) * s;
+  const double rs = shaft_radius_m * s, ls = shaft_length_inside_or_whole(*this) * s;
   const double rb = bar_radius_m * s, lb = 2 * bar_half_length_m * s;
   return rho * std::numbers::pi * (rs * rs * ls + static_cast<double>(bar_heights_m.size()) * rb * rb * lb);
 }
@@ -420,6 +434,11 @@ double MillConfig::inertia_kg_m2() const {
   if (inertia_kg_m2_override > 0) return inertia_kg_m2_override;
   const double k = inertia_label == "C" ? 3.0 : inertia_label == "B" ? 2.0 : 1.0;
   return k * own_inertia_kg_m2();
+}
+
+double MillConfig::lateral_mass_kg() const {
+  const double own = own_inertia_kg_m2();
+  return own > 0 ? own_mass_kg() * inertia_kg_m2() / own : own_mass_kg();
 }
 
 std::uint64_t MillConfig::settle_fingerprint() const {

@@ -227,6 +227,25 @@ plot::Figure power_figure(const RunResult& r) {
   wm.label = "dissipated";
   sm.label = "screened (events up to the threshold)";
   q.series = {wm, sm};
+  // with lateral play the motor's T w and the lateral damper's share show beside E_d
+  // (motor = balls + damper + the impeller's own energy changes)
+  if (r.damper_dissipated_J > 0) {
+    plot::Series mm{"motor T·ω", plot::Style::line, {}, {}, {}, "#009e73", 1.8, false, 1.0};
+    plot::Series dm{"lateral damper and stop", plot::Style::line, {}, {}, {}, "#cc79a7", 1.8, true, 1.0};
+    for (const Window& w : r.windows) {
+      mm.x.insert(mm.x.end(), {w.t0_s, w.t1_s, w.t1_s});
+      mm.y.insert(mm.y.end(), {w.motor_power_W, w.motor_power_W, std::nan("")});
+      dm.x.insert(dm.x.end(), {w.t0_s, w.t1_s, w.t1_s});
+      dm.y.insert(dm.y.end(), {w.damper_W, w.damper_W, std::nan("")});
+    }
+    q.series.push_back(mm);
+    q.series.push_back(dm);
+    q.y.label = "power, W";
+    char dn[160];
+    std::snprintf(dn, sizeof dn, "motor %.4g W = balls %.4g W + lateral damper %.4g W + the impeller's own changes",
+                  r.motor_power_W.mean, r.drive_power_W.mean, r.damper_W.mean);
+    q.notes.push_back(dn);
+  }
   q.markers.push_back({false, r.dissipated_W.mean, "mean of the windows", "#d55e00"});
   char note[160];
   std::snprintf(note, sizeof note, "%zu windows: %.4g ± %.2g W (mean ± std of the window means); screened %.4g W",

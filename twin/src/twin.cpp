@@ -120,6 +120,14 @@ Result<dem::Simulation> make_sim(const MillConfig& c, int threads) {
   return std::move(made).value();
 }
 
+// Damping ratio of a linear spring–dashpot whose contact rebounds with restitution e:
+// e = exp(-z pi / sqrt(1 - z^2)), so z = -ln e / sqrt(pi^2 + ln^2 e) (e = 0: critical).
+double stop_damping_ratio(double e) {
+  if (e <= 0.0) return 1.0;
+  const double l = std::log(e);
+  return -l / std::sqrt(std::numbers::pi * std::numbers::pi + l * l);
+}
+
 double rms_speed(const dem::Simulation& sim) {
   double m = 0, v2 = 0;
   for (int i = 0; i < sim.ball_count(); ++i) {
@@ -325,10 +333,18 @@ std::vector<dem::BodySettings> mill_bodies(const MillConfig& c) {
     imp.torque_law = reduced_law(c.torque_law, s);
     imp.drag_Nm_s_per_rad = c.drag_Nm_s_per_rad;
     if (c.lateral_play_m > 0) {
-      const double m = c.own_mass_kg(), k = c.lateral_play_force_N / (c.lateral_play_m * s);
+      const double m = c.lateral_mass_kg();  // scales with the inertia label, as the inertia does
       imp.lateral_mass_kg = m;
-      imp.lateral_stiffness_N_per_m = k;
-      imp.lateral_damping_N_s_per_m = 2.0 * c.lateral_damping_ratio * std::sqrt(k * m);
+      if (c.lateral_model == "spring") {
+        const double k = c.lateral_play_force_N / (c.lateral_play_m * s);
+        imp.lateral_stiffness_N_per_m = k;
+        imp.lateral_damping_N_s_per_m = 2.0 * c.lateral_damping_ratio * std::sqrt(k * m);
+      } else {  // free_clearance: no force within the play, a spring–dashpot stop at its edge
+        const double k = c.lateral_stop_stiffness_N_per_m;
+        imp.lateral_clearance_m = c.lateral_play_m * s;
+        imp.lateral_stop_stiffness_N_per_m = k;
+        imp.lateral_stop_damping_N_s_per_m = 2.0 * stop_damping_ratio(c.lateral_stop_restitution) * std::sqrt(k * m);
+      }
     }
   }
   return {vial_body(c, c.vial_height_m * s, false), imp};
@@ -442,7 +458,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     if (auto st = sim.open_event_log(o.event_log_path); !st) return dem::Error{st.error()};
   const int first_window = sim.begin_window();  // exact screening: window k is first_window + k
   double dprev = d0, wprev = w0, tprev = t0;
-  double mprev = b0.motor;
+  double mprev = b0.motor, dampprev = b0.damper;
   for (int k = 0; k < c.windows; ++k) {
     advance_to(c.spinup_s + (k + 1) * window);
     const double t = sim.time_s();
@@ -452,9 +468,11 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     win.t1_s = t;
     win.dissipated_W = (d - dprev) / (t - tprev);
     win.drive_power_W = (w - wprev) / (t - tprev);
-    const double m = body_books().motor;
-    win.motor_power_W = (m - mprev) / (t - tprev);
-    mprev = m;
+    const BodyBooks bk = body_books();
+    win.motor_power_W = (bk.motor - mprev) / (t - tprev);
+    win.damper_W = (bk.damper - dampprev) / (t - tprev);
+    mprev = bk.motor;
+    dampprev = bk.damper;
     res.windows.push_back(win);
     dprev = d;
     wprev = w;
@@ -486,13 +504,15 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   }
   res.sim_time_s = sim.time_s();
   res.steps = sim.step_count();
-  std::vector<double> dw, sw, pw, mw;
+  std::vector<double> dw, sw, pw, mw, lw;
   for (const Window& w : res.windows) {
     dw.push_back(w.dissipated_W);
     sw.push_back(w.screened_W);
     pw.push_back(w.drive_power_W);
     mw.push_back(w.motor_power_W);
+    lw.push_back(w.damper_W);
   }
+  res.damper_W = mean_std(lw);
   res.dissipated_W = mean_std(dw);
   res.screened_W = mean_std(sw);
   res.drive_power_W = mean_std(pw);

@@ -86,6 +86,15 @@ struct MillConfig {
   double lateral_play_m = 0;           // 0: no play
   double lateral_play_force_N = 1000;
   double lateral_damping_ratio = 1.0;
+  // impeller.lateral_model: "free_clearance" (default: the shaft moves freely within the
+  // play and meets the opening's edge, a stiff stop with restitution) or "spring" (the
+  // centring spring–damper above).
+  std::string lateral_model = "free_clearance";
+  double lateral_stop_stiffness_N_per_m = 1e8;
+  double lateral_stop_restitution = 0.6;
+  // impeller.shaft_length_mm: the whole shaft (through the lid to the coupling), for the
+  // impeller's own mass and inertia; 0: from shaft_bottom to the lid.
+  double shaft_length_m = 0;
   // balls
   double ball_load_kg = 1.8;
   double ball_radius_m = 4.75e-3;
@@ -117,6 +126,9 @@ struct MillConfig {
   double own_inertia_kg_m2() const;  // of the impeller (steel shaft and bars), at this scale
   double own_mass_kg() const;        // of the impeller, at this scale
   double inertia_kg_m2() const;      // label x own, or the override
+  // The mass that moves sideways with lateral play: own mass x the same factor as the
+  // rotational inertia (label A/B/C: x1/x2/x3; an override: override / own inertia).
+  double lateral_mass_kg() const;
   double ball_mass_kg() const;
   // Hash of what the settled state depends on (geometry, balls, materials, fill, time step).
   std::uint64_t settle_fingerprint() const;
@@ -183,6 +195,7 @@ struct MeanStd {
 struct Window {
   double t0_s = 0, t1_s = 0, dissipated_W = 0, screened_W = 0, drive_power_W = 0;
   double motor_power_W = 0;  // the motors' T w (all driven bodies)
+  double damper_W = 0;       // the lateral damper's (and stop's) dissipation per second
 };
 // Event histograms (log bins of the engine's EventStatistics), differenced to the
 // measuring time. Bin b covers [edges[b], edges[b+1]).
@@ -212,6 +225,7 @@ struct RunResult {
   std::vector<Window> windows;
   MeanStd dissipated_W, screened_W, drive_power_W;  // over the window means
   MeanStd motor_power_W;  // T w at the motor(s), over the window means
+  MeanStd damper_W;       // the lateral damper's power, over the window means (0 without play)
   // screened power (mean over the windows) at 0.5x and 2x run.screening_force_N, same run
   double screening_half_threshold_W = 0, screening_double_threshold_W = 0;
   // over the 1 ms samples of the measuring time (the impeller's; attritor only)
@@ -275,6 +289,13 @@ struct EnsembleResult {
   std::vector<RunResult> runs;  // in seed order
 };
 Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o);
+
+// The ensemble's convergence into dir: convergence.csv (seed, window, t0_s, t1_s,
+// dissipated_W, running_mean_W, running_sem_W: every window of every seed in seed order,
+// with the running mean and standard error of E_d so far) and convergence.svg (that
+// running mean ± its standard error against the measured time; each seed's mean and the
+// running mean over the seeds ± the seed means' std / sqrt(seeds)). Returns the files.
+Result<std::vector<std::string>> write_convergence(const EnsembleResult& e, const std::string& dir);
 
 // Writes the series, histograms, cumulative fractions (CSV), plots (SVG) and a picture of
 // the mill's geometry with its settled balls (geometry.svg: side and top views) into dir.
