@@ -6,10 +6,18 @@ add_library(milltwin_dem
   src/geometry.cpp
   src/accounting.cpp
   src/simulation.cpp
+  src/stepper.cpp
+  src/team.cpp
+  src/contact_list.cpp
+  src/bodies.cpp
+  src/neighbours.cpp
+  src/forces.cpp
+  src/books.cpp
+  src/integrator.cpp
   src/scenes.cpp
   src/verification.cpp
   src/output.cpp
   src/snapshot.cpp)
 add_library(milltwin::dem ALIAS milltwin_dem)
 target_include_directories(milltwin_dem PUBLIC include)
-target_link_libraries(milltwin_dem PUBLIC OpenMP::OpenMP_CXX)
+target_link_libraries(milltwin_dem PUBLIC milltwin::base OpenMP::OpenMP_CXX)

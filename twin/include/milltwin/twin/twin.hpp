@@ -5,7 +5,7 @@
 // then windows) with the figures of docs/science.md §3 and §5; the settled state as a restart
 // file; and the twin-against-measurement comparison the daemon calls after a burst.
 //
-// Errors are values (dem::Result / dem::Status); a config error names the place
+// Errors are values (milltwin::Result, milltwin/base/result.hpp); a config error names the place
 // ("mill.toml:12: impeller.speed_rpm must be in (0, 2000]", "--set balls.load_kg: ...").
 #pragma once
 
@@ -19,7 +19,7 @@
 
 namespace milltwin::twin {
 
-using dem::Result;
+using milltwin::Result;
 using dem::Status;
 
 // The friction rows of docs/science.md §3 (rolling-ball experiments), by coating name:
@@ -289,6 +289,9 @@ struct EnsembleResult {
   std::vector<RunResult> runs;  // in seed order
 };
 Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o);
+// The pooling run_ensemble does: `field` over all windows of all runs (mean, sem), and each
+// run's `run_mean`. For ensembles whose seeds ran elsewhere (the run queue, cli/).
+EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean);
 
 // The ensemble's convergence into dir: convergence.csv (seed, window, t0_s, t1_s,
 // dissipated_W, running_mean_W, running_sem_W: every window of every seed in seed order,
