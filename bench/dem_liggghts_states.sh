@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# The DEM benchmark: milltwin::dem on the attritor bed (514 balls) and its scaled-up
-# versions (bench_dem), then the same 514-ball bed in LIGGGHTS (Debian's `liggghts`),
-# started from the same state, with the same contact model (hertz, tangential history,
-# rolling friction cdt), the vial as primitive walls and the impeller as a coarse STL
-# written here, turning with fix move/mesh. Prints the throughput ratio of the two
-# engines measured in this run on one core, and the impeller power from both.
+# Peer agreement over several start states: the bench's 514-ball attritor bed (bench_dem)
+# settled from N jittered lattices, each state run in milltwin and in LIGGGHTS (Debian's
+# `liggghts`) with the same contact model (hertz, tangential history; milltwin's rolling
+# model chosen, LIGGGHTS's cdt), the vial as primitive walls and the impeller as a coarse
+# STL written here, turning with fix move/mesh. Prints each engine's impeller power with
+# its standard error over blocks and states, and their difference. (bench/dem_liggghts.sh
+# compares the twin's own deck, `milltwin dem export --liggghts`, from one state.)
 #
-# Usage: bench/dem_liggghts.sh [--no-scaling] [--run-ms T] [--rolling-model own|relative]
+# Usage: bench/dem_liggghts_states.sh [--no-scaling] [--run-ms T] [--rolling-model own|relative]
 #                              [--mu-r X] [--states N] [--blocks N]   (figures: docs/dem.md)
 #   --rolling-model  milltwin's ball–ball rolling torque (LIGGGHTS runs cdt, the relative
 #                    form, either way); --mu-r: rolling friction in both (default 0.05);
