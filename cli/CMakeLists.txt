@@ -13,3 +13,5 @@ target_link_libraries(milltwin PRIVATE milltwin::scaleup tomlplusplus::tomlplusp
 target_link_libraries(milltwin PRIVATE milltwin::twin)
 target_link_libraries(milltwin PRIVATE milltwin::calibrate)
 target_sources(milltwin PRIVATE src/dem_stability.cpp)  # the time-step and energy-balance guards of dem run/compare
+target_sources(milltwin PRIVATE src/hopper_cmd.cpp src/calibrate_hopper_cmd.cpp)  # milltwin hopper run, calibrate hopper
+target_link_libraries(milltwin PRIVATE milltwin::hopper)

@@ -9,7 +9,8 @@ add_library(milltwin_dem
   src/scenes.cpp
   src/verification.cpp
   src/output.cpp
-  src/snapshot.cpp)
+  src/snapshot.cpp
+  src/sink.cpp)
 add_library(milltwin::dem ALIAS milltwin_dem)
 target_include_directories(milltwin_dem PUBLIC include)
 target_link_libraries(milltwin_dem PUBLIC OpenMP::OpenMP_CXX)

@@ -268,6 +268,7 @@ void add_calibrate_commands(CLI::App& app) {
   a.drive->add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 6 evaluations");
   a.drive->add_flag("--json", a.json_out, "the fit as JSON on stdout");
   a.drive->add_flag("--quiet,-q", a.quiet, "no progress bar");
+  add_calibrate_hopper(a.calibrate);
 }
 
 std::optional<int> run_calibrate_if_parsed() {
@@ -275,6 +276,7 @@ std::optional<int> run_calibrate_if_parsed() {
   if (!a.calibrate || !a.calibrate->parsed()) return std::nullopt;
   if (a.rolling->parsed()) return run_rolling_ball();
   if (a.drive->parsed()) return run_drive();
+  if (auto rc = run_calibrate_hopper_if_parsed()) return *rc;
   return kExitUsage;
 }
 

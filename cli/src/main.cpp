@@ -6,6 +6,7 @@
 #include "calibrate_cmd.hpp"
 #include "commands.hpp"
 #include "dem_cmd.hpp"
+#include "hopper_cmd.hpp"
 #include "scaleup_cmd.hpp"
 #include "simulate_cmd.hpp"
 
@@ -79,6 +80,7 @@ int main(int argc, char** argv) {
 
   cli::add_simulate_command(app);
   cli::add_dem_commands(app);
+  cli::add_hopper_commands(app);
   cli::add_scaleup_command(app);
   cli::add_calibrate_commands(app);
 
@@ -126,6 +128,7 @@ int main(int argc, char** argv) {
   }
   if (auto rc = cli::run_simulate_if_parsed()) return *rc;
   if (auto rc = cli::run_dem_commands_if_parsed()) return *rc;
+  if (auto rc = cli::run_hopper_if_parsed()) return *rc;
   if (auto rc = cli::run_scaleup_if_parsed()) return *rc;
   if (auto rc = cli::run_calibrate_if_parsed()) return *rc;
   return cli::kExitUsage;

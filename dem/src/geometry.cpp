@@ -29,6 +29,12 @@ Primitive Primitive::sphere(Vec3 centre_m, double radius_m) {
   Primitive p; p.kind = PrimitiveKind::sphere; p.point_m = centre_m; p.radius_m = radius_m; return p;
 }
 
+Primitive Primitive::frustum(Vec3 base_centre_m, Vec3 axis, double radius_m, double radius_b_m, double length_m,
+                             bool edge_a, bool edge_b) {
+  Primitive p; p.kind = PrimitiveKind::frustum; p.point_m = base_centre_m; p.direction = normalized(axis);
+  p.radius_m = radius_m; p.radius_b_m = radius_b_m; p.length_m = length_m; p.edge_a = edge_a; p.edge_b = edge_b; return p;
+}
+
 SurfaceContact surface_contact(const Primitive& p, const Vec3& c, double r) {
   return detail::surface_contact_inline(p, c, r);
 }
@@ -72,6 +78,13 @@ Status validate_body(const BodySettings& b, const std::string& f) {
       return bad("prescribed.path_frequency_rad_s", "must be non-zero when the path has harmonics");
     for (const auto& p : b.primitives)
       if (p.kind == PrimitiveKind::plane) return bad("primitives", "of a prescribed body must be bounded (a disk, not a plane)");
+    for (std::size_t k = 0; k < m.sines.size(); ++k) {
+      const auto& sn = m.sines[k];
+      const std::string sf = "prescribed.sines[" + std::to_string(k) + "].";
+      if (!std::isfinite(norm(sn.amplitude_m))) return bad(sf + "amplitude_m", "must be finite");
+      if (!(sn.frequency_Hz >= 0.0) || !std::isfinite(sn.frequency_Hz)) return bad(sf + "frequency_Hz", "must be >= 0");
+      if (!std::isfinite(sn.phase_rad)) return bad(sf + "phase_rad", "must be finite");
+    }
   }
   const Vec3 axis = normalized(b.axis);
   for (std::size_t i = 0; i < b.primitives.size(); ++i) {
@@ -99,6 +112,13 @@ Status validate_body(const BodySettings& b, const std::string& f) {
       case PrimitiveKind::capsule:
       case PrimitiveKind::sphere:
         if (!(p.radius_m > 0.0)) return bad(pf + "radius_m", "must be > 0");
+        break;
+      case PrimitiveKind::frustum:
+        if (!(norm(p.direction) > 0.5)) return bad(pf + "direction", "must be a non-zero axis");
+        if (!(p.radius_m >= 0.0) || !std::isfinite(p.radius_m)) return bad(pf + "radius_m", "must be >= 0");
+        if (!(p.radius_b_m >= 0.0) || !std::isfinite(p.radius_b_m)) return bad(pf + "radius_b_m", "must be >= 0");
+        if (!(p.radius_m + p.radius_b_m > 0.0)) return bad(pf + "radius_b_m", "and radius_m must not both be 0");
+        if (!(p.length_m > 0.0) || !std::isfinite(p.length_m)) return bad(pf + "length_m", "must be > 0");
         break;
     }
   }

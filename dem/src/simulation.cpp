@@ -250,6 +250,8 @@ double primitive_reach(const Primitive& p, const Vec3& axis_point, const Vec3& a
       return std::max(dist_axis(p.point_m), dist_axis(p.point_m + p.direction * p.length_m)) + p.radius_m;
     case PrimitiveKind::capsule: return std::max(dist_axis(p.point_m), dist_axis(p.point_b_m)) + p.radius_m;
     case PrimitiveKind::sphere: return dist_axis(p.point_m) + p.radius_m;
+    case PrimitiveKind::frustum:
+      return std::max(dist_axis(p.point_m), dist_axis(p.point_m + p.direction * p.length_m)) + std::max(p.radius_m, p.radius_b_m);
   }
   return 0.0;
 }
@@ -269,6 +271,11 @@ void prescribed_pose(const BodyState& b, double t, Vec3 R[3], Vec3& T, BodyState
     const Vec3 vs = h < m.path_sin_m.size() ? m.path_sin_m[h] : Vec3{};
     P += vc * (ca - 1.0) + vs * sa;
     Pd += (vc * (-sa) + vs * ca) * kw;
+  }
+  for (const PrescribedMotion::Sine& sn : m.sines) {  // a loudspeaker's sines (hopper)
+    const double om = 2.0 * kPi * sn.frequency_Hz, a = om * t + sn.phase_rad;
+    P += sn.amplitude_m * (std::sin(a) - std::sin(sn.phase_rad));
+    Pd += sn.amplitude_m * (om * std::cos(a));
   }
   auto CS = [&](const Vec3& q) { return rotate_about(rotate_about(q, su, cs, ss), cu, cc, sc); };
   R[0] = CS({1, 0, 0});
@@ -295,6 +302,8 @@ std::pair<Vec3, double> bounding_sphere(const Primitive& p) {
     case PrimitiveKind::capsule:
       return {(p.point_m + p.point_b_m) * 0.5, 0.5 * norm(p.point_b_m - p.point_m) + p.radius_m};
     case PrimitiveKind::sphere: return {p.point_m, p.radius_m};
+    case PrimitiveKind::frustum:
+      return {p.point_m + p.direction * (0.5 * p.length_m), std::hypot(0.5 * p.length_m, std::max(p.radius_m, p.radius_b_m))};
   }
   return {p.point_m, 0.0};
 }
@@ -398,6 +407,13 @@ struct Simulation::Impl {
   };
   std::unique_ptr<std::FILE, FileCloser> event_file;  // streamed event log, if open
   std::string event_file_path;
+  // --- the discharge plane (sink.hpp): balls marked leaving at a step's start (their
+  // energy booked), taken out of the arrays before that step's neighbour lists
+  bool sink_on = false;
+  SinkSettings sink;
+  SinkAccount sink_acc;
+  std::vector<std::uint8_t> leaving;
+  bool leaving_any = false;
 
   explicit Impl(const SimulationSettings& s, MaterialTable tab)
       : set(s), table(std::move(tab)), event_stats(s.events) {
@@ -547,9 +563,11 @@ struct Simulation::Impl {
       const Primitive& pr = prims_world[p];
       PrimBox& bx = prim_box[p];
       bx.bounded = pr.kind == PrimitiveKind::capsule || pr.kind == PrimitiveKind::sphere ||
-                   pr.kind == PrimitiveKind::disk || pr.kind == PrimitiveKind::annulus;
-      const Vec3 e = pr.kind == PrimitiveKind::capsule ? pr.point_b_m : pr.point_m;
-      const double r = pr.radius_m + grow;
+                   pr.kind == PrimitiveKind::disk || pr.kind == PrimitiveKind::annulus || pr.kind == PrimitiveKind::frustum;
+      const Vec3 e = pr.kind == PrimitiveKind::capsule   ? pr.point_b_m
+                     : pr.kind == PrimitiveKind::frustum ? pr.point_m + pr.direction * pr.length_m
+                                                         : pr.point_m;
+      const double r = (pr.kind == PrimitiveKind::frustum ? std::max(pr.radius_m, pr.radius_b_m) : pr.radius_m) + grow;
       bx.lo = {std::min(pr.point_m.x, e.x) - r, std::min(pr.point_m.y, e.y) - r, std::min(pr.point_m.z, e.z) - r};
       bx.hi = {std::max(pr.point_m.x, e.x) + r, std::max(pr.point_m.y, e.y) + r, std::max(pr.point_m.z, e.z) + r};
     }
@@ -567,6 +585,10 @@ struct Simulation::Impl {
           Primitive pr = prims_world[sp];
           pr.point_m -= pr.direction * (radius[si] + skin);
           pr.length_m += 2.0 * (radius[si] + skin);
+          sc = detail::surface_contact_inline(pr, c, radius[si]);
+        } else if (prims_world[sp].kind == PrimitiveKind::frustum) {  // as if both rims were edges: the nearer distance
+          Primitive pr = prims_world[sp];
+          pr.edge_a = pr.edge_b = true;
           sc = detail::surface_contact_inline(pr, c, radius[si]);
         } else {
           sc = detail::surface_contact_inline(prims_world[sp], c, radius[si]);
@@ -1357,6 +1379,86 @@ struct Simulation::Impl {
     }
   }
 
+  // ---------------------------------------------------------------- the sink
+  // After the drift of step n + 1 (x holds x_{n+1}, v the half step v_{n+1/2}, f and tq
+  // step n's force): balls past the plane leave. What they take is booked at step n, the
+  // last step the books saw them at: x_n = x - v dt, v_n = v - the half kick (to
+  // rounding), and the springs of their contacts at step n, whose events close now.
+  void sink_mark(double dt, double h) {
+    if (!sink_on) return;
+    const int N = n();
+    const Vec3 nrm = normalized(sink.normal);
+    leaving.assign(static_cast<std::size_t>(N), 0);
+    leaving_any = false;
+    for (int i = 0; i < N; ++i) {
+      const auto si = static_cast<std::size_t>(i);
+      if (!(dot(x[si] - sink.point_m, nrm) < 0.0)) continue;
+      leaving[si] = 1;
+      leaving_any = true;
+      const Vec3 vn = v[si] - kick_v(si, h), wn = w[si] - kick_w(si, h), xn = x[si] - v[si] * dt;
+      sink_acc.kinetic_J += 0.5 * mass[si] * norm2(vn) + 0.5 * inertia[si] * norm2(wn);
+      sink_acc.potential_J -= mass[si] * dot(set.gravity_m_per_s2, xn);
+      sink_acc.mass_kg += mass[si];
+      sink_acc.dissipated_by_balls_J += dissipated_J[si];
+      ++sink_acc.discharged;
+      sink_acc.times_s.push_back(t);
+    }
+    if (!leaving_any) return;
+    for (int wl = 0; wl < 2; ++wl) {
+      ContactList& L = wl ? bw : bb;
+      for (std::size_t k = 0; k < L.size(); ++k) {
+        const bool gone = leaving[static_cast<std::size_t>(L.a[k])] || (wl == 0 && leaving[static_cast<std::size_t>(L.b[k])]);
+        if (!gone) continue;
+        if (L.flags[k] & kTouch) sink_acc.elastic_J += L.out[k].u_n_J + L.cold[k].u_t_J;
+        L.cold[k].u_t_J = 0.0;
+        if (L.flags[k] & kActive) close_event(L, k, wl == 1);
+        L.flags[k] = 0;
+      }
+    }
+  }
+  // Takes the leaving balls out of the arrays and their pairs out of the contact lists
+  // (the others renamed, still sorted), before a rebuild. Ids: the survivors in creation
+  // order, 0 .. n - 1. Returns whether any left.
+  bool sink_remove() {
+    if (!leaving_any) return false;
+    leaving_any = false;
+    const int N = n();
+    std::vector<int> new_index(static_cast<std::size_t>(N), -1);
+    int m = 0;
+    for (int i = 0; i < N; ++i)
+      if (!leaving[static_cast<std::size_t>(i)]) new_index[static_cast<std::size_t>(i)] = m++;
+    auto keep = [&](auto& arr) {
+      std::size_t o = 0;
+      for (std::size_t i = 0; i < arr.size(); ++i)
+        if (!leaving[i]) arr[o++] = arr[i];
+      arr.resize(o);
+    };
+    keep(x); keep(v); keep(w); keep(f); keep(tq); keep(radius); keep(mass); keep(inv_mass); keep(inertia);
+    keep(inv_inertia); keep(material); keep(id); keep(rank); keep(dissipated_J); keep(x_at_rebuild); keep(disp2);
+    // ids: ranks of the survivors' old ids
+    std::vector<int> by_id(id.size());
+    std::iota(by_id.begin(), by_id.end(), 0);
+    std::sort(by_id.begin(), by_id.end(), [&](int p, int q) { return id[static_cast<std::size_t>(p)] < id[static_cast<std::size_t>(q)]; });
+    index_of_id.assign(static_cast<std::size_t>(m), 0);
+    for (int r = 0; r < m; ++r) {
+      id[static_cast<std::size_t>(by_id[static_cast<std::size_t>(r)])] = r;
+      index_of_id[static_cast<std::size_t>(r)] = by_id[static_cast<std::size_t>(r)];
+    }
+    for (int wl = 0; wl < 2; ++wl) {
+      ContactList& L = wl ? bw : bb;
+      std::size_t o = 0;
+      for (std::size_t k = 0; k < L.size(); ++k) {
+        const int na = new_index[static_cast<std::size_t>(L.a[k])];
+        const int nb = wl ? L.b[k] : new_index[static_cast<std::size_t>(L.b[k])];
+        if (na < 0 || nb < 0) continue;
+        L.a[o] = na; L.b[o] = nb; L.pc[o] = L.pc[k]; L.flags[o] = L.flags[k]; L.disp[o] = L.disp[k]; L.cold[o] = L.cold[k];
+        ++o;
+      }
+      L.a.resize(o); L.b.resize(o); L.pc.resize(o); L.flags.resize(o); L.disp.resize(o); L.cold.resize(o);
+    }
+    return true;
+  }
+
   // ---------------------------------------------------------------- the step
   static int thread_id() {
 #ifdef _OPENMP
@@ -1542,7 +1644,8 @@ struct Simulation::Impl {
     t = static_cast<double>(steps + 1) * dt;
     update_world_primitives();
     const double max_disp = std::sqrt(max_disp2);
-    if (2.0 * max_disp > set.skin_m || max_disp + max_body_disp > set.skin_m) {
+    const bool removed = sink_remove();
+    if (removed || 2.0 * max_disp > set.skin_m || max_disp + max_body_disp > set.skin_m) {
       rebuild();  // its candidates' live bins and displacement bounds are those of no displacement
     } else {
       bb_travel += std::sqrt(max_speed2) * dt;
@@ -1617,6 +1720,7 @@ struct Simulation::Impl {
     const double dt = set.time_step_s;
     const double h = 0.5 * dt;
     kick_drift(dt, h, pending);
+    sink_mark(dt, h);  // reads this step's force before the reset
     reset_touched_forces();
     bodies_half_and_rebuild(dt, h, 1);
     contacts_pass(bb, false, dt);
@@ -1699,6 +1803,7 @@ struct Simulation::Impl {
             account_serial(step_diss, false);
             series_books(step_diss);
           }
+          sink_mark(dt, h);
           bodies_half_and_rebuild(dt, h, team);
         }
         barrier.wait(team);
@@ -1889,6 +1994,14 @@ Result<int> Simulation::add_body(const BodySettings& b) {
   m.bodies.push_back(std::move(s));
   return bid;
 }
+
+Status Simulation::set_sink(const SinkSettings& s) {
+  if (auto st = validate_sink(s); !st) return st;
+  impl_->sink = s;
+  impl_->sink_on = true;
+  return Ok{};
+}
+const SinkAccount& Simulation::sink_account() const { return impl_->sink_acc; }
 
 Status Simulation::set_torque_law(int body, const TorqueLaw& law) {
   if (body < 0 || body >= body_count()) return Error{"set_torque_law: body " + std::to_string(body) + " does not exist"};

@@ -163,6 +163,13 @@ void add_primitive(Mesh& m, const Primitive& q, int body_id, const Bounds& scene
       m.band(in, m.ring(q.point_m, e1, e2, q.radius_m), body_id);
       break;
     }
+    case PrimitiveKind::frustum: {
+      basis(q.direction, e1, e2);
+      const std::int64_t a = m.ring(q.point_m, e1, e2, q.radius_m);
+      const std::int64_t b = m.ring(q.point_m + q.direction * q.length_m, e1, e2, q.radius_b_m);
+      m.band(a, b, body_id);
+      break;
+    }
     case PrimitiveKind::capsule: m.capsule(q.point_m, q.point_b_m, q.radius_m, body_id); break;
     case PrimitiveKind::sphere: m.capsule(q.point_m, q.point_m, q.radius_m, body_id); break;
     case PrimitiveKind::plane: {
@@ -293,7 +300,7 @@ Result<std::string> SnapshotWriter::write_xml(const Simulation& sim) {
       for (const Primitive& q : sim.body_primitives_now(b))
         if (q.kind != PrimitiveKind::plane) {
           scene.grow(q.point_m, q.radius_m);
-          scene.grow(q.kind == PrimitiveKind::cylinder_inside ? q.point_m + q.direction * q.length_m : q.point_b_m,
+          scene.grow(q.kind == PrimitiveKind::cylinder_inside || q.kind == PrimitiveKind::frustum ? q.point_m + q.direction * q.length_m : q.point_b_m,
                      q.kind == PrimitiveKind::capsule ? q.radius_m : 0.0);
         }
     for (int b = 0; b < sim.body_count(); ++b) {

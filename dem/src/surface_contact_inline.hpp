@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "milltwin/dem/geometry.hpp"
+#include "frustum_contact.hpp"
 
 namespace milltwin::dem::detail {
 
@@ -76,6 +77,8 @@ inline SurfaceContact surface_contact_inline(const Primitive& p, const Vec3& c, 
     }
     case PrimitiveKind::sphere:
       return outside_of(c, p.point_m, p.radius_m, r);
+    case PrimitiveKind::frustum:
+      return frustum_contact(p, c, r);
   }
   return {};
 }

@@ -138,6 +138,7 @@ std::string geometry_svg(const RunResult& r) {
               << "\" fill=\"" << colour << "\"/>\n";
             break;
           case dem::PrimitiveKind::plane: break;  // the attritor's floor and lid: the cylinder's rectangle shows them
+          case dem::PrimitiveKind::frustum: break;  // no mill has one (the hopper draws its own)
         }
       }
       // prescribed motion: the sun wheel's axis, the shaker clamp's path around the vial's centre

@@ -12,7 +12,7 @@
 
 namespace milltwin::dem {
 
-enum class PrimitiveKind { plane, disk, annulus, cylinder_inside, capsule, sphere };
+enum class PrimitiveKind { plane, disk, annulus, cylinder_inside, capsule, sphere, frustum };
 
 // One analytic surface, in world coordinates at the body's angle 0. Make them with the
 // factory functions; fields not used by a kind are ignored.
@@ -23,7 +23,10 @@ struct Primitive {
   Vec3 point_b_m;        // capsule: end b
   double radius_m = 0;   // disk/annulus outer, cylinder, capsule, sphere radius
   double inner_radius_m = 0;  // annulus: radius of the central opening
-  double length_m = 0;   // cylinder: length along direction from point_m
+  double length_m = 0;   // cylinder, frustum: length along direction from point_m
+  double radius_b_m = 0; // frustum: radius at the far end (point_m + direction * length_m); radius_m at point_m
+  bool edge_a = true, edge_b = true;  // frustum: its rim at point_m / at the far end is an edge (a free end or a lip);
+                                      // false: an end joined to another wall, no contact beyond it
 
   // Half-space boundary: balls live on the side `normal` points to.
   static Primitive plane(Vec3 point_m, Vec3 normal);
@@ -37,6 +40,13 @@ struct Primitive {
   static Primitive capsule(Vec3 a_m, Vec3 b_m, double radius_m);
   // Solid sphere; balls stay outside.
   static Primitive sphere(Vec3 centre_m, double radius_m);
+  // Thin two-sided conical shell (a hopper's cone; equal radii: a tube): radius radius_m at
+  // base_centre_m, radius_b_m at base_centre_m + axis * length_m. A rim marked an edge is
+  // one a ball can touch (an outlet's lip, a tube's free end); at an end joined to another
+  // wall (edge false) the shell ends with no contact beyond it, as cylinder_inside does, so
+  // that a ball in the joint is not pushed twice. Contact: dem/src/frustum_contact.hpp.
+  static Primitive frustum(Vec3 base_centre_m, Vec3 axis, double radius_m, double radius_b_m, double length_m,
+                           bool edge_a = true, bool edge_b = true);
 };
 
 // Closest-surface query of a ball against a primitive (in the primitive's frame).
@@ -82,6 +92,14 @@ struct PrescribedMotion {
   Vec3 carrier_point_m;
   Vec3 carrier_axis{0, 0, 1};
   double carrier_speed_rad_s = 0;
+  // Added translations A_k (sin(2 pi f_k t + phase_k) - sin(phase_k)) at any frequencies
+  // (a loudspeaker's sine and its modulating second sine), beside the harmonics above.
+  struct Sine {
+    Vec3 amplitude_m;
+    double frequency_Hz = 0;
+    double phase_rad = 0;
+  };
+  std::vector<Sine> sines;
 };
 
 struct BodySettings {

@@ -18,6 +18,7 @@
 #include "milltwin/dem/geometry.hpp"
 #include "milltwin/dem/material.hpp"
 #include "milltwin/dem/result.hpp"
+#include "milltwin/dem/sink.hpp"
 #include "milltwin/dem/vec3.hpp"
 
 namespace milltwin::dem {
@@ -75,6 +76,11 @@ class Simulation {
   Result<int> add_ball(const BallSettings& b);
   // Before the first step only. Returns the body's id.
   Result<int> add_body(const BodySettings& b);
+  // A discharge plane (sink.hpp), at any time: from the next step on, a ball whose centre
+  // is past it is removed. The remaining balls keep their order of creation and are
+  // renumbered 0 .. ball_count() - 1 (ids of the balls after a removed one move down).
+  Status set_sink(const SinkSettings& s);
+  const SinkAccount& sink_account() const;
   // A responsive body's torque law, replaceable at any time.
   Status set_torque_law(int body, const TorqueLaw& law);
 

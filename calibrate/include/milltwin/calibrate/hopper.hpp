@@ -1,0 +1,78 @@
+// milltwin::calibrate — the vibrating hopper: measured discharge rates at several
+// frequencies -> the six interaction coefficients (restitution, static and rolling
+// friction, particle–particle and particle–wall) of milltwin::hopper. docs/calibration.md
+// and docs/hopper.md: the experiment file, the method, what it can identify.
+//
+// Method: the fill is settled once (the start's coefficients) and every evaluation runs
+// the discharge of that fill at each measurement's vibration. At the start, the rates'
+// sensitivities to each coefficient over its range (forward differences) pick the
+// identifiable coefficients: a QR with column pivoting of the Jacobian scaled by the
+// ranges and the rates' uncertainties keeps those whose independent part moves the
+// rates by more than `identify_sigma` standard uncertainties over the range (at most one
+// per measurement). NLopt's BOBYQA fits those by least squares within the bounds, the
+// rest stay at the start; at the optimum the full Jacobian gives the table of
+// d rate / d coefficient and the fitted ones' standard uncertainties, (J^T W J)^-1.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "milltwin/dem/result.hpp"
+
+namespace milltwin::calibrate {
+
+struct HopperMeasurement {
+  double frequency_Hz = 0, amplitude_m = 0;
+  double frequency2_Hz = 0, amplitude2_m = 0;  // the modulating sine (0: none)
+  double rate_per_s = 0, rate_std_per_s = 0;   // measured, and its standard uncertainty
+};
+
+// The six coefficients by name: particle_particle.{restitution, static_friction,
+// rolling_friction}, particle_wall.{...}.
+struct HopperCoefficient {
+  std::string key;
+  double min = 0, max = 1, start = 0.5;
+  bool vary = true;  // false: held at start (no sensitivity run, not fitted)
+};
+
+struct HopperExperiment {
+  std::string source, name;
+  std::string hopper_path;                 // resolved against the experiment file's folder
+  std::vector<std::string> hopper_sets;    // hopper-file overrides (KEY=VALUE)
+  std::string note;                        // e.g. "synthetic: rates made by the twin at ..."
+  std::vector<HopperMeasurement> measurements;
+  std::vector<HopperCoefficient> coefficients;  // all six, in the order above
+  double sensitivity_step = 0.1;           // forward step, of each coefficient's range
+  double identify_sigma = 2.0;
+  int max_evaluations = 40;                // of the model (one evaluation: every measurement)
+  double max_wall_s = 3600;
+  int threads = 0;
+};
+
+dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path);
+
+struct HopperCoefficientFit {
+  std::string key;
+  double start = 0, value = 0, min = 0, max = 0;
+  bool identifiable = false;
+  double std = 0;                          // standard uncertainty (fitted ones; NaN otherwise)
+  std::vector<double> d_rate_d_coefficient;  // per measurement, at the optimum (beads/s per unit)
+  double independent_sigma = 0;            // the identification's figure (see above)
+};
+
+struct HopperFitResult {
+  std::vector<HopperCoefficientFit> coefficients;
+  std::vector<double> rate_at_start_per_s, rate_fitted_per_s;
+  double chi2_start = 0, chi2 = 0;
+  int evaluations = 0, runs = 0;
+  double wall_s = 0;
+  std::string ended_by;  // "converged", "max_evaluations", "max_wall_s"
+  int particles = 0;
+};
+
+// progress(done, total_estimate, detail)
+dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
+                                        const std::function<void(int, int, const std::string&)>& progress = {});
+
+}  // namespace milltwin::calibrate

@@ -1,0 +1,378 @@
+// calibrate hopper: the experiment file, the identification and the fit (hopper.hpp).
+#include <nlopt.h>
+#include <toml++/toml.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <sstream>
+
+#include "milltwin/calibrate/hopper.hpp"
+#include "milltwin/hopper/hopper.hpp"
+
+namespace milltwin::calibrate {
+
+namespace {
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+// The experiment's values for zirconia in brass (the start) and the bounds of the search.
+std::vector<HopperCoefficient> default_coefficients() {
+  return {{"particle_particle.restitution", 0.5, 0.99, 0.9},   {"particle_particle.static_friction", 0.1, 1.0, 0.7},
+          {"particle_particle.rolling_friction", 1e-4, 1e-2, 1e-3}, {"particle_wall.restitution", 0.5, 0.99, 0.9},
+          {"particle_wall.static_friction", 0.005, 0.5, 0.01}, {"particle_wall.rolling_friction", 1e-4, 1e-2, 1e-3}};
+}
+
+double& coefficient_of(hopper::HopperConfig& c, const std::string& key) {
+  dem::InteractionSettings& i = key.rfind("particle_particle.", 0) == 0 ? c.particle_particle : c.particle_wall;
+  const std::string what = key.substr(key.find('.') + 1);
+  if (what == "restitution") return i.restitution;
+  if (what == "static_friction") return i.static_friction;
+  return i.rolling_friction;
+}
+
+}  // namespace
+
+dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path) {
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    return dem::Error{path + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
+  }
+  HopperExperiment e;
+  e.source = path;
+  e.coefficients = default_coefficients();
+  std::vector<std::string> errors;
+  auto where = [&](const std::string& key, const toml::node* n) {
+    return path + ":" + std::to_string(n ? n->source().begin.line : 0) + ": " + key;
+  };
+  auto num = [&](const toml::table& t, const std::string& key, const std::string& full, double def, double lo, double hi,
+                 bool required = false) {
+    const toml::node* n = t.get(key);
+    if (!n) {
+      if (required) errors.push_back(path + ": " + full + " is required");
+      return def;
+    }
+    const std::optional<double> v = n->value<double>();
+    if (!v || !std::isfinite(*v) || *v < lo || *v > hi) {
+      errors.push_back(where(full, n) + " must be a number in [" + fmt(lo) + ", " + fmt(hi) + "]");
+      return def;
+    }
+    return *v;
+  };
+  for (const auto& [k, v] : root) {
+    const std::string key(k.str());
+    if (key != "name" && key != "hopper" && key != "note" && key != "fit" && key != "measurement" && key != "coefficients")
+      errors.push_back(where(key, &v) + " is not an experiment key (docs/calibration.md)");
+  }
+  e.name = root["name"].value_or(std::filesystem::path(path).stem().string());
+  e.note = root["note"].value_or(std::string{});
+  if (const auto h = root["hopper"].value<std::string>()) {
+    std::filesystem::path p(*h);
+    if (p.is_relative()) p = std::filesystem::path(path).parent_path() / p;
+    e.hopper_path = p.lexically_normal().string();
+  } else {
+    errors.push_back(path + ": hopper (the hopper file, relative to this one) is required");
+  }
+  if (const toml::table* f = root["fit"].as_table()) {
+    for (const auto& [k, v] : *f) {
+      const std::string key(k.str());
+      if (key != "sensitivity_step" && key != "identify_sigma" && key != "max_evaluations" && key != "max_wall_s" &&
+          key != "threads" && key != "set")
+        errors.push_back(where("fit." + key, &v) + " is not a fit key");
+    }
+    e.sensitivity_step = num(*f, "sensitivity_step", "fit.sensitivity_step", e.sensitivity_step, 1e-4, 0.5);
+    e.identify_sigma = num(*f, "identify_sigma", "fit.identify_sigma", e.identify_sigma, 0, 1e6);
+    e.max_evaluations = static_cast<int>(num(*f, "max_evaluations", "fit.max_evaluations", e.max_evaluations, 1, 1e5));
+    e.max_wall_s = num(*f, "max_wall_s", "fit.max_wall_s", e.max_wall_s, 1, 1e7);
+    e.threads = static_cast<int>(num(*f, "threads", "fit.threads", 0, 0, 1024));
+    if (const toml::node* s = f->get("set")) {
+      const toml::array* a = s->as_array();
+      if (!a) errors.push_back(where("fit.set", s) + " must be an array of \"KEY=VALUE\" strings");
+      else
+        for (const auto& x : *a) {
+          if (auto str = x.value<std::string>()) e.hopper_sets.push_back(*str);
+          else errors.push_back(where("fit.set", &x) + " must hold strings \"KEY=VALUE\"");
+        }
+    }
+  }
+  if (const toml::array* ms = root["measurement"].as_array()) {
+    for (std::size_t k = 0; k < ms->size(); ++k) {
+      const std::string p = "measurement[" + std::to_string(k) + "]";
+      const toml::table* t = ms->get(k)->as_table();
+      if (!t) {
+        errors.push_back(where(p, ms->get(k)) + " must be a table");
+        continue;
+      }
+      for (const auto& [kk, v] : *t) {
+        const std::string key(kk.str());
+        if (key != "frequency_Hz" && key != "amplitude_mm" && key != "frequency2_Hz" && key != "amplitude2_mm" &&
+            key != "rate_per_s" && key != "rate_std_per_s")
+          errors.push_back(where(p + "." + key, &v) + " is not a measurement key");
+      }
+      HopperMeasurement m;
+      m.frequency_Hz = num(*t, "frequency_Hz", p + ".frequency_Hz", 0, 1e-3, 1e5, true);
+      m.amplitude_m = num(*t, "amplitude_mm", p + ".amplitude_mm", 0, 0, 100, true) * 1e-3;
+      m.frequency2_Hz = num(*t, "frequency2_Hz", p + ".frequency2_Hz", 0, 0, 1e5);
+      m.amplitude2_m = num(*t, "amplitude2_mm", p + ".amplitude2_mm", 0, 0, 100) * 1e-3;
+      m.rate_per_s = num(*t, "rate_per_s", p + ".rate_per_s", 0, 0, 1e12, true);
+      m.rate_std_per_s = num(*t, "rate_std_per_s", p + ".rate_std_per_s", 0, 1e-9, 1e12, true);
+      e.measurements.push_back(m);
+    }
+  }
+  if (e.measurements.empty() && errors.empty()) errors.push_back(path + ": at least one [[measurement]] is required");
+  if (const toml::table* cs = root["coefficients"].as_table()) {
+    for (const auto& [gk, gv] : *cs) {
+      const toml::table* g = gv.as_table();
+      const std::string group(gk.str());
+      if (!g || (group != "particle_particle" && group != "particle_wall")) {
+        errors.push_back(where("coefficients." + group, &gv) + " must be [coefficients.particle_particle] or [coefficients.particle_wall]");
+        continue;
+      }
+      for (const auto& [ck, cv] : *g) {
+        const std::string key = group + "." + std::string(ck.str());
+        auto it = std::find_if(e.coefficients.begin(), e.coefficients.end(), [&](auto& c) { return c.key == key; });
+        const toml::table* ct = cv.as_table();
+        if (it == e.coefficients.end() || !ct) {
+          errors.push_back(where("coefficients." + key, &cv) + " is not a coefficient {min, max, start}");
+          continue;
+        }
+        const double hi = key.find("restitution") != std::string::npos ? 1.0 : 10.0;
+        it->min = num(*ct, "min", "coefficients." + key + ".min", it->min, 0, hi);
+        it->max = num(*ct, "max", "coefficients." + key + ".max", it->max, 0, hi);
+        it->start = num(*ct, "start", "coefficients." + key + ".start", it->start, 0, hi);
+        for (const auto& [fk, fv] : *ct) {
+          const std::string f(fk.str());
+          if (f != "min" && f != "max" && f != "start" && f != "vary")
+            errors.push_back(where("coefficients." + key + "." + f, &fv) + " is not a coefficient key (min, max, start, vary)");
+        }
+        if (const toml::node* vn = ct->get("vary")) {
+          if (!vn->is_boolean()) errors.push_back(where("coefficients." + key + ".vary", vn) + " must be true or false");
+          else it->vary = *vn->value<bool>();
+        }
+        if (!(it->min < it->max) || it->start < it->min || it->start > it->max)
+          errors.push_back(where("coefficients." + key, ct) + " needs min < max and start within them");
+      }
+    }
+  }
+  if (!errors.empty()) {
+    std::string all;
+    for (const auto& x : errors) all += (all.empty() ? "" : "\n") + x;
+    return dem::Error{all};
+  }
+  return e;
+}
+
+dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
+                                        const std::function<void(int, int, const std::string&)>& progress) {
+  const auto wall0 = std::chrono::steady_clock::now();
+  auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count(); };
+  auto base = hopper::load_config(e.hopper_path, e.hopper_sets);
+  if (!base) return dem::Error{base.error()};
+  hopper::HopperConfig start_cfg = base.value();
+  const std::size_t np = e.coefficients.size(), nm = e.measurements.size();
+  for (const auto& c : e.coefficients) coefficient_of(start_cfg, c.key) = c.start;
+  auto settled = hopper::settle(start_cfg, e.threads);
+  if (!settled) return dem::Error{settled.error()};
+  HopperFitResult r;
+  r.particles = static_cast<int>(settled.value().size());
+  std::size_t nvary = 0;
+  for (const auto& c : e.coefficients) nvary += c.vary ? 1 : 0;
+  const int estimate = static_cast<int>((1 + nvary) + std::min<std::size_t>(nvary, nm) * 4 + nvary);
+  std::string failure;
+  // the rates at coefficients theta (in their units), one discharge per measurement
+  auto model = [&](const std::vector<double>& theta) {
+    std::vector<double> rates(nm, std::numeric_limits<double>::quiet_NaN());
+    for (std::size_t m = 0; m < nm; ++m) {
+      hopper::HopperConfig c = start_cfg;
+      for (std::size_t j = 0; j < np; ++j) coefficient_of(c, e.coefficients[j].key) = theta[j];
+      const HopperMeasurement& ms = e.measurements[m];
+      c.frequency_Hz = ms.frequency_Hz;
+      c.amplitude_m = ms.amplitude_m;
+      c.frequency2_Hz = ms.frequency2_Hz;
+      c.amplitude2_m = ms.amplitude2_m;
+      hopper::RunOptions o;
+      o.settled = &settled.value();
+      o.threads = e.threads;
+      auto run = hopper::run(c, o);
+      ++r.runs;
+      if (!run) {
+        failure = run.error();
+        return rates;
+      }
+      rates[m] = run.value().discharge_rate_per_s.mean;
+    }
+    ++r.evaluations;
+    if (progress) progress(r.evaluations, estimate, "");
+    return rates;
+  };
+  auto chi2_of = [&](const std::vector<double>& rates) {
+    double s = 0;
+    for (std::size_t m = 0; m < nm; ++m) {
+      const double z = (rates[m] - e.measurements[m].rate_per_s) / e.measurements[m].rate_std_per_s;
+      s += std::isfinite(z) ? z * z : 1e12;
+    }
+    return s;
+  };
+  // forward differences over each coefficient's range (backward at the upper bound)
+  auto jacobian = [&](const std::vector<double>& theta, const std::vector<double>& at) {
+    Eigen::MatrixXd J(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(np));
+    for (std::size_t j = 0; j < np; ++j) {
+      const auto& c = e.coefficients[j];
+      if (!c.vary) {
+        J.col(static_cast<Eigen::Index>(j)).setConstant(std::nan(""));
+        continue;
+      }
+      double h = e.sensitivity_step * (c.max - c.min);
+      if (theta[j] + h > c.max) h = -h;
+      std::vector<double> t = theta;
+      t[j] += h;
+      const std::vector<double> q = model(t);
+      for (std::size_t m = 0; m < nm; ++m) J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) = (q[m] - at[m]) / h;
+    }
+    return J;
+  };
+  std::vector<double> theta0(np);
+  for (std::size_t j = 0; j < np; ++j) theta0[j] = e.coefficients[j].start;
+  r.rate_at_start_per_s = model(theta0);
+  if (!failure.empty()) return dem::Error{failure};
+  r.chi2_start = chi2_of(r.rate_at_start_per_s);
+  const Eigen::MatrixXd J0 = jacobian(theta0, r.rate_at_start_per_s);
+  if (!failure.empty()) return dem::Error{failure};
+  // identification: the Jacobian scaled to "standard uncertainties over the range"
+  Eigen::MatrixXd S = J0;
+  for (std::size_t j = 0; j < np; ++j)
+    if (!e.coefficients[j].vary) S.col(static_cast<Eigen::Index>(j)).setZero();
+  for (std::size_t m = 0; m < nm; ++m)
+    for (std::size_t j = 0; j < np; ++j)
+      S(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) *=
+          (e.coefficients[j].max - e.coefficients[j].min) / e.measurements[m].rate_std_per_s;
+  std::vector<int> chosen;
+  std::vector<double> independent(np, 0.0);
+  Eigen::MatrixXd R = S;
+  for (std::size_t pick = 0; pick < std::min(np, nm); ++pick) {
+    int best = -1;
+    double best_norm = 0;
+    for (std::size_t j = 0; j < np; ++j) {
+      if (std::find(chosen.begin(), chosen.end(), static_cast<int>(j)) != chosen.end()) continue;
+      const double nn = R.col(static_cast<Eigen::Index>(j)).norm();
+      if (pick == 0 || independent[j] == 0.0) independent[j] = nn;
+      else independent[j] = std::min(independent[j], nn);
+      if (nn > best_norm) { best_norm = nn; best = static_cast<int>(j); }
+    }
+    if (best < 0 || best_norm < e.identify_sigma) break;
+    chosen.push_back(best);
+    independent[static_cast<std::size_t>(best)] = best_norm;
+    const Eigen::VectorXd u = R.col(best) / best_norm;
+    for (std::size_t j = 0; j < np; ++j) R.col(static_cast<Eigen::Index>(j)) -= u * u.dot(R.col(static_cast<Eigen::Index>(j)));
+  }
+  for (std::size_t j = 0; j < np; ++j)
+    if (std::find(chosen.begin(), chosen.end(), static_cast<int>(j)) == chosen.end())
+      independent[j] = e.coefficients[j].vary ? R.col(static_cast<Eigen::Index>(j)).norm() : std::nan("");
+  // the fit of the identifiable ones (BOBYQA on [0, 1] per coefficient)
+  std::vector<double> best_theta = theta0;
+  double best_chi2 = r.chi2_start;
+  std::vector<double> best_rates = r.rate_at_start_per_s;
+  r.ended_by = "converged";
+  if (!chosen.empty() && best_chi2 > 0) {
+    struct Ctx {
+      std::function<double(const double*)> f;
+    } ctx;
+    ctx.f = [&](const double* u) {
+      std::vector<double> t = theta0;
+      for (std::size_t k = 0; k < chosen.size(); ++k) {
+        const auto& c = e.coefficients[static_cast<std::size_t>(chosen[k])];
+        t[static_cast<std::size_t>(chosen[k])] = c.min + u[k] * (c.max - c.min);
+      }
+      const std::vector<double> q = model(t);
+      const double x2 = failure.empty() ? chi2_of(q) : 1e300;
+      if (x2 < best_chi2) { best_chi2 = x2; best_theta = t; best_rates = q; }
+      return x2;
+    };
+    nlopt_opt opt = nlopt_create(chosen.size() == 1 ? NLOPT_LN_COBYLA : NLOPT_LN_BOBYQA, static_cast<unsigned>(chosen.size()));
+    std::vector<double> lo(chosen.size(), 0.0), hi(chosen.size(), 1.0), u(chosen.size());
+    for (std::size_t k = 0; k < chosen.size(); ++k) {
+      const auto& c = e.coefficients[static_cast<std::size_t>(chosen[k])];
+      u[k] = (c.start - c.min) / (c.max - c.min);
+    }
+    nlopt_set_lower_bounds(opt, lo.data());
+    nlopt_set_upper_bounds(opt, hi.data());
+    struct Stop {
+      Ctx* ctx;
+      std::function<double()> wall;
+      double max_wall;
+      int max_eval;
+      int* evals;
+      nlopt_opt opt;
+      bool wall_hit = false;
+    } stop{&ctx, wall, e.max_wall_s, e.max_evaluations, &r.evaluations, opt};
+    nlopt_set_min_objective(
+        opt,
+        [](unsigned, const double* x, double*, void* data) -> double {
+          auto* s = static_cast<Stop*>(data);
+          const double v = s->ctx->f(x);
+          if (s->wall() > s->max_wall) { s->wall_hit = true; nlopt_force_stop(s->opt); }
+          return v;
+        },
+        &stop);
+    nlopt_set_initial_step1(opt, 0.15);
+    nlopt_set_xtol_abs1(opt, 0.01);
+    nlopt_set_ftol_abs(opt, 0.05);
+    nlopt_set_stopval(opt, 1e-3);
+    nlopt_set_maxeval(opt, std::max(1, e.max_evaluations - r.evaluations - static_cast<int>(nvary)));
+    double fmin = 0;
+    const nlopt_result res = nlopt_optimize(opt, u.data(), &fmin);
+    nlopt_destroy(opt);
+    if (stop.wall_hit) r.ended_by = "max_wall_s";
+    else if (res == NLOPT_MAXEVAL_REACHED) r.ended_by = "max_evaluations";
+    if (!failure.empty()) return dem::Error{failure};
+  }
+  r.chi2 = best_chi2;
+  r.rate_fitted_per_s = best_rates;
+  // sensitivities at the optimum, uncertainties of the fitted ones
+  const Eigen::MatrixXd J = jacobian(best_theta, best_rates);
+  if (!failure.empty()) return dem::Error{failure};
+  Eigen::VectorXd std_fit = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(chosen.size()), std::nan(""));
+  if (!chosen.empty()) {
+    Eigen::MatrixXd A(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(chosen.size()));
+    for (std::size_t m = 0; m < nm; ++m)
+      for (std::size_t k = 0; k < chosen.size(); ++k)
+        A(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(k)) =
+            J(static_cast<Eigen::Index>(m), chosen[k]) / e.measurements[m].rate_std_per_s;
+    const Eigen::MatrixXd F = A.transpose() * A;
+    Eigen::FullPivLU<Eigen::MatrixXd> lu(F);
+    if (lu.isInvertible()) {
+      const Eigen::MatrixXd C = lu.inverse();
+      for (std::size_t k = 0; k < chosen.size(); ++k)
+        std_fit(static_cast<Eigen::Index>(k)) = std::sqrt(std::max(0.0, C(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k))));
+    }
+  }
+  for (std::size_t j = 0; j < np; ++j) {
+    HopperCoefficientFit f;
+    const auto& c = e.coefficients[j];
+    f.key = c.key;
+    f.start = c.start;
+    f.value = best_theta[j];
+    f.min = c.min;
+    f.max = c.max;
+    const auto it = std::find(chosen.begin(), chosen.end(), static_cast<int>(j));
+    f.identifiable = it != chosen.end();
+    f.std = f.identifiable ? std_fit(it - chosen.begin()) : std::nan("");
+    for (std::size_t m = 0; m < nm; ++m) f.d_rate_d_coefficient.push_back(J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)));
+    f.independent_sigma = independent[j];
+    r.coefficients.push_back(f);
+  }
+  r.wall_s = wall();
+  if (r.ended_by == "converged" && r.wall_s > e.max_wall_s) r.ended_by = "max_wall_s";
+  return r;
+}
+
+}  // namespace milltwin::calibrate

@@ -1,0 +1,112 @@
+// `milltwin calibrate hopper EXPERIMENT.toml [--json] [--max-wall S] [--threads N] [-q]`:
+// the six interaction coefficients from measured discharge rates (milltwin::calibrate,
+// hopper.hpp). Thin: read, fit, report.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "calibrate_cmd.hpp"
+#include "milltwin/calibrate/hopper.hpp"
+#include "term.hpp"
+
+namespace milltwin::cli {
+
+namespace {
+
+using json = nlohmann::ordered_json;
+
+struct HopperFitArgs {
+  CLI::App* cmd = nullptr;
+  std::string experiment;
+  double max_wall_s = 0;
+  int threads = -1, max_evaluations = 0;
+  bool json_out = false, quiet = false;
+};
+HopperFitArgs& hargs() {
+  static HopperFitArgs a;
+  return a;
+}
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+int run_calibrate_hopper() {
+  const HopperFitArgs& a = hargs();
+  auto e = calibrate::load_hopper_experiment(a.experiment);
+  if (!e) {
+    std::fprintf(stderr, "%s\n", e.error().c_str());
+    return 1;
+  }
+  calibrate::HopperExperiment ex = e.value();
+  if (a.max_wall_s > 0) ex.max_wall_s = a.max_wall_s;
+  if (a.threads >= 0) ex.threads = a.threads;
+  if (a.max_evaluations > 0) ex.max_evaluations = a.max_evaluations;
+  Progress bar("calibrate hopper", 100, !a.quiet && isatty(2) != 0);
+  auto r = calibrate::fit_hopper(ex, [&](int done, int total, const std::string&) {
+    bar.update(static_cast<std::size_t>(std::min(100, 100 * done / std::max(1, total))),
+               std::to_string(done) + " evaluations");
+  });
+  bar.finish();
+  if (!r) {
+    std::fprintf(stderr, "%s\n", r.error().c_str());
+    return 1;
+  }
+  const auto& f = r.value();
+  if (a.json_out) {
+    json cs = json::array();
+    for (const auto& c : f.coefficients) {
+      json d = json::array();
+      for (double v : c.d_rate_d_coefficient) d.push_back(number(v));
+      cs.push_back({{"key", c.key}, {"start", c.start}, {"value", c.value}, {"min", c.min}, {"max", c.max},
+                    {"identifiable", c.identifiable}, {"std", number(c.std)}, {"independent_sigma", number(c.independent_sigma)},
+                    {"d_rate_d_coefficient", d}});
+    }
+    json ms = json::array();
+    for (std::size_t m = 0; m < ex.measurements.size(); ++m)
+      ms.push_back({{"frequency_Hz", ex.measurements[m].frequency_Hz}, {"rate_per_s", ex.measurements[m].rate_per_s},
+                    {"rate_std_per_s", ex.measurements[m].rate_std_per_s}, {"start_rate_per_s", number(f.rate_at_start_per_s[m])},
+                    {"fitted_rate_per_s", number(f.rate_fitted_per_s[m])}});
+    const json out = {{"experiment", ex.source}, {"hopper", ex.hopper_path}, {"note", ex.note}, {"particles", f.particles},
+                      {"coefficients", cs}, {"measurements", ms}, {"chi2_start", f.chi2_start}, {"chi2", f.chi2},
+                      {"evaluations", f.evaluations}, {"runs", f.runs}, {"ended_by", f.ended_by}, {"wall_s", f.wall_s}};
+    std::printf("%s\n", out.dump(2).c_str());
+    return 0;
+  }
+  std::printf("%s: %d beads, %zu measurements%s%s\n", ex.name.c_str(), f.particles, ex.measurements.size(),
+              ex.note.empty() ? "" : "; ", ex.note.c_str());
+  std::printf("%-36s %9s %9s %9s %6s  %s\n", "coefficient", "start", "fitted", "std", "ident", "d rate / d coefficient per measurement (beads/s per unit)");
+  for (const auto& c : f.coefficients) {
+    std::printf("%-36s %9.4g %9.4g %9.3g %6s ", c.key.c_str(), c.start, c.value, c.std, c.identifiable ? "yes" : "no");
+    for (double v : c.d_rate_d_coefficient) std::printf(" %10.4g", v);
+    std::printf("\n");
+  }
+  for (std::size_t m = 0; m < ex.measurements.size(); ++m)
+    std::printf("  %6.0f Hz: measured %.0f +- %.0f, start %.0f, fitted %.0f beads/s\n", ex.measurements[m].frequency_Hz,
+                ex.measurements[m].rate_per_s, ex.measurements[m].rate_std_per_s, f.rate_at_start_per_s[m], f.rate_fitted_per_s[m]);
+  std::printf("chi2 %.3g -> %.3g; %d evaluations (%d runs), %s, wall %.1f s\n", f.chi2_start, f.chi2, f.evaluations, f.runs,
+              f.ended_by.c_str(), f.wall_s);
+  return 0;
+}
+
+}  // namespace
+
+void add_calibrate_hopper(CLI::App* calibrate) {
+  HopperFitArgs& a = hargs();
+  a.cmd = calibrate->add_subcommand("hopper", "The six interaction coefficients from a vibrating hopper's discharge rates.");
+  a.cmd->add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required()->check(CLI::ExistingFile);
+  a.cmd->add_flag("--json", a.json_out, "the fit as JSON on stdout");
+  a.cmd->add_option("--max-wall", a.max_wall_s, "wall budget, s (default fit.max_wall_s)")->check(CLI::PositiveNumber);
+  a.cmd->add_option("--max-evaluations", a.max_evaluations, "model evaluations at most (default fit.max_evaluations)")
+      ->check(CLI::PositiveNumber);
+  a.cmd->add_option("--threads", a.threads, "DEM threads (default fit.threads, 0: OpenMP's)")->check(CLI::NonNegativeNumber);
+  a.cmd->add_flag("--quiet,-q", a.quiet, "no progress bar");
+}
+
+std::optional<int> run_calibrate_hopper_if_parsed() {
+  const HopperFitArgs& a = hargs();
+  if (!a.cmd || !a.cmd->parsed()) return std::nullopt;
+  return run_calibrate_hopper();
+}
+
+}  // namespace milltwin::cli

@@ -1,0 +1,18 @@
+// `milltwin hopper run`: the vibrating miniature hopper (milltwin::hopper), thin.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <optional>
+
+#include "milltwin/hopper/hopper.hpp"
+#include "nlohmann/json.hpp"
+
+namespace milltwin::cli {
+
+void add_hopper_commands(CLI::App& app);
+std::optional<int> run_hopper_if_parsed();  // the exit status when `hopper` was given
+// The JSON of a hopper run (docs/cli.md): particles, discharge_rate_per_s {mean, std}, ...
+nlohmann::ordered_json hopper_json(const hopper::RunResult& r);
+
+}  // namespace milltwin::cli

@@ -1,0 +1,3 @@
+milltwin_test(test_hopper
+  SOURCES test_hopper.cpp
+  LIBS milltwin::hopper milltwin::calibrate)

@@ -1,0 +1,196 @@
+// The hopper twin: its file's errors, the size bins, the steady rate, a reduced hopper's
+// discharge and energy books, `milltwin hopper run --json`, and the reduced-hopper
+// calibration recovering the coefficients its synthetic rates were made with.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+
+#include "milltwin/calibrate/hopper.hpp"
+#include "milltwin/hopper/hopper.hpp"
+
+using namespace milltwin;
+
+namespace {
+
+const std::string kReduced = std::string(MILLTWIN_SOURCE_DIR) + "/configs/hopper/zirconia-reduced.toml";
+// a few hundred beads in a narrower bore: a second per run
+const std::vector<std::string> kTiny = {"beads.count=400", "hopper.cylinder_diameter_mm=0.7", "run.settle_s=0.01",
+                                        "run.duration_s=0.02", "run.jam_time_s=0.01"};
+
+std::string temp_file(const std::string& name, const std::string& text) {
+  const auto p = std::filesystem::temp_directory_path() / ("milltwin-hopper-" + name);
+  std::ofstream(p) << text;
+  return p.string();
+}
+
+}  // namespace
+
+TEST(HopperRate, SteadyRateOfEvenTimes) {
+  std::vector<double> t;
+  for (int k = 0; k < 1000; ++k) t.push_back(0.01 + k * 1e-4);  // 10,000 beads/s
+  double a = 0, b = 0;
+  const hopper::MeanStd m = hopper::steady_rate(t, 0.005, 0.1, 0.9, &a, &b);
+  EXPECT_NEAR(m.mean, 1e4, 1e-6);
+  EXPECT_NEAR(m.std, 0.0, 1e-6);
+  EXPECT_NEAR(a, 0.01 + 100 * 1e-4, 1e-12);
+}
+
+TEST(HopperConfig, ErrorsNameFileLineKey) {
+  const std::string bad = temp_file("bad.toml",
+                                    "name = \"x\"\n[contact.particle_particle]\nrestitution = 1.5\n[hopper]\nbore_mm = 2\n");
+  auto c = hopper::load_config(bad);
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().find(bad + ":3: contact.particle_particle.restitution must be in (0, 1]"), std::string::npos) << c.error();
+  EXPECT_NE(c.error().find(bad + ":5: hopper.bore_mm is not a hopper key"), std::string::npos) << c.error();
+  auto s = hopper::load_config(kReduced, {"vibration.frequency_Hz=-3"});
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().find("--set vibration.frequency_Hz must be in [0,"), std::string::npos) << s.error();
+  const std::string bins = temp_file("bins.toml", "[[beads.size_bins]]\ndiameter_um = 40\nnumber_fraction = 0.5\n"
+                                                  "[[beads.size_bins]]\ndiameter_um = 60\nnumber_fraction = 0.4\n");
+  auto b = hopper::load_config(bins);
+  ASSERT_FALSE(b);
+  EXPECT_NE(b.error().find("number fractions must sum to 1"), std::string::npos) << b.error();
+  // the shipped files load
+  for (const char* f : {"zirconia-120Hz", "zirconia-240Hz", "zirconia-500Hz", "zirconia-reduced"}) {
+    auto ok = hopper::load_config(std::string(MILLTWIN_SOURCE_DIR) + "/configs/hopper/" + f + ".toml");
+    ASSERT_TRUE(ok) << ok.error();
+    EXPECT_GT(ok.value().time_step(), 1e-7);
+  }
+}
+
+// Bins (diameter, number fraction) give exactly those numbers of beads, inserted and settled.
+TEST(HopperFill, SizeBinsAreCounted) {
+  const std::string bins = temp_file("bins2.toml", "[[beads.size_bins]]\ndiameter_um = 40\nnumber_fraction = 0.25\n"
+                                                   "[[beads.size_bins]]\ndiameter_um = 60\nnumber_fraction = 0.75\n");
+  auto c = hopper::load_config(bins, {"beads.count=200", "hopper.cylinder_diameter_mm=0.7", "run.settle_s=0.005"});
+  ASSERT_TRUE(c) << c.error();
+  auto s = hopper::settle(c.value(), 1);
+  ASSERT_TRUE(s) << s.error();
+  std::map<double, int> count;
+  for (const auto& b : s.value()) ++count[std::round(b.radius_m * 1e7) / 1e7];
+  EXPECT_EQ(count[20e-6], 50);
+  EXPECT_EQ(count[30e-6], 150);
+  for (const auto& b : s.value()) EXPECT_GT(b.x_m.z, 0.0);  // above the shut outlet
+}
+
+// A reduced hopper at 500 Hz discharges; the beads out are counted once each and the
+// energy books of the vibrating discharge close (walls' work = change of mechanical
+// energy + dissipated + what left through the outlet) to the engine's residual.
+TEST(HopperRun, ReducedHopperDischargesBooksClose) {
+  auto c = hopper::load_config(kReduced, kTiny);
+  ASSERT_TRUE(c) << c.error();
+  hopper::HopperConfig cfg = c.value();
+  cfg.frequency_Hz = 500;
+  cfg.amplitude_m = 0.1e-3;
+  cfg.frequency2_Hz = 510;
+  cfg.amplitude2_m = 0.03e-3;
+  hopper::RunOptions o;
+  o.threads = 1;
+  auto r = hopper::run(cfg, o);
+  ASSERT_TRUE(r) << r.error();
+  const auto& x = r.value();
+  EXPECT_EQ(x.particles, 400);
+  EXPECT_GT(x.discharged_fraction, 0.0);
+  EXPECT_EQ(static_cast<double>(x.discharge_times_s.size()), std::round(x.discharged_fraction * 400));
+  double from_bins = 0;
+  for (double v : x.rate_per_s) from_bins += v * cfg.rate_bin_s;
+  EXPECT_NEAR(from_bins, static_cast<double>(x.discharge_times_s.size()), 1e-6);
+  EXPECT_GT(x.work_in_J, 0.0);
+  EXPECT_LT(std::abs(x.balance_residual_J), 2e-3 * x.work_in_J) << x.balance_residual_J << " of " << x.work_in_J;
+}
+
+TEST(HopperCli, RunJson) {
+  const std::string out = (std::filesystem::temp_directory_path() / "milltwin-hopper-cli").string();
+  std::string cmd = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin hopper run " + kReduced + " --json --threads 1 --out " + out;
+  for (const auto& s : kTiny) cmd += " --set " + s;
+  cmd += " --set run.snapshot_interval_s=0.01 2>/dev/null";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string text;
+  char buf[4096];
+  while (std::size_t n = fread(buf, 1, sizeof buf, p)) text.append(buf, n);
+  ASSERT_EQ(pclose(p), 0) << text;
+  const auto j = nlohmann::json::parse(text);
+  EXPECT_EQ(j["particles"], 400);
+  EXPECT_TRUE(j["discharge_rate_per_s"].contains("mean"));
+  EXPECT_TRUE(j["discharge_rate_per_s"].contains("std"));
+  EXPECT_TRUE(j["discharged_fraction"].is_number());
+  EXPECT_TRUE(j["jammed"].is_boolean());
+  EXPECT_GT(j["wall_s"].get<double>(), 0.0);
+  EXPECT_TRUE(std::filesystem::exists(out + "/discharge_rate.svg"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/snapshot.pvd"));
+  // a bad key: exit 1, the place named
+  const std::string bad = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin hopper run " + kReduced +
+                          " --set contact.particle_wall.static_friction=-1 2>&1";
+  FILE* q = popen(bad.c_str(), "r");
+  std::string err;
+  while (std::size_t n = fread(buf, 1, sizeof buf, q)) err.append(buf, n);
+  EXPECT_EQ(WEXITSTATUS(pclose(q)), 1);
+  EXPECT_NE(err.find("--set contact.particle_wall.static_friction must be in [0, 10]"), std::string::npos) << err;
+}
+
+// Synthetic rates made by the twin at known coefficients (particle–particle static
+// friction 0.5, not the start's 0.7) on the tiny hopper at two frequencies: the fit finds
+// which coefficients the rates identify and recovers them within two of its stated
+// standard uncertainties.
+TEST(HopperCalibration, RecoversIdentifiableCoefficients) {
+  auto base = hopper::load_config(kReduced, kTiny);
+  ASSERT_TRUE(base) << base.error();
+  const auto settled = hopper::settle(base.value(), 1);  // the start's coefficients, as the fit settles
+  ASSERT_TRUE(settled);
+  struct Vib {
+    double f, a, f2, a2;
+  };
+  const Vib vib[] = {{240, 0.16e-3, 250, 0.048e-3}, {500, 0.10e-3, 510, 0.03e-3}};
+  std::string exp = "name = \"tiny synthetic\"\nhopper = \"" + kReduced + "\"\nnote = \"synthetic: made by the twin\"\n[fit]\n"
+                    "threads = 1\nmax_evaluations = 14\nset = [";
+  for (const auto& s : kTiny) exp += "\"" + s + "\",";
+  exp += "]\n";
+  for (const Vib& v : vib) {
+    hopper::HopperConfig c = base.value();
+    c.particle_particle.static_friction = 0.5;
+    c.frequency_Hz = v.f;
+    c.amplitude_m = v.a;
+    c.frequency2_Hz = v.f2;
+    c.amplitude2_m = v.a2;
+    hopper::RunOptions o;
+    o.settled = &settled.value();
+    o.threads = 1;
+    auto r = hopper::run(c, o);
+    ASSERT_TRUE(r) << r.error();
+    const double rate = r.value().discharge_rate_per_s.mean;
+    ASSERT_GT(rate, 0.0);
+    char m[256];
+    std::snprintf(m, sizeof m,
+                  "[[measurement]]\nfrequency_Hz = %g\namplitude_mm = %g\nfrequency2_Hz = %g\namplitude2_mm = %g\n"
+                  "rate_per_s = %.6g\nrate_std_per_s = %.6g\n",
+                  v.f, v.a * 1e3, v.f2, v.a2 * 1e3, rate, 0.05 * rate);
+    exp += m;
+  }
+  // the particle–wall coefficients held (a reduced check; the shipped example fits all six)
+  exp += "[coefficients.particle_wall.restitution]\nvary = false\n[coefficients.particle_wall.rolling_friction]\nvary = false\n"
+         "[coefficients.particle_particle.rolling_friction]\nvary = false\n";
+  const std::string path = temp_file("experiment.toml", exp);
+  auto e = calibrate::load_hopper_experiment(path);
+  ASSERT_TRUE(e) << e.error();
+  auto f = calibrate::fit_hopper(e.value());
+  ASSERT_TRUE(f) << f.error();
+  const std::map<std::string, double> truth = {{"particle_particle.restitution", 0.9},
+                                               {"particle_particle.static_friction", 0.5},
+                                               {"particle_wall.static_friction", 0.01}};
+  int identified = 0;
+  for (const auto& c : f.value().coefficients) {
+    if (!c.identifiable) continue;
+    ++identified;
+    ASSERT_TRUE(std::isfinite(c.std)) << c.key;
+    EXPECT_LE(std::abs(c.value - truth.at(c.key)), 2.0 * c.std) << c.key << " fitted " << c.value << " +- " << c.std;
+  }
+  EXPECT_GE(identified, 1);
+  EXPECT_LT(f.value().chi2, f.value().chi2_start + 1e-9);
+}
