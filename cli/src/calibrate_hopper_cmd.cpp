@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "calibrate_cmd.hpp"
+#include "command.hpp"
 #include "milltwin/calibrate/hopper.hpp"
 #include "term.hpp"
 
@@ -19,20 +19,14 @@ namespace {
 using json = nlohmann::ordered_json;
 
 struct HopperFitArgs {
-  CLI::App* cmd = nullptr;
   std::string experiment;
   double max_wall_s = 0;
   int threads = -1, max_evaluations = 0;
   bool json_out = false, quiet = false;
 };
-HopperFitArgs& hargs() {
-  static HopperFitArgs a;
-  return a;
-}
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
-int run_calibrate_hopper() {
-  const HopperFitArgs& a = hargs();
+int run_calibrate_hopper(const HopperFitArgs& a) {
   auto e = calibrate::load_hopper_experiment(a.experiment);
   if (!e) {
     std::fprintf(stderr, "%s\n", e.error().c_str());
@@ -91,22 +85,27 @@ int run_calibrate_hopper() {
 
 }  // namespace
 
-void add_calibrate_hopper(CLI::App* calibrate) {
-  HopperFitArgs& a = hargs();
-  a.cmd = calibrate->add_subcommand("hopper", "The six interaction coefficients from a vibrating hopper's discharge rates.");
-  a.cmd->add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required()->check(CLI::ExistingFile);
-  a.cmd->add_flag("--json", a.json_out, "the fit as JSON on stdout");
-  a.cmd->add_option("--max-wall", a.max_wall_s, "wall budget, s (default fit.max_wall_s)")->check(CLI::PositiveNumber);
-  a.cmd->add_option("--max-evaluations", a.max_evaluations, "model evaluations at most (default fit.max_evaluations)")
-      ->check(CLI::PositiveNumber);
-  a.cmd->add_option("--threads", a.threads, "DEM threads (default fit.threads, 0: OpenMP's)")->check(CLI::NonNegativeNumber);
-  a.cmd->add_flag("--quiet,-q", a.quiet, "no progress bar");
-}
+namespace {
 
-std::optional<int> run_calibrate_hopper_if_parsed() {
-  const HopperFitArgs& a = hargs();
-  if (!a.cmd || !a.cmd->parsed()) return std::nullopt;
-  return run_calibrate_hopper();
+struct CalibrateHopperCommand final : Command {
+  HopperFitArgs a;
+  void declare(CLI::App& cmd) override {
+    cmd.add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required()->check(CLI::ExistingFile);
+    cmd.add_flag("--json", a.json_out, "the fit as JSON on stdout");
+    cmd.add_option("--max-wall", a.max_wall_s, "wall budget, s (default fit.max_wall_s)")->check(CLI::PositiveNumber);
+    cmd.add_option("--max-evaluations", a.max_evaluations, "model evaluations at most (default fit.max_evaluations)")
+        ->check(CLI::PositiveNumber);
+    cmd.add_option("--threads", a.threads, "DEM threads (default fit.threads, 0: OpenMP's)")->check(CLI::NonNegativeNumber);
+    cmd.add_flag("--quiet,-q", a.quiet, "no progress bar");
+  }
+  int run() override { return run_calibrate_hopper(a); }
+};
+
+}  // namespace
+
+void add_calibrate_hopper(Commands& commands, CLI::App& calibrate) {
+  commands.add<CalibrateHopperCommand>(calibrate, "hopper",
+                                       "The six interaction coefficients from a vibrating hopper's discharge rates.");
 }
 
 }  // namespace milltwin::cli

@@ -1,6 +1,8 @@
 // `milltwin hopper run CONFIG [--set]... [--duration S] [--threads N] [--json] [--out DIR]`.
 #include "hopper_cmd.hpp"
 
+#include "command.hpp"
+
 #include <unistd.h>
 
 #include <cmath>
@@ -18,18 +20,12 @@ namespace {
 using json = nlohmann::ordered_json;
 
 struct HopperArgs {
-  CLI::App* hopper = nullptr;
-  CLI::App* run = nullptr;
   std::string config, out_dir, export_fill;
   std::vector<std::string> sets;
   double duration_s = 0;
   int threads = 0;
   bool json_out = false;
 };
-HopperArgs& args() {
-  static HopperArgs a;
-  return a;
-}
 
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
@@ -106,28 +102,30 @@ json hopper_json(const hopper::RunResult& x) {
           {"files", x.files}};
 }
 
-void add_hopper_commands(CLI::App& app) {
-  HopperArgs& a = args();
-  a.hopper = app.add_subcommand("hopper", "The vibrating miniature hopper (docs/hopper.md).");
-  a.hopper->require_subcommand(1);
-  a.run = a.hopper->add_subcommand("run", "Fill and settle the hopper, vibrate it, count the beads that fall out.");
-  a.run->add_option("CONFIG", a.config, "hopper file (configs/hopper/*.toml)")->required()->check(CLI::ExistingFile);
-  a.run->add_option("--set", a.sets, "KEY=VALUE override of a hopper key (repeatable)");
-  a.run->add_option("--duration", a.duration_s, "discharge time to simulate, s (default run.duration_s)")
-      ->check(CLI::PositiveNumber);
-  a.run->add_option("--threads", a.threads, "threads (default: OpenMP's)")->check(CLI::NonNegativeNumber);
-  a.run->add_flag("--json", a.json_out, "the result as JSON on stdout");
-  a.run->add_option("--out", a.out_dir, "write discharge_rate.csv, discharge_rate.svg and ParaView snapshots to DIR")
-      ->option_text("DIR");
-  a.run->add_option("--export-fill", a.export_fill, "write the settled fill (x y z radius, m) to FILE (bench/hopper_liggghts.sh)")
-      ->option_text("FILE");
-}
+namespace {
 
-std::optional<int> run_hopper_if_parsed() {
-  const HopperArgs& a = args();
-  if (a.hopper == nullptr || !a.hopper->parsed()) return std::nullopt;
-  if (a.run->parsed()) return run_hopper(a);
-  return 1;
+struct HopperRunCommand final : Command {
+  HopperArgs a;
+  void declare(CLI::App& run) override {
+    run.add_option("CONFIG", a.config, "hopper file (configs/hopper/*.toml)")->required()->check(CLI::ExistingFile);
+    run.add_option("--set", a.sets, "KEY=VALUE override of a hopper key (repeatable)");
+    run.add_option("--duration", a.duration_s, "discharge time to simulate, s (default run.duration_s)")
+        ->check(CLI::PositiveNumber);
+    run.add_option("--threads", a.threads, "threads (default: OpenMP's)")->check(CLI::NonNegativeNumber);
+    run.add_flag("--json", a.json_out, "the result as JSON on stdout");
+    run.add_option("--out", a.out_dir, "write discharge_rate.csv, discharge_rate.svg and ParaView snapshots to DIR")
+        ->option_text("DIR");
+    run.add_option("--export-fill", a.export_fill, "write the settled fill (x y z radius, m) to FILE (bench/hopper_liggghts.sh)")
+        ->option_text("FILE");
+  }
+  int run() override { return run_hopper(a); }
+};
+
+}  // namespace
+
+void add_hopper_commands(Commands& commands) {
+  CLI::App& hopper = commands.group(commands.app(), "hopper", "The vibrating miniature hopper (docs/hopper.md).");
+  commands.add<HopperRunCommand>(hopper, "run", "Fill and settle the hopper, vibrate it, count the beads that fall out.");
 }
 
 }  // namespace milltwin::cli

@@ -10,8 +10,6 @@
 
 namespace milltwin::cli {
 
-void add_hopper_commands(CLI::App& app);
-std::optional<int> run_hopper_if_parsed();  // the exit status when `hopper` was given
 // The JSON of a hopper run (docs/cli.md): particles, discharge_rate_per_s {mean, std}, ...
 nlohmann::ordered_json hopper_json(const hopper::RunResult& r);
 

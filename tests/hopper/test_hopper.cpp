@@ -79,17 +79,13 @@ TEST(HopperFill, SizeBinsAreCounted) {
   for (const auto& b : s.value()) EXPECT_GT(b.x_m.z, 0.0);  // above the shut outlet
 }
 
-// A reduced hopper at 500 Hz discharges; the beads out are counted once each and the
+// A reduced hopper at 120 Hz discharges; the beads out are counted once each and the
 // energy books of the vibrating discharge close (walls' work = change of mechanical
 // energy + dissipated + what left through the outlet) to the engine's residual.
 TEST(HopperRun, ReducedHopperDischargesBooksClose) {
   auto c = hopper::load_config(kReduced, kTiny);
   ASSERT_TRUE(c) << c.error();
   hopper::HopperConfig cfg = c.value();
-  cfg.frequency_Hz = 500;
-  cfg.amplitude_m = 0.1e-3;
-  cfg.frequency2_Hz = 510;
-  cfg.amplitude2_m = 0.03e-3;
   hopper::RunOptions o;
   o.threads = 1;
   auto r = hopper::run(cfg, o);
@@ -136,7 +132,7 @@ TEST(HopperCli, RunJson) {
 }
 
 // Synthetic rates made by the twin at known coefficients (particle–particle static
-// friction 0.5, not the start's 0.7) on the tiny hopper at two frequencies: the fit finds
+// friction 0.5, not the start's 0.7) on the tiny hopper at two amplitudes: the fit finds
 // which coefficients the rates identify and recovers them within two of its stated
 // standard uncertainties.
 TEST(HopperCalibration, RecoversIdentifiableCoefficients) {
@@ -147,9 +143,10 @@ TEST(HopperCalibration, RecoversIdentifiableCoefficients) {
   struct Vib {
     double f, a, f2, a2;
   };
-  const Vib vib[] = {{240, 0.16e-3, 250, 0.048e-3}, {500, 0.10e-3, 510, 0.03e-3}};
+  // two amplitudes at 120 Hz (the frequency at which the reduced hopper flows, docs/hopper.md)
+  const Vib vib[] = {{120, 0.31e-3, 130, 0.093e-3}, {120, 0.25e-3, 130, 0.075e-3}};
   std::string exp = "name = \"tiny synthetic\"\nhopper = \"" + kReduced + "\"\nnote = \"synthetic: made by the twin\"\n[fit]\n"
-                    "threads = 1\nmax_evaluations = 14\nset = [";
+                    "threads = 1\nmax_evaluations = 10\nset = [";
   for (const auto& s : kTiny) exp += "\"" + s + "\",";
   exp += "]\n";
   for (const Vib& v : vib) {
