@@ -5,7 +5,7 @@
 // then windows) with the figures of docs/science.md §3 and §5; the settled state as a restart
 // file; and the twin-against-measurement comparison the daemon calls after a burst.
 //
-// Errors are values (dem::Result / dem::Status); a config error names the place
+// Errors are values (milltwin::Result, milltwin/base/result.hpp); a config error names the place
 // ("mill.toml:12: impeller.speed_rpm must be in (0, 2000]", "--set balls.load_kg: ...").
 #pragma once
 
@@ -19,7 +19,7 @@
 
 namespace milltwin::twin {
 
-using dem::Result;
+using milltwin::Result;
 using dem::Status;
 
 // The friction rows of docs/science.md §3 (rolling-ball experiments), by coating name:
@@ -275,6 +275,9 @@ struct EnsembleResult {
   std::vector<RunResult> runs;  // in seed order
 };
 Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o);
+// The pooling run_ensemble does: `field` over all windows of all runs (mean, sem), and each
+// run's `run_mean`. For ensembles whose seeds ran elsewhere (the run queue, cli/).
+EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean);
 
 // Writes the series, histograms, cumulative fractions (CSV), plots (SVG) and a picture of
 // the mill's geometry with its settled balls (geometry.svg: side and top views) into dir.
