@@ -10,3 +10,5 @@ target_compile_definitions(milltwin PRIVATE MILLTWIN_INSTALL_DATA_DIR="${CMAKE_I
 target_link_libraries(milltwin PRIVATE milltwin::pipeline milltwin::acquire milltwin::dem milltwin::twin
                                        milltwin::scaleup_experiment milltwin::calibrate milltwin::runqueue milltwin::liggghts
                                        CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_sources(milltwin PRIVATE src/hopper_cmd.cpp src/calibrate_hopper_cmd.cpp)  # hopper run, calibrate hopper
+target_link_libraries(milltwin PRIVATE milltwin::hopper)

@@ -292,6 +292,7 @@ void add_calibrate_commands(Commands& commands) {
       "Ball–wall static and rolling friction from the track of a ball rocking to rest in a horizontal vial.");
   commands.add<DriveCommand>(
       calibrate, "drive", "Fit numeric mill-file keys so that the responsive twin reproduces the bursts' power and speed.");
+  add_calibrate_hopper(commands, calibrate);
 }
 
 }  // namespace milltwin::cli

@@ -1,6 +1,7 @@
 // The bodies: every branch on a body's motion (fixed, rotating, responsive, prescribed).
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "body_state.hpp"
 #include "engine.hpp"
@@ -22,6 +23,8 @@ double primitive_reach(const Primitive& p, const Vec3& axis_point, const Vec3& a
       return std::max(dist_axis(p.point_m), dist_axis(p.point_m + p.direction * p.length_m)) + p.radius_m;
     case PrimitiveKind::capsule: return std::max(dist_axis(p.point_m), dist_axis(p.point_b_m)) + p.radius_m;
     case PrimitiveKind::sphere: return dist_axis(p.point_m) + p.radius_m;
+    case PrimitiveKind::frustum:
+      return std::max(dist_axis(p.point_m), dist_axis(p.point_m + p.direction * p.length_m)) + std::max(p.radius_m, p.radius_b_m);
   }
   return 0.0;
 }
@@ -37,6 +40,8 @@ std::pair<Vec3, double> bounding_sphere(const Primitive& p) {
     case PrimitiveKind::capsule:
       return {(p.point_m + p.point_b_m) * 0.5, 0.5 * norm(p.point_b_m - p.point_m) + p.radius_m};
     case PrimitiveKind::sphere: return {p.point_m, p.radius_m};
+    case PrimitiveKind::frustum:
+      return {p.point_m + p.direction * (0.5 * p.length_m), std::hypot(0.5 * p.length_m, std::max(p.radius_m, p.radius_b_m))};
   }
   return {p.point_m, 0.0};
 }
@@ -115,6 +120,11 @@ void prescribed_pose(const BodyState& b, double t, Vec3 R[3], Vec3& T, BodyState
     const Vec3 vs = h < m.path_sin_m.size() ? m.path_sin_m[h] : Vec3{};
     P += vc * (ca - 1.0) + vs * sa;
     Pd += (vc * (-sa) + vs * ca) * kw;
+  }
+  for (const PrescribedMotion::Sine& sn : m.sines) {  // a loudspeaker's sines (the hopper)
+    const double om = 2.0 * std::numbers::pi * sn.frequency_Hz, a = om * t + sn.phase_rad;
+    P += sn.amplitude_m * (std::sin(a) - std::sin(sn.phase_rad));
+    Pd += sn.amplitude_m * (om * std::cos(a));
   }
   auto CS = [&](const Vec3& q) { return rotate_about(rotate_about(q, su, cs, ss), cu, cc, sc); };
   R[0] = CS({1, 0, 0});

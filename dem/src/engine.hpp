@@ -7,6 +7,7 @@
 //   forces.cpp           the force pass and the sums of forces
 //   books.cpp            energy books, events (to the event sink), screening, series
 //   integrator.cpp       velocity Verlet's kicks and drift
+//   sink.cpp             the discharge plane: balls leaving, their books, their removal
 //   stepper.cpp          preparation and the step: the only caller of every stage
 //   simulation.cpp       the public face
 // Stages depend on this header and the data headers only, never on each other.
@@ -128,6 +129,14 @@ struct Simulation::Impl {
   std::unique_ptr<std::FILE, FileCloser> event_file;  // streamed event log, if open
   std::string event_file_path;
 
+  // --- the discharge plane (sink.hpp): balls marked leaving in a step's serial part
+  // (their energy booked), taken out of the arrays before that step's neighbour lists
+  bool sink_on = false;
+  SinkSettings sink;
+  SinkAccount sink_acc;
+  std::vector<std::uint8_t> leaving;
+  bool leaving_any = false;
+
   // --- the team of a run (run_team reads its arguments from members: libgomp hands the
   // region only `this`, its one hand-over ThreadSanitizer cannot see, see docs/dem.md)
   detail::TeamBarrier barrier;
@@ -198,6 +207,10 @@ struct Simulation::Impl {
   void flush_events();
   EnergyState energy() const;
   EnergyState energy_before_start() const;
+
+  // --- sink.cpp
+  void sink_mark(double dt, double h);  // after the drift, before the force reset: step n's force still in f
+  bool sink_remove();                   // before the neighbour lists; true when balls left (a rebuild follows)
 
   // --- integrator.cpp
   Vec3 kick_v(std::size_t i, double h) const { return f[i] * (h * inv_mass[i]); }

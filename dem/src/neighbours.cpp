@@ -184,9 +184,11 @@ void Simulation::Impl::wall_candidates() {
     const Primitive& pr = prims_world[p];
     PrimBox& bx = prim_box[p];
     bx.bounded = pr.kind == PrimitiveKind::capsule || pr.kind == PrimitiveKind::sphere ||
-                 pr.kind == PrimitiveKind::disk || pr.kind == PrimitiveKind::annulus;
-    const Vec3 e = pr.kind == PrimitiveKind::capsule ? pr.point_b_m : pr.point_m;
-    const double r = pr.radius_m + grow;
+                 pr.kind == PrimitiveKind::disk || pr.kind == PrimitiveKind::annulus || pr.kind == PrimitiveKind::frustum;
+    const Vec3 e = pr.kind == PrimitiveKind::capsule   ? pr.point_b_m
+                   : pr.kind == PrimitiveKind::frustum ? pr.point_m + pr.direction * pr.length_m
+                                                       : pr.point_m;
+    const double r = (pr.kind == PrimitiveKind::frustum ? std::max(pr.radius_m, pr.radius_b_m) : pr.radius_m) + grow;
     bx.lo = {std::min(pr.point_m.x, e.x) - r, std::min(pr.point_m.y, e.y) - r, std::min(pr.point_m.z, e.z) - r};
     bx.hi = {std::max(pr.point_m.x, e.x) + r, std::max(pr.point_m.y, e.y) + r, std::max(pr.point_m.z, e.z) + r};
   }
@@ -204,6 +206,10 @@ void Simulation::Impl::wall_candidates() {
         Primitive pr = prims_world[sp];
         pr.point_m -= pr.direction * (radius[si] + skin);
         pr.length_m += 2.0 * (radius[si] + skin);
+        sc = detail::surface_contact_inline(pr, c, radius[si]);
+      } else if (prims_world[sp].kind == PrimitiveKind::frustum) {  // as if both rims were edges: the nearer distance
+        Primitive pr = prims_world[sp];
+        pr.edge_a = pr.edge_b = true;
         sc = detail::surface_contact_inline(pr, c, radius[si]);
       } else {
         sc = detail::surface_contact_inline(prims_world[sp], c, radius[si]);

@@ -124,6 +124,14 @@ Result<int> Simulation::add_body(const BodySettings& b) {
   return bid;
 }
 
+Status Simulation::set_sink(const SinkSettings& s) {
+  if (auto st = validate_sink(s); !st) return st;
+  impl_->sink = s;
+  impl_->sink_on = true;
+  return Ok{};
+}
+const SinkAccount& Simulation::sink_account() const { return impl_->sink_acc; }
+
 Status Simulation::set_torque_law(int body, const TorqueLaw& law) {
   if (body < 0 || body >= body_count()) return Error{"set_torque_law: body " + std::to_string(body) + " does not exist"};
   auto& b = impl_->bodies[static_cast<std::size_t>(body)];

@@ -112,7 +112,8 @@ void Simulation::Impl::half_step_and_neighbours(double dt, int team) {
   t = static_cast<double>(steps + 1) * dt;
   update_world_primitives();
   const double max_disp = std::sqrt(max_disp2);
-  if (2.0 * max_disp > set.skin_m || max_disp + rebuild_disp > set.skin_m) {
+  const bool removed = sink_remove();
+  if (removed || 2.0 * max_disp > set.skin_m || max_disp + rebuild_disp > set.skin_m) {
     rebuild();  // its candidates' live bins and displacement bounds are those of no displacement
     book_lost_contacts();
   } else {
@@ -139,6 +140,7 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
       series_books(step_diss);
     }
     if (closed_events.size() >= kFlushEvents) flush_events();
+    sink_mark(dt, h);                  // balls past the discharge plane (reads step n's force)
     if (!par) reset_touched_forces();  // the one thread's sums start from the weight
     half_step_and_neighbours(dt, team);
   }
