@@ -18,6 +18,7 @@
 #endif
 
 #include "engine.hpp"
+#include "milltwin/base/fp_trap.hpp"
 
 namespace milltwin::dem {
 
@@ -179,6 +180,7 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 #pragma omp parallel num_threads(threads_now)
   {
     tsan_acquire(&tsan_sync);
+    const FpTrapScope trap;  // Debug: each team thread stops at a NaN's birth
     const std::int64_t n_steps = team_count;
     const bool first_pending = team_pending;
 #ifdef _OPENMP
@@ -229,6 +231,7 @@ bool Simulation::Impl::next_chunk_on_team() {
 // between them at any step (wall time decides how fast, never what).
 void Simulation::Impl::run(std::int64_t count) {
   if (count <= 0) return;
+  const FpTrapScope trap;  // Debug builds: SIGFPE at the first NaN, division by zero or overflow
   if (!prepared) prepare();
   const bool par = threads > 1 && n() + static_cast<int>(bb.size() + bw.size()) > set.min_parallel_items;
   if (!par || !set.adaptive_team) {
