@@ -65,6 +65,9 @@ void add_replay_commands(Commands& commands);     // replay, trend
 void add_simulate_command(Commands& commands);    // simulate
 void add_dem_commands(Commands& commands);        // dem verify|run|compare
 void add_scaleup_command(Commands& commands);     // scaleup
-void add_calibrate_commands(Commands& commands);  // calibrate rolling-ball|drive
+void add_calibrate_commands(Commands& commands);  // calibrate rolling-ball|drive|hopper
+void add_hopper_commands(Commands& commands);     // hopper run (hopper_cmd.cpp)
+// calibrate hopper (calibrate_hopper_cmd.cpp), added to the calibrate group by add_calibrate_commands
+void add_calibrate_hopper(Commands& commands, CLI::App& calibrate);
 
 }  // namespace milltwin::cli

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   add_dem_commands(commands);
   add_scaleup_command(commands);
   add_calibrate_commands(commands);
+  add_hopper_commands(commands);
 
   try {
     app.parse(argc, argv);

@@ -91,11 +91,13 @@ twin::Result<twin::RunResult> run_result_from_json(const std::string& text) {
     r.steps = j.at("steps").get<std::int64_t>();
     for (const auto& w : j.at("windows"))
       r.windows.push_back({num(w.at("t0_s")), num(w.at("t1_s")), num(w.at("dissipated_W")), num(w.at("screened_W")),
-                           num(w.at("drive_power_W")), num(w.at("motor_power_W"))});
+                           num(w.at("drive_power_W")), num(w.at("motor_power_W")),
+                           w.contains("damper_W") ? num(w.at("damper_W")) : 0.0});
     r.dissipated_W = mean_std_of(j.at("dissipated_W"));
     r.screened_W = mean_std_of(j.at("screened_W"));
     r.drive_power_W = mean_std_of(j.at("drive_power_W"));
     r.motor_power_W = mean_std_of(j.at("motor_power_W"));
+    if (j.contains("damper_W")) r.damper_W = mean_std_of(j.at("damper_W"));
     r.screening_half_threshold_W = num(j.at("screening_sensitivity").at("half_threshold_W"));
     r.screening_double_threshold_W = num(j.at("screening_sensitivity").at("double_threshold_W"));
     r.dissipated_1ms_std_W = num(j.at("dissipated_1ms_std_W"));

@@ -7,6 +7,7 @@
 //   forces.cpp           the force pass and the sums of forces
 //   books.cpp            energy books, events (to the event sink), screening, series
 //   integrator.cpp       velocity Verlet's kicks and drift
+//   sink.cpp             the discharge plane: balls leaving, their books, their removal
 //   stepper.cpp          preparation and the step: the only caller of every stage
 //   simulation.cpp       the public face
 // Stages depend on this header and the data headers only, never on each other.
@@ -128,12 +129,25 @@ struct Simulation::Impl {
   std::unique_ptr<std::FILE, FileCloser> event_file;  // streamed event log, if open
   std::string event_file_path;
 
+  // --- the discharge plane (sink.hpp): balls marked leaving in a step's serial part
+  // (their energy booked), taken out of the arrays before that step's neighbour lists
+  bool sink_on = false;
+  SinkSettings sink;
+  SinkAccount sink_acc;
+  std::vector<std::uint8_t> leaving;
+  bool leaving_any = false;
+
   // --- the team of a run (run_team reads its arguments from members: libgomp hands the
   // region only `this`, its one hand-over ThreadSanitizer cannot see, see docs/dem.md)
   detail::TeamBarrier barrier;
   std::int64_t team_count = 0;
   bool team_pending = false;
   int threads_now = 1;
+  // adaptive team (SimulationSettings::adaptive_team): seconds per step of the last
+  // chunk on the team and on one thread (0: not measured yet), chunks since the slower
+  // way was last tried
+  double team_s_per_step = 0, one_s_per_step = 0;
+  int chunks_since_probe = 0;
 
   explicit Impl(const SimulationSettings& s, MaterialTable tab);
   int n() const { return static_cast<int>(x.size()); }
@@ -141,6 +155,8 @@ struct Simulation::Impl {
   // --- stepper.cpp: preparation and the step
   void prepare();
   void run(std::int64_t count);
+  void run_chunk(std::int64_t count, bool team, bool pending);
+  bool next_chunk_on_team();
   void one_step(int team, bool pending, bool books_pending, double& step_diss);
   void run_team(std::int64_t count, int nt, bool pending);
   void half_step_and_neighbours(double dt, int team);
@@ -191,6 +207,10 @@ struct Simulation::Impl {
   void flush_events();
   EnergyState energy() const;
   EnergyState energy_before_start() const;
+
+  // --- sink.cpp
+  void sink_mark(double dt, double h);  // after the drift, before the force reset: step n's force still in f
+  bool sink_remove();                   // before the neighbour lists; true when balls left (a rebuild follows)
 
   // --- integrator.cpp
   Vec3 kick_v(std::size_t i, double h) const { return f[i] * (h * inv_mass[i]); }

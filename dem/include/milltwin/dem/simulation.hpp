@@ -18,6 +18,7 @@
 #include "milltwin/dem/geometry.hpp"
 #include "milltwin/dem/material.hpp"
 #include "milltwin/dem/result.hpp"
+#include "milltwin/dem/sink.hpp"
 #include "milltwin/dem/vec3.hpp"
 
 namespace milltwin::dem {
@@ -46,6 +47,13 @@ struct SimulationSettings {
   // can wait for a descheduled thread, more than a small scene's work saves (figures:
   // docs/dem.md, Benchmark). The result is the same bits either way.
   int min_parallel_items = 16384;
+  // A team run times its steps against one thread's, in chunks of team_chunk_steps: on a
+  // machine whose other core is busy the team's barriers wait for a descheduled thread and
+  // cost more than the second core saves, so the run goes on with whichever stepped faster
+  // (trying the other again after 16 chunks times how much slower it was). The result is
+  // the same bits either way; off: the team steps every step.
+  bool adaptive_team = true;
+  int team_chunk_steps = 1000;
 };
 
 struct SceneSettings {
@@ -75,6 +83,11 @@ class Simulation {
   Result<int> add_ball(const BallSettings& b);
   // Before the first step only. Returns the body's id.
   Result<int> add_body(const BodySettings& b);
+  // A discharge plane (sink.hpp), at any time: from the next step on, a ball whose centre
+  // is past it is removed. The remaining balls keep their order of creation and are
+  // renumbered 0 .. ball_count() - 1 (ids of the balls after a removed one move down).
+  Status set_sink(const SinkSettings& s);
+  const SinkAccount& sink_account() const;
   // A responsive body's torque law, replaceable at any time.
   Status set_torque_law(int body, const TorqueLaw& law);
 

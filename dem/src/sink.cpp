@@ -1,0 +1,102 @@
+// The discharge plane (sink.hpp): a stage of the step. In the step's serial part, after
+// the drift of step n + 1 (x holds x_{n+1}, v the half step v_{n+1/2}, f and tq still step
+// n's force), balls past the plane are marked; what they take is booked at step n, the
+// last step the books saw them at: x_n = x - v dt, v_n = v - the half kick (to rounding),
+// and the springs of their contacts at step n, whose events close then. Before the
+// neighbour lists of the same step the marked balls leave the arrays (and their pairs the
+// contact lists) and a rebuild follows.
+#include "milltwin/dem/sink.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "engine.hpp"
+
+namespace milltwin::dem {
+
+using namespace detail;
+
+Status validate_sink(const SinkSettings& s) {
+  if (!std::isfinite(norm(s.point_m))) return Error{"sink.point_m must be finite"};
+  const double n = norm(s.normal);
+  if (!(n > 0.0) || !std::isfinite(n)) return Error{"sink.normal must be a non-zero vector"};
+  return Ok{};
+}
+
+void Simulation::Impl::sink_mark(double dt, double h) {
+  if (!sink_on) return;
+  const int N = n();
+  const Vec3 nrm = normalized(sink.normal);
+  leaving.assign(static_cast<std::size_t>(N), 0);
+  leaving_any = false;
+  for (int i = 0; i < N; ++i) {
+    const auto si = static_cast<std::size_t>(i);
+    if (!(dot(x[si] - sink.point_m, nrm) < 0.0)) continue;
+    leaving[si] = 1;
+    leaving_any = true;
+    const Vec3 vn = v[si] - kick_v(si, h), wn = w[si] - kick_w(si, h), xn = x[si] - v[si] * dt;
+    sink_acc.kinetic_J += 0.5 * mass[si] * norm2(vn) + 0.5 * inertia[si] * norm2(wn);
+    sink_acc.potential_J -= mass[si] * dot(set.gravity_m_per_s2, xn);
+    sink_acc.mass_kg += mass[si];
+    sink_acc.dissipated_by_balls_J += dissipated_J[si];
+    ++sink_acc.discharged;
+    sink_acc.times_s.push_back(t);
+  }
+  if (!leaving_any) return;
+  for (int wl = 0; wl < 2; ++wl) {
+    ContactList& L = wl ? bw : bb;
+    for (std::size_t k = 0; k < L.size(); ++k) {
+      const bool gone = leaving[static_cast<std::size_t>(L.a[k])] || (wl == 0 && leaving[static_cast<std::size_t>(L.b[k])]);
+      if (!gone) continue;
+      if (L.flags[k] & kTouch) sink_acc.elastic_J += L.out[k].u_n_J + L.cold[k].u_t_J;
+      L.cold[k].u_t_J = 0.0;
+      if (L.flags[k] & kActive) close_event(L.cold[k], L.a[k], L.b[k], wl == 1);
+      L.flags[k] = 0;
+    }
+  }
+}
+
+// Ids: the survivors in creation order, 0 .. n - 1. Pairs keep their order (the renaming
+// is monotone), so the lists stay sorted for the rebuild's merge.
+bool Simulation::Impl::sink_remove() {
+  if (!leaving_any) return false;
+  leaving_any = false;
+  const int N = n();
+  std::vector<int> new_index(static_cast<std::size_t>(N), -1);
+  int m = 0;
+  for (int i = 0; i < N; ++i)
+    if (!leaving[static_cast<std::size_t>(i)]) new_index[static_cast<std::size_t>(i)] = m++;
+  auto keep = [&](auto& arr) {
+    std::size_t o = 0;
+    for (std::size_t i = 0; i < arr.size(); ++i)
+      if (!leaving[i]) arr[o++] = arr[i];
+    arr.resize(o);
+  };
+  keep(x); keep(v); keep(w); keep(f); keep(tq); keep(radius); keep(mass); keep(inv_mass); keep(inertia);
+  keep(inv_inertia); keep(material); keep(id); keep(rank); keep(dissipated_J); keep(x_at_rebuild); keep(disp2);
+  std::vector<int> by_id(id.size());
+  std::iota(by_id.begin(), by_id.end(), 0);
+  std::sort(by_id.begin(), by_id.end(),
+            [&](int p, int q) { return id[static_cast<std::size_t>(p)] < id[static_cast<std::size_t>(q)]; });
+  index_of_id.assign(static_cast<std::size_t>(m), 0);
+  for (int r = 0; r < m; ++r) {
+    id[static_cast<std::size_t>(by_id[static_cast<std::size_t>(r)])] = r;
+    index_of_id[static_cast<std::size_t>(r)] = by_id[static_cast<std::size_t>(r)];
+  }
+  for (int wl = 0; wl < 2; ++wl) {
+    ContactList& L = wl ? bw : bb;
+    std::size_t o = 0;
+    for (std::size_t k = 0; k < L.size(); ++k) {
+      const int na = new_index[static_cast<std::size_t>(L.a[k])];
+      const int nb = wl ? L.b[k] : new_index[static_cast<std::size_t>(L.b[k])];
+      if (na < 0 || nb < 0) continue;
+      L.a[o] = na; L.b[o] = nb; L.pc[o] = L.pc[k]; L.flags[o] = L.flags[k]; L.disp[o] = L.disp[k]; L.cold[o] = L.cold[k];
+      ++o;
+    }
+    L.a.resize(o); L.b.resize(o); L.pc.resize(o); L.flags.resize(o); L.disp.resize(o); L.cold.resize(o);
+  }
+  return true;
+}
+
+}  // namespace milltwin::dem
