@@ -159,7 +159,7 @@ dem::Result<HopperConfig> load_config(const std::string& path, const std::vector
   c.cone_half_angle_deg = r.num("hopper.cone_half_angle_deg", 30, 0, 89, true);
   c.outlet_diameter_m = r.num("hopper.outlet_diameter_mm", 0.3, 0, 1e3, true) * mm;
   c.outlet_length_m = r.num("hopper.outlet_length_mm", 0.5, 0, 1e3, true) * mm;
-  c.sink_below_outlet_m = r.num("hopper.sink_below_outlet_mm", 0.3, 0, 1e3, true) * mm;
+  c.sink_below_outlet_m = r.num("hopper.sink_below_outlet_mm", 0.6, 0, 1e3, true) * mm;
   c.particles = static_cast<int>(r.num("beads.count", 20000, 1, 5e6));
   const double d = r.num("beads.diameter_um", 50, 0, 1e5, true) * um;
   auto material = [&](const std::string& t, dem::MaterialSettings m, const std::string& name) {

@@ -191,7 +191,9 @@ MeanStd steady_rate(const std::vector<double>& t, double bin_s, double from, dou
   if (bins >= 2) {
     std::vector<double> cnt(static_cast<std::size_t>(bins), 0.0);
     for (std::size_t k = ia; k <= ib; ++k) {
-      const int q = static_cast<int>((t[k] - a) / bin_s);
+      // a time on a bin's edge (to rounding) counts in the later bin, so evenly spaced
+      // discharges give equal counts
+      const int q = static_cast<int>(std::floor((t[k] - a) / bin_s + 1e-9));
       if (q >= 0 && q < bins) cnt[static_cast<std::size_t>(q)] += 1.0;
     }
     double s = 0, s2 = 0;
