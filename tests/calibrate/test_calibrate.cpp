@@ -232,12 +232,15 @@ namespace {
 
 const std::string kResponsive = (kSource / "configs/mills/attritor-responsive-400rpm.toml").string();
 const std::string kLightBurst = (kSource / "data/bursts/calibration/twin-load-0.45kg/twin_load0.45kg.csv").string();
+const std::string kFullBurst = (kSource / "data/bursts/calibration/twin-load-1.80kg/twin_load1.80kg.csv").string();
 
-// The bundled synthetic 0.45 kg burst was made by the twin at impeller.inertia_kg_m2 =
+// The bundled synthetic 1.80 kg burst was made by the twin at impeller.inertia_kg_m2 =
 // 1.2e-4 (another fill seed): the quick fit of that one key recovers it within two sigma.
+// (The full load: the 0.45 kg bed lies below the lowest arm, so a short fit of it says
+// little about the inertia.)
 TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
   MILLTWIN_SKIP_UNDER_SANITIZERS();
-  const auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
+  const auto r = run("calibrate drive " + kFullBurst + " --config " + kResponsive +
                      " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --json --out cal.toml --svg d.svg --toml frag.toml --threads 2");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
@@ -250,11 +253,12 @@ TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
   EXPECT_LE(std::abs(v - 1.2e-4), 2 * s);
   EXPECT_LT(s, 1.2e-4);  // it says something
   EXPECT_EQ(j["bursts"].size(), 1u);
-  EXPECT_DOUBLE_EQ(j["bursts"][0]["load_kg"].get<double>(), 0.45);  // from the batch.toml beside the burst
+  EXPECT_DOUBLE_EQ(j["bursts"][0]["load_kg"].get<double>(), 1.8);  // from the batch.toml beside the burst
   EXPECT_EQ(j["seeds"].get<int>(), 2);                               // --quick's ensemble per evaluation
-  // the burst's law, trimmed of the saturated intervals, is the generator's -0.2 N m/rpm, 86.3 N m
-  // (the plain fit gives -0.39)
-  EXPECT_NEAR(j["bursts"][0]["law"]["slope_Nm_per_rpm"].get<double>(), -0.2, 0.02);
+  // the burst's law, trimmed of the saturated intervals, is near the generator's -0.2 N m/rpm,
+  // 86.3 N m (the plain fit gives -0.45; the trimmed -0.225: a full bed jams often enough that
+  // some saturated intervals survive the trimming)
+  EXPECT_NEAR(j["bursts"][0]["law"]["slope_Nm_per_rpm"].get<double>(), -0.2, 0.04);
   const double zero_torque_rpm = -j["bursts"][0]["law"]["intercept_Nm"].get<double>() /
                                 j["bursts"][0]["law"]["slope_Nm_per_rpm"].get<double>();
   EXPECT_NEAR(zero_torque_rpm, 431.5, 1.0);  // 86.3 / 0.2
@@ -319,7 +323,8 @@ TEST_F(Calibrate, DriveFitsAnyNumericKeyOfTheMillFile) {
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["evaluations"].get<int>(), 1);
   EXPECT_DOUBLE_EQ(j["fitted"]["impeller.bar_heights_offset_mm"]["value"].get<double>(), 1.0);
-  EXPECT_GT(j["bursts"][0]["power_mean_W"]["twin"].get<double>(), 0.0);
+  // the one evaluation's twin figures are reported (finite; --max-wall 0.5 cuts that evaluation short)
+  EXPECT_TRUE(std::isfinite(j["bursts"][0]["power_mean_W"]["twin"].get<double>()));
   EXPECT_NE(slurp(dir_ / "off.toml").find("bar_heights_offset_mm = 1"), std::string::npos) << slurp(dir_ / "off.toml");
 }
 
