@@ -201,27 +201,7 @@ twin::Result<twin::EnsembleResult> run_ensemble_via(const std::string& config_pa
     out.seeds = static_cast<int>(out.runs.size());
     const bool wall_out = eo.max_wall_s > 0 && elapsed() >= eo.max_wall_s;
     if (out.seeds < wanted && !wall_out) continue;
-    out.dissipated_W = twin::pool_windows(out.runs, &twin::Window::dissipated_W, &twin::RunResult::dissipated_W);
-    out.screened_W = twin::pool_windows(out.runs, &twin::Window::screened_W, &twin::RunResult::screened_W);
-    out.motor_power_W = twin::pool_windows(out.runs, &twin::Window::motor_power_W, &twin::RunResult::motor_power_W);
-    out.converged = eo.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_sem() <= eo.target_sem;
-    if (eo.target_sem <= 0) {
-      out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
-      break;
-    }
-    if (out.converged) {
-      out.ended_by = "target_sem";
-      break;
-    }
-    if (out.seeds >= planned_max) {
-      out.ended_by = "max_seeds";
-      break;
-    }
-    if (wall_out) {
-      out.ended_by = "max_wall";
-      break;
-    }
-    wanted = std::min(planned_max, out.seeds + threads);
+    if (twin::close_ensemble_batch(out, eo, wanted, planned_max, threads, wall_out)) break;
   }
   out.wall_s = elapsed();
   return out;

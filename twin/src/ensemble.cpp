@@ -45,6 +45,23 @@ EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, c
 }
 }  // namespace
 
+bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wanted, int planned_max, int threads,
+                          bool wall_out) {
+  out.dissipated_W = pooled(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
+  out.screened_W = pooled(out.runs, &Window::screened_W, &RunResult::screened_W);
+  out.motor_power_W = pooled(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
+  out.converged = o.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_sem() <= o.target_sem;
+  if (o.target_sem <= 0) out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
+  else if (out.converged) out.ended_by = "target_sem";
+  else if (out.seeds >= planned_max) out.ended_by = "max_seeds";
+  else if (wall_out) out.ended_by = "max_wall";
+  else {
+    wanted = std::min(planned_max, out.seeds + threads);
+    return false;
+  }
+  return true;
+}
+
 double EnsembleStat::relative_sem() const { return mean != 0 ? sem / std::abs(mean) : 0.0; }
 
 Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o) {
@@ -122,27 +139,7 @@ Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& 
     out.seeds = static_cast<int>(out.runs.size());
     const bool wall_out = o.max_wall_s > 0 && elapsed() >= o.max_wall_s;
     if (out.seeds < wanted && !wall_out) continue;  // the next batch of the seeds wanted
-    out.dissipated_W = pooled(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
-    out.screened_W = pooled(out.runs, &Window::screened_W, &RunResult::screened_W);
-    out.motor_power_W = pooled(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
-    out.converged = o.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_sem() <= o.target_sem;
-    if (o.target_sem <= 0) {
-      out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
-      break;
-    }
-    if (out.converged) {
-      out.ended_by = "target_sem";
-      break;
-    }
-    if (out.seeds >= planned_max) {
-      out.ended_by = "max_seeds";
-      break;
-    }
-    if (wall_out) {
-      out.ended_by = "max_wall";
-      break;
-    }
-    wanted = std::min(planned_max, out.seeds + threads);
+    if (close_ensemble_batch(out, o, wanted, planned_max, threads, wall_out)) break;
   }
   out.wall_s = elapsed();
   return out;

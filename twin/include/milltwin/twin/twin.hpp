@@ -315,6 +315,11 @@ Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& 
 // The pooling run_ensemble does: `field` over all windows of all runs (mean, sem), and each
 // run's `run_mean`. For ensembles whose seeds ran elsewhere (the run queue, cli/).
 EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean);
+// After a batch of seeds (out.runs, out.seeds filled): pools the windows into out's figures
+// and decides whether the ensemble ends (true, out.converged and out.ended_by set) or runs
+// `wanted` seeds next. The one stopping rule of run_ensemble and of the run queue's ensembles.
+bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wanted, int planned_max, int threads,
+                          bool wall_out);
 
 // The ensemble's convergence into dir: convergence.csv (seed, window, t0_s, t1_s,
 // dissipated_W, running_mean_W, running_sem_W: every window of every seed in seed order,
