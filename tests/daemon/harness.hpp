@@ -24,6 +24,8 @@
 #include <thread>
 #include <vector>
 
+#include "../common/shell.hpp"
+
 namespace harness {
 
 namespace fs = std::filesystem;
@@ -87,16 +89,7 @@ class Proc {
   pid_t pid_ = -1;
 };
 
-inline std::string run(const std::string& cmd, int* status = nullptr) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = pclose(p);
-  if (status) *status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return out;
-}
+using testshell::run;
 
 inline bool eventually(const std::function<bool()>& pred, std::chrono::seconds timeout = 20s) {
   const auto end = std::chrono::steady_clock::now() + timeout;

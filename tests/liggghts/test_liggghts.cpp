@@ -20,6 +20,8 @@
 
 #include "milltwin/liggghts/liggghts.hpp"
 
+#include "../common/shell.hpp"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -32,16 +34,6 @@ const std::string kAttritor = kSrc + "/configs/mills/attritor-400rpm.toml";
 const std::string kSmall =
     " --set balls.count=129 --set run.spinup_s=0.005 --set run.windows=3 --set run.window_s=0.005";
 
-std::string sh(const std::string& cmd, int* status = nullptr) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = pclose(p);
-  if (status) *status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return out;
-}
 
 fs::path fresh_dir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / ("milltwin-lig-" + std::to_string(::getpid()) + "-" + name);
@@ -50,14 +42,14 @@ fs::path fresh_dir(const std::string& name) {
   return d;
 }
 
-bool have(const std::string& prog) { return sh("command -v " + prog + " >/dev/null 2>&1 && echo yes") == "yes\n"; }
+bool have(const std::string& prog) { return testshell::run("command -v " + prog + " >/dev/null 2>&1 && echo yes") == "yes\n"; }
 
 }  // namespace
 
 TEST(LiggghtsExport, RefusesResponsiveImpellerAndMovingVials) {
   const fs::path d = fresh_dir("refuse");
   int st = -1;
-  std::string out = sh(kMilltwin + " dem export --liggghts " + (d / "r").string() + " " + kSrc +
+  std::string out = testshell::run(kMilltwin + " dem export --liggghts " + (d / "r").string() + " " + kSrc +
                            "/configs/mills/attritor-responsive-400rpm.toml 2>&1",
                        &st);
   EXPECT_EQ(st, 1);
@@ -65,12 +57,12 @@ TEST(LiggghtsExport, RefusesResponsiveImpellerAndMovingVials) {
             std::string::npos) << out;
   EXPECT_NE(out.find("move/mesh only prescribes"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(d / "r" / "in.milltwin"));
-  out = sh(kMilltwin + " dem export --liggghts " + (d / "p").string() + " " + kSrc +
+  out = testshell::run(kMilltwin + " dem export --liggghts " + (d / "p").string() + " " + kSrc +
                "/configs/mills/planetary-300rpm.toml 2>&1",
            &st);
   EXPECT_EQ(st, 1);
   EXPECT_NE(out.find("only the attritor exports"), std::string::npos) << out;
-  out = sh(kMilltwin + " dem import --liggghts " + (d / "nothing").string() + " 2>&1", &st);
+  out = testshell::run(kMilltwin + " dem import --liggghts " + (d / "nothing").string() + " 2>&1", &st);
   EXPECT_EQ(st, 1);
   EXPECT_NE(out.find("milltwin-export.json: not found"), std::string::npos) << out;
   fs::remove_all(d);
@@ -86,7 +78,7 @@ TEST(LiggghtsExport, RoundTripUnderMpiOnTwoRanks) {
   const fs::path d = fresh_dir("trip");
   const std::string env = "XDG_CACHE_HOME=" + (d / "cache").string() + " ";
   int st = -1;
-  std::string out = sh(env + kMilltwin + " dem export --liggghts " + (d / "deck").string() + " " + kAttritor + kSmall +
+  std::string out = testshell::run(env + kMilltwin + " dem export --liggghts " + (d / "deck").string() + " " + kAttritor + kSmall +
                            " --stl-sides 8 --stl-rings 1 2>&1",
                        &st);
   ASSERT_EQ(st, 0) << out;
@@ -94,10 +86,10 @@ TEST(LiggghtsExport, RoundTripUnderMpiOnTwoRanks) {
     EXPECT_TRUE(fs::exists(d / "deck" / f)) << f;
   // as root, OpenMPI wants both of these; yielding keeps two ranks usable on a busy machine
   const std::string mpi_env = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_mpi_yield_when_idle=1 ";
-  out = sh("cd " + (d / "deck").string() + " && " + mpi_env +
+  out = testshell::run("cd " + (d / "deck").string() + " && " + mpi_env +
                "mpirun -np 2 --oversubscribe liggghts -in in.milltwin > liggghts.out 2>&1; echo rc=$?; tail -5 liggghts.out");
   ASSERT_NE(out.find("rc=0"), std::string::npos) << out;
-  out = sh(kMilltwin + " dem import --liggghts " + (d / "deck").string() + " --json", &st);
+  out = testshell::run(kMilltwin + " dem import --liggghts " + (d / "deck").string() + " --json", &st);
   ASSERT_EQ(st, 0) << out;
   const json j = json::parse(out);
   EXPECT_EQ(j["engine"], "liggghts");
@@ -132,7 +124,7 @@ TEST(LiggghtsExport, RoundTripUnderMpiOnTwoRanks) {
 
   // the impeller does work on the balls, of the size the twin finds on the same state (a
   // 15 ms measurement of a small, chaotic bed: same order, not within a tight error)
-  const json ours = json::parse(sh(env + kMilltwin + " dem run " + kAttritor + kSmall +
+  const json ours = json::parse(testshell::run(env + kMilltwin + " dem run " + kAttritor + kSmall +
                                    " --set contact.rolling_model=relative --json 2>/dev/null"));
   const double p_lig = j["drive_power_W"]["mean"].get<double>(), p_ours = ours["drive_power_W"]["mean"].get<double>();
   EXPECT_GT(p_lig, 0);

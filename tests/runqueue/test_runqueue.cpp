@@ -19,6 +19,8 @@
 
 #include "milltwin/runqueue/runqueue.hpp"
 
+#include "../common/shell.hpp"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -27,16 +29,6 @@ namespace {
 const std::string kSrc = MILLTWIN_SOURCE_DIR;
 const std::string kMilltwin = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin";
 
-std::string sh(const std::string& cmd, int* status = nullptr) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = pclose(p);
-  if (status) *status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return out;
-}
 
 fs::path fresh_dir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / ("milltwin-rq-" + std::to_string(::getpid()) + "-" + name);
@@ -60,7 +52,7 @@ json physics(json j) {
 
 json run_json(const std::string& cmd) {
   int st = -1;
-  const std::string out = sh(cmd, &st);
+  const std::string out = testshell::run(cmd, &st);
   EXPECT_EQ(st, 0) << cmd << "\n" << out;
   try {
     return json::parse(out);
@@ -109,7 +101,7 @@ TEST(RunQueue, SettingsFileErrorsNameFileLineAndKey) {
   EXPECT_NE(e3->find("work_dir"), std::string::npos) << *e3;
   // the CLI refuses an unknown executor, exit 1
   int st = -1;
-  sh(kMilltwin + " dem run " + kShaker + " --seeds 2 --executor pbs 2>&1", &st);
+  testshell::run(kMilltwin + " dem run " + kShaker + " --seeds 2 --executor pbs 2>&1", &st);
   EXPECT_EQ(st, 1);
   fs::remove_all(d);
 }
@@ -143,7 +135,7 @@ class Slurm : public ::testing::Test {
     cluster_ = fresh_dir("slurm");
     int st = -1;
     const std::string out =
-        sh(kSrc + "/tests/runqueue/slurm_cluster.sh start " + cluster_.string() + " 2>&1", &st);
+        testshell::run(kSrc + "/tests/runqueue/slurm_cluster.sh start " + cluster_.string() + " 2>&1", &st);
     if (st == 77) {
       skip_ = out;
       std::fprintf(stderr,
@@ -158,7 +150,7 @@ class Slurm : public ::testing::Test {
     ::setenv("SLURM_CONF", (cluster_ / "slurm.conf").c_str(), 1);
   }
   static void TearDownTestSuite() {
-    sh(kSrc + "/tests/runqueue/slurm_cluster.sh stop " + cluster_.string() + " 2>&1");
+    testshell::run(kSrc + "/tests/runqueue/slurm_cluster.sh stop " + cluster_.string() + " 2>&1");
     fs::remove_all(cluster_);
   }
   void SetUp() override {
@@ -176,7 +168,7 @@ TEST_F(Slurm, JobArrayResultsEqualLocalOnes) {
   int st = -1;
   const std::string cmd = slurm_env + kMilltwin + " dem run " + kShaker + " --seeds 3 --json --executor slurm --work-dir " +
                           (d / "work").string() + " --slurm-partition test --slurm-time 00:05:00" + kShort;
-  const std::string out = sh(cmd + " 2>" + (d / "stderr.txt").string(), &st);
+  const std::string out = testshell::run(cmd + " 2>" + (d / "stderr.txt").string(), &st);
   ASSERT_EQ(st, 0) << out;
   EXPECT_EQ(physics(local), physics(json::parse(out)));
   // one array of three tasks, run by the batch script the queue wrote
@@ -205,7 +197,7 @@ TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
   }
   const std::string local_env = "XDG_CACHE_HOME=" + (d / "cache-local").string() + " ";
   int st = -1;
-  const std::string local = sh(local_env + kMilltwin + " scaleup --cross " + (d / "experiments").string() + " 2>&1 >" +
+  const std::string local = testshell::run(local_env + kMilltwin + " scaleup --cross " + (d / "experiments").string() + " 2>&1 >" +
                                (d / "local.txt").string() + " && cat " + (d / "local.txt").string(), &st);
   ASSERT_EQ(st, 0) << local;
   // the settled states travel (they are inputs, not results); the results do not
@@ -214,7 +206,7 @@ TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
     if (f.path().filename().string().rfind("settled-", 0) == 0)
       fs::copy_file(f.path(), d / "cache-slurm" / "milltwin" / f.path().filename());
   const std::string slurm_env = "XDG_CACHE_HOME=" + (d / "cache-slurm").string() + " ";
-  const std::string slurm = sh(slurm_env + kMilltwin + " scaleup --cross " + (d / "experiments").string() +
+  const std::string slurm = testshell::run(slurm_env + kMilltwin + " scaleup --cross " + (d / "experiments").string() +
                                    " --executor slurm --work-dir " + (d / "work").string() + " 2>" +
                                    (d / "stderr.txt").string(), &st);
   ASSERT_EQ(st, 0) << slurm;
@@ -250,13 +242,13 @@ TEST_F(Slurm, TaskKilledByScancelIsResubmitted) {
   std::string victim;
   const auto t0 = std::chrono::steady_clock::now();
   while (victim.empty() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
-    std::istringstream q(sh("squeue -h -r -n milltwin -t R -o '%i' 2>/dev/null"));
+    std::istringstream q(testshell::run("squeue -h -r -n milltwin -t R -o '%i' 2>/dev/null"));
     q >> victim;
     if (victim.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   ASSERT_FALSE(victim.empty()) << "no task of the array was seen running";
   int st = -1;
-  sh("scancel " + victim, &st);
+  testshell::run("scancel " + victim, &st);
   EXPECT_EQ(st, 0);
   int status = 0;
   ASSERT_EQ(::waitpid(pid, &status, 0), pid);
