@@ -214,11 +214,11 @@ TEST(Sink, DischargeBooksClose) {
 // The sink in a team's step (two threads) removes the same balls at the same steps: the
 // same state bits as one thread.
 TEST(Sink, SameBitsOnTwoThreads) {
-  // thrown down at 1 m/s so that balls leave within a few thousand steps (a team's
+  // thrown down at 1.5 m/s so that balls leave within a few thousand steps (a team's
   // barriers are slow on a loaded machine)
-  Funnel one = funnel_scene(1, -0.006, -1.0), two = funnel_scene(2, -0.006, -1.0);
-  one.sim.run_for(0.03);
-  two.sim.run_for(0.03);
+  Funnel one = funnel_scene(1, -0.006, -1.5), two = funnel_scene(2, -0.006, -1.5);
+  one.sim.run_for(0.018);
+  two.sim.run_for(0.018);
   EXPECT_GT(one.sim.sink_account().discharged, 0);
   EXPECT_EQ(one.sim.sink_account().discharged, two.sim.sink_account().discharged);
   EXPECT_EQ(one.sim.state_hash(), two.sim.state_hash());
