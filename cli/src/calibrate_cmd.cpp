@@ -4,6 +4,7 @@
 // fit, report, write.
 #include "command.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -29,11 +30,11 @@ struct Args {
   std::vector<double> load_kg;
   std::string config, out, no_load_burst;
   double no_load_power_W = NAN, max_wall_s = 0, measuring_s = 1.0;
-  int max_evaluations = 30, threads = 0;
+  int max_evaluations = 30, threads = 0, seeds = 1;
   bool quick = false;
   std::string experiment, svg, toml_out;
   bool json_out = false, quiet = false;
-  bool measuring_given = false, max_evaluations_given = false;  // --measuring, --max-evaluations given
+  bool measuring_given = false, max_evaluations_given = false, seeds_given = false;  // --measuring, --max-evaluations, --seeds given
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json fitted(const calibrate::Fitted& f) { return {{"value", number(f.value)}, {"sigma", number(f.sigma)}}; }
@@ -116,6 +117,7 @@ int run_drive(Args& a) {
   o.max_wall_s = a.max_wall_s;
   o.measuring_s = a.measuring_s;
   o.max_evaluations = a.max_evaluations;
+  o.seeds = a.seeds;
   if (a.quick) {
     // CI: one key, short runs, few evaluations (give it bursts of a light load: a small bed)
     if (a.fits.size() != 1) {
@@ -124,7 +126,8 @@ int run_drive(Args& a) {
     }
     o.spinup_s = 0.1;
     if (!a.measuring_given) o.measuring_s = 0.3;
-    if (!a.max_evaluations_given) o.max_evaluations = 6;
+    if (!a.max_evaluations_given) o.max_evaluations = 4;
+    if (!a.seeds_given) o.seeds = 2;
   }
   for (const auto& f : a.fits) {
     auto k = calibrate::parse_fit_key(f, a.config);
@@ -168,12 +171,14 @@ int run_drive(Args& a) {
       return kExitUsage;
     }
   }
-  Progress bar("drive fit", static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
-  o.progress = [&](int done, int total, double best, double wall) {
+  // hundredths of an evaluation, so that the bar moves (and "time left" is estimated) within one
+  Progress bar("drive fit", 100 * static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
+  o.progress = [&](int done, int total, double best, double wall, double running) {
     (void)total;
+    (void)wall;
     char d[96];
-    std::snprintf(d, sizeof d, "best chi2 %.3g, %.0f s", best, wall);
-    bar.update(static_cast<std::size_t>(done), d);
+    std::snprintf(d, sizeof d, "evaluations %d, best chi2 %.3g", done, best);
+    bar.update(static_cast<std::size_t>(100 * done + std::lround(100 * std::clamp(running, 0.0, 0.99))), d);
   };
   auto fit = calibrate::fit_drive(o);
   bar.finish();
@@ -193,6 +198,8 @@ int run_drive(Args& a) {
   const std::string svg = a.svg.empty() ? "drive-fit.svg" : a.svg;
   if (!write_file(svg, calibrate::drive_svg(*fit))) return kExitUsage;
   if (!a.out.empty() && !write_file(a.out, toml)) return kExitUsage;
+  const std::string fragment = calibrate::drive_toml_fragment(*fit);
+  if (!a.toml_out.empty() && !write_file(a.toml_out, fragment)) return kExitUsage;
   if (a.json_out) {
     json f = json::object();
     for (std::size_t k = 0; k < fit->keys.size(); ++k) f[fit->keys[k].key] = fitted(fit->fitted[k]);
@@ -203,16 +210,17 @@ int run_drive(Args& a) {
     };
     for (const auto& r : fit->bursts)
       rows.push_back({{"burst", r.file}, {"load_kg", r.load_kg}, {"power_mean_W", target(r.power_mean_W)},
-                      {"power_std_W", target(r.power_std_W)}, {"rpm_mean", target(r.rpm_mean)}});
+                      {"power_std_W", target(r.power_std_W)}, {"rpm_mean", target(r.rpm_mean)},
+                      {"law", {{"slope_Nm_per_rpm", number(r.law_slope_Nm_per_rpm)}, {"intercept_Nm", number(r.law_intercept_Nm)}}}});
     json out{{"fitted", f},           {"chi2", number(fit->chi2)},      {"dof", fit->dof},
-             {"bursts", rows},        {"evaluations", fit->evaluations}, {"wall_s", fit->wall_s},
+             {"bursts", rows},        {"evaluations", fit->evaluations}, {"seeds", fit->seeds}, {"wall_s", fit->wall_s},
              {"stopped_by_max_wall", fit->stopped_by_wall}, {"no_load_subtracted", fit->no_load_subtracted},
              {"notes", fit->notes}};
     std::printf("%s\n", out.dump(2).c_str());
     return kExitOk;
   }
-  std::printf("drive calibration of %s against %zu burst(s): %d evaluations, %.1f s wall%s\n", a.config.c_str(),
-              o.bursts.size(), fit->evaluations, fit->wall_s, fit->stopped_by_wall ? " (stopped by --max-wall)" : "");
+  std::printf("drive calibration of %s against %zu burst(s): %d evaluations of %d seed(s) per burst, %.1f s wall%s\n",
+              a.config.c_str(), o.bursts.size(), fit->evaluations, fit->seeds, fit->wall_s, fit->stopped_by_wall ? " (stopped by --max-wall)" : "");
   for (std::size_t k = 0; k < fit->keys.size(); ++k)
     std::printf("  %s = %.6g ± %.3g   (range %g:%g)\n", fit->keys[k].key.c_str(), fit->fitted[k].value, fit->fitted[k].sigma,
                 fit->keys[k].lo, fit->keys[k].hi);
@@ -224,7 +232,8 @@ int run_drive(Args& a) {
                 std::filesystem::path(r.file).filename().string().c_str(), r.load_kg, r.power_mean_W.measured,
                 r.power_mean_W.twin, r.power_std_W.measured, r.power_std_W.twin, r.rpm_mean.measured, r.rpm_mean.twin);
   for (const auto& n : fit->notes) std::printf("  note: %s\n", n.c_str());
-  std::printf("  wrote %s%s%s\n", svg.c_str(), a.out.empty() ? "" : ", ", a.out.c_str());
+  std::printf("  wrote %s%s%s%s%s\n\n%s", svg.c_str(), a.out.empty() ? "" : ", ", a.out.c_str(),
+              a.toml_out.empty() ? "" : ", ", a.toml_out.c_str(), fragment.c_str());
   return kExitOk;
 }
 
@@ -253,18 +262,22 @@ struct DriveCommand final : Command {
     c.add_option("--no-load-power-W", a.no_load_power_W, "the empty mill's power, subtracted from the measured");
     c.add_option("--no-load", a.no_load_burst, "a burst of the empty mill: its mean power is subtracted")->check(CLI::ExistingFile);
     c.add_option("--measuring", a.measuring_s, "simulated seconds per burst and evaluation (default 1)")->check(CLI::PositiveNumber);
+    c.add_option("--seeds", a.seeds, "fill seeds per burst and evaluation, the same at every evaluation (default 1; --quick: 2)")
+        ->check(CLI::Range(1, 64));
     c.add_option("--max-evaluations", a.max_evaluations, "optimiser evaluations at most (default 30)")->check(CLI::PositiveNumber);
     c.add_option("--max-wall", a.max_wall_s, "stop after S seconds of wall time with the best point so far")->check(CLI::PositiveNumber);
     c.add_option("--out", a.out, "write the calibrated mill TOML here");
     c.add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
+    c.add_option("--toml", a.toml_out, "also write the fitted keys as a TOML fragment for a mill file here");
     c.add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
-    c.add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 6 evaluations");
+    c.add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 2 seeds, 4 evaluations (+ 2 probes)");
     c.add_flag("--json", a.json_out, "the fit as JSON on stdout");
     c.add_flag("--quiet,-q", a.quiet, "no progress bar");
   }
   int run() override {
     a.measuring_given = cmd->count("--measuring") > 0;
     a.max_evaluations_given = cmd->count("--max-evaluations") > 0;
+    a.seeds_given = cmd->count("--seeds") > 0;
     return run_drive(a);
   }
 };

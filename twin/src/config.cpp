@@ -32,26 +32,29 @@ Result<MillConfig> read(Reader& r) {
   MillConfig c;
   c.source = r.file;
   c.name = r.str("mill.name", "", {}, true);
-  c.kind = r.str("mill.kind", "attritor", {"attritor", "planetary", "shaker"});
+  std::vector<std::string> kinds;
+  for (MillKind k : kMillKinds) kinds.emplace_back(mill_kind_name(k));
+  c.kind = *parse_mill_kind(r.str("mill.kind", "attritor", kinds));
   // The sections that belong to one kind of mill only: named when found in another's file.
-  for (const auto& [table, kind] : {std::pair<const char*, const char*>{"impeller", "attritor"},
-                                    {"planetary", "planetary"},
-                                    {"shaker", "shaker"},
-                                    {"reduced", "attritor"}})
+  for (const auto& [table, kind] : {std::pair<const char*, MillKind>{"impeller", MillKind::attritor},
+                                    {"planetary", MillKind::planetary},
+                                    {"shaker", MillKind::shaker},
+                                    {"reduced", MillKind::attritor}})
     if (c.kind != kind)
       if (const toml::node* n = r.root->get(table)) {
-        r.fail(table, n, std::string("is only for mill.kind = \"") + kind + "\" (this file is \"" + c.kind + "\")");
+        r.fail(table, n, "is only for mill.kind = \"" + std::string(mill_kind_name(kind)) + "\" (this file is \"" +
+                             std::string(mill_kind_name(c.kind)) + "\")");
         r.skipped.insert(table);  // reported once, not again key by key
       }
 
   c.vial_radius_m = r.num("vial.diameter_mm", 101.6, 10, 1000, true, false) * kMm / 2;
   c.vial_height_m = r.num("vial.height_mm", 92.5, 10, 1000, true, false) * kMm;
-  if (c.kind == "planetary") {
+  if (c.kind == MillKind::planetary) {
     c.planetary.sun_speed_rpm = r.num("planetary.sun_speed_rpm", 300, 0, 2000, true, false);
     c.planetary.sun_radius_m = r.num("planetary.sun_radius_mm", 150, 0, 2000, true, false) * kMm;
     c.planetary.vial_speed_ratio = r.num("planetary.vial_speed_ratio", -2, -10, 10, false, false);
     c.planetary.jars = static_cast<int>(r.integer("planetary.jars", 1, 1, 4));
-  } else if (c.kind == "shaker") {
+  } else if (c.kind == MillKind::shaker) {
     c.shaker.frequency_rpm = r.num("shaker.frequency_rpm", 1054, 0, 5000, true, false);
     c.shaker.axial_amplitude_m = r.num("shaker.axial_amplitude_mm", 25, 0, 200, false, false) * kMm;
     c.shaker.lateral_amplitude_m = r.num("shaker.lateral_amplitude_mm", 6, 0, 200, false, false) * kMm;
@@ -82,6 +85,10 @@ Result<MillConfig> read(Reader& r) {
   c.lateral_play_m = r.num("impeller.lateral_play_mm", 0, 0, 10, false, false) * kMm;
   c.lateral_play_force_N = r.num("impeller.lateral_play_force_N", 1000, 0, 1e6, true, false);
   c.lateral_damping_ratio = r.num("impeller.lateral_damping_ratio", 1.0, 0, 10, false, false);
+  c.lateral_model = r.str("impeller.lateral_model", "free_clearance", {"free_clearance", "spring"});
+  c.lateral_stop_stiffness_N_per_m = r.num("impeller.lateral_stop_stiffness_N_per_m", 1e8, 0, 1e12, true, false);
+  c.lateral_stop_restitution = r.num("impeller.lateral_stop_restitution", 0.6, 0, 1, true, false);
+  c.shaft_length_m = r.num("impeller.shaft_length_mm", 0, 0, 5000, false, false) * kMm;
   {
     dem::TorqueLaw& L = c.torque_law;
     L.saturation_torque_Nm = r.num("impeller.torque_law.saturation_torque_Nm", 100, 0, 1e4, false, false);
@@ -157,13 +164,15 @@ Result<MillConfig> read(Reader& r) {
     cross(c.fill_height_m < c.vial_height_m, "fill.height_mm must be >= vial.height_mm");
     cross(c.lateral_play_m > 0 && c.drive != Drive::responsive,
           "impeller.lateral_play_mm needs impeller.drive = \"responsive\" (a prescribed rotor has no play)");
+    cross(c.shaft_length_m > 0 && c.shaft_length_m < c.vial_height_m - c.shaft_bottom_m,
+          "impeller.shaft_length_mm must reach the lid (>= vial.height_mm - impeller.shaft_bottom_mm), or be 0");
   }
   if (r.errors.empty()) {
     cross(c.settle_min_s > c.settle_max_s, "fill.settle_min_s must be <= fill.settle_max_s");
     cross(c.ball_count() < 1, "balls: the load gives no ball at this reduced.length_scale");
     cross(2 * c.ball_radius_m >= c.vial_radius_m || 2 * c.ball_radius_m >= c.vial_height_m,
           "balls.diameter_mm must be below vial.diameter_mm / 2 and vial.height_mm");
-    if (c.kind == "planetary")
+    if (c.kind == MillKind::planetary)
       cross(c.planetary.sun_radius_m <= c.vial_radius_m,
             "planetary.sun_radius_mm must exceed the vial's radius (vial.diameter_mm / 2)");
   }
@@ -196,8 +205,8 @@ Result<MillConfig> load_config(const std::string& path, const std::vector<std::s
 double coated_vial_area_m2(const MillConfig& c) {
   const double R = c.vial_radius_m * c.length_scale, H = c.vial_height_m * c.length_scale;
   const double wall = 2.0 * std::numbers::pi * R * H, end = std::numbers::pi * R * R;
-  if (c.kind == "planetary") return wall;
-  if (c.kind == "shaker") return wall + 2.0 * end;
+  if (c.kind == MillKind::planetary) return wall;
+  if (c.kind == MillKind::shaker) return wall + 2.0 * end;
   return wall + end;
 }
 
@@ -210,12 +219,20 @@ int MillConfig::ball_count() const {
   return static_cast<int>(std::lround(full * length_scale * length_scale * length_scale));
 }
 
+namespace {
+// The shaft's length for its mass: the whole shaft where the file gives it, else the part
+// from its bottom to the lid.
+double shaft_length_inside_or_whole(const MillConfig& c) {
+  return c.shaft_length_m > 0 ? c.shaft_length_m : c.vial_height_m - c.shaft_bottom_m;
+}
+}  // namespace
+
 double MillConfig::own_inertia_kg_m2() const {
   // Solid steel shaft from its bottom to the lid and solid bars crossing it (their overlap
   // with the shaft counted twice: < 10 % of the bars' part). docs/science.md §5: inertia A is
   // "its own mass".
   const double s = length_scale, rho = impeller_density_kg_per_m3;
-  const double rs = shaft_radius_m * s, ls = (vial_height_m - shaft_bottom_m) * s;
+  const double rs = shaft_radius_m * s, ls = shaft_length_inside_or_whole(*this) * s;
   const double ms = rho * std::numbers::pi * rs * rs * ls;
   double I = 0.5 * ms * rs * rs;
   const double rb = bar_radius_m * s, lb = 2 * bar_half_length_m * s;
@@ -226,7 +243,7 @@ double MillConfig::own_inertia_kg_m2() const {
 
 double MillConfig::own_mass_kg() const {
   const double s = length_scale, rho = impeller_density_kg_per_m3;
-  const double rs = shaft_radius_m * s, ls = (vial_height_m - shaft_bottom_m) * s;
+  const double rs = shaft_radius_m * s, ls = shaft_length_inside_or_whole(*this) * s;
   const double rb = bar_radius_m * s, lb = 2 * bar_half_length_m * s;
   return rho * std::numbers::pi * (rs * rs * ls + static_cast<double>(bar_heights_m.size()) * rb * rb * lb);
 }
@@ -235,6 +252,11 @@ double MillConfig::inertia_kg_m2() const {
   if (inertia_kg_m2_override > 0) return inertia_kg_m2_override;
   const double k = inertia_label == "C" ? 3.0 : inertia_label == "B" ? 2.0 : 1.0;
   return k * own_inertia_kg_m2();
+}
+
+double MillConfig::lateral_mass_kg() const {
+  const double own = own_inertia_kg_m2();
+  return own > 0 ? own_mass_kg() * inertia_kg_m2() / own : own_mass_kg();
 }
 
 std::uint64_t MillConfig::settle_fingerprint() const {
@@ -256,8 +278,8 @@ std::uint64_t MillConfig::settle_fingerprint() const {
     mix(v);
   for (double v : bar_heights_m) mix(v);
   // the kind and where its vial stands at rest (the planetary's sits on the sun wheel)
-  mix(is_attritor() ? 0.0 : kind == "planetary" ? 1.0 : 2.0);
-  if (kind == "planetary") mix(planetary.sun_radius_m);
+  mix(is_attritor() ? 0.0 : kind == MillKind::planetary ? 1.0 : 2.0);
+  if (kind == MillKind::planetary) mix(planetary.sun_radius_m);
   if (rolling_model == "relative") mix(11.0);  // (today's states keep their fingerprint)
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.

@@ -69,7 +69,7 @@ std::string geometry_svg(const RunResult& r) {
         default: break;  // the vial holds the rest; what sticks out of it (the shaft) is clipped
       }
     }
-  const bool planetary = r.kind == "planetary";
+  const bool planetary = r.kind == MillKind::planetary;
   if (planetary) grow({0, 0, 0}, 0.01);  // show the sun wheel's axis
   const double panel = 360, margin = 30;
   double span = 0;
@@ -80,7 +80,7 @@ std::string geometry_svg(const RunResult& r) {
   o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
     << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   o << "<text x=\"" << W / 2 << "\" y=\"20\" text-anchor=\"middle\" font-size=\"15\">" << esc(r.config) << ": "
-    << r.settled_balls.size() << " balls as settled (" << esc(r.kind) << ")</text>\n";
+    << r.settled_balls.size() << " balls as settled (" << esc(std::string(mill_kind_name(r.kind))) << ")</text>\n";
   for (int vi = 0; vi < 2; ++vi) {
     const View& v = views[vi];
     const double ox = vi * panel;
@@ -228,6 +228,25 @@ plot::Figure power_figure(const RunResult& r) {
   wm.label = "dissipated";
   sm.label = "screened (events up to the threshold)";
   q.series = {wm, sm};
+  // with lateral play the motor's T w and the lateral damper's share show beside E_d
+  // (motor = balls + damper + the impeller's own energy changes)
+  if (r.damper_dissipated_J > 0) {
+    plot::Series mm{"motor T·ω", plot::Style::line, {}, {}, {}, "#009e73", 1.8, false, 1.0};
+    plot::Series dm{"lateral damper and stop", plot::Style::line, {}, {}, {}, "#cc79a7", 1.8, true, 1.0};
+    for (const Window& w : r.windows) {
+      mm.x.insert(mm.x.end(), {w.t0_s, w.t1_s, w.t1_s});
+      mm.y.insert(mm.y.end(), {w.motor_power_W, w.motor_power_W, std::nan("")});
+      dm.x.insert(dm.x.end(), {w.t0_s, w.t1_s, w.t1_s});
+      dm.y.insert(dm.y.end(), {w.damper_W, w.damper_W, std::nan("")});
+    }
+    q.series.push_back(mm);
+    q.series.push_back(dm);
+    q.y.label = "power, W";
+    char dn[160];
+    std::snprintf(dn, sizeof dn, "motor %.4g W = balls %.4g W + lateral damper %.4g W + the impeller's own changes",
+                  r.motor_power_W.mean, r.drive_power_W.mean, r.damper_W.mean);
+    q.notes.push_back(dn);
+  }
   q.markers.push_back({false, r.dissipated_W.mean, "mean of the windows", "#d55e00"});
   char note[160];
   std::snprintf(note, sizeof note, "%zu windows: %.4g ± %.2g W (mean ± std of the window means); screened %.4g W",

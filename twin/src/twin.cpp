@@ -57,8 +57,8 @@ struct VialFrame {
   Vec3 base, axis, across1, across2;
 };
 VialFrame vial_frame(const MillConfig& c) {
-  if (c.kind == "planetary") return {{c.planetary.sun_radius_m, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
-  if (c.kind == "shaker") return {{-0.5 * c.vial_height_m, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  if (c.kind == MillKind::planetary) return {{c.planetary.sun_radius_m, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
+  if (c.kind == MillKind::shaker) return {{-0.5 * c.vial_height_m, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
   return {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}};
 }
 
@@ -83,7 +83,7 @@ dem::BodySettings vial_body(const MillConfig& c, double lid_m, bool driven) {
   if (!driven) return b;
   b.motion = dem::BodyMotion::prescribed;
   dem::PrescribedMotion& m = b.prescribed;
-  if (c.kind == "planetary") {
+  if (c.kind == MillKind::planetary) {
     const double sun = c.planetary.sun_speed_rpm * kTwoPi / 60.0;
     m.carrier_point_m = {0, 0, 0};
     m.carrier_axis = {0, 0, 1};
@@ -118,6 +118,14 @@ Result<dem::Simulation> make_sim(const MillConfig& c, int threads) {
   auto made = dem::Simulation::create(scene_settings(c, threads));
   if (!made) return dem::Error{made.error()};
   return std::move(made).value();
+}
+
+// Damping ratio of a linear spring–dashpot whose contact rebounds with restitution e:
+// e = exp(-z pi / sqrt(1 - z^2)), so z = -ln e / sqrt(pi^2 + ln^2 e) (e = 0: critical).
+double stop_damping_ratio(double e) {
+  if (e <= 0.0) return 1.0;
+  const double l = std::log(e);
+  return -l / std::sqrt(std::numbers::pi * std::numbers::pi + l * l);
 }
 
 double rms_speed(const dem::Simulation& sim) {
@@ -325,10 +333,18 @@ std::vector<dem::BodySettings> mill_bodies(const MillConfig& c) {
     imp.torque_law = reduced_law(c.torque_law, s);
     imp.drag_Nm_s_per_rad = c.drag_Nm_s_per_rad;
     if (c.lateral_play_m > 0) {
-      const double m = c.own_mass_kg(), k = c.lateral_play_force_N / (c.lateral_play_m * s);
+      const double m = c.lateral_mass_kg();  // scales with the inertia label, as the inertia does
       imp.lateral_mass_kg = m;
-      imp.lateral_stiffness_N_per_m = k;
-      imp.lateral_damping_N_s_per_m = 2.0 * c.lateral_damping_ratio * std::sqrt(k * m);
+      if (c.lateral_model == "spring") {
+        const double k = c.lateral_play_force_N / (c.lateral_play_m * s);
+        imp.lateral_stiffness_N_per_m = k;
+        imp.lateral_damping_N_s_per_m = 2.0 * c.lateral_damping_ratio * std::sqrt(k * m);
+      } else {  // free_clearance: no force within the play, a spring–dashpot stop at its edge
+        const double k = c.lateral_stop_stiffness_N_per_m;
+        imp.lateral_clearance_m = c.lateral_play_m * s;
+        imp.lateral_stop_stiffness_N_per_m = k;
+        imp.lateral_stop_damping_N_s_per_m = 2.0 * stop_damping_ratio(c.lateral_stop_restitution) * std::sqrt(k * m);
+      }
     }
   }
   return {vial_body(c, c.vial_height_m * s, false), imp};
@@ -368,7 +384,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   res.source = c.source;
   res.ball_load_kg = c.ball_load_kg;
   res.powder_mass_g = c.powder_mass_g;
-  res.jars = c.kind == "planetary" ? c.planetary.jars : 1;
+  res.jars = c.kind == MillKind::planetary ? c.planetary.jars : 1;
   res.length_scale = c.length_scale;
   auto st = settled_state(c, o.restart_path, o.threads, &res.settled_reused);
   if (!st) return dem::Error{st.error()};
@@ -404,16 +420,19 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   };
   const auto wall0 = std::chrono::steady_clock::now();
   // Advances to simulated time t (from the drive's start), 1 ms at a time for the progress.
+  // False when o.stop was requested (checked every simulated millisecond).
   auto advance_to = [&](double t) {
     const std::int64_t target = std::llround(t / sim.time_step_s());
     const std::int64_t per_ms = std::max<std::int64_t>(1, std::llround(1e-3 / sim.time_step_s()));
     while (sim.step_count() < target) {
+      if (o.stop.stop_requested()) return false;
       sim.run_steps(std::min(per_ms, target - sim.step_count()));
       if (o.progress) o.progress(sim.time_s(), total);
     }
+    return true;
   };
   if (auto s0 = snapshot(); !s0) return dem::Error{s0.error()};
-  advance_to(c.spinup_s);
+  if (!advance_to(c.spinup_s)) return Error{kStoppedMessage};
 
   const double t0 = sim.time_s();
   const dem::EnergyState e0 = sim.energy();
@@ -442,9 +461,9 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     if (auto st = sim.open_event_log(o.event_log_path); !st) return dem::Error{st.error()};
   const int first_window = sim.begin_window();  // exact screening: window k is first_window + k
   double dprev = d0, wprev = w0, tprev = t0;
-  double mprev = b0.motor;
+  double mprev = b0.motor, dampprev = b0.damper;
   for (int k = 0; k < c.windows; ++k) {
-    advance_to(c.spinup_s + (k + 1) * window);
+    if (!advance_to(c.spinup_s + (k + 1) * window)) return Error{kStoppedMessage};
     const double t = sim.time_s();
     const double d = sim.dissipation().total_J(), w = sim.work_on_balls_J();
     Window win;
@@ -452,9 +471,11 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     win.t1_s = t;
     win.dissipated_W = (d - dprev) / (t - tprev);
     win.drive_power_W = (w - wprev) / (t - tprev);
-    const double m = body_books().motor;
-    win.motor_power_W = (m - mprev) / (t - tprev);
-    mprev = m;
+    const BodyBooks bk = body_books();
+    win.motor_power_W = (bk.motor - mprev) / (t - tprev);
+    win.damper_W = (bk.damper - dampprev) / (t - tprev);
+    mprev = bk.motor;
+    dampprev = bk.damper;
     res.windows.push_back(win);
     dprev = d;
     wprev = w;
@@ -486,13 +507,15 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   }
   res.sim_time_s = sim.time_s();
   res.steps = sim.step_count();
-  std::vector<double> dw, sw, pw, mw;
+  std::vector<double> dw, sw, pw, mw, lw;
   for (const Window& w : res.windows) {
     dw.push_back(w.dissipated_W);
     sw.push_back(w.screened_W);
     pw.push_back(w.drive_power_W);
     mw.push_back(w.motor_power_W);
+    lw.push_back(w.damper_W);
   }
+  res.damper_W = mean_std(lw);
   res.dissipated_W = mean_std(dw);
   res.screened_W = mean_std(sw);
   res.drive_power_W = mean_std(pw);
