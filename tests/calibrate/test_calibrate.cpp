@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "milltwin/calibrate/calibrate.hpp"
+#include "../common/sanitizers.hpp"
 
 namespace fs = std::filesystem;
 using namespace milltwin;
@@ -73,15 +74,10 @@ calibrate::RollingBallExperiment small_experiment() {
   return e;
 }
 
-// Whole fits of the shipped example and of the drive are minutes under ASan: they run in
-// the Release build; the sanitizers still see every fitting path through the shorter cases.
-#if defined(__SANITIZE_ADDRESS__)
-#define MILLTWIN_SKIP_UNDER_SANITIZERS() GTEST_SKIP() << "a whole fit: run in the Release build (too slow under ASan)"
-#else
-#define MILLTWIN_SKIP_UNDER_SANITIZERS() (void)0
-#endif
-
+// Whole fits are minutes under ASan: they run in the Release build (tests/common/sanitizers.hpp);
+// the sanitizers still see every fitting path through the shorter cases.
 TEST_F(Calibrate, ThreeKnownFrictionPairsAreRecoveredWithinTheirUncertainty) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("three whole fits, 3 min under ASan");
   struct Pair {
     double mu_s, mu_r;
     std::uint64_t seed;
@@ -209,7 +205,7 @@ TEST_F(Calibrate, TrackReaderAutodetectsLikeTheBurstReader) {
 // The shipped example (a track generated at 0.30 / 0.05): recovered within its reported
 // uncertainty, the SVG and the fragment written.
 TEST_F(Calibrate, ShippedAlMgOExampleIsRecovered) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a whole fit");
   const auto exp = (kSource / "configs/calibration/rolling-ball-almgo.toml").string();
   const auto r = run("calibrate rolling-ball " + exp + " --json --svg fit.svg --toml frag.toml");
   ASSERT_EQ(r.status, 0) << r.err;
@@ -239,7 +235,7 @@ const std::string kFullBurst = (kSource / "data/bursts/calibration/twin-load-1.8
 // (The full load: the 0.45 kg bed lies below the lowest arm, so a short fit of it says
 // little about the inertia.)
 TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a whole fit");
   const auto r = run("calibrate drive " + kFullBurst + " --config " + kResponsive +
                      " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --json --out cal.toml --svg d.svg --toml frag.toml --threads 2");
   ASSERT_EQ(r.status, 0) << r.err;
@@ -317,6 +313,7 @@ TEST_F(Calibrate, DriveFitsAnyNumericKeyOfTheMillFile) {
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.err.find("impeller.bar_heights_mm: every bar must lie on the shaft"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(dir_ / "off.toml"));
+  MILLTWIN_SKIP_UNDER_SANITIZERS("the evaluation after the refusal, 3 min under ASan");
   const auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
                      " --fit impeller.bar_heights_offset_mm=0:2 --quick --seeds 1 --max-wall 0.5 --json --out off.toml --threads 2");
   ASSERT_EQ(r.status, 0) << r.err;

@@ -13,6 +13,7 @@
 
 #include "milltwin/calibrate/hopper.hpp"
 #include "milltwin/hopper/hopper.hpp"
+#include "../common/sanitizers.hpp"
 
 using namespace milltwin;
 
@@ -136,6 +137,7 @@ TEST(HopperCli, RunJson) {
 // which coefficients the rates identify and recovers them within two of its stated
 // standard uncertainties.
 TEST(HopperCalibration, RecoversIdentifiableCoefficients) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a whole hopper fit, 4 min under ASan");
   auto base = hopper::load_config(kReduced, kTiny);
   ASSERT_TRUE(base) << base.error();
   const auto settled = hopper::settle(base.value(), 1);  // the start's coefficients, as the fit settles

@@ -21,6 +21,7 @@
 #include "milltwin/liggghts/liggghts.hpp"
 
 #include "../common/shell.hpp"
+#include "../common/sanitizers.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -69,6 +70,7 @@ TEST(LiggghtsExport, RefusesResponsiveImpellerAndMovingVials) {
 }
 
 TEST(LiggghtsExport, RoundTripUnderMpiOnTwoRanks) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("the twin beside a LIGGGHTS run, 4 min under ASan");
   if (!have("liggghts") || !have("mpirun")) {
     std::fprintf(stderr,
                  "\n*** SKIPPED: the LIGGGHTS round trip needs Debian's liggghts and openmpi-bin "

@@ -20,6 +20,7 @@
 #include "milltwin/runqueue/runqueue.hpp"
 
 #include "../common/shell.hpp"
+#include "../common/sanitizers.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -182,6 +183,7 @@ TEST_F(Slurm, JobArrayResultsEqualLocalOnes) {
 // The five shipped experiments, each twin shortened (the same twin.set in both), through
 // Slurm and in this process: the same cross-mill table.
 TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a scale-up of every shipped experiment via Slurm, 10 min under ASan");
   const fs::path d = fresh_dir("slurm-scaleup");
   fs::create_directories(d / "experiments");
   for (const auto& f : fs::directory_iterator(kSrc + "/configs/experiments")) {
@@ -223,6 +225,7 @@ TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
 // A task killed by scancel while it runs is resubmitted, and the ensemble still equals the
 // local one.
 TEST_F(Slurm, TaskKilledByScancelIsResubmitted) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("seconds-long tasks on Slurm, 6 min under ASan");
   const fs::path d = fresh_dir("slurm-scancel");
   // long enough (seconds of wall) that the task is still running when scancel reaches it
   const std::string longer = " --set run.windows=2 --set run.window_s=1.0 --set run.spinup_s=0.05";

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "milltwin/twin/twin.hpp"
+#include "../common/sanitizers.hpp"
 
 using namespace milltwin;
 
@@ -230,6 +231,7 @@ TEST(TwinConfig, PlanetaryJarsKey) {
 }
 
 TEST(TwinRestart, RestartedRunIsBitIdentical) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("two full runs, 2 min under ASan");
   const auto dir = scratch();
   const std::string path = (dir / "settled.txt").string();
   std::filesystem::remove(path);
@@ -274,14 +276,9 @@ TEST(TwinRestart, RestartedRunIsBitIdentical) {
 // (about 27x slower) they would take many minutes. The sanitizer build runs every other
 // case here (config, restart, outputs, compare) on the same code; these three run in
 // the Release build of the same test command.
-#if defined(__SANITIZE_ADDRESS__)
-#define MILLTWIN_SKIP_UNDER_SANITIZERS() GTEST_SKIP() << "bulk physics check: run in the Release build (too slow under ASan)"
-#else
-#define MILLTWIN_SKIP_UNDER_SANITIZERS() (void)0
-#endif
 
 TEST(TwinRun, DrivePowerEqualsDissipationInSteadyState) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   for (const char* file : {"attritor-400rpm-0.45kg.toml", "attritor-responsive-400rpm.toml"}) {
     const auto& r = cached(file, steady());
     ASSERT_EQ(r.windows.size(), 5u);
@@ -300,7 +297,7 @@ TEST(TwinRun, DrivePowerEqualsDissipationInSteadyState) {
 }
 
 TEST(TwinRun, DissipationGrowsWithLoadAndSpeed) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const auto& base = cached("attritor-400rpm-0.45kg.toml", small({"balls.count=60"}));
   const auto& heavy = cached("attritor-400rpm-0.45kg.toml", small({"balls.count=120"}));
   const auto& slow = cached("attritor-400rpm-0.45kg.toml", small({"balls.count=60", "impeller.speed_rpm=200"}));
@@ -311,7 +308,7 @@ TEST(TwinRun, DissipationGrowsWithLoadAndSpeed) {
 }
 
 TEST(TwinRun, ResponsiveImpellerFollowsItsLaw) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const auto& r = cached("attritor-responsive-400rpm.toml", steady());
   // near the law's zero-torque speed (431.5 rpm) while the bed is light
   EXPECT_GT(r.rpm_mean, 380);
@@ -326,7 +323,7 @@ TEST(TwinRun, ResponsiveImpellerFollowsItsLaw) {
 // longer arms keeps a tail of its own (docs/twins.md). Needs the full 1.8 kg bed (in the
 // light CI beds jams are too rare to count): 514 balls, 0.1 s spin-up, 5 x 40 ms.
 TEST(TwinRun, ResponsiveImpellerRemovesTheJamTail) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const std::vector<std::string> full{"run.spinup_s=0.1", "run.window_s=0.04"};
   const auto& k = cached("attritor-400rpm.toml", full);
   std::vector<std::string> same_impeller = full;
@@ -356,7 +353,7 @@ double median_force_N(const twin::RunResult& r) {
 }
 
 TEST(TwinRun, PlanetaryAndShakerCloseTheirBooks) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   for (const char* file : {"planetary-300rpm.toml", "shaker-1054rpm.toml"}) {
     const auto& r = cached(file, vial_run());
     ASSERT_EQ(r.windows.size(), 5u) << file;
@@ -371,7 +368,7 @@ TEST(TwinRun, PlanetaryAndShakerCloseTheirBooks) {
 }
 
 TEST(TwinRun, PlanetaryIsSteadierThanAttritorAndShakerHitsHarder) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const auto& planetary = cached("planetary-300rpm.toml", vial_run());
   const auto& shaker = cached("shaker-1054rpm.toml", vial_run());
   const auto& attritor = cached("attritor-400rpm-0.45kg.toml", steady());
@@ -388,7 +385,7 @@ TEST(TwinRun, PlanetaryIsSteadierThanAttritorAndShakerHitsHarder) {
 }
 
 TEST(TwinRun, LateralPlayMovesTheImpellerAndKeepsTheBooks) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const auto& fixed = cached("attritor-responsive-400rpm.toml", small({"balls.count=60"}));
   const auto& play = cached("attritor-responsive-400rpm.toml", small({"balls.count=60", "impeller.lateral_play_mm=2"}));
   EXPECT_NE(fixed.state_hash, play.state_hash);  // the balls push the shaft aside
@@ -401,7 +398,7 @@ TEST(TwinRun, LateralPlayMovesTheImpellerAndKeepsTheBooks) {
 // books close on the motor's work (T w at the motor): work on the balls + the impeller's
 // kinetic and lateral elastic energy + its damper + drag, to 1 % of the dissipation.
 TEST(TwinRun, FullBedClosesTheBooksOnTheMotorsWork) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const auto& r = cached("attritor-responsive-400rpm.toml",
                          small({"fill.height_mm=160", "fill.settle_min_s=0.15", "run.spinup_s=0.1", "run.window_s=0.02"}));
   ASSERT_EQ(r.balls, 514);
@@ -425,7 +422,7 @@ TEST(TwinRun, FullBedClosesTheBooksOnTheMotorsWork) {
 // relative, the sum over the --events rows with mean force above the threshold, and the
 // windows' dissipation the sum over all rows.
 TEST(TwinRun, ExactScreeningEqualsTheEventRows) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const auto c = config("attritor-400rpm.toml",
                         small({"fill.height_mm=160", "fill.settle_min_s=0.15", "run.spinup_s=0", "run.window_s=0.01"}));
   ASSERT_EQ(c.ball_count(), 514);
@@ -501,7 +498,7 @@ TEST(TwinRun, WritesFilesAndPlots) {
 // the last window are the ensemble's E_d mean and sem, row by row the mean of the windows
 // so far; the SVG is written.
 TEST(TwinEnsemble, ConvergenceFilesFollowTheWindows) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();
+  MILLTWIN_SKIP_UNDER_SANITIZERS("bulk physics check");
   const auto c = config("attritor-400rpm-0.45kg.toml",
                         small({"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.004"}));
   twin::EnsembleOptions eo;
@@ -540,7 +537,7 @@ TEST(TwinEnsemble, ConvergenceFilesFollowTheWindows) {
 }
 
 TEST(TwinEnsemble, SeedsRunInParallelAsOneSeedRunsDo) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS();  // 5 min under ASan; the bit-identity is a Release check
+  MILLTWIN_SKIP_UNDER_SANITIZERS("the ensemble bit-identity, 5 min under ASan");
   const std::vector<std::string> sets = small({"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.004"});
   const auto c = config("attritor-400rpm-0.45kg.toml", sets);
   twin::EnsembleOptions eo;

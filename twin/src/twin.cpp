@@ -378,135 +378,138 @@ std::vector<double> Histograms::cumulative_fraction_by_duration() const {
   return cumulative_fraction(duration_energy_J);
 }
 
-Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
-  RunResult res;
+namespace {
+// The run's steps. Each reads or books one thing; run() calls them in order.
+
+// The bodies' books, summed over the bodies.
+struct BodyBooks {
+  double motor = 0, kinetic = 0, elastic = 0, damper = 0, drag = 0;
+};
+BodyBooks body_books(const dem::Simulation& sim) {
+  BodyBooks b;
+  for (int k = 0; k < sim.body_count(); ++k) {
+    const dem::BodyAccount& a = sim.body_account(k);
+    b.motor += a.motor_work_J;
+    b.kinetic += a.kinetic_J;
+    b.elastic += a.lateral_elastic_J;
+    b.damper += a.damper_dissipated_J;
+    b.drag += a.drag_dissipated_J;
+  }
+  return b;
+}
+
+// Everything booked at the start of the measuring time, to difference against at its end.
+struct MeasuringStart {
+  double t_s = 0, dissipated_J = 0, work_on_balls_J = 0;
+  dem::EnergyState energy;
+  BodyBooks bodies;
+  dem::EventStatistics events;
+  std::size_t series_index = 0;
+};
+MeasuringStart measuring_start(const dem::Simulation& sim) {
+  return {sim.time_s(),           sim.dissipation().total_J(), sim.work_on_balls_J(), sim.energy(),
+          body_books(sim),        sim.event_statistics(),      sim.series().size()};
+}
+
+// The configuration's figures every result carries.
+void describe(const MillConfig& c, RunResult& res) {
   res.config = c.name;
   res.source = c.source;
   res.ball_load_kg = c.ball_load_kg;
   res.powder_mass_g = c.powder_mass_g;
   res.jars = c.kind == MillKind::planetary ? c.planetary.jars : 1;
   res.length_scale = c.length_scale;
-  auto st = settled_state(c, o.restart_path, o.threads, &res.settled_reused);
-  if (!st) return dem::Error{st.error()};
-  res.settle_time_s = st->settle_time_s;
-  res.settled_balls = st->balls;
-  res.bodies = mill_bodies(c);
-  auto built = build_scene(c, *st, o.threads);
-  if (!built) return dem::Error{built.error()};
-  dem::Simulation& sim = built->sim;
-  const int imp = built->impeller;  // -1: no impeller (planetary, shaker)
   res.kind = c.kind;
   res.screening_force_N = c.screening_force_N;
-  res.driven_body = built->driven();
-  res.driven_name = sim.body_name(res.driven_body);
-  res.balls = sim.ball_count();
+}
 
-  const double measuring = o.measuring_s.value_or(c.windows * c.window_s);
-  const double window = measuring / c.windows;
-  const double total = c.spinup_s + measuring;
-  std::unique_ptr<dem::SnapshotWriter> snaps;
-  if (!o.out_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(o.out_dir, ec);
-    if (ec) return dem::Error{o.out_dir + ": " + ec.message()};
-    snaps = std::make_unique<dem::SnapshotWriter>(o.out_dir + "/snapshot");
+// Steps the simulation on to simulated time t (from the drive's start), 1 ms at a time
+// for the progress; false when o.stop was requested (checked every simulated millisecond).
+bool advance_to(dem::Simulation& sim, double t, double total, const RunOptions& o) {
+  const std::int64_t target = std::llround(t / sim.time_step_s());
+  const std::int64_t per_ms = std::max<std::int64_t>(1, std::llround(1e-3 / sim.time_step_s()));
+  while (sim.step_count() < target) {
+    if (o.stop.stop_requested()) return false;
+    sim.run_steps(std::min(per_ms, target - sim.step_count()));
+    if (o.progress) o.progress(sim.time_s(), total);
   }
-  auto snapshot = [&]() -> Status {
-    if (!snaps) return dem::Ok{};
-    auto f = snaps->write(sim);
-    if (!f) return dem::Error{f.error()};
-    res.files.insert(res.files.end(), snaps->last_written().begin(), snaps->last_written().end());
-    return dem::Ok{};
-  };
-  const auto wall0 = std::chrono::steady_clock::now();
-  // Advances to simulated time t (from the drive's start), 1 ms at a time for the progress.
-  // False when o.stop was requested (checked every simulated millisecond).
-  auto advance_to = [&](double t) {
-    const std::int64_t target = std::llround(t / sim.time_step_s());
-    const std::int64_t per_ms = std::max<std::int64_t>(1, std::llround(1e-3 / sim.time_step_s()));
-    while (sim.step_count() < target) {
-      if (o.stop.stop_requested()) return false;
-      sim.run_steps(std::min(per_ms, target - sim.step_count()));
-      if (o.progress) o.progress(sim.time_s(), total);
-    }
-    return true;
-  };
-  if (auto s0 = snapshot(); !s0) return dem::Error{s0.error()};
-  if (!advance_to(c.spinup_s)) return Error{kStoppedMessage};
+  return true;
+}
 
-  const double t0 = sim.time_s();
-  const dem::EnergyState e0 = sim.energy();
-  const double d0 = sim.dissipation().total_J(), w0 = sim.work_on_balls_J();
-  // the bodies' books, summed over the bodies
-  struct BodyBooks {
-    double motor = 0, kinetic = 0, elastic = 0, damper = 0, drag = 0;
-  };
-  auto body_books = [&sim] {
-    BodyBooks b;
-    for (int k = 0; k < sim.body_count(); ++k) {
-      const dem::BodyAccount& a = sim.body_account(k);
-      b.motor += a.motor_work_J;
-      b.kinetic += a.kinetic_J;
-      b.elastic += a.lateral_elastic_J;
-      b.damper += a.damper_dissipated_J;
-      b.drag += a.drag_dissipated_J;
-    }
-    return b;
-  };
-  const BodyBooks b0 = body_books();
-  const dem::EventStatistics ev0 = sim.event_statistics();
-  const std::size_t series0 = sim.series().size();
-  if (auto s1 = snapshot(); !s1) return dem::Error{s1.error()};
-  if (!o.event_log_path.empty())
-    if (auto st = sim.open_event_log(o.event_log_path); !st) return dem::Error{st.error()};
-  const int first_window = sim.begin_window();  // exact screening: window k is first_window + k
-  double dprev = d0, wprev = w0, tprev = t0;
-  double mprev = b0.motor, dampprev = b0.damper;
+// VTK snapshots of the run, when an output folder was asked for.
+class Snapshots {
+ public:
+  static Result<Snapshots> open(const std::string& out_dir) {
+    Snapshots s;
+    if (out_dir.empty()) return s;
+    std::error_code ec;
+    std::filesystem::create_directories(out_dir, ec);
+    if (ec) return dem::Error{out_dir + ": " + ec.message()};
+    s.writer_ = std::make_unique<dem::SnapshotWriter>(out_dir + "/snapshot");
+    return s;
+  }
+  Status write(const dem::Simulation& sim, std::vector<std::string>& files) {
+    if (!writer_) return dem::Ok{};
+    auto f = writer_->write(sim);
+    if (!f) return dem::Error{f.error()};
+    files.insert(files.end(), writer_->last_written().begin(), writer_->last_written().end());
+    return dem::Ok{};
+  }
+
+ private:
+  std::unique_ptr<dem::SnapshotWriter> writer_;
+};
+
+// The measuring time, window by window: each window's dissipation, work on the balls, motor
+// and damper power from the books' differences.
+Status measure_windows(dem::Simulation& sim, const MillConfig& c, const RunOptions& o, double window, double total,
+                       const MeasuringStart& start, Snapshots& snaps, RunResult& res) {
+  double dprev = start.dissipated_J, wprev = start.work_on_balls_J, tprev = start.t_s;
+  double mprev = start.bodies.motor, dampprev = start.bodies.damper;
   for (int k = 0; k < c.windows; ++k) {
-    if (!advance_to(c.spinup_s + (k + 1) * window)) return Error{kStoppedMessage};
+    if (!advance_to(sim, c.spinup_s + (k + 1) * window, total, o)) return Error{kStoppedMessage};
     const double t = sim.time_s();
     const double d = sim.dissipation().total_J(), w = sim.work_on_balls_J();
+    const BodyBooks bk = body_books(sim);
     Window win;
     win.t0_s = tprev;
     win.t1_s = t;
     win.dissipated_W = (d - dprev) / (t - tprev);
     win.drive_power_W = (w - wprev) / (t - tprev);
-    const BodyBooks bk = body_books();
     win.motor_power_W = (bk.motor - mprev) / (t - tprev);
     win.damper_W = (bk.damper - dampprev) / (t - tprev);
+    res.windows.push_back(win);
     mprev = bk.motor;
     dampprev = bk.damper;
-    res.windows.push_back(win);
     dprev = d;
     wprev = w;
     tprev = t;
-    if (auto s2 = snapshot(); !s2) return dem::Error{s2.error()};
+    if (auto s = snaps.write(sim, res.files); !s) return s;
     if (k + 1 < c.windows) sim.begin_window();
   }
-  // Exact screening: every event's dissipation was booked per step to the window it was
-  // dissipated in; the events still open are cut at the end of the measuring time, so
-  // that each is classified (by its mean force so far) and booked.
+  return dem::Ok{};
+}
+
+// Exact screening: every event's dissipation was booked per step to the window it was
+// dissipated in; the events still open are cut at the end of the measuring time, so that
+// each is classified (by its mean force so far) and booked.
+void screen_windows(dem::Simulation& sim, int first_window, RunResult& res) {
   sim.close_open_events();
-  {
-    std::vector<double> half, dbl;
-    for (int k = 0; k < c.windows; ++k) {
-      Window& win = res.windows[static_cast<std::size_t>(k)];
-      const dem::ScreeningWindow sw = sim.screening(first_window + k);
-      const double len = win.t1_s - win.t0_s;
-      win.screened_W = win.dissipated_W - sw.threshold_J / len;
-      half.push_back(win.dissipated_W - sw.half_threshold_J / len);
-      dbl.push_back(win.dissipated_W - sw.double_threshold_J / len);
-    }
-    res.screening_half_threshold_W = mean_std(half).mean;
-    res.screening_double_threshold_W = mean_std(dbl).mean;
+  std::vector<double> half, dbl;
+  for (std::size_t k = 0; k < res.windows.size(); ++k) {
+    Window& win = res.windows[k];
+    const dem::ScreeningWindow sw = sim.screening(first_window + static_cast<int>(k));
+    const double len = win.t1_s - win.t0_s;
+    win.screened_W = win.dissipated_W - sw.threshold_J / len;
+    half.push_back(win.dissipated_W - sw.half_threshold_J / len);
+    dbl.push_back(win.dissipated_W - sw.double_threshold_J / len);
   }
-  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  if (!o.event_log_path.empty()) {
-    if (auto st = sim.close_event_log(); !st) return dem::Error{st.error()};
-    res.files.push_back(o.event_log_path);
-  }
-  res.sim_time_s = sim.time_s();
-  res.steps = sim.step_count();
+  res.screening_half_threshold_W = mean_std(half).mean;
+  res.screening_double_threshold_W = mean_std(dbl).mean;
+}
+
+// The windows' means and stds.
+void summarise_windows(RunResult& res) {
   std::vector<double> dw, sw, pw, mw, lw;
   for (const Window& w : res.windows) {
     dw.push_back(w.dissipated_W);
@@ -520,7 +523,10 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   res.screened_W = mean_std(sw);
   res.drive_power_W = mean_std(pw);
   res.motor_power_W = mean_std(mw);
+}
 
+// The 1 ms series of the measuring time, and the impeller's speed and torque figures over it.
+void summarise_series(const dem::Simulation& sim, std::size_t series0, int imp, RunResult& res) {
   const auto& series = sim.series();
   res.series.assign(series.begin() + static_cast<std::ptrdiff_t>(series0), series.end());
   std::vector<double> rpm, tq, p1;
@@ -543,16 +549,21 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     res.torque_max_Nm = *std::max_element(tq.begin(), tq.end());
   }
   res.dissipated_1ms_std_W = mean_std(p1).std;
+}
 
+// The energy balance over the measuring time, closed on the motors' work.
+void close_books(const dem::Simulation& sim, const MeasuringStart& start, RunResult& res) {
+  const dem::EnergyState& e0 = start.energy;
   const dem::EnergyState e1 = sim.energy();
-  res.work_in_J = sim.work_on_balls_J() - w0;
+  res.work_in_J = sim.work_on_balls_J() - start.work_on_balls_J;
   res.kinetic_change_J = (e1.kinetic_translational_J + e1.kinetic_rotational_J) -
                          (e0.kinetic_translational_J + e0.kinetic_rotational_J);
   res.potential_change_J = e1.potential_J - e0.potential_J;
   res.elastic_change_J =
       (e1.elastic_normal_J + e1.elastic_tangential_J) - (e0.elastic_normal_J + e0.elastic_tangential_J);
-  res.dissipated_J = sim.dissipation().total_J() - d0;
-  const BodyBooks b1 = body_books();
+  res.dissipated_J = sim.dissipation().total_J() - start.dissipated_J;
+  const BodyBooks b1 = body_books(sim);
+  const BodyBooks& b0 = start.bodies;
   res.work_on_balls_J = res.work_in_J;
   res.motor_work_J = b1.motor - b0.motor;
   res.body_kinetic_change_J = b1.kinetic - b0.kinetic;
@@ -563,7 +574,11 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
                                                res.dissipated_J + res.body_kinetic_change_J +
                                                res.lateral_elastic_change_J + res.damper_dissipated_J +
                                                res.drag_dissipated_J);
+}
 
+// The events closed in the measuring time: histograms by force and duration, differenced.
+void collect_events(const dem::Simulation& sim, const dem::EventStatistics& ev0, double screening_force_N,
+                    RunResult& res) {
   const dem::EventStatistics& ev = sim.event_statistics();
   Histograms& h = res.histograms;
   for (int b = 0; b <= ev.force_bins(); ++b) h.force_edges_N.push_back(ev.force_edge_N(b));
@@ -572,7 +587,7 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
     const auto i = static_cast<std::size_t>(b);
     h.force_counts.push_back(ev.force_counts()[i] - ev0.force_counts()[i]);
     h.force_energy_J.push_back(ev.force_energy_J()[i] - ev0.force_energy_J()[i]);
-    if (ev.force_edge_N(b) >= c.screening_force_N * (1 - 1e-9)) res.events_above_threshold += h.force_counts.back();
+    if (ev.force_edge_N(b) >= screening_force_N * (1 - 1e-9)) res.events_above_threshold += h.force_counts.back();
   }
   for (int b = 0; b < ev.duration_bins(); ++b) {
     const auto i = static_cast<std::size_t>(b);
@@ -582,6 +597,53 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   res.events = ev.event_count() - ev0.event_count();
   const double closed = ev.dissipated_J() - ev0.dissipated_J();
   res.dissipated_above_threshold_fraction = closed > 0 ? (ev.screened_out_J() - ev0.screened_out_J()) / closed : 0.0;
+}
+}  // namespace
+
+// Settle (or reuse the settled state), spin up, measure window by window, then close the
+// screening, the books and the event statistics of the measuring time.
+Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
+  RunResult res;
+  describe(c, res);
+  auto st = settled_state(c, o.restart_path, o.threads, &res.settled_reused);
+  if (!st) return dem::Error{st.error()};
+  res.settle_time_s = st->settle_time_s;
+  res.settled_balls = st->balls;
+  res.bodies = mill_bodies(c);
+  auto built = build_scene(c, *st, o.threads);
+  if (!built) return dem::Error{built.error()};
+  dem::Simulation& sim = built->sim;
+  res.driven_body = built->driven();
+  res.driven_name = sim.body_name(res.driven_body);
+  res.balls = sim.ball_count();
+
+  const double measuring = o.measuring_s.value_or(c.windows * c.window_s);
+  const double total = c.spinup_s + measuring;
+  auto snaps = Snapshots::open(o.out_dir);
+  if (!snaps) return dem::Error{snaps.error()};
+  const auto wall0 = std::chrono::steady_clock::now();
+  if (auto s = snaps->write(sim, res.files); !s) return dem::Error{s.error()};
+  if (!advance_to(sim, c.spinup_s, total, o)) return Error{kStoppedMessage};
+
+  const MeasuringStart start = measuring_start(sim);
+  if (auto s = snaps->write(sim, res.files); !s) return dem::Error{s.error()};
+  if (!o.event_log_path.empty())
+    if (auto s = sim.open_event_log(o.event_log_path); !s) return dem::Error{s.error()};
+  const int first_window = sim.begin_window();  // exact screening: window k is first_window + k
+  if (auto s = measure_windows(sim, c, o, measuring / c.windows, total, start, *snaps, res); !s)
+    return dem::Error{s.error()};
+  screen_windows(sim, first_window, res);
+  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  if (!o.event_log_path.empty()) {
+    if (auto s = sim.close_event_log(); !s) return dem::Error{s.error()};
+    res.files.push_back(o.event_log_path);
+  }
+  res.sim_time_s = sim.time_s();
+  res.steps = sim.step_count();
+  summarise_windows(res);
+  summarise_series(sim, start.series_index, built->impeller, res);
+  close_books(sim, start, res);
+  collect_events(sim, start.events, c.screening_force_N, res);
   res.state_hash = sim.state_hash();
   return res;
 }
