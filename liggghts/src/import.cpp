@@ -11,22 +11,7 @@
 
 namespace milltwin::liggghts {
 
-namespace {
-
-twin::MeanStd mean_std(const std::vector<double>& v) {
-  twin::MeanStd r;
-  if (v.empty()) return r;
-  for (double x : v) r.mean += x;
-  r.mean /= static_cast<double>(v.size());
-  if (v.size() > 1) {
-    double s = 0;
-    for (double x : v) s += (x - r.mean) * (x - r.mean);
-    r.std = std::sqrt(s / static_cast<double>(v.size() - 1));
-  }
-  return r;
-}
-
-}  // namespace
+using twin::mean_std;  // the twin's figures and the imported ones, computed alike
 
 Result<ImportedRun> import_run(const std::string& dir) {
   const std::string mpath = dir + "/milltwin-export.json";

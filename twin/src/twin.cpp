@@ -137,18 +137,6 @@ double rms_speed(const dem::Simulation& sim) {
   return m > 0 ? std::sqrt(v2 / m) : 0.0;
 }
 
-MeanStd mean_std(const std::vector<double>& v) {
-  MeanStd r;
-  if (v.empty()) return r;
-  for (double x : v) r.mean += x;
-  r.mean /= static_cast<double>(v.size());
-  if (v.size() > 1) {
-    double s = 0;
-    for (double x : v) s += (x - r.mean) * (x - r.mean);
-    r.std = std::sqrt(s / static_cast<double>(v.size() - 1));  // sample std
-  }
-  return r;
-}
 
 std::string hexd(double v) {
   char b[64];
@@ -169,6 +157,19 @@ Status add_balls(dem::Simulation& sim, const SettledState& state) {
 }
 
 }  // namespace
+
+MeanStd mean_std(const std::vector<double>& v) {
+  MeanStd r;
+  if (v.empty()) return r;
+  for (double x : v) r.mean += x;
+  r.mean /= static_cast<double>(v.size());
+  if (v.size() > 1) {
+    double s = 0;
+    for (double x : v) s += (x - r.mean) * (x - r.mean);
+    r.std = std::sqrt(s / static_cast<double>(v.size() - 1));  // sample std
+  }
+  return r;
+}
 
 dem::TorqueLaw reduced_law(const dem::TorqueLaw& law, double s) {
   // T'(w') = s^4 T(s w'): the reduced bed turns s times slower at the same tip speed, and

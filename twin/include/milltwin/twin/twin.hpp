@@ -215,6 +215,8 @@ inline constexpr const char* kStoppedMessage = "stopped (the run's stop token wa
 struct MeanStd {
   double mean = 0, std = 0;
 };
+// Mean and sample standard deviation (n - 1); {0, 0} for no values, std 0 for one.
+MeanStd mean_std(const std::vector<double>& v);
 struct Window {
   double t0_s = 0, t1_s = 0, dissipated_W = 0, screened_W = 0, drive_power_W = 0;
   double motor_power_W = 0;  // the motors' T w (all driven bodies)
