@@ -254,19 +254,8 @@ bool run_options(const DemArgs& a, const twin::MillConfig& c, twin::RunOptions& 
 }
 
 int run_twin(const DemArgs& a) {
-  if (const auto p = config_file_problem(a.config)) {
-    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
-    return 1;
-  }
-  auto cfg = twin::load_config(a.config, a.sets);
-  if (!cfg) {
-    std::fprintf(stderr, "%s\n", cfg.error().c_str());
-    return 1;
-  }
-  if (const auto p = time_step_problem(*cfg)) {
-    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
-    return 1;
-  }
+  auto cfg = load_mill_file(a.config, a.sets, TimeStepCheck::check);
+  if (!cfg) return 1;
   twin::RunOptions o;
   std::unique_ptr<Progress> bar;
   if (!run_options(a, *cfg, o, bar)) return 1;
@@ -381,19 +370,8 @@ int run_twin(const DemArgs& a) {
 }
 
 int run_compare(const DemArgs& a) {
-  if (const auto p = config_file_problem(a.config)) {
-    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
-    return 1;
-  }
-  auto cfg = twin::load_config(a.config, a.sets);
-  if (!cfg) {
-    std::fprintf(stderr, "%s\n", cfg.error().c_str());
-    return 1;
-  }
-  if (const auto p = time_step_problem(*cfg)) {
-    std::fprintf(stderr, "%s: %s\n", a.config.c_str(), p->c_str());
-    return 1;
-  }
+  auto cfg = load_mill_file(a.config, a.sets, TimeStepCheck::check);
+  if (!cfg) return 1;
   twin::CompareOptions co;
   std::unique_ptr<Progress> bar;
   if (!run_options(a, *cfg, co.run, bar)) return 1;

@@ -63,4 +63,23 @@ std::optional<std::string> config_file_problem(const std::string& path) {
   return std::nullopt;
 }
 
+std::optional<twin::MillConfig> load_mill_file(const std::string& path, const std::vector<std::string>& sets,
+                                               TimeStepCheck step) {
+  if (const auto p = config_file_problem(path)) {
+    std::fprintf(stderr, "%s: %s\n", path.c_str(), p->c_str());
+    return std::nullopt;
+  }
+  auto cfg = twin::load_config(path, sets);
+  if (!cfg) {
+    std::fprintf(stderr, "%s\n", cfg.error().c_str());
+    return std::nullopt;
+  }
+  if (step == TimeStepCheck::check)
+    if (const auto p = time_step_problem(*cfg)) {
+      std::fprintf(stderr, "%s: %s\n", path.c_str(), p->c_str());
+      return std::nullopt;
+    }
+  return std::move(cfg).value();
+}
+
 }  // namespace milltwin::cli

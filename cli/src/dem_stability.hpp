@@ -5,6 +5,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "milltwin/twin/twin.hpp"
 
@@ -31,5 +32,12 @@ std::optional<std::string> result_problem(const twin::RunResult& r);
 // or a directory): the reason, or nullopt.
 inline constexpr long long kMaxConfigBytes = 1 << 20;
 std::optional<std::string> config_file_problem(const std::string& path);
+
+// The mill file as every twin subcommand reads it: the file checked, loaded with the --set
+// overrides and (with check_time_step) its step checked; each problem printed to stderr
+// naming the file. nullopt after a problem (the command exits 1).
+enum class TimeStepCheck { check, skip };
+std::optional<twin::MillConfig> load_mill_file(const std::string& path, const std::vector<std::string>& sets,
+                                               TimeStepCheck step);
 
 }  // namespace milltwin::cli

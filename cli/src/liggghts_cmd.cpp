@@ -27,15 +27,8 @@ struct Args {
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 int run_export(const Args& g) {
-  if (const auto p = config_file_problem(g.config)) {
-    std::fprintf(stderr, "%s: %s\n", g.config.c_str(), p->c_str());
-    return 1;
-  }
-  auto cfg = twin::load_config(g.config, g.sets);
-  if (!cfg) {
-    std::fprintf(stderr, "%s\n", cfg.error().c_str());
-    return 1;
-  }
+  auto cfg = load_mill_file(g.config, g.sets, TimeStepCheck::skip);
+  if (!cfg) return 1;
   // refuse before settling: what cannot be exported is known from the config alone
   if (cfg->drive != twin::Drive::constant || !cfg->is_attritor()) {
     auto refused = liggghts::export_deck(*cfg, twin::SettledState{cfg->settle_fingerprint(), 0, {}}, g.dir);
