@@ -48,7 +48,7 @@ TEST(HopperConfig, ErrorsNameFileLineKey) {
   auto c = hopper::load_config(bad);
   ASSERT_FALSE(c);
   EXPECT_NE(c.error().find(bad + ":3: contact.particle_particle.restitution must be in (0, 1]"), std::string::npos) << c.error();
-  EXPECT_NE(c.error().find(bad + ":5: hopper.bore_mm is not a hopper key"), std::string::npos) << c.error();
+  EXPECT_NE(c.error().find(bad + ":5: hopper.bore_mm is an unknown key"), std::string::npos) << c.error();
   auto s = hopper::load_config(kReduced, {"vibration.frequency_Hz=-3"});
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().find("--set vibration.frequency_Hz must be in [0,"), std::string::npos) << s.error();
