@@ -11,17 +11,12 @@
 #include <sstream>
 
 #include "milltwin/calibrate/hopper.hpp"
+#include "milltwin/config/config.hpp"
 #include "milltwin/hopper/hopper.hpp"
 
 namespace milltwin::calibrate {
 
 namespace {
-
-std::string fmt(double v) {
-  std::ostringstream o;
-  o << v;
-  return o.str();
-}
 
 // The experiment's values for zirconia in brass (the start) and the bounds of the search.
 std::vector<HopperCoefficient> default_coefficients() {
@@ -40,134 +35,66 @@ double& coefficient_of(hopper::HopperConfig& c, const std::string& key) {
 
 }  // namespace
 
+// Read by milltwin::config as every other TOML file: each problem named FILE:LINE: key,
+// unknown keys and tables included, all of them in one message.
 dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path) {
-  toml::table root;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    return dem::Error{path + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
-  }
+  auto root = config::parse_file(path);
+  if (!root) return dem::Error{root.error()};
+  config::Reader r(path, *root);
   HopperExperiment e;
   e.source = path;
   e.coefficients = default_coefficients();
-  std::vector<std::string> errors;
-  auto where = [&](const std::string& key, const toml::node* n) {
-    return path + ":" + std::to_string(n ? n->source().begin.line : 0) + ": " + key;
-  };
-  auto num = [&](const toml::table& t, const std::string& key, const std::string& full, double def, double lo, double hi,
-                 bool required = false) {
-    const toml::node* n = t.get(key);
-    if (!n) {
-      if (required) errors.push_back(path + ": " + full + " is required");
-      return def;
-    }
-    const std::optional<double> v = n->value<double>();
-    if (!v || !std::isfinite(*v) || *v < lo || *v > hi) {
-      errors.push_back(where(full, n) + " must be a number in [" + fmt(lo) + ", " + fmt(hi) + "]");
-      return def;
-    }
-    return *v;
-  };
-  for (const auto& [k, v] : root) {
-    const std::string key(k.str());
-    if (key != "name" && key != "hopper" && key != "note" && key != "fit" && key != "measurement" && key != "coefficients")
-      errors.push_back(where(key, &v) + " is not an experiment key (docs/calibration.md)");
-  }
-  e.name = root["name"].value_or(std::filesystem::path(path).stem().string());
-  e.note = root["note"].value_or(std::string{});
-  if (const auto h = root["hopper"].value<std::string>()) {
+  e.name = r.str("name", std::filesystem::path(path).stem().string(), {});
+  e.note = r.str("note", "", {});
+  if (const auto h = r.opt_str("hopper", true)) {
     std::filesystem::path p(*h);
     if (p.is_relative()) p = std::filesystem::path(path).parent_path() / p;
     e.hopper_path = p.lexically_normal().string();
-  } else {
-    errors.push_back(path + ": hopper (the hopper file, relative to this one) is required");
   }
-  if (const toml::table* f = root["fit"].as_table()) {
-    for (const auto& [k, v] : *f) {
-      const std::string key(k.str());
-      if (key != "sensitivity_step" && key != "identify_sigma" && key != "max_evaluations" && key != "max_wall_s" &&
-          key != "threads" && key != "set")
-        errors.push_back(where("fit." + key, &v) + " is not a fit key");
-    }
-    e.sensitivity_step = num(*f, "sensitivity_step", "fit.sensitivity_step", e.sensitivity_step, 1e-4, 0.5);
-    e.identify_sigma = num(*f, "identify_sigma", "fit.identify_sigma", e.identify_sigma, 0, 1e6);
-    e.max_evaluations = static_cast<int>(num(*f, "max_evaluations", "fit.max_evaluations", e.max_evaluations, 1, 1e5));
-    e.max_wall_s = num(*f, "max_wall_s", "fit.max_wall_s", e.max_wall_s, 1, 1e7);
-    e.threads = static_cast<int>(num(*f, "threads", "fit.threads", 0, 0, 1024));
-    if (const toml::node* s = f->get("set")) {
-      const toml::array* a = s->as_array();
-      if (!a) errors.push_back(where("fit.set", s) + " must be an array of \"KEY=VALUE\" strings");
-      else
-        for (const auto& x : *a) {
-          if (auto str = x.value<std::string>()) e.hopper_sets.push_back(*str);
-          else errors.push_back(where("fit.set", &x) + " must hold strings \"KEY=VALUE\"");
-        }
-    }
-  }
-  if (const toml::array* ms = root["measurement"].as_array()) {
-    for (std::size_t k = 0; k < ms->size(); ++k) {
-      const std::string p = "measurement[" + std::to_string(k) + "]";
-      const toml::table* t = ms->get(k)->as_table();
-      if (!t) {
-        errors.push_back(where(p, ms->get(k)) + " must be a table");
-        continue;
-      }
-      for (const auto& [kk, v] : *t) {
-        const std::string key(kk.str());
-        if (key != "frequency_Hz" && key != "amplitude_mm" && key != "frequency2_Hz" && key != "amplitude2_mm" &&
-            key != "rate_per_s" && key != "rate_std_per_s")
-          errors.push_back(where(p + "." + key, &v) + " is not a measurement key");
-      }
-      HopperMeasurement m;
-      m.frequency_Hz = num(*t, "frequency_Hz", p + ".frequency_Hz", 0, 1e-3, 1e5, true);
-      m.amplitude_m = num(*t, "amplitude_mm", p + ".amplitude_mm", 0, 0, 100, true) * 1e-3;
-      m.frequency2_Hz = num(*t, "frequency2_Hz", p + ".frequency2_Hz", 0, 0, 1e5);
-      m.amplitude2_m = num(*t, "amplitude2_mm", p + ".amplitude2_mm", 0, 0, 100) * 1e-3;
-      m.rate_per_s = num(*t, "rate_per_s", p + ".rate_per_s", 0, 0, 1e12, true);
-      m.rate_std_per_s = num(*t, "rate_std_per_s", p + ".rate_std_per_s", 0, 1e-9, 1e12, true);
-      e.measurements.push_back(m);
-    }
-  }
-  if (e.measurements.empty() && errors.empty()) errors.push_back(path + ": at least one [[measurement]] is required");
-  if (const toml::table* cs = root["coefficients"].as_table()) {
-    for (const auto& [gk, gv] : *cs) {
-      const toml::table* g = gv.as_table();
-      const std::string group(gk.str());
-      if (!g || (group != "particle_particle" && group != "particle_wall")) {
-        errors.push_back(where("coefficients." + group, &gv) + " must be [coefficients.particle_particle] or [coefficients.particle_wall]");
-        continue;
-      }
-      for (const auto& [ck, cv] : *g) {
-        const std::string key = group + "." + std::string(ck.str());
-        auto it = std::find_if(e.coefficients.begin(), e.coefficients.end(), [&](auto& c) { return c.key == key; });
-        const toml::table* ct = cv.as_table();
-        if (it == e.coefficients.end() || !ct) {
-          errors.push_back(where("coefficients." + key, &cv) + " is not a coefficient {min, max, start}");
-          continue;
-        }
-        const double hi = key.find("restitution") != std::string::npos ? 1.0 : 10.0;
-        it->min = num(*ct, "min", "coefficients." + key + ".min", it->min, 0, hi);
-        it->max = num(*ct, "max", "coefficients." + key + ".max", it->max, 0, hi);
-        it->start = num(*ct, "start", "coefficients." + key + ".start", it->start, 0, hi);
-        for (const auto& [fk, fv] : *ct) {
-          const std::string f(fk.str());
-          if (f != "min" && f != "max" && f != "start" && f != "vary")
-            errors.push_back(where("coefficients." + key + "." + f, &fv) + " is not a coefficient key (min, max, start, vary)");
-        }
-        if (const toml::node* vn = ct->get("vary")) {
-          if (!vn->is_boolean()) errors.push_back(where("coefficients." + key + ".vary", vn) + " must be true or false");
-          else it->vary = *vn->value<bool>();
-        }
-        if (!(it->min < it->max) || it->start < it->min || it->start > it->max)
-          errors.push_back(where("coefficients." + key, ct) + " needs min < max and start within them");
+  e.sensitivity_step = r.num("fit.sensitivity_step", e.sensitivity_step, 1e-4, 0.5, false, false);
+  e.identify_sigma = r.num("fit.identify_sigma", e.identify_sigma, 0, 1e6, false, false);
+  e.max_evaluations = static_cast<int>(r.integer("fit.max_evaluations", e.max_evaluations, 1, 100000));
+  e.max_wall_s = r.num("fit.max_wall_s", e.max_wall_s, 1, 1e7, false, false);
+  e.threads = static_cast<int>(r.integer("fit.threads", 0, 0, 1024));
+  if (const auto sets = r.opt_str_array("fit.set")) e.hopper_sets = *sets;
+  if (const toml::node* n = r.get("measurement")) {
+    const toml::array* a = n->as_array();
+    if (!a || !a->is_array_of_tables()) {
+      r.fail("measurement", n, "must be [[measurement]] tables");
+    } else {
+      static const std::vector<std::string> keys = {"frequency_Hz", "amplitude_mm", "frequency2_Hz",
+                                                    "amplitude2_mm", "rate_per_s",   "rate_std_per_s"};
+      for (std::size_t k = 0; k < a->size(); ++k) {
+        const std::string p = "measurement[" + std::to_string(k) + "].";
+        for (const auto& [key, v] : *a->get(k)->as_table())
+          if (std::find(keys.begin(), keys.end(), std::string(key.str())) == keys.end())
+            r.fail(p + std::string(key.str()), &v, "is an unknown key");
+        HopperMeasurement m;
+        m.frequency_Hz = r.num(p + "frequency_Hz", 0, 1e-3, 1e5, false, false, true);
+        m.amplitude_m = r.num(p + "amplitude_mm", 0, 0, 100, false, false, true) * 1e-3;
+        m.frequency2_Hz = r.num(p + "frequency2_Hz", 0, 0, 1e5, false, false);
+        m.amplitude2_m = r.num(p + "amplitude2_mm", 0, 0, 100, false, false) * 1e-3;
+        m.rate_per_s = r.num(p + "rate_per_s", 0, 0, 1e12, false, false, true);
+        m.rate_std_per_s = r.num(p + "rate_std_per_s", 0, 1e-9, 1e12, false, false, true);
+        e.measurements.push_back(m);
       }
     }
   }
-  if (!errors.empty()) {
-    std::string all;
-    for (const auto& x : errors) all += (all.empty() ? "" : "\n") + x;
-    return dem::Error{all};
+  if (e.measurements.empty() && r.ok()) r.errors.push_back(path + ": at least one [[measurement]] is required");
+  // [coefficients.<pair>.<coefficient>] {min, max, start, vary}: each of the six may be bounded anew
+  for (HopperCoefficient& c : e.coefficients) {
+    const std::string base = "coefficients." + c.key;
+    const toml::node* t = r.get(base);
+    if (!t) continue;
+    const double hi = c.key.find("restitution") != std::string::npos ? 1.0 : 10.0;
+    c.min = r.num(base + ".min", c.min, 0, hi, false, false);
+    c.max = r.num(base + ".max", c.max, 0, hi, false, false);
+    c.start = r.num(base + ".start", c.start, 0, hi, false, false);
+    if (const auto vary = r.opt_bool(base + ".vary")) c.vary = *vary;
+    if (!(c.min < c.max) || c.start < c.min || c.start > c.max) r.fail(base, t, "needs min < max and start within them");
   }
+  r.check_unknown();
+  if (!r.ok()) return dem::Error{r.joined()};
   return e;
 }
 
