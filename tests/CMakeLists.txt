@@ -9,6 +9,7 @@ function(milltwin_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
+add_subdirectory(config)
 add_subdirectory(plot)
 add_subdirectory(signal)
 add_subdirectory(replay)

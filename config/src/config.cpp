@@ -41,6 +41,22 @@ std::string set_path(toml::table& root, const std::string& path, const std::stri
   return {};
 }
 
+// "in [lo, hi]", or "> lo" / "<= hi" where the other end is infinite (no bound there).
+std::string range_text(double lo, double hi, bool lo_open, bool hi_open) {
+  const bool no_lo = std::isinf(lo) && lo < 0, no_hi = std::isinf(hi) && hi > 0;
+  if (no_lo && no_hi) return "a finite number";
+  if (no_hi) return std::string(lo_open ? "> " : ">= ") + format_number(lo);
+  if (no_lo) return std::string(hi_open ? "< " : "<= ") + format_number(hi);
+  return "in " + std::string(lo_open ? "(" : "[") + format_number(lo) + ", " + format_number(hi) +
+         (hi_open ? ")" : "]");
+}
+
+// A number node's value (an integer or a float); nullopt for anything else.
+std::optional<double> number_of(const toml::node& n) {
+  if (n.is_integer() || n.is_floating_point()) return n.value<double>();
+  return std::nullopt;
+}
+
 }  // namespace
 
 Result<toml::table> parse_text(const std::string& name, const std::string& text) {
@@ -95,6 +111,7 @@ const toml::node* Reader::get(const std::string& path) {
 }
 
 void Reader::fail(const std::string& path, const toml::node* n, const std::string& what) {
+  failed.insert(path);
   errors.push_back(where(path, n) + " " + what);
 }
 
@@ -112,8 +129,7 @@ std::optional<double> Reader::opt_num(const std::string& path, double lo, double
     if (required) missing(path);
     return std::nullopt;
   }
-  std::optional<double> v;
-  if (n->is_integer() || n->is_floating_point()) v = n->value<double>();
+  const std::optional<double> v = number_of(*n);
   if (!v) {
     fail(path, n, "must be a number");
     return std::nullopt;
@@ -121,9 +137,22 @@ std::optional<double> Reader::opt_num(const std::string& path, double lo, double
   const bool below = lo_open ? !(*v > lo) : !(*v >= lo);
   const bool above = hi_open ? !(*v < hi) : !(*v <= hi);
   if (!std::isfinite(*v) || below || above) {
-    fail(path, n,
-         "must be in " + std::string(lo_open ? "(" : "[") + format_number(lo) + ", " + format_number(hi) + (hi_open ? ")" : "]") +
-             ", got " + format_number(*v));
+    fail(path, n, "must be " + range_text(lo, hi, lo_open, hi_open) + ", got " + format_number(*v));
+    return std::nullopt;
+  }
+  return v;
+}
+
+std::optional<double> Reader::opt_zero_or_num(const std::string& path, double lo, double hi) {
+  const toml::node* n = get(path);
+  if (!n) return std::nullopt;
+  const std::optional<double> v = number_of(*n);
+  if (!v) {
+    fail(path, n, "must be a number");
+    return std::nullopt;
+  }
+  if (!(*v == 0 || (*v >= lo && *v <= hi))) {
+    fail(path, n, "must be 0 or " + range_text(lo, hi, false, false) + ", got " + format_number(*v));
     return std::nullopt;
   }
   return v;
@@ -249,19 +278,32 @@ std::string Reader::joined() const {
   return all;
 }
 
+std::map<std::string, std::string> Reader::origins() const {
+  std::map<std::string, std::string> out;
+  for (const auto& path : known) {
+    if (failed.count(path)) continue;
+    const toml::node* n = root->at_path(path).node();
+    if (!n) continue;
+    bool from_set = false;
+    for (const auto& o : overridden) from_set = from_set || o == path || path.rfind(o + ".", 0) == 0;
+    out[path] = from_set ? "--set " + path : place(file, *n);
+  }
+  return out;
+}
+
 void Reader::unknown(const toml::table& t, const std::string& prefix) {
   for (const auto& [k, v] : t) {
     const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
     if (skipped.count(path)) continue;
+    bool below = false;  // keys under path were looked up: path is meant to be a table
+    for (const auto& kn : known) below = below || kn.rfind(path + ".", 0) == 0;
     if (const toml::table* sub = v.as_table()) {
-      bool any = false;
-      for (const auto& kn : known) any = any || kn.rfind(path + ".", 0) == 0;
-      if (!any)
-        fail(path, &v, "is an unknown table");
-      else
+      if (below)
         unknown(*sub, path);
+      else if (!known.count(path))  // a key looked up and found a table has had its error
+        fail(path, &v, "is an unknown table");
     } else if (!known.count(path)) {
-      fail(path, &v, "is an unknown key");
+      fail(path, &v, below ? "must be a table ([" + path + "])" : "is an unknown key");
     }
   }
 }

@@ -8,6 +8,7 @@
 #include <toml++/toml.h>
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <set>
 #include <string>
@@ -41,6 +42,7 @@ class Reader {
   std::set<std::string> overridden;  // keys given by --set: their errors say so
   std::set<std::string> known;       // every key looked up (check_unknown spares them)
   std::set<std::string> skipped;     // tables already reported as a whole
+  std::set<std::string> failed;      // keys with an error (origins() leaves them out)
   std::vector<std::string> errors;
 
   // "FILE:LINE: path", "--set path" or "FILE: path".
@@ -49,11 +51,14 @@ class Reader {
   void fail(const std::string& path, const toml::node* n, const std::string& what);
   void missing(const std::string& path);  // "FILE: path is required (no default)"
 
-  // A number in [lo, hi] (open ends as asked); def when absent (an error when required) or bad.
+  // A finite number in [lo, hi] (open ends as asked; an infinite end means no bound there:
+  // "must be > 0, got -1"); def when absent (an error when required) or bad.
   double num(const std::string& path, double def, double lo, double hi, bool lo_open, bool hi_open,
              bool required = false);
   std::optional<double> opt_num(const std::string& path, double lo, double hi, bool lo_open, bool hi_open,
                                 bool required = false);
+  // 0 (a switch off: "keep all", "no limit") or a finite number in [lo, hi].
+  std::optional<double> opt_zero_or_num(const std::string& path, double lo, double hi);
   std::int64_t integer(const std::string& path, std::int64_t def, std::int64_t lo, std::int64_t hi);
   std::optional<std::int64_t> opt_integer(const std::string& path, std::int64_t lo, std::int64_t hi);
   // A string, one of `allowed` when that is not empty.
@@ -66,8 +71,12 @@ class Reader {
   // [low, high] with min <= low < high <= max; lo and hi untouched when absent or bad.
   void range(const std::string& path, double min, double max, double& lo, double& hi);
 
-  // Every key and table of root that no lookup asked for: "is an unknown key" / "table".
+  // Every key and table of root that no lookup asked for: "is an unknown key" / "table"
+  // ("must be a table" for a plain value where the keys below it were looked up).
   void check_unknown() { unknown(*root, ""); }
+  // "FILE:LINE" (FILE where TOML has no line, "--set KEY" for an override) of every key
+  // looked up that the file sets and that passed, so checks across keys can name where.
+  std::map<std::string, std::string> origins() const;
   bool ok() const { return errors.empty(); }
   std::string joined() const;  // the errors, one a line
 
