@@ -31,7 +31,8 @@ struct Input {
 // The bundled sample bursts: one batch per folder of data/bursts (found by
 // find_data_dir: installed share folder or beside the build), described by the
 // folder's batch.toml (mill, material, powder_vs_media) when it has one.
-std::vector<Input> bundled_inputs(const pipeline::Settings& settings) {
+// A bad batch.toml is an error naming its file, line and key.
+Result<std::vector<Input>> bundled_inputs(const pipeline::Settings& settings) {
   std::vector<Input> out;
   const fs::path data = find_data_dir();
   if (data.empty()) return out;
@@ -47,7 +48,11 @@ std::vector<Input> bundled_inputs(const pipeline::Settings& settings) {
       if (e.is_regular_file() && e.path().extension() == ".csv") files.push_back(e.path());
     std::sort(files.begin(), files.end());
     store::BatchInfo batch = settings.batch;
-    if (fs::exists(d / "batch.toml")) batch = pipeline::load_settings((d / "batch.toml").string(), settings).batch;
+    if (fs::exists(d / "batch.toml")) {
+      auto described = pipeline::load_settings((d / "batch.toml").string(), settings);
+      if (!described) return Error{described.error()};
+      batch = described->batch;
+    }
     batch.name = d.filename().string();
     for (const auto& f : files) out.push_back({f.string(), batch});
   }
@@ -137,7 +142,15 @@ void print_table(const replay::Burst& b, const pipeline::AnalysedBurst& a, const
 int run_replay(const ReplayArgs& args) {
   std::vector<Input> inputs;
   if (args.files.empty()) {
-    inputs = bundled_inputs(args.settings);
+    auto bundled = bundled_inputs(args.settings);
+    if (!bundled) {
+      std::string lines = bundled.error();  // one problem a line, each with the prefix
+      for (auto nl = lines.find('\n'); nl != std::string::npos; nl = lines.find('\n', nl + 1))
+        lines.insert(nl + 1, "milltwin: config error: ");
+      std::fprintf(stderr, "milltwin: config error: %s\n", lines.c_str());
+      return kExitUsage;
+    }
+    inputs = std::move(*bundled);
     if (inputs.empty()) {
       std::string looked;
       for (const auto& d : data_dir_candidates()) looked += "\n  " + (d / "bursts").string();

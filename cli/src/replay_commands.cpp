@@ -10,14 +10,21 @@ namespace milltwin::cli {
 namespace {
 
 // Settings = defaults, then the --config file, then flags (only those given).
-pipeline::Settings settings_from(const std::string& config_path) {
-  pipeline::Settings s;
-  if (!config_path.empty()) s = pipeline::load_settings(config_path, s);
-  return s;
+Result<pipeline::Settings> settings_from(const std::string& config_path) {
+  if (config_path.empty()) return pipeline::Settings{};
+  return pipeline::load_settings(config_path);
 }
 
-int config_error(const pipeline::ConfigError& e) {
-  std::fprintf(stderr, "milltwin: config error: %s\n", e.what());
+// Every problem, one a line: "milltwin: config error: FILE:LINE: key what".
+int config_error(const std::string& errors) {
+  std::size_t start = 0;
+  while (start <= errors.size()) {
+    const std::size_t nl = errors.find('\n', start);
+    const std::string line = errors.substr(start, nl == std::string::npos ? std::string::npos : nl - start);
+    if (!line.empty()) std::fprintf(stderr, "milltwin: config error: %s\n", line.c_str());
+    if (nl == std::string::npos) break;
+    start = nl + 1;
+  }
   return kExitUsage;
 }
 
@@ -61,33 +68,37 @@ struct ReplayCommand final : Command {
   }
 
   int run() override {
-    try {
-      args.settings = settings_from(config);
-      auto& s = args.settings;
-      args.batch_given = !batch.empty() || s.batch.name != "default";
-      if (!db.empty()) s.store.db = db;
-      if (!batch.empty()) s.batch.name = batch;
-      if (no_raw) s.store.raw_samples = false;
-      if (cmd->count("--window")) s.signal.rolling_window_s = window;
-      if (!delim.empty()) {
-        if (delim == "," || delim == ";") s.csv.delimiter = delim[0];
-        else if (delim == "tab" || delim == "\t") s.csv.delimiter = '\t';
-        else throw pipeline::ConfigError("--delimiter must be ',', ';' or 'tab'");
-      }
-      if (!time_col.empty()) s.csv.time_column = time_col;
-      if (!rpm_col.empty()) s.csv.rpm_column = rpm_col;
-      if (!torque_col.empty()) s.csv.torque_column = torque_col;
-      if (!power_col.empty()) s.csv.power_column = power_col;
-      if (time_unit == "s") s.csv.time_unit = replay::TimeUnit::seconds;
-      if (time_unit == "ms") s.csv.time_unit = replay::TimeUnit::milliseconds;
-      if (time_unit == "auto") s.csv.time_unit = replay::TimeUnit::auto_detect;
-      if (cmd->count("--period")) s.csv.nominal_period_s = period;
-      if (cmd->count("--gap-factor")) s.csv.gap_factor = gap;
-      pipeline::validate(s);
-      return run_replay(args);
-    } catch (const pipeline::ConfigError& e) {
-      return config_error(e);
+    auto loaded = settings_from(config);
+    if (!loaded) return config_error(loaded.error());
+    args.settings = std::move(*loaded);
+    auto& s = args.settings;
+    args.batch_given = !batch.empty() || s.batch.name != "default";
+    if (!db.empty()) s.store.db = db;
+    if (!batch.empty()) s.batch.name = batch;
+    if (no_raw) s.store.raw_samples = false;
+    if (cmd->count("--window")) s.signal.rolling_window_s = window;
+    if (!delim.empty()) {
+      if (delim == "," || delim == ";") s.csv.delimiter = delim[0];
+      else if (delim == "tab" || delim == "\t") s.csv.delimiter = '\t';
+      else return config_error("--delimiter must be ',', ';' or 'tab'");
     }
+    if (!time_col.empty()) s.csv.time_column = time_col;
+    if (!rpm_col.empty()) s.csv.rpm_column = rpm_col;
+    if (!torque_col.empty()) s.csv.torque_column = torque_col;
+    if (!power_col.empty()) s.csv.power_column = power_col;
+    if (time_unit == "s") s.csv.time_unit = replay::TimeUnit::seconds;
+    if (time_unit == "ms") s.csv.time_unit = replay::TimeUnit::milliseconds;
+    if (time_unit == "auto") s.csv.time_unit = replay::TimeUnit::auto_detect;
+    if (cmd->count("--period")) s.csv.nominal_period_s = period;
+    if (cmd->count("--gap-factor")) s.csv.gap_factor = gap;
+    std::vector<std::string> errors;
+    pipeline::validate(s, errors);
+    if (!errors.empty()) {
+      std::string all;
+      for (const auto& e : errors) all += e + "\n";
+      return config_error(all);
+    }
+    return run_replay(args);
   }
 };
 
@@ -108,14 +119,12 @@ struct TrendCommand final : Command {
   }
 
   int run() override {
-    try {
-      args.settings = settings_from(config);
-      if (!db.empty()) args.settings.store.db = db;
-      args.settings.batch.name = batch;
-      return run_trend(args);
-    } catch (const pipeline::ConfigError& e) {
-      return config_error(e);
-    }
+    auto loaded = settings_from(config);
+    if (!loaded) return config_error(loaded.error());
+    args.settings = std::move(*loaded);
+    if (!db.empty()) args.settings.store.db = db;
+    args.settings.batch.name = batch;
+    return run_trend(args);
   }
 };
 

@@ -5,230 +5,96 @@
 #include "milltwin/config/config.hpp"
 #include "milltwin/twin/twin.hpp"
 
-#include <algorithm>
 #include <filesystem>
-#include <cmath>
-#include <cstdio>
-#include <functional>
-#include <map>
-#include <sstream>
+#include <limits>
 
 namespace milltwin::daemon {
 
 namespace {
 
-struct Bad {
-  std::string why;
-};
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
-double number(const toml::node& n) {
-  if (auto v = n.value<double>(); v && (n.is_floating_point() || n.is_integer())) return *v;
-  throw Bad{"must be a number"};
-}
-std::string text(const toml::node& n) {
-  if (auto v = n.value<std::string>(); v && n.is_string()) return *v;
-  throw Bad{"must be a string"};
-}
-bool boolean(const toml::node& n) {
-  if (auto v = n.value<bool>(); v && n.is_boolean()) return *v;
-  throw Bad{"must be true or false"};
-}
-// A finite number in [lo, hi]: the error names the range.
-double in_range(const toml::node& n, double lo, double hi) {
-  const double v = number(n);
-  if (lo > 0 && !(v > 0)) throw Bad{"must be > 0"};
-  if (!(v >= lo && v <= hi)) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "must be between %g and %g", lo, hi);
-    throw Bad{buf};
-  }
-  return v;
-}
-
-using Setter = std::function<void(DaemonSettings&, const toml::node&)>;
-
-void add_channel(std::map<std::string, Setter>& t, int c) {
-  const std::string p = std::string("registers.") + acquire::kChannelNames[c] + ".";
-  t[p + "address"] = [c](DaemonSettings& s, const toml::node& n) {
-    const double v = number(n);
-    if (!(v >= 0 && v <= 65535 && v == static_cast<int>(v))) throw Bad{"must be an integer in [0, 65535]"};
-    s.acquire.registers.channel(c).address = static_cast<std::uint16_t>(v);
-  };
-  auto parsed = [](auto parse) {
-    return [parse](const toml::node& n) {
-      try {
-        return parse(text(n));
-      } catch (const acquire::RegisterMapError& e) {
-        throw Bad{e.what()};
-      }
-    };
-  };
-  t[p + "function"] = [c, f = parsed(acquire::parse_function)](DaemonSettings& s, const toml::node& n) {
-    s.acquire.registers.channel(c).function = f(n);
-  };
-  t[p + "type"] = [c, f = parsed(acquire::parse_value_type)](DaemonSettings& s, const toml::node& n) {
-    s.acquire.registers.channel(c).type = f(n);
-  };
-  t[p + "word_order"] = [c, f = parsed(acquire::parse_word_order)](DaemonSettings& s, const toml::node& n) {
-    s.acquire.registers.channel(c).order = f(n);
-  };
-  t[p + "scale"] = [c](DaemonSettings& s, const toml::node& n) {
-    const double v = number(n);
-    if (v == 0) throw Bad{"must not be 0"};
-    s.acquire.registers.channel(c).scale = v;
-  };
-  t[p + "offset"] = [c](DaemonSettings& s, const toml::node& n) { s.acquire.registers.channel(c).offset = number(n); };
-  t[p + "valid_min"] = [c](DaemonSettings& s, const toml::node& n) {
-    const double v = number(n);
-    if (!std::isfinite(v)) throw Bad{"must be a finite number"};
-    s.acquire.registers.channel(c).valid_min = v;
-  };
-  t[p + "valid_max"] = [c](DaemonSettings& s, const toml::node& n) {
-    const double v = number(n);
-    if (!std::isfinite(v)) throw Bad{"must be a finite number"};
-    s.acquire.registers.channel(c).valid_max = v;
-  };
-}
-
-const std::map<std::string, Setter>& setters() {
-  static const std::map<std::string, Setter> table = [] {
-    std::map<std::string, Setter> t = {
-        {"source.url", [](DaemonSettings& s, const toml::node& n) { s.acquire.source = text(n); }},
-        {"source.period_s", [](DaemonSettings& s, const toml::node& n) { s.acquire.period_s = in_range(n, 1e-5, 60); }},
-        {"source.timeout_s", [](DaemonSettings& s, const toml::node& n) { s.acquire.timeout_s = in_range(n, 1e-3, 60); }},
-        {"source.reconnect_min_s",
-         [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_min_s = in_range(n, 1e-3, 3600); }},
-        {"source.reconnect_max_s",
-         [](DaemonSettings& s, const toml::node& n) { s.acquire.reconnect_max_s = in_range(n, 1e-3, 3600); }},
-        {"source.min_rate_fraction",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 0 && v <= 1)) throw Bad{"must be between 0 and 1"};
-           s.min_rate_fraction = v;
-         }},
-        {"source.as_fast_as_possible",
-         [](DaemonSettings& s, const toml::node& n) { s.acquire.as_fast_as_possible = boolean(n); }},
-        {"bursts.duration_s", [](DaemonSettings& s, const toml::node& n) { s.bursts.duration_s = in_range(n, 0.01, 600); }},
-        {"bursts.every_min", [](DaemonSettings& s, const toml::node& n) { s.bursts.every_s = in_range(n, 0.01, 525600) * 60; }},
-        {"bursts.at_start", [](DaemonSettings& s, const toml::node& n) { s.bursts.at_start = boolean(n); }},
-        {"bursts.milling_time_at_start_h",
-         [](DaemonSettings& s, const toml::node& n) { s.bursts.milling_time_at_start_h = in_range(n, 0, 1e5); }},
-        {"dose.reference_Wh_per_g",
-         [](DaemonSettings& s, const toml::node& n) { s.dose.reference_Wh_per_g = in_range(n, 1e-6, 1e6); }},
-        {"dose.milling_rpm_min",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 0 && v <= 1e5)) throw Bad{"must be between 0 and 1e5 rpm"};
-           s.dose.milling_rpm_min = v;
-         }},
-        {"stream.raw", [](DaemonSettings& s, const toml::node& n) { s.stream.raw = boolean(n); }},
-        {"stream.retention_h",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v == 0 || (v >= 0.01 && v <= 876000))) throw Bad{"must be 0 (keep all) or between 0.01 and 876000 h"};
-           s.stream.retention_h = v;
-         }},
-        {"stream.rollup_retention_h",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v == 0 || (v >= 0.01 && v <= 876000))) throw Bad{"must be 0 (keep all) or between 0.01 and 876000 h"};
-           s.stream.rollup_retention_h = v;
-         }},
-        {"stream.queue_samples",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 1024 && v <= 1e8)) throw Bad{"must be between 1024 and 1e8"};
-           s.stream.queue_samples = static_cast<std::size_t>(v);
-         }},
-        {"stream.flush_every_s", [](DaemonSettings& s, const toml::node& n) { s.stream.flush_every_s = in_range(n, 0.001, 60); }},
-        {"twin.config", [](DaemonSettings& s, const toml::node& n) { s.twin.config = text(n); }},
-        {"twin.set",
-         [](DaemonSettings& s, const toml::node& n) {
-           const auto* a = n.as_array();
-           if (!a) throw Bad{"must be an array of \"key=value\" strings"};
-           std::vector<std::string> v;
-           for (const auto& e : *a) {
-             const auto str = e.value<std::string>();
-             if (!e.is_string() || !str || str->find('=') == std::string::npos)
-               throw Bad{"must be an array of \"key=value\" strings"};
-             v.push_back(*str);
-           }
-           s.twin.set = std::move(v);
-         }},
-        {"twin.tolerance", [](DaemonSettings& s, const toml::node& n) { s.twin.tolerance = in_range(n, 1e-6, 100); }},
-        {"twin.threads",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 0 && v <= 256 && v == static_cast<int>(v))) throw Bad{"must be an integer in [0, 256]"};
-           s.twin.threads = static_cast<int>(v);
-         }},
-        {"twin.seeds",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 1 && v <= 1000 && v == static_cast<int>(v))) throw Bad{"must be an integer in [1, 1000]"};
-           s.twin.seeds = static_cast<int>(v);
-         }},
-        {"twin.target_sem",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 0 && v <= 1)) throw Bad{"must be in [0, 1]"};
-           s.twin.target_sem = v;
-         }},
-        {"twin.max_seeds",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 1 && v <= 1000 && v == static_cast<int>(v))) throw Bad{"must be an integer in [1, 1000]"};
-           s.twin.max_seeds = static_cast<int>(v);
-         }},
-        {"http.listen", [](DaemonSettings& s, const toml::node& n) { s.http = text(n); }},
-        {"http.allow_remote", [](DaemonSettings& s, const toml::node& n) { s.http_allow_remote = boolean(n); }},
-        {"http.token",
-         [](DaemonSettings& s, const toml::node& n) {
-           const std::string t = text(n);
-           if (t.size() < 16) throw Bad{"must be at least 16 characters"};
-           for (unsigned char c : t)
-             if (c <= 0x20 || c >= 0x7f) throw Bad{"must be printable ASCII without spaces"};
-           s.http_token = t;
-         }},
-        {"http.max_sessions",
-         [](DaemonSettings& s, const toml::node& n) {
-           const double v = number(n);
-           if (!(v >= 1 && v <= 10000 && v == static_cast<int>(v))) throw Bad{"must be an integer in [1, 10000]"};
-           s.http_max_sessions = static_cast<int>(v);
-         }},
-    };
-    for (int c = 0; c < 3; ++c) add_channel(t, c);
-    return t;
-  }();
-  return table;
-}
-
-std::string where(const std::string& file, const toml::node& node) { return config::place(file, node); }
-
-// Walks a table; leaves are looked up as "a.b[.c]".
-void walk(const std::string& file, const std::string& prefix, const toml::table& table, DaemonSettings& s,
-          std::vector<std::string>& errors) {
-  for (const auto& [key, value] : table) {
-    const std::string full = prefix + std::string(key.str());
-    if (const auto* sub = value.as_table(); sub && full.rfind("registers", 0) == 0 && prefix == "registers.") {
-      walk(file, full + ".", *sub, s, errors);
-      continue;
-    }
-    const auto it = setters().find(full);
-    if (it == setters().end()) {
-      errors.push_back(where(file, value) + ": unknown key '" + full + "' (see docs/daemon.md)");
-      continue;
-    }
+// One register channel, [registers.<name>] (docs/daemon.md "Register map").
+void read_channel(config::Reader& r, const std::string& name, acquire::ChannelMap& ch) {
+  const std::string p = "registers." + name + ".";
+  if (const auto v = r.opt_integer(p + "address", 0, 65535)) ch.address = static_cast<std::uint16_t>(*v);
+  // the names acquire knows, with its words for what it accepts
+  auto parsed = [&](const std::string& key, auto parse, auto& field) {
+    const auto text = r.opt_str(key);
+    if (!text) return;
     try {
-      it->second(s, value);
-      s.key_origin[full] = where(file, value);
-    } catch (const Bad& b) {
-      errors.push_back(where(file, value) + ": key '" + full + "' " + b.why);
+      field = parse(*text);
+    } catch (const acquire::RegisterMapError& e) {
+      r.fail(key, r.get(key), std::string(e.what()) + ", got \"" + *text + "\"");
     }
+  };
+  parsed(p + "function", acquire::parse_function, ch.function);
+  parsed(p + "type", acquire::parse_value_type, ch.type);
+  parsed(p + "word_order", acquire::parse_word_order, ch.order);
+  if (const auto v = r.opt_num(p + "scale", -kInf, kInf, false, false)) {
+    if (*v == 0) r.fail(p + "scale", r.get(p + "scale"), "must not be 0");
+    else ch.scale = *v;
   }
+  if (const auto v = r.opt_num(p + "offset", -kInf, kInf, false, false)) ch.offset = *v;
+  if (const auto v = r.opt_num(p + "valid_min", -kInf, kInf, false, false)) ch.valid_min = *v;
+  if (const auto v = r.opt_num(p + "valid_max", -kInf, kInf, false, false)) ch.valid_max = *v;
 }
 
-const std::vector<std::string> kOwnSections = {"source", "registers", "bursts", "dose", "stream", "twin", "http"};
+void read_source(config::Reader& r, DaemonSettings& s) {
+  auto& a = s.acquire;
+  if (const auto v = r.opt_str("source.url")) a.source = *v;
+  if (const auto v = r.opt_num("source.period_s", 1e-5, 60, false, false)) a.period_s = *v;
+  if (const auto v = r.opt_num("source.timeout_s", 1e-3, 60, false, false)) a.timeout_s = *v;
+  if (const auto v = r.opt_num("source.reconnect_min_s", 1e-3, 3600, false, false)) a.reconnect_min_s = *v;
+  if (const auto v = r.opt_num("source.reconnect_max_s", 1e-3, 3600, false, false)) a.reconnect_max_s = *v;
+  if (const auto v = r.opt_num("source.min_rate_fraction", 0, 1, false, false)) s.min_rate_fraction = *v;
+  if (const auto v = r.opt_bool("source.as_fast_as_possible")) a.as_fast_as_possible = *v;
+  for (int c = 0; c < 3; ++c) read_channel(r, acquire::kChannelNames[c], a.registers.channel(c));
+}
+
+void read_bursts_dose_stream(config::Reader& r, DaemonSettings& s) {
+  if (const auto v = r.opt_num("bursts.duration_s", 0.01, 600, false, false)) s.bursts.duration_s = *v;
+  if (const auto v = r.opt_num("bursts.every_min", 0.01, 525600, false, false)) s.bursts.every_s = *v * 60;
+  if (const auto v = r.opt_bool("bursts.at_start")) s.bursts.at_start = *v;
+  if (const auto v = r.opt_num("bursts.milling_time_at_start_h", 0, 1e5, false, false))
+    s.bursts.milling_time_at_start_h = *v;
+  if (const auto v = r.opt_num("dose.reference_Wh_per_g", 1e-6, 1e6, false, false)) s.dose.reference_Wh_per_g = *v;
+  if (const auto v = r.opt_num("dose.milling_rpm_min", 0, 1e5, false, false)) s.dose.milling_rpm_min = *v;
+  if (const auto v = r.opt_bool("stream.raw")) s.stream.raw = *v;
+  if (const auto v = r.opt_zero_or_num("stream.retention_h", 0.01, 876000)) s.stream.retention_h = *v;
+  if (const auto v = r.opt_zero_or_num("stream.rollup_retention_h", 0.01, 876000)) s.stream.rollup_retention_h = *v;
+  if (const auto v = r.opt_num("stream.queue_samples", 1024, 1e8, false, false))
+    s.stream.queue_samples = static_cast<std::size_t>(*v);
+  if (const auto v = r.opt_num("stream.flush_every_s", 0.001, 60, false, false)) s.stream.flush_every_s = *v;
+}
+
+void read_twin(config::Reader& r, TwinSettings& t) {
+  if (const auto v = r.opt_str("twin.config")) t.config = *v;
+  if (const auto v = r.opt_str_array("twin.set")) {
+    bool pairs = true;
+    for (const auto& e : *v) pairs = pairs && e.find('=') != std::string::npos;
+    if (pairs) t.set = *v;
+    else r.fail("twin.set", r.get("twin.set"), "must be an array of \"key=value\" strings");
+  }
+  if (const auto v = r.opt_num("twin.tolerance", 1e-6, 100, false, false)) t.tolerance = *v;
+  if (const auto v = r.opt_integer("twin.threads", 0, 256)) t.threads = static_cast<int>(*v);
+  if (const auto v = r.opt_integer("twin.seeds", 1, 1000)) t.seeds = static_cast<int>(*v);
+  if (const auto v = r.opt_num("twin.target_sem", 0, 1, false, false)) t.target_sem = *v;
+  if (const auto v = r.opt_integer("twin.max_seeds", 1, 1000)) t.max_seeds = static_cast<int>(*v);
+}
+
+void read_http(config::Reader& r, DaemonSettings& s) {
+  if (const auto v = r.opt_str("http.listen")) s.http = *v;
+  if (const auto v = r.opt_bool("http.allow_remote")) s.http_allow_remote = *v;
+  if (const auto v = r.opt_str("http.token")) {
+    bool printable = true;
+    for (unsigned char c : *v) printable = printable && c > 0x20 && c < 0x7f;
+    if (v->size() < 16) r.fail("http.token", r.get("http.token"), "must be at least 16 characters");
+    else if (!printable) r.fail("http.token", r.get("http.token"), "must be printable ASCII without spaces");
+    else s.http_token = *v;
+  }
+  if (const auto v = r.opt_integer("http.max_sessions", 1, 10000)) s.http_max_sessions = static_cast<int>(*v);
+}
 
 // A relative path written in a config file means "next to this file", whatever the
 // working directory (systemd runs the daemon in /var/lib/milltwin): the file's own
@@ -248,28 +114,23 @@ void resolve_paths_from(const std::string& config_path, const toml::table& root,
 }  // namespace
 
 DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings s, std::vector<std::string>& errors) {
-  try {
-    s.pipeline = pipeline::load_settings(path, s.pipeline, kOwnSections, &errors);
-  } catch (const pipeline::ConfigError& e) {  // syntax: nothing more can be read
-    errors.push_back(e.what());
-    return s;
-  }
-  auto parsed = config::parse_file(path);  // parsed fine just above, unless it changed since
-  if (!parsed) {
+  auto parsed = config::parse_file(path);
+  if (!parsed) {  // syntax: nothing more can be read
     errors.push_back(parsed.error());
     return s;
   }
   const toml::table& root = *parsed;
-  for (const auto& [section, node] : root) {
-    const std::string sec(section.str());
-    if (std::find(kOwnSections.begin(), kOwnSections.end(), sec) == kOwnSections.end()) continue;
-    const auto* table = node.as_table();
-    if (!table) {
-      errors.push_back(where(path, node) + ": '" + sec + "' must be a table ([" + sec + "])");
-      continue;
-    }
-    walk(path, sec + ".", *table, s, errors);
-  }
+  // one reader for the whole file: the pipeline's sections, then the daemon's own, then
+  // every key neither asked for
+  config::Reader r(path, root);
+  pipeline::read_settings(r, s.pipeline);
+  read_source(r, s);
+  read_bursts_dose_stream(r, s);
+  read_twin(r, s.twin);
+  read_http(r, s);
+  r.check_unknown();
+  errors.insert(errors.end(), r.errors.begin(), r.errors.end());
+  for (auto& [key, where_set] : r.origins()) s.key_origin[key] = where_set;
   resolve_paths_from(path, root, s);
   return s;
 }
@@ -288,11 +149,7 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
       if (auto it = s.key_origin.find(k); it != s.key_origin.end()) where_set = it->second + ": ";
     return where_set;
   };
-  try {
-    pipeline::validate(s.pipeline);
-  } catch (const pipeline::ConfigError& e) {
-    errors.push_back(e.what());
-  }
+  pipeline::validate(s.pipeline, errors);
   try {
     acquire::parse_source(s.acquire.source);
   } catch (const acquire::SourceError& e) {

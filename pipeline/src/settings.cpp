@@ -1,168 +1,89 @@
+// The pipeline's settings read through milltwin::config (keys and ranges: docs/config.md).
 #include "milltwin/pipeline/settings.hpp"
 
-#include "milltwin/config/config.hpp"
+#include <limits>
 
-#include <algorithm>
-#include <functional>
-#include <map>
-#include <sstream>
+#include "milltwin/config/config.hpp"
 
 namespace milltwin::pipeline {
 
 namespace {
 
-std::string where(const std::string& file, const toml::node& node) { return config::place(file, node); }
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
-[[noreturn]] void bad(const std::string& file, const toml::node& node, const std::string& key, const std::string& why) {
-  throw ConfigError(where(file, node) + ": key '" + key + "' " + why);
+// A number > 0 (no upper bound).
+std::optional<double> positive(config::Reader& r, const std::string& key) { return r.opt_num(key, 0, kInf, true, true); }
+
+void read_csv(config::Reader& r, replay::CsvOptions& c) {
+  if (const auto d = r.opt_str("csv.delimiter")) {
+    if (*d == "," || *d == ";") c.delimiter = (*d)[0];
+    else if (*d == "\t" || *d == "tab") c.delimiter = '\t';
+    else r.fail("csv.delimiter", r.get("csv.delimiter"), "must be \",\", \";\" or \"tab\", got \"" + *d + "\"");
+  }
+  if (const auto v = r.opt_str("csv.time_column")) c.time_column = *v;
+  if (const auto v = r.opt_str("csv.rpm_column")) c.rpm_column = *v;
+  if (const auto v = r.opt_str("csv.torque_column")) c.torque_column = *v;
+  if (const auto v = r.opt_str("csv.power_column")) c.power_column = *v;
+  const std::string unit = r.str("csv.time_unit", "", {"s", "ms", "auto"});
+  if (unit == "s") c.time_unit = replay::TimeUnit::seconds;
+  else if (unit == "ms") c.time_unit = replay::TimeUnit::milliseconds;
+  else if (unit == "auto") c.time_unit = replay::TimeUnit::auto_detect;
+  if (const auto v = positive(r, "csv.nominal_period_s")) c.nominal_period_s = *v;
+  if (const auto v = r.opt_num("csv.gap_factor", 1, kInf, true, true)) c.gap_factor = *v;
+  if (const auto v = r.opt_num("csv.max_period_s", 0, 3600, true, false)) c.max_period_s = *v;
+  if (const auto v = r.opt_num("csv.max_line_bytes", 16, 1e9, false, false))
+    c.max_line_bytes = static_cast<std::size_t>(*v);
 }
 
-double number(const std::string& file, const toml::node& node, const std::string& key) {
-  if (auto v = node.value<double>(); v && (node.is_floating_point() || node.is_integer())) return *v;
-  bad(file, node, key, "must be a number");
+void read_signal(config::Reader& r, SignalSettings& s) {
+  if (const auto v = positive(r, "signal.rolling_window_s")) s.rolling_window_s = *v;
+  if (const auto v = positive(r, "signal.rolling_store_every_s")) s.rolling_store_every_s = *v;
+  if (const auto v = r.opt_num("signal.min_frequency_Hz", 0, kInf, false, true)) s.min_frequency_Hz = *v;
+  if (const auto v = r.opt_num("signal.revolution_tolerance", 0, 1, true, true)) s.revolution_tolerance = *v;
+  if (const auto v = r.opt_num("signal.trend_alpha", 0, 1, true, true)) s.trend_alpha = *v;
 }
 
-std::string text(const std::string& file, const toml::node& node, const std::string& key) {
-  if (auto v = node.value<std::string>(); v && node.is_string()) return *v;
-  bad(file, node, key, "must be a string");
-}
-
-bool boolean(const std::string& file, const toml::node& node, const std::string& key) {
-  if (auto v = node.value<bool>(); v && node.is_boolean()) return *v;
-  bad(file, node, key, "must be true or false");
-}
-
-using Setter = std::function<void(Settings&, const std::string& file, const toml::node&, const std::string& key)>;
-
-// A numeric key whose value must pass `ok`; `range` says so in the error.
-// `field` picks the member (a double or an optional<double>) out of Settings.
-template <class Field>
-Setter number_key(Field field, bool (*ok)(double), const char* range) {
-  return [field, ok, range](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-    const double v = number(f, n, k);
-    if (!ok(v)) bad(f, n, k, std::string("must be ") + range);
-    field(s) = v;
-  };
-}
-
-template <class Field>
-Setter text_key(Field field) {
-  return [field](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { field(s) = text(f, n, k); };
-}
-
-bool positive(double v) { return v > 0; }
-bool non_negative(double v) { return v >= 0; }
-bool above_one(double v) { return v > 1; }
-bool open_unit(double v) { return v > 0 && v < 1; }
-
-const std::map<std::string, Setter>& setters() {
-  static const std::map<std::string, Setter> table = {
-      {"csv.delimiter",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const std::string d = text(f, n, k);
-         if (d == "," || d == ";") s.csv.delimiter = d[0];
-         else if (d == "\t" || d == "tab") s.csv.delimiter = '\t';
-         else bad(f, n, k, "must be \",\", \";\" or \"tab\"");
-       }},
-      {"csv.time_column", text_key([](Settings& s) -> auto& { return s.csv.time_column; })},
-      {"csv.rpm_column", text_key([](Settings& s) -> auto& { return s.csv.rpm_column; })},
-      {"csv.torque_column", text_key([](Settings& s) -> auto& { return s.csv.torque_column; })},
-      {"csv.power_column", text_key([](Settings& s) -> auto& { return s.csv.power_column; })},
-      {"csv.time_unit",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const std::string u = text(f, n, k);
-         if (u == "s") s.csv.time_unit = replay::TimeUnit::seconds;
-         else if (u == "ms") s.csv.time_unit = replay::TimeUnit::milliseconds;
-         else if (u == "auto") s.csv.time_unit = replay::TimeUnit::auto_detect;
-         else bad(f, n, k, "must be \"s\", \"ms\" or \"auto\"");
-       }},
-      {"csv.nominal_period_s", number_key([](Settings& s) -> auto& { return s.csv.nominal_period_s; }, positive, "> 0")},
-      {"csv.gap_factor", number_key([](Settings& s) -> auto& { return s.csv.gap_factor; }, above_one, "> 1")},
-      {"csv.max_period_s",
-       number_key([](Settings& s) -> auto& { return s.csv.max_period_s; },
-                  [](double v) { return v > 0 && v <= 3600; }, "in (0, 3600]")},
-      {"csv.max_line_bytes",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const double v = number(f, n, k);
-         if (!(v >= 16 && v <= 1e9)) bad(f, n, k, "must be between 16 and 1e9");
-         s.csv.max_line_bytes = static_cast<std::size_t>(v);
-       }},
-      {"signal.rolling_window_s", number_key([](Settings& s) -> auto& { return s.signal.rolling_window_s; }, positive, "> 0")},
-      {"signal.rolling_store_every_s",
-       number_key([](Settings& s) -> auto& { return s.signal.rolling_store_every_s; }, positive, "> 0")},
-      {"signal.min_frequency_Hz",
-       number_key([](Settings& s) -> auto& { return s.signal.min_frequency_Hz; }, non_negative, ">= 0")},
-      {"signal.revolution_tolerance",
-       number_key([](Settings& s) -> auto& { return s.signal.revolution_tolerance; }, open_unit, "in (0, 1)")},
-      {"signal.trend_alpha", number_key([](Settings& s) -> auto& { return s.signal.trend_alpha; }, open_unit, "in (0, 1)")},
-      {"store.db", text_key([](Settings& s) -> auto& { return s.store.db; })},
-      {"store.raw_samples",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) { s.store.raw_samples = boolean(f, n, k); }},
-      {"batch.name",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         s.batch.name = text(f, n, k);
-         if (s.batch.name.empty()) bad(f, n, k, "must not be empty");
-       }},
-      {"batch.mill", text_key([](Settings& s) -> auto& { return s.batch.mill; })},
-      {"batch.material", text_key([](Settings& s) -> auto& { return s.batch.material; })},
-      {"batch.powder_mass_g", number_key([](Settings& s) -> auto& { return s.batch.powder_mass_g; }, positive, "> 0")},
-      {"batch.powder_vs_media",
-       [](Settings& s, const std::string& f, const toml::node& n, const std::string& k) {
-         const std::string v = text(f, n, k);
-         if (v != "softer" && v != "harder") bad(f, n, k, "must be \"softer\" or \"harder\"");
-         s.batch.powder_vs_media = v;
-       }},
-  };
-  return table;
+void read_store_and_batch(config::Reader& r, StoreSettings& st, store::BatchInfo& b) {
+  if (const auto v = r.opt_str("store.db")) st.db = *v;
+  if (const auto v = r.opt_bool("store.raw_samples")) st.raw_samples = *v;
+  if (const auto v = r.opt_str("batch.name")) {
+    if (v->empty()) r.fail("batch.name", r.get("batch.name"), "must not be empty");
+    else b.name = *v;
+  }
+  if (const auto v = r.opt_str("batch.mill")) b.mill = *v;
+  if (const auto v = r.opt_str("batch.material")) b.material = *v;
+  if (const auto v = positive(r, "batch.powder_mass_g")) b.powder_mass_g = *v;
+  if (const std::string v = r.str("batch.powder_vs_media", "", {"softer", "harder"}); !v.empty())
+    b.powder_vs_media = v;
 }
 
 }  // namespace
 
-Settings load_settings(const std::string& path, Settings s) { return load_settings(path, std::move(s), {}, nullptr); }
+void read_settings(config::Reader& r, Settings& s) {
+  read_csv(r, s.csv);
+  read_signal(r, s.signal);
+  read_store_and_batch(r, s.store, s.batch);
+}
 
-Settings load_settings(const std::string& path, Settings s, const std::vector<std::string>& foreign_sections,
-                       std::vector<std::string>* errors) {
+Result<Settings> load_settings(const std::string& path, Settings s) {
   auto parsed = config::parse_file(path);
-  if (!parsed) throw ConfigError(parsed.error());
-  const toml::table& root = *parsed;
-  auto fail = [&](const std::string& msg) {
-    if (!errors) throw ConfigError(msg);
-    errors->push_back(msg);
-  };
-  for (const auto& [section, node] : root) {
-    const std::string sec(section.str());
-    if (std::find(foreign_sections.begin(), foreign_sections.end(), sec) != foreign_sections.end()) continue;
-    const auto* table = node.as_table();
-    if (!table) {
-      fail(where(path, node) + ": '" + sec + "' must be a table ([" + sec + "])");
-      continue;
-    }
-    for (const auto& [key, value] : *table) {
-      const std::string full = sec + "." + std::string(key.str());
-      const auto it = setters().find(full);
-      if (it == setters().end()) {
-        fail(where(path, value) + ": unknown key '" + full + "' (see docs/config.md)");
-        continue;
-      }
-      try {
-        it->second(s, path, value, full);
-      } catch (const ConfigError& e) {
-        fail(e.what());
-      }
-    }
-  }
+  if (!parsed) return Error{parsed.error()};
+  config::Reader r(path, *parsed);
+  read_settings(r, s);
+  r.check_unknown();
+  if (!r.ok()) return Error{r.joined()};
   return s;
 }
 
-void validate(const Settings& s) {
-  auto positive = [](double v, const char* key) {
-    if (!(v > 0)) throw ConfigError(std::string(key) + " must be > 0");
+void validate(const Settings& s, std::vector<std::string>& errors) {
+  auto positive = [&](double v, const char* key) {
+    if (!(v > 0)) errors.push_back(std::string(key) + " must be > 0");
   };
   positive(s.signal.rolling_window_s, "signal.rolling_window_s (--window)");
   positive(s.signal.rolling_store_every_s, "signal.rolling_store_every_s");
   if (s.csv.nominal_period_s) positive(*s.csv.nominal_period_s, "csv.nominal_period_s (--period)");
-  if (!(s.csv.gap_factor > 1)) throw ConfigError("csv.gap_factor must be > 1");
-  if (s.batch.name.empty()) throw ConfigError("batch.name (--batch) must not be empty");
+  if (!(s.csv.gap_factor > 1)) errors.push_back("csv.gap_factor must be > 1");
+  if (s.batch.name.empty()) errors.push_back("batch.name (--batch) must not be empty");
 }
 
 }  // namespace milltwin::pipeline

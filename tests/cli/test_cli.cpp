@@ -260,11 +260,11 @@ TEST_F(CliTest, ConfigKeysApplyAndBadKeysAreNamed) {
   const std::string typo = write("typo.toml", "[csv]\ngap_factor = 2\ndelimter = \";\"\n");
   const Outcome bad = run("replay --config " + typo + " --db " + db_ + " " + f);
   EXPECT_EQ(bad.status, 1);
-  EXPECT_NE(bad.err.find(typo + ":3: unknown key 'csv.delimter'"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find(typo + ":3: csv.delimter is an unknown key"), std::string::npos) << bad.err;
   const std::string range = write("range.toml", "[csv]\ngap_factor = 0.5\n");
   const Outcome bad2 = run("replay --config " + range + " --db " + db_ + " " + f);
   EXPECT_EQ(bad2.status, 1);
-  EXPECT_NE(bad2.err.find(range + ":2: key 'csv.gap_factor' must be > 1"), std::string::npos) << bad2.err;
+  EXPECT_NE(bad2.err.find(range + ":2: csv.gap_factor must be > 1, got 0.5"), std::string::npos) << bad2.err;
   const std::string syntax = write("syntax.toml", "[csv\n");
   EXPECT_EQ(run("replay --config " + syntax + " " + f).status, 1);
   // The shipped example config is valid.

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -345,10 +346,13 @@ TEST_F(DaemonTest, CheckConfigNamesEveryBadKey) {
       run(kBin + "milltwind --check-config --config " + (dir_ / "bad.toml").string() + " 2>&1", &st);
   EXPECT_EQ(st, 1);
   const std::string f = (dir_ / "bad.toml").string();
-  for (const std::string& want : {f + ":2: key 'source.period_s' must be > 0", f + ":5: key 'registers.rpm.type'",
-                                 f + ":7: unknown key 'signal.rolling_window'", f + ":9: unknown key 'bursts.every_hours'",
-                                 std::string("source.url (--source): http://x: unknown source")})
+  // one style for the pipeline's sections and the daemon's own: "FILE:LINE: key what"
+  for (const std::string& want : {f + ":2: source.period_s must be in [1e-05, 60], got -1",
+                                  f + ":5: registers.rpm.type must be one of int16, uint16, int32, uint32, float32, got \"float64\"",
+                                  f + ":7: signal.rolling_window is an unknown key", f + ":9: bursts.every_hours is an unknown key",
+                                  std::string("source.url (--source): http://x: unknown source")})
     EXPECT_NE(out.find(want), std::string::npos) << want << "\n" << out;
+  EXPECT_EQ(out.find("key '"), std::string::npos) << out;
   std::ofstream(dir_ / "good.toml") << "[registers.torque_Nm]\naddress = 10\ntype = \"int16\"\nscale = 0.01\n";
   run(kBin + "milltwind --check-config --config " + (dir_ / "good.toml").string() + " 2>&1", &st);
   EXPECT_EQ(st, 0);
@@ -427,8 +431,8 @@ TEST(DaemonSettings, TwinKeys) {
   milltwin::daemon::validate(s, errors);
   std::string all;
   for (const auto& e : errors) all += e + "\n";
-  EXPECT_NE(all.find("key 'twin.set' must be an array"), std::string::npos) << all;
-  EXPECT_NE(all.find("key 'twin.tolerance' must be > 0"), std::string::npos) << all;
+  EXPECT_NE(all.find("bad.toml:3: twin.set must be an array"), std::string::npos) << all;
+  EXPECT_NE(all.find("bad.toml:4: twin.tolerance must be in [1e-06, 100], got -1"), std::string::npos) << all;
   EXPECT_NE(all.find("impeller.drive must be \"responsive\""), std::string::npos) << all;
   s.twin.set = {"balls.nope=1"};
   errors.clear();
@@ -454,6 +458,36 @@ TEST(DaemonSettings, RegisterKeysAndOverrides) {
   EXPECT_DOUBLE_EQ(p.scale, 0.1);
   EXPECT_DOUBLE_EQ(p.offset, -5);
   EXPECT_DOUBLE_EQ(s.bursts.every_s, 3600);
+  fs::remove_all(dir);
+}
+
+// One reader for the whole file: the pipeline's sections and the daemon's own report in
+// one style, all at once; key_origin holds where each good key was set.
+TEST(DaemonSettings, OneReaderNamesEveryProblemAndWhereEachKeyWasSet) {
+  const auto dir = fs::temp_directory_path() / ("milltwind-one-reader-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string f = (dir / "c.toml").string();
+  std::ofstream(f) << "bursts = 3\n[csv]\ngap_factor = 0.5\n[source]\nreconnect_min_s = 2\ntimeout_s = 100\n"
+                      "[stream]\nqueue_samples = 1e5\nretention_h = 0\n[twin]\nthreads = 1.5\n"
+                      "[registers.rpm]\naddress = 70000\n[extra]\nx = 1\n";
+  std::vector<std::string> errors;
+  const auto s = milltwin::daemon::load_daemon_settings(f, {}, errors);
+  const std::vector<std::string> want = {f + ":1: bursts must be a table ([bursts])",
+                                         f + ":3: csv.gap_factor must be > 1, got 0.5",
+                                         f + ":6: source.timeout_s must be in [0.001, 60], got 100",
+                                         f + ":11: twin.threads must be an integer",
+                                         f + ":13: registers.rpm.address must be in [0, 65535], got 70000",
+                                         f + ":14: extra is an unknown table"};
+  std::string all;
+  for (const auto& e : errors) all += e + "\n";
+  for (const auto& w : want) EXPECT_NE(std::find(errors.begin(), errors.end(), w), errors.end()) << w << "\n" << all;
+  EXPECT_EQ(errors.size(), want.size()) << all;
+  EXPECT_EQ(s.stream.queue_samples, 100000u);  // a float where a count belongs, as before
+  EXPECT_DOUBLE_EQ(s.acquire.reconnect_min_s, 2);
+  EXPECT_EQ(s.key_origin.at("source.reconnect_min_s"), f + ":5");
+  EXPECT_EQ(s.key_origin.at("stream.queue_samples"), f + ":8");
+  EXPECT_EQ(s.key_origin.count("source.timeout_s"), 0u);  // refused: not set
+  EXPECT_EQ(s.key_origin.count("csv.gap_factor"), 0u);
   fs::remove_all(dir);
 }
 

@@ -198,7 +198,7 @@ TEST(DaemonSettingsRanges, ValidMinMaxKeysAreReadAndChecked) {
   EXPECT_EQ(st, 1);
   EXPECT_NE(out.find("registers.torque_Nm.valid_min must be below registers.torque_Nm.valid_max"), std::string::npos)
       << out;
-  EXPECT_NE(out.find((dir / "c.toml").string() + ":5: key 'registers.rpm.valid_max' must be a finite number"),
+  EXPECT_NE(out.find((dir / "c.toml").string() + ":5: registers.rpm.valid_max must be a finite number, got inf"),
             std::string::npos)
       << out;
   fs::remove_all(dir);

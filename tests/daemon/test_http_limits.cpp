@@ -99,7 +99,7 @@ TEST_F(HttpLimitsTest, ListeningBeyondLoopbackNeedsAnExplicitSettingAndPostNeeds
   std::ofstream(dir_ / "short.toml") << "[http]\ntoken = \"short\"\n";
   out = run(kBin + "milltwind --check-config --config " + (dir_ / "short.toml").string() + " 2>&1", &st);
   EXPECT_EQ(st, 1);
-  EXPECT_NE(out.find(":2: key 'http.token' must be at least 16 characters"), std::string::npos) << out;
+  EXPECT_NE(out.find(":2: http.token must be at least 16 characters"), std::string::npos) << out;
 }
 
 TEST_F(HttpLimitsTest, TheSessionCapClosesExtraConnectionsAndAcquisitionGoesOn) {
@@ -178,10 +178,10 @@ TEST_F(HttpLimitsTest, NumbersOutsideSaneRangesAreRefusedNamingWhere) {
   const std::string out = run(kBin + "milltwind --check-config --config " + f + " 2>&1", &st);
   EXPECT_EQ(st, 1);
   for (const std::string& want :
-       {f + ":2: key 'dose.reference_Wh_per_g' must be between 1e-06 and 1e+06",
-        f + ":4: key 'stream.flush_every_s' must be between 0.001 and 60",
-        f + ":5: key 'stream.retention_h' must be 0 (keep all) or between 0.01 and 876000 h",
-        f + ":7: key 'source.period_s' must be between 1e-05 and 60"})
+       {f + ":2: dose.reference_Wh_per_g must be in [1e-06, 1e+06], got inf",
+        f + ":4: stream.flush_every_s must be in [0.001, 60], got 1e+09",
+        f + ":5: stream.retention_h must be 0 or in [0.01, 876000], got 4.94066e-324",
+        f + ":7: source.period_s must be in [1e-05, 60], got 1e-300"})
     EXPECT_NE(out.find(want), std::string::npos) << want << "\n" << out;
 
   auto sim = simulator();

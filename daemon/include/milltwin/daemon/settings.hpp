@@ -54,7 +54,8 @@ struct DaemonSettings {
   DoseSettings dose;
   StreamSettings stream;
   TwinSettings twin;
-  // "FILE:LINE" of each key read from a config file, so checks across keys name where.
+  // "FILE:LINE" of each key read from a config file without error, so checks across
+  // keys name where.
   std::map<std::string, std::string> key_origin;
   std::string http = "127.0.0.1:8080";  // HOST:PORT; "off" disables the HTTP server
   // /healthz says "degraded" while samples arrive at less than this fraction of the
@@ -69,8 +70,10 @@ struct DaemonSettings {
   int http_max_sessions = 64;
 };
 
-// Reads FILE over `base`. Every bad key is named ("FILE:LINE: key 'a.b' ..."); the
-// list is empty when the file is good. A TOML syntax error is one entry.
+// Reads FILE over `base` through milltwin::config, the pipeline's sections and the
+// daemon's own in one pass. Every problem is appended to `errors` ("FILE:LINE: key what",
+// unknown keys "FILE:LINE: key is an unknown key"); none when the file is good. A TOML
+// syntax error is one entry.
 DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings base, std::vector<std::string>& errors);
 
 // Cross-field checks after flags: source URL, register map, ranges. Appends to errors.

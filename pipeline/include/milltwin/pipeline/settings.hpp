@@ -1,20 +1,20 @@
 // milltwin's settings: defaults, overridden by a TOML file (keys: docs/config.md),
-// overridden by flags. Validated once, at load; errors name the file, line and key.
+// overridden by flags. Validated once, at load, by milltwin::config: every problem is
+// named at once as "FILE:LINE: key what".
 #pragma once
 
-#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "milltwin/base/result.hpp"
 #include "milltwin/replay/csv_burst.hpp"
 #include "milltwin/store/store.hpp"
 
-namespace milltwin::pipeline {
+namespace milltwin::config {
+class Reader;
+}
 
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+namespace milltwin::pipeline {
 
 struct SignalSettings {
   double rolling_window_s = 1.0;       // trailing window of the rolling mean/std
@@ -36,18 +36,17 @@ struct Settings {
   store::BatchInfo batch{"default", {}, {}, {}, {}};
 };
 
-// Reads a TOML file over the defaults. Unknown keys, wrong types and values out
-// of range are ConfigError "FILE:LINE: key 'a.b' ...".
-Settings load_settings(const std::string& path, Settings base = {});
+// Reads a TOML file over `base`. Unknown keys and tables, wrong types and values out of
+// range are all named, one a line ("FILE:LINE: csv.gap_factor must be > 1, got 0.5").
+Result<Settings> load_settings(const std::string& path, Settings base = {});
 
-// The same, for a file shared with another component: sections named in
-// `foreign_sections` are skipped (that component reads them), and when `errors` is
-// given every bad key is appended to it as "FILE:LINE: ..." instead of the first
-// being thrown (a TOML syntax error is still thrown: nothing else can be read).
-Settings load_settings(const std::string& path, Settings base, const std::vector<std::string>& foreign_sections,
-                       std::vector<std::string>* errors);
+// The pipeline's keys ([csv] [signal] [store] [batch]) read through `r` into `s`, its
+// problems added to r.errors; for a file shared with another component (the daemon's),
+// whose reader reads its own sections and then checks for unknown keys.
+void read_settings(config::Reader& r, Settings& s);
 
-// Checks the ranges of settings changed by flags; ConfigError naming the flag/key.
-void validate(const Settings& s);
+// Checks the ranges of settings changed by flags; each problem appended to `errors`,
+// naming the key and its flag.
+void validate(const Settings& s, std::vector<std::string>& errors);
 
 }  // namespace milltwin::pipeline
