@@ -130,7 +130,7 @@ DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings s, s
   read_http(r, s);
   r.check_unknown();
   errors.insert(errors.end(), r.errors.begin(), r.errors.end());
-  for (auto& [key, where_set] : r.origins()) s.key_origin[key] = where_set;
+  for (const auto& [key, where_set] : r.origins()) s.key_origin[key] = where_set;
   resolve_paths_from(path, root, s);
   return s;
 }
