@@ -172,8 +172,15 @@ json run_json(const twin::RunResult& r) {
 json ensemble_stat(const twin::EnsembleStat& s) {
   json per = json::array();
   for (double v : s.per_seed) per.push_back(number(v));
-  return {{"mean", number(s.mean)}, {"sem", number(s.sem)}, {"relative_sem", number(s.relative_sem())},
-          {"windows", s.windows}, {"per_seed", per}};
+  return {{"mean", number(s.mean)},
+          {"sem", number(s.sem)},
+          {"relative_sem", number(s.relative_sem())},
+          {"seed_sem", number(s.seed_sem())},
+          {"quoted_sem", number(s.quoted_sem())},
+          {"quoted_sem_is", s.quoted_sem_is_seeds() ? "seeds" : "windows"},
+          {"relative_quoted_sem", number(s.relative_quoted_sem())},
+          {"windows", s.windows},
+          {"per_seed", per}};
 }
 
 }  // namespace
@@ -338,8 +345,9 @@ int run_twin(const DemArgs& a) {
                 e.ended_by.c_str(),
                 e.target_sem > 0 ? (e.converged ? " (converged)" : " (NOT converged)") : "");
     auto line = [](const char* what, const twin::EnsembleStat& s) {
-      std::printf("%-12s %.4g ± %.2g W (sem, %.1f %% of the mean); per seed:", what, s.mean, s.sem,
-                  100 * s.relative_sem());
+      std::printf("%-12s %.4g ± %.2g W (%.1f %% of the mean; sem over the windows %.2g, between the seeds %.2g); "
+                  "per seed:",
+                  what, s.mean, s.quoted_sem(), 100 * s.relative_quoted_sem(), s.sem, s.seed_sem());
       for (double v : s.per_seed) std::printf(" %.4g", v);
       std::printf("\n");
     };
@@ -348,7 +356,7 @@ int run_twin(const DemArgs& a) {
     line("motor power", e.motor_power_W);
     if (r->powder_mass_g > 0)
       std::printf("per gram of powder (%.4g g): dissipated %.4g ± %.2g W/g\n", r->powder_mass_g,
-                  e.dissipated_W.mean / r->powder_mass_g, e.dissipated_W.sem / r->powder_mass_g);
+                  e.dissipated_W.mean / r->powder_mass_g, e.dissipated_W.quoted_sem() / r->powder_mass_g);
     std::printf("first seed's run (fill.seed %llu):\n", static_cast<unsigned long long>(e.seed_values.front()));
   }
   std::printf("%s  (%s)\n", r->config.c_str(), r->source.c_str());

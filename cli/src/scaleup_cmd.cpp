@@ -53,8 +53,9 @@ std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std
                 static_cast<unsigned long long>(c.settle_fingerprint()));
   text += head;
   // the twin's own revision: bumped when a mill file's meaning changes without its text
-  // (2: impeller.lateral_model defaults to free_clearance; the sideways mass follows the inertia label)
-  text += "twin-results 2\n";
+  // (2: impeller.lateral_model defaults to free_clearance; the sideways mass follows the inertia label;
+  // 3: target_sem is asked of the larger of the pooled and the between-seed standard error)
+  text += "twin-results 3\n";
   for (const auto& s : sets) text += s + "\n";
   std::uint64_t h = 1469598103934665603ull;  // FNV-1a
   for (unsigned char ch : text) h = (h ^ ch) * 1099511628211ull;
@@ -136,9 +137,9 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
           << '\n';
   }
   std::fprintf(stderr,
-               "scaleup: %s: dissipated %.4g ± %.2g W, screened %.4g ± %.2g W (± standard error of the mean over %d "
-               "windows of %d seed(s); %s; %.1f s wall%s)\n",
-               c.name.c_str(), f.dissipated_W.mean, f.dissipated_W.sem, f.screened_W.mean, f.screened_W.sem,
+               "scaleup: %s: dissipated %.4g ± %.2g W, screened %.4g ± %.2g W (± standard error of the mean, the larger of the pooled one over %d "
+               "windows and the between-seed one of %d seed(s); %s; %.1f s wall%s)\n",
+               c.name.c_str(), f.dissipated_W.mean, f.dissipated_W.quoted_sem(), f.screened_W.mean, f.screened_W.quoted_sem(),
                f.dissipated_W.windows, f.seeds,
                f.target_sem > 0 ? (f.converged ? "converged" : "NOT converged") : "no target set", f.wall_s,
                cached ? ", cached result reused" : "");

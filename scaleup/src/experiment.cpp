@@ -34,12 +34,13 @@ Result<Dissipation> from_twin_run(config::Reader& r, Experiment& e, const std::s
   auto f = run_twin(TwinRequest{r.file, *c, sets, seeds, target_sem, max_seeds});
   if (!f) return Error{f.error()};
   const twin::EnsembleStat& m = power == "screened" ? f->screened_W : f->dissipated_W;
-  e.mill.dissipation_W = {m.mean, m.sem};  // the standard error of the mean, not the window std
+  // the standard error of the mean, not the window std: the between-seed one where larger
+  e.mill.dissipation_W = {m.mean, m.quoted_sem()};
   e.seeds = f->seeds;
   e.converged = f->converged;
-  e.sigma_is = "sem";
+  e.sigma_is = m.quoted_sem_is_seeds() ? "seed_sem" : "sem";
   e.e_d_from = "twin run " + c->source + (power == "screened" ? " (screened)" : "") + ", " +
-               std::to_string(f->seeds) + " seed(s), ± sem" +
+               std::to_string(f->seeds) + " seed(s), ± " + (e.sigma_is == "seed_sem" ? "sem between seeds" : "sem") +
                (f->target_sem > 0 ? (f->converged ? ", converged" : ", NOT converged") : "");
   return Dissipation{f->balls, twin::coated_vial_area_m2(*c), c->powder_mass_g};
 }
@@ -54,8 +55,9 @@ Result<Dissipation> from_twin_result(config::Reader& r, Experiment& e, const std
     if (j.contains("ensemble")) {  // an ensemble's mean and its standard error
       const auto& en = j.at("ensemble");
       const auto& m = en.at(power == "screened" ? "screened_W" : "dissipated_W");
-      e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("sem").get<double>()};
-      e.sigma_is = "sem";
+      const bool seeds_sem = m.value("quoted_sem_is", std::string("windows")) == "seeds";
+      e.mill.dissipation_W = {m.at("mean").get<double>(), m.at(seeds_sem ? "quoted_sem" : "sem").get<double>()};
+      e.sigma_is = seeds_sem ? "seed_sem" : "sem";
       e.seeds = en.at("seeds").get<int>();
       e.converged = en.at("converged").get<bool>();
     } else {
@@ -70,7 +72,7 @@ Result<Dissipation> from_twin_result(config::Reader& r, Experiment& e, const std
     return Error{r.file + ": twin.result: " + res + ": not a `milltwin dem run --json` output (" + x.what() + ")"};
   }
   e.e_d_from = "twin result " + res + (power == "screened" ? " (screened)" : "") +
-               (e.sigma_is == "sem" ? ", " + std::to_string(e.seeds) + " seed(s), ± sem" +
+               (e.sigma_is != "std" ? ", " + std::to_string(e.seeds) + " seed(s), ± " + e.sigma_is +
                                           (e.converged ? ", converged" : "")
                                     : ", one run, ± window std");
   return d;

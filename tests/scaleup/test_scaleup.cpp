@@ -173,3 +173,38 @@ TEST(ScaleUpCli, ExperimentsTakeTheirDissipationFromTheTwins) {
   EXPECT_NE(slurp(err).find("[twin] needs exactly one of"), std::string::npos) << slurp(err);
   fs::remove_all(dir);
 }
+
+// An ensemble's result (twin.result with an `ensemble` object) gives its mean and its
+// quoted standard error: the between-seed one where it is the larger (quoted_sem_is
+// "seeds"), and says so (dissipated_sigma_is "seed_sem"); the pooled one otherwise.
+TEST(ScaleUpCli, EnsembleResultsGiveTheirQuotedStandardError) {
+  const fs::path dir = fs::temp_directory_path() / ("milltwin-scaleup-sem-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string bin = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin";
+  auto result = [&](const std::string& name, const char* is, double quoted) {
+    std::ofstream(dir / name) << R"({"balls": 14, "powder_mass_g": 5, "dissipated_W": {"mean": 20, "std": 3},
+      "screened_W": {"mean": 20, "std": 3}, "ensemble": {"seeds": 4, "converged": false,
+      "dissipated_W": {"mean": 20, "sem": 0.5, "quoted_sem": )" << quoted << R"(, "quoted_sem_is": ")" << is
+                              << R"("}, "screened_W": {"mean": 20, "sem": 0.5, "quoted_sem": 0.5, "quoted_sem_is": "windows"}}})";
+  };
+  result("seeds.json", "seeds", 2.0);
+  result("windows.json", "windows", 0.5);
+  for (const char* n : {"seeds", "windows"})
+    std::ofstream(dir / (std::string(n) + ".toml"))
+        << "[experiment]\nname = \"" << n << "\"\ntime_h = 1\n[twin]\nresult = \"" << n << ".json\"\n";
+  const fs::path out = dir / "out.json", err = dir / "err.txt";
+  const int rc = std::system(
+      (bin + " scaleup --cross --json " + dir.string() + " >" + out.string() + " 2>" + err.string()).c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  const auto j = nlohmann::json::parse(slurp(out));
+  ASSERT_EQ(j["experiments"].size(), 2u);
+  EXPECT_EQ(j["experiments"][0]["dissipated_sigma_is"], "seed_sem");  // seeds.toml, sorted first
+  EXPECT_DOUBLE_EQ(j["experiments"][0]["dissipated_W"]["sigma"].get<double>(), 2.0);
+  EXPECT_EQ(j["experiments"][1]["dissipated_sigma_is"], "sem");
+  EXPECT_DOUBLE_EQ(j["experiments"][1]["dissipated_W"]["sigma"].get<double>(), 0.5);
+  // the one experiment predicts the other's time with both errors: 1 h × sqrt(0.1² + 0.025²)
+  EXPECT_NEAR(j["references"][0]["predictions"][1]["predicted_time_h"]["sigma"].get<double>(),
+              std::hypot(0.1, 0.025), 1e-12);
+  fs::remove_all(dir);
+}

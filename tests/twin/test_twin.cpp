@@ -595,6 +595,57 @@ TEST(TwinEnsemble, SeedsRunInParallelAsOneSeedRunsDo) {
   EXPECT_EQ(t->runs[0].state_hash, e->runs[0].state_hash);
 }
 
+// The stopping rule asks the target of the larger of the pooled standard error (windows'
+// std / sqrt(windows)) and the between-seed one (seed means' std / sqrt(seeds)): windows
+// steady within each seed but seeds apart meet 5 % on the pooled error and not on the seeds'.
+TEST(TwinEnsemble, StoppingRuleAsksTheBetweenSeedErrorToo) {
+  auto seed_run = [](double w) {
+    twin::RunResult r;
+    for (int k = 0; k < 5; ++k) {
+      twin::Window win;
+      win.t0_s = 0.1 * k;
+      win.t1_s = 0.1 * (k + 1);
+      win.dissipated_W = w;
+      r.windows.push_back(win);
+    }
+    r.dissipated_W.mean = w;
+    return r;
+  };
+  twin::EnsembleOptions o;
+  o.target_sem = 0.05;
+  twin::EnsembleResult apart;
+  apart.runs = {seed_run(10), seed_run(12)};
+  apart.seeds = 2;
+  int wanted = 2;
+  EXPECT_FALSE(twin::close_ensemble_batch(apart, o, wanted, 16, 2, false));  // runs on
+  EXPECT_EQ(wanted, 4);
+  const auto& d = apart.dissipated_W;
+  EXPECT_DOUBLE_EQ(d.mean, 11.0);
+  // pooled: ten windows, five at 10 and five at 12: std sqrt(10/9), / sqrt(10)
+  EXPECT_NEAR(d.sem, std::sqrt(10.0 / 9.0) / std::sqrt(10.0), 1e-12);
+  EXPECT_LT(d.relative_sem(), 0.05);
+  EXPECT_NEAR(d.seed_sem(), 1.0, 1e-12);  // |12 - 10| / 2 for two seeds
+  EXPECT_TRUE(d.quoted_sem_is_seeds());
+  EXPECT_DOUBLE_EQ(d.quoted_sem(), d.seed_sem());
+  EXPECT_FALSE(apart.converged);
+
+  twin::EnsembleResult close = apart;
+  close.runs = {seed_run(10), seed_run(10.4)};
+  wanted = 2;
+  EXPECT_TRUE(twin::close_ensemble_batch(close, o, wanted, 16, 2, false));
+  EXPECT_TRUE(close.converged);
+  EXPECT_EQ(close.ended_by, "target_sem");
+  EXPECT_NEAR(close.dissipated_W.seed_sem(), 0.2, 1e-12);
+
+  twin::EnsembleResult one;  // one seed has no between-seed spread: the pooled error alone
+  one.runs = {seed_run(10)};
+  one.seeds = 1;
+  EXPECT_EQ(one.dissipated_W.seed_sem(), 0.0);
+  wanted = 1;
+  EXPECT_TRUE(twin::close_ensemble_batch(one, o, wanted, 1, 1, false));
+  EXPECT_TRUE(one.converged);  // windows all equal: sem 0
+}
+
 TEST(TwinCompare, FitsTheBurstAndRunsTheResponsiveTwin) {
   const std::string burst = std::string(MILLTWIN_SOURCE_DIR) + "/data/bursts/almgo-400rpm/almgo_400rpm_t1.00h.csv";
   const auto c = config("attritor-responsive-400rpm.toml",

@@ -110,9 +110,12 @@ Result<std::vector<std::string>> write_convergence(const EnsembleResult& e, cons
   p.y.include_zero = true;
   p.series = {wb, wp, wl};
   char note[200];
-  std::snprintf(note, sizeof note, "%d seeds x %.3g s measured (after %.3g s spin-up): %.4g ± %.2g W (%.1f %%)",
+  const EnsembleStat& d = e.dissipated_W;
+  std::snprintf(note, sizeof note,
+                "%d seeds x %.3g s measured (after %.3g s spin-up): %.4g W ± %.2g (%.1f %%, windows), ± %.2g (%.1f %%, "
+                "seeds)",
                 e.seeds, per_seed_s, e.runs.front().windows.empty() ? 0.0 : e.runs.front().windows.front().t0_s,
-                e.dissipated_W.mean, e.dissipated_W.sem, 100 * e.dissipated_W.relative_sem());
+                d.mean, d.sem, 100 * d.relative_sem(), d.seed_sem(), d.mean != 0 ? 100 * d.seed_sem() / d.mean : 0.0);
   p.notes.push_back(note);
   std::snprintf(note, sizeof note, "ended by %s%s", e.ended_by.c_str(),
                 e.target_sem > 0 ? (e.converged ? ", target met" : ", target NOT met") : "");

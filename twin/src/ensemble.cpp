@@ -50,7 +50,8 @@ bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wa
   out.dissipated_W = pooled(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
   out.screened_W = pooled(out.runs, &Window::screened_W, &RunResult::screened_W);
   out.motor_power_W = pooled(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
-  out.converged = o.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_sem() <= o.target_sem;
+  out.converged =
+      o.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_quoted_sem() <= o.target_sem;
   if (o.target_sem <= 0) out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
   else if (out.converged) out.ended_by = "target_sem";
   else if (out.seeds >= planned_max) out.ended_by = "max_seeds";
@@ -63,6 +64,19 @@ bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wa
 }
 
 double EnsembleStat::relative_sem() const { return mean != 0 ? sem / std::abs(mean) : 0.0; }
+double EnsembleStat::seed_sem() const {
+  const std::size_t n = per_seed.size();
+  if (n < 2) return 0.0;
+  double m = 0;
+  for (double v : per_seed) m += v;
+  m /= static_cast<double>(n);
+  double ss = 0;
+  for (double v : per_seed) ss += (v - m) * (v - m);
+  return std::sqrt(ss / static_cast<double>(n - 1)) / std::sqrt(static_cast<double>(n));
+}
+double EnsembleStat::quoted_sem() const { return std::max(sem, seed_sem()); }
+bool EnsembleStat::quoted_sem_is_seeds() const { return seed_sem() > sem; }
+double EnsembleStat::relative_quoted_sem() const { return mean != 0 ? quoted_sem() / std::abs(mean) : 0.0; }
 
 Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o) {
   if (o.seeds < 1) return dem::Error{"--seeds must be >= 1"};

@@ -686,8 +686,8 @@ Result<CompareResult> compare(const std::string& burst_csv, const std::vector<do
   out.twin_power_W = mean_std(tp);
   out.twin_motor_power_W = mean_std(tm);
   if (ens) {
-    out.twin_motor_power_sem_W = ens->motor_power_W.sem;
-    out.twin_dissipated_sem_W = ens->dissipated_W.sem;
+    out.twin_motor_power_sem_W = ens->motor_power_W.quoted_sem();
+    out.twin_dissipated_sem_W = ens->dissipated_W.quoted_sem();
   } else {
     const double nw = static_cast<double>(out.twin.windows.size());
     out.twin_motor_power_sem_W = nw > 1 ? out.twin.motor_power_W.std / std::sqrt(nw) : 0.0;

@@ -283,8 +283,9 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o = {});
 // run as run() does, several at a time (run.threads in all, shared among the seeds of a
 // batch; each seed's result is bit-identical to a one-seed run of that seed, whatever the
 // threads). With target_sem > 0 seeds are added, a batch at a time, up to max_seeds, until
-// the standard error of the mean of E_d over all windows of all seeds, relative to the
-// mean, is at most target_sem, or max_wall_s has passed (no batch starts after it).
+// the standard error of the mean of E_d, relative to the mean, is at most target_sem, or
+// max_wall_s has passed (no batch starts after it). That standard error is the larger of the
+// pooled one (over all windows of all seeds) and the between-seed one (EnsembleStat).
 struct EnsembleOptions {
   int seeds = 1;
   double target_sem = 0;   // 0: exactly `seeds` seeds
@@ -300,10 +301,18 @@ struct EnsembleStat {
   int windows = 0;
   std::vector<double> per_seed;  // each seed's mean over its windows
   double relative_sem() const;
+  // The between-seed standard error: the seed means' sample std / sqrt(seeds) (0 for one
+  // seed). It counts one seed's windows as the correlated lot they are, so where it is the
+  // larger it is the honest one: quoted_sem() is the larger of the two, and the stopping
+  // rule (converged) asks it of the target.
+  double seed_sem() const;
+  double quoted_sem() const;
+  bool quoted_sem_is_seeds() const;  // true where seed_sem() > sem
+  double relative_quoted_sem() const;
 };
 struct EnsembleResult {
   int seeds = 0;
-  bool converged = false;  // target_sem > 0 and met
+  bool converged = false;  // target_sem > 0 and met by dissipated_W.quoted_sem()
   double target_sem = 0;
   std::string ended_by;    // "seeds" (no target), "target_sem", "max_seeds", "max_wall"
   EnsembleStat dissipated_W, screened_W, motor_power_W;
