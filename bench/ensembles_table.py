@@ -44,8 +44,8 @@ for r in rows:
 
 # seed 1's run of each ensemble (the JSON's top level): what one trajectory looks like
 print()
-print("| config | rolling | balls | wall s per sim s (seed 1, one thread) | E_d W (seed 1) | screened W | motor W | impeller rpm (min–max) | 1 ms CV | share > threshold | lateral stop/damper W |")
-print("|---|---|---|---|---|---|---|---|---|---|---|")
+print("| config | rolling | balls | E_d W (seed 1) | screened W | motor W | impeller rpm (min–max) | 1 ms CV | share > threshold | lateral stop/damper W |")
+print("|---|---|---|---|---|---|---|---|---|---|")
 for out in sys.argv[1:]:
     for path in sorted(glob.glob(os.path.join(out, "*.json"))):
         try:
@@ -59,7 +59,7 @@ for out in sys.argv[1:]:
         imp = j.get("impeller")
         rpm = "%.1f (%.0f–%.0f)" % (imp["rpm_mean"], imp["rpm_min"], imp["rpm_max"]) if imp else "–"
         cv = j["dissipated_1ms_std_W"] / d["mean"] if d["mean"] > 0 else 0
-        print("| `%s` | %s | %d | %.1f | %.4g | %.4g | %.4g | %s | %.2f | %.3f | %.3g |" % (
-            j["config"], model, j["balls"], j["wall_s"] / j["sim_time_s"], d["mean"], j["screened_W"]["mean"],
+        print("| `%s` | %s | %d | %.4g | %.4g | %.4g | %s | %.2f | %.3f | %.3g |" % (
+            j["config"], model, j["balls"], d["mean"], j["screened_W"]["mean"],
             j["motor_power_W"]["mean"], rpm, cv, j["events"]["dissipated_above_threshold_fraction"],
             j["damper_W"]["mean"]))

@@ -73,7 +73,7 @@ Result<Dissipation> from_twin_result(config::Reader& r, Experiment& e, const std
   }
   e.e_d_from = "twin result " + res + (power == "screened" ? " (screened)" : "") +
                (e.sigma_is != "std" ? ", " + std::to_string(e.seeds) + " seed(s), ± " + e.sigma_is +
-                                          (e.converged ? ", converged" : "")
+                                          (e.converged ? ", converged" : ", NOT converged")
                                     : ", one run, ± window std");
   return d;
 }

@@ -201,6 +201,9 @@ TEST(ScaleUpCli, EnsembleResultsGiveTheirQuotedStandardError) {
   ASSERT_EQ(j["experiments"].size(), 2u);
   EXPECT_EQ(j["experiments"][0]["dissipated_sigma_is"], "seed_sem");  // seeds.toml, sorted first
   EXPECT_DOUBLE_EQ(j["experiments"][0]["dissipated_W"]["sigma"].get<double>(), 2.0);
+  EXPECT_NE(j["experiments"][0]["dissipated_from"].get<std::string>().find("seed_sem, NOT converged"),
+            std::string::npos)
+      << j["experiments"][0]["dissipated_from"];
   EXPECT_EQ(j["experiments"][1]["dissipated_sigma_is"], "sem");
   EXPECT_DOUBLE_EQ(j["experiments"][1]["dissipated_W"]["sigma"].get<double>(), 0.5);
   // the one experiment predicts the other's time with both errors: 1 h × sqrt(0.1² + 0.025²)
