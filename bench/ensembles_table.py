@@ -8,8 +8,12 @@ marked w (windows) or s (seeds). "seeds for 5 %" extrapolates the quoted error a
 Usage: bench/ensembles_table.py OUT [OUT...]"""
 import glob, json, math, os, sys
 
+def g2(x):
+    # two significant digits, without an exponent
+    return "%.0f" % float("%.2g" % x) if abs(x) >= 10 else "%.2g" % x
+
 def pm(s, key="quoted_sem"):
-    return "%.4g ± %.2g" % (s["mean"], s[key])
+    return "%.4g ± %s" % (s["mean"], g2(s[key]))
 
 rows = []
 for out in sys.argv[1:]:
@@ -34,7 +38,7 @@ for out in sys.argv[1:]:
             j["config"], model, e["seeds"], e["ended_by"], spin, measured, pm(d), 100 * rel,
             "s" if d["quoted_sem_is"] == "seeds" else "w", "yes" if e["converged"] else "**no**",
             100 * d["relative_sem"], 100 * d["seed_sem"] / d["mean"] if d["mean"] else 0,
-            pm(e["screened_W"]), pm(e["motor_power_W"]), "%.3g–%.3g" % (min(d["per_seed"]), max(d["per_seed"])),
+            pm(e["screened_W"]), pm(e["motor_power_W"]), "%.4g–%.4g" % (min(d["per_seed"]), max(d["per_seed"])),
             need, e["wall_s"],
             "%.1f–%.1f" % (min(loads), max(loads)) if loads else "?"))
 print("| config | rolling | seeds (ended by) | sim s per seed (spin-up + measured) | E_d W (rel., from) | conv. | sem % windows / seeds | screened W | motor power W | per-seed E_d W (min–max) | seeds for 5 % | wall s | load (1 min) |")
