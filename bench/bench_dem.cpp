@@ -16,6 +16,11 @@
 //                                  mean and standard error (std / sqrt(N))
 //   --force-parallel               use the team even below SimulationSettings::min_parallel_items
 //                                  (by default scenes under 16384 balls + pairs step on one thread)
+//   --profile                      after each measured run, where a step's time went: wall time
+//                                  per stage and thread (us per step), barrier waits, CPU time
+//                                  (Simulation::set_step_profile; the same bits)
+//   --team-always                  no adaptive team: a team of more than one thread steps every
+//                                  step (SimulationSettings::adaptive_team = false)
 //   --cache DIR                    where the scaled series keeps its settled beds (default
 //                                  bench-cache): each size is settled once (--settle-scaled-ms,
 //                                  default 100 ms from the lattice) and later runs start from it
@@ -45,6 +50,8 @@ struct Figures {
 
 double g_skin_m = 0;  // 0: the engine's default
 bool g_force_parallel = false;
+bool g_profile = false;
+bool g_team_always = false;
 RollingModel g_rolling = RollingModel::own;
 double g_mu_r = -1;  // < 0: the bed's default
 std::uint64_t g_seed = 0;  // 0: the bed's default
@@ -54,6 +61,7 @@ StirredBed make(int balls, int threads, const StirredBedSettings* from = nullptr
   s.simulation.threads = threads;
   if (g_skin_m > 0) s.simulation.skin_m = g_skin_m;
   if (g_force_parallel) s.simulation.min_parallel_items = 0;
+  if (g_team_always) s.simulation.adaptive_team = false;
   s.simulation.rolling_model = g_rolling;
   if (g_mu_r >= 0) s.ball_ball.rolling_friction = s.ball_wall.rolling_friction = g_mu_r;
   if (g_seed > 0) s.seed = g_seed;
@@ -73,6 +81,7 @@ Figures measure(StirredBed& bed, std::int64_t steps) {
   double contact_sum = 0;
   std::int64_t samples = 0;
   const double w0 = sim.body_account(bed.impeller).work_on_balls_J;
+  if (g_profile) sim.set_step_profile(true);
   const double t0 = now_s();
   for (std::int64_t done = 0; done < steps;) {
     const std::int64_t k = std::min(sample, steps - done);
@@ -178,6 +187,36 @@ StirredBedSettings settled_bed(int n, double settle_ms, const std::string& cache
   return s;
 }
 
+// The step profile of the last measured run: us of wall time per step in each stage, per
+// thread, and what the waits and CPU time were.
+void print_profile(const char* label, const Simulation& sim, int threads) {
+  const StepProfile p = sim.step_profile();
+  if (p.steps == 0) return;
+  const double per = 1e6 / static_cast<double>(p.steps);
+  std::printf("profile %s balls=%d threads=%d steps=%lld on_team=%lld rebuilds=%lld regions=%lld (us per step)\n", label,
+              sim.ball_count(), threads, static_cast<long long>(p.steps), static_cast<long long>(p.steps_on_team),
+              static_cast<long long>(p.rebuilds), static_cast<long long>(p.regions));
+  const int nt = p.steps_on_team > 0 ? static_cast<int>(p.threads.size()) : 1;
+  for (int s = 0; s < kStepStages; ++s) {
+    double any = 0;
+    for (int t = 0; t < nt; ++t) any += p.threads[static_cast<std::size_t>(t)].stage_s[static_cast<std::size_t>(s)];
+    if (any == 0) continue;
+    std::printf("profile   %-44s", step_stage_name(static_cast<StepStage>(s)));
+    for (int t = 0; t < nt; ++t)
+      std::printf("  t%d %8.3f", t, per * p.threads[static_cast<std::size_t>(t)].stage_s[static_cast<std::size_t>(s)]);
+    std::printf("\n");
+  }
+  for (int t = 0; t < nt; ++t) {
+    const StepProfile::Thread& q = p.threads[static_cast<std::size_t>(t)];
+    double work = 0, wait = 0;
+    for (int s = 0; s < kStepStages; ++s) (is_wait(static_cast<StepStage>(s)) ? wait : work) += q.stage_s[static_cast<std::size_t>(s)];
+    std::printf("profile   t%d: work %.3f wait %.3f wall %.3f cpu %.3f us per step; waits %lld (yielded %lld, slept %lld)\n", t,
+                per * work, per * wait, per * q.wall_s, per * q.cpu_s, static_cast<long long>(q.waits),
+                static_cast<long long>(q.waits_yielded), static_cast<long long>(q.waits_slept));
+  }
+  std::fflush(stdout);
+}
+
 void print(const char* label, int balls, int threads, const Figures& f) {
   std::printf("%-10s balls=%-6d threads=%d  sim=%7.4f s wall=%7.3f s  s_wall_per_s_sim=%7.3f  ball_steps_per_s=%.4g  "
               "contacts=%.0f contacts_per_s=%.4g  impeller_power_W=%.2f\n",
@@ -211,6 +250,8 @@ int main(int argc, char** argv) {
     else if (a == "--threads") threads = parse_list(next());
     else if (a == "--skin-mm") g_skin_m = std::atof(next()) * 1e-3;
     else if (a == "--force-parallel") g_force_parallel = true;
+    else if (a == "--profile") g_profile = true;
+    else if (a == "--team-always") g_team_always = true;
     else if (a == "--rolling-model") {
       const std::string m = next();
       if (m != "own" && m != "relative") { std::fprintf(stderr, "bench_dem: --rolling-model own|relative\n"); return 2; }
@@ -272,6 +313,7 @@ int main(int argc, char** argv) {
       StirredBed bed = make(514, nt);
       bed.sim.run_steps(settle_steps);
       print("attritor", 514, nt, measure(bed, run_steps));
+      if (g_profile) print_profile("attritor", bed.sim, nt);
     }
   }
   if (scaling) {
@@ -288,6 +330,7 @@ int main(int argc, char** argv) {
         bed.sim.run_steps(1000);
         const Figures f = measure(bed, steps);
         print("scaled", bed.sim.ball_count(), nt, f);
+        if (g_profile) print_profile("scaled", bed.sim, nt);
         if (nt == threads.front()) one = f.wall_s;
         else std::printf("# %d balls: %d threads / %d thread(s): %.2fx\n", n, nt, threads.front(), one / f.wall_s);
       }

@@ -24,6 +24,7 @@
 #include "body_state.hpp"
 #include "contact_list.hpp"
 #include "milltwin/dem/simulation.hpp"
+#include "milltwin/dem/step_profile.hpp"
 #include "team.hpp"
 
 namespace milltwin::dem {
@@ -149,6 +150,24 @@ struct Simulation::Impl {
   double team_s_per_step = 0, one_s_per_step = 0;
   int chunks_since_probe = 0;
 
+  // --- the step profile (step_profile.hpp; profile.cpp): per thread, the clock at the
+  // last stage boundary and the time per stage; off unless set_step_profile(true)
+  bool prof_on = false;
+  struct alignas(64) ProfThread {
+    std::int64_t last_ns = 0, region_wall0_ns = 0;
+    double region_cpu0_s = 0;
+    StepProfile::Thread acc;
+  };
+  std::vector<ProfThread> prof;
+  StepProfile prof_total;
+  // The time since this thread's last boundary goes to `stage`.
+  void lap(StepStage stage) {
+    if (prof_on) lap_now(stage);
+  }
+  void lap_now(StepStage stage);
+  void prof_region_begin();
+  void prof_region_end();
+
   explicit Impl(const SimulationSettings& s, MaterialTable tab);
   int n() const { return static_cast<int>(x.size()); }
 
@@ -160,9 +179,20 @@ struct Simulation::Impl {
   void one_step(int team, bool pending, bool books_pending, double& step_diss);
   void run_team(std::int64_t count, int nt, bool pending);
   void half_step_and_neighbours(double dt, int team);
-  void sync(int team) {
-    if (team > 1) barrier.wait(team);
+  // The team's barrier; with the profile on, the time before it goes to `before` and the
+  // wait to `wait`.
+  void sync(int team, StepStage before, StepStage wait) {
+    if (!prof_on) {
+      if (team > 1) barrier.wait(team);
+      return;
+    }
+    lap_now(before);
+    if (team <= 1) return;
+    const int how = barrier.wait(team);
+    prof_count_wait(how);
+    lap_now(wait);
   }
+  void prof_count_wait(int how);
 
   // --- bodies.cpp (Impl's part): the walls where their bodies are now, the bodies' half step
   void update_world_primitives();

@@ -114,11 +114,14 @@ void Simulation::Impl::half_step_and_neighbours(double dt, int team) {
   update_world_primitives();
   const double max_disp = std::sqrt(max_disp2);
   const bool removed = sink_remove();
+  lap(StepStage::bodies_half);
   if (removed || 2.0 * max_disp > set.skin_m || max_disp + rebuild_disp > set.skin_m) {
     rebuild();  // its candidates' live bins and displacement bounds are those of no displacement
     book_lost_contacts();
+    lap(StepStage::rebuild);
   } else {
     grow_live_after_step(max_disp, max_speed2, walls_disp);
+    lap(StepStage::live_bins);
   }
 }
 
@@ -134,39 +137,45 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
   const bool par = team > 1;
   const bool master = thread_id() == 0;
   kick_drift(dt, h, pending);  // 1. the balls' kicks and drift
-  sync(team);
+  sync(team, StepStage::ball_pass, StepStage::wait_ball_pass);
   if (master) {  // 2. serial: the last step's books (team), bodies' half step, neighbours
+    lap(par ? StepStage::wait_ball_pass : StepStage::ball_pass);
     if (par && books_pending) {
       account_serial(step_diss, false);
       series_books(step_diss);
+      lap(StepStage::books);
     }
     if (closed_events.size() >= kFlushEvents) flush_events();
     sink_mark(dt, h);                  // balls past the discharge plane (reads step n's force)
     if (!par) reset_touched_forces();  // the one thread's sums start from the weight
     half_step_and_neighbours(dt, team);
   }
-  sync(team);
+  sync(team, StepStage::wait_serial, StepStage::wait_serial);
   contacts_pass(bb, false, dt);  // 3. the force pass
+  lap(StepStage::force_bb);
   contacts_pass(bw, true, dt);
-  sync(team);
+  sync(team, StepStage::force_bw, StepStage::wait_force);
   if (par)  // 4. the sums per ball; the bodies' second half
     gather_forces();
   else
     scatter_forces();
+  lap(StepStage::sums);
   if (master) {
     body_torques();
     bodies_full_step(dt);
     ++steps;
+    lap(StepStage::bodies_full);
   }
-  sync(team);
+  sync(team, StepStage::sums, StepStage::wait_sums);
   step_diss = 0.0;
   if (par) {  // 5. the contacts' work (team: booked at the next step's serial part)
     account_pass(bb, false);
     account_pass(bw, true);
-    sync(team);
+    sync(team, StepStage::contact_work, StepStage::wait_work);
   } else {  // 5. one thread: work and books together
     account_serial(step_diss, true);
     series_books(step_diss);
+    lap(StepStage::books);
   }
 }
 
@@ -180,6 +189,7 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 #pragma omp parallel num_threads(threads_now)
   {
     tsan_acquire(&tsan_sync);
+    prof_region_begin();
     const FpTrapScope trap;  // Debug: each team thread stops at a NaN's birth
     const std::int64_t n_steps = team_count;
     const bool first_pending = team_pending;
@@ -193,7 +203,9 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
     if (thread_id() == 0 && team > 1) {
       account_serial(step_diss, false);
       series_books(step_diss);
+      lap(StepStage::books);
     }
+    prof_region_end();
     tsan_release(&tsan_sync);  // join
   }
   tsan_acquire(&tsan_sync);
@@ -202,11 +214,18 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 // `count` steps on the team or on the calling thread; `pending`: the previous step's second
 // kick is still to be made (a chunk continuing a run).
 void Simulation::Impl::run_chunk(std::int64_t count, bool team, bool pending) {
+  if (prof_on) {
+    prof_total.steps += count;
+    if (team && threads > 1) prof_total.steps_on_team += count;
+    ++prof_total.regions;
+  }
   if (team) {
     run_team(count, threads, pending);
   } else {
+    prof_region_begin();
     double step_diss = 0.0;
     for (std::int64_t s = 0; s < count; ++s) one_step(1, pending || s > 0, false, step_diss);
+    prof_region_end();
   }
 }
 

@@ -22,23 +22,24 @@ void cpu_relax() {
 }
 }  // namespace
 
-void TeamBarrier::wait(int team) {
+int TeamBarrier::wait(int team) {
   const std::uint32_t gen = generation.load(std::memory_order_acquire);
   if (arrived.fetch_add(1, std::memory_order_acq_rel) == team - 1) {
     arrived.store(0, std::memory_order_relaxed);
     generation.store(gen + 1, std::memory_order_release);
     generation.notify_all();
-    return;
+    return 0;
   }
   for (int k = 0; k < kSpins; ++k) {
-    if (generation.load(std::memory_order_acquire) != gen) return;
+    if (generation.load(std::memory_order_acquire) != gen) return 0;
     cpu_relax();
   }
   for (int k = 0; k < kYields; ++k) {
-    if (generation.load(std::memory_order_acquire) != gen) return;
+    if (generation.load(std::memory_order_acquire) != gen) return 1;
     std::this_thread::yield();
   }
   while (generation.load(std::memory_order_acquire) == gen) generation.wait(gen, std::memory_order_acquire);
+  return 2;
 }
 
 int thread_id() {

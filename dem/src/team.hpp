@@ -15,7 +15,9 @@ namespace milltwin::dem::detail {
 struct TeamBarrier {
   alignas(64) std::atomic<int> arrived{0};
   alignas(64) std::atomic<std::uint32_t> generation{0};
-  void wait(int team);
+  // Returns how this thread waited: 0 last to arrive or released while spinning, 1 after
+  // yielding, 2 after sleeping (the step profile counts them).
+  int wait(int team);
   static constexpr int kSpins = 4000, kYields = 50;
 };
 

@@ -19,6 +19,7 @@
 #include "milltwin/dem/material.hpp"
 #include "milltwin/dem/result.hpp"
 #include "milltwin/dem/sink.hpp"
+#include "milltwin/dem/step_profile.hpp"
 #include "milltwin/dem/vec3.hpp"
 
 namespace milltwin::dem {
@@ -131,6 +132,10 @@ class Simulation {
   Status open_event_log(const std::string& path);
   Status close_event_log();
   std::int64_t neighbour_rebuilds() const;
+  // The step profile (step_profile.hpp): set_step_profile(true) resets it and times every
+  // following step by stage and thread; the same bits either way.
+  void set_step_profile(bool on);
+  StepProfile step_profile() const;
 
   // Exact screening. Every event's dissipation is booked, step by step, to the window it
   // was dissipated in; when the event closes, its parts count against the windows it lived
