@@ -104,12 +104,15 @@ void Simulation::Impl::close_open_events() {
 
 // Every touching contact's force components' work with the full-step velocities
 // (velocity Verlet's identity), into the contact's slots. The balls' full-step velocities
-// are v + the deferred half kick (kick_v), the same bits the kick itself gives.
+// are v + the deferred half kick (kick_v), the same bits the kick itself gives; a team
+// reads them from v_full, w_full (`FromFull`), which its sums wrote with the same
+// expression.
+template <bool FromFull>
 void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h) {
   const ContactOut& c = L.out[k];
   ContactWork& ew = L.e[k];
   const auto i = static_cast<std::size_t>(L.a[k]);
-  const Vec3 vi = v[i] + kick_v(i, h), wi = w[i] + kick_w(i, h);
+  const Vec3 vi = FromFull ? v_full[i] : v[i] + kick_v(i, h), wi = FromFull ? w_full[i] : w[i] + kick_w(i, h);
   Vec3 u;
   double e_roll;
   ew.work = 0.0;
@@ -123,7 +126,7 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
     ew.work = (dot(L.fa[k], vw) + dot(c.roll_a, wb)) * dt;
   } else {
     const auto j = static_cast<std::size_t>(L.b[k]);
-    const Vec3 vj = v[j] + kick_v(j, h), wj = w[j] + kick_w(j, h);
+    const Vec3 vj = FromFull ? v_full[j] : v[j] + kick_v(j, h), wj = FromFull ? w_full[j] : w[j] + kick_w(j, h);
     u = vi - vj + cross(wi * radius[i] + wj * radius[j], c.n);
     e_roll = -(dot(c.roll_a, wi) + dot(c.roll_b, wj)) * dt;
   }
@@ -134,14 +137,15 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
   ew.total = ew.nd + ew.td + ew.sl + ew.roll;
 }
 
-// A team's share of contact_work: the pairs this thread found touching.
+// A team's share of contact_work: the pairs this thread found touching (in the next
+// step's ball pass, from v_full and w_full).
 void Simulation::Impl::account_pass(ContactList& L, bool wall) {
   if (!set.energy_accounting) return;
   const double dt = set.time_step_s, h = 0.5 * dt;
   const Touched& mine = touched[static_cast<std::size_t>(thread_id())];
   for (int kk : wall ? mine.bw : mine.bb) {
     const auto k = static_cast<std::size_t>(kk);
-    if (L.flags[k] & kTouch) contact_work(L, k, wall, dt, h);
+    if (L.flags[k] & kTouch) contact_work<true>(L, k, wall, dt, h);
   }
 }
 
@@ -183,7 +187,7 @@ void Simulation::Impl::book_touching(ContactList& L, std::size_t k, bool wall, d
   const bool books = set.energy_accounting;
   const std::uint8_t fl = L.flags[k];
   ContactCold& c = L.cold[k];
-  if (with_work && books) contact_work(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);  // reads u_t_J before it is updated below
+  if (with_work && books) contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);  // reads u_t_J before it is updated below
   if (!(fl & kActive)) {  // a new event
     L.flags[k] = static_cast<std::uint8_t>(fl | kActive);
     c.ev_start_s = t;

@@ -5,16 +5,18 @@
 
 namespace milltwin::dem::detail {
 
-void ContactList::clear() {
-  a.clear(); b.clear(); pc.clear(); pk.clear(); rs2.clear(); flags.clear(); disp.clear(); cold.clear(); gap0.clear();
+void ContactList::resize_for_merge(std::size_t m) {
+  a.resize(m); b.resize(m); pc.resize(m); pk.resize(m); rs2.resize(m); flags.resize(m); disp.resize(m); cold.resize(m);
+  gap0.resize(m);
+  size_slots();
 }
 
-void ContactList::push_candidate(int ia, int ib, int ipc, const PairK& k, double r2, double gap) {
-  a.push_back(ia); b.push_back(ib); pc.push_back(ipc); pk.push_back(k); rs2.push_back(r2);
-  flags.push_back(0);
-  disp.emplace_back();
-  cold.emplace_back();
-  gap0.push_back(gap);
+void Candidates::clear() {
+  a.clear(); b.clear(); pc.clear(); pk.clear(); rs2.clear(); gap0.clear();
+}
+
+void Candidates::push(int ia, int ib, int ipc, const PairK& k, double r2, double gap) {
+  a.push_back(ia); b.push_back(ib); pc.push_back(ipc); pk.push_back(k); rs2.push_back(r2); gap0.push_back(gap);
 }
 
 void ContactList::bin_by_gap(double skin) {
@@ -76,24 +78,34 @@ void ContactList::build_csr(int balls, bool two_sided, std::vector<int>& fill) {
   }
 }
 
-void merge(ContactList& old, ContactList& fresh, bool wall, std::vector<LostContact>& lost) {
-  std::size_t k = 0;
+void merge_part(const ContactList& old, std::size_t k0, std::size_t k1, const Candidates& part, ContactList& dest,
+                std::size_t at, bool wall, std::vector<LostContact>& lost) {
+  std::size_t k = k0;
   auto less = [](int a1, int b1, int a2, int b2) { return a1 != a2 ? a1 < a2 : b1 < b2; };
   auto lose = [&](std::size_t q) {
     if (old.flags[q] & kActive) lost.push_back({old.a[q], old.b[q], wall, old.cold[q]});
   };
-  for (std::size_t c = 0; c < fresh.size(); ++c) {
-    while (k < old.size() && less(old.a[k], old.b[k], fresh.a[c], fresh.b[c])) lose(k++);
-    if (k < old.size() && old.a[k] == fresh.a[c] && old.b[k] == fresh.b[c]) {
-      fresh.disp[c] = old.disp[k];
-      fresh.cold[c] = old.cold[k];
-      fresh.flags[c] = static_cast<std::uint8_t>(old.flags[k] & kActive);
+  for (std::size_t c = 0; c < part.size(); ++c) {
+    const std::size_t o = at + c;
+    dest.a[o] = part.a[c];
+    dest.b[o] = part.b[c];
+    dest.pc[o] = part.pc[c];
+    dest.pk[o] = part.pk[c];
+    dest.rs2[o] = part.rs2[c];
+    dest.gap0[o] = part.gap0[c];
+    while (k < k1 && less(old.a[k], old.b[k], part.a[c], part.b[c])) lose(k++);
+    if (k < k1 && old.a[k] == part.a[c] && old.b[k] == part.b[c]) {
+      dest.disp[o] = old.disp[k];
+      dest.cold[o] = old.cold[k];
+      dest.flags[o] = static_cast<std::uint8_t>(old.flags[k] & kActive);
       ++k;
+    } else {
+      dest.disp[o] = Vec3{};
+      dest.cold[o] = ContactCold{};
+      dest.flags[o] = 0;
     }
   }
-  for (; k < old.size(); ++k) lose(k);
-  fresh.size_slots();
-  old.swap(fresh);
+  for (; k < k1; ++k) lose(k);
 }
 
 }  // namespace milltwin::dem::detail

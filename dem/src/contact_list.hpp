@@ -91,8 +91,9 @@ struct ContactList {
   // The per-step slots (fa, ta, tb, out, e) are read only for pairs touching at this
   // step, which the force pass has just written: a rebuild only sizes them (size_slots)
   // instead of zeroing ~250 bytes per candidate.
-  void clear();
-  void push_candidate(int ia, int ib, int ipc, const PairK& k, double r2, double gap);
+  // Sizes every array to m for merge_part, keeping what they hold (the rebuild's target
+  // lists are reused: no per-rebuild zeroing of what merge_part overwrites anyway).
+  void resize_for_merge(std::size_t m);
   // After the merge (flags known): bin the candidates by gap0; none live yet.
   void bin_by_gap(double skin);
   // Makes live every bin whose smallest gap may be within `closing` (m); `margin` covers
@@ -104,10 +105,23 @@ struct ContactList {
   void build_csr(int balls, bool two_sided, std::vector<int>& fill);
 };
 
-// New candidates (sorted by (a, b)) take over the persistent state of the old contacts
-// with the same key; `fresh` becomes the list (`old` is left as scratch). An old contact
-// still touching is always among the candidates (its gap is below the skin); should one
-// with an open event be missing, it is appended to `lost` for the books.
-void merge(ContactList& old, ContactList& fresh, bool wall, std::vector<LostContact>& lost);
+// The candidates one thread of a rebuild found for its range of balls, sorted by (a, b).
+struct Candidates {
+  std::vector<int> a, b, pc;
+  std::vector<PairK> pk;
+  std::vector<double> rs2, gap0;
+  std::size_t size() const { return a.size(); }
+  void clear();
+  void push(int ia, int ib, int ipc, const PairK& k, double r2, double gap);
+};
+
+// The merge of a rebuild, one range of balls at a time: the candidates of `part` go to
+// `dest` from index `at` on, taking over the persistent state of the old contacts with
+// the same key (old's [k0, k1) holds every old contact whose ball a is in the part's
+// range). An old contact still touching is always among the candidates (its gap is below
+// the skin); should one with an open event be missing, it is appended to `lost` for the
+// books. Parts merged into consecutive ranges in ball order give the serial merge's list.
+void merge_part(const ContactList& old, std::size_t k0, std::size_t k1, const Candidates& part, ContactList& dest,
+                std::size_t at, bool wall, std::vector<LostContact>& lost);
 
 }  // namespace milltwin::dem::detail

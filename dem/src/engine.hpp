@@ -48,6 +48,10 @@ struct Simulation::Impl {
   std::vector<double> dissipated_J;  // per ball (internal index)
   std::vector<Vec3> x_at_rebuild;
   std::vector<double> disp2;         // squared displacement since the rebuild (this step's drift)
+  // A team's full-step velocities (v + the deferred half kick) of the balls with touching
+  // contacts, written by the sums: the contacts' work reads them while the next ball pass
+  // changes v and w.
+  std::vector<Vec3> v_full, w_full;
 
   // --- bodies and their primitives (flattened)
   std::vector<BodyState> bodies;
@@ -57,7 +61,7 @@ struct Simulation::Impl {
 
   // --- contacts: two lists (ball–ball, ball–wall) of candidate pairs, sorted by (a, b)
   ContactList bb, bw;
-  ContactList scratch;
+  ContactList scratch, scratch_bw;    // the rebuild's targets (the lists before the last rebuild, reused)
   std::vector<LostContact> lost;      // the last rebuild's lost contacts, for the books
 
   // --- scratch of the neighbour search (kept to avoid allocation at each rebuild)
@@ -87,7 +91,17 @@ struct Simulation::Impl {
     int ipc = -1;
     double ri = 0, rj = 0, mi = 0, mj = 0;
     detail::PairK k;
-  } pk_cache;
+  };
+  // The rebuild's shared part: each thread's candidates for its range of balls, what its
+  // part of the merge lost, its PairK cache; the cell grid (rebuild_begin) they search.
+  struct alignas(64) RebuildPart {
+    detail::Candidates bb, bw;
+    std::vector<LostContact> lost_bb, lost_bw;
+    PairKCache pk;
+  };
+  std::vector<RebuildPart> rebuild_parts;
+  std::array<long, 3> grid_d{};
+  bool rebuild_now = false;  // team: the master's rebuild test, read by every thread after the barrier
 
   // Per thread: the pairs its share of the force pass found touching or just separated,
   // in increasing index. Static schedules give thread t the t-th chunk, so reading the
@@ -200,9 +214,14 @@ struct Simulation::Impl {
   void bodies_full_step(double dt);
 
   // --- neighbours.cpp
-  void rebuild();  // fills `lost`
-  void ball_pair_candidates();
-  void wall_candidates();
+  void rebuild();  // fills `lost`; on the calling thread
+  void rebuild_begin();                // serial: the spatial sort, the cell grid, the walls' boxes
+  void rebuild_shared(int team);       // every thread of the team: candidates and merge of its balls
+  void rebuild_end();                  // serial: the lists' CSR, bins, references
+  void ball_pair_grid();
+  void wall_boxes();
+  void ball_pair_candidates(int i0, int i1, detail::Candidates& out, PairKCache& cache);
+  void wall_candidates(int i0, int i1, detail::Candidates& out);
   void spatial_sort(const Vec3& lo, double cell, const std::array<long, 3>& d);
   void rename_contacts(ContactList& L, bool ball_pairs);
   void grow_live_after_step(double max_disp, double max_speed2, double walls_disp);
@@ -211,7 +230,7 @@ struct Simulation::Impl {
   const PairConstants* pc_bw_base() const { return &table.ball_wall(0, 0); }
   int pair_index_bb(int i, int j) const;
   int pair_index_bw(int i, int p) const;
-  detail::PairK pair_k_bb(int ipc, int i, int j);
+  detail::PairK pair_k_bb(int ipc, int i, int j, PairKCache& c) const;
 
   // --- forces.cpp
   void contacts_pass(ContactList& L, bool wall, double dt_hist);
@@ -228,6 +247,7 @@ struct Simulation::Impl {
   void screen_event(const detail::ContactCold& c, double mean_force_N);
   void begin_window();
   void close_open_events();
+  template <bool FromFull>
   void contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h);
   void account_pass(ContactList& L, bool wall);
   void account_serial(double& step_diss, bool with_work);

@@ -199,29 +199,39 @@ void Simulation::Impl::scatter_forces() {
     }
 }
 
+// A team's sums; for the balls with a touching contact also the full-step velocities the
+// contacts' work reads (v_full, w_full: v + the deferred half kick, as kick_v gives it).
 void Simulation::Impl::gather_forces() {
   const long N = n();
   const Vec3 g = set.gravity_m_per_s2;
+  const double h = 0.5 * set.time_step_s;
 #pragma omp for schedule(static) nowait
   for (long i = 0; i < N; ++i) {
     const auto si = static_cast<std::size_t>(i);
     Vec3 fi = g * mass[si];
     Vec3 ti;
+    bool touching = false;
     for (int e = bb.off[si]; e < bb.off[si + 1]; ++e) {
       const int code = bb.ent[static_cast<std::size_t>(e)];
       const auto k = static_cast<std::size_t>(code >> 1);
       if (!(bb.flags[k] & kTouch)) continue;
+      touching = true;
       if ((code & 1) == 0) { fi += bb.fa[k]; ti += bb.ta[k]; }
       else { fi -= bb.fa[k]; ti += bb.tb[k]; }
     }
     for (int e = bw.off[si]; e < bw.off[si + 1]; ++e) {
       const auto k = static_cast<std::size_t>(bw.ent[static_cast<std::size_t>(e)] >> 1);
       if (!(bw.flags[k] & kTouch)) continue;
+      touching = true;
       fi += bw.fa[k];
       ti += bw.ta[k];
     }
     f[si] = fi;
     tq[si] = ti;
+    if (touching) {
+      v_full[si] = v[si] + kick_v(si, h);
+      w_full[si] = w[si] + kick_w(si, h);
+    }
   }
 }
 

@@ -62,10 +62,9 @@ int Simulation::Impl::pair_index_bw(int i, int p) const {
 }
 
 // Consecutive candidates mostly have the same balls' sizes and materials: the last
-// PairK is reused (the same inputs, the same bits).
-PairK Simulation::Impl::pair_k_bb(int ipc, int i, int j) {
+// PairK is reused (the same inputs, the same bits). One cache per thread of a rebuild.
+PairK Simulation::Impl::pair_k_bb(int ipc, int i, int j, PairKCache& c) const {
   const auto si = static_cast<std::size_t>(i), sj = static_cast<std::size_t>(j);
-  PairKCache& c = pk_cache;
   if (c.ipc != ipc || c.ri != radius[si] || c.rj != radius[sj] || c.mi != mass[si] || c.mj != mass[sj]) {
     c = {ipc, radius[si], radius[sj], mass[si], mass[sj],
          contact::pair_factors(pc_bb_base()[ipc], contact::effective_radius_m(radius[si], radius[sj]),
@@ -74,17 +73,90 @@ PairK Simulation::Impl::pair_k_bb(int ipc, int i, int j) {
   return c.k;
 }
 
+// A rebuild on the calling thread alone.
 void Simulation::Impl::rebuild() {
+  rebuild_begin();
+  rebuild_shared(1);
+  rebuild_end();
+}
+
+// The rebuild's serial head (the master): the balls' spatial sort and the cell grid, the
+// boxes of the bounded walls.
+void Simulation::Impl::rebuild_begin() {
   ++rebuilds;
   lost.clear();
+  if (n() > 1) ball_pair_grid();
+  wall_boxes();
+}
+
+// Every thread of a team of `team` (1: the calling thread alone): the candidates of its
+// range of balls (ball pairs by their first ball), then its part of the merge into the
+// reused target lists at its offset. The parts in thread order are the serial search's
+// lists, so the lists are the same whatever the team.
+void Simulation::Impl::rebuild_shared(int team) {
+  const int tid = team > 1 ? thread_id() : 0;
+  const int N = n();
+  const int i0 = static_cast<int>(static_cast<long>(N) * tid / team);
+  const int i1 = static_cast<int>(static_cast<long>(N) * (tid + 1) / team);
+  RebuildPart& part = rebuild_parts[static_cast<std::size_t>(tid)];
+  part.bb.clear();
+  part.bw.clear();
+  if (N > 1) ball_pair_candidates(i0, i1, part.bb, part.pk);
+  wall_candidates(i0, i1, part.bw);
+  if (team <= 1) lap(StepStage::rebuild_team);
+  sync(team, StepStage::rebuild_team, StepStage::wait_serial);
+  if (tid == 0) {
+    std::size_t mb = 0, mw = 0;
+    for (int t = 0; t < team; ++t) {
+      mb += rebuild_parts[static_cast<std::size_t>(t)].bb.size();
+      mw += rebuild_parts[static_cast<std::size_t>(t)].bw.size();
+    }
+    scratch.resize_for_merge(mb);
+    scratch_bw.resize_for_merge(mw);
+    lap(StepStage::rebuild);
+  }
+  sync(team, StepStage::rebuild_team, StepStage::wait_serial);
+  std::size_t at_b = 0, at_w = 0;
+  for (int t = 0; t < tid; ++t) {
+    at_b += rebuild_parts[static_cast<std::size_t>(t)].bb.size();
+    at_w += rebuild_parts[static_cast<std::size_t>(t)].bw.size();
+  }
+  // the old contacts of this range of balls (the lists are sorted by a)
+  auto range = [&](const ContactList& L, int lo) {
+    return static_cast<std::size_t>(std::lower_bound(L.a.begin(), L.a.begin() + static_cast<long>(L.size()), lo) -
+                                    L.a.begin());
+  };
+  part.lost_bb.clear();
+  part.lost_bw.clear();
+  merge_part(bb, range(bb, i0), range(bb, i1), part.bb, scratch, at_b, false, part.lost_bb);
+  merge_part(bw, range(bw, i0), range(bw, i1), part.bw, scratch_bw, at_w, true, part.lost_bw);
+  sync(team, StepStage::rebuild_team, StepStage::wait_serial);
+  lap(StepStage::rebuild_team);
+}
+
+// The rebuild's serial tail: the merged lists replace the old ones (kept as the next
+// targets), the lost contacts in list order, the per-ball entries, the live bins and the
+// displacement references.
+void Simulation::Impl::rebuild_end() {
   const int N = n();
   const double skin = set.skin_m;
-  scratch.clear();
-  if (N > 1) ball_pair_candidates();
-  merge(bb, scratch, false, lost);
-  scratch.clear();
-  wall_candidates();
-  merge(bw, scratch, true, lost);
+  const int team = static_cast<int>(rebuild_parts.size());
+  bb.swap(scratch);
+  bw.swap(scratch_bw);
+  for (int t = 0; t < team; ++t) {
+    const auto& l = rebuild_parts[static_cast<std::size_t>(t)].lost_bb;
+    lost.insert(lost.end(), l.begin(), l.end());
+  }
+  for (int t = 0; t < team; ++t) {
+    const auto& l = rebuild_parts[static_cast<std::size_t>(t)].lost_bw;
+    lost.insert(lost.end(), l.begin(), l.end());
+  }
+  for (auto& p : rebuild_parts) {
+    p.lost_bb.clear();
+    p.lost_bw.clear();
+    p.bb.clear();
+    p.bw.clear();
+  }
   bb.build_csr(N, true, buf_int);
   bw.build_csr(N, false, buf_int);
   bb.bin_by_gap(skin);
@@ -101,6 +173,8 @@ void Simulation::Impl::rebuild() {
   bb.grow_live(0.0, live_margin);
   bw.grow_live(0.0, live_margin);
   x_at_rebuild = x;
+  v_full.resize(static_cast<std::size_t>(N));
+  w_full.resize(static_cast<std::size_t>(N));
   bb_travel = 0.0;
   bb_rebased = false;
   disp2.assign(static_cast<std::size_t>(N), 0.0);
@@ -108,8 +182,9 @@ void Simulation::Impl::rebuild() {
   for (auto& b : bodies) body_mark_rebuild(b);
 }
 
-// Ball–ball candidates via a cell list over the balls' bounding box, into `scratch`.
-void Simulation::Impl::ball_pair_candidates() {
+// The cell grid over the balls' bounding box: the balls sorted by cell (spatial_sort) and
+// each cell's first ball (cell_head).
+void Simulation::Impl::ball_pair_grid() {
   const int N = n();
   const double skin = set.skin_m;
   double rmax = 0;
@@ -133,14 +208,21 @@ void Simulation::Impl::ball_pair_candidates() {
   }
   const long ncell = d[0] * d[1] * d[2];
   spatial_sort(lo, cell, d);
-  // The balls are now in cell order, so each cell's balls are one index range
-  // (cell_head: the ranges' starts), and the candidates j > i of ball i are in its own
-  // cell after it and in the 13 neighbour cells of larger index, visited in increasing
-  // index: the same candidates as a full 27-cell search, already sorted.
+  grid_d = d;
   cell_head.assign(static_cast<std::size_t>(ncell) + 1, 0);
   for (int i = 0; i < N; ++i) ++cell_head[static_cast<std::size_t>(std::get<0>(sort_keys[static_cast<std::size_t>(i)])) + 1];
   for (long c = 0; c < ncell; ++c) cell_head[static_cast<std::size_t>(c) + 1] += cell_head[static_cast<std::size_t>(c)];
-  for (int i = 0; i < N; ++i) {
+}
+
+// Ball–ball candidates of balls [i0, i1) via the cell grid, into `out`. The balls are in
+// cell order, so each cell's balls are one index range (cell_head: the ranges' starts),
+// and the candidates j > i of ball i are in its own cell after it and in the 13 neighbour
+// cells of larger index, visited in increasing index: the same candidates as a full
+// 27-cell search, already sorted.
+void Simulation::Impl::ball_pair_candidates(int i0, int i1, Candidates& out, PairKCache& cache) {
+  const double skin = set.skin_m;
+  const auto& d = grid_d;
+  for (int i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
     const long c = std::get<0>(sort_keys[si]);
     const long cx = c % d[0], cy = (c / d[0]) % d[1], cz = c / (d[0] * d[1]);
@@ -161,7 +243,7 @@ void Simulation::Impl::ball_pair_candidates() {
             if (d2 < reach * reach) {
               const int ipc = pair_index_bb(i, j);
               const double rs = ri + radius[sj];
-              scratch.push_candidate(i, j, ipc, pair_k_bb(ipc, i, j), rs * rs, std::sqrt(d2) - rs);
+              out.push(i, j, ipc, pair_k_bb(ipc, i, j, cache), rs * rs, std::sqrt(d2) - rs);
             }
           }
         }
@@ -170,15 +252,14 @@ void Simulation::Impl::ball_pair_candidates() {
   }
 }
 
-// Ball–wall candidates, into `scratch`; bounded walls first by a box around them grown by
-// the largest ball and the skin (with a margin, so it only drops balls the exact test drops).
-void Simulation::Impl::wall_candidates() {
+// The boxes of the bounded walls, grown by the largest ball and the skin (with a margin,
+// so they only drop balls the exact test drops).
+void Simulation::Impl::wall_boxes() {
   const int N = n();
   const double skin = set.skin_m;
   double rmax = 0;
   for (int i = 0; i < N; ++i) rmax = std::max(rmax, radius[static_cast<std::size_t>(i)]);
   const double grow = (rmax + skin) * (1.0 + 1e-9) + 1e-12;
-  const int np = static_cast<int>(prims.size());
   prim_box.resize(prims.size());
   for (std::size_t p = 0; p < prims.size(); ++p) {
     const Primitive& pr = prims_world[p];
@@ -192,7 +273,13 @@ void Simulation::Impl::wall_candidates() {
     bx.lo = {std::min(pr.point_m.x, e.x) - r, std::min(pr.point_m.y, e.y) - r, std::min(pr.point_m.z, e.z) - r};
     bx.hi = {std::max(pr.point_m.x, e.x) + r, std::max(pr.point_m.y, e.y) + r, std::max(pr.point_m.z, e.z) + r};
   }
-  for (int i = 0; i < N; ++i) {
+}
+
+// Ball–wall candidates of balls [i0, i1), into `out`; bounded walls first by their boxes.
+void Simulation::Impl::wall_candidates(int i0, int i1, Candidates& out) {
+  const double skin = set.skin_m;
+  const int np = static_cast<int>(prims.size());
+  for (int i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
     const Vec3 c = x[si];
     for (int p = 0; p < np; ++p) {
@@ -218,7 +305,7 @@ void Simulation::Impl::wall_candidates() {
         // A wall is flat and immovable for the contact model (as in EDEM and LIGGGHTS):
         // R* = R, m* = m of the ball.
         const int ipc = pair_index_bw(i, p);
-        scratch.push_candidate(i, p, ipc, contact::pair_factors(pc_bw_base()[ipc], radius[si], mass[si]), 0.0, -sc.overlap_m);
+        out.push(i, p, ipc, contact::pair_factors(pc_bw_base()[ipc], radius[si], mass[si]), 0.0, -sc.overlap_m);
       }
     }
   }

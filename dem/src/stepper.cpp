@@ -39,6 +39,7 @@ Simulation::Impl::Impl(const SimulationSettings& s, MaterialTable tab)
 #endif
   thread_max.assign(static_cast<std::size_t>(threads) * 8, 0.0);
   touched.resize(static_cast<std::size_t>(threads));
+  rebuild_parts.resize(static_cast<std::size_t>(threads));
   steps_per_sample = std::max<std::int64_t>(1, std::llround(s.series_interval_s / s.time_step_s));
 }
 
@@ -116,8 +117,14 @@ void Simulation::Impl::half_step_and_neighbours(double dt, int team) {
   const bool removed = sink_remove();
   lap(StepStage::bodies_half);
   if (removed || 2.0 * max_disp > set.skin_m || max_disp + rebuild_disp > set.skin_m) {
-    rebuild();  // its candidates' live bins and displacement bounds are those of no displacement
-    book_lost_contacts();
+    // its candidates' live bins and displacement bounds are those of no displacement
+    if (team > 1) {  // the team shares the rebuild after the barrier (one_step)
+      rebuild_begin();
+      rebuild_now = true;
+    } else {
+      rebuild();
+      book_lost_contacts();
+    }
     lap(StepStage::rebuild);
   } else {
     grow_live_after_step(max_disp, max_speed2, walls_disp);
@@ -136,6 +143,11 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
   const double h = 0.5 * dt;
   const bool par = team > 1;
   const bool master = thread_id() == 0;
+  if (par && books_pending) {  // 1. team: the last step's contacts' work (from v_full, w_full)
+    account_pass(bb, false);
+    account_pass(bw, true);
+    lap(StepStage::contact_work);
+  }
   kick_drift(dt, h, pending);  // 1. the balls' kicks and drift
   sync(team, StepStage::ball_pass, StepStage::wait_ball_pass);
   if (master) {  // 2. serial: the last step's books (team), bodies' half step, neighbours
@@ -151,6 +163,16 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     half_step_and_neighbours(dt, team);
   }
   sync(team, StepStage::wait_serial, StepStage::wait_serial);
+  if (par && rebuild_now) {  // 2b. a rebuild: its candidate search and merge shared
+    rebuild_shared(team);
+    if (master) {
+      rebuild_end();
+      book_lost_contacts();
+      rebuild_now = false;
+      lap(StepStage::rebuild);
+    }
+    sync(team, StepStage::wait_serial, StepStage::wait_serial);
+  }
   contacts_pass(bb, false, dt);  // 3. the force pass
   lap(StepStage::force_bb);
   contacts_pass(bw, true, dt);
@@ -166,12 +188,9 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     ++steps;
     lap(StepStage::bodies_full);
   }
-  sync(team, StepStage::sums, StepStage::wait_sums);
   step_diss = 0.0;
-  if (par) {  // 5. the contacts' work (team: booked at the next step's serial part)
-    account_pass(bb, false);
-    account_pass(bw, true);
-    sync(team, StepStage::contact_work, StepStage::wait_work);
+  if (par) {  // team: the contacts' work in the next step's first phase, their books in its serial part
+    sync(team, StepStage::sums, StepStage::wait_sums);
   } else {  // 5. one thread: work and books together
     account_serial(step_diss, true);
     series_books(step_diss);
@@ -180,7 +199,7 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
 }
 
 // A run of `count` steps on a team of `nt` threads, in one parallel region (no fork per
-// step), five barriers per step.
+// step), four barriers per step (and four more at a rebuild).
 void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
   team_count = count;
   team_pending = pending;
@@ -200,10 +219,15 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 #endif
     double step_diss = 0.0;
     for (std::int64_t s = 0; s < n_steps; ++s) one_step(team, first_pending || s > 0, s > 0, step_diss);
-    if (thread_id() == 0 && team > 1) {
-      account_serial(step_diss, false);
-      series_books(step_diss);
-      lap(StepStage::books);
+    if (team > 1) {  // the last step's work and books
+      account_pass(bb, false);
+      account_pass(bw, true);
+      sync(team, StepStage::contact_work, StepStage::wait_work);
+      if (thread_id() == 0) {
+        account_serial(step_diss, false);
+        series_books(step_diss);
+        lap(StepStage::books);
+      }
     }
     prof_region_end();
     tsan_release(&tsan_sync);  // join
