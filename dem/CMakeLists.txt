@@ -19,7 +19,8 @@ add_library(milltwin_dem
   src/output.cpp
   src/snapshot.cpp
   src/sink.cpp
-  src/profile.cpp)
+  src/profile.cpp
+  src/partition.cpp)
 add_library(milltwin::dem ALIAS milltwin_dem)
 target_include_directories(milltwin_dem PUBLIC include)
 target_link_libraries(milltwin_dem PUBLIC milltwin::base OpenMP::OpenMP_CXX)

@@ -137,22 +137,26 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
   ew.total = ew.nd + ew.td + ew.sl + ew.roll;
 }
 
-// A team's share of contact_work: the pairs this thread found touching (in the next
-// step's ball pass, from v_full and w_full).
+// A team's share of the books, in the next step's ball pass: for the pairs this thread
+// found touching, each contact's work (from v_full and w_full) and its event record. The
+// sums over contacts stay serial (account_serial), in contact order.
 void Simulation::Impl::account_pass(ContactList& L, bool wall) {
-  if (!set.energy_accounting) return;
+  const bool books = set.energy_accounting;
   const double dt = set.time_step_s, h = 0.5 * dt;
   const Touched& mine = touched[static_cast<std::size_t>(thread_id())];
   for (int kk : wall ? mine.bw : mine.bb) {
     const auto k = static_cast<std::size_t>(kk);
-    if (L.flags[k] & kTouch) contact_work<true>(L, k, wall, dt, h);
+    if (!(L.flags[k] & kTouch)) continue;
+    if (books) contact_work<true>(L, k, wall, dt, h);
+    touch_record(L, k);
   }
 }
 
 // Serially, in contact order (the sums' order fixes their rounding): books, events.
-// `with_work`: also each contact's contact_work, just before it is booked (one thread:
-// one visit of the touched pairs instead of two; the same values).
-void Simulation::Impl::account_serial(double& step_diss, bool with_work) {
+// `one_thread`: also each touching contact's work and event record, just before it is
+// booked (one visit of the touched pairs instead of two; the same values); a team's
+// account_pass made them.
+void Simulation::Impl::account_serial(double& step_diss, bool one_thread) {
   for (int wl = 0; wl < 2; ++wl) {
     ContactList& L = wl ? bw : bb;
     const bool wall = wl == 1;
@@ -161,10 +165,15 @@ void Simulation::Impl::account_serial(double& step_diss, bool with_work) {
         const auto k = static_cast<std::size_t>(kk);
         const std::uint8_t fl = L.flags[k];
         if (!(fl & (kTouch | kClosed))) continue;
-        if (fl & kTouch)
-          book_touching(L, k, wall, step_diss, with_work);
-        else
+        if (fl & kTouch) {
+          if (one_thread) {
+            if (set.energy_accounting) contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);
+            touch_record(L, k);
+          }
+          touch_sums(L, k, wall, fl, step_diss);
+        } else {
           book_separation(L, k, wall, step_diss);
+        }
       }
   }
 }
@@ -183,11 +192,11 @@ void Simulation::Impl::book_separation(ContactList& L, std::size_t k, bool wall,
   L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~(kActive | kClosed));
 }
 
-void Simulation::Impl::book_touching(ContactList& L, std::size_t k, bool wall, double& step_diss, bool with_work) {
-  const bool books = set.energy_accounting;
+// A touching contact's own record: its event (opened at its first step), and with the
+// books its dissipation. Reads the spring energy of the last step (contact_work has).
+void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
   const std::uint8_t fl = L.flags[k];
   ContactCold& c = L.cold[k];
-  if (with_work && books) contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);  // reads u_t_J before it is updated below
   if (!(fl & kActive)) {  // a new event
     L.flags[k] = static_cast<std::uint8_t>(fl | kActive);
     c.ev_start_s = t;
@@ -201,7 +210,16 @@ void Simulation::Impl::book_touching(ContactList& L, std::size_t k, bool wall, d
   c.ev_force_sum_N += fh;
   c.ev_force_max_N = std::max(c.ev_force_max_N, fh);
   c.u_t_J = L.out[k].u_t_new_J;
-  if (!books) return;
+  if (!set.energy_accounting) return;
+  const double total = L.e[k].total;
+  c.ev_dissipated_J += total;
+  c.ev_win_J += total;
+}
+
+// A touching contact's terms of the sums over contacts (the books by mechanism, the
+// bodies' work, each ball's share); `fl`: its flags at this step.
+void Simulation::Impl::touch_sums(ContactList& L, std::size_t k, bool wall, std::uint8_t fl, double& step_diss) {
+  if (!set.energy_accounting) return;
   const ContactWork& ew = L.e[k];
   if (wall) {
     BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
@@ -219,8 +237,6 @@ void Simulation::Impl::book_touching(ContactList& L, std::size_t k, bool wall, d
   if (!(fl & kSliding)) diss.sticking_spring_residual_J += ew.sl;
   diss.rolling_J += ew.roll;
   step_diss += ew.total;
-  c.ev_dissipated_J += ew.total;
-  c.ev_win_J += ew.total;
   if (wall) {
     dissipated_J[static_cast<std::size_t>(L.a[k])] += ew.total;
   } else {

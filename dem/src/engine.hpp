@@ -111,6 +111,7 @@ struct Simulation::Impl {
   };
   std::vector<Touched> touched;
   int team_size = 1;  // threads of the last force pass
+  int touched_lists = 1;  // threads whose touched lists hold the step before (plan_shares)
   char tsan_sync = 0;  // the address ThreadSanitizer's annotations of the region's fork and join use
 
   // --- time and books
@@ -208,6 +209,12 @@ struct Simulation::Impl {
   }
   void prof_count_wait(int how);
 
+  // --- partition.cpp: the team's shares of the force pass (words of the live bits) and
+  // of the sums (balls), thread t's from share[t] to share[t + 1]
+  std::vector<long> share_bb, share_bw, share_balls;
+  std::vector<int> share_cost;
+  void plan_shares(int team, bool after_rebuild);
+
   // --- bodies.cpp (Impl's part): the walls where their bodies are now, the bodies' half step
   void update_world_primitives();
   void bodies_half_step(double dt, double& rebuild_disp, double& walls_disp);
@@ -233,11 +240,11 @@ struct Simulation::Impl {
   detail::PairK pair_k_bb(int ipc, int i, int j, PairKCache& c) const;
 
   // --- forces.cpp
-  void contacts_pass(ContactList& L, bool wall, double dt_hist);
+  void contacts_pass(ContactList& L, bool wall, double dt_hist, int team = 1);
   void ball_ball(std::size_t k, double dt_hist);
   void ball_wall(std::size_t k, double dt_hist);
   void scatter_forces();
-  void gather_forces();
+  void gather_forces(int team);
   void reset_touched_forces();
   void body_torques();
 
@@ -250,9 +257,10 @@ struct Simulation::Impl {
   template <bool FromFull>
   void contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h);
   void account_pass(ContactList& L, bool wall);
-  void account_serial(double& step_diss, bool with_work);
+  void account_serial(double& step_diss, bool one_thread);
   void book_separation(ContactList& L, std::size_t k, bool wall, double& step_diss);
-  void book_touching(ContactList& L, std::size_t k, bool wall, double& step_diss, bool with_work);
+  void touch_record(ContactList& L, std::size_t k);
+  void touch_sums(ContactList& L, std::size_t k, bool wall, std::uint8_t fl, double& step_diss);
   void series_books(double step_diss);
   void flush_events();
   EnergyState energy() const;

@@ -131,18 +131,22 @@ void Simulation::Impl::ball_wall(std::size_t k, double dt_hist) {
 // of the live bits: inside run_team's parallel region thread t takes the t-th range of
 // words (static schedule), so its touched list continues the previous thread's in index
 // order; outside one it runs on the calling thread.
-void Simulation::Impl::contacts_pass(ContactList& L, bool wall, double dt_hist) {
-  std::vector<int>& mine = wall ? touched[static_cast<std::size_t>(thread_id())].bw
-                                : touched[static_cast<std::size_t>(thread_id())].bb;
+void Simulation::Impl::contacts_pass(ContactList& L, bool wall, double dt_hist, int team) {
+  const int tid = team > 1 ? thread_id() : 0;
+  std::vector<int>& mine = wall ? touched[static_cast<std::size_t>(tid)].bw : touched[static_cast<std::size_t>(tid)].bb;
   mine.clear();
-  const long words = static_cast<long>(L.live.size());
+  long w0 = 0, w1 = static_cast<long>(L.live.size());
+  if (team > 1) {
+    const std::vector<long>& share = wall ? share_bw : share_bb;
+    w0 = share[static_cast<std::size_t>(tid)];
+    w1 = share[static_cast<std::size_t>(tid) + 1];
+  }
   const std::uint64_t* live = L.live.data();
   if (wall) {
     const double* gap0 = L.gap0.data();
     const double* d2 = disp2.data();
     const std::uint8_t* fl = L.flags.data();
-#pragma omp for schedule(static) nowait
-    for (long wd = 0; wd < words; ++wd)
+    for (long wd = w0; wd < w1; ++wd)
       for (std::uint64_t bits = live[wd]; bits != 0; bits &= bits - 1) {
         const auto sk = static_cast<std::size_t>(wd) * 64 + static_cast<std::size_t>(__builtin_ctzll(bits));
         // apart now (the gap at the rebuild exceeds this ball's and the wall's
@@ -163,8 +167,7 @@ void Simulation::Impl::contacts_pass(ContactList& L, bool wall, double dt_hist) 
     const std::uint8_t* fl = L.flags.data();
     const Vec3* px = x.data();
     const double* prs2 = L.rs2.data();
-#pragma omp for schedule(static) nowait
-    for (long wd = 0; wd < words; ++wd)
+    for (long wd = w0; wd < w1; ++wd)
       for (std::uint64_t bits = live[wd]; bits != 0; bits &= bits - 1) {
         const auto sk = static_cast<std::size_t>(wd) * 64 + static_cast<std::size_t>(__builtin_ctzll(bits));
         const auto i = static_cast<std::size_t>(pa[sk]), j = static_cast<std::size_t>(pb[sk]);
@@ -201,12 +204,13 @@ void Simulation::Impl::scatter_forces() {
 
 // A team's sums; for the balls with a touching contact also the full-step velocities the
 // contacts' work reads (v_full, w_full: v + the deferred half kick, as kick_v gives it).
-void Simulation::Impl::gather_forces() {
-  const long N = n();
+void Simulation::Impl::gather_forces(int team) {
   const Vec3 g = set.gravity_m_per_s2;
   const double h = 0.5 * set.time_step_s;
-#pragma omp for schedule(static) nowait
-  for (long i = 0; i < N; ++i) {
+  const long i0 = share_balls[static_cast<std::size_t>(thread_id())];
+  const long i1 = share_balls[static_cast<std::size_t>(thread_id()) + 1];
+  (void)team;
+  for (long i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
     Vec3 fi = g * mass[si];
     Vec3 ti;

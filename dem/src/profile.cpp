@@ -32,7 +32,7 @@ const char* step_stage_name(StepStage s) {
     case StepStage::bodies_half: return "bodies' half step, rebuild test (serial)";
     case StepStage::rebuild: return "neighbour rebuild (serial part)";
     case StepStage::rebuild_team: return "neighbour rebuild (shared part)";
-    case StepStage::live_bins: return "live bins (serial)";
+    case StepStage::live_bins: return "live bins, team shares (serial)";
     case StepStage::wait_serial: return "wait 2: after the serial part";
     case StepStage::force_bb: return "force pass, ball pairs";
     case StepStage::force_bw: return "force pass, ball-wall pairs";

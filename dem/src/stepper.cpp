@@ -102,6 +102,7 @@ void Simulation::Impl::prepare() {
 // The serial part between the drift and the force pass: the bodies' half step, then a
 // rebuild of the neighbour lists (its lost contacts to the books) or the live bins grown.
 void Simulation::Impl::half_step_and_neighbours(double dt, int team) {
+  touched_lists = team_size;
   team_size = team;
   double max_disp2 = 0.0;
   double max_speed2 = 0.0;
@@ -161,6 +162,8 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     sink_mark(dt, h);                  // balls past the discharge plane (reads step n's force)
     if (!par) reset_touched_forces();  // the one thread's sums start from the weight
     half_step_and_neighbours(dt, team);
+    if (par && !rebuild_now) plan_shares(team, false);
+    lap(StepStage::live_bins);
   }
   sync(team, StepStage::wait_serial, StepStage::wait_serial);
   if (par && rebuild_now) {  // 2b. a rebuild: its candidate search and merge shared
@@ -169,16 +172,17 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
       rebuild_end();
       book_lost_contacts();
       rebuild_now = false;
+      plan_shares(team, true);
       lap(StepStage::rebuild);
     }
     sync(team, StepStage::wait_serial, StepStage::wait_serial);
   }
-  contacts_pass(bb, false, dt);  // 3. the force pass
+  contacts_pass(bb, false, dt, team);  // 3. the force pass
   lap(StepStage::force_bb);
-  contacts_pass(bw, true, dt);
+  contacts_pass(bw, true, dt, team);
   sync(team, StepStage::force_bw, StepStage::wait_force);
   if (par)  // 4. the sums per ball; the bodies' second half
-    gather_forces();
+    gather_forces(team);
   else
     scatter_forces();
   lap(StepStage::sums);
