@@ -233,6 +233,9 @@ struct Simulation::Impl {
   void rename_contacts(ContactList& L, bool ball_pairs);
   void grow_live_after_step(double max_disp, double max_speed2, double walls_disp);
   void rebase_bb();
+  void rebase_gaps(long k0, long k1);
+  void rebase_bins();
+  bool rebase_now = false;  // team: the master's grow_live asks the team for a re-base
   const PairConstants* pc_bb_base() const { return &table.ball_ball(0, 0); }
   const PairConstants* pc_bw_base() const { return &table.ball_wall(0, 0); }
   int pair_index_bb(int i, int j) const;

@@ -387,7 +387,10 @@ void Simulation::Impl::rename_contacts(ContactList& L, bool ball_pairs) {
 void Simulation::Impl::grow_live_after_step(double max_disp, double max_speed2, double walls_disp) {
   bb_travel += std::sqrt(max_speed2) * set.time_step_s;
   bb.grow_live(2.0 * (bb_rebased ? bb_travel : max_disp), live_margin);
-  if (bb.live_bins > kRebaseBins) rebase_bb();
+  if (bb.live_bins > kRebaseBins) {
+    if (team_size > 1) rebase_now = true;  // the team shares it after the barrier (one_step)
+    else rebase_bb();
+  }
   bw.grow_live(max_disp + walls_disp, live_margin);
   for (std::size_t p = 0; p < prims.size(); ++p)
     prim_disp[p] = bodies[static_cast<std::size_t>(prim_body[p])].disp_bound_m;
@@ -401,8 +404,15 @@ void Simulation::Impl::grow_live_after_step(double max_disp, double max_speed2, 
 // pair closes by at most twice that). As for the rebuild's bins, every skip is one the
 // distance test would have made: the same bits, whenever and however often it re-bases.
 void Simulation::Impl::rebase_bb() {
+  rebase_gaps(0, static_cast<long>(bb.size()));
+  rebase_bins();
+}
+
+// The new gaps of candidates [k0, k1) (elementwise: a team shares them).
+void Simulation::Impl::rebase_gaps(long k0, long k1) {
   ContactList& L = bb;
-  for (std::size_t k = 0; k < L.size(); ++k) {
+  for (long q = k0; q < k1; ++q) {
+    const auto k = static_cast<std::size_t>(q);
     if (L.flags[k] & (kTouch | kActive)) {
       L.gap0[k] = 0.0;
       continue;
@@ -410,8 +420,11 @@ void Simulation::Impl::rebase_bb() {
     const auto i = static_cast<std::size_t>(L.a[k]), j = static_cast<std::size_t>(L.b[k]);
     L.gap0[k] = std::sqrt(norm2(x[j] - x[i])) - (radius[i] + radius[j]);
   }
-  L.bin_by_gap(set.skin_m);
-  L.grow_live(0.0, live_margin);
+}
+
+void Simulation::Impl::rebase_bins() {
+  bb.bin_by_gap(set.skin_m);
+  bb.grow_live(0.0, live_margin);
   bb_travel = 0.0;
   bb_rebased = true;
 }

@@ -162,10 +162,23 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     sink_mark(dt, h);                  // balls past the discharge plane (reads step n's force)
     if (!par) reset_touched_forces();  // the one thread's sums start from the weight
     half_step_and_neighbours(dt, team);
-    if (par && !rebuild_now) plan_shares(team, false);
+    if (par && !rebuild_now && !rebase_now) plan_shares(team, false);
     lap(StepStage::live_bins);
   }
   sync(team, StepStage::wait_serial, StepStage::wait_serial);
+  if (par && rebase_now) {  // 2b. the ball pairs' bins re-based: the new gaps shared
+    const long m = static_cast<long>(bb.size());
+    const int tid = thread_id();
+    rebase_gaps(m * tid / team, m * (tid + 1) / team);
+    sync(team, StepStage::live_bins, StepStage::wait_serial);
+    if (master) {
+      rebase_bins();
+      rebase_now = false;
+      plan_shares(team, false);
+      lap(StepStage::live_bins);
+    }
+    sync(team, StepStage::wait_serial, StepStage::wait_serial);
+  }
   if (par && rebuild_now) {  // 2b. a rebuild: its candidate search and merge shared
     rebuild_shared(team);
     if (master) {
