@@ -19,6 +19,8 @@
 //   --profile                      after each measured run, where a step's time went: wall time
 //                                  per stage and thread (us per step), barrier waits, CPU time
 //                                  (Simulation::set_step_profile; the same bits)
+//   --ball-steps X                 the scaled series' measured span in ball-steps (default 5e7;
+//                                  at least 500 steps)
 //   --team-always                  no adaptive team: a team of more than one thread steps every
 //                                  step (SimulationSettings::adaptive_team = false)
 //   --cache DIR                    where the scaled series keeps its settled beds (default
@@ -235,6 +237,7 @@ int main(int argc, char** argv) {
   std::vector<int> sizes{500, 2000, 5000, 20000, 50000};
   std::vector<int> threads{1, 2};
   int blocks = 0;
+  double ball_steps = 5e7;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> const char* {
@@ -251,6 +254,7 @@ int main(int argc, char** argv) {
     else if (a == "--skin-mm") g_skin_m = std::atof(next()) * 1e-3;
     else if (a == "--force-parallel") g_force_parallel = true;
     else if (a == "--profile") g_profile = true;
+    else if (a == "--ball-steps") ball_steps = std::atof(next());
     else if (a == "--team-always") g_team_always = true;
     else if (a == "--rolling-model") {
       const std::string m = next();
@@ -320,10 +324,10 @@ int main(int argc, char** argv) {
     // Each size: a settled bed (cached), 1 ms to rebuild the tangential history, then a
     // span of about 5e7 ball-steps measured on each thread count from the same start.
     std::printf("# scaled attritor: lengths x (N/514)^(1/3); settled %.0f ms from the lattice (cached), 1 ms warm-up, "
-                "~5e7 ball-steps measured\n", settle_scaled_ms);
+                "~%.0g ball-steps measured\n", settle_scaled_ms, ball_steps);
     for (int n : sizes) {
       const StirredBedSettings start = settled_bed(n, settle_scaled_ms, cache_dir);
-      const std::int64_t steps = std::max<std::int64_t>(500, static_cast<std::int64_t>(5e7 / n));
+      const std::int64_t steps = std::max<std::int64_t>(500, static_cast<std::int64_t>(ball_steps / n));
       double one = 0;
       for (int nt : threads) {
         StirredBed bed = make(n, nt, &start);

@@ -44,7 +44,7 @@ struct SimulationSettings {
   bool energy_accounting = true;             // dissipation and work per step (off: faster)
   RollingModel rolling_model = RollingModel::own;
   // Runs (run_steps) of scenes with fewer balls + candidate pairs than this, at its start,
-  // step on one thread: a team's step has five barriers, and on a shared machine a barrier
+  // step on one thread: a team's step has four barriers, and on a shared machine a barrier
   // can wait for a descheduled thread, more than a small scene's work saves (figures:
   // docs/dem.md, Benchmark). The result is the same bits either way.
   int min_parallel_items = 16384;

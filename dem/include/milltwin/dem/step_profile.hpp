@@ -1,6 +1,6 @@
 // Where a step's time goes: per stage of the step and per thread of the team, wall time
 // in each stage and at each of the team's barriers, and each thread's CPU time. Off by
-// default (Simulation::set_step_profile): a clock read per stage boundary costs ~1-2 %
+// default (Simulation::set_step_profile): ~15 clock reads per step, a few per cent
 // of a 514-ball step. For benchmarks (bench_dem --profile), never for results: it changes
 // no bit of the simulation.
 #pragma once
