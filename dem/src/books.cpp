@@ -138,43 +138,62 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
 }
 
 // A team's share of the books, in the next step's ball pass: for the pairs this thread
-// found touching, each contact's work (from v_full and w_full) and its event record. The
-// sums over contacts stay serial (account_serial), in contact order.
+// found touching, each contact's work (from v_full and w_full) and its event record; the
+// terms of the sums over contacts, and the separations, packed in the list's order for
+// the master's serial loop (account_serial), which keeps the sums' order.
 void Simulation::Impl::account_pass(ContactList& L, bool wall) {
   const bool books = set.energy_accounting;
   const double dt = set.time_step_s, h = 0.5 * dt;
-  const Touched& mine = touched[static_cast<std::size_t>(thread_id())];
+  Touched& mine = touched[static_cast<std::size_t>(thread_id())];
+  std::vector<PackedWork>& packed = wall ? mine.wbw : mine.wbb;
+  packed.clear();
   for (int kk : wall ? mine.bw : mine.bb) {
     const auto k = static_cast<std::size_t>(kk);
-    if (!(L.flags[k] & kTouch)) continue;
-    if (books) contact_work<true>(L, k, wall, dt, h);
-    touch_record(L, k);
+    const std::uint8_t fl = L.flags[k];
+    if (fl & kTouch) {
+      if (books) contact_work<true>(L, k, wall, dt, h);
+      touch_record(L, k);
+      if (books)
+        packed.push_back({L.e[k], L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], kk, fl});
+    } else if (fl & kClosed) {
+      packed.push_back({ContactWork{}, 0, 0, kk, fl});
+    }
   }
 }
 
 // Serially, in contact order (the sums' order fixes their rounding): books, events.
-// `one_thread`: also each touching contact's work and event record, just before it is
-// booked (one visit of the touched pairs instead of two; the same values); a team's
-// account_pass made them.
+// `one_thread`: each touching contact's work and event record too, just before it is
+// booked (one visit of the touched pairs instead of two; the same values); a team reads
+// what its account_pass packed.
 void Simulation::Impl::account_serial(double& step_diss, bool one_thread) {
+  const bool books = set.energy_accounting;
   for (int wl = 0; wl < 2; ++wl) {
     ContactList& L = wl ? bw : bb;
     const bool wall = wl == 1;
-    for (int tid = 0; tid < team_size; ++tid)
-      for (int kk : wall ? touched[static_cast<std::size_t>(tid)].bw : touched[static_cast<std::size_t>(tid)].bb) {
+    for (int tid = 0; tid < team_size; ++tid) {
+      const Touched& tl = touched[static_cast<std::size_t>(tid)];
+      if (!one_thread) {
+        for (const PackedWork& p : wall ? tl.wbw : tl.wbb) {
+          if (p.fl & kTouch) touch_sums(p.e, p.a, p.b, wall, p.fl, step_diss);
+          else book_separation(L, static_cast<std::size_t>(p.k), wall, step_diss);
+        }
+        continue;
+      }
+      for (int kk : wall ? tl.bw : tl.bb) {
         const auto k = static_cast<std::size_t>(kk);
         const std::uint8_t fl = L.flags[k];
         if (!(fl & (kTouch | kClosed))) continue;
         if (fl & kTouch) {
-          if (one_thread) {
-            if (set.energy_accounting) contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);
-            touch_record(L, k);
-          }
-          touch_sums(L, k, wall, fl, step_diss);
+          if (books) contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);
+          touch_record(L, k);
+          if (books)
+            touch_sums(L.e[k], L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], wall, fl,
+                       step_diss);
         } else {
           book_separation(L, k, wall, step_diss);
         }
       }
+    }
   }
 }
 
@@ -217,12 +236,12 @@ void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
 }
 
 // A touching contact's terms of the sums over contacts (the books by mechanism, the
-// bodies' work, each ball's share); `fl`: its flags at this step.
-void Simulation::Impl::touch_sums(ContactList& L, std::size_t k, bool wall, std::uint8_t fl, double& step_diss) {
-  if (!set.energy_accounting) return;
-  const ContactWork& ew = L.e[k];
+// bodies' work, each ball's share): `a`, `b` its balls, or its ball and the wall's body;
+// `fl` its flags at this step.
+void Simulation::Impl::touch_sums(const ContactWork& ew, int a, int b, bool wall, std::uint8_t fl,
+                                  double& step_diss) {
   if (wall) {
-    BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
+    BodyState& body = bodies[static_cast<std::size_t>(b)];
     body.account.work_on_balls_J += ew.work;
     body.win_work_J += ew.work;
     if (motor_does_wall_work(body)) {  // its motor does just this work
@@ -238,10 +257,10 @@ void Simulation::Impl::touch_sums(ContactList& L, std::size_t k, bool wall, std:
   diss.rolling_J += ew.roll;
   step_diss += ew.total;
   if (wall) {
-    dissipated_J[static_cast<std::size_t>(L.a[k])] += ew.total;
+    dissipated_J[static_cast<std::size_t>(a)] += ew.total;
   } else {
-    dissipated_J[static_cast<std::size_t>(L.a[k])] += 0.5 * ew.total;
-    dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * ew.total;
+    dissipated_J[static_cast<std::size_t>(a)] += 0.5 * ew.total;
+    dissipated_J[static_cast<std::size_t>(b)] += 0.5 * ew.total;
   }
 }
 

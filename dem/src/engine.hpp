@@ -106,8 +106,18 @@ struct Simulation::Impl {
   // Per thread: the pairs its share of the force pass found touching or just separated,
   // in increasing index. Static schedules give thread t the t-th chunk, so reading the
   // lists in thread order visits the pairs in index order, whatever the thread count.
+  // A touching contact's terms of the serial sums (touch_sums), packed by the team's
+  // account_pass in its touched list's order so that the master's loop reads them in
+  // sequence; `k` and kClosed alone: a separation, booked from the list.
+  struct PackedWork {
+    detail::ContactWork e;
+    int a = 0, b = 0;  // the balls, or the ball and the wall's body
+    int k = 0;
+    std::uint8_t fl = 0;
+  };
   struct alignas(64) Touched {
     std::vector<int> bb, bw;
+    std::vector<PackedWork> wbb, wbw;
   };
   std::vector<Touched> touched;
   int team_size = 1;  // threads of the last force pass
@@ -263,7 +273,7 @@ struct Simulation::Impl {
   void account_serial(double& step_diss, bool one_thread);
   void book_separation(ContactList& L, std::size_t k, bool wall, double& step_diss);
   void touch_record(ContactList& L, std::size_t k);
-  void touch_sums(ContactList& L, std::size_t k, bool wall, std::uint8_t fl, double& step_diss);
+  void touch_sums(const detail::ContactWork& ew, int a, int b, bool wall, std::uint8_t fl, double& step_diss);
   void series_books(double step_diss);
   void flush_events();
   EnergyState energy() const;
