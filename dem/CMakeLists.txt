@@ -11,6 +11,7 @@ add_library(milltwin_dem
   src/contact_list.cpp
   src/bodies.cpp
   src/neighbours.cpp
+  src/rebuild.cpp
   src/forces.cpp
   src/books.cpp
   src/integrator.cpp

@@ -3,7 +3,10 @@
 //   team.hpp/.cpp        the parallel team's barrier
 //   contact_list.*       the candidate pairs and the merge of a rebuild
 //   bodies.cpp           the bodies (body_state.hpp): every branch on a body's motion
-//   neighbours.cpp       the neighbour lists: rebuild, spatial sort, live bins
+//   neighbours.cpp       the neighbour lists: candidate searches, spatial sort, live bins
+//   rebuild.cpp          the rebuild's order: serial head, the team's shared part, serial tail
+//   partition.cpp        the team's balanced shares of the force pass and the sums
+//   profile.cpp          the step profile (step_profile.hpp)
 //   forces.cpp           the force pass and the sums of forces
 //   books.cpp            energy books, events (to the event sink), screening, series
 //   integrator.cpp       velocity Verlet's kicks and drift
