@@ -11,6 +11,7 @@ add_library(milltwin_dem
   src/contact_list.cpp
   src/bodies.cpp
   src/neighbours.cpp
+  src/rebuild.cpp
   src/forces.cpp
   src/books.cpp
   src/integrator.cpp
@@ -18,7 +19,9 @@ add_library(milltwin_dem
   src/verification.cpp
   src/output.cpp
   src/snapshot.cpp
-  src/sink.cpp)
+  src/sink.cpp
+  src/profile.cpp
+  src/partition.cpp)
 add_library(milltwin::dem ALIAS milltwin_dem)
 target_include_directories(milltwin_dem PUBLIC include)
 target_link_libraries(milltwin_dem PUBLIC milltwin::base OpenMP::OpenMP_CXX)

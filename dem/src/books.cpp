@@ -104,12 +104,15 @@ void Simulation::Impl::close_open_events() {
 
 // Every touching contact's force components' work with the full-step velocities
 // (velocity Verlet's identity), into the contact's slots. The balls' full-step velocities
-// are v + the deferred half kick (kick_v), the same bits the kick itself gives.
+// are v + the deferred half kick (kick_v), the same bits the kick itself gives; a team
+// reads them from v_full, w_full (`FromFull`), which its sums wrote with the same
+// expression.
+template <bool FromFull>
 void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h) {
   const ContactOut& c = L.out[k];
   ContactWork& ew = L.e[k];
   const auto i = static_cast<std::size_t>(L.a[k]);
-  const Vec3 vi = v[i] + kick_v(i, h), wi = w[i] + kick_w(i, h);
+  const Vec3 vi = FromFull ? v_full[i] : v[i] + kick_v(i, h), wi = FromFull ? w_full[i] : w[i] + kick_w(i, h);
   Vec3 u;
   double e_roll;
   ew.work = 0.0;
@@ -123,7 +126,7 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
     ew.work = (dot(L.fa[k], vw) + dot(c.roll_a, wb)) * dt;
   } else {
     const auto j = static_cast<std::size_t>(L.b[k]);
-    const Vec3 vj = v[j] + kick_v(j, h), wj = w[j] + kick_w(j, h);
+    const Vec3 vj = FromFull ? v_full[j] : v[j] + kick_v(j, h), wj = FromFull ? w_full[j] : w[j] + kick_w(j, h);
     u = vi - vj + cross(wi * radius[i] + wj * radius[j], c.n);
     e_roll = -(dot(c.roll_a, wi) + dot(c.roll_b, wj)) * dt;
   }
@@ -134,34 +137,63 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
   ew.total = ew.nd + ew.td + ew.sl + ew.roll;
 }
 
-// A team's share of contact_work: the pairs this thread found touching.
+// A team's share of the books, in the next step's ball pass: for the pairs this thread
+// found touching, each contact's work (from v_full and w_full) and its event record; the
+// terms of the sums over contacts, and the separations, packed in the list's order for
+// the master's serial loop (account_serial), which keeps the sums' order.
 void Simulation::Impl::account_pass(ContactList& L, bool wall) {
-  if (!set.energy_accounting) return;
+  const bool books = set.energy_accounting;
   const double dt = set.time_step_s, h = 0.5 * dt;
-  const Touched& mine = touched[static_cast<std::size_t>(thread_id())];
+  Touched& mine = touched[static_cast<std::size_t>(thread_id())];
+  std::vector<PackedWork>& packed = wall ? mine.wbw : mine.wbb;
+  packed.clear();
   for (int kk : wall ? mine.bw : mine.bb) {
     const auto k = static_cast<std::size_t>(kk);
-    if (L.flags[k] & kTouch) contact_work(L, k, wall, dt, h);
+    const std::uint8_t fl = L.flags[k];
+    if (fl & kTouch) {
+      if (books) contact_work<true>(L, k, wall, dt, h);
+      touch_record(L, k);
+      if (books)
+        packed.push_back({L.e[k], L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], kk, fl});
+    } else if (fl & kClosed) {
+      packed.push_back({ContactWork{}, 0, 0, kk, fl});
+    }
   }
 }
 
 // Serially, in contact order (the sums' order fixes their rounding): books, events.
-// `with_work`: also each contact's contact_work, just before it is booked (one thread:
-// one visit of the touched pairs instead of two; the same values).
-void Simulation::Impl::account_serial(double& step_diss, bool with_work) {
+// `one_thread`: each touching contact's work and event record too, just before it is
+// booked (one visit of the touched pairs instead of two; the same values); a team reads
+// what its account_pass packed.
+void Simulation::Impl::account_serial(double& step_diss, bool one_thread) {
+  const bool books = set.energy_accounting;
   for (int wl = 0; wl < 2; ++wl) {
     ContactList& L = wl ? bw : bb;
     const bool wall = wl == 1;
-    for (int tid = 0; tid < team_size; ++tid)
-      for (int kk : wall ? touched[static_cast<std::size_t>(tid)].bw : touched[static_cast<std::size_t>(tid)].bb) {
+    for (int tid = 0; tid < team_size; ++tid) {
+      const Touched& tl = touched[static_cast<std::size_t>(tid)];
+      if (!one_thread) {
+        for (const PackedWork& p : wall ? tl.wbw : tl.wbb) {
+          if (p.fl & kTouch) touch_sums(p.e, p.a, p.b, wall, p.fl, step_diss);
+          else book_separation(L, static_cast<std::size_t>(p.k), wall, step_diss);
+        }
+        continue;
+      }
+      for (int kk : wall ? tl.bw : tl.bb) {
         const auto k = static_cast<std::size_t>(kk);
         const std::uint8_t fl = L.flags[k];
         if (!(fl & (kTouch | kClosed))) continue;
-        if (fl & kTouch)
-          book_touching(L, k, wall, step_diss, with_work);
-        else
+        if (fl & kTouch) {
+          if (books) contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);
+          touch_record(L, k);
+          if (books)
+            touch_sums(L.e[k], L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], wall, fl,
+                       step_diss);
+        } else {
           book_separation(L, k, wall, step_diss);
+        }
       }
+    }
   }
 }
 
@@ -179,11 +211,11 @@ void Simulation::Impl::book_separation(ContactList& L, std::size_t k, bool wall,
   L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~(kActive | kClosed));
 }
 
-void Simulation::Impl::book_touching(ContactList& L, std::size_t k, bool wall, double& step_diss, bool with_work) {
-  const bool books = set.energy_accounting;
+// A touching contact's own record: its event (opened at its first step), and with the
+// books its dissipation. Reads the spring energy of the last step (contact_work has).
+void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
   const std::uint8_t fl = L.flags[k];
   ContactCold& c = L.cold[k];
-  if (with_work && books) contact_work(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);  // reads u_t_J before it is updated below
   if (!(fl & kActive)) {  // a new event
     L.flags[k] = static_cast<std::uint8_t>(fl | kActive);
     c.ev_start_s = t;
@@ -197,10 +229,19 @@ void Simulation::Impl::book_touching(ContactList& L, std::size_t k, bool wall, d
   c.ev_force_sum_N += fh;
   c.ev_force_max_N = std::max(c.ev_force_max_N, fh);
   c.u_t_J = L.out[k].u_t_new_J;
-  if (!books) return;
-  const ContactWork& ew = L.e[k];
+  if (!set.energy_accounting) return;
+  const double total = L.e[k].total;
+  c.ev_dissipated_J += total;
+  c.ev_win_J += total;
+}
+
+// A touching contact's terms of the sums over contacts (the books by mechanism, the
+// bodies' work, each ball's share): `a`, `b` its balls, or its ball and the wall's body;
+// `fl` its flags at this step.
+void Simulation::Impl::touch_sums(const ContactWork& ew, int a, int b, bool wall, std::uint8_t fl,
+                                  double& step_diss) {
   if (wall) {
-    BodyState& body = bodies[static_cast<std::size_t>(prim_body[static_cast<std::size_t>(L.b[k])])];
+    BodyState& body = bodies[static_cast<std::size_t>(b)];
     body.account.work_on_balls_J += ew.work;
     body.win_work_J += ew.work;
     if (motor_does_wall_work(body)) {  // its motor does just this work
@@ -215,13 +256,11 @@ void Simulation::Impl::book_touching(ContactList& L, std::size_t k, bool wall, d
   if (!(fl & kSliding)) diss.sticking_spring_residual_J += ew.sl;
   diss.rolling_J += ew.roll;
   step_diss += ew.total;
-  c.ev_dissipated_J += ew.total;
-  c.ev_win_J += ew.total;
   if (wall) {
-    dissipated_J[static_cast<std::size_t>(L.a[k])] += ew.total;
+    dissipated_J[static_cast<std::size_t>(a)] += ew.total;
   } else {
-    dissipated_J[static_cast<std::size_t>(L.a[k])] += 0.5 * ew.total;
-    dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * ew.total;
+    dissipated_J[static_cast<std::size_t>(a)] += 0.5 * ew.total;
+    dissipated_J[static_cast<std::size_t>(b)] += 0.5 * ew.total;
   }
 }
 

@@ -3,7 +3,10 @@
 //   team.hpp/.cpp        the parallel team's barrier
 //   contact_list.*       the candidate pairs and the merge of a rebuild
 //   bodies.cpp           the bodies (body_state.hpp): every branch on a body's motion
-//   neighbours.cpp       the neighbour lists: rebuild, spatial sort, live bins
+//   neighbours.cpp       the neighbour lists: candidate searches, spatial sort, live bins
+//   rebuild.cpp          the rebuild's order: serial head, the team's shared part, serial tail
+//   partition.cpp        the team's balanced shares of the force pass and the sums
+//   profile.cpp          the step profile (step_profile.hpp)
 //   forces.cpp           the force pass and the sums of forces
 //   books.cpp            energy books, events (to the event sink), screening, series
 //   integrator.cpp       velocity Verlet's kicks and drift
@@ -24,6 +27,7 @@
 #include "body_state.hpp"
 #include "contact_list.hpp"
 #include "milltwin/dem/simulation.hpp"
+#include "milltwin/dem/step_profile.hpp"
 #include "team.hpp"
 
 namespace milltwin::dem {
@@ -47,6 +51,10 @@ struct Simulation::Impl {
   std::vector<double> dissipated_J;  // per ball (internal index)
   std::vector<Vec3> x_at_rebuild;
   std::vector<double> disp2;         // squared displacement since the rebuild (this step's drift)
+  // A team's full-step velocities (v + the deferred half kick) of the balls with touching
+  // contacts, written by the sums: the contacts' work reads them while the next ball pass
+  // changes v and w.
+  std::vector<Vec3> v_full, w_full;
 
   // --- bodies and their primitives (flattened)
   std::vector<BodyState> bodies;
@@ -56,7 +64,7 @@ struct Simulation::Impl {
 
   // --- contacts: two lists (ball–ball, ball–wall) of candidate pairs, sorted by (a, b)
   ContactList bb, bw;
-  ContactList scratch;
+  ContactList scratch, scratch_bw;    // the rebuild's targets (the lists before the last rebuild, reused)
   std::vector<LostContact> lost;      // the last rebuild's lost contacts, for the books
 
   // --- scratch of the neighbour search (kept to avoid allocation at each rebuild)
@@ -86,16 +94,37 @@ struct Simulation::Impl {
     int ipc = -1;
     double ri = 0, rj = 0, mi = 0, mj = 0;
     detail::PairK k;
-  } pk_cache;
+  };
+  // The rebuild's shared part: each thread's candidates for its range of balls, what its
+  // part of the merge lost, its PairK cache; the cell grid (rebuild_begin) they search.
+  struct alignas(64) RebuildPart {
+    detail::Candidates bb, bw;
+    std::vector<LostContact> lost_bb, lost_bw;
+    PairKCache pk;
+  };
+  std::vector<RebuildPart> rebuild_parts;
+  std::array<long, 3> grid_d{};
+  bool rebuild_now = false;  // team: the master's rebuild test, read by every thread after the barrier
 
   // Per thread: the pairs its share of the force pass found touching or just separated,
   // in increasing index. Static schedules give thread t the t-th chunk, so reading the
   // lists in thread order visits the pairs in index order, whatever the thread count.
+  // A touching contact's terms of the serial sums (touch_sums), packed by the team's
+  // account_pass in its touched list's order so that the master's loop reads them in
+  // sequence; `k` and kClosed alone: a separation, booked from the list.
+  struct PackedWork {
+    detail::ContactWork e;
+    int a = 0, b = 0;  // the balls, or the ball and the wall's body
+    int k = 0;
+    std::uint8_t fl = 0;
+  };
   struct alignas(64) Touched {
     std::vector<int> bb, bw;
+    std::vector<PackedWork> wbb, wbw;
   };
   std::vector<Touched> touched;
   int team_size = 1;  // threads of the last force pass
+  int touched_lists = 1;  // threads whose touched lists hold the step before (plan_shares)
   char tsan_sync = 0;  // the address ThreadSanitizer's annotations of the region's fork and join use
 
   // --- time and books
@@ -149,6 +178,24 @@ struct Simulation::Impl {
   double team_s_per_step = 0, one_s_per_step = 0;
   int chunks_since_probe = 0;
 
+  // --- the step profile (step_profile.hpp; profile.cpp): per thread, the clock at the
+  // last stage boundary and the time per stage; off unless set_step_profile(true)
+  bool prof_on = false;
+  struct alignas(64) ProfThread {
+    std::int64_t last_ns = 0, region_wall0_ns = 0;
+    double region_cpu0_s = 0;
+    StepProfile::Thread acc;
+  };
+  std::vector<ProfThread> prof;
+  StepProfile prof_total;
+  // The time since this thread's last boundary goes to `stage`.
+  void lap(StepStage stage) {
+    if (prof_on) lap_now(stage);
+  }
+  void lap_now(StepStage stage);
+  void prof_region_begin();
+  void prof_region_end();
+
   explicit Impl(const SimulationSettings& s, MaterialTable tab);
   int n() const { return static_cast<int>(x.size()); }
 
@@ -160,9 +207,26 @@ struct Simulation::Impl {
   void one_step(int team, bool pending, bool books_pending, double& step_diss);
   void run_team(std::int64_t count, int nt, bool pending);
   void half_step_and_neighbours(double dt, int team);
-  void sync(int team) {
-    if (team > 1) barrier.wait(team);
+  // The team's barrier; with the profile on, the time before it goes to `before` and the
+  // wait to `wait`.
+  void sync(int team, StepStage before, StepStage wait) {
+    if (!prof_on) {
+      if (team > 1) barrier.wait(team);
+      return;
+    }
+    lap_now(before);
+    if (team <= 1) return;
+    const int how = barrier.wait(team);
+    prof_count_wait(how);
+    lap_now(wait);
   }
+  void prof_count_wait(int how);
+
+  // --- partition.cpp: the team's shares of the force pass (words of the live bits) and
+  // of the sums (balls), thread t's from share[t] to share[t + 1]
+  std::vector<long> share_bb, share_bw, share_balls;
+  std::vector<int> share_cost;
+  void plan_shares(int team, bool after_rebuild);
 
   // --- bodies.cpp (Impl's part): the walls where their bodies are now, the bodies' half step
   void update_world_primitives();
@@ -170,25 +234,33 @@ struct Simulation::Impl {
   void bodies_full_step(double dt);
 
   // --- neighbours.cpp
-  void rebuild();  // fills `lost`
-  void ball_pair_candidates();
-  void wall_candidates();
+  void rebuild();  // fills `lost`; on the calling thread
+  void rebuild_begin();                // serial: the spatial sort, the cell grid, the walls' boxes
+  void rebuild_shared(int team);       // every thread of the team: candidates and merge of its balls
+  void rebuild_end();                  // serial: the lists' CSR, bins, references
+  void ball_pair_grid();
+  void wall_boxes();
+  void ball_pair_candidates(int i0, int i1, detail::Candidates& out, PairKCache& cache);
+  void wall_candidates(int i0, int i1, detail::Candidates& out);
   void spatial_sort(const Vec3& lo, double cell, const std::array<long, 3>& d);
   void rename_contacts(ContactList& L, bool ball_pairs);
   void grow_live_after_step(double max_disp, double max_speed2, double walls_disp);
   void rebase_bb();
+  void rebase_gaps(long k0, long k1);
+  void rebase_bins();
+  bool rebase_now = false;  // team: the master's grow_live asks the team for a re-base
   const PairConstants* pc_bb_base() const { return &table.ball_ball(0, 0); }
   const PairConstants* pc_bw_base() const { return &table.ball_wall(0, 0); }
   int pair_index_bb(int i, int j) const;
   int pair_index_bw(int i, int p) const;
-  detail::PairK pair_k_bb(int ipc, int i, int j);
+  detail::PairK pair_k_bb(int ipc, int i, int j, PairKCache& c) const;
 
   // --- forces.cpp
-  void contacts_pass(ContactList& L, bool wall, double dt_hist);
+  void contacts_pass(ContactList& L, bool wall, double dt_hist, int team = 1);
   void ball_ball(std::size_t k, double dt_hist);
   void ball_wall(std::size_t k, double dt_hist);
   void scatter_forces();
-  void gather_forces();
+  void gather_forces(int team);
   void reset_touched_forces();
   void body_torques();
 
@@ -198,11 +270,13 @@ struct Simulation::Impl {
   void screen_event(const detail::ContactCold& c, double mean_force_N);
   void begin_window();
   void close_open_events();
+  template <bool FromFull>
   void contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h);
   void account_pass(ContactList& L, bool wall);
-  void account_serial(double& step_diss, bool with_work);
+  void account_serial(double& step_diss, bool one_thread);
   void book_separation(ContactList& L, std::size_t k, bool wall, double& step_diss);
-  void book_touching(ContactList& L, std::size_t k, bool wall, double& step_diss, bool with_work);
+  void touch_record(ContactList& L, std::size_t k);
+  void touch_sums(const detail::ContactWork& ew, int a, int b, bool wall, std::uint8_t fl, double& step_diss);
   void series_books(double step_diss);
   void flush_events();
   EnergyState energy() const;

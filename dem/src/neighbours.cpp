@@ -62,10 +62,9 @@ int Simulation::Impl::pair_index_bw(int i, int p) const {
 }
 
 // Consecutive candidates mostly have the same balls' sizes and materials: the last
-// PairK is reused (the same inputs, the same bits).
-PairK Simulation::Impl::pair_k_bb(int ipc, int i, int j) {
+// PairK is reused (the same inputs, the same bits). One cache per thread of a rebuild.
+PairK Simulation::Impl::pair_k_bb(int ipc, int i, int j, PairKCache& c) const {
   const auto si = static_cast<std::size_t>(i), sj = static_cast<std::size_t>(j);
-  PairKCache& c = pk_cache;
   if (c.ipc != ipc || c.ri != radius[si] || c.rj != radius[sj] || c.mi != mass[si] || c.mj != mass[sj]) {
     c = {ipc, radius[si], radius[sj], mass[si], mass[sj],
          contact::pair_factors(pc_bb_base()[ipc], contact::effective_radius_m(radius[si], radius[sj]),
@@ -74,42 +73,9 @@ PairK Simulation::Impl::pair_k_bb(int ipc, int i, int j) {
   return c.k;
 }
 
-void Simulation::Impl::rebuild() {
-  ++rebuilds;
-  lost.clear();
-  const int N = n();
-  const double skin = set.skin_m;
-  scratch.clear();
-  if (N > 1) ball_pair_candidates();
-  merge(bb, scratch, false, lost);
-  scratch.clear();
-  wall_candidates();
-  merge(bw, scratch, true, lost);
-  bb.build_csr(N, true, buf_int);
-  bw.build_csr(N, false, buf_int);
-  bb.bin_by_gap(skin);
-  bw.bin_by_gap(skin);
-  // rounding of the gaps and displacements: far below this, at any scene's scale
-  double scale = 0;
-  for (int i = 0; i < N; ++i) {
-    const Vec3& p = x[static_cast<std::size_t>(i)];
-    scale = std::max({scale, std::abs(p.x), std::abs(p.y), std::abs(p.z)});
-  }
-  for (const Primitive& pr : prims_world)
-    scale = std::max({scale, norm(pr.point_m), norm(pr.point_b_m)});
-  live_margin = 1e-6 * skin + 1e-12 * scale;
-  bb.grow_live(0.0, live_margin);
-  bw.grow_live(0.0, live_margin);
-  x_at_rebuild = x;
-  bb_travel = 0.0;
-  bb_rebased = false;
-  disp2.assign(static_cast<std::size_t>(N), 0.0);
-  prim_disp.assign(prims.size(), 0.0);
-  for (auto& b : bodies) body_mark_rebuild(b);
-}
-
-// Ball–ball candidates via a cell list over the balls' bounding box, into `scratch`.
-void Simulation::Impl::ball_pair_candidates() {
+// The cell grid over the balls' bounding box: the balls sorted by cell (spatial_sort) and
+// each cell's first ball (cell_head).
+void Simulation::Impl::ball_pair_grid() {
   const int N = n();
   const double skin = set.skin_m;
   double rmax = 0;
@@ -133,14 +99,21 @@ void Simulation::Impl::ball_pair_candidates() {
   }
   const long ncell = d[0] * d[1] * d[2];
   spatial_sort(lo, cell, d);
-  // The balls are now in cell order, so each cell's balls are one index range
-  // (cell_head: the ranges' starts), and the candidates j > i of ball i are in its own
-  // cell after it and in the 13 neighbour cells of larger index, visited in increasing
-  // index: the same candidates as a full 27-cell search, already sorted.
+  grid_d = d;
   cell_head.assign(static_cast<std::size_t>(ncell) + 1, 0);
   for (int i = 0; i < N; ++i) ++cell_head[static_cast<std::size_t>(std::get<0>(sort_keys[static_cast<std::size_t>(i)])) + 1];
   for (long c = 0; c < ncell; ++c) cell_head[static_cast<std::size_t>(c) + 1] += cell_head[static_cast<std::size_t>(c)];
-  for (int i = 0; i < N; ++i) {
+}
+
+// Ball–ball candidates of balls [i0, i1) via the cell grid, into `out`. The balls are in
+// cell order, so each cell's balls are one index range (cell_head: the ranges' starts),
+// and the candidates j > i of ball i are in its own cell after it and in the 13 neighbour
+// cells of larger index, visited in increasing index: the same candidates as a full
+// 27-cell search, already sorted.
+void Simulation::Impl::ball_pair_candidates(int i0, int i1, Candidates& out, PairKCache& cache) {
+  const double skin = set.skin_m;
+  const auto& d = grid_d;
+  for (int i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
     const long c = std::get<0>(sort_keys[si]);
     const long cx = c % d[0], cy = (c / d[0]) % d[1], cz = c / (d[0] * d[1]);
@@ -161,7 +134,7 @@ void Simulation::Impl::ball_pair_candidates() {
             if (d2 < reach * reach) {
               const int ipc = pair_index_bb(i, j);
               const double rs = ri + radius[sj];
-              scratch.push_candidate(i, j, ipc, pair_k_bb(ipc, i, j), rs * rs, std::sqrt(d2) - rs);
+              out.push(i, j, ipc, pair_k_bb(ipc, i, j, cache), rs * rs, std::sqrt(d2) - rs);
             }
           }
         }
@@ -170,15 +143,14 @@ void Simulation::Impl::ball_pair_candidates() {
   }
 }
 
-// Ball–wall candidates, into `scratch`; bounded walls first by a box around them grown by
-// the largest ball and the skin (with a margin, so it only drops balls the exact test drops).
-void Simulation::Impl::wall_candidates() {
+// The boxes of the bounded walls, grown by the largest ball and the skin (with a margin,
+// so they only drop balls the exact test drops).
+void Simulation::Impl::wall_boxes() {
   const int N = n();
   const double skin = set.skin_m;
   double rmax = 0;
   for (int i = 0; i < N; ++i) rmax = std::max(rmax, radius[static_cast<std::size_t>(i)]);
   const double grow = (rmax + skin) * (1.0 + 1e-9) + 1e-12;
-  const int np = static_cast<int>(prims.size());
   prim_box.resize(prims.size());
   for (std::size_t p = 0; p < prims.size(); ++p) {
     const Primitive& pr = prims_world[p];
@@ -192,7 +164,13 @@ void Simulation::Impl::wall_candidates() {
     bx.lo = {std::min(pr.point_m.x, e.x) - r, std::min(pr.point_m.y, e.y) - r, std::min(pr.point_m.z, e.z) - r};
     bx.hi = {std::max(pr.point_m.x, e.x) + r, std::max(pr.point_m.y, e.y) + r, std::max(pr.point_m.z, e.z) + r};
   }
-  for (int i = 0; i < N; ++i) {
+}
+
+// Ball–wall candidates of balls [i0, i1), into `out`; bounded walls first by their boxes.
+void Simulation::Impl::wall_candidates(int i0, int i1, Candidates& out) {
+  const double skin = set.skin_m;
+  const int np = static_cast<int>(prims.size());
+  for (int i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
     const Vec3 c = x[si];
     for (int p = 0; p < np; ++p) {
@@ -218,7 +196,7 @@ void Simulation::Impl::wall_candidates() {
         // A wall is flat and immovable for the contact model (as in EDEM and LIGGGHTS):
         // R* = R, m* = m of the ball.
         const int ipc = pair_index_bw(i, p);
-        scratch.push_candidate(i, p, ipc, contact::pair_factors(pc_bw_base()[ipc], radius[si], mass[si]), 0.0, -sc.overlap_m);
+        out.push(i, p, ipc, contact::pair_factors(pc_bw_base()[ipc], radius[si], mass[si]), 0.0, -sc.overlap_m);
       }
     }
   }
@@ -300,7 +278,10 @@ void Simulation::Impl::rename_contacts(ContactList& L, bool ball_pairs) {
 void Simulation::Impl::grow_live_after_step(double max_disp, double max_speed2, double walls_disp) {
   bb_travel += std::sqrt(max_speed2) * set.time_step_s;
   bb.grow_live(2.0 * (bb_rebased ? bb_travel : max_disp), live_margin);
-  if (bb.live_bins > kRebaseBins) rebase_bb();
+  if (bb.live_bins > kRebaseBins) {
+    if (team_size > 1) rebase_now = true;  // the team shares it after the barrier (one_step)
+    else rebase_bb();
+  }
   bw.grow_live(max_disp + walls_disp, live_margin);
   for (std::size_t p = 0; p < prims.size(); ++p)
     prim_disp[p] = bodies[static_cast<std::size_t>(prim_body[p])].disp_bound_m;
@@ -314,8 +295,15 @@ void Simulation::Impl::grow_live_after_step(double max_disp, double max_speed2, 
 // pair closes by at most twice that). As for the rebuild's bins, every skip is one the
 // distance test would have made: the same bits, whenever and however often it re-bases.
 void Simulation::Impl::rebase_bb() {
+  rebase_gaps(0, static_cast<long>(bb.size()));
+  rebase_bins();
+}
+
+// The new gaps of candidates [k0, k1) (elementwise: a team shares them).
+void Simulation::Impl::rebase_gaps(long k0, long k1) {
   ContactList& L = bb;
-  for (std::size_t k = 0; k < L.size(); ++k) {
+  for (long q = k0; q < k1; ++q) {
+    const auto k = static_cast<std::size_t>(q);
     if (L.flags[k] & (kTouch | kActive)) {
       L.gap0[k] = 0.0;
       continue;
@@ -323,8 +311,11 @@ void Simulation::Impl::rebase_bb() {
     const auto i = static_cast<std::size_t>(L.a[k]), j = static_cast<std::size_t>(L.b[k]);
     L.gap0[k] = std::sqrt(norm2(x[j] - x[i])) - (radius[i] + radius[j]);
   }
-  L.bin_by_gap(set.skin_m);
-  L.grow_live(0.0, live_margin);
+}
+
+void Simulation::Impl::rebase_bins() {
+  bb.bin_by_gap(set.skin_m);
+  bb.grow_live(0.0, live_margin);
   bb_travel = 0.0;
   bb_rebased = true;
 }

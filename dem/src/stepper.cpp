@@ -39,6 +39,7 @@ Simulation::Impl::Impl(const SimulationSettings& s, MaterialTable tab)
 #endif
   thread_max.assign(static_cast<std::size_t>(threads) * 8, 0.0);
   touched.resize(static_cast<std::size_t>(threads));
+  rebuild_parts.resize(static_cast<std::size_t>(threads));
   steps_per_sample = std::max<std::int64_t>(1, std::llround(s.series_interval_s / s.time_step_s));
 }
 
@@ -101,6 +102,7 @@ void Simulation::Impl::prepare() {
 // The serial part between the drift and the force pass: the bodies' half step, then a
 // rebuild of the neighbour lists (its lost contacts to the books) or the live bins grown.
 void Simulation::Impl::half_step_and_neighbours(double dt, int team) {
+  touched_lists = team_size;
   team_size = team;
   double max_disp2 = 0.0;
   double max_speed2 = 0.0;
@@ -114,11 +116,20 @@ void Simulation::Impl::half_step_and_neighbours(double dt, int team) {
   update_world_primitives();
   const double max_disp = std::sqrt(max_disp2);
   const bool removed = sink_remove();
+  lap(StepStage::bodies_half);
   if (removed || 2.0 * max_disp > set.skin_m || max_disp + rebuild_disp > set.skin_m) {
-    rebuild();  // its candidates' live bins and displacement bounds are those of no displacement
-    book_lost_contacts();
+    // its candidates' live bins and displacement bounds are those of no displacement
+    if (team > 1) {  // the team shares the rebuild after the barrier (one_step)
+      rebuild_begin();
+      rebuild_now = true;
+    } else {
+      rebuild();
+      book_lost_contacts();
+    }
+    lap(StepStage::rebuild);
   } else {
     grow_live_after_step(max_disp, max_speed2, walls_disp);
+    lap(StepStage::live_bins);
   }
 }
 
@@ -133,45 +144,79 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
   const double h = 0.5 * dt;
   const bool par = team > 1;
   const bool master = thread_id() == 0;
+  if (par && books_pending) {  // 1. team: the last step's contacts' work (from v_full, w_full)
+    account_pass(bb, false);
+    account_pass(bw, true);
+    lap(StepStage::contact_work);
+  }
   kick_drift(dt, h, pending);  // 1. the balls' kicks and drift
-  sync(team);
+  sync(team, StepStage::ball_pass, StepStage::wait_ball_pass);
   if (master) {  // 2. serial: the last step's books (team), bodies' half step, neighbours
+    lap(par ? StepStage::wait_ball_pass : StepStage::ball_pass);
     if (par && books_pending) {
       account_serial(step_diss, false);
       series_books(step_diss);
+      lap(StepStage::books);
     }
     if (closed_events.size() >= kFlushEvents) flush_events();
     sink_mark(dt, h);                  // balls past the discharge plane (reads step n's force)
     if (!par) reset_touched_forces();  // the one thread's sums start from the weight
     half_step_and_neighbours(dt, team);
+    if (par && !rebuild_now && !rebase_now) plan_shares(team, false);
+    lap(StepStage::live_bins);
   }
-  sync(team);
-  contacts_pass(bb, false, dt);  // 3. the force pass
-  contacts_pass(bw, true, dt);
-  sync(team);
+  sync(team, StepStage::wait_serial, StepStage::wait_serial);
+  if (par && rebase_now) {  // 2b. the ball pairs' bins re-based: the new gaps shared
+    const long m = static_cast<long>(bb.size());
+    const int tid = thread_id();
+    rebase_gaps(m * tid / team, m * (tid + 1) / team);
+    sync(team, StepStage::live_bins, StepStage::wait_serial);
+    if (master) {
+      rebase_bins();
+      rebase_now = false;
+      plan_shares(team, false);
+      lap(StepStage::live_bins);
+    }
+    sync(team, StepStage::wait_serial, StepStage::wait_serial);
+  }
+  if (par && rebuild_now) {  // 2b. a rebuild: its candidate search and merge shared
+    rebuild_shared(team);
+    if (master) {
+      rebuild_end();
+      book_lost_contacts();
+      rebuild_now = false;
+      plan_shares(team, true);
+      lap(StepStage::rebuild);
+    }
+    sync(team, StepStage::wait_serial, StepStage::wait_serial);
+  }
+  contacts_pass(bb, false, dt, team);  // 3. the force pass
+  lap(StepStage::force_bb);
+  contacts_pass(bw, true, dt, team);
+  sync(team, StepStage::force_bw, StepStage::wait_force);
   if (par)  // 4. the sums per ball; the bodies' second half
-    gather_forces();
+    gather_forces(team);
   else
     scatter_forces();
+  lap(StepStage::sums);
   if (master) {
     body_torques();
     bodies_full_step(dt);
     ++steps;
+    lap(StepStage::bodies_full);
   }
-  sync(team);
   step_diss = 0.0;
-  if (par) {  // 5. the contacts' work (team: booked at the next step's serial part)
-    account_pass(bb, false);
-    account_pass(bw, true);
-    sync(team);
+  if (par) {  // team: the contacts' work in the next step's first phase, their books in its serial part
+    sync(team, StepStage::sums, StepStage::wait_sums);
   } else {  // 5. one thread: work and books together
     account_serial(step_diss, true);
     series_books(step_diss);
+    lap(StepStage::books);
   }
 }
 
 // A run of `count` steps on a team of `nt` threads, in one parallel region (no fork per
-// step), five barriers per step.
+// step), four barriers per step (and four more at a rebuild).
 void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
   team_count = count;
   team_pending = pending;
@@ -180,6 +225,7 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 #pragma omp parallel num_threads(threads_now)
   {
     tsan_acquire(&tsan_sync);
+    prof_region_begin();
     const FpTrapScope trap;  // Debug: each team thread stops at a NaN's birth
     const std::int64_t n_steps = team_count;
     const bool first_pending = team_pending;
@@ -190,10 +236,17 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 #endif
     double step_diss = 0.0;
     for (std::int64_t s = 0; s < n_steps; ++s) one_step(team, first_pending || s > 0, s > 0, step_diss);
-    if (thread_id() == 0 && team > 1) {
-      account_serial(step_diss, false);
-      series_books(step_diss);
+    if (team > 1) {  // the last step's work and books
+      account_pass(bb, false);
+      account_pass(bw, true);
+      sync(team, StepStage::contact_work, StepStage::wait_work);
+      if (thread_id() == 0) {
+        account_serial(step_diss, false);
+        series_books(step_diss);
+        lap(StepStage::books);
+      }
     }
+    prof_region_end();
     tsan_release(&tsan_sync);  // join
   }
   tsan_acquire(&tsan_sync);
@@ -202,11 +255,18 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
 // `count` steps on the team or on the calling thread; `pending`: the previous step's second
 // kick is still to be made (a chunk continuing a run).
 void Simulation::Impl::run_chunk(std::int64_t count, bool team, bool pending) {
+  if (prof_on) {
+    prof_total.steps += count;
+    if (team && threads > 1) prof_total.steps_on_team += count;
+    ++prof_total.regions;
+  }
   if (team) {
     run_team(count, threads, pending);
   } else {
+    prof_region_begin();
     double step_diss = 0.0;
     for (std::int64_t s = 0; s < count; ++s) one_step(1, pending || s > 0, false, step_diss);
+    prof_region_end();
   }
 }
 
