@@ -7,8 +7,10 @@
 # plane deleted every 0.5 ms as milltwin's sink removes them. Prints, for each engine, the
 # wall time, particle-steps per second and the beads discharged.
 #
-# Usage: bench/hopper_liggghts.sh [CONFIG] [--duration S] [--threads N] [--set K=V]...
-#        (default configs/hopper/zirconia-120Hz.toml, 0.1 s, 1 thread; figures: docs/hopper.md)
+# Usage: bench/hopper_liggghts.sh [CONFIG] [--duration S] [--threads N] [--settled FILE] [--set K=V]...
+#        (default configs/hopper/zirconia-120Hz.toml, 0.1 s, 1 thread; figures: docs/hopper.md;
+#        --settled: milltwin's settled-fill cache, `hopper run --settled`, so a repeated
+#        benchmark does not settle the fill again)
 # Env:   BUILD_DIR (default build), LIGGGHTS (default liggghts), KEEP=1 keeps the work dir
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,12 +20,14 @@ config=configs/hopper/zirconia-120Hz.toml
 duration=0.1
 threads=1
 sets=()
+settled=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration=$2; shift ;;
     --threads) threads=$2; shift ;;
     --set) sets+=(--set "$2"); shift ;;
-    -*) echo "usage: $0 [CONFIG] [--duration S] [--threads N] [--set K=V]..." >&2; exit 2 ;;
+    --settled) settled=(--settled "$2"); shift ;;
+    -*) echo "usage: $0 [CONFIG] [--duration S] [--threads N] [--settled FILE] [--set K=V]..." >&2; exit 2 ;;
     *) config=$1 ;;
   esac
   shift
@@ -37,7 +41,7 @@ work=$(mktemp -d)
 [ -n "${KEEP:-}" ] && echo "# work dir kept: $work" || trap 'rm -rf "$work"' EXIT
 
 echo "# milltwin: $config, ${duration} s of discharge, $threads thread(s)"
-"$build/bin/milltwin" hopper run "$config" "${sets[@]}" --duration "$duration" --threads "$threads" --json \
+"$build/bin/milltwin" hopper run "$config" "${sets[@]}" "${settled[@]}" --duration "$duration" --threads "$threads" --json \
   --export-fill "$work/fill.txt" >"$work/ours.json"
 python3 - "$work/ours.json" <<'PY'
 import json, sys
@@ -55,8 +59,9 @@ fi
 # The scene's keys as milltwin read them (the effective values are in the JSON's config);
 # the STL and the LIGGGHTS input from them.
 python3 - "$config" "$work" "$duration" "${sets[@]}" <<'PY'
-import math, sys, tomllib
+import json, math, sys, tomllib
 cfg, work, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
+ours = json.load(open(f"{work}/ours.json"))
 c = tomllib.load(open(cfg, "rb"))
 for i in range(4, len(sys.argv), 2):  # --set K=V pairs
     k, v = sys.argv[i + 1].split("=", 1)
@@ -70,7 +75,7 @@ mm = 1e-3
 D, H = g("hopper", "cylinder_diameter_mm", 1.6) * mm, g("hopper", "cylinder_height_mm", 4.0) * mm
 alpha = math.radians(g("hopper", "cone_half_angle_deg", 30))
 Do, Lo = g("hopper", "outlet_diameter_mm", 0.3) * mm, g("hopper", "outlet_length_mm", 0.5) * mm
-sink = -Lo - g("hopper", "sink_below_outlet_mm", 0.3) * mm
+sink = -Lo - g("hopper", "sink_below_outlet_mm", 0.6) * mm  # milltwin's default
 ro, rc = Do / 2, D / 2
 hc = (rc - ro) / math.tan(alpha)
 scale = g("contact", "youngs_modulus_scale", 1e-4)
@@ -88,6 +93,9 @@ G = Eb / (2 * (1 + nub))
 t_r = math.pi * dmin / 2 * math.sqrt(rhob / G) / (0.1631 * nub + 0.8766)
 run = c.get("run", {})
 dt = run.get("time_step_s", 0) or run.get("time_step_fraction", 0.2) * t_r
+# the step milltwin used (the same formula; its value is taken so the two cannot drift)
+assert abs(dt - ours["time_step_s"]) < 1e-3 * dt, (dt, ours["time_step_s"])
+dt = ours["time_step_s"]
 skin = run.get("skin_fraction", 0.2) * dmin
 # the three shells as one STL (48 segments round)
 n = 48

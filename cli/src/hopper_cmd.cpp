@@ -20,7 +20,7 @@ namespace {
 using json = nlohmann::ordered_json;
 
 struct HopperArgs {
-  std::string config, out_dir, export_fill;
+  std::string config, out_dir, export_fill, settled;
   std::vector<std::string> sets;
   double duration_s = 0;
   int threads = 0;
@@ -40,6 +40,7 @@ int run_hopper(const HopperArgs& a) {
   o.threads = a.threads;
   o.out_dir = a.out_dir;
   o.export_fill = a.export_fill;
+  o.settled_path = a.settled;
   Progress bar("hopper", 1000, isatty(2) != 0);
   o.progress = [&bar](double f, const std::string& d) { bar.update(static_cast<std::size_t>(std::llround(f * 1000)), d); };
   auto r = hopper::run(cfg.value(), o);
@@ -91,6 +92,7 @@ json hopper_json(const hopper::RunResult& x) {
           {"steps", x.steps},
           {"wall_s", x.wall_s},
           {"settle_wall_s", x.settle_wall_s},
+          {"settled_reused", x.settled_reused},
           {"particle_steps_per_s", x.particle_steps_per_s},
           {"rate_series", rate},
           {"energy",
@@ -115,6 +117,9 @@ struct HopperRunCommand final : Command {
     run.add_flag("--json", a.json_out, "the result as JSON on stdout");
     run.add_option("--out", a.out_dir, "write discharge_rate.csv, discharge_rate.svg and ParaView snapshots to DIR")
         ->option_text("DIR");
+    run.add_option("--settled", a.settled,
+                   "settled-fill cache: reuse the fill in FILE when its settle keys match, else settle and write it there")
+        ->option_text("FILE");
     run.add_option("--export-fill", a.export_fill, "write the settled fill (x y z radius, m) to FILE (bench/hopper_liggghts.sh)")
         ->option_text("FILE");
   }

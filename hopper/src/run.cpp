@@ -223,7 +223,7 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
   if (o.settled) {
     beads = *o.settled;
   } else {
-    beads = settle(c, o.threads, &r.settle_wall_s, [&](double f) {
+    beads = settled_fill(c, o.settled_path, o.threads, &r.settled_reused, &r.settle_wall_s, [&](double f) {
       if (o.progress) o.progress(share * std::min(1.0, f), "settling");
     });
     if (!beads) return dem::Error{beads.error()};

@@ -5,11 +5,13 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "milltwin/calibrate/hopper.hpp"
 #include "milltwin/hopper/hopper.hpp"
@@ -99,6 +101,58 @@ TEST(HopperRun, ReducedHopperDischargesBooksClose) {
   EXPECT_NEAR(from_bins, static_cast<double>(x.discharge_times_s.size()), 1e-6);
   EXPECT_GT(x.work_in_J, 0.0);
   EXPECT_LT(std::abs(x.balance_residual_J), 2e-3 * x.work_in_J) << x.balance_residual_J << " of " << x.work_in_J;
+}
+
+// The settled-fill cache: a second run reuses the fill and discharges bit-identically; the
+// vibration is not a settle key, the seed is; a damaged file is settled afresh.
+TEST(HopperSettled, CacheReusedBitIdenticalKeyedBySettleKeys) {
+  const std::string path = (std::filesystem::temp_directory_path() / "milltwin-hopper-settled.fill").string();
+  std::filesystem::remove(path);
+  auto c = hopper::load_config(kReduced, kTiny);
+  ASSERT_TRUE(c) << c.error();
+  hopper::RunOptions o;
+  o.threads = 1;
+  o.settled_path = path;
+  auto a = hopper::run(c.value(), o);
+  ASSERT_TRUE(a) << a.error();
+  EXPECT_FALSE(a->settled_reused);
+  EXPECT_GT(a->settle_wall_s, 0.0);
+  ASSERT_TRUE(std::filesystem::exists(path));
+  auto b = hopper::run(c.value(), o);
+  ASSERT_TRUE(b) << b.error();
+  EXPECT_TRUE(b->settled_reused);
+  EXPECT_EQ(b->settle_wall_s, 0.0);
+  EXPECT_EQ(a->discharge_times_s, b->discharge_times_s);  // bit-identical
+  EXPECT_EQ(a->balance_residual_J, b->balance_residual_J);
+
+  auto other_f = hopper::load_config(kReduced, [] {
+    auto s = kTiny;
+    s.push_back("vibration.frequency_Hz=500");
+    return s;
+  }());
+  auto other_seed = hopper::load_config(kReduced, [] {
+    auto s = kTiny;
+    s.push_back("run.seed=2");
+    return s;
+  }());
+  ASSERT_TRUE(other_f && other_seed);
+  EXPECT_EQ(hopper::settle_fingerprint(other_f.value()), hopper::settle_fingerprint(c.value()));
+  EXPECT_NE(hopper::settle_fingerprint(other_seed.value()), hopper::settle_fingerprint(c.value()));
+  bool reused = false;
+  auto f = hopper::settled_fill(other_f.value(), path, 1, &reused);
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_TRUE(reused);
+
+  std::ofstream(path, std::ios::trunc) << "milltwin-hopper-fill 1\nfingerprint 00\nbeads 400\n1 2 3\n";
+  auto g = hopper::settled_fill(c.value(), path, 1, &reused);
+  ASSERT_TRUE(g) << g.error();
+  EXPECT_FALSE(reused);
+  std::uint64_t fp = 0;
+  auto h = hopper::load_settled(path, &fp);
+  ASSERT_TRUE(h) << h.error();
+  EXPECT_EQ(fp, hopper::settle_fingerprint(c.value()));
+  EXPECT_EQ(h->size(), 400u);
+  std::filesystem::remove(path);
 }
 
 TEST(HopperCli, RunJson) {

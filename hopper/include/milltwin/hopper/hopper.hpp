@@ -29,7 +29,7 @@ struct HopperConfig {
   double cone_half_angle_deg = 30;   // from the vertical
   double outlet_diameter_m = 0.3e-3;
   double outlet_length_m = 0.5e-3;
-  double sink_below_outlet_m = 0.3e-3;  // the counting plane, below the outlet at its lowest
+  double sink_below_outlet_m = 0.6e-3;  // the counting plane, below the outlet at its lowest
   // beads
   int particles = 20000;
   std::vector<SizeBin> size_bins;    // one bin of 50 um: mono-disperse
@@ -76,6 +76,19 @@ struct SettledBead {
 dem::Result<std::vector<SettledBead>> settle(const HopperConfig& c, int threads = 0, double* wall_s = nullptr,
                                             const std::function<void(double fraction)>& progress = {});
 
+// The settled-fill cache (`hopper run --settled FILE`): settling depends only on the scene,
+// the beads, the contact, the step and the settle keys (not on the vibration or the run
+// length), so one fill serves every frequency. settle_fingerprint hashes those keys;
+// settled_fill reuses the fill in `path` when its fingerprint and bead count match, else
+// settles (as `settle`) and writes it there (hex floats: a reused fill is bit-identical).
+// The thread count is not keyed: the engine settles the same on any count.
+std::uint64_t settle_fingerprint(const HopperConfig& c);
+dem::Status save_settled(const std::vector<SettledBead>& beads, std::uint64_t fingerprint, const std::string& path);
+dem::Result<std::vector<SettledBead>> load_settled(const std::string& path, std::uint64_t* fingerprint = nullptr);
+dem::Result<std::vector<SettledBead>> settled_fill(const HopperConfig& c, const std::string& path, int threads = 0,
+                                                  bool* reused = nullptr, double* settle_wall_s = nullptr,
+                                                  const std::function<void(double fraction)>& progress = {});
+
 struct RunOptions {
   // non-null: discharge from this fill instead of settling one (calibrate hopper settles
   // once and varies the coefficients of the discharge only)
@@ -83,6 +96,7 @@ struct RunOptions {
   double duration_s = 0;   // > 0: replaces run.duration_s
   int threads = 0;         // 0: OpenMP's default
   std::string out_dir;     // non-empty: rate CSV, SVG, ParaView snapshots here
+  std::string settled_path; // non-empty (and `settled` null): the settled-fill cache file (settled_fill)
   std::string export_fill; // non-empty: the settled fill as text, one bead a line "x_m y_m z_m radius_m" (bench/hopper_liggghts.sh)
   // called with the fraction of the work done (settling, then discharge)
   std::function<void(double fraction, const std::string& detail)> progress;
@@ -100,6 +114,7 @@ struct RunResult {
   double settle_s = 0, sim_time_s = 0;  // discharge part simulated
   std::int64_t steps = 0;
   double wall_s = 0, settle_wall_s = 0;
+  bool settled_reused = false;          // the fill came from the settled-fill cache
   double particle_steps_per_s = 0;      // discharge part
   std::vector<double> discharge_times_s;
   std::vector<double> rate_t_s, rate_per_s;  // bins: centre, rate

@@ -1,0 +1,111 @@
+// The hopper's settled-fill cache: settling is most of a short run's cost and depends only on
+// the scene, the beads, the contact and the settle keys, not on the vibration, so the three
+// frequencies (and repeated runs) can share one settled fill. The file is keyed by a
+// fingerprint of those keys; a file that does not match is settled afresh and replaced.
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "milltwin/hopper/hopper.hpp"
+
+namespace milltwin::hopper {
+
+namespace {
+
+std::string hexd(double v) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%a", v);
+  return b;
+}
+
+}  // namespace
+
+std::uint64_t settle_fingerprint(const HopperConfig& c) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a over the bytes of each value
+  auto mix = [&h](double v) {
+    unsigned char b[sizeof v];
+    std::memcpy(b, &v, sizeof v);
+    for (unsigned char x : b) h = (h ^ x) * 1099511628211ull;
+  };
+  for (double v : {c.cylinder_diameter_m, c.cylinder_height_m, c.cone_half_angle_deg, c.outlet_diameter_m,
+                   c.outlet_length_m, static_cast<double>(c.particles), c.bead.density_kg_per_m3, c.bead.youngs_modulus_Pa,
+                   c.bead.shear_modulus_Pa, c.bead.poisson_ratio, c.wall.density_kg_per_m3, c.wall.youngs_modulus_Pa,
+                   c.wall.shear_modulus_Pa, c.wall.poisson_ratio, c.youngs_modulus_scale, c.particle_particle.restitution,
+                   c.particle_particle.static_friction, c.particle_particle.rolling_friction, c.particle_wall.restitution,
+                   c.particle_wall.static_friction, c.particle_wall.rolling_friction, c.time_step(), c.skin_fraction,
+                   c.settle_s, static_cast<double>(c.seed)})
+    mix(v);
+  for (const SizeBin& b : c.size_bins) {
+    mix(b.diameter_m);
+    mix(b.number_fraction);
+  }
+  // the file format and the engine's revision: bump when the engine settles differently
+  mix(1.0);
+  return h;
+}
+
+dem::Status save_settled(const std::vector<SettledBead>& beads, std::uint64_t fingerprint, const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::trunc);
+    if (!o) return dem::Error{path + ": cannot write"};
+    char fp[32];
+    std::snprintf(fp, sizeof fp, "%016" PRIx64, fingerprint);
+    o << "milltwin-hopper-fill 1\nfingerprint " << fp << "\nbeads " << beads.size() << "\n";
+    for (const SettledBead& b : beads)
+      o << hexd(b.x_m.x) << ' ' << hexd(b.x_m.y) << ' ' << hexd(b.x_m.z) << ' ' << hexd(b.v_m_per_s.x) << ' '
+        << hexd(b.v_m_per_s.y) << ' ' << hexd(b.v_m_per_s.z) << ' ' << hexd(b.w_rad_s.x) << ' ' << hexd(b.w_rad_s.y)
+        << ' ' << hexd(b.w_rad_s.z) << ' ' << hexd(b.radius_m) << '\n';
+    if (!o) return dem::Error{path + ": write failed"};
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return dem::Error{path + ": " + ec.message()};
+  return dem::Ok{};
+}
+
+dem::Result<std::vector<SettledBead>> load_settled(const std::string& path, std::uint64_t* fingerprint) {
+  std::FILE* f = std::fopen(path.c_str(), "r");
+  if (!f) return dem::Error{path + ": cannot open"};
+  std::uint64_t fp = 0;
+  std::size_t n = 0;
+  bool ok = std::fscanf(f, "milltwin-hopper-fill 1 fingerprint %" SCNx64 " beads %zu", &fp, &n) == 2;
+  std::vector<SettledBead> beads;
+  for (std::size_t i = 0; ok && i < n; ++i) {
+    SettledBead b;
+    ok = std::fscanf(f, "%la %la %la %la %la %la %la %la %la %la", &b.x_m.x, &b.x_m.y, &b.x_m.z, &b.v_m_per_s.x,
+                     &b.v_m_per_s.y, &b.v_m_per_s.z, &b.w_rad_s.x, &b.w_rad_s.y, &b.w_rad_s.z, &b.radius_m) == 10;
+    beads.push_back(b);
+  }
+  std::fclose(f);
+  if (!ok) return dem::Error{path + ": not a milltwin hopper fill file (or truncated)"};
+  if (fingerprint) *fingerprint = fp;
+  return beads;
+}
+
+dem::Result<std::vector<SettledBead>> settled_fill(const HopperConfig& c, const std::string& path, int threads,
+                                                  bool* reused, double* settle_wall_s,
+                                                  const std::function<void(double fraction)>& progress) {
+  if (reused) *reused = false;
+  if (settle_wall_s) *settle_wall_s = 0;
+  const std::uint64_t want = settle_fingerprint(c);
+  if (!path.empty() && std::filesystem::exists(path)) {
+    std::uint64_t fp = 0;
+    auto loaded = load_settled(path, &fp);
+    if (loaded && fp == want && static_cast<int>(loaded->size()) == c.particles) {
+      if (reused) *reused = true;
+      return loaded;
+    }
+  }
+  auto s = settle(c, threads, settle_wall_s, progress);
+  if (!s || path.empty()) return s;
+  std::error_code ec;
+  const auto parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+  if (auto st = save_settled(*s, want, path); !st) return dem::Error{st.error()};
+  return s;
+}
+
+}  // namespace milltwin::hopper
