@@ -15,6 +15,7 @@
 
 #include "milltwin/calibrate/hopper.hpp"
 #include "milltwin/hopper/hopper.hpp"
+#include "../common/sanitizers.hpp"
 
 using namespace milltwin;
 
@@ -49,7 +50,7 @@ TEST(HopperConfig, ErrorsNameFileLineKey) {
   auto c = hopper::load_config(bad);
   ASSERT_FALSE(c);
   EXPECT_NE(c.error().find(bad + ":3: contact.particle_particle.restitution must be in (0, 1]"), std::string::npos) << c.error();
-  EXPECT_NE(c.error().find(bad + ":5: hopper.bore_mm is not a hopper key"), std::string::npos) << c.error();
+  EXPECT_NE(c.error().find(bad + ":5: hopper.bore_mm is an unknown key"), std::string::npos) << c.error();
   auto s = hopper::load_config(kReduced, {"vibration.frequency_Hz=-3"});
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().find("--set vibration.frequency_Hz must be in [0,"), std::string::npos) << s.error();
@@ -190,6 +191,7 @@ TEST(HopperCli, RunJson) {
 // which coefficients the rates identify and recovers them within two of its stated
 // standard uncertainties.
 TEST(HopperCalibration, RecoversIdentifiableCoefficients) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a whole hopper fit, 4 min under ASan");
   auto base = hopper::load_config(kReduced, kTiny);
   ASSERT_TRUE(base) << base.error();
   const auto settled = hopper::settle(base.value(), 1);  // the start's coefficients, as the fit settles
