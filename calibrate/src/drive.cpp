@@ -27,6 +27,12 @@ std::string fmt(double v) {
   std::snprintf(b, sizeof b, "%.6g", v);
   return b;
 }
+// Seventeen significant digits: the text reads back to the same double.
+std::string exact(double v) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%.17g", v);
+  return b;
+}
 
 // Mean, 1 ms std and their standard errors from the scatter of block means and block stds
 // (blocks of `block` samples: consecutive 1 ms samples are correlated, blocks nearly not).
@@ -142,12 +148,18 @@ struct Problem {
     return o.max_wall_s <= 0 || evaluations == 0 || elapsed() + n * longest_evaluation_s <= o.max_wall_s;
   }
 
-  std::vector<std::string> overrides(const std::vector<double>& p, const DriveBurst& b) const {
+  // The mill file's overrides for burst b at parameters p. The burst's law replaces the
+  // responsive impeller's linear branch (saturation and speed bound stay the config's), as
+  // twin::compare does; written with 17 digits (and the slope in N m s/rad) it reads back to
+  // the very doubles, so a queued `dem run` with these sets is this process's run.
+  std::vector<std::string> overrides(const std::vector<double>& p, const DriveBurst& b, const Measured& m) const {
     std::vector<std::string> s = o.sets;
     s.push_back("balls.load_kg=" + fmt(b.load_kg));
     if (b.powder_mass_g) s.push_back("powder.mass_g=" + fmt(*b.powder_mass_g));
     if (o.spinup_s) s.push_back("run.spinup_s=" + fmt(*o.spinup_s));
     for (std::size_t k = 0; k < p.size(); ++k) s.push_back(o.keys[k].key + "=" + fmt(p[k]));
+    s.push_back("impeller.torque_law.intercept_Nm=" + exact(m.law.intercept_Nm));
+    s.push_back("impeller.torque_law.slope_Nm_s_per_rad=" + exact(m.law.slope_Nm_per_rpm * kRpmPerRadS));
     return s;
   }
 
@@ -165,51 +177,96 @@ struct Problem {
 
   // Weighted residuals (twin - measured) / sigma, three per burst (mean power, 1 ms std,
   // mean speed). Each burst's twin is an ensemble of o.seeds fill seeds, the same seeds at
-  // every evaluation (common random numbers), driven by the burst's trimmed law.
+  // every evaluation (common random numbers), driven by the burst's trimmed law: run here
+  // (twin::run_ensemble, burst by burst) or, with o.run_twins, every burst's seeds at once as
+  // queued jobs.
   std::vector<double> residuals(const std::vector<double>& p, std::vector<DriveBurstResult>* out = nullptr) {
     std::vector<double> r;
     std::vector<DriveBurstResult> rows;
     const double started = elapsed();
     ++evaluations;
-    for (std::size_t i = 0; i < o.bursts.size(); ++i) {
-      const DriveBurst& b = o.bursts[i];
-      const Measured& m = measured[i];
-      auto c = twin::load_config(o.config, overrides(p, b));
+    const std::size_t nb = o.bursts.size();
+    const int seeds = std::max(1, o.seeds);
+    std::vector<twin::MillConfig> configs;
+    std::vector<std::vector<std::string>> sets_of;
+    for (std::size_t i = 0; i < nb; ++i) {
+      sets_of.push_back(overrides(p, o.bursts[i], measured[i]));
+      auto c = twin::load_config(o.config, sets_of.back());
       if (!c) {
         error = c.error();
         return {};
       }
-      // the burst's law replaces the responsive impeller's linear branch (saturation and
-      // speed bound stay the config's), as twin::compare does
-      c->torque_law.intercept_Nm = m.law.intercept_Nm;
-      c->torque_law.slope_Nm_s_per_rad = m.law.slope_Nm_per_rpm * kRpmPerRadS;
-      twin::EnsembleOptions eo;
-      eo.seeds = std::max(1, o.seeds);
-      eo.run.threads = o.threads;
-      eo.run.measuring_s = o.measuring_s;
-      if (o.restart_cache) eo.restart_path_for = [](const twin::MillConfig& sc) { return cache_path(sc); };
-      if (o.progress) {
-        const double per_burst = 1.0 / static_cast<double>(o.bursts.size());
-        eo.progress = [&, i, per_burst](int done, int wanted, int, double frac) {
-          const double within = (static_cast<double>(done) + frac * std::max(1, wanted - done)) / std::max(1, wanted);
-          o.progress(evaluations - 1, budget, best_chi2, elapsed(), (static_cast<double>(i) + within) * per_burst);
-        };
-      }
-      auto e = twin::run_ensemble(*c, eo);
-      if (!e) {
-        error = e.error();
+      configs.push_back(std::move(c).value());
+    }
+    std::vector<std::vector<DriveTwinSeries>> series(nb);  // per burst, per seed
+    if (o.run_twins) {
+      std::vector<DriveTwinJob> jobs;
+      for (std::size_t i = 0; i < nb; ++i)
+        for (int k = 0; k < seeds; ++k) {
+          DriveTwinJob j;
+          j.config = o.config;
+          j.sets = sets_of[i];
+          const std::uint64_t seed = configs[i].seed + static_cast<std::uint64_t>(k);  // as run_ensemble numbers them
+          j.sets.push_back("fill.seed=" + std::to_string(seed));
+          j.measuring_s = o.measuring_s;
+          j.restart_cache = o.restart_cache;
+          j.label = std::filesystem::path(o.bursts[i].file).filename().string() + " fill.seed=" + std::to_string(seed);
+          jobs.push_back(std::move(j));
+        }
+      auto got = o.run_twins(jobs);
+      if (!got) {
+        error = got.error();
         return {};
       }
+      if (got->size() != jobs.size()) {
+        error = "the run queue returned " + std::to_string(got->size()) + " results for " + std::to_string(jobs.size()) + " jobs";
+        return {};
+      }
+      for (std::size_t i = 0; i < nb; ++i)
+        for (int k = 0; k < seeds; ++k) series[i].push_back(std::move((*got)[i * static_cast<std::size_t>(seeds) + static_cast<std::size_t>(k)]));
+    } else {
+      for (std::size_t i = 0; i < nb; ++i) {
+        twin::EnsembleOptions eo;
+        eo.seeds = seeds;
+        eo.run.threads = o.threads;
+        eo.run.measuring_s = o.measuring_s;
+        if (o.restart_cache) eo.restart_path_for = [](const twin::MillConfig& sc) { return cache_path(sc); };
+        if (o.progress) {
+          const double per_burst = 1.0 / static_cast<double>(nb);
+          eo.progress = [&, i, per_burst](int done, int wanted, int, double frac) {
+            const double within = (static_cast<double>(done) + frac * std::max(1, wanted - done)) / std::max(1, wanted);
+            o.progress(evaluations - 1, budget, best_chi2, elapsed(), (static_cast<double>(i) + within) * per_burst);
+          };
+        }
+        auto e = twin::run_ensemble(configs[i], eo);
+        if (!e) {
+          error = e.error();
+          return {};
+        }
+        for (const twin::RunResult& run : e->runs) {
+          const auto body = static_cast<std::size_t>(run.driven_body);
+          DriveTwinSeries ts;
+          for (const auto& smp : run.series) {
+            ts.motor_power_W.push_back(body < smp.motor_power_W.size() ? smp.motor_power_W[body] : 0.0);
+            ts.speed_rad_s.push_back(smp.speed_rad_s[body]);
+          }
+          series[i].push_back(std::move(ts));
+        }
+      }
+    }
+    for (std::size_t i = 0; i < nb; ++i) {
+      const DriveBurst& b = o.bursts[i];
+      const Measured& m = measured[i];
+      const twin::MillConfig* c = &configs[i];
       // The twin's motor power T·w per 1 ms (its own book: what the drive measures) and its
       // speed, pooled over the seeds; a reduced twin's figures scaled back (speed x s, power / s^3).
       const double s = c->length_scale;
       std::vector<double> pw, rpm, seed_mean, seed_std, seed_rpm;
-      for (const twin::RunResult& run : e->runs) {
-        const auto body = static_cast<std::size_t>(run.driven_body);
+      for (const DriveTwinSeries& run : series[i]) {
         std::vector<double> spw, srpm;
-        for (const auto& smp : run.series) {
-          spw.push_back((body < smp.motor_power_W.size() ? smp.motor_power_W[body] : 0.0) / (s * s * s));
-          srpm.push_back(smp.speed_rad_s[body] * kRpmPerRadS * s);
+        for (std::size_t t = 0; t < run.motor_power_W.size() && t < run.speed_rad_s.size(); ++t) {
+          spw.push_back(run.motor_power_W[t] / (s * s * s));
+          srpm.push_back(run.speed_rad_s[t] * kRpmPerRadS * s);
         }
         seed_mean.push_back(mean_of(spw));
         seed_std.push_back(sd_of(spw));
@@ -223,7 +280,7 @@ struct Problem {
                            {m.power.std, m.power.std_se, tp.std, tp.std_se},
                            {m.rpm.mean, m.rpm.mean_se, tr.mean, tr.mean_se},
                            m.law.slope_Nm_per_rpm, m.law.intercept_Nm};
-      const std::size_t k = e->runs.size();
+      const std::size_t k = series[i].size();
       if (k >= 2) {
         // Seed-to-seed scatter: the twin's standard errors, and what one burst of the
         // measured length scatters by (rare jams make a burst's own block errors optimistic).

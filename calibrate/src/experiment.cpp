@@ -106,6 +106,12 @@ Result<RollingBallExperiment> load_rolling_ball(const std::string& path, bool wi
   const auto track = r.opt_str("track.file", true);
   e.frame_rate_fps = num(r, "track.frame_rate_fps", 0, 1e6, false).value_or(30);
   e.height_noise_mm = num(r, "track.height_noise_mm", 0, 100, true).value_or(0.5);
+  // one ball, simulated in this process: nothing here goes to the run queue
+  if (const toml::node* q = r.root->get("runqueue")) {
+    r.fail("runqueue", q, "is not read by calibrate rolling-ball: its one-ball model runs in this process, not as "
+                          "queued twin runs (docs/calibration.md)");
+    r.skipped.insert("runqueue");
+  }
   r.check_unknown();
   if (!r.ok()) return Error{r.joined()};
   if (!with_track) return e;

@@ -70,7 +70,10 @@ dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path) {
   };
   for (const auto& [k, v] : root) {
     const std::string key(k.str());
-    if (key != "name" && key != "hopper" && key != "note" && key != "fit" && key != "measurement" && key != "coefficients")
+    if (key == "runqueue")
+      errors.push_back(where(key, &v) + " is not read by calibrate hopper: its discharges start from one fill settled "
+                                        "in this process and run here, not as queued jobs (docs/calibration.md)");
+    else if (key != "name" && key != "hopper" && key != "note" && key != "fit" && key != "measurement" && key != "coefficients")
       errors.push_back(where(key, &v) + " is not an experiment key (docs/calibration.md)");
   }
   e.name = root["name"].value_or(std::filesystem::path(path).stem().string());

@@ -12,7 +12,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "calibrate_queue.hpp"
 #include "commands.hpp"
+#include "queue_cmd.hpp"
 #include "milltwin/calibrate/calibrate.hpp"
 #include "milltwin/replay/csv_burst.hpp"
 #include "term.hpp"
@@ -35,6 +37,7 @@ struct Args {
   std::string experiment, svg, toml_out;
   bool json_out = false, quiet = false;
   bool measuring_given = false, max_evaluations_given = false, seeds_given = false;  // --measuring, --max-evaluations, --seeds given
+  QueueFlags queue;  // drive: each evaluation's twins as run-queue jobs (calibrate_queue.hpp)
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json fitted(const calibrate::Fitted& f) { return {{"value", number(f.value)}, {"sigma", number(f.sigma)}}; }
@@ -171,20 +174,58 @@ int run_drive(Args& a) {
       return kExitUsage;
     }
   }
+  // The run queue: the mill file's [runqueue] table, --queue-config's, the flags; none of
+  // them naming an executor: the twins run in this process.
+  runqueue::Settings qs;
+  bool queued = false;
+  {
+    QueueFlags qf = a.queue;
+    qf.settings_file = a.config;
+    if (const auto e = queue_settings(qf, qs, queued); !e.empty()) {
+      std::fprintf(stderr, "milltwin calibrate drive: %s\n", e.c_str());
+      return kExitUsage;
+    }
+  }
   // hundredths of an evaluation, so that the bar moves (and "time left" is estimated) within one
-  Progress bar("drive fit", 100 * static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
+  Progress bar("drive fit" + (queued ? " (" + qs.executor + ")" : std::string()),
+               100 * static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
+  int evaluations_done = 0;
+  double best_chi2 = INFINITY;
   o.progress = [&](int done, int total, double best, double wall, double running) {
     (void)total;
     (void)wall;
+    evaluations_done = done;
+    best_chi2 = best;
     char d[96];
     std::snprintf(d, sizeof d, "evaluations %d, best chi2 %.3g", done, best);
     bar.update(static_cast<std::size_t>(100 * done + std::lround(100 * std::clamp(running, 0.0, 0.99))), d);
   };
+  QueueTally tally;
+  if (queued)
+    o.run_twins = drive_twin_runner(qs, [&](const runqueue::Progress& p) {
+      // the running evaluation's jobs: done / running / pending / failed, as dem run and scaleup show them
+      char d[160];
+      std::snprintf(d, sizeof d, "evaluations %d, best chi2 %.3g; jobs done %d (cached %d), running %d, pending %d, failed %d%s",
+                    evaluations_done, best_chi2, p.done, p.cached, p.running, p.pending, p.failed,
+                    p.retries ? (", retries " + std::to_string(p.retries)).c_str() : "");
+      const double frac = p.total > 0 ? static_cast<double>(p.done) / p.total : 0.0;
+      bar.update(static_cast<std::size_t>(100 * evaluations_done + std::lround(100 * std::clamp(frac, 0.0, 0.99))), d);
+    }, tally);
   auto fit = calibrate::fit_drive(o);
   bar.finish();
   if (!fit) {
     std::fprintf(stderr, "milltwin calibrate drive: %s\n", fit.error().c_str());
     return kExitUsage;
+  }
+  std::string queue_line;
+  if (queued) {
+    char q[256];
+    std::snprintf(q, sizeof q, "run queue (%s): %d jobs over %d evaluation(s), %d from the result cache (%s), %d resubmitted",
+                  qs.executor.c_str(), tally.jobs, tally.submissions, tally.cached,
+                  tally.cached == tally.jobs ? "a re-run: nothing ran" : tally.cached > 0 ? "reused" : "none cached yet",
+                  tally.retries);
+    queue_line = q;
+    std::fprintf(stderr, "milltwin calibrate drive: %s\n", q);
   }
   std::string toml;
   if (!a.out.empty()) {
@@ -216,6 +257,9 @@ int run_drive(Args& a) {
              {"bursts", rows},        {"evaluations", fit->evaluations}, {"seeds", fit->seeds}, {"wall_s", fit->wall_s},
              {"stopped_by_max_wall", fit->stopped_by_wall}, {"no_load_subtracted", fit->no_load_subtracted},
              {"notes", fit->notes}};
+    if (queued)
+      out["queue"] = {{"executor", qs.executor}, {"jobs", tally.jobs}, {"submissions", tally.submissions},
+                      {"from_cache", tally.cached}, {"retries", tally.retries}};
     std::printf("%s\n", out.dump(2).c_str());
     return kExitOk;
   }
@@ -232,6 +276,7 @@ int run_drive(Args& a) {
                 std::filesystem::path(r.file).filename().string().c_str(), r.load_kg, r.power_mean_W.measured,
                 r.power_mean_W.twin, r.power_std_W.measured, r.power_std_W.twin, r.rpm_mean.measured, r.rpm_mean.twin);
   for (const auto& n : fit->notes) std::printf("  note: %s\n", n.c_str());
+  if (queued) std::printf("  %s\n", queue_line.c_str());
   std::printf("  wrote %s%s%s%s%s\n\n%s", svg.c_str(), a.out.empty() ? "" : ", ", a.out.c_str(),
               a.toml_out.empty() ? "" : ", ", a.toml_out.c_str(), fragment.c_str());
   return kExitOk;
@@ -273,6 +318,7 @@ struct DriveCommand final : Command {
     c.add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 2 seeds, 4 evaluations (+ 2 probes)");
     c.add_flag("--json", a.json_out, "the fit as JSON on stdout");
     c.add_flag("--quiet,-q", a.quiet, "no progress bar");
+    add_queue_flags(&c, a.queue);  // each evaluation's bursts x seeds as run-queue jobs (docs/calibration.md)
   }
   int run() override {
     a.measuring_given = cmd->count("--measuring") > 0;

@@ -49,6 +49,7 @@ struct DemArgs {
   double target_sem = 0, max_wall_s = 0;
   bool ensemble() const { return seeds > 1 || target_sem > 0; }
   QueueFlags queue;  // an ensemble's seeds as run-queue jobs (queue_cmd.hpp)
+  bool series = false;  // --series: the driven body's 1 ms series in the JSON (calibrate drive's jobs)
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
@@ -169,6 +170,18 @@ json run_json(const twin::RunResult& r) {
   return out;
 }
 
+// The driven body's 1 ms series of the measuring time (motor-side T w and mean speed), each
+// double as JSON prints it: the shortest text that reads back to the same bits.
+json series_json(const twin::RunResult& r) {
+  const auto body = static_cast<std::size_t>(r.driven_body);
+  json p = json::array(), w = json::array();
+  for (const auto& smp : r.series) {
+    p.push_back(number(body < smp.motor_power_W.size() ? smp.motor_power_W[body] : 0.0));
+    w.push_back(number(body < smp.speed_rad_s.size() ? smp.speed_rad_s[body] : 0.0));
+  }
+  return {{"driven_body", r.driven_body}, {"interval_s", 1e-3}, {"motor_power_W", p}, {"speed_rad_s", w}};
+}
+
 json ensemble_stat(const twin::EnsembleStat& s) {
   json per = json::array();
   for (double v : s.per_seed) per.push_back(number(v));
@@ -281,13 +294,15 @@ int run_twin(const DemArgs& a) {
   }
   if (a.ensemble()) {
     bar->finish();
-    if (!a.out_dir.empty() || !a.events.empty()) {
-      std::fprintf(stderr, "error: --out and --events are one run's; not with --seeds or --target-sem\n");
+    if (!a.out_dir.empty() || !a.events.empty() || a.series) {
+      std::fprintf(stderr, "error: --out, --events and --series are one run's; not with --seeds or --target-sem\n");
       return 1;
     }
     auto eo = ensemble_options(o, a.seeds, a.target_sem, a.max_seeds, a.max_wall_s, !a.no_restart && a.restart.empty());
     auto ebar = ensemble_progress("ensemble", eo);
-    auto e = run_ensemble_via(a.config, a.sets, *cfg, eo, a.queue, "ensemble");
+    QueueFlags queue = a.queue;
+    queue.settings_file = a.config;  // the mill file's own [runqueue] table, under --queue-config and the flags
+    auto e = run_ensemble_via(a.config, a.sets, *cfg, eo, queue, "ensemble");
     ebar->finish();
     if (!e) {
       std::fprintf(stderr, "%s\n", e.error().c_str());
@@ -326,6 +341,7 @@ int run_twin(const DemArgs& a) {
   if (a.json_out) {
     json out = run_json(*r);
     if (ens) out["ensemble"] = ensemble_json(*ens);
+    if (a.series) out["series"] = series_json(*r);
     std::printf("%s\n", out.dump(2).c_str());
     return 0;
   }
@@ -531,6 +547,9 @@ struct DemRunCommand final : Command {
     c.add_option("--convergence", a.convergence_dir,
                  "ensembles: write convergence.csv and convergence.svg (running mean of E_d ± its standard error "
                  "over the windows and the seeds) into DIR");
+    c.add_flag("--series", a.series,
+               "with --json: add the driven body's 1 ms series (motor_power_W, speed_rad_s) of the measuring "
+               "time, each value exact (the jobs of calibrate drive)");
   }
   int run() override { return run_twin(a); }
 };

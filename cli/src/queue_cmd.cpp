@@ -37,12 +37,14 @@ void add_queue_flags(CLI::App* cmd, QueueFlags& f) {
 std::string queue_settings(const QueueFlags& f, runqueue::Settings& s, bool& use) {
   use = false;
   bool file_names_executor = false;
-  if (!f.queue_config.empty()) {
-    runqueue::Settings probe;
+  // the command's own file first, then --queue-config over it
+  for (const std::string* file : {&f.settings_file, &f.queue_config}) {
+    if (file->empty()) continue;
+    runqueue::Settings probe = s;
     probe.executor.clear();  // stays empty unless the file's [runqueue] table names one
-    if (const auto e = runqueue::load_settings(f.queue_config, probe)) return *e;
-    file_names_executor = !probe.executor.empty();
-    if (!file_names_executor) probe.executor = s.executor;
+    if (const auto e = runqueue::load_settings(*file, probe)) return *e;
+    if (!probe.executor.empty()) file_names_executor = true;
+    else probe.executor = s.executor;
     s = probe;
   }
   if (!f.executor.empty()) s.executor = f.executor;
@@ -70,6 +72,34 @@ std::string slurp(const std::string& path) {
 }
 
 }  // namespace
+
+std::string queue_key_text(const std::string& config_path, std::uint64_t settle_fingerprint) {
+  std::string text = slurp(config_path);
+  // Drop a [runqueue] table: from its header to the next table's. (A file without one keeps
+  // its text as it is, and so its jobs' fingerprints.)
+  std::string kept;
+  kept.reserve(text.size());
+  bool in_queue = false;
+  std::size_t at = 0;
+  while (at < text.size()) {
+    const std::size_t nl = text.find('\n', at);
+    const std::size_t end = nl == std::string::npos ? text.size() : nl + 1;
+    const std::string line = text.substr(at, end - at);
+    const std::size_t first = line.find_first_not_of(" \t");
+    if (first != std::string::npos && line[first] == '[') {
+      const std::size_t close = line.find(']', first);
+      std::string name = close == std::string::npos ? std::string() : line.substr(first + 1, close - first - 1);
+      name.erase(0, name.find_first_not_of(" \t"));
+      name.erase(name.find_last_not_of(" \t") + 1);
+      in_queue = name == "runqueue";
+    }
+    if (!in_queue) kept += line;
+    at = end;
+  }
+  char fp[64];
+  std::snprintf(fp, sizeof fp, "\nsettle %016" PRIx64 "\nmilltwin " MILLTWIN_VERSION "\n", settle_fingerprint);
+  return kept + fp;
+}
 
 twin::Result<twin::RunResult> run_result_from_json(const std::string& text) {
   try {
@@ -147,9 +177,7 @@ twin::Result<twin::EnsembleResult> run_ensemble_via(const std::string& config_pa
   // results by fingerprint beside the settled states
   s.cache_dir = (fs::path(default_restart_path(c)).parent_path() / "runs").string();
   const std::string abs_config = fs::absolute(config_path).string();
-  char fp[64];
-  std::snprintf(fp, sizeof fp, "\nsettle %016" PRIx64 "\nmilltwin " MILLTWIN_VERSION "\n", c.settle_fingerprint());
-  const std::string key_text = slurp(config_path) + fp;
+  const std::string key_text = queue_key_text(config_path, c.settle_fingerprint());
   // batches as twin::run_ensemble cuts them, so a target_sem ensemble stops at the same seed
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int threads = eo.run.threads > 0 ? eo.run.threads : hw;

@@ -114,7 +114,9 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
                  c.ball_count(),
                  target_sem > 0 ? ("seeds until a relative sem of " + std::to_string(target_sem)).c_str()
                                 : (std::to_string(seeds) + " seed(s)").c_str());
-    auto e = run_ensemble_via(c.source, sets, c, eo, g.queue, "twin " + c.name);
+    QueueFlags queue = g.queue;
+    queue.settings_file = exp_path;  // the experiment file's [runqueue] table, under --queue-config and the flags
+    auto e = run_ensemble_via(c.source, sets, c, eo, queue, "twin " + c.name);
     bar->finish();
     if (!e) return Error{exp_path + ": twin.config: " + e.error()};
     f.dissipated_W = e->dissipated_W;
@@ -254,6 +256,8 @@ int run_scaleup(ScaleupFlags& g) {
     return kExitUsage;
   };
   auto load = [&](const std::string& file, std::vector<Experiment>& into) {
+    // the file's [runqueue] table is checked whether or not its twin runs (file:line: runqueue.KEY)
+    if (runqueue::Settings probe; const auto q = runqueue::load_settings(file, probe)) return fail(*q);
     auto e = scaleup::load_experiment(file, runner);
     if (!e) return fail(e.error());
     into.push_back(std::move(*e));

@@ -110,6 +110,7 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   const auto coating_balls = number("coating.balls"), ball_diameter_mm = number("coating.ball_diameter_mm", coated);
   const auto coated_area_mm2 = number("coating.coated_vial_area_mm2");
   r.known.insert({"twin.seeds", "twin.target_sem", "twin.max_seeds"});  // read with twin.config, below
+  r.skipped.insert("runqueue");  // where the twin's seeds run: the caller's (runqueue::load_settings)
   r.check_unknown();
   const int sources = (t.at_path("twin.dissipated_W") ? 1 : 0) + (t.at_path("twin.config") ? 1 : 0) +
                       (t.at_path("twin.result") ? 1 : 0);

@@ -6,7 +6,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <optional>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -326,6 +329,88 @@ TEST_F(Calibrate, DriveFitsAnyNumericKeyOfTheMillFile) {
   // the one evaluation's twin figures are reported (finite; --max-wall 0.5 cuts that evaluation short)
   EXPECT_TRUE(std::isfinite(j["bursts"][0]["power_mean_W"]["twin"].get<double>()));
   EXPECT_NE(slurp(dir_ / "off.toml").find("bar_heights_offset_mm = 1"), std::string::npos) << slurp(dir_ / "off.toml");
+}
+
+}  // namespace
+
+namespace {
+
+// The figures of a drive fit's JSON: everything but the wall time and the queue's tally
+// (what ran where, not what came out).
+nlohmann::json drive_figures(nlohmann::json j) {
+  j.erase("wall_s");
+  j.erase("queue");
+  return j;
+}
+
+// A short fit (one seed, one optimiser evaluation and the two uncertainty probes: three
+// evaluations, stopped by count, not by wall time) with its twins run in this process and
+// then as run-queue jobs (`milltwin dem run ... --json --series` processes, the local
+// executor, named by the mill file's own [runqueue] table): the same figures, sigma
+// included, bit for bit. The second queued fit runs nothing: every job's result comes from
+// the cache, and the command says so.
+TEST_F(Calibrate, DriveEvaluationOnTheLocalQueueEqualsInProcessAndIsCached) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS();  // three fits; tests/runqueue's Slurm case runs the queued path under ASan
+  // settled states and job results: this test's own (the environment restored after)
+  struct Restore {
+    std::optional<std::string> old;
+    ~Restore() { old ? ::setenv("XDG_CACHE_HOME", old->c_str(), 1) : ::unsetenv("XDG_CACHE_HOME"); }
+  } restore{std::getenv("XDG_CACHE_HOME") ? std::optional<std::string>(std::getenv("XDG_CACHE_HOME")) : std::nullopt};
+  ::setenv("XDG_CACHE_HOME", (dir_ / "cache").c_str(), 1);
+  const std::string fit = " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --seeds 1 --max-evaluations 1 --json --threads 2";
+  const auto here = run("calibrate drive " + kLightBurst + " --config " + kResponsive + fit);
+  ASSERT_EQ(here.status, 0) << here.err;
+  const auto in_process = nlohmann::json::parse(here.out);
+  EXPECT_FALSE(in_process.contains("queue"));
+  EXPECT_EQ(in_process["evaluations"].get<int>(), 3);
+  EXPECT_TRUE(in_process["fitted"]["impeller.inertia_kg_m2"]["sigma"].is_number());
+  // the mill file with a [runqueue] table: that alone sends the twins to the queue
+  write("mill.toml", slurp(kResponsive) + "\n[runqueue]\nexecutor = \"local\"\nlocal_jobs = 2\n");
+  const auto queued = run("calibrate drive " + kLightBurst + " --config mill.toml" + fit);
+  ASSERT_EQ(queued.status, 0) << queued.err;
+  const auto local = nlohmann::json::parse(queued.out);
+  EXPECT_EQ(drive_figures(in_process), drive_figures(local));
+  EXPECT_EQ(local["queue"]["executor"], "local");
+  EXPECT_EQ(local["queue"]["jobs"].get<int>(), 3);  // one burst x one seed x three evaluations
+  EXPECT_EQ(local["queue"]["submissions"].get<int>(), 3);
+  EXPECT_EQ(local["queue"]["from_cache"].get<int>(), 0);
+  const auto again = run("calibrate drive " + kLightBurst + " --config mill.toml" + fit);
+  ASSERT_EQ(again.status, 0) << again.err;
+  const auto cached = nlohmann::json::parse(again.out);
+  EXPECT_EQ(drive_figures(in_process), drive_figures(cached));
+  EXPECT_EQ(cached["queue"]["from_cache"].get<int>(), 3);
+  EXPECT_NE(again.err.find("3 from the result cache (a re-run: nothing ran)"), std::string::npos) << again.err;
+}
+
+// [runqueue] keys where the calibrations read their files: checked with the config reader's
+// FILE:LINE: key messages; the calibrations that never run queued twins refuse the table.
+TEST_F(Calibrate, RunqueueTablesAreCheckedOrRefusedByName) {
+  write("mill.toml", slurp(kResponsive) + "\n[runqueue]\nexecutor = \"local\"\nmax_retries = -1\n");
+  const std::string mill = slurp(dir_ / "mill.toml");
+  const int line = static_cast<int>(std::count(mill.begin(), mill.end(), '\n'));  // the last line
+  auto r = run("calibrate drive " + kLightBurst + " --config mill.toml --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("mill.toml:" + std::to_string(line) + ": runqueue.max_retries"), std::string::npos) << r.err;
+  // --executor beside a file without a table: flags alone; a bad work_dir is named
+  r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
+          " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --executor slurm");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("runqueue.work_dir (--work-dir) is required"), std::string::npos) << r.err;
+  const fs::path hopper_exp = kSource / "configs/calibration/hopper-zirconia-synthetic.toml";
+  std::string text = slurp(hopper_exp);
+  // the hopper file relative to the copy's folder
+  const std::string rel = "hopper = \"../hopper/zirconia-reduced.toml\"";
+  ASSERT_NE(text.find(rel), std::string::npos);
+  text.replace(text.find(rel), rel.size(), "hopper = \"" + (kSource / "configs/hopper/zirconia-reduced.toml").string() + "\"");
+  write("hopper.toml", "[runqueue]\nexecutor = \"local\"\n" + text);
+  r = run("calibrate hopper hopper.toml -q");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("hopper.toml:1: runqueue is not read by calibrate hopper"), std::string::npos) << r.err;
+  const fs::path track = write("track.csv", "t_s,height_mm\n0.2,10\n0.5,8\n0.8,6\n");
+  write("exp.toml", slurp(experiment(track.string())) + "[runqueue]\nexecutor = \"local\"\n");
+  r = run("calibrate rolling-ball exp.toml -q");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("runqueue is not read by calibrate rolling-ball"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -261,3 +261,74 @@ TEST_F(Slurm, TaskKilledByScancelIsResubmitted) {
   EXPECT_EQ(physics(local), physics(json::parse(o)));
   fs::remove_all(d);
 }
+
+// ---- calibrate drive through Slurm ----
+
+// One evaluation of the quick drive fit (--max-wall 0.5 stops after the first), its two seeds
+// in this process and as a Slurm job array: the same figures, bit for bit. (The settled fills
+// travel, as inputs; the results do not. tests/calibrate compares a freshly settled fill's
+// run with a reused one's.)
+TEST_F(Slurm, CalibrateDriveEvaluationEqualsInProcess) {
+  const fs::path d = fresh_dir("slurm-calibrate");
+  const std::string fit = " calibrate drive " + kSrc + "/data/bursts/calibration/twin-load-0.45kg/twin_load0.45kg.csv" +
+                          " --config " + kSrc + "/configs/mills/attritor-responsive-400rpm.toml" +
+                          " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --max-wall 0.5 --json -q --svg " +
+                          (d / "fit.svg").string();
+  json here = run_json("XDG_CACHE_HOME=" + (d / "cache-here").string() + " " + kMilltwin + fit + " --threads 2");
+  fs::create_directories(d / "cache-slurm" / "milltwin");
+  for (const auto& f : fs::directory_iterator(d / "cache-here" / "milltwin"))
+    if (f.path().filename().string().rfind("settled-", 0) == 0)
+      fs::copy_file(f.path(), d / "cache-slurm" / "milltwin" / f.path().filename());
+  int st = -1;
+  const std::string out = testshell::run("XDG_CACHE_HOME=" + (d / "cache-slurm").string() + " " + kMilltwin + fit +
+                                             " --executor slurm --work-dir " + (d / "work").string() + " 2>" +
+                                             (d / "stderr.txt").string(), &st);
+  std::ifstream e(d / "stderr.txt");
+  const std::string err((std::istreambuf_iterator<char>(e)), {});
+  ASSERT_EQ(st, 0) << out << err;
+  json slurm = json::parse(out);
+  EXPECT_EQ(slurm["queue"]["executor"], "slurm");
+  EXPECT_EQ(slurm["queue"]["jobs"].get<int>(), 2);
+  for (json* j : {&here, &slurm}) {
+    j->erase("wall_s");
+    j->erase("queue");
+  }
+  EXPECT_EQ(here, slurm);
+  EXPECT_NE(err.find("submitted 2 task(s) as Slurm job array"), std::string::npos) << err;
+  fs::remove_all(d);
+}
+
+// ---- [runqueue] tables in the files the commands read ----
+
+// A mill file's [runqueue] table sends dem run's seeds to the queue by itself (the same
+// physics as in this process); an experiment file's is checked (FILE:LINE: key) by scaleup
+// whether or not its twin runs.
+TEST(RunQueue, TablesInMillAndExperimentFiles) {
+  const fs::path d = fresh_dir("tables");
+  const std::string env = "XDG_CACHE_HOME=" + (d / "cache").string() + " ";
+  {
+    std::ifstream in(kShaker);
+    std::ofstream(d / "shaker.toml") << in.rdbuf() << "\n[runqueue]\nexecutor = \"local\"\n";
+  }
+  json here = run_json(env + kMilltwin + " dem run " + kShaker + " --seeds 2 --json" + kShort);
+  json queued = run_json(env + kMilltwin + " dem run " + (d / "shaker.toml").string() + " --seeds 2 --json" + kShort);
+  for (json* j : {&here, &queued}) j->erase("source");  // the two files' paths
+  EXPECT_EQ(physics(here), physics(queued));
+  std::size_t results = 0;
+  for (const auto& f : fs::directory_iterator(d / "cache" / "milltwin" / "runs")) results += f.path().extension() == ".json";
+  EXPECT_EQ(results, 2u);  // the two seeds ran as jobs
+  std::ofstream(d / "ref.toml") << "[experiment]\nname = \"ref\"\npowder_mass_g = 50\ntime_h = 2\n"
+                                   "[twin]\ndissipated_W = 10\n[runqueue]\nexecutor = \"local\"\nexecuter = \"slurm\"\n";
+  std::ofstream(d / "tgt.toml") << "[experiment]\nname = \"tgt\"\npowder_mass_g = 30\n[twin]\ndissipated_W = 20\n";
+  int st = -1;
+  const std::string bad = testshell::run(kMilltwin + " scaleup --reference " + (d / "ref.toml").string() + " " +
+                                             (d / "tgt.toml").string() + " 2>&1", &st);
+  EXPECT_EQ(st, 1);
+  EXPECT_NE(bad.find("ref.toml:9: runqueue.executer is an unknown key"), std::string::npos) << bad;
+  std::ofstream(d / "ref.toml") << "[experiment]\nname = \"ref\"\npowder_mass_g = 50\ntime_h = 2\n"
+                                   "[twin]\ndissipated_W = 10\n[runqueue]\nexecutor = \"local\"\n";
+  const std::string good = testshell::run(kMilltwin + " scaleup --reference " + (d / "ref.toml").string() + " " +
+                                              (d / "tgt.toml").string() + " 2>&1", &st);
+  EXPECT_EQ(st, 0) << good;
+  fs::remove_all(d);
+}

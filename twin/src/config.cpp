@@ -96,6 +96,17 @@ Result<MillConfig> read(Reader& r) {
     L.intercept_Nm = r.num("impeller.torque_law.intercept_Nm", 86.3, -1e4, 1e4, false, false);
     L.slope_Nm_s_per_rad =
         r.num("impeller.torque_law.slope_Nm_per_rpm", -0.2, -1e3, 1e3, false, false) * 60.0 / (2.0 * std::numbers::pi);
+    // The same slope in SI units, taken as given: a value passed on exactly (calibrate drive's
+    // queued jobs, docs/calibration.md) must not go through the rpm conversion's rounding.
+    if (const auto si = r.opt_num("impeller.torque_law.slope_Nm_s_per_rad", -1e4, 1e4, false, false)) {
+      // given on the command line it replaces the file's slope; two slopes in one place are refused
+      const bool si_set = r.overridden.count("impeller.torque_law.slope_Nm_s_per_rad") > 0;
+      const bool rpm_set = r.overridden.count("impeller.torque_law.slope_Nm_per_rpm") > 0;
+      if (r.root->at_path("impeller.torque_law.slope_Nm_per_rpm") && si_set == rpm_set)
+        r.fail("impeller.torque_law.slope_Nm_s_per_rad", r.get("impeller.torque_law.slope_Nm_s_per_rad"),
+               "and impeller.torque_law.slope_Nm_per_rpm are the same slope: give one");
+      L.slope_Nm_s_per_rad = *si;
+    }
   }
   }  // attritor
 
@@ -147,6 +158,7 @@ Result<MillConfig> read(Reader& r) {
 
   if (c.is_attritor()) c.length_scale = r.num("reduced.length_scale", 1.0, 0, 1, true, false);
 
+  r.skipped.insert("runqueue");  // the run queue's own table (runqueue::load_settings reads it)
   r.check_unknown();
 
   // cross-key checks (the place named is the file: they involve several keys)

@@ -148,6 +148,25 @@ Result<FitKey> parse_fit_key(const std::string& spec, const std::string& config_
 // A burst's load from the batch.toml beside it (batch.ball_load_kg, batch.powder_mass_g).
 std::optional<double> batch_load_kg(const std::string& burst_path, std::optional<double>* powder_mass_g = nullptr);
 
+// One twin run of a drive evaluation as a job of the run queue: the command line
+// `milltwin dem run CONFIG --set SETS... --json --series --duration MEASURING_S` (with
+// --no-restart when restart_cache is false) makes exactly the run fit_drive makes in this
+// process (the burst's law and the fill seed are among the sets, each number written so
+// that it reads back to the same bits).
+struct DriveTwinJob {
+  std::string config;               // the mill file
+  std::vector<std::string> sets;    // every override: o.sets, the burst's load, law, fitted keys, fill.seed
+  double measuring_s = 0;
+  bool restart_cache = true;
+  std::string label;                // for messages: "twin_load1.80kg.csv fill.seed=2"
+};
+// What the fit reads of a twin run: the driven body's 1 ms series of the measuring time.
+struct DriveTwinSeries {
+  std::vector<double> motor_power_W, speed_rad_s;
+};
+// Runs an evaluation's jobs (every burst's seeds at once) and returns their series in job order.
+using DriveTwinRunner = std::function<Result<std::vector<DriveTwinSeries>>(const std::vector<DriveTwinJob>&)>;
+
 struct DriveOptions {
   std::string config;                 // the mill file (impeller.drive = "responsive")
   std::vector<std::string> sets;      // fixed overrides, as --set
@@ -162,6 +181,9 @@ struct DriveOptions {
   double xtol_rel = 0.01;
   int threads = 0;
   bool restart_cache = true;          // settled states cached (~/.cache/milltwin) when the fitted keys leave them unchanged
+  // Empty: the twins run in this process (twin::run_ensemble per burst). Else each
+  // evaluation's bursts x seeds go to it as jobs (the CLI's run queue); the figures are the same.
+  DriveTwinRunner run_twins;
   // (evaluations done, at most, best chi2 so far, wall s so far, fraction of the running
   // evaluation done)
   std::function<void(int, int, double, double, double)> progress;
