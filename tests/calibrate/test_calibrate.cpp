@@ -347,7 +347,7 @@ nlohmann::json drive_figures(nlohmann::json j) {
 // included, bit for bit. The second queued fit runs nothing: every job's result comes from
 // the cache, and the command says so.
 TEST_F(Calibrate, DriveEvaluationOnTheLocalQueueEqualsInProcessAndIsCached) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS("three short fits (tests/runqueue's Slurm case runs the queued path under the sanitizers)");
+  MILLTWIN_SKIP_UNDER_SANITIZERS("three short fits, minutes under ASan");
   // settled states and job results: this test's own (the environment restored after)
   struct Restore {
     std::optional<std::string> old;

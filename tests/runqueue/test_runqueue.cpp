@@ -272,6 +272,7 @@ TEST_F(Slurm, TaskKilledByScancelIsResubmitted) {
 // travel, as inputs; the results do not. tests/calibrate compares a freshly settled fill's
 // run with a reused one's.)
 TEST_F(Slurm, CalibrateDriveEvaluationEqualsInProcess) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("two drive fits, one through Slurm, over 4 min under ASan");
   const fs::path d = fresh_dir("slurm-calibrate");
   const std::string fit = " calibrate drive " + kSrc + "/data/bursts/calibration/twin-load-0.45kg/twin_load0.45kg.csv" +
                           " --config " + kSrc + "/configs/mills/attritor-responsive-400rpm.toml" +
