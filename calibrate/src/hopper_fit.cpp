@@ -44,6 +44,12 @@ dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path) {
   HopperExperiment e;
   e.source = path;
   e.coefficients = default_coefficients();
+  // its discharges run here from one fill settled in memory: nothing goes to the run queue
+  if (const toml::node* q = r.root->get("runqueue")) {
+    r.fail("runqueue", q, "is not read by calibrate hopper: its discharges start from one fill settled in this "
+                          "process and run here, not as queued jobs (docs/calibration.md)");
+    r.skipped.insert("runqueue");
+  }
   e.name = r.str("name", std::filesystem::path(path).stem().string(), {});
   e.note = r.str("note", "", {});
   if (const auto h = r.opt_str("hopper", true)) {
