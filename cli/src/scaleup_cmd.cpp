@@ -19,6 +19,7 @@
 #include "queue_cmd.hpp"
 #include "milltwin/scaleup/experiment.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
+#include "milltwin/base/fnv1a.hpp"
 
 namespace milltwin::cli {
 
@@ -57,10 +58,10 @@ std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std
   // 3: target_sem is asked of the larger of the pooled and the between-seed standard error)
   text += "twin-results 3\n";
   for (const auto& s : sets) text += s + "\n";
-  std::uint64_t h = 1469598103934665603ull;  // FNV-1a
-  for (unsigned char ch : text) h = (h ^ ch) * 1099511628211ull;
+  Fnv1a h;
+  h.text(text);
   char name[64];
-  std::snprintf(name, sizeof name, "ensemble-%016llx.json", static_cast<unsigned long long>(h));
+  std::snprintf(name, sizeof name, "ensemble-%016llx.json", static_cast<unsigned long long>(h.value));
   return (std::filesystem::path(default_restart_path(c)).parent_path() / name).string();
 }
 

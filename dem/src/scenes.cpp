@@ -1,4 +1,5 @@
 #include "milltwin/dem/scenes.hpp"
+#include "milltwin/base/fnv1a.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -13,11 +14,6 @@ namespace {
 // A double in [0, 1) from the engine's bits (fixed across standard libraries, unlike
 // std::uniform_real_distribution).
 double unit(std::mt19937_64& g) { return static_cast<double>(g() >> 11) * 0x1.0p-53; }
-void mix(std::uint64_t& h, double v) {
-  std::uint64_t u;
-  std::memcpy(&u, &v, sizeof u);
-  for (int i = 0; i < 8; ++i) { h ^= (u >> (8 * i)) & 0xffu; h *= 1099511628211ull; }
-}
 }  // namespace
 
 namespace {
@@ -150,14 +146,14 @@ StirredBedSettings attritor_bed(int balls) {
 }
 
 std::uint64_t site_state_hash(const StirredBed& bed) {
-  std::uint64_t h = 1469598103934665603ull;
+  Fnv1a h;
   for (int id : bed.ball_of_site) {
     for (const Vec3& p : {bed.sim.position_m(id), bed.sim.velocity_m_per_s(id), bed.sim.angular_velocity_rad_s(id)}) {
-      mix(h, p.x); mix(h, p.y); mix(h, p.z);
+      h.bits(p.x); h.bits(p.y); h.bits(p.z);
     }
   }
-  for (int b = 0; b < bed.sim.body_count(); ++b) { mix(h, bed.sim.body_angle_rad(b)); mix(h, bed.sim.body_speed_rad_s(b)); }
-  return h;
+  for (int b = 0; b < bed.sim.body_count(); ++b) { h.bits(bed.sim.body_angle_rad(b)); h.bits(bed.sim.body_speed_rad_s(b)); }
+  return h.value;
 }
 
 }  // namespace milltwin::dem

@@ -9,6 +9,7 @@
 
 #include "engine.hpp"
 #include "milltwin/dem/output.hpp"
+#include "milltwin/base/fnv1a.hpp"
 
 namespace milltwin::dem {
 
@@ -18,14 +19,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-void add_bits(std::uint64_t& h, double v) {
-  std::uint64_t u;
-  std::memcpy(&u, &v, sizeof u);
-  for (int i = 0; i < 8; ++i) {
-    h ^= (u >> (8 * i)) & 0xffu;
-    h *= 1099511628211ull;
-  }
-}
 
 }  // namespace
 
@@ -222,14 +215,14 @@ ScreeningWindow Simulation::screening(int window) const {
 }
 
 std::uint64_t Simulation::state_hash() const {
-  std::uint64_t h = 1469598103934665603ull;
+  Fnv1a h;
   const Impl& m = *impl_;
   for (int b = 0; b < m.n(); ++b) {
     const auto i = at(m.index_of_id, b);
-    for (const Vec3* p : {&m.x[i], &m.v[i], &m.w[i]}) { add_bits(h, p->x); add_bits(h, p->y); add_bits(h, p->z); }
+    for (const Vec3* p : {&m.x[i], &m.v[i], &m.w[i]}) { h.bits(p->x); h.bits(p->y); h.bits(p->z); }
   }
-  for (const auto& b : m.bodies) { add_bits(h, b.angle_rad); add_bits(h, b.speed_rad_s); }
-  return h;
+  for (const auto& b : m.bodies) { h.bits(b.angle_rad); h.bits(b.speed_rad_s); }
+  return h.value;
 }
 
 }  // namespace milltwin::dem

@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "milltwin/hopper/hopper.hpp"
+#include "milltwin/base/fnv1a.hpp"
 
 namespace milltwin::hopper {
 
@@ -23,12 +24,8 @@ std::string hexd(double v) {
 }  // namespace
 
 std::uint64_t settle_fingerprint(const HopperConfig& c) {
-  std::uint64_t h = 1469598103934665603ull;  // FNV-1a over the bytes of each value
-  auto mix = [&h](double v) {
-    unsigned char b[sizeof v];
-    std::memcpy(b, &v, sizeof v);
-    for (unsigned char x : b) h = (h ^ x) * 1099511628211ull;
-  };
+  Fnv1a h;  // over the bits of each value
+  auto mix = [&h](double v) { h.bits(v); };
   for (double v : {c.cylinder_diameter_m, c.cylinder_height_m, c.cone_half_angle_deg, c.outlet_diameter_m,
                    c.outlet_length_m, static_cast<double>(c.particles), c.bead.density_kg_per_m3, c.bead.youngs_modulus_Pa,
                    c.bead.shear_modulus_Pa, c.bead.poisson_ratio, c.wall.density_kg_per_m3, c.wall.youngs_modulus_Pa,
@@ -43,7 +40,7 @@ std::uint64_t settle_fingerprint(const HopperConfig& c) {
   }
   // the file format and the engine's revision: bump when the engine settles differently
   mix(1.0);
-  return h;
+  return h.value;
 }
 
 dem::Status save_settled(const std::vector<SettledBead>& beads, std::uint64_t fingerprint, const std::string& path) {

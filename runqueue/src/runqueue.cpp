@@ -11,21 +11,22 @@
 #include "milltwin/config/config.hpp"
 
 #include "executors.hpp"
+#include "milltwin/base/fnv1a.hpp"
 
 namespace milltwin::runqueue {
 
 namespace fs = std::filesystem;
 
 std::string Job::fingerprint() const {
-  std::uint64_t h = 1469598103934665603ull;  // FNV-1a over key_text, then each arg with a separator
-  auto feed = [&](const std::string& s) {
-    for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-    h = (h ^ 0x1fu) * 1099511628211ull;
+  Fnv1a h;  // over key_text, then each arg, each followed by a separator
+  auto feed = [&h](const std::string& s) {
+    h.text(s);
+    h.byte(0x1fu);
   };
   feed(key_text);
   for (const auto& a : args) feed(a);
   char b[24];
-  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h));
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h.value));
   return b;
 }
 

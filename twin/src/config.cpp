@@ -11,6 +11,7 @@
 
 #include "milltwin/config/config.hpp"
 #include "milltwin/twin/twin.hpp"
+#include "milltwin/base/fnv1a.hpp"
 
 namespace milltwin::twin {
 
@@ -272,15 +273,8 @@ double MillConfig::lateral_mass_kg() const {
 }
 
 std::uint64_t MillConfig::settle_fingerprint() const {
-  std::uint64_t h = 1469598103934665603ull;
-  auto mix = [&](double v) {
-    unsigned char b[sizeof v];
-    std::memcpy(b, &v, sizeof v);
-    for (unsigned char c : b) {
-      h ^= c;
-      h *= 1099511628211ull;
-    }
-  };
+  Fnv1a h;
+  auto mix = [&h](double v) { h.bits(v); };
   for (double v : {vial_radius_m, vial_height_m, shaft_radius_m, shaft_bottom_m, bar_half_length_m, bar_radius_m,
                    bar_angle_step_deg, ball_radius_m, static_cast<double>(ball_count()), ball_material.density_kg_per_m3,
                    ball_material.youngs_modulus_Pa, ball_material.shear_modulus_Pa, ball_material.poisson_ratio,
@@ -296,7 +290,7 @@ std::uint64_t MillConfig::settle_fingerprint() const {
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.
   mix(3.0);
-  return h;
+  return h.value;
 }
 
 }  // namespace milltwin::twin
