@@ -15,18 +15,20 @@ def g2(x):
 def pm(s, key="quoted_sem"):
     return "%.4g ± %s" % (s["mean"], g2(s[key]))
 
+def ensembles():
+    """(path, JSON, rolling model) of every ensemble result in the folders given."""
+    for out in sys.argv[1:]:
+        for path in sorted(glob.glob(os.path.join(out, "*.json"))):
+            try:
+                j = json.load(open(path))
+            except Exception:
+                continue
+            if "ensemble" in j:
+                yield path, j, os.path.basename(path)[:-5].rsplit("-", 1)[1]
+
 rows = []
-for out in sys.argv[1:]:
-    for path in sorted(glob.glob(os.path.join(out, "*.json"))):
-        try:
-            j = json.load(open(path))
-        except Exception:
-            continue
-        e = j.get("ensemble")
-        if not e:
-            continue
-        name = os.path.basename(path)[:-5]
-        model = name.rsplit("-", 1)[1]
+for path, j, model in ensembles():
+        e = j["ensemble"]
         loads = [float(x) for x in open(path[:-5] + ".load").read().split()] if os.path.exists(path[:-5] + ".load") else []
         d = e["dissipated_W"]
         rel = d["relative_quoted_sem"]
@@ -50,15 +52,7 @@ for r in rows:
 print()
 print("| config | rolling | balls | E_d W (seed 1) | screened W | motor W | impeller rpm (min–max) | 1 ms CV | share > threshold | lateral stop/damper W |")
 print("|---|---|---|---|---|---|---|---|---|---|")
-for out in sys.argv[1:]:
-    for path in sorted(glob.glob(os.path.join(out, "*.json"))):
-        try:
-            j = json.load(open(path))
-        except Exception:
-            continue
-        if "ensemble" not in j:
-            continue
-        model = os.path.basename(path)[:-5].rsplit("-", 1)[1]
+for path, j, model in ensembles():
         d = j["dissipated_W"]
         imp = j.get("impeller")
         rpm = "%.1f (%.0f–%.0f)" % (imp["rpm_mean"], imp["rpm_min"], imp["rpm_max"]) if imp else "–"
