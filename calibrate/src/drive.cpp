@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "milltwin/calibrate/calibrate.hpp"
+#include "milltwin/config/config.hpp"
 #include "milltwin/replay/csv_burst.hpp"
 #include "milltwin/signal/signal.hpp"
 #include "milltwin/twin/twin.hpp"
@@ -360,13 +361,9 @@ Result<FitKey> parse_fit_key(const std::string& spec, const std::string& config_
     if (!ok_a || !ok_b || !std::isfinite(k.lo) || !std::isfinite(k.hi) || !(k.lo < k.hi))
       return dem::Error{"--fit " + spec + ": LO:HI must be two numbers with LO < HI"};
   } else {
-    toml::table t;
-    try {
-      t = toml::parse_file(config_path);
-    } catch (const toml::parse_error& e) {
-      return dem::Error{config_path + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
-    }
-    const toml::node* n = find_key(t, k.key);
+    auto t = config::parse_file(config_path);
+    if (!t) return dem::Error{t.error()};
+    const toml::node* n = find_key(*t, k.key);
     const auto v = n ? n->value<double>() : std::nullopt;
     if (!v || !(*v > 0))
       return dem::Error{"--fit " + spec + ": " + config_path + " has no positive numeric " + k.key +
@@ -505,45 +502,19 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
 }
 
 Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& f) {
-  toml::table t;
-  try {
-    t = toml::parse_file(o.config);
-  } catch (const toml::parse_error& e) {
-    return dem::Error{o.config + ":" + std::to_string(e.source().begin.line) + ": " + std::string(e.description())};
-  }
-  auto put = [&](const std::string& key, const std::string& value_text) {
-    toml::table* cur = &t;
-    std::size_t start = 0;
-    for (;;) {
-      const auto dot = key.find('.', start);
-      const std::string part = key.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
-      if (dot == std::string::npos) {
-        toml::table parsed = toml::parse("v = " + value_text);
-        cur->insert_or_assign(part, std::move(*parsed.get("v")));
-        return;
-      }
-      if (!cur->get(part)) cur->insert(part, toml::table{});
-      cur = cur->get(part)->as_table();
-      if (!cur) return;
-      start = dot + 1;
-    }
-  };
-  try {
-    for (const auto& s : o.sets) {
-      const auto eq = s.find('=');
-      if (eq != std::string::npos) put(s.substr(0, eq), s.substr(eq + 1));
-    }
-    for (std::size_t k = 0; k < f.keys.size(); ++k) put(f.keys[k].key, fmt(f.fitted[k].value));
-  } catch (const toml::parse_error& e) {
-    return dem::Error{std::string("--set: ") + std::string(e.description())};
-  }
+  // the mill file with the run's --sets and then the fitted values applied, as the twin read them
+  auto t = config::parse_file(o.config);
+  if (!t) return dem::Error{t.error()};
+  std::vector<std::string> sets = o.sets;
+  for (std::size_t k = 0; k < f.keys.size(); ++k) sets.push_back(f.keys[k].key + "=" + fmt(f.fitted[k].value));
+  if (auto applied = config::apply_overrides(*t, sets); !applied) return dem::Error{applied.error()};
   std::ostringstream out;
   out << "# Calibrated by `milltwin calibrate drive` from " << o.config << " against " << o.bursts.size()
       << " burst(s):\n";
   for (std::size_t k = 0; k < f.keys.size(); ++k)
     out << "#   " << f.keys[k].key << " = " << fmt(f.fitted[k].value) << " +- " << fmt(f.fitted[k].sigma) << "\n";
   out << "# chi2 " << fmt(f.chi2) << " for " << f.dof << " degrees of freedom. (The original file's comments are not kept.)\n\n";
-  out << t << "\n";
+  out << *t << "\n";
   // the result must load as a mill file
   auto check = twin::parse_config("(calibrated)", out.str());
   if (!check) return dem::Error{"the calibrated file does not load: " + check.error()};
