@@ -241,15 +241,31 @@ TEST_F(Slurm, TaskKilledByScancelIsResubmitted) {
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
-  // the first task that runs is cancelled
+  // The first task whose milltwin has started is cancelled. Not merely "R" in squeue: a
+  // task cancelled in the first ~0.1 s after its launch can escape the signal (slurmstepd
+  // has not yet tracked the script's processes under proctrack/linuxproc) and run to the
+  // end unseen, which is no test of resubmission. The batch script opens its result file
+  // (results/.FP.ARRAYJOB.TASK.tmp) just before it starts milltwin.
   std::string victim;
+  const auto started = [&](const std::string& task) {
+    const auto us = task.find('_');
+    if (us == std::string::npos || !fs::is_directory(d / "work" / "results")) return false;
+    const std::string suffix = "." + task.substr(0, us) + "." + task.substr(us + 1) + ".tmp";
+    for (const auto& f : fs::directory_iterator(d / "work" / "results")) {
+      const std::string n = f.path().filename().string();
+      if (n.size() > suffix.size() && n.compare(n.size() - suffix.size(), suffix.size(), suffix) == 0) return true;
+    }
+    return false;
+  };
   const auto t0 = std::chrono::steady_clock::now();
   while (victim.empty() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
     std::istringstream q(testshell::run("squeue -h -r -n milltwin -t R -o '%i' 2>/dev/null"));
-    q >> victim;
+    for (std::string task; victim.empty() && q >> task;)
+      if (started(task)) victim = task;
     if (victim.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  ASSERT_FALSE(victim.empty()) << "no task of the array was seen running";
+  ASSERT_FALSE(victim.empty()) << "no task of the array was seen running milltwin";
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // milltwin is past its exec
   int st = -1;
   testshell::run("scancel " + victim, &st);
   EXPECT_EQ(st, 0);
