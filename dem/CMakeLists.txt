@@ -21,7 +21,8 @@ add_library(milltwin_dem
   src/snapshot.cpp
   src/sink.cpp
   src/profile.cpp
-  src/partition.cpp)
+  src/partition.cpp
+  src/ball_state_file.cpp)
 add_library(milltwin::dem ALIAS milltwin_dem)
 target_include_directories(milltwin_dem PUBLIC include)
 target_link_libraries(milltwin_dem PUBLIC milltwin::base OpenMP::OpenMP_CXX)

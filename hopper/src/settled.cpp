@@ -2,25 +2,17 @@
 // the scene, the beads, the contact and the settle keys, not on the vibration, so the three
 // frequencies (and repeated runs) can share one settled fill. The file is keyed by a
 // fingerprint of those keys; a file that does not match is settled afresh and replaced.
-#include <cinttypes>
-#include <cstdio>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
 
+#include "milltwin/dem/ball_state_file.hpp"
 #include "milltwin/hopper/hopper.hpp"
 #include "milltwin/base/fnv1a.hpp"
 
 namespace milltwin::hopper {
 
 namespace {
-
-std::string hexd(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%a", v);
-  return b;
-}
-
+// The hopper's settled-fill file (docs/hopper.md).
+const dem::BallStateFileKind kFillFile{"milltwin-hopper-fill 1", {}, "beads", "milltwin hopper fill file"};
 }  // namespace
 
 std::uint64_t settle_fingerprint(const HopperConfig& c) {
@@ -44,42 +36,14 @@ std::uint64_t settle_fingerprint(const HopperConfig& c) {
 }
 
 dem::Status save_settled(const std::vector<SettledBead>& beads, std::uint64_t fingerprint, const std::string& path) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream o(tmp, std::ios::trunc);
-    if (!o) return dem::Error{path + ": cannot write"};
-    char fp[32];
-    std::snprintf(fp, sizeof fp, "%016" PRIx64, fingerprint);
-    o << "milltwin-hopper-fill 1\nfingerprint " << fp << "\nbeads " << beads.size() << "\n";
-    for (const SettledBead& b : beads)
-      o << hexd(b.x_m.x) << ' ' << hexd(b.x_m.y) << ' ' << hexd(b.x_m.z) << ' ' << hexd(b.v_m_per_s.x) << ' '
-        << hexd(b.v_m_per_s.y) << ' ' << hexd(b.v_m_per_s.z) << ' ' << hexd(b.w_rad_s.x) << ' ' << hexd(b.w_rad_s.y)
-        << ' ' << hexd(b.w_rad_s.z) << ' ' << hexd(b.radius_m) << '\n';
-    if (!o) return dem::Error{path + ": write failed"};
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return dem::Error{path + ": " + ec.message()};
-  return dem::Ok{};
+  return dem::write_ball_state_file(path, kFillFile, {fingerprint, {}, beads});
 }
 
 dem::Result<std::vector<SettledBead>> load_settled(const std::string& path, std::uint64_t* fingerprint) {
-  std::FILE* f = std::fopen(path.c_str(), "r");
-  if (!f) return dem::Error{path + ": cannot open"};
-  std::uint64_t fp = 0;
-  std::size_t n = 0;
-  bool ok = std::fscanf(f, "milltwin-hopper-fill 1 fingerprint %" SCNx64 " beads %zu", &fp, &n) == 2;
-  std::vector<SettledBead> beads;
-  for (std::size_t i = 0; ok && i < n; ++i) {
-    SettledBead b;
-    ok = std::fscanf(f, "%la %la %la %la %la %la %la %la %la %la", &b.x_m.x, &b.x_m.y, &b.x_m.z, &b.v_m_per_s.x,
-                     &b.v_m_per_s.y, &b.v_m_per_s.z, &b.w_rad_s.x, &b.w_rad_s.y, &b.w_rad_s.z, &b.radius_m) == 10;
-    beads.push_back(b);
-  }
-  std::fclose(f);
-  if (!ok) return dem::Error{path + ": not a milltwin hopper fill file (or truncated)"};
-  if (fingerprint) *fingerprint = fp;
-  return beads;
+  auto f = dem::read_ball_state_file(path, kFillFile);
+  if (!f) return dem::Error{f.error()};
+  if (fingerprint) *fingerprint = f->fingerprint;
+  return std::move(f->balls);
 }
 
 dem::Result<std::vector<SettledBead>> settled_fill(const HopperConfig& c, const std::string& path, int threads,

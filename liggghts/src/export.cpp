@@ -149,14 +149,14 @@ Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::Settled
       << g17(-m) << " " << g17(top + m) << " zlo zhi\n\nAtoms\n\n";
     for (std::size_t i = 0; i < state.balls.size(); ++i) {
       const auto& b = state.balls[i];
-      f << i + 1 << " 1 " << g17(2 * b.radius_m) << " " << g17(c.ball_material.density_kg_per_m3) << " " << g17(b.x.x)
-        << " " << g17(b.x.y) << " " << g17(b.x.z) << "\n";
+      f << i + 1 << " 1 " << g17(2 * b.radius_m) << " " << g17(c.ball_material.density_kg_per_m3) << " " << g17(b.x_m.x)
+        << " " << g17(b.x_m.y) << " " << g17(b.x_m.z) << "\n";
     }
     f << "\nVelocities\n\n";
     for (std::size_t i = 0; i < state.balls.size(); ++i) {
       const auto& b = state.balls[i];
-      f << i + 1 << " " << g17(b.v.x) << " " << g17(b.v.y) << " " << g17(b.v.z) << " " << g17(b.w.x) << " "
-        << g17(b.w.y) << " " << g17(b.w.z) << "\n";
+      f << i + 1 << " " << g17(b.v_m_per_s.x) << " " << g17(b.v_m_per_s.y) << " " << g17(b.v_m_per_s.z) << " " << g17(b.w_rad_s.x) << " "
+        << g17(b.w_rad_s.y) << " " << g17(b.w_rad_s.z) << "\n";
     }
     if (!f.flush()) return dem::Error{data + ": cannot write"};
   }

@@ -259,9 +259,9 @@ TEST(TwinRestart, RestartedRunIsBitIdentical) {
   ASSERT_TRUE(settled.ok() && loaded.ok());
   ASSERT_EQ(settled->balls.size(), loaded->balls.size());
   for (std::size_t i = 0; i < loaded->balls.size(); ++i) {
-    EXPECT_EQ(settled->balls[i].x, loaded->balls[i].x);
-    EXPECT_EQ(settled->balls[i].v, loaded->balls[i].v);
-    EXPECT_EQ(settled->balls[i].w, loaded->balls[i].w);
+    EXPECT_EQ(settled->balls[i].x_m, loaded->balls[i].x_m);
+    EXPECT_EQ(settled->balls[i].v_m_per_s, loaded->balls[i].v_m_per_s);
+    EXPECT_EQ(settled->balls[i].w_rad_s, loaded->balls[i].w_rad_s);
   }
   // another config does not reuse it
   const auto other = config("attritor-400rpm-0.45kg.toml",

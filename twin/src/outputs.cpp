@@ -58,7 +58,7 @@ std::string geometry_svg(const RunResult& r) {
       hi[k] = std::max(hi[k], comp(p, k) + rad);
     }
   };
-  for (const auto& b : r.settled_balls) grow(b.x, b.radius_m);
+  for (const auto& b : r.settled_balls) grow(b.x_m, b.radius_m);
   for (const auto& body : r.bodies)
     for (const auto& q : body.primitives) {
       switch (q.kind) {
@@ -169,10 +169,10 @@ std::string geometry_svg(const RunResult& r) {
     std::vector<const BallState*> order;
     for (const auto& b : r.settled_balls) order.push_back(&b);
     std::sort(order.begin(), order.end(), [&](const BallState* a, const BallState* b) {
-      return vi == 0 ? comp(a->x, v.w) > comp(b->x, v.w) : comp(a->x, v.w) < comp(b->x, v.w);
+      return vi == 0 ? comp(a->x_m, v.w) > comp(b->x_m, v.w) : comp(a->x_m, v.w) < comp(b->x_m, v.w);
     });
     for (const BallState* b : order)
-      o << "<circle cx=\"" << X(b->x) << "\" cy=\"" << Y(b->x) << "\" r=\"" << b->radius_m * scale
+      o << "<circle cx=\"" << X(b->x_m) << "\" cy=\"" << Y(b->x_m) << "\" r=\"" << b->radius_m * scale
         << "\" fill=\"steelblue\" fill-opacity=\"0.85\" stroke=\"white\" stroke-width=\"0.6\"/>\n";
     for (const auto& body : r.bodies)
       if (body.name == "impeller") draw_body(body);

@@ -137,19 +137,12 @@ double rms_speed(const dem::Simulation& sim) {
   return m > 0 ? std::sqrt(v2 / m) : 0.0;
 }
 
-
-std::string hexd(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%a", v);
-  return b;
-}
-
 Status add_balls(dem::Simulation& sim, const SettledState& state) {
   for (const BallState& b : state.balls) {
     dem::BallSettings bs;
-    bs.position_m = b.x;
-    bs.velocity_m_per_s = b.v;
-    bs.angular_velocity_rad_s = b.w;
+    bs.position_m = b.x_m;
+    bs.velocity_m_per_s = b.v_m_per_s;
+    bs.angular_velocity_rad_s = b.w_rad_s;
     bs.radius_m = b.radius_m;
     if (auto st = sim.add_ball(bs); !st) return dem::Error{st.error()};
   }
@@ -246,7 +239,7 @@ Result<SettledState> settle(const MillConfig& c, int threads) {
   const double lid_driven = c.vial_height_m * s;
   for (int i = 0; i < sim.ball_count(); ++i) {
     BallState b{sim.position_m(i), sim.velocity_m_per_s(i), sim.angular_velocity_rad_s(i), sim.radius_m(i)};
-    if (c.is_attritor() && b.x.z + b.radius_m > lid_driven)
+    if (c.is_attritor() && b.x_m.z + b.radius_m > lid_driven)
       return dem::Error{"fill: after settling, ball " + std::to_string(i) +
                         " is above the lid (vial.height_mm): the load does not fit"};
     out.balls.push_back(b);
@@ -254,45 +247,19 @@ Result<SettledState> settle(const MillConfig& c, int threads) {
   return out;
 }
 
+namespace {
+// The mill's restart file (docs/twins.md, Settling and restart files).
+const dem::BallStateFileKind kSettledFile{"milltwin-settled 1", {"settle_time_s"}, "balls", "milltwin settled-state file"};
+}  // namespace
+
 Status save_settled(const SettledState& s, const std::string& path) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream o(tmp, std::ios::trunc);
-    if (!o) return dem::Error{path + ": cannot write"};
-    char fp[32];
-    std::snprintf(fp, sizeof fp, "%016" PRIx64, s.fingerprint);
-    o << "milltwin-settled 1\nfingerprint " << fp << "\nsettle_time_s " << hexd(s.settle_time_s) << "\nballs "
-      << s.balls.size() << "\n";
-    for (const BallState& b : s.balls)
-      o << hexd(b.x.x) << ' ' << hexd(b.x.y) << ' ' << hexd(b.x.z) << ' ' << hexd(b.v.x) << ' ' << hexd(b.v.y) << ' '
-        << hexd(b.v.z) << ' ' << hexd(b.w.x) << ' ' << hexd(b.w.y) << ' ' << hexd(b.w.z) << ' ' << hexd(b.radius_m)
-        << '\n';
-    if (!o) return dem::Error{path + ": write failed"};
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return dem::Error{path + ": " + ec.message()};
-  return dem::Ok{};
+  return dem::write_ball_state_file(path, kSettledFile, {s.fingerprint, {s.settle_time_s}, s.balls});
 }
 
 Result<SettledState> load_settled(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "r");
-  if (!f) return dem::Error{path + ": cannot open"};
-  SettledState s;
-  char t[64] = {0};
-  std::size_t n = 0;
-  bool ok = std::fscanf(f, "milltwin-settled 1 fingerprint %" SCNx64 " settle_time_s %63s balls %zu", &s.fingerprint, t,
-                        &n) == 3;
-  if (ok) s.settle_time_s = std::strtod(t, nullptr);
-  for (std::size_t i = 0; ok && i < n; ++i) {
-    BallState b;
-    ok = std::fscanf(f, "%la %la %la %la %la %la %la %la %la %la", &b.x.x, &b.x.y, &b.x.z, &b.v.x, &b.v.y, &b.v.z,
-                     &b.w.x, &b.w.y, &b.w.z, &b.radius_m) == 10;
-    s.balls.push_back(b);
-  }
-  std::fclose(f);
-  if (!ok) return dem::Error{path + ": not a milltwin settled-state file (or truncated)"};
-  return s;
+  auto f = dem::read_ball_state_file(path, kSettledFile);
+  if (!f) return dem::Error{f.error()};
+  return SettledState{f->fingerprint, f->values.at(0), std::move(f->balls)};
 }
 
 Result<SettledState> settled_state(const MillConfig& c, const std::string& path, int threads, bool* reused) {

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "milltwin/dem/ball_state_file.hpp"
 #include "milltwin/dem/material.hpp"
 #include "milltwin/dem/result.hpp"
 #include "milltwin/dem/vec3.hpp"
@@ -67,10 +68,7 @@ struct HopperConfig {
 dem::Result<HopperConfig> load_config(const std::string& path, const std::vector<std::string>& sets = {});
 
 // A settled fill: the beads where settling left them (outlet shut, speaker still).
-struct SettledBead {
-  dem::Vec3 x_m, v_m_per_s, w_rad_s;
-  double radius_m = 0;
-};
+using SettledBead = dem::BallState;
 // Seeded insertion (run.seed) on a jittered lattice from the shut outlet up, settled for
 // run.settle_s under gravity.
 dem::Result<std::vector<SettledBead>> settle(const HopperConfig& c, int threads = 0, double* wall_s = nullptr,

@@ -17,6 +17,7 @@
 #include <string_view>
 #include <vector>
 
+#include "milltwin/dem/ball_state_file.hpp"
 #include "milltwin/dem/dem.hpp"
 
 namespace milltwin::twin {
@@ -166,10 +167,7 @@ Result<MillConfig> parse_config(const std::string& name, const std::string& text
                                 const std::vector<std::string>& overrides = {});
 
 // A ball's state, enough to restart it.
-struct BallState {
-  dem::Vec3 x, v, w;
-  double radius_m = 0;
-};
+using BallState = dem::BallState;
 struct SettledState {
   std::uint64_t fingerprint = 0;
   double settle_time_s = 0;  // how long settling took (simulated)
