@@ -158,7 +158,7 @@ def main():
     for r, (m, s) in zip(rows, running([float(r["dissipated_W"]) for r in rows])):
         lines.append("%s,%s,%s,%s,%s,%.9g,%.9g" % (r["seed"], r["window"], r["t0_s"], r["t1_s"], r["dissipated_W"], m, s))
     open(os.path.join(out, name, "convergence.csv"), "w").write("\n".join(lines) + "\n")
-    svg(os.path.join(out, name, "convergence.svg"), jsons[0]["config"] + ": convergence of E_d (%s)" % merged["ended_by"],
+    svg(os.path.join(out, name, "convergence.svg"), "%s (%s): convergence of E_d, %s" % (jsons[0]["config"], name, merged["ended_by"]),
         [(float(r["t1_s"]) - float(r["t0_s"]), float(r["dissipated_W"])) for r in rows], merged["dissipated_W"]["per_seed"],
         merged, target)
     d = merged["dissipated_W"]
