@@ -8,4 +8,7 @@ target_compile_definitions(bench_replay PRIVATE MILLTWIN_DATA_DIR="${PROJECT_SOU
 if(TARGET milltwin::dem)
   add_executable(bench_dem bench_dem.cpp)
   target_link_libraries(bench_dem PRIVATE milltwin::dem)
+  # a rotating drum of primitive walls, the scene bench/drum_liggghts.sh runs in both engines
+  add_executable(bench_drum bench_drum.cpp)
+  target_link_libraries(bench_drum PRIVATE milltwin::dem)
 endif()

@@ -11,29 +11,70 @@
 # on the same bed (bench_dem, the team forced on), and their ratios to LIGGGHTS's one core.
 # The scaled series starts from settled beds cached in $BUILD_DIR/bench-cache.
 #
-# Usage: bench/dem_liggghts.sh [--no-scaling] [--run-ms T]   (figures: docs/dem.md, docs/scale.md)
-# Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts)
+# Peer agreement over several start states (--seeds N): fill seed k = 1..N is settled by
+# milltwin and exported, and each state is run by both engines; each engine's mean power is
+# printed per seed and pooled, ± its standard error, with the difference in combined
+# standard errors, for each of milltwin's rolling models (LIGGGHTS runs cdt either way; a
+# model's own settle gives it its own start states when it is not "relative").
+#
+# Usage: bench/dem_liggghts.sh [--no-scaling] [--no-threads] [--run-ms T] [--spinup-ms T]
+#          [--window-ms T] [--seeds N] [--rolling-models own,relative] [--mu-r X]
+#          [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]   (figures: docs/dem.md, docs/scale.md)
+#   --mu-r X       rolling friction of ball–ball and ball–wall contacts in both engines
+#                  (default: the mill file's, 0.05)
+#   --shipped-shear-modulus  keep the mill file's G = 80 GPa in milltwin (default: G = E/(2(1+nu)),
+#                  78.1 GPa, what LIGGGHTS derives, so the two run the same tangential stiffness)
+# Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts), MILLTWIN (a built milltwin:
+#        skips building; with --no-scaling --no-threads nothing is built), NICE (default 0),
+#        KEEP=1 keeps the work dir, SETTLE_CACHE=DIR keeps the settled states between runs
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 build=${BUILD_DIR:-build-dem}
 lig=${LIGGGHTS:-liggghts}
 scaling=1
+threads=1
 run_ms=50
+spinup_ms=50
+window_ms=
+seeds=1
+models=relative
+mu_r=
+stl_sides=12
+stl_rings=2
+match_g=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --no-scaling) scaling=0 ;;
+    --no-threads) threads=0 ;;
     --run-ms) run_ms=$2; shift ;;
-    *) echo "usage: $0 [--no-scaling] [--run-ms T]" >&2; exit 2 ;;
+    --spinup-ms) spinup_ms=$2; shift ;;
+    --window-ms) window_ms=$2; shift ;;
+    --seeds) seeds=$2; shift ;;
+    --rolling-models) models=$2; shift ;;
+    --mu-r) mu_r=$2; shift ;;
+    --stl-sides) stl_sides=$2; shift ;;
+    --stl-rings) stl_rings=$2; shift ;;
+    --shipped-shear-modulus) match_g=0 ;;
+    *) echo "usage: $0 [--no-scaling] [--no-threads] [--run-ms T] [--spinup-ms T] [--window-ms T] [--seeds N]" \
+            "[--rolling-models own,relative] [--mu-r X] [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]" >&2; exit 2 ;;
   esac
   shift
 done
+[ -z "$window_ms" ] && window_ms=$(python3 -c "print($run_ms / 5)")
+windows=$(python3 -c "print(max(1, round($run_ms / $window_ms)))")
+nice_=(nice -n "${NICE:-0}")
 
 scripts/deps.sh
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build "$build" -j2 --target bench_dem milltwin >/dev/null
 bench="$build/bin/bench_dem"
-mt="$build/bin/milltwin"
+mt=${MILLTWIN:-$build/bin/milltwin}
+targets=()
+[ "$scaling" = 1 ] || [ "$threads" = 1 ] && targets+=(bench_dem)
+[ -z "${MILLTWIN:-}" ] && targets+=(milltwin)
+if [ ${#targets[@]} -gt 0 ]; then
+  cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build "$build" -j2 --target "${targets[@]}" >/dev/null
+fi
 
 echo "# load before the run: $(uptime)"
 if [ "$scaling" = 1 ]; then
@@ -42,41 +83,92 @@ fi
 
 work=$(mktemp -d)
 [ -n "${KEEP:-}" ] && echo "# work dir kept: $work" || trap 'rm -rf "$work"' EXIT
-export XDG_CACHE_HOME="$work/cache"
+export XDG_CACHE_HOME="${SETTLE_CACHE:-$work/cache}"  # milltwin's settled states (SETTLE_CACHE: kept between runs)
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_mpi_yield_when_idle=1
 cfg=configs/mills/attritor-400rpm.toml
-# 50 ms of spin-up, then the measured span in five windows
-win=$(python3 -c "print($run_ms / 5000)")
-set_=(--set run.spinup_s=0.05 --set run.windows=5 --set "run.window_s=$win" --set contact.rolling_model=relative)
-echo "# the 01HD twin in both engines: settled, 50 ms spin-up, then ${run_ms} ms measured in each, one core"
-"$mt" dem export --liggghts "$work/deck" $cfg "${set_[@]}" --stl-sides 12 --stl-rings 2
-"$mt" dem run $cfg "${set_[@]}" --threads 1 --json > "$work/ours.json" 2>/dev/null
-# one and two threads on the bench's own copy of the bed (settled 50 ms), the team forced on
-"$bench" --attritor-only --threads 1,2 --force-parallel --settle-ms 50 --run-ms "$run_ms" | tee "$work/threads.txt"
-
-if ! command -v "$lig" >/dev/null 2>&1; then
-  echo "(LIGGGHTS not installed: apt-get install -y liggghts; no ratio)"
-  exit 0
+win=$(python3 -c "print($window_ms / 1000)")
+spin=$(python3 -c "print($spinup_ms / 1000)")
+common=(--set "run.spinup_s=$spin" --set "run.windows=$windows" --set "run.window_s=$win")
+[ -n "$mu_r" ] && common+=(--set "contact.ball_ball.rolling_friction=$mu_r" --set "contact.ball_wall.rolling_friction=$mu_r")
+# LIGGGHTS derives G = E / (2 (1 + nu)) (78.125 GPa for steel's 200 GPa, 0.28); milltwin takes
+# it as given, so by default it is given the same
+[ "$match_g" = 1 ] && common+=(--set "steel.shear_modulus_GPa=78.125")
+have_lig=1
+command -v "$lig" >/dev/null 2>&1 || { have_lig=0; echo "(LIGGGHTS not installed: apt-get install -y liggghts; milltwin only)"; }
+echo "# the 01HD twin in both engines, one core each: fill seeds 1..$seeds, each settled by milltwin" \
+     "(contact.rolling_model = relative) and exported; ${spinup_ms} ms spin-up, then ${run_ms} ms measured" \
+     "in $windows windows; rolling friction ${mu_r:-of the mill file}; milltwin rolling models: $models" \
+     "(LIGGGHTS: cdt); G matched: $match_g; STL $stl_sides sides, $stl_rings rings"
+for seed in $(seq 1 "$seeds"); do
+  s=(--set "fill.seed=$seed")
+  deck="$work/deck$seed"
+  "${nice_[@]}" "$mt" dem export --liggghts "$deck" $cfg "${common[@]}" "${s[@]}" --set contact.rolling_model=relative \
+    --threads 1 --stl-sides "$stl_sides" --stl-rings "$stl_rings" >/dev/null
+  lig_pid=
+  if [ "$have_lig" = 1 ]; then
+    (cd "$deck" && "${nice_[@]}" mpirun -np 1 "$lig" -in in.milltwin > out.txt 2>&1) &
+    lig_pid=$!
+  fi
+  for model in ${models//,/ }; do
+    "${nice_[@]}" "$mt" dem run $cfg "${common[@]}" "${s[@]}" --set "contact.rolling_model=$model" --threads 1 --json \
+      > "$work/ours-$model-$seed.json" 2>/dev/null
+  done
+  if [ -n "$lig_pid" ]; then
+    wait "$lig_pid" || { echo "LIGGGHTS failed (seed $seed); its last lines:"; tail -20 "$deck/out.txt"; exit 1; }
+    "$mt" dem import --liggghts "$deck" --json > "$work/lig-$seed.json"
+  fi
+  echo "# seed $seed done: $(uptime)"
+done
+if [ "$threads" = 1 ]; then
+  # one and two threads on the bench's own copy of the bed (settled 50 ms), the team forced on
+  "$bench" --attritor-only --threads 1,2 --force-parallel --settle-ms 50 --run-ms "$run_ms" > "$work/threads.txt"
+  cat "$work/threads.txt"
 fi
-(cd "$work/deck" && "$lig" -in in.milltwin > out.txt 2>&1) || {
-  echo "LIGGGHTS failed; its last lines:"; tail -20 "$work/deck/out.txt"; exit 1; }
-"$mt" dem import --liggghts "$work/deck" --json > "$work/lig.json"
-python3 - "$work/ours.json" "$work/lig.json" "$work/threads.txt" <<'PY'
-import json, math, re, sys
-ours, lig = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
-threads = open(sys.argv[3]).read()
-def bs(d): return d["balls"] * d["steps"] / d["wall_s"]
-def sem(d): return d["drive_power_W"]["std"] / math.sqrt(len(d["windows"]))
-for name, d in (("milltwin", ours), ("liggghts", lig)):
-    print(f"{name:10s} balls={d['balls']}  threads=1  sim={d['sim_time_s']:.4f} s wall={d['wall_s']:.3f} s  "
-          f"s_wall_per_s_sim={d['wall_s'] / d['sim_time_s']:.3f}  ball_steps_per_s={bs(d):.4g}  "
-          f"drive_power_W={d['drive_power_W']['mean']:.2f} ± {sem(d):.2f}")
-print(f"throughput ratio milltwin/LIGGGHTS (one core, same bed, same span): {bs(ours) / bs(lig):.2f}x")
-def figure(n):
-    m = re.search(r"^attritor .*threads=%d .*ball_steps_per_s=(\S+)" % n, threads, re.M)
-    return float(m.group(1)) if m else None
-one, two = figure(1), figure(2)
-if one and two:
-    print(f"bench bed: milltwin 2 threads/1 thread: {two / one:.2f}x; "
-          f"2 threads/LIGGGHTS one core: {two / bs(lig):.2f}x")
+python3 - "$work" "$seeds" "$models" "$have_lig" <<'PY'
+import json, math, os, re, sys
+work, seeds, models, have_lig = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(","), sys.argv[4] == "1"
+def load(p): return json.load(open(p)) if os.path.exists(p) else None
+def bs(d): return d["balls"] * d["steps"] / d["wall_s"] if "steps" in d else None
+def windows(d): return [w["drive_power_W"] for w in d["windows"]]
+def mean_sem(xs):
+    n = len(xs); m = sum(xs) / n
+    return m, (math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1) / n) if n > 1 else float("nan"))
+runs = {m: [load(f"{work}/ours-{m}-{k}.json") for k in range(1, seeds + 1)] for m in models}
+if have_lig: runs["liggghts"] = [load(f"{work}/lig-{k}.json") for k in range(1, seeds + 1)]
+print("engine/model        seed  sim_s   wall_s  s_wall_per_s_sim  power_W (mean ± sem over windows)")
+for name, rs in runs.items():
+    for k, d in enumerate(rs, 1):
+        m, e = mean_sem(windows(d))
+        print(f"{name:18s}  {k:4d}  {d['sim_time_s']:.3f}  {d['wall_s']:7.1f}  {d['wall_s'] / d['sim_time_s']:8.1f}  "
+              f"{m:8.2f} ± {e:.2f}")
+pooled = {}
+for name, rs in runs.items():
+    allw = [w for d in rs for w in windows(d)]
+    per_seed = [mean_sem(windows(d))[0] for d in rs]
+    pooled[name] = (mean_sem(allw), mean_sem(per_seed), len(allw))
+    (m, e), (ms, es), n = pooled[name]
+    print(f"{name:18s}  pooled: {m:.2f} ± {e:.2f} W (sem over {n} windows of {len(rs)} seeds); "
+          f"over the seeds {ms:.2f} ± {es:.2f} W")
+if have_lig:
+    (ml, el), (msl, esl), _ = pooled["liggghts"]
+    for m in models:
+        (mo, eo), (mso, eso), _ = pooled[m]
+        d, c = mo - ml, math.hypot(eo, el)
+        d2, c2 = mso - msl, math.hypot(eso, esl)
+        print(f"milltwin {m} - LIGGGHTS cdt: {d:+.2f} ± {c:.2f} W ({abs(d) / c:.1f} combined sem; windows), "
+              f"{d2:+.2f} ± {c2:.2f} W ({abs(d2) / c2 if c2 > 0 else float('nan'):.1f}; seeds)")
+    ours, lig = runs[models[0]][0], runs["liggghts"][0]
+    if bs(ours) and bs(lig):
+        print(f"throughput ratio milltwin/LIGGGHTS (one core, seed 1, same span): {bs(ours) / bs(lig):.2f}x")
+    tp = os.path.join(work, "threads.txt")
+    if os.path.exists(tp):
+        threads = open(tp).read()
+        def figure(n):
+            mm = re.search(r"^attritor .*threads=%d .*ball_steps_per_s=(\S+)" % n, threads, re.M)
+            return float(mm.group(1)) if mm else None
+        one, two = figure(1), figure(2)
+        if one and two and bs(lig):
+            print(f"bench bed: milltwin 2 threads/1 thread: {two / one:.2f}x; "
+                  f"2 threads/LIGGGHTS one core: {two / bs(lig):.2f}x")
 PY
 echo "# load after the run: $(uptime)"
