@@ -18,8 +18,9 @@
 # model's own settle gives it its own start states when it is not "relative").
 #
 # Usage: bench/dem_liggghts.sh [--no-scaling] [--no-threads] [--run-ms T] [--spinup-ms T]
-#          [--window-ms T] [--seeds N] [--rolling-models own,relative] [--mu-r X]
+#          [--window-ms T] [--seeds N] [--first-seed K] [--rolling-models own,relative] [--mu-r X]
 #          [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]   (figures: docs/dem.md, docs/scale.md)
+#   --seeds N, --first-seed K: fill seeds K .. K+N-1 (default 1, one seed)
 #   --mu-r X       rolling friction of ball–ball and ball–wall contacts in both engines
 #                  (default: the mill file's, 0.05)
 #   --shipped-shear-modulus  keep the mill file's G = 80 GPa in milltwin (default: G = E/(2(1+nu)),
@@ -38,6 +39,7 @@ run_ms=50
 spinup_ms=50
 window_ms=
 seeds=1
+first_seed=1
 models=relative
 mu_r=
 stl_sides=12
@@ -51,13 +53,14 @@ while [ $# -gt 0 ]; do
     --spinup-ms) spinup_ms=$2; shift ;;
     --window-ms) window_ms=$2; shift ;;
     --seeds) seeds=$2; shift ;;
+    --first-seed) first_seed=$2; shift ;;
     --rolling-models) models=$2; shift ;;
     --mu-r) mu_r=$2; shift ;;
     --stl-sides) stl_sides=$2; shift ;;
     --stl-rings) stl_rings=$2; shift ;;
     --shipped-shear-modulus) match_g=0 ;;
     *) echo "usage: $0 [--no-scaling] [--no-threads] [--run-ms T] [--spinup-ms T] [--window-ms T] [--seeds N]" \
-            "[--rolling-models own,relative] [--mu-r X] [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]" >&2; exit 2 ;;
+            "[--first-seed K] [--rolling-models own,relative] [--mu-r X] [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -95,11 +98,11 @@ common=(--set "run.spinup_s=$spin" --set "run.windows=$windows" --set "run.windo
 [ "$match_g" = 1 ] && common+=(--set "steel.shear_modulus_GPa=78.125")
 have_lig=1
 command -v "$lig" >/dev/null 2>&1 || { have_lig=0; echo "(LIGGGHTS not installed: apt-get install -y liggghts; milltwin only)"; }
-echo "# the 01HD twin in both engines, one core each: fill seeds 1..$seeds, each settled by milltwin" \
+echo "# the 01HD twin in both engines, one core each: fill seeds $first_seed..$(( first_seed + seeds - 1 )), each settled by milltwin" \
      "(contact.rolling_model = relative) and exported; ${spinup_ms} ms spin-up, then ${run_ms} ms measured" \
      "in $windows windows; rolling friction ${mu_r:-of the mill file}; milltwin rolling models: $models" \
      "(LIGGGHTS: cdt); G matched: $match_g; STL $stl_sides sides, $stl_rings rings"
-for seed in $(seq 1 "$seeds"); do
+for seed in $(seq "$first_seed" $(( first_seed + seeds - 1 ))); do
   s=(--set "fill.seed=$seed")
   deck="$work/deck$seed"
   "${nice_[@]}" "$mt" dem export --liggghts "$deck" $cfg "${common[@]}" "${s[@]}" --set contact.rolling_model=relative \
@@ -110,7 +113,7 @@ for seed in $(seq 1 "$seeds"); do
     lig_pid=$!
   fi
   for model in ${models//,/ }; do
-    "${nice_[@]}" "$mt" dem run $cfg "${common[@]}" "${s[@]}" --set "contact.rolling_model=$model" --threads 1 --json \
+    "${nice_[@]}" "$mt" dem run $cfg "${common[@]}" "${s[@]}" --set "contact.rolling_model=$model" --threads 1 --json --series \
       > "$work/ours-$model-$seed.json" 2>/dev/null
   done
   if [ -n "$lig_pid" ]; then
@@ -124,20 +127,33 @@ if [ "$threads" = 1 ]; then
   "$bench" --attritor-only --threads 1,2 --force-parallel --settle-ms 50 --run-ms "$run_ms" > "$work/threads.txt"
   cat "$work/threads.txt"
 fi
-python3 - "$work" "$seeds" "$models" "$have_lig" <<'PY'
+python3 - "$work" "$seeds" "$models" "$have_lig" "$first_seed" <<'PY'
 import json, math, os, re, sys
 work, seeds, models, have_lig = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(","), sys.argv[4] == "1"
+first = int(sys.argv[5])
+seed_ids = range(first, first + seeds)
 def load(p): return json.load(open(p)) if os.path.exists(p) else None
 def bs(d): return d["balls"] * d["steps"] / d["wall_s"] if "steps" in d else None
 def windows(d): return [w["drive_power_W"] for w in d["windows"]]
 def mean_sem(xs):
     n = len(xs); m = sum(xs) / n
     return m, (math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1) / n) if n > 1 else float("nan"))
-runs = {m: [load(f"{work}/ours-{m}-{k}.json") for k in range(1, seeds + 1)] for m in models}
-if have_lig: runs["liggghts"] = [load(f"{work}/lig-{k}.json") for k in range(1, seeds + 1)]
+runs = {m: [load(f"{work}/ours-{m}-{k}.json") for k in seed_ids] for m in models}
+if have_lig: runs["liggghts"] = [load(f"{work}/lig-{k}.json") for k in seed_ids]
+# The 1 ms samples of the measuring time: milltwin's --series, LIGGGHTS's series_1ms.txt
+# (rows: the step ending the sample, then the power) after the spin-up.
+def samples(name, k, d):
+    if name != "liggghts":
+        return d.get("series", {}).get("motor_power_W", [])
+    meta = json.load(open(f"{work}/deck{k}/milltwin-export.json"))
+    rows = [l.split() for l in open(f"{work}/deck{k}/series_1ms.txt") if l.strip() and not l.startswith("#")]
+    return [float(r[1]) for r in rows if int(r[0]) > meta["spinup_steps"]]
+def median(xs):
+    xs = sorted(xs); n = len(xs)
+    return (xs[n // 2] + xs[(n - 1) // 2]) / 2
 print("engine/model        seed  sim_s   wall_s  s_wall_per_s_sim  power_W (mean ± sem over windows)")
 for name, rs in runs.items():
-    for k, d in enumerate(rs, 1):
+    for k, d in zip(seed_ids, rs):
         m, e = mean_sem(windows(d))
         print(f"{name:18s}  {k:4d}  {d['sim_time_s']:.3f}  {d['wall_s']:7.1f}  {d['wall_s'] / d['sim_time_s']:8.1f}  "
               f"{m:8.2f} ± {e:.2f}")
@@ -149,6 +165,21 @@ for name, rs in runs.items():
     (m, e), (ms, es), n = pooled[name]
     print(f"{name:18s}  pooled: {m:.2f} ± {e:.2f} W (sem over {n} windows of {len(rs)} seeds); "
           f"over the seeds {ms:.2f} ± {es:.2f} W")
+# Jams: the bulk of the 1 ms samples against their tail. The median per seed (mean ± sem over
+# the seeds), the samples' 10th and 90th percentiles, and the share of the energy in samples
+# beyond ±1 kW (a ball wedged between the impeller and the vial).
+print("1 ms samples: median (mean ± sem over seeds), p10, p90, min, max, share of |P| > 1 kW in the energy")
+for name, rs in runs.items():
+    per = [samples(name, k, d) for k, d in zip(seed_ids, rs)]
+    if not all(per):
+        print(f"{name:18s}  (no 1 ms series)"); continue
+    meds = [median(p) for p in per]
+    allp = sorted(v for p in per for v in p); n = len(allp)
+    mm, me = mean_sem(meds)
+    jam = sum(v for v in allp if abs(v) > 1000) / sum(allp)
+    print(f"{name:18s}  median {mm:.2f} ± {me:.2f} W (per seed {', '.join(f'{x:.1f}' for x in meds)}); "
+          f"p10 {allp[n // 10]:.1f}, p90 {allp[9 * n // 10]:.1f}, min {allp[0]:.0f}, max {allp[-1]:.0f} W; "
+          f"|P| > 1 kW: {jam:.0%} of the energy")
 if have_lig:
     (ml, el), (msl, esl), _ = pooled["liggghts"]
     for m in models:
