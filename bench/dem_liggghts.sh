@@ -166,9 +166,11 @@ for name, rs in runs.items():
     print(f"{name:18s}  pooled: {m:.2f} ± {e:.2f} W (sem over {n} windows of {len(rs)} seeds); "
           f"over the seeds {ms:.2f} ± {es:.2f} W")
 # Jams: the bulk of the 1 ms samples against their tail. The median per seed (mean ± sem over
-# the seeds), the samples' 10th and 90th percentiles, and the share of the energy in samples
-# beyond ±1 kW (a ball wedged between the impeller and the vial).
-print("1 ms samples: median (mean ± sem over seeds), p10, p90, min, max, share of |P| > 1 kW in the energy")
+# the seeds), the samples' 10th and 90th percentiles, the share of the energy in samples
+# beyond ±1 kW (balls wedged between the impeller and the vial), and the mean power of the
+# samples within ±1 kW (mean ± sem over the seeds).
+print("1 ms samples: median (mean ± sem over seeds), p10, p90, min, max, share of |P| > 1 kW in the energy, "
+      "power without those samples")
 for name, rs in runs.items():
     per = [samples(name, k, d) for k, d in zip(seed_ids, rs)]
     if not all(per):
@@ -177,9 +179,11 @@ for name, rs in runs.items():
     allp = sorted(v for p in per for v in p); n = len(allp)
     mm, me = mean_sem(meds)
     jam = sum(v for v in allp if abs(v) > 1000) / sum(allp)
+    # the mean power without the jams: the energy of the samples within ±1 kW over the whole span
+    cm, ce = mean_sem([sum(v for v in p if abs(v) <= 1000) / len(p) for p in per])
     print(f"{name:18s}  median {mm:.2f} ± {me:.2f} W (per seed {', '.join(f'{x:.1f}' for x in meds)}); "
           f"p10 {allp[n // 10]:.1f}, p90 {allp[9 * n // 10]:.1f}, min {allp[0]:.0f}, max {allp[-1]:.0f} W; "
-          f"|P| > 1 kW: {jam:.0%} of the energy")
+          f"|P| > 1 kW: {jam:.0%} of the energy; power without them {cm:.2f} ± {ce:.2f} W")
 if have_lig:
     (ml, el), (msl, esl), _ = pooled["liggghts"]
     for m in models:
