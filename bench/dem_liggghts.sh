@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The DEM benchmark: milltwin::dem on the attritor bed (514 balls) and its scaled-up
 # versions (bench_dem), then the 514-ball 01HD twin (configs/mills/attritor-400rpm.toml)
-# in both engines from the same settled state: milltwin's own run on one thread, and
+# in both engines from the same settled states: milltwin's own run on one thread, and
 # LIGGGHTS (Debian's `liggghts`) on the deck `milltwin dem export --liggghts` writes (same
 # contact model: hertz, tangential history, rolling friction cdt = the twin's
 # contact.rolling_model "relative"; the vial as primitive walls, the impeller as an STL of
@@ -15,7 +15,9 @@
 # milltwin and exported, and each state is run by both engines; each engine's mean power is
 # printed per seed and pooled, ± its standard error, with the difference in combined
 # standard errors, for each of milltwin's rolling models (LIGGGHTS runs cdt either way; a
-# model's own settle gives it its own start states when it is not "relative").
+# model's own settle gives it its own start states when it is not "relative"); and, from
+# the 1 ms samples, each engine's median and its power without the jams (samples beyond
+# ±1 kW), which tell the bed's bulk from the jams.
 #
 # Usage: bench/dem_liggghts.sh [--no-scaling] [--no-threads] [--run-ms T] [--spinup-ms T]
 #          [--window-ms T] [--seeds N] [--first-seed K] [--rolling-models own,relative] [--mu-r X]

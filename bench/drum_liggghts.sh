@@ -17,9 +17,11 @@
 # (the radial offsets swapped), hence the axis x.
 #
 # Usage: bench/drum_liggghts.sh [--seeds N] [--balls N] [--rpm W] [--settle-ms T] [--spinup-ms T]
-#          [--run-ms T] [--blocks N] [--mu-r X] [--no-speed-match]   (figures: docs/dem.md)
+#          [--run-ms T] [--blocks N] [--mu-r X] [--no-speed-match] [--lig-torsion]   (figures: docs/dem.md)
 #   --mu-r X   rolling friction (default 0: with X > 0 the ball–wall forms differ, milltwin's
-#              torque follows the ball's spin relative to the drum's)
+#              torque follows the ball's spin relative to the drum's, LIGGGHTS's the ball's own)
+#   --lig-torsion  LIGGGHTS's cdt keeps the torque's part along the contact normal
+#              (`torsionTorque on`), as milltwin's rolling torque does; by default cdt drops it
 # Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts), NICE (default 0), KEEP=1
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,6 +36,7 @@ run_ms=1000
 blocks=10
 mu_r=0
 match=1
+torsion=
 while [ $# -gt 0 ]; do
   case "$1" in
     --seeds) seeds=$2; shift ;;
@@ -45,8 +48,9 @@ while [ $# -gt 0 ]; do
     --blocks) blocks=$2; shift ;;
     --mu-r) mu_r=$2; shift ;;
     --no-speed-match) match=0 ;;
+    --lig-torsion) torsion=" torsionTorque on" ;;
     *) echo "usage: $0 [--seeds N] [--balls N] [--rpm W] [--settle-ms T] [--spinup-ms T] [--run-ms T] [--blocks N]" \
-            "[--mu-r X] [--no-speed-match]" >&2; exit 2 ;;
+            "[--mu-r X] [--no-speed-match] [--lig-torsion]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -72,7 +76,7 @@ block=$(( steps / blocks ))
 echo "# load before the run: $(uptime)"
 echo "# drum R ${R} m, length ${L} m, $balls balls of 9.5 mm, $rpm rpm; each seed: ${settle_ms} ms of flow in milltwin," \
      "then ${spinup_ms} ms unmeasured and ${run_ms} ms in $blocks blocks in each engine, one core; mu_r $mu_r;" \
-     "LIGGGHTS spin $wlig rad/s (drum $omega rad/s)"
+     "LIGGGHTS spin $wlig rad/s (drum $omega rad/s)${torsion:+; LIGGGHTS cdt with$torsion}"
 for seed in $(seq 1 "$seeds"); do
   work="$top/seed$seed"
   mkdir -p "$work"
@@ -93,14 +97,14 @@ fix m2 all property/global poissonsRatio peratomtype 0.28
 fix m3 all property/global coefficientRestitution peratomtypepair 1 0.6
 fix m4 all property/global coefficientFriction peratomtypepair 1 0.3
 fix m5 all property/global coefficientRollingFriction peratomtypepair 1 $mu_r
-pair_style gran model hertz tangential history rolling_friction cdt
+pair_style gran model hertz tangential history rolling_friction cdt$torsion
 pair_coeff * *
 timestep 1.0e-6
 fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
 variable w equal $wlig
-fix drum all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xcylinder $R 0.0 0.0 shear y \${w} store_force yes
-fix end0 all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xplane 0.0
-fix end1 all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xplane $L
+fix drum all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xcylinder $R 0.0 0.0 shear y \${w} store_force yes$torsion
+fix end0 all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xplane 0.0$torsion
+fix end1 all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xplane $L$torsion
 fix integr all nve/sphere
 # the drum's power into the balls: its wall moves with w x r at a ball (r from the axis to the
 # centre), so the power is w times the wall forces' torque about the axis taken at the centres
