@@ -74,6 +74,16 @@ int main(int argc, char** argv) {
       if (i + 1 >= argc) { std::fprintf(stderr, "bench_drum: %s needs a value\n", a.c_str()); std::exit(2); }
       return argv[++i];
     };
+    if (a == "--help" || a == "-h") {
+      std::printf(
+          "usage: bench_drum [--export DIR] [--balls N] [--seed K] [--rpm W] [--radius-mm R] [--length-mm L]\n"
+          "                  [--settle-ms T] [--spinup-ms T] [--run-ms T] [--blocks N] [--mu-r X]\n"
+          "                  [--rolling-model own|relative] [--restitution E] [--friction MU]\n"
+          "                  [--shear-modulus-GPa G] [--threads N]\n"
+          "A rotating drum of primitive walls (the scene bench/drum_liggghts.sh runs in milltwin and LIGGGHTS):\n"
+          "prints each block's drum power on the balls and the balls' dissipated power. See docs/dem.md.\n");
+      return 0;
+    }
     if (a == "--export") o.export_dir = next();
     else if (a == "--balls") o.balls = std::atoi(next());
     else if (a == "--seed") o.seed = std::strtoull(next(), nullptr, 10);
