@@ -121,10 +121,10 @@ void prescribed_pose(const BodyState& b, double t, Vec3 R[3], Vec3& T, BodyState
     P += vc * (ca - 1.0) + vs * sa;
     Pd += (vc * (-sa) + vs * ca) * kw;
   }
-  for (const PrescribedMotion::Sine& sn : m.sines) {  // a loudspeaker's sines (the hopper)
-    const double om = 2.0 * std::numbers::pi * sn.frequency_Hz, a = om * t + sn.phase_rad;
-    P += sn.amplitude_m * (std::sin(a) - std::sin(sn.phase_rad));
-    Pd += sn.amplitude_m * (om * std::cos(a));
+  if (!m.sines.empty()) {  // a loudspeaker's sines (the hopper)
+    Vec3 sd;
+    P += dem::sines_displacement_m(m, t, &sd);
+    Pd += sd;
   }
   auto CS = [&](const Vec3& q) { return rotate_about(rotate_about(q, su, cs, ss), cu, cc, sc); };
   R[0] = CS({1, 0, 0});
@@ -293,6 +293,26 @@ void body_mark_rebuild(BodyState& b) {
 // ---------------------------------------------------------------- the engine's bodies
 
 namespace milltwin::dem {
+
+Vec3 sines_displacement_m(const PrescribedMotion& m, double t, Vec3* velocity_m_per_s) {
+  Vec3 S, Sd;
+  for (const PrescribedMotion::Sine& sn : m.sines) {
+    const double om = 2.0 * std::numbers::pi * sn.frequency_Hz, a = om * t + sn.phase_rad;
+    S += sn.amplitude_m * (std::sin(a) - std::sin(sn.phase_rad));
+    Sd += sn.amplitude_m * (om * std::cos(a));
+  }
+  if (m.sines_ramp_s > 0.0 && t < m.sines_ramp_s) {
+    // the envelope and its derivative: the product rule keeps the velocity exact
+    const double s = std::max(0.0, t / m.sines_ramp_s);
+    const double e = s * s * s * (10.0 + s * (-15.0 + 6.0 * s));
+    const double de = 30.0 * s * s * (1.0 - s) * (1.0 - s) / m.sines_ramp_s;
+    Sd = Sd * e + S * de;
+    S = S * e;
+  }
+  if (velocity_m_per_s) *velocity_m_per_s = Sd;
+  return S;
+}
+
 
 // The walls where their bodies are now: the force pass then queries them in world
 // coordinates (no per-pair change of frame).

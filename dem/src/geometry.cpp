@@ -85,6 +85,7 @@ Status validate_body(const BodySettings& b, const std::string& f) {
       if (!(sn.frequency_Hz >= 0.0) || !std::isfinite(sn.frequency_Hz)) return bad(sf + "frequency_Hz", "must be >= 0");
       if (!std::isfinite(sn.phase_rad)) return bad(sf + "phase_rad", "must be finite");
     }
+    if (!(m.sines_ramp_s >= 0.0) || !std::isfinite(m.sines_ramp_s)) return bad("prescribed.sines_ramp_s", "must be >= 0");
   }
   const Vec3 axis = normalized(b.axis);
   for (std::size_t i = 0; i < b.primitives.size(); ++i) {

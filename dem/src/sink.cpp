@@ -21,6 +21,7 @@ Status validate_sink(const SinkSettings& s) {
   if (!std::isfinite(norm(s.point_m))) return Error{"sink.point_m must be finite"};
   const double n = norm(s.normal);
   if (!(n > 0.0) || !std::isfinite(n)) return Error{"sink.normal must be a non-zero vector"};
+  if (!(s.footprint_radius_m >= 0.0) || !std::isfinite(s.footprint_radius_m)) return Error{"sink.footprint_radius_m must be >= 0"};
   return Ok{};
 }
 
@@ -30,25 +31,45 @@ void Simulation::Impl::sink_mark(double dt, double h) {
   const Vec3 nrm = normalized(sink.normal);
   leaving.assign(static_cast<std::size_t>(N), 0);
   leaving_any = false;
+  const double r2 = sink.footprint_radius_m * sink.footprint_radius_m;
   for (int i = 0; i < N; ++i) {
     const auto si = static_cast<std::size_t>(i);
-    if (!(dot(x[si] - sink.point_m, nrm) < 0.0)) continue;
-    leaving[si] = 1;
+    // leaving: 1 discharged, 2 spilled past the plane, 3 spilled by spilled_if
+    const Vec3 rel = x[si] - sink.point_m;
+    const double along = dot(rel, nrm);
+    if (along < 0.0) {
+      leaving[si] = sink.footprint_radius_m > 0.0 && norm2(rel - nrm * along) > r2 ? 2 : 1;
+    } else if (sink.spilled_if && sink.spilled_if(x[si], t)) {
+      leaving[si] = 3;
+    } else {
+      continue;
+    }
     leaving_any = true;
     const Vec3 vn = v[si] - kick_v(si, h), wn = w[si] - kick_w(si, h), xn = x[si] - v[si] * dt;
-    sink_acc.kinetic_J += 0.5 * mass[si] * norm2(vn) + 0.5 * inertia[si] * norm2(wn);
-    sink_acc.potential_J -= mass[si] * dot(set.gravity_m_per_s2, xn);
+    const double ek = 0.5 * mass[si] * norm2(vn) + 0.5 * inertia[si] * norm2(wn), ep = -mass[si] * dot(set.gravity_m_per_s2, xn);
+    sink_acc.kinetic_J += ek;
+    sink_acc.potential_J += ep;
     sink_acc.mass_kg += mass[si];
     sink_acc.dissipated_by_balls_J += dissipated_J[si];
-    ++sink_acc.discharged;
-    sink_acc.times_s.push_back(t);
+    if (leaving[si] == 1) {
+      ++sink_acc.discharged;
+      sink_acc.times_s.push_back(t);
+    } else {
+      ++sink_acc.spilled;
+      if (leaving[si] == 2) ++sink_acc.spilled_at_plane;
+      sink_acc.spilled_energy_J += ek + ep;
+      sink_acc.spilled_times_s.push_back(t);
+    }
   }
   if (!leaving_any) return;
   for (int wl = 0; wl < 2; ++wl) {
     ContactList& L = wl ? bw : bb;
     for (std::size_t k = 0; k < L.size(); ++k) {
-      const bool gone = leaving[static_cast<std::size_t>(L.a[k])] || (wl == 0 && leaving[static_cast<std::size_t>(L.b[k])]);
+      const std::uint8_t la = leaving[static_cast<std::size_t>(L.a[k])], lb = wl == 0 ? leaving[static_cast<std::size_t>(L.b[k])] : 0;
+      const bool gone = la || lb;
       if (!gone) continue;
+      // a spring between two leaving balls goes with the first one's kind
+      if ((L.flags[k] & kTouch) && (la ? la : lb) > 1) sink_acc.spilled_energy_J += L.out[k].u_n_J + L.cold[k].u_t_J;
       if (L.flags[k] & kTouch) sink_acc.elastic_J += L.out[k].u_n_J + L.cold[k].u_t_J;
       L.cold[k].u_t_J = 0.0;
       if (L.flags[k] & kActive) close_event(L.cold[k], L.a[k], L.b[k], wl == 1);

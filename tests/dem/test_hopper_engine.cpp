@@ -151,6 +151,58 @@ TEST(PrescribedSines, VerticalVibration) {
   EXPECT_FALSE(validate_body(body, "bodies[0]"));
 }
 
+// The ramped start: z(t) = e(t/T) (A1 sin(2 pi f t) + A2 sin(2 pi f2 t)) with
+// e(s) = 10 s^3 - 15 s^4 + 6 s^5 up to T, the plain sines after; the velocity is its exact
+// derivative: zero at t = 0, continuous at T.
+TEST(PrescribedSines, RampedStartClosedForm) {
+  PrescribedMotion m;
+  m.sines = {{{0, 0, 0.31e-3}, 120.0, 0.0}, {{0, 0, 0.093e-3}, 130.0, 0.0}};
+  m.sines_ramp_s = 5.0 / 120.0;
+  const double T = m.sines_ramp_s, w1 = 2 * std::numbers::pi * 120, w2 = 2 * std::numbers::pi * 130;
+  auto plain = [&](double t) { return 0.31e-3 * std::sin(w1 * t) + 0.093e-3 * std::sin(w2 * t); };
+  auto plain_v = [&](double t) { return 0.31e-3 * w1 * std::cos(w1 * t) + 0.093e-3 * w2 * std::cos(w2 * t); };
+  Vec3 v;
+  EXPECT_EQ(sines_displacement_m(m, 0.0, &v).z, 0.0);
+  EXPECT_EQ(v.z, 0.0);  // at rest at the start (without the ramp: 0.31 m/s)
+  for (double t : {1e-4, 0.3 * T, 0.5 * T, 0.77 * T, 0.999 * T, T, 1.3 * T, 2.1 * T}) {
+    const double s = std::min(1.0, t / T), e = s * s * s * (10 - 15 * s + 6 * s * s);
+    const double de = t < T ? 30 * s * s * (1 - s) * (1 - s) / T : 0.0;
+    EXPECT_NEAR(sines_displacement_m(m, t, &v).z, e * plain(t), 1e-18) << t;
+    EXPECT_NEAR(v.z, e * plain_v(t) + de * plain(t), 1e-14) << t;
+    // the velocity is the position's derivative (central difference, h = 1e-8 s)
+    const double h = 1e-8;
+    const double fd = (sines_displacement_m(m, t + h).z - sines_displacement_m(m, t - h).z) / (2 * h);
+    EXPECT_NEAR(v.z, fd, 1e-7) << t;
+  }
+  // continuous at the ramp's end: both sides meet the plain sines
+  Vec3 va, vb;
+  const double za = sines_displacement_m(m, T - 1e-12, &va).z, zb = sines_displacement_m(m, T + 1e-12, &vb).z;
+  // (the walls move < 0.5 m/s, so 1e-12 s either side is < 5e-13 m)
+  EXPECT_NEAR(za, plain(T), 5e-13);
+  EXPECT_NEAR(zb, plain(T), 5e-13);
+  EXPECT_NEAR(va.z, plain_v(T), 1e-9);
+  EXPECT_NEAR(vb.z, plain_v(T), 1e-9);
+  // small at the start: the velocity grows as t^3
+  sines_displacement_m(m, 1e-3, &v);
+  EXPECT_LT(std::abs(v.z), 1e-3 * plain_v(0.0));
+
+  // the body moves by it in a simulation
+  SceneSettings sc = soft_scene(0.9, 0.3, 0.0, 1e-6);
+  auto sim = Simulation::create(sc).value();
+  BodySettings body;
+  body.motion = BodyMotion::prescribed;
+  body.prescribed = m;
+  body.primitives = {funnel()};
+  ASSERT_TRUE(sim.add_body(body));
+  sim.run_steps(12345);
+  const double t = sim.time_s();
+  const Vec3 p = sim.body_point_m(0, {0.01, 0, 0});
+  EXPECT_NEAR(p.z, sines_displacement_m(m, t, &v).z, 1e-18);
+  EXPECT_NEAR(sim.body_velocity_at_m_per_s(0, p).z, v.z, 1e-15);
+  body.prescribed.sines_ramp_s = -1;
+  EXPECT_FALSE(validate_body(body, "bodies[0]"));
+}
+
 // A funnel discharging through a sink plane: every ball counted once, and
 // mechanical energy now + what left + dissipated = mechanical energy at the start, to the
 // engine's own residual (the Hertz springs' discretisation on the first impacts): the
@@ -161,13 +213,19 @@ struct Funnel {
   int balls = 0;
   double e0 = 0;
 };
-Funnel funnel_scene(int threads, double sink_z, double v0_m_per_s = 0.0) {
+Funnel funnel_scene(int threads, double sink_z, double v0_m_per_s = 0.0, const SinkSettings* sink = nullptr,
+                    double ramp_s = -1) {
   SceneSettings s = soft_scene(0.6, 0.2, 0.01, 4e-6);
   s.simulation.threads = threads;
   s.simulation.min_parallel_items = threads > 1 ? 0 : 16384;
   Funnel f{Simulation::create(s).value()};
   BodySettings wall;
   wall.name = "hopper";
+  if (ramp_s >= 0) {  // shaken: 60 Hz, 0.3 mm, ramped
+    wall.motion = BodyMotion::prescribed;
+    wall.prescribed.sines = {{{0, 0, 0.3e-3}, 60.0, 0.0}};
+    wall.prescribed.sines_ramp_s = ramp_s;
+  }
   wall.primitives = {Primitive::frustum({0, 0, 0}, {0, 0, 1}, 0.004, 0.01, 0.008),
                      Primitive::cylinder_inside({0, 0, 0.008}, {0, 0, 1}, 0.01, 0.03),
                      Primitive::cylinder_inside({0, 0, -0.004}, {0, 0, 1}, 0.004, 0.004)};
@@ -183,7 +241,8 @@ Funnel funnel_scene(int threads, double sink_z, double v0_m_per_s = 0.0) {
         EXPECT_TRUE(f.sim.add_ball(b));
         ++f.balls;
       }
-  EXPECT_TRUE(f.sim.set_sink({{0, 0, sink_z}, {0, 0, 1}}));
+  SinkSettings plane{{0, 0, sink_z}, {0, 0, 1}};
+  EXPECT_TRUE(f.sim.set_sink(sink ? *sink : plane));
   f.e0 = f.sim.energy().mechanical_J();
   return f;
 }
@@ -223,4 +282,41 @@ TEST(Sink, SameBitsOnTwoThreads) {
   EXPECT_EQ(one.sim.sink_account().discharged, two.sim.sink_account().discharged);
   EXPECT_EQ(one.sim.state_hash(), two.sim.state_hash());
   EXPECT_EQ(one.sim.sink_account().kinetic_J, two.sim.sink_account().kinetic_J);
+}
+
+// The outlet's footprint and the spill rule: balls past the plane farther than the
+// footprint's radius from its axis, and balls the rule names, are removed as spilled, not
+// discharged; every ball is accounted for once, and the books close as with the plain plane.
+TEST(Sink, FootprintAndSpilledAreBookedApart) {
+  SinkSettings s{{0, 0, -0.01}, {0, 0, 1}};
+  s.footprint_radius_m = 0.0015;                                                 // inside the 4 mm outlet
+  s.spilled_if = [](const Vec3& x, double) { return x.z > 0.012 && x.x > 0.004; };  // a part of the upper bed
+  Funnel f = funnel_scene(1, 0, 0.0, &s), plain = funnel_scene(1, -0.01), far = funnel_scene(1, -1.0);
+  f.sim.run_for(0.25);
+  plain.sim.run_for(0.25);
+  far.sim.run_for(0.25);
+  const SinkAccount& out = f.sim.sink_account();
+  EXPECT_GT(out.discharged, 0);
+  EXPECT_GT(out.spilled_at_plane, 0);
+  EXPECT_GT(out.spilled, out.spilled_at_plane);  // the rule removed some too
+  EXPECT_EQ(out.discharged + out.spilled + f.sim.ball_count(), f.balls);
+  EXPECT_EQ(static_cast<std::int64_t>(out.times_s.size()), out.discharged);
+  EXPECT_EQ(static_cast<std::int64_t>(out.spilled_times_s.size()), out.spilled);
+  EXPECT_LT(out.spilled_energy_J, out.energy_J());
+  EXPECT_GT(out.spilled_energy_J, 0.0);
+  // every ball left through the plane or the rule, as the plain plane's
+  EXPECT_LT(std::abs(residual(f) - residual(far)), 1e-4 * out.kinetic_J) << residual(f) << " " << residual(far);
+  SinkSettings bad = s;
+  bad.footprint_radius_m = -1;
+  EXPECT_FALSE(f.sim.set_sink(bad));
+}
+
+// A shaken funnel started with a ramp: the walls' work (booked with the ramped motion's exact
+// velocity) = mechanical energy gained + dissipated + what left, to the engine's residual.
+TEST(Sink, RampedShakingBooksClose) {
+  Funnel f = funnel_scene(1, -0.01, 0.0, nullptr, 3.0 / 60.0);
+  f.sim.run_for(0.15);
+  EXPECT_GT(f.sim.work_on_balls_J(), 0.0);
+  EXPECT_GT(f.sim.sink_account().discharged, 0);
+  EXPECT_LT(std::abs(residual(f)), 1e-3 * f.sim.dissipation().total_J()) << residual(f);
 }

@@ -100,7 +100,16 @@ struct PrescribedMotion {
     double phase_rad = 0;
   };
   std::vector<Sine> sines;
+  // > 0: the sines' amplitude rises from zero over this time, by the envelope
+  // e(s) = 10 s^3 - 15 s^4 + 6 s^5, s = t / sines_ramp_s (1 after it), so the walls start at
+  // rest (position, velocity and acceleration zero at t = 0) and join the steady sines with
+  // continuous velocity and acceleration; 0: full amplitude (and velocity) at t = 0.
+  double sines_ramp_s = 0;
 };
+
+// The sines' part of a prescribed translation at time t (the ramp included), and its exact
+// time derivative in *velocity_m_per_s: the walls move by it and their work is booked with it.
+Vec3 sines_displacement_m(const PrescribedMotion& m, double t_s, Vec3* velocity_m_per_s = nullptr);
 
 struct BodySettings {
   std::string name = "wall";     // e.g. "vial", "impeller": names the events' partner kind
