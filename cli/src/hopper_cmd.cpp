@@ -58,6 +58,8 @@ int run_hopper(const HopperArgs& a) {
     std::printf("\n  discharge rate %.0f +- %.0f beads/s (quasi-steady %.4f-%.4f s), discharged %.1f %%%s\n",
                 x.discharge_rate_per_s.mean, x.discharge_rate_per_s.std, x.steady_t0_s, x.steady_t1_s,
                 100 * x.discharged_fraction, x.jammed ? ", JAMMED" : "");
+    std::printf("  spilled (left the hopper other than through the outlet) %d (%.1f %%), %d of them past the plane outside the outlet's footprint\n",
+                x.spilled, 100 * x.spilled_fraction, x.spilled_at_plane);
     std::printf("  %.4f s simulated in %lld steps of %.3g s, wall %.1f s (%.3g particle-steps/s)\n", x.sim_time_s,
                 static_cast<long long>(x.steps), x.time_step_s, x.wall_s, x.particle_steps_per_s);
     std::printf("  energy: work in %.4g J, dissipated %.4g J, left through the outlet %.4g J, residual %.3g J\n",
@@ -83,6 +85,10 @@ json hopper_json(const hopper::RunResult& x) {
           {"discharge_rate_per_s", {{"mean", number(x.discharge_rate_per_s.mean)}, {"std", number(x.discharge_rate_per_s.std)}}},
           {"steady_window_s", {x.steady_t0_s, x.steady_t1_s}},
           {"discharged_fraction", x.discharged_fraction},
+          {"spilled", x.spilled},
+          {"spilled_fraction", x.spilled_fraction},
+          {"spilled_at_plane", x.spilled_at_plane},
+          {"ramp_s", x.ramp_s},
           {"jammed", x.jammed},
           {"jammed_after_s", x.jammed ? number(x.jammed_at_s) : json(nullptr)},
           {"time_step_s", x.time_step_s},
@@ -99,6 +105,7 @@ json hopper_json(const hopper::RunResult& x) {
            {{"work_in_J", x.work_in_J},
             {"dissipated_J", x.dissipated_J},
             {"discharged_J", x.sink_energy_J},
+            {"spilled_J", x.spilled_energy_J},
             {"mechanical_change_J", x.mechanical_change_J},
             {"balance_residual_J", x.balance_residual_J}}},
           {"files", x.files}};

@@ -42,6 +42,8 @@ double HopperConfig::rayleigh_time_s() const {
   return std::numbers::pi * r * std::sqrt(m.density_kg_per_m3 / m.shear_modulus_Pa) / (0.1631 * m.poisson_ratio + 0.8766);
 }
 double HopperConfig::time_step() const { return time_step_s > 0 ? time_step_s : time_step_fraction * rayleigh_time_s(); }
+double HopperConfig::ramp_s() const { return ramp_periods > 0 && frequency_Hz > 0 ? ramp_periods / frequency_Hz : 0.0; }
+double HopperConfig::footprint_radius_m() const { return count_radius_m > 0 ? count_radius_m : 0.5 * outlet_diameter_m; }
 
 dem::Result<HopperConfig> load_config(const std::string& path, const std::vector<std::string>& sets) {
   auto root = config::parse_file(path);
@@ -62,6 +64,8 @@ dem::Result<HopperConfig> load_config(const std::string& path, const std::vector
   c.outlet_diameter_m = num("hopper.outlet_diameter_mm", 0.3, 0, 1e3, true) * mm;
   c.outlet_length_m = num("hopper.outlet_length_mm", 0.5, 0, 1e3, true) * mm;
   c.sink_below_outlet_m = num("hopper.sink_below_outlet_mm", 0.6, 0, 1e3, true) * mm;
+  c.count_radius_m = num("hopper.count_radius_mm", 0, 0, 1e3) * mm;
+  if (auto lid = r.opt_bool("hopper.lid")) c.lid = *lid;
   c.particles = static_cast<int>(num("beads.count", 20000, 1, 5e6));
   const double d = num("beads.diameter_um", 50, 0, 1e5, true) * um;
   auto material = [&](const std::string& t, dem::MaterialSettings m, const std::string& name) {
@@ -88,6 +92,7 @@ dem::Result<HopperConfig> load_config(const std::string& path, const std::vector
   c.amplitude_m = num("vibration.amplitude_mm", c.amplitude_m / mm, 0, 100) * mm;
   c.frequency2_Hz = num("vibration.frequency2_Hz", 0, 0, 1e5);
   c.amplitude2_m = num("vibration.amplitude2_mm", 0, 0, 100) * mm;
+  c.ramp_periods = num("vibration.ramp_periods", c.ramp_periods, 0, 1e4);
   c.time_step_s = num("run.time_step_s", 0, 0, 1);
   c.time_step_fraction = num("run.time_step_fraction", c.time_step_fraction, 0, 1, true);
   c.skin_fraction = num("run.skin_fraction", c.skin_fraction, 0, 2, true);

@@ -242,7 +242,16 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
   hopper.motion = dem::BodyMotion::prescribed;
   hopper.prescribed.sines = {{{0, 0, c.amplitude_m}, c.frequency_Hz, 0.0}};
   if (c.amplitude2_m > 0) hopper.prescribed.sines.push_back({{0, 0, c.amplitude2_m}, c.frequency2_Hz, 0.0});
+  // a loudspeaker's drive rises over a few periods: the walls start at rest under the
+  // resting bed (a full-velocity start throws the bed out of the open top)
+  hopper.prescribed.sines_ramp_s = c.ramp_s();
+  r.ramp_s = c.ramp_s();
   hopper.primitives = walls(c);
+  if (c.lid) {
+    const double top = cone_height_m(c) + c.cylinder_height_m;
+    hopper.primitives.push_back(dem::Primitive::disk({0, 0, top}, {0, 0, -1}, 0.5 * c.cylinder_diameter_m * 1.01));
+  }
+  const dem::PrescribedMotion motion = hopper.prescribed;
   if (auto b = sim->add_body(hopper); !b) return dem::Error{b.error()};
   for (const SettledBead& b : beads.value()) {
     dem::BallSettings s;
@@ -254,7 +263,32 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
   }
   r.particles = sim->ball_count();
   const double sink_z = -c.outlet_length_m - c.sink_below_outlet_m;
-  if (auto st = sim->set_sink({{0, 0, sink_z}, {0, 0, 1}}); !st) return dem::Error{st.error()};
+  // Counted: beads past the plane within the outlet's footprint (the walls move only
+  // vertically, so the bore's axis stays the z axis). Spilled: beads past it farther out,
+  // and beads whose centre is outside the cone or the cylinder (in the hopper's frame, at
+  // or above the outlet's top: over the rim, or down its outside, which every bead that
+  // leaves over the top passes; not beside the outlet tube, which the tube's rim, moving
+  // down, can sweep past a bead that came out of the bore): a bead inside keeps its centre
+  // at least its radius within the wall, one outside at least its radius beyond it, so a
+  // quarter of the smallest diameter beyond the wall separates the two.
+  dem::SinkSettings sink{{0, 0, sink_z}, {0, 0, 1}};
+  sink.footprint_radius_m = c.footprint_radius_m();
+  {
+    const double ro = 0.5 * c.outlet_diameter_m, rc = 0.5 * c.cylinder_diameter_m, hc = cone_height_m(c);
+    const double tan_a = std::tan(c.cone_half_angle_deg * std::numbers::pi / 180.0), margin = 0.25 * c.smallest_diameter_m();
+    sink.spilled_if = [=, t_last = -1.0, dz = 0.0](const dem::Vec3& x, double t) mutable {
+      if (t != t_last) {
+        dz = dem::sines_displacement_m(motion, t).z;
+        t_last = t;
+      }
+      const double z = x.z - dz;
+      if (z < 0) return false;
+      const double wall = z < hc ? ro + z * tan_a : rc;
+      const double lim = wall + margin;
+      return x.x * x.x + x.y * x.y > lim * lim;
+    };
+  }
+  if (auto st = sim->set_sink(sink); !st) return dem::Error{st.error()};
   std::unique_ptr<dem::SnapshotWriter> snaps;
   if (!o.out_dir.empty()) {
     std::error_code ec;
@@ -294,8 +328,10 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
     }
     if (o.progress)
       o.progress(share + (1 - share) * static_cast<double>(s) / static_cast<double>(total),
-                 std::to_string(sim->sink_account().discharged) + " out");
-    if (t - last_discharge > c.jam_time_s && sim->ball_count() > 0) {
+                 std::to_string(sim->sink_account().discharged) + " out, " + std::to_string(sim->sink_account().spilled) +
+                     " spilled");
+    // the jam clock starts when the ramp has brought the vibration to full amplitude
+    if (t - std::max(last_discharge, r.ramp_s) > c.jam_time_s && sim->ball_count() > 0) {
       r.jammed = true;
       r.jammed_at_s = last_discharge;
       break;
@@ -307,6 +343,11 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
   const dem::SinkAccount& out = sim->sink_account();
   r.discharge_times_s = out.times_s;
   r.discharged_fraction = r.particles > 0 ? static_cast<double>(out.discharged) / r.particles : 0.0;
+  r.spilled = static_cast<int>(out.spilled);
+  r.spilled_at_plane = static_cast<int>(out.spilled_at_plane);
+  r.spilled_fraction = r.particles > 0 ? static_cast<double>(out.spilled) / r.particles : 0.0;
+  r.spilled_energy_J = out.spilled_energy_J;
+  r.spilled_times_s = out.spilled_times_s;
   const int bins = std::max(1, static_cast<int>(std::ceil(r.sim_time_s / c.rate_bin_s - 1e-9)));
   r.rate_t_s.assign(static_cast<std::size_t>(bins), 0.0);
   r.rate_per_s.assign(static_cast<std::size_t>(bins), 0.0);

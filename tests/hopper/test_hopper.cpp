@@ -102,6 +102,40 @@ TEST(HopperRun, ReducedHopperDischargesBooksClose) {
   EXPECT_NEAR(from_bins, static_cast<double>(x.discharge_times_s.size()), 1e-6);
   EXPECT_GT(x.work_in_J, 0.0);
   EXPECT_LT(std::abs(x.balance_residual_J), 2e-3 * x.work_in_J) << x.balance_residual_J << " of " << x.work_in_J;
+  // with the ramped start (the default, 5 periods) the bed stays in the hopper
+  EXPECT_EQ(x.ramp_s, 5.0 / cfg.frequency_Hz);
+  EXPECT_EQ(x.spilled, 0);
+  EXPECT_EQ(x.spilled_times_s.size(), 0u);
+}
+
+// Without the ramp the walls start at full velocity under the resting bed and throw it out of
+// the open top: beads leave over the rim and are booked as spilled (not discharged), with
+// the books still closed. With a lid nothing leaves that way.
+TEST(HopperRun, FullVelocityStartSpillsOverTheRimLidHolds) {
+  auto c = hopper::load_config(kReduced, [] {
+    auto s = kTiny;
+    for (const char* k : {"vibration.ramp_periods=0", "run.duration_s=0.03", "run.jam_time_s=0.05",
+                          "hopper.cylinder_height_mm=0.6"})
+      s.push_back(k);
+    return s;
+  }());
+  ASSERT_TRUE(c) << c.error();
+  hopper::RunOptions o;
+  o.threads = 1;
+  auto open = hopper::run(c.value(), o);
+  ASSERT_TRUE(open) << open.error();
+  EXPECT_GT(open->spilled, 0);
+  EXPECT_EQ(static_cast<int>(open->spilled_times_s.size()), open->spilled);
+  EXPECT_GT(open->spilled_energy_J, 0.0);
+  EXPECT_LT(std::abs(open->balance_residual_J), 2e-3 * open->work_in_J) << open->balance_residual_J;
+  hopper::HopperConfig lid = c.value();
+  lid.lid = true;
+  auto closed = hopper::run(lid, o);
+  ASSERT_TRUE(closed) << closed.error();
+  EXPECT_EQ(closed->spilled - closed->spilled_at_plane, 0);  // none over the rim
+  // the bed hammered between lid and floor: harder impacts, the engine's residual (the Hertz
+  // springs' discretisation) a few thousandths of the walls' work
+  EXPECT_LT(std::abs(closed->balance_residual_J), 5e-3 * closed->work_in_J) << closed->balance_residual_J;
 }
 
 // The settled-fill cache: a second run reuses the fill and discharges bit-identically; the
@@ -136,7 +170,14 @@ TEST(HopperSettled, CacheReusedBitIdenticalKeyedBySettleKeys) {
     s.push_back("run.seed=2");
     return s;
   }());
-  ASSERT_TRUE(other_f && other_seed);
+  // the discharge phase's keys (the ramp, the footprint, the lid) are not settle keys
+  auto other_discharge = hopper::load_config(kReduced, [] {
+    auto s = kTiny;
+    for (const char* k : {"vibration.ramp_periods=0", "hopper.count_radius_mm=0.4", "hopper.lid=true"}) s.push_back(k);
+    return s;
+  }());
+  ASSERT_TRUE(other_f && other_seed && other_discharge);
+  EXPECT_EQ(hopper::settle_fingerprint(other_discharge.value()), hopper::settle_fingerprint(c.value()));
   EXPECT_EQ(hopper::settle_fingerprint(other_f.value()), hopper::settle_fingerprint(c.value()));
   EXPECT_NE(hopper::settle_fingerprint(other_seed.value()), hopper::settle_fingerprint(c.value()));
   bool reused = false;
@@ -173,6 +214,9 @@ TEST(HopperCli, RunJson) {
   EXPECT_TRUE(j["discharge_rate_per_s"].contains("std"));
   EXPECT_TRUE(j["discharged_fraction"].is_number());
   EXPECT_TRUE(j["jammed"].is_boolean());
+  EXPECT_TRUE(j["spilled"].is_number_integer());
+  EXPECT_TRUE(j["spilled_fraction"].is_number());
+  EXPECT_TRUE(j["energy"].contains("spilled_J"));
   EXPECT_GT(j["wall_s"].get<double>(), 0.0);
   EXPECT_TRUE(std::filesystem::exists(out + "/discharge_rate.svg"));
   EXPECT_TRUE(std::filesystem::exists(out + "/snapshot.pvd"));

@@ -30,6 +30,10 @@ struct HopperConfig {
   double outlet_diameter_m = 0.3e-3;
   double outlet_length_m = 0.5e-3;
   double sink_below_outlet_m = 0.6e-3;  // the counting plane, below the outlet at its lowest
+  // discharge phase only (not settle keys): the counting plane's footprint (0: the outlet
+  // bore's radius) and a lid on the cylinder's top
+  double count_radius_m = 0;
+  bool lid = false;
   // beads
   int particles = 20000;
   std::vector<SizeBin> size_bins;    // one bin of 50 um: mono-disperse
@@ -41,6 +45,7 @@ struct HopperConfig {
   // vibration
   double frequency_Hz = 120, amplitude_m = 0.31e-3;
   double frequency2_Hz = 0, amplitude2_m = 0;  // the modulating second sine (0: none)
+  double ramp_periods = 5;  // the amplitude rises from 0 over this many periods of frequency_Hz (0: full at t = 0)
   // run
   double time_step_s = 0;            // 0: time_step_fraction of the softened Rayleigh time
   double time_step_fraction = 0.2;
@@ -60,6 +65,8 @@ struct HopperConfig {
   double largest_diameter_m() const;
   double rayleigh_time_s() const;    // of the smallest bead, softened moduli
   double time_step() const;          // the step used
+  double ramp_s() const;             // ramp_periods / frequency_Hz (0 without a ramp)
+  double footprint_radius_m() const; // count_radius_m, or the bore's radius
 };
 
 // Reads a hopper file. `sets`: "key=value" overrides (TOML values) applied before checking.
@@ -121,9 +128,13 @@ struct RunResult {
   MeanStd discharge_rate_per_s;             // quasi-steady part
   double steady_t0_s = 0, steady_t1_s = 0;
   double discharged_fraction = 0;
+  int spilled = 0, spilled_at_plane = 0;    // left the hopper other than through the outlet (at_plane: past the plane outside the footprint)
+  double spilled_fraction = 0, spilled_energy_J = 0;
+  std::vector<double> spilled_times_s;
+  double ramp_s = 0;
   bool jammed = false;
   double jammed_at_s = -1;                  // time of the last discharge before the jam
-  // energy books of the discharge part
+  // energy books of the discharge part (sink_energy_J: all that left, the spilled included)
   double work_in_J = 0, dissipated_J = 0, sink_energy_J = 0, mechanical_change_J = 0, balance_residual_J = 0;
   std::vector<std::string> files;
 };
