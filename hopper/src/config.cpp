@@ -43,7 +43,11 @@ double HopperConfig::rayleigh_time_s() const {
 }
 double HopperConfig::time_step() const { return time_step_s > 0 ? time_step_s : time_step_fraction * rayleigh_time_s(); }
 double HopperConfig::ramp_s() const { return ramp_periods > 0 && frequency_Hz > 0 ? ramp_periods / frequency_Hz : 0.0; }
-double HopperConfig::footprint_radius_m() const { return count_radius_m > 0 ? count_radius_m : 0.5 * outlet_diameter_m; }
+// 0: the cylinder's radius, the hopper's shadow: a bead that leaves over the top is removed
+// as spilled on its way down the outside (run.cpp), so every bead that reaches the plane in
+// the shadow came out of the bore; the bore's own radius would miss those that drift
+// sideways on their way down (measured: docs/hopper.md)
+double HopperConfig::footprint_radius_m() const { return count_radius_m > 0 ? count_radius_m : 0.5 * cylinder_diameter_m; }
 
 dem::Result<HopperConfig> load_config(const std::string& path, const std::vector<std::string>& sets) {
   auto root = config::parse_file(path);

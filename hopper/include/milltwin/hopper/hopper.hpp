@@ -30,8 +30,8 @@ struct HopperConfig {
   double outlet_diameter_m = 0.3e-3;
   double outlet_length_m = 0.5e-3;
   double sink_below_outlet_m = 0.6e-3;  // the counting plane, below the outlet at its lowest
-  // discharge phase only (not settle keys): the counting plane's footprint (0: the outlet
-  // bore's radius) and a lid on the cylinder's top
+  // discharge phase only (not settle keys): the counting plane's footprint (0: the
+  // cylinder's radius, the hopper's shadow) and a lid on the cylinder's top
   double count_radius_m = 0;
   bool lid = false;
   // beads
@@ -66,7 +66,7 @@ struct HopperConfig {
   double rayleigh_time_s() const;    // of the smallest bead, softened moduli
   double time_step() const;          // the step used
   double ramp_s() const;             // ramp_periods / frequency_Hz (0 without a ramp)
-  double footprint_radius_m() const; // count_radius_m, or the bore's radius
+  double footprint_radius_m() const; // count_radius_m, or the cylinder's radius
 };
 
 // Reads a hopper file. `sets`: "key=value" overrides (TOML values) applied before checking.
