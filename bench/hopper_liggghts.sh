@@ -41,7 +41,8 @@ work=$(mktemp -d)
 [ -n "${KEEP:-}" ] && echo "# work dir kept: $work" || trap 'rm -rf "$work"' EXIT
 
 echo "# milltwin: $config, ${duration} s of discharge, $threads thread(s)"
-"$build/bin/milltwin" hopper run "$config" "${sets[@]}" "${settled[@]}" --duration "$duration" --threads "$threads" --json \
+# LIGGGHTS's wiggle starts at full amplitude: milltwin's ramp off to match
+"$build/bin/milltwin" hopper run "$config" --set vibration.ramp_periods=0 "${sets[@]}" "${settled[@]}" --duration "$duration" --threads "$threads" --json \
   --export-fill "$work/fill.txt" >"$work/ours.json"
 python3 - "$work/ours.json" <<'PY'
 import json, sys
