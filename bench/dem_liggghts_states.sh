@@ -17,6 +17,7 @@
 # Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. bench/liggghts_deck.sh
 root=$(pwd)
 build=${BUILD_DIR:-build-dem}
 lig=${LIGGGHTS:-liggghts}
@@ -118,25 +119,7 @@ PY
 steps=$(( run_ms * 1000 ))
 cat > "$work/in.attritor" <<EOF
 # The attritor bed of bench_dem (514 balls of 9.5 mm, 101.6 mm vial, 400 rpm), 1 us steps.
-atom_style granular
-atom_modify map array
-boundary f f f
-newton off
-communicate single vel yes
-units si
-hard_particles yes
-read_data bed.data
-neighbor 0.0005 bin
-neigh_modify delay 0
-fix m1 all property/global youngsModulus peratomtype 2.0e11
-fix m2 all property/global poissonsRatio peratomtype 0.28
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.6
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.3
-fix m5 all property/global coefficientRollingFriction peratomtypepair 1 ${mu_r}
-pair_style gran model hertz tangential history rolling_friction cdt
-pair_coeff * *
-timestep 1.0e-6
-fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
+$(liggghts_steel_bed_preamble "$mu_r")
 fix vial all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 zcylinder 0.0508 0.0 0.0
 fix floor all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 zplane 0.0
 fix lid all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 zplane 0.125

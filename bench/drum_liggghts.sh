@@ -25,6 +25,7 @@
 # Env:   BUILD_DIR (default build-dem), LIGGGHTS (default liggghts), NICE (default 0), KEEP=1
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. bench/liggghts_deck.sh
 build=${BUILD_DIR:-build-dem}
 lig=${LIGGGHTS:-liggghts}
 seeds=3
@@ -82,25 +83,7 @@ for seed in $(seq 1 "$seeds"); do
   mkdir -p "$work"
   cat > "$work/in.drum" <<EOF
 # bench/drum_liggghts.sh: the drum of bench_drum (seed $seed) in LIGGGHTS
-atom_style granular
-atom_modify map array
-boundary f f f
-newton off
-communicate single vel yes
-units si
-hard_particles yes
-read_data bed.data
-neighbor 0.0005 bin
-neigh_modify delay 0
-fix m1 all property/global youngsModulus peratomtype 2.0e11
-fix m2 all property/global poissonsRatio peratomtype 0.28
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.6
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.3
-fix m5 all property/global coefficientRollingFriction peratomtypepair 1 $mu_r
-pair_style gran model hertz tangential history rolling_friction cdt$torsion
-pair_coeff * *
-timestep 1.0e-6
-fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
+$(liggghts_steel_bed_preamble "$mu_r" "$torsion")
 variable w equal $wlig
 fix drum all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xcylinder $R 0.0 0.0 shear y \${w} store_force yes$torsion
 fix end0 all wall/gran model hertz tangential history rolling_friction cdt primitive type 1 xplane 0.0$torsion
