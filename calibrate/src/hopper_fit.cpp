@@ -62,6 +62,7 @@ dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path) {
   e.max_evaluations = static_cast<int>(r.integer("fit.max_evaluations", e.max_evaluations, 1, 100000));
   e.max_wall_s = r.num("fit.max_wall_s", e.max_wall_s, 1, 1e7, false, false);
   e.threads = static_cast<int>(r.integer("fit.threads", 0, 0, 1024));
+  e.seeds = static_cast<int>(r.integer("fit.seeds", e.seeds, 1, 1000));
   if (const auto sets = r.opt_str_array("fit.set")) e.hopper_sets = *sets;
   if (const toml::node* n = r.get("measurement")) {
     const toml::array* a = n->as_array();
@@ -113,51 +114,79 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   hopper::HopperConfig start_cfg = base.value();
   const std::size_t np = e.coefficients.size(), nm = e.measurements.size();
   for (const auto& c : e.coefficients) coefficient_of(start_cfg, c.key) = c.start;
-  auto settled = hopper::settle(start_cfg, e.threads);
-  if (!settled) return dem::Error{settled.error()};
+  // one fill per seed, settled once at the start's coefficients
+  const int seed0 = start_cfg.seed;
+  std::vector<std::vector<hopper::SettledBead>> fills;
+  for (int k = 0; k < e.seeds; ++k) {
+    hopper::HopperConfig c = start_cfg;
+    c.seed = seed0 + k;
+    if (progress) progress(0, 0, "settling fill " + std::to_string(k + 1) + "/" + std::to_string(e.seeds));
+    auto settled = hopper::settle(c, e.threads);
+    if (!settled) return dem::Error{settled.error()};
+    fills.push_back(std::move(settled.value()));
+  }
   HopperFitResult r;
-  r.particles = static_cast<int>(settled.value().size());
+  r.seeds = e.seeds;
+  r.particles = static_cast<int>(fills.front().size());
   std::size_t nvary = 0;
   for (const auto& c : e.coefficients) nvary += c.vary ? 1 : 0;
   const int estimate = static_cast<int>((1 + nvary) + std::min<std::size_t>(nvary, nm) * 4 + nvary);
   std::string failure;
   // the rates at coefficients theta (in their units), one discharge per measurement
-  auto model = [&](const std::vector<double>& theta) {
+  // the rates at coefficients theta: per measurement the mean over the fills; the
+  // standard error of that mean into *model_std when asked (NaN with one fill)
+  auto model = [&](const std::vector<double>& theta, std::vector<double>* model_std = nullptr) {
     std::vector<double> rates(nm, std::numeric_limits<double>::quiet_NaN());
+    if (model_std) model_std->assign(nm, std::numeric_limits<double>::quiet_NaN());
     for (std::size_t m = 0; m < nm; ++m) {
-      hopper::HopperConfig c = start_cfg;
-      for (std::size_t j = 0; j < np; ++j) coefficient_of(c, e.coefficients[j].key) = theta[j];
-      const HopperMeasurement& ms = e.measurements[m];
-      c.frequency_Hz = ms.frequency_Hz;
-      c.amplitude_m = ms.amplitude_m;
-      c.frequency2_Hz = ms.frequency2_Hz;
-      c.amplitude2_m = ms.amplitude2_m;
-      hopper::RunOptions o;
-      o.settled = &settled.value();
-      o.threads = e.threads;
-      auto run = hopper::run(c, o);
-      ++r.runs;
-      if (!run) {
-        failure = run.error();
-        return rates;
+      double sum = 0, sum2 = 0;
+      for (int k = 0; k < e.seeds; ++k) {
+        hopper::HopperConfig c = start_cfg;
+        c.seed = seed0 + k;
+        for (std::size_t j = 0; j < np; ++j) coefficient_of(c, e.coefficients[j].key) = theta[j];
+        const HopperMeasurement& ms = e.measurements[m];
+        c.frequency_Hz = ms.frequency_Hz;
+        c.amplitude_m = ms.amplitude_m;
+        c.frequency2_Hz = ms.frequency2_Hz;
+        c.amplitude2_m = ms.amplitude2_m;
+        hopper::RunOptions o;
+        o.settled = &fills[static_cast<std::size_t>(k)];
+        o.threads = e.threads;
+        auto run = hopper::run(c, o);
+        ++r.runs;
+        if (!run) {
+          failure = run.error();
+          return rates;
+        }
+        const double q = run.value().discharge_rate_per_s.mean;
+        sum += q;
+        sum2 += q * q;
       }
-      rates[m] = run.value().discharge_rate_per_s.mean;
+      const double n = e.seeds, mean = sum / n;
+      rates[m] = mean;
+      if (model_std && e.seeds >= 2) (*model_std)[m] = std::sqrt(std::max(0.0, (sum2 - n * mean * mean) / (n - 1)) / n);
     }
     ++r.evaluations;
     if (progress) progress(r.evaluations, estimate, "");
     return rates;
   };
+  // each rate's uncertainty: the measurement's, and the model's standard error (once known)
+  std::vector<double> sigma(nm);
+  for (std::size_t m = 0; m < nm; ++m) sigma[m] = e.measurements[m].rate_std_per_s;
   auto chi2_of = [&](const std::vector<double>& rates) {
     double s = 0;
     for (std::size_t m = 0; m < nm; ++m) {
-      const double z = (rates[m] - e.measurements[m].rate_per_s) / e.measurements[m].rate_std_per_s;
+      const double z = (rates[m] - e.measurements[m].rate_per_s) / sigma[m];
       s += std::isfinite(z) ? z * z : 1e12;
     }
     return s;
   };
   // forward differences over each coefficient's range (backward at the upper bound)
-  auto jacobian = [&](const std::vector<double>& theta, const std::vector<double>& at) {
+  // and, into *step_change (when asked), each column's rate changes over its step
+  auto jacobian = [&](const std::vector<double>& theta, const std::vector<double>& at,
+                      Eigen::MatrixXd* step_change = nullptr) {
     Eigen::MatrixXd J(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(np));
+    if (step_change) step_change->setConstant(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(np), std::nan(""));
     for (std::size_t j = 0; j < np; ++j) {
       const auto& c = e.coefficients[j];
       if (!c.vary) {
@@ -169,17 +198,38 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
       std::vector<double> t = theta;
       t[j] += h;
       const std::vector<double> q = model(t);
-      for (std::size_t m = 0; m < nm; ++m) J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) = (q[m] - at[m]) / h;
+      for (std::size_t m = 0; m < nm; ++m) {
+        J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) = (q[m] - at[m]) / h;
+        if (step_change) (*step_change)(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) = q[m] - at[m];
+      }
     }
     return J;
   };
   std::vector<double> theta0(np);
   for (std::size_t j = 0; j < np; ++j) theta0[j] = e.coefficients[j].start;
-  r.rate_at_start_per_s = model(theta0);
+  r.rate_at_start_per_s = model(theta0, &r.model_std_per_s);
   if (!failure.empty()) return dem::Error{failure};
+  if (e.seeds >= 2)
+    for (std::size_t m = 0; m < nm; ++m) sigma[m] = std::hypot(sigma[m], r.model_std_per_s[m]);
   r.chi2_start = chi2_of(r.rate_at_start_per_s);
-  const Eigen::MatrixXd J0 = jacobian(theta0, r.rate_at_start_per_s);
+  Eigen::MatrixXd step0;
+  const Eigen::MatrixXd J0 = jacobian(theta0, r.rate_at_start_per_s, &step0);
   if (!failure.empty()) return dem::Error{failure};
+  // each step's largest rate change against its noise (the difference of two means: sqrt 2
+  // standard errors); below identify_sigma a coefficient's sensitivity is the flow's scatter
+  std::vector<double> step_sigma(np, std::nan(""));
+  if (e.seeds >= 2)
+    for (std::size_t j = 0; j < np; ++j) {
+      if (!e.coefficients[j].vary) continue;
+      double best = 0;
+      for (std::size_t m = 0; m < nm; ++m) {
+        const double noise = std::sqrt(2.0) * r.model_std_per_s[m];
+        const double change = std::abs(step0(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)));
+        best = std::max(best, noise > 0 ? change / noise : std::numeric_limits<double>::infinity());
+      }
+      step_sigma[j] = best;
+    }
+  auto above_noise = [&](std::size_t j) { return e.seeds < 2 || step_sigma[j] >= e.identify_sigma; };
   // identification: the Jacobian scaled to "standard uncertainties over the range"
   Eigen::MatrixXd S = J0;
   for (std::size_t j = 0; j < np; ++j)
@@ -187,7 +237,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   for (std::size_t m = 0; m < nm; ++m)
     for (std::size_t j = 0; j < np; ++j)
       S(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) *=
-          (e.coefficients[j].max - e.coefficients[j].min) / e.measurements[m].rate_std_per_s;
+          (e.coefficients[j].max - e.coefficients[j].min) / sigma[m];
   std::vector<int> chosen;
   std::vector<double> independent(np, 0.0);
   Eigen::MatrixXd R = S;
@@ -199,7 +249,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
       const double nn = R.col(static_cast<Eigen::Index>(j)).norm();
       if (pick == 0 || independent[j] == 0.0) independent[j] = nn;
       else independent[j] = std::min(independent[j], nn);
-      if (nn > best_norm) { best_norm = nn; best = static_cast<int>(j); }
+      if (nn > best_norm && above_noise(j)) { best_norm = nn; best = static_cast<int>(j); }
     }
     if (best < 0 || best_norm < e.identify_sigma) break;
     chosen.push_back(best);
@@ -279,7 +329,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
     for (std::size_t m = 0; m < nm; ++m)
       for (std::size_t k = 0; k < chosen.size(); ++k)
         A(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(k)) =
-            J(static_cast<Eigen::Index>(m), chosen[k]) / e.measurements[m].rate_std_per_s;
+            J(static_cast<Eigen::Index>(m), chosen[k]) / sigma[m];
     const Eigen::MatrixXd F = A.transpose() * A;
     Eigen::FullPivLU<Eigen::MatrixXd> lu(F);
     if (lu.isInvertible()) {
@@ -301,6 +351,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
     f.std = f.identifiable ? std_fit(it - chosen.begin()) : std::nan("");
     for (std::size_t m = 0; m < nm; ++m) f.d_rate_d_coefficient.push_back(J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)));
     f.independent_sigma = independent[j];
+    f.step_change_sigma = step_sigma[j];
     r.coefficients.push_back(f);
   }
   r.wall_s = wall();

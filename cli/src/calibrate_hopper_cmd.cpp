@@ -1,8 +1,9 @@
-// `milltwin calibrate hopper EXPERIMENT.toml [--json] [--max-wall S] [--threads N] [-q]`:
+// `milltwin calibrate hopper EXPERIMENT.toml [--json] [--max-wall S] [--threads N] [--seeds N] [-q]`:
 // the six interaction coefficients from measured discharge rates (milltwin::calibrate,
 // hopper.hpp). Thin: read, fit, report.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -21,7 +22,7 @@ using json = nlohmann::ordered_json;
 struct HopperFitArgs {
   std::string experiment;
   double max_wall_s = 0;
-  int threads = -1, max_evaluations = 0;
+  int threads = -1, max_evaluations = 0, seeds = 0;
   bool json_out = false, quiet = false;
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -36,10 +37,11 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
   if (a.max_wall_s > 0) ex.max_wall_s = a.max_wall_s;
   if (a.threads >= 0) ex.threads = a.threads;
   if (a.max_evaluations > 0) ex.max_evaluations = a.max_evaluations;
+  if (a.seeds > 0) ex.seeds = a.seeds;
   Progress bar("calibrate hopper", 100, !a.quiet && isatty(2) != 0);
-  auto r = calibrate::fit_hopper(ex, [&](int done, int total, const std::string&) {
+  auto r = calibrate::fit_hopper(ex, [&](int done, int total, const std::string& detail) {
     bar.update(static_cast<std::size_t>(std::min(100, 100 * done / std::max(1, total))),
-               std::to_string(done) + " evaluations");
+               detail.empty() ? std::to_string(done) + " evaluations" : detail);
   });
   bar.finish();
   if (!r) {
@@ -54,30 +56,43 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
       for (double v : c.d_rate_d_coefficient) d.push_back(number(v));
       cs.push_back({{"key", c.key}, {"start", c.start}, {"value", c.value}, {"min", c.min}, {"max", c.max},
                     {"identifiable", c.identifiable}, {"std", number(c.std)}, {"independent_sigma", number(c.independent_sigma)},
+                    {"step_change_sigma", number(c.step_change_sigma)},
+                    {"above_noise", std::isfinite(c.step_change_sigma) ? json(c.step_change_sigma >= ex.identify_sigma) : json(nullptr)},
                     {"d_rate_d_coefficient", d}});
     }
     json ms = json::array();
     for (std::size_t m = 0; m < ex.measurements.size(); ++m)
       ms.push_back({{"frequency_Hz", ex.measurements[m].frequency_Hz}, {"rate_per_s", ex.measurements[m].rate_per_s},
                     {"rate_std_per_s", ex.measurements[m].rate_std_per_s}, {"start_rate_per_s", number(f.rate_at_start_per_s[m])},
-                    {"fitted_rate_per_s", number(f.rate_fitted_per_s[m])}});
+                    {"fitted_rate_per_s", number(f.rate_fitted_per_s[m])}, {"model_std_per_s", number(f.model_std_per_s[m])}});
     const json out = {{"experiment", ex.source}, {"hopper", ex.hopper_path}, {"note", ex.note}, {"particles", f.particles},
-                      {"coefficients", cs}, {"measurements", ms}, {"chi2_start", f.chi2_start}, {"chi2", f.chi2},
+                      {"seeds", f.seeds}, {"coefficients", cs}, {"measurements", ms}, {"chi2_start", f.chi2_start}, {"chi2", f.chi2},
                       {"evaluations", f.evaluations}, {"runs", f.runs}, {"ended_by", f.ended_by}, {"wall_s", f.wall_s}};
     std::printf("%s\n", out.dump(2).c_str());
     return 0;
   }
   std::printf("%s: %d beads, %zu measurements%s%s\n", ex.name.c_str(), f.particles, ex.measurements.size(),
               ex.note.empty() ? "" : "; ", ex.note.c_str());
-  std::printf("%-36s %9s %9s %9s %6s  %s\n", "coefficient", "start", "fitted", "std", "ident", "d rate / d coefficient per measurement (beads/s per unit)");
+  std::printf("%-36s %9s %9s %9s %6s %7s  %s\n", "coefficient", "start", "fitted", "std", "ident", "step/sd",
+              "d rate / d coefficient per measurement (beads/s per unit)");
   for (const auto& c : f.coefficients) {
-    std::printf("%-36s %9.4g %9.4g %9.3g %6s ", c.key.c_str(), c.start, c.value, c.std, c.identifiable ? "yes" : "no");
+    std::printf("%-36s %9.4g %9.4g %9.3g %6s %7.3g ", c.key.c_str(), c.start, c.value, c.std, c.identifiable ? "yes" : "no",
+                c.step_change_sigma);
     for (double v : c.d_rate_d_coefficient) std::printf(" %10.4g", v);
     std::printf("\n");
   }
   for (std::size_t m = 0; m < ex.measurements.size(); ++m)
-    std::printf("  %6.0f Hz: measured %.0f +- %.0f, start %.0f, fitted %.0f beads/s\n", ex.measurements[m].frequency_Hz,
-                ex.measurements[m].rate_per_s, ex.measurements[m].rate_std_per_s, f.rate_at_start_per_s[m], f.rate_fitted_per_s[m]);
+    std::printf("  %6.0f Hz: measured %.0f +- %.0f, start %.0f (model's standard error %.0f), fitted %.0f beads/s\n",
+                ex.measurements[m].frequency_Hz, ex.measurements[m].rate_per_s, ex.measurements[m].rate_std_per_s,
+                f.rate_at_start_per_s[m], f.model_std_per_s[m], f.rate_fitted_per_s[m]);
+  if (std::none_of(f.coefficients.begin(), f.coefficients.end(), [](const auto& c) { return c.identifiable; }))
+    std::printf("no coefficient identifiable: all held at their start (nothing was fitted)\n");
+  if (f.seeds < 2)
+    std::printf("one fill per rate (fit.seeds = 1): the model's own scatter is not measured, and a sensitivity may be "
+                "that scatter (--seeds 2 or more; docs/calibration.md)\n");
+  else
+    std::printf("%d fills per rate; step/sd: a step's largest rate change over its noise (identifiable needs >= %g)\n",
+                f.seeds, ex.identify_sigma);
   std::printf("chi2 %.3g -> %.3g; %d evaluations (%d runs), %s, wall %.1f s\n", f.chi2_start, f.chi2, f.evaluations, f.runs,
               f.ended_by.c_str(), f.wall_s);
   return 0;
@@ -96,6 +111,8 @@ struct CalibrateHopperCommand final : Command {
     cmd.add_option("--max-evaluations", a.max_evaluations, "model evaluations at most (default fit.max_evaluations)")
         ->check(CLI::PositiveNumber);
     cmd.add_option("--threads", a.threads, "DEM threads (default fit.threads, 0: OpenMP's)")->check(CLI::NonNegativeNumber);
+    cmd.add_option("--seeds", a.seeds, "fills per rate, the model's scatter measured over them (default fit.seeds)")
+        ->check(CLI::Range(1, 1000));
     cmd.add_flag("--quiet,-q", a.quiet, "no progress bar");
   }
   int run() override { return run_calibrate_hopper(a); }

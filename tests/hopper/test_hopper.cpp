@@ -291,3 +291,62 @@ TEST(HopperCalibration, RecoversIdentifiableCoefficients) {
   EXPECT_GE(identified, 1);
   EXPECT_LT(f.value().chi2, f.value().chi2_start + 1e-9);
 }
+
+// fit.seeds: every model rate is the mean over that many fills (run.seed, run.seed + 1),
+// the start's spread over them is the model's standard error, and only a coefficient whose
+// step moves a rate by identify_sigma of its noise can be identified. Checked against the
+// same discharges run here directly from the two fills.
+TEST(HopperCalibration, SeedsMeasureTheModelsScatter) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a hopper fit over two fills");
+  auto base = hopper::load_config(kReduced, kTiny);
+  ASSERT_TRUE(base) << base.error();
+  const double f = 120, a = 0.31e-3, f2 = 130, a2 = 0.093e-3;
+  double rate[2];
+  for (int k = 0; k < 2; ++k) {
+    hopper::HopperConfig c = base.value();
+    c.seed = base.value().seed + k;
+    const auto fill = hopper::settle(c, 1);
+    ASSERT_TRUE(fill) << fill.error();
+    c.frequency_Hz = f;
+    c.amplitude_m = a;
+    c.frequency2_Hz = f2;
+    c.amplitude2_m = a2;
+    hopper::RunOptions o;
+    o.settled = &fill.value();
+    o.threads = 1;
+    auto r = hopper::run(c, o);
+    ASSERT_TRUE(r) << r.error();
+    rate[k] = r.value().discharge_rate_per_s.mean;
+  }
+  ASSERT_NE(rate[0], rate[1]) << "two fills gave the same rate: no scatter to measure";
+  const double mean = 0.5 * (rate[0] + rate[1]), standard_error = std::abs(rate[0] - rate[1]) / 2;  // sd / sqrt 2
+  std::string exp = "hopper = \"" + kReduced + "\"\n[fit]\nthreads = 1\nseeds = 2\nmax_evaluations = 4\nset = [";
+  for (const auto& s : kTiny) exp += "\"" + s + "\",";
+  char m[256];
+  std::snprintf(m, sizeof m,
+                "]\n[[measurement]]\nfrequency_Hz = %g\namplitude_mm = %g\nfrequency2_Hz = %g\namplitude2_mm = %g\n"
+                "rate_per_s = %.6g\nrate_std_per_s = %.6g\n",
+                f, a * 1e3, f2, a2 * 1e3, 0.9 * mean, 0.05 * mean);
+  exp += m;
+  exp += "[coefficients.particle_wall.restitution]\nvary = false\n[coefficients.particle_wall.rolling_friction]\nvary = false\n"
+         "[coefficients.particle_particle.rolling_friction]\nvary = false\n[coefficients.particle_wall.static_friction]\n"
+         "vary = false\n";
+  auto e = calibrate::load_hopper_experiment(temp_file("seeds.toml", exp));
+  ASSERT_TRUE(e) << e.error();
+  EXPECT_EQ(e.value().seeds, 2);
+  auto fit = calibrate::fit_hopper(e.value());
+  ASSERT_TRUE(fit) << fit.error();
+  const auto& r = fit.value();
+  EXPECT_EQ(r.seeds, 2);
+  ASSERT_EQ(r.rate_at_start_per_s.size(), 1u);
+  EXPECT_NEAR(r.rate_at_start_per_s[0], mean, 1e-9 * mean);
+  EXPECT_NEAR(r.model_std_per_s[0], standard_error, 1e-9 * mean);
+  for (const auto& c : r.coefficients) {
+    const bool varied = c.key == "particle_particle.restitution" || c.key == "particle_particle.static_friction";
+    EXPECT_EQ(std::isfinite(c.step_change_sigma), varied) << c.key;
+    if (c.identifiable) {
+      EXPECT_GE(c.step_change_sigma, e.value().identify_sigma) << c.key;
+    }
+  }
+  EXPECT_EQ(r.runs % 2, 0) << "every evaluation runs both fills";
+}

@@ -12,9 +12,18 @@
 // per measurement). NLopt's BOBYQA fits those by least squares within the bounds, the
 // rest stay at the start; at the optimum the full Jacobian gives the table of
 // d rate / d coefficient and the fitted ones' standard uncertainties, (J^T W J)^-1.
+//
+// The model's own noise: one discharge's rate is one draw of a chaotic flow (any change of
+// a coefficient, however small, sends the beads on other paths), so a forward difference
+// of one fill's rates measures that scatter as much as the coefficient. With `seeds` >= 2
+// every rate is the mean over that many fills (run.seed, run.seed + 1, ...), the start's
+// spread over them gives the model's standard error per measurement, a coefficient is
+// identifiable only if its step moves some rate by `identify_sigma` of that difference's
+// noise, and the model's error joins each rate's uncertainty in chi2 and (J^T W J)^-1.
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -48,6 +57,7 @@ struct HopperExperiment {
   int max_evaluations = 40;                // of the model (one evaluation: every measurement)
   double max_wall_s = 3600;
   int threads = 0;
+  int seeds = 1;                           // fills per rate (run.seed, run.seed + 1, ...): the mean
 };
 
 dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path);
@@ -59,11 +69,18 @@ struct HopperCoefficientFit {
   double std = 0;                          // standard uncertainty (fitted ones; NaN otherwise)
   std::vector<double> d_rate_d_coefficient;  // per measurement, at the optimum (beads/s per unit)
   double independent_sigma = 0;            // the identification's figure (see above)
+  // at the start, max over the measurements of |rate change over the step| / its noise
+  // (sqrt 2 x the model's standard error); NaN with one seed (no noise estimate)
+  double step_change_sigma = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct HopperFitResult {
   std::vector<HopperCoefficientFit> coefficients;
   std::vector<double> rate_at_start_per_s, rate_fitted_per_s;
+  // per measurement, the standard error of the model's mean rate over the seeds at the
+  // start (std over the fills / sqrt(seeds)); NaN with one seed
+  std::vector<double> model_std_per_s;
+  int seeds = 1;
   double chi2_start = 0, chi2 = 0;
   int evaluations = 0, runs = 0;
   double wall_s = 0;
