@@ -81,10 +81,14 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
     for (double v : c.d_rate_d_coefficient) std::printf(" %10.4g", v);
     std::printf("\n");
   }
-  for (std::size_t m = 0; m < ex.measurements.size(); ++m)
-    std::printf("  %6.0f Hz: measured %.0f +- %.0f, start %.0f (model's standard error %.0f), fitted %.0f beads/s\n",
-                ex.measurements[m].frequency_Hz, ex.measurements[m].rate_per_s, ex.measurements[m].rate_std_per_s,
-                f.rate_at_start_per_s[m], f.model_std_per_s[m], f.rate_fitted_per_s[m]);
+  for (std::size_t m = 0; m < ex.measurements.size(); ++m) {
+    char model_error[64] = "";
+    if (std::isfinite(f.model_std_per_s[m]))
+      std::snprintf(model_error, sizeof model_error, " (model's standard error %.0f)", f.model_std_per_s[m]);
+    std::printf("  %6.0f Hz: measured %.0f +- %.0f, start %.0f%s, fitted %.0f beads/s\n", ex.measurements[m].frequency_Hz,
+                ex.measurements[m].rate_per_s, ex.measurements[m].rate_std_per_s, f.rate_at_start_per_s[m], model_error,
+                f.rate_fitted_per_s[m]);
+  }
   if (std::none_of(f.coefficients.begin(), f.coefficients.end(), [](const auto& c) { return c.identifiable; }))
     std::printf("no coefficient identifiable: all held at their start (nothing was fitted)\n");
   if (f.seeds < 2)
