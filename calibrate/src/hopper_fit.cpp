@@ -132,8 +132,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   for (const auto& c : e.coefficients) nvary += c.vary ? 1 : 0;
   const int estimate = static_cast<int>((1 + nvary) + std::min<std::size_t>(nvary, nm) * 4 + nvary);
   std::string failure;
-  // the rates at coefficients theta (in their units), one discharge per measurement
-  // the rates at coefficients theta: per measurement the mean over the fills; the
+  // the rates at coefficients theta (in their units): per measurement the mean over the fills; the
   // standard error of that mean into *model_std when asked (NaN with one fill)
   auto model = [&](const std::vector<double>& theta, std::vector<double>* model_std = nullptr) {
     std::vector<double> rates(nm, std::numeric_limits<double>::quiet_NaN());
@@ -181,27 +180,25 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
     }
     return s;
   };
-  // forward differences over each coefficient's range (backward at the upper bound)
-  // and, into *step_change (when asked), each column's rate changes over its step
-  auto jacobian = [&](const std::vector<double>& theta, const std::vector<double>& at,
-                      Eigen::MatrixXd* step_change = nullptr) {
+  // a coefficient's forward step over its range (backward at the upper bound)
+  auto step_of = [&](const std::vector<double>& theta, std::size_t j) {
+    const auto& c = e.coefficients[j];
+    const double h = e.sensitivity_step * (c.max - c.min);
+    return theta[j] + h > c.max ? -h : h;
+  };
+  // forward differences over each coefficient's step
+  auto jacobian = [&](const std::vector<double>& theta, const std::vector<double>& at) {
     Eigen::MatrixXd J(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(np));
-    if (step_change) step_change->setConstant(static_cast<Eigen::Index>(nm), static_cast<Eigen::Index>(np), std::nan(""));
     for (std::size_t j = 0; j < np; ++j) {
-      const auto& c = e.coefficients[j];
-      if (!c.vary) {
+      if (!e.coefficients[j].vary) {
         J.col(static_cast<Eigen::Index>(j)).setConstant(std::nan(""));
         continue;
       }
-      double h = e.sensitivity_step * (c.max - c.min);
-      if (theta[j] + h > c.max) h = -h;
+      const double h = step_of(theta, j);
       std::vector<double> t = theta;
       t[j] += h;
       const std::vector<double> q = model(t);
-      for (std::size_t m = 0; m < nm; ++m) {
-        J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) = (q[m] - at[m]) / h;
-        if (step_change) (*step_change)(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) = q[m] - at[m];
-      }
+      for (std::size_t m = 0; m < nm; ++m) J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) = (q[m] - at[m]) / h;
     }
     return J;
   };
@@ -212,8 +209,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   if (e.seeds >= 2)
     for (std::size_t m = 0; m < nm; ++m) sigma[m] = std::hypot(sigma[m], r.model_std_per_s[m]);
   r.chi2_start = chi2_of(r.rate_at_start_per_s);
-  Eigen::MatrixXd step0;
-  const Eigen::MatrixXd J0 = jacobian(theta0, r.rate_at_start_per_s, &step0);
+  const Eigen::MatrixXd J0 = jacobian(theta0, r.rate_at_start_per_s);
   if (!failure.empty()) return dem::Error{failure};
   // each step's largest rate change against its noise (the difference of two means: sqrt 2
   // standard errors); below identify_sigma a coefficient's sensitivity is the flow's scatter
@@ -224,7 +220,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
       double best = 0;
       for (std::size_t m = 0; m < nm; ++m) {
         const double noise = std::sqrt(2.0) * r.model_std_per_s[m];
-        const double change = std::abs(step0(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)));
+        const double change = std::abs(J0(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) * step_of(theta0, j));
         best = std::max(best, noise > 0 ? change / noise : std::numeric_limits<double>::infinity());
       }
       step_sigma[j] = best;
