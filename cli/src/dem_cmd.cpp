@@ -105,8 +105,22 @@ json run_json(const twin::RunResult& r) {
                  {"motor_power_W", number(x.motor_power_W)},
                  {"damper_W", number(x.damper_W)}});
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
+  auto pair = [](const twin::ContactPairRecord& p) {
+    json j = {{"rolling_model", p.rolling_model},
+              {"restitution", p.restitution},
+              {"static_friction", p.static_friction},
+              {"rolling_friction", p.rolling_friction}};
+    if (p.rolling_model == "epsd") j["rolling_damping_ratio"] = p.rolling_damping_ratio;
+    return j;
+  };
   json out = {{"config", r.config},
           {"source", r.source},
+          {"contact",
+           {{"normal_model", r.contact.normal_model},
+            {"cohesion", r.contact.cohesion},
+            {"coating", r.contact.coating},
+            {"ball_ball", pair(r.contact.ball_ball)},
+            {"ball_wall", pair(r.contact.ball_wall)}}},
           {"kind", twin::mill_kind_name(r.kind)},
           {"balls", r.balls},
           {"ball_load_kg", r.ball_load_kg},

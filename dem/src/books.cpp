@@ -17,10 +17,12 @@ void Simulation::Impl::book_lost_contacts() {
   for (LostContact& l : lost) {
     ContactCold& c = l.cold;
     diss.sliding_J += c.u_t_J;
-    win_diss_J += c.u_t_J;
-    c.ev_dissipated_J += c.u_t_J;
-    c.ev_win_J += c.u_t_J;
-    c.u_t_J = 0.0;
+    diss.rolling_J += c.u_r_J;
+    const double released = c.u_t_J + c.u_r_J;
+    win_diss_J += released;
+    c.ev_dissipated_J += released;
+    c.ev_win_J += released;
+    c.u_t_J = c.u_r_J = 0.0;
     close_event(c, l.a, l.b, l.wall);
   }
   lost.clear();
@@ -133,7 +135,7 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
   ew.nd = -dot(c.damp_n, u) * dt;
   ew.td = -dot(c.damp_t, u) * dt;
   ew.sl = -dot(c.spring_t, u) * dt - (c.u_t_new_J - L.cold[k].u_t_J);
-  ew.roll = e_roll;
+  ew.roll = e_roll - (c.u_r_new_J - L.cold[k].u_r_J);  // epsd: less what its spring stored (0 otherwise)
   ew.total = ew.nd + ew.td + ew.sl + ew.roll;
 }
 
@@ -197,16 +199,19 @@ void Simulation::Impl::account_serial(double& step_diss, bool one_thread) {
   }
 }
 
-// The spring energy left at separation is released into no work: dissipated.
+// The spring energy left at separation (tangential, and an epsd rolling spring's) is
+// released into no work: dissipated.
 void Simulation::Impl::book_separation(ContactList& L, std::size_t k, bool wall, double& step_diss) {
   ContactCold& c = L.cold[k];
   diss.sliding_J += c.u_t_J;
-  step_diss += c.u_t_J;
-  c.ev_dissipated_J += c.u_t_J;
-  c.ev_win_J += c.u_t_J;
-  dissipated_J[static_cast<std::size_t>(L.a[k])] += wall ? c.u_t_J : 0.5 * c.u_t_J;
-  if (!wall) dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * c.u_t_J;
-  c.u_t_J = 0.0;
+  diss.rolling_J += c.u_r_J;
+  const double released = c.u_t_J + c.u_r_J;
+  step_diss += released;
+  c.ev_dissipated_J += released;
+  c.ev_win_J += released;
+  dissipated_J[static_cast<std::size_t>(L.a[k])] += wall ? released : 0.5 * released;
+  if (!wall) dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * released;
+  c.u_t_J = c.u_r_J = 0.0;
   close_event(c, L.a[k], L.b[k], wall);
   L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~(kActive | kClosed));
 }
@@ -229,6 +234,7 @@ void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
   c.ev_force_sum_N += fh;
   c.ev_force_max_N = std::max(c.ev_force_max_N, fh);
   c.u_t_J = L.out[k].u_t_new_J;
+  c.u_r_J = L.out[k].u_r_new_J;
   if (!set.energy_accounting) return;
   const double total = L.e[k].total;
   c.ev_dissipated_J += total;
@@ -302,6 +308,7 @@ EnergyState Simulation::Impl::energy() const {
       if (list->flags[k] & kTouch) {
         e.elastic_normal_J += list->out[k].u_n_J;
         e.elastic_tangential_J += list->out[k].u_t_new_J;
+        e.elastic_rolling_J += list->out[k].u_r_new_J;
       }
   return e;
 }

@@ -30,12 +30,17 @@ struct ContactOut {
   Vec3 roll_a, roll_b;      // rolling-friction torques on a and b; wall pairs: roll_b is the contact point
   double f_hertz_N = 0;
   double u_n_J = 0, u_t_new_J = 0;
+  double u_r_new_J = 0;       // the rolling spring's energy after this step (epsd; 0 for the other models)
   double body_torque_Nm = 0;  // wall pairs: torque of the ball on the body about its axis
 };
 
 // Persistent per pair: spring energy at the last step and the running event.
 struct ContactCold {
   double u_t_J = 0;
+  // The rolling spring (RollingModel::epsd): its torque on ball a (b takes the opposite),
+  // persistent while touching, and its energy at the last step.
+  Vec3 roll_spring_Nm;
+  double u_r_J = 0;
   double ev_start_s = 0;
   std::int64_t ev_steps = 0;
   double ev_force_sum_N = 0, ev_force_max_N = 0, ev_dissipated_J = 0;

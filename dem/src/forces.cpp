@@ -37,11 +37,26 @@ Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConst
   return r.tangential_N;
 }
 
+// The rolling spring (RollingModel::epsd) of contact k: one step of contact::rolling_epsd
+// with the pair's constants at this overlap; keeps the spring and its energy, returns the
+// torque on the ball (its partner takes the opposite). `ir`: the pair's rolling inertia,
+// `w_rel` the ball's angular velocity relative to its partner.
+Vec3 rolling_spring(ContactList& L, std::size_t k, const PairConstants& pc, double fh, double overlap, double ir,
+                    const Vec3& nrm, const Vec3& w_rel, double dt_hist) {
+  const contact::RollingSpringConstants c = contact::rolling_spring_constants(
+      pc.rolling_friction, pc.rolling_damping_ratio, fh, overlap, L.pk[k].r_eff_m, ir);
+  const contact::RollingSpringOutcome r = contact::rolling_epsd(c, L.cold[k].roll_spring_Nm, nrm, w_rel, dt_hist);
+  L.cold[k].roll_spring_Nm = r.spring_Nm;
+  L.out[k].u_r_new_J = r.energy_J;
+  return r.torque_Nm;
+}
+
 void separated(ContactList& L, std::size_t k) {
   const std::uint8_t fl = L.flags[k];
   if (!(fl & (kTouch | kActive))) return;  // a candidate that was not touching: nothing to reset
   L.flags[k] = static_cast<std::uint8_t>((fl & kActive) ? (kActive | kClosed) : 0);
   L.disp[k] = Vec3{};
+  L.cold[k].roll_spring_Nm = Vec3{};  // its energy (cold.u_r_J) is released by the books at the separation
   L.fa[k] = L.ta[k] = L.tb[k] = Vec3{};  // non-touching pairs add zero (sum_forces adds all)
   ContactOut& o = L.out[k];
   o.u_t_new_J = 0.0;
@@ -91,13 +106,24 @@ void Simulation::Impl::ball_ball(std::size_t k, double dt_hist) {
   double fh;
   const Vec3 ft = contact_law(L, k, nrm, pc, overlap, u, dt_hist, fh);
   ContactOut& o = L.out[k];
-  if (set.rolling_model == RollingModel::relative) {
-    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, L.pk[k].r_eff_m, w[i] - w[j]);
-    o.roll_b = -o.roll_a;
-  } else {
-    const contact::RollingPair rp = contact::rolling_torques_own_Nm(pc.rolling_friction, fh, radius[i], w[i], radius[j], w[j]);
-    o.roll_a = rp.on_a_Nm;
-    o.roll_b = rp.on_b_Nm;
+  o.u_r_new_J = 0.0;
+  switch (pc.has_rolling_model ? pc.rolling_model : set.rolling_model) {
+    case RollingModel::relative:
+      o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, L.pk[k].r_eff_m, w[i] - w[j]);
+      o.roll_b = -o.roll_a;
+      break;
+    case RollingModel::epsd: {
+      const double ir = contact::rolling_inertia_kg_m2(inertia[i], mass[i], radius[i], inertia[j], mass[j], radius[j]);
+      o.roll_a = rolling_spring(L, k, pc, fh, overlap, ir, nrm, w[i] - w[j], dt_hist);
+      o.roll_b = -o.roll_a;
+      break;
+    }
+    case RollingModel::own: {
+      const contact::RollingPair rp = contact::rolling_torques_own_Nm(pc.rolling_friction, fh, radius[i], w[i], radius[j], w[j]);
+      o.roll_a = rp.on_a_Nm;
+      o.roll_b = rp.on_b_Nm;
+      break;
+    }
   }
   L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
   L.tb[k] = cross(nrm * radius[j], ft) + o.roll_b;
@@ -118,8 +144,15 @@ void Simulation::Impl::ball_wall(std::size_t k, double dt_hist) {
   double fh;
   const Vec3 ft = contact_law(L, k, nrm, pc, sc.overlap_m, u, dt_hist, fh);
   ContactOut& o = L.out[k];
-  // Rolling friction against a moving wall uses the ball's spin relative to the wall.
-  o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i] - body_omega(body, false));
+  o.u_r_new_J = 0.0;
+  // Rolling friction against a moving wall uses the ball's spin relative to the wall (own
+  // and relative coincide: R* of a flat wall is the ball's radius).
+  if ((pc.has_rolling_model ? pc.rolling_model : set.rolling_model) == RollingModel::epsd) {
+    const double ir = inertia[i] + mass[i] * radius[i] * radius[i];
+    o.roll_a = rolling_spring(L, k, pc, fh, sc.overlap_m, ir, nrm, w[i] - body_omega(body, false), dt_hist);
+  } else {
+    o.roll_a = contact::rolling_torque_Nm(pc.rolling_friction, fh, radius[i], w[i] - body_omega(body, false));
+  }
   o.roll_b = cp;  // wall contacts keep the contact point in roll_b's slot
   L.ta[k] = cross(nrm * radius[i], ft) + o.roll_a;
   // reaction on the body: force -f_a at the contact point, torque -roll_a

@@ -26,7 +26,24 @@ Status validate_interaction(const InteractionSettings& i, const std::string& f) 
     return err(f + ".static_friction", "must be >= 0");
   if (!(std::isfinite(i.rolling_friction) && i.rolling_friction >= 0.0))
     return err(f + ".rolling_friction", "must be >= 0");
+  if (!(i.rolling_damping_ratio >= 0.0 && i.rolling_damping_ratio <= 10.0))
+    return err(f + ".rolling_damping_ratio", "must be in [0, 10]");
   return Ok{};
+}
+
+const char* rolling_model_name(RollingModel m) {
+  switch (m) {
+    case RollingModel::own: return "own";
+    case RollingModel::relative: return "relative";
+    case RollingModel::epsd: return "epsd";
+  }
+  return "own";
+}
+
+std::optional<RollingModel> parse_rolling_model(const std::string& name) {
+  for (RollingModel m : {RollingModel::own, RollingModel::relative, RollingModel::epsd})
+    if (name == rolling_model_name(m)) return m;
+  return std::nullopt;
 }
 
 namespace contact {
@@ -71,6 +88,9 @@ Result<MaterialTable> MaterialTable::create(const MaterialTableSettings& s) {
       pc.beta = contact::damping_beta(row.interaction.restitution);
       pc.static_friction = row.interaction.static_friction;
       pc.rolling_friction = row.interaction.rolling_friction;
+      pc.has_rolling_model = row.interaction.rolling_model.has_value();
+      pc.rolling_model = row.interaction.rolling_model.value_or(RollingModel::own);
+      pc.rolling_damping_ratio = row.interaction.rolling_damping_ratio;
       const std::size_t ab = t.index(row.material_a, row.material_b);
       const std::size_t ba = t.index(row.material_b, row.material_a);
       if (set[ab]) return err(f, "gives a pair of materials that an earlier row already gave");

@@ -254,6 +254,7 @@ void Simulation::Impl::rename_contacts(ContactList& L, bool ball_pairs) {
       if (L.a[k] > L.b[k]) {
         std::swap(L.a[k], L.b[k]);
         L.disp[k] = -L.disp[k];
+        L.cold[k].roll_spring_Nm = -L.cold[k].roll_spring_Nm;  // the torque on a, now on b
       }
     }
   }

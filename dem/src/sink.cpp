@@ -69,12 +69,12 @@ void Simulation::Impl::sink_mark(double dt, double h) {
       const bool gone = la || lb;
       if (!gone) continue;
       if (L.flags[k] & kTouch) {
-        const double spring_J = L.out[k].u_n_J + L.cold[k].u_t_J;
+        const double spring_J = L.out[k].u_n_J + L.cold[k].u_t_J + L.cold[k].u_r_J;
         sink_acc.elastic_J += spring_J;
         // a spring between two leaving balls goes with the first one's kind
         if ((la ? la : lb) > 1) sink_acc.spilled_energy_J += spring_J;
       }
-      L.cold[k].u_t_J = 0.0;
+      L.cold[k].u_t_J = L.cold[k].u_r_J = 0.0;
       if (L.flags[k] & kActive) close_event(L.cold[k], L.a[k], L.b[k], wl == 1);
       L.flags[k] = 0;
     }

@@ -212,6 +212,103 @@ std::vector<VerificationCase> verify_oblique_impacts() {
   return out;
 }
 
+namespace {
+// A steel ball at rest on its Hertz spring on a plane under gravity g (m/s^2, any
+// direction: a tilted g stands for a tilted plane); the plane's normal is +z.
+struct BallOnPlane {
+  Simulation sim;
+  int ball = 0;
+  double mass_kg = 0;
+};
+Result<BallOnPlane> ball_on_plane(RollingModel model, double mu_r, const Vec3& g, const Vec3& v0, double dt) {
+  SceneSettings s = impact_scene(0.5, 0.3, mu_r, dt);
+  s.simulation.gravity_m_per_s2 = g;
+  s.simulation.rolling_model = model;
+  s.simulation.threads = 1;
+  auto made = Simulation::create(s);
+  if (!made) return Error{made.error()};
+  BallOnPlane out{std::move(made).value(), 0, 0};
+  BodySettings floor;
+  floor.primitives = {Primitive::plane({0, 0, 0}, {0, 0, 1})};
+  if (auto b = out.sim.add_body(floor); !b) return Error{b.error()};
+  const double r = 4.75e-3;
+  const MaterialSettings steel = MaterialSettings::steel();
+  const double Y = contact::effective_youngs_Pa(steel, steel);
+  out.mass_kg = 7800.0 * 4.0 / 3.0 * kPi * r * r * r;
+  const double d_eq = std::pow(out.mass_kg * -g.z / (4.0 / 3.0 * Y * std::sqrt(r)), 2.0 / 3.0);  // rests on its Hertz spring
+  BallSettings b;
+  b.radius_m = r;
+  b.position_m = {0, 0, r - d_eq};
+  b.velocity_m_per_s = v0;
+  b.angular_velocity_rad_s = {-v0.y / r, v0.x / r, 0};  // rolling without slip
+  auto id = out.sim.add_ball(b);
+  if (!id) return Error{id.error()};
+  out.ball = id.value();
+  return out;
+}
+}  // namespace
+
+// The elastic-plastic rolling spring (epsd) against closed forms and against the constant
+// directional torque (relative, LIGGGHTS's cdt):
+// - a ball rolling on a plane stops within the distance the limiting torque mu_r R F_n
+//   gives (v0^2 / (2 a), a = 5/7 mu_r g: the cap is reached at once and holds while it
+//   rolls), and then stays at rest: the spring holds it, where the constant torque flips
+//   sign at every step about w = 0;
+// - a ball at rest on a slope below the rolling angle (tan alpha = mu_r / 2) stays at rest:
+//   it moves no more than the spring's elastic angle (M / k_r times R: ~1e-7 m), and its
+//   spin settles (the dashpot), while the constant torque's spin oscillates about 0.
+std::vector<VerificationCase> verify_rolling_models() {
+  std::vector<VerificationCase> out;
+  const double mu_r = 0.1, v0 = 0.05, g = 9.81, dt = 2e-6;
+  {
+    auto made = ball_on_plane(RollingModel::epsd, mu_r, {0, 0, -g}, {v0, 0, 0}, dt);
+    if (!made) { out.push_back(failed_case("rolling_epsd.sphere_on_plane", made.error())); return out; }
+    BallOnPlane bp = std::move(made).value();
+    Simulation& sim = bp.sim;
+    const double a = 5.0 / 7.0 * mu_r * g, s_exp = v0 * v0 / (2.0 * a), t_exp = v0 / a;
+    sim.run_for(1.2 * t_exp);
+    const double s_stop = sim.position_m(bp.ball).x;
+    // then at rest: its largest speed over the next 50 ms
+    double v_max = 0;
+    for (int k = 0; k < static_cast<int>(0.05 / dt); ++k) {
+      sim.step();
+      v_max = std::max(v_max, norm(sim.velocity_m_per_s(bp.ball)));
+    }
+    out.push_back(make_case("rolling_epsd.sphere_on_plane", "rolling distance (m)", s_exp, s_stop, 0.002));
+    out.push_back(make_case("rolling_epsd.sphere_on_plane", "largest speed over 50 ms after the stop (m/s)", 0.0,
+                            v_max, 1e-4 * v0, false));
+  }
+  {
+    const double alpha = std::atan(0.5 * mu_r);
+    const Vec3 gt{g * std::sin(alpha), 0, -g * std::cos(alpha)};
+    double rms[2] = {NAN, NAN}, moved[2] = {NAN, NAN};
+    const RollingModel models[2] = {RollingModel::epsd, RollingModel::relative};
+    for (int m = 0; m < 2; ++m) {
+      auto made = ball_on_plane(models[m], mu_r, gt, {0, 0, 0}, dt);
+      if (!made) { out.push_back(failed_case("rolling_epsd.sphere_on_slope", made.error())); return out; }
+      BallOnPlane bp = std::move(made).value();
+      Simulation& sim = bp.sim;
+      const double x0 = sim.position_m(bp.ball).x;
+      sim.run_for(0.05);
+      double sum2 = 0;
+      const int n = static_cast<int>(0.05 / dt);
+      for (int k = 0; k < n; ++k) {
+        sim.step();
+        sum2 += norm2(sim.angular_velocity_rad_s(bp.ball));
+      }
+      rms[m] = std::sqrt(sum2 / n);
+      moved[m] = sim.position_m(bp.ball).x - x0;
+    }
+    out.push_back(make_case("rolling_epsd.sphere_on_slope", "epsd: distance moved in 0.1 s at tan(slope) = mu_r/2 (m)",
+                            0.0, moved[0], 1e-6, false));
+    out.push_back(make_case("rolling_epsd.sphere_on_slope",
+                            "epsd RMS spin over the last 50 ms / the constant torque's (relative: " +
+                                std::to_string(rms[1]) + " rad/s)",
+                            0.0, rms[1] > 0 ? rms[0] / rms[1] : NAN, 0.01, false));
+  }
+  return out;
+}
+
 std::vector<VerificationCase> verify_rolling_friction() {
   std::vector<VerificationCase> out;
   const double mu_r = 0.1, v0 = 0.05, g = 9.81, dt = 2e-6;
@@ -416,7 +513,8 @@ std::vector<VerificationCase> verify_energy_balance() {
   const double diss = sim.dissipation().total_J();
   const double d_ke = (e1.kinetic_translational_J + e1.kinetic_rotational_J) - (e0.kinetic_translational_J + e0.kinetic_rotational_J);
   const double d_pe = e1.potential_J - e0.potential_J;
-  const double d_el = (e1.elastic_normal_J + e1.elastic_tangential_J) - (e0.elastic_normal_J + e0.elastic_tangential_J);
+  const double d_el = (e1.elastic_normal_J + e1.elastic_tangential_J + e1.elastic_rolling_J) -
+      (e0.elastic_normal_J + e0.elastic_tangential_J + e0.elastic_rolling_J);
   const double residual = work - d_ke - d_pe - d_el - diss;
   VerificationCase c = make_case("energy_balance.stirred_bed_0.5s",
                                  "|work in - dKE - dPE - dElastic - dissipated| / dissipated", 0.0,
@@ -466,7 +564,7 @@ std::vector<VerificationCase> verify_determinism() {
 std::vector<VerificationCase> run_verification() {
   std::vector<VerificationCase> all;
   for (auto group : {verify_normal_impacts, verify_restitution, verify_oblique_impacts, verify_rolling_friction,
-                     verify_energy_conservation, verify_rocking_cylinder, verify_responsive_rotor,
+                     verify_rolling_models, verify_energy_conservation, verify_rocking_cylinder, verify_responsive_rotor,
                      verify_energy_balance, verify_determinism}) {
     auto cases = group();
     all.insert(all.end(), cases.begin(), cases.end());

@@ -4,8 +4,12 @@
 // in the relative form while the own form slows each at mu_r F_n R / I.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 
+#include "milltwin/dem/scenes.hpp"
 #include "milltwin/dem/simulation.hpp"
 
 using namespace milltwin::dem;
@@ -84,4 +88,104 @@ TEST(RollingModel, TwoBallsTurningTogetherFeelNoRelativeRollingTorque) {
     }
     EXPECT_NEAR(sim.position_m(1).x, 0.0, 1e-12);  // still stacked
   }
+}
+
+// epsd (Ai et al. 2011 type C): two balls turning together do not roll on each other, so
+// their rolling spring never winds up: no torque, the spins stay exactly (as relative).
+TEST(RollingModel, EpsdTwoBallsTurningTogetherFeelNoTorque) {
+  const double mu_r = 0.05, w0 = 40.0;
+  Simulation sim = scene(RollingModel::epsd, {0.3, 0.3, mu_r}, {0.3, 0.3, 0.0});
+  BallSettings b;
+  b.radius_m = kR;
+  b.angular_velocity_rad_s = {0, 0, w0};
+  b.position_m = {0, 0, kR};
+  ASSERT_TRUE(sim.add_ball(b).ok());
+  b.position_m = {0, 0, 3 * kR};
+  ASSERT_TRUE(sim.add_ball(b).ok());
+  sim.run_for(0.06);
+  EXPECT_EQ(sim.angular_velocity_rad_s(1).z, w0);
+  EXPECT_EQ(sim.angular_velocity_rad_s(0).z, w0);
+  EXPECT_EQ(sim.energy().elastic_rolling_J, 0.0);
+}
+
+// epsd on a plane: the spring reaches its cap mu_r R F_n at once and holds it while the
+// ball rolls, so the ball stops where the constant torque's closed form says (0.5 %), and
+// then stays: its spring holds it at rest instead of flipping sign about w = 0.
+TEST(RollingModel, EpsdBallRollingOnAPlaneStopsAndStays) {
+  const double mu_r = 0.05, v0 = 0.1;
+  Simulation sim = scene(RollingModel::epsd, {0.5, 0.5, mu_r}, {0.5, 0.5, mu_r});
+  BallSettings b;
+  b.position_m = {0, 0, kR};
+  b.velocity_m_per_s = {v0, 0, 0};
+  b.angular_velocity_rad_s = {0, v0 / kR, 0};
+  b.radius_m = kR;
+  ASSERT_TRUE(sim.add_ball(b).ok());
+  const double a = 5.0 / 7.0 * mu_r * kG;
+  const double stop_s = v0 / a, distance_m = v0 * v0 / (2 * a);
+  sim.run_for(0.5 * stop_s);
+  EXPECT_NEAR(sim.velocity_m_per_s(0).x, 0.5 * v0, 0.005 * v0);
+  sim.run_for(0.7 * stop_s);
+  EXPECT_NEAR(sim.position_m(0).x, distance_m, 0.005 * distance_m);
+  double w_max = 0;
+  for (int k = 0; k < 20000; ++k) {
+    sim.step();
+    w_max = std::max(w_max, norm(sim.angular_velocity_rad_s(0)));
+  }
+  EXPECT_LT(w_max, 1e-4 * v0 / kR);
+  EXPECT_GT(sim.energy().elastic_rolling_J, 0.0);  // the spring holds a little energy at rest
+}
+
+// A pair's own rolling model overrides the simulation's: the simulation says own, the ball
+// pair says relative, so two balls turning together keep their spins exactly.
+TEST(RollingModel, PairModelOverridesTheSimulations) {
+  const double mu_r = 0.05, w0 = 40.0;
+  InteractionSettings bb{0.3, 0.3, mu_r};
+  bb.rolling_model = RollingModel::relative;
+  Simulation sim = scene(RollingModel::own, bb, {0.3, 0.3, 0.0});
+  BallSettings b;
+  b.radius_m = kR;
+  b.angular_velocity_rad_s = {0, 0, w0};
+  b.position_m = {0, 0, kR};
+  ASSERT_TRUE(sim.add_ball(b).ok());
+  b.position_m = {0, 0, 3 * kR};
+  ASSERT_TRUE(sim.add_ball(b).ok());
+  sim.run_for(0.03);
+  EXPECT_EQ(sim.angular_velocity_rad_s(1).z, w0);
+  EXPECT_EQ(sim.angular_velocity_rad_s(0).z, w0);
+}
+
+// The books with epsd in a driven bed: the work in equals the change of the mechanical
+// energy (now with the rolling springs' energy) plus what was dissipated, as closely as
+// with the constant-torque forms (the residual is velocity Verlet's on the Hertz springs,
+// the same for every rolling model: within 2x of relative's, below 1e-3 of the
+// dissipation), the rolling book positive, and the bed bit-identical on one and two threads.
+TEST(RollingModel, EpsdBooksCloseInADrivenBedOnAnyThreadCount) {
+  auto run = [](RollingModel model, int threads, double* residual_rel, double* rolling_J, double* roll_elastic_J) {
+    StirredBedSettings s;
+    s.balls = 30;
+    s.ball_ball.rolling_model = model;
+    s.ball_wall.rolling_model = model;
+    s.simulation.threads = threads;
+    s.simulation.min_parallel_items = 0;
+    s.simulation.adaptive_team = false;
+    auto bed = std::move(make_stirred_bed(s)).value();
+    Simulation& sim = bed.sim;
+    const EnergyState e0 = sim.energy();
+    sim.run_for(0.1);
+    const EnergyState e1 = sim.energy();
+    const double d = sim.dissipation().total_J();
+    if (residual_rel) *residual_rel = std::abs(sim.work_on_balls_J() - (e1.mechanical_J() - e0.mechanical_J()) - d) / d;
+    if (rolling_J) *rolling_J = sim.dissipation().rolling_J;
+    if (roll_elastic_J) *roll_elastic_J = e1.elastic_rolling_J;
+    return site_state_hash(bed);
+  };
+  double rel = 1, rolling = 0, elastic = 0, rel_cdt = 1;
+  const std::uint64_t one = run(RollingModel::epsd, 1, &rel, &rolling, &elastic);
+  run(RollingModel::relative, 1, &rel_cdt, nullptr, nullptr);
+  std::printf("  relative residual / dissipated: epsd %.3g, relative %.3g\n", rel, rel_cdt);
+  EXPECT_LT(rel, 1e-3);
+  EXPECT_LT(rel, 2.0 * rel_cdt + 1e-6);
+  EXPECT_GT(rolling, 0.0);
+  EXPECT_GT(elastic, 0.0);
+  EXPECT_EQ(run(RollingModel::epsd, 2, nullptr, nullptr, nullptr), one);
 }

@@ -127,7 +127,7 @@ Result<MillConfig> read(Reader& r) {
   std::vector<std::string> coatings;
   for (const auto& f : friction_table()) coatings.push_back(f.name);
   c.coating = r.str("contact.coating", "steel", coatings);
-  c.rolling_model = r.str("contact.rolling_model", "own", {"own", "relative"});
+  c.rolling_model = r.str("contact.rolling_model", "own", {"own", "relative", "epsd"});
   FrictionRow row = friction_table()[0];
   for (const auto& f : friction_table())
     if (c.coating == f.name) row = f;
@@ -138,6 +138,10 @@ Result<MillConfig> read(Reader& r) {
     i.restitution = r.num(p + ".restitution", 0.6, 0, 1, true, false, true);
     i.static_friction = r.opt_num(p + ".static_friction", 0, 10, false, false).value_or(row.static_friction);
     i.rolling_friction = r.opt_num(p + ".rolling_friction", 0, 10, false, false).value_or(row.rolling_friction);
+    // a pair's own rolling model (docs/config.md): else contact.rolling_model
+    if (r.root->at_path(p + ".rolling_model"))
+      i.rolling_model = dem::parse_rolling_model(r.str(p + ".rolling_model", "own", {"own", "relative", "epsd"}));
+    i.rolling_damping_ratio = r.num(p + ".rolling_damping_ratio", 0.3, 0, 10, true, true);
     (std::strcmp(pair, "ball_ball") == 0 ? c.ball_ball : c.ball_wall) = i;
   }
 
@@ -287,6 +291,11 @@ std::uint64_t MillConfig::settle_fingerprint() const {
   mix(is_attritor() ? 0.0 : kind == MillKind::planetary ? 1.0 : 2.0);
   if (kind == MillKind::planetary) mix(planetary.sun_radius_m);
   if (rolling_model == "relative") mix(11.0);  // (today's states keep their fingerprint)
+  if (rolling_model == "epsd") mix(12.0);
+  for (const dem::InteractionSettings* i : {&ball_ball, &ball_wall}) {
+    if (i->rolling_model) mix(20.0 + static_cast<double>(*i->rolling_model));
+    if (rolling_model == "epsd" || i->rolling_model == dem::RollingModel::epsd) mix(i->rolling_damping_ratio);
+  }
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.
   mix(3.0);

@@ -104,7 +104,7 @@ dem::SceneSettings scene_settings(const MillConfig& c, int threads) {
   s.simulation.time_step_s = c.time_step_s;
   s.simulation.threads = threads;
   s.simulation.events.screening_force_N = c.screening_force_N;
-  s.simulation.rolling_model = c.rolling_model == "relative" ? dem::RollingModel::relative : dem::RollingModel::own;
+  s.simulation.rolling_model = dem::parse_rolling_model(c.rolling_model).value_or(dem::RollingModel::own);
   dem::MaterialSettings ball = c.ball_material, wall = c.wall_material;
   ball.name = "ball";
   wall.name = "wall";
@@ -150,6 +150,23 @@ Status add_balls(dem::Simulation& sim, const SettledState& state) {
 }
 
 }  // namespace
+
+ContactRecord contact_record(const MillConfig& c) {
+  ContactRecord r;
+  r.coating = c.coating;
+  auto pair = [&](const dem::InteractionSettings& i) {
+    ContactPairRecord p;
+    p.rolling_model = i.rolling_model ? dem::rolling_model_name(*i.rolling_model) : c.rolling_model;
+    p.restitution = i.restitution;
+    p.static_friction = i.static_friction;
+    p.rolling_friction = i.rolling_friction;
+    p.rolling_damping_ratio = i.rolling_damping_ratio;
+    return p;
+  };
+  r.ball_ball = pair(c.ball_ball);
+  r.ball_wall = pair(c.ball_wall);
+  return r;
+}
 
 MeanStd mean_std(const std::vector<double>& v) {
   MeanStd r;
@@ -382,6 +399,7 @@ MeasuringStart measuring_start(const dem::Simulation& sim) {
 // The configuration's figures every result carries.
 void describe(const MillConfig& c, RunResult& res) {
   res.config = c.name;
+  res.contact = contact_record(c);
   res.source = c.source;
   res.ball_load_kg = c.ball_load_kg;
   res.powder_mass_g = c.powder_mass_g;
@@ -528,7 +546,8 @@ void close_books(const dem::Simulation& sim, const MeasuringStart& start, RunRes
                          (e0.kinetic_translational_J + e0.kinetic_rotational_J);
   res.potential_change_J = e1.potential_J - e0.potential_J;
   res.elastic_change_J =
-      (e1.elastic_normal_J + e1.elastic_tangential_J) - (e0.elastic_normal_J + e0.elastic_tangential_J);
+      (e1.elastic_normal_J + e1.elastic_tangential_J + e1.elastic_rolling_J) -
+      (e0.elastic_normal_J + e0.elastic_tangential_J + e0.elastic_rolling_J);
   res.dissipated_J = sim.dissipation().total_J() - start.dissipated_J;
   const BodyBooks b1 = body_books(sim);
   const BodyBooks& b0 = start.bodies;

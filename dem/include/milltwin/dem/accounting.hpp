@@ -20,6 +20,10 @@ struct Dissipation {
   // the energy the incremental Mindlin spring sheds (or gains) when its stiffness changes
   // with the overlap (small, either sign).
   double sliding_J = 0;
+  // Rolling resistance: the work of the rolling torques against the relative rotation;
+  // epsd: less the change of its springs' energy (like sliding_J, it takes the small
+  // energy a spring sheds or gains when its stiffness changes with the overlap), and the
+  // springs' energy left at a separation.
   double rolling_J = 0;
   // Diagnostic, already inside sliding_J: its part booked while sticking.
   double sticking_spring_residual_J = 0;
@@ -33,8 +37,10 @@ struct EnergyState {
   double potential_J = 0;          // -m g . x, relative to the origin
   double elastic_normal_J = 0;     // Hertz springs: 8/15 Y* sqrt(R*) d_n^2.5
   double elastic_tangential_J = 0; // tangential springs: S_t |d_t|^2 / 2
+  double elastic_rolling_J = 0;    // rolling springs (RollingModel::epsd): |M_r|^2 / (2 k_r); 0 otherwise
   double mechanical_J() const {
-    return kinetic_translational_J + kinetic_rotational_J + potential_J + elastic_normal_J + elastic_tangential_J;
+    return kinetic_translational_J + kinetic_rotational_J + potential_J + elastic_normal_J + elastic_tangential_J +
+           elastic_rolling_J;
   }
 };
 

@@ -1,7 +1,7 @@
 // milltwin::dem — the contact model: Hertz–Mindlin (no slip) with restitution damping,
 // tangential history with a Coulomb limit, and constant-directional-torque rolling
-// friction as docs/science.md §3 writes it (which angular velocity and lever arm it is given is the engine's rolling model:
-// dem::RollingModel). Each part is a pure function of the contact geometry and the pair
+// friction as docs/science.md §3 writes it (which angular velocity and lever arm it is given is the pair's rolling model:
+// dem::RollingModel), or the elastic-plastic rolling spring (rolling_epsd). Each part is a pure function of the contact geometry and the pair
 // constants: no state, no allocation, no virtual call. hertz_mindlin() composes them on
 // one contact: it is the law the engine runs, in the form it runs it (the common
 // sqrt(R* d_n) taken once, one division at the Coulomb limit), so what is tested here is
@@ -130,6 +130,48 @@ inline RollingPair rolling_torques_own_Nm(double rolling_friction, double hertz_
           rolling_torque_Nm(rolling_friction, hertz_force_N, r_b_m, w_b)};
 }
 
+// The elastic-plastic spring-dashpot rolling model (RollingModel::epsd; Ai, Chen, Rotter &
+// Ooi, Powder Technol. 206 (2011) 269-282, "type C"). Its constants at this step:
+//   k_r = 2.25 k_n mu_r^2 R*^2, k_n = F_n / d_n (the Hertz secant stiffness, as LIGGGHTS's
+//   epsd2 takes the normal model's stiffness), limit M_max = mu_r R* F_n,
+//   C_r = eta_r 2 sqrt(I_r k_r), I_r = (1/(I_a + m_a R_a^2) + 1/(I_b + m_b R_b^2))^-1
+//   (a wall: I_a + m_a R_a^2).
+struct RollingSpringConstants {
+  double stiffness_Nm_per_rad = 0, damping_Nm_s_per_rad = 0, limit_Nm = 0;
+};
+inline RollingSpringConstants rolling_spring_constants(double rolling_friction, double damping_ratio,
+                                                       double hertz_force_N, double overlap_m, double r_eff_m,
+                                                       double rolling_inertia_kg_m2) {
+  RollingSpringConstants c;
+  if (!(overlap_m > 0.0) || !(hertz_force_N > 0.0)) return c;
+  const double kn = hertz_force_N / overlap_m;
+  c.stiffness_Nm_per_rad = 2.25 * kn * rolling_friction * rolling_friction * r_eff_m * r_eff_m;
+  c.damping_Nm_s_per_rad = damping_ratio * 2.0 * std::sqrt(rolling_inertia_kg_m2 * c.stiffness_Nm_per_rad);
+  c.limit_Nm = rolling_friction * r_eff_m * hertz_force_N;
+  return c;
+}
+// The rolling inertia of a pair: 1/I_r = 1/(I_a + m_a R_a^2) + 1/(I_b + m_b R_b^2).
+inline double rolling_inertia_kg_m2(double inertia_a, double mass_a, double r_a, double inertia_b, double mass_b,
+                                    double r_b) {
+  const double ja = inertia_a + mass_a * r_a * r_a, jb = inertia_b + mass_b * r_b * r_b;
+  return ja * jb / (ja + jb);
+}
+
+struct RollingSpringOutcome {
+  Vec3 torque_Nm;        // on the ball (its partner takes -torque): spring + dashpot
+  Vec3 spring_Nm;        // the spring's torque to keep (in the tangent plane)
+  double energy_J = 0;   // |spring|^2 / (2 k_r) after this step
+  bool at_limit = false; // fully mobilised: the spring at the cap, no dashpot (type C)
+};
+// One step of the rolling spring: the stored torque `spring_Nm` is kept in the tangent plane
+// of the (turned) normal n with its magnitude, grows by -k_r w_roll dt_s, w_roll the relative
+// angular velocity of the ball w.r.t. its partner less its twist about n; above the cap it is
+// scaled back to it and the dashpot is off; below it the dashpot adds -C_r w_roll, the sum
+// capped at M_max as well.
+[[gnu::always_inline]] inline RollingSpringOutcome rolling_epsd(const RollingSpringConstants& c,
+                                                                const Vec3& spring_Nm, const Vec3& n,
+                                                                const Vec3& w_rel_rad_s, double dt_s);
+
 // Keeps the stored tangential displacement in the tangent plane of the (turned) contact
 // normal, preserving its length so the spring's energy is not changed by the turn.
 inline Vec3 project_history(const Vec3& displacement_m, const Vec3& n) {
@@ -139,6 +181,30 @@ inline Vec3 project_history(const Vec3& displacement_m, const Vec3& n) {
   const double after2 = norm2(p);
   if (after2 == 0.0) return Vec3{};
   return p * std::sqrt(before2 / after2);
+}
+
+inline RollingSpringOutcome rolling_epsd(const RollingSpringConstants& c, const Vec3& spring_Nm, const Vec3& n,
+                                         const Vec3& w_rel_rad_s, double dt_s) {
+  RollingSpringOutcome out;
+  if (!(c.stiffness_Nm_per_rad > 0.0)) return out;  // no rolling friction: no spring
+  const Vec3 w_roll = w_rel_rad_s - n * dot(w_rel_rad_s, n);
+  Vec3 m = project_history(spring_Nm, n) - w_roll * (c.stiffness_Nm_per_rad * dt_s);
+  const double mag2 = norm2(m);
+  if (mag2 > c.limit_Nm * c.limit_Nm) {
+    m = m * (c.limit_Nm / std::sqrt(mag2));
+    out.at_limit = true;
+    out.torque_Nm = m;
+  } else {
+    // below the cap the dashpot adds to the spring, the sum capped too: no rolling
+    // resistance exceeds the fully mobilised torque (a contact that starts rolling fast
+    // would otherwise take a dashpot torque of many times the cap for its first step)
+    out.torque_Nm = m - w_roll * c.damping_Nm_s_per_rad;
+    const double t2 = norm2(out.torque_Nm);
+    if (t2 > c.limit_Nm * c.limit_Nm) out.torque_Nm = out.torque_Nm * (c.limit_Nm / std::sqrt(t2));
+  }
+  out.spring_Nm = m;
+  out.energy_J = 0.5 * norm2(m) / c.stiffness_Nm_per_rad;
+  return out;
 }
 
 // A pair's factors of the law that depend on its balls only, computed once per pair (at

@@ -2,12 +2,33 @@
 // Physics: docs/science.md §3 (values for steel and coated balls there).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "milltwin/dem/result.hpp"
 
 namespace milltwin::dem {
+
+// The rolling-resistance sub-model of an interaction (docs/dem.md, Rolling resistance).
+// For a ball and a wall own and relative coincide (the ball's spin relative to the wall,
+// the ball's radius: R* of a flat wall).
+// own:      each ball's torque from its own angular velocity and radius,
+//           tau_i = -mu_r F_n R_i w_i/|w_i| (a constant directional torque on each
+//           ball's own spin: EDEM's standard form; it also resists two balls that turn
+//           together without rolling on each other);
+// relative: from the relative rotation and the effective radius, tau_i = -tau_j =
+//           -mu_r F_n R* (w_i - w_j)/|w_i - w_j| (LIGGGHTS's cdt form);
+// epsd:     the elastic-plastic spring-dashpot ("type C", Ai, Chen, Rotter & Ooi, Powder
+//           Technol. 206 (2011) 269-282): a rolling spring k_r = 2.25 k_n mu_r^2 R*^2 on the
+//           relative rolling rotation (the twist about the normal excluded), its torque capped
+//           at mu_r R* F_n, and a viscous torque -C_r w_roll while below the cap (the
+//           sum capped too),
+//           C_r = eta_r 2 sqrt(I_r k_r) (k_n = F_n / d_n, the Hertz secant stiffness).
+enum class RollingModel { own, relative, epsd };
+const char* rolling_model_name(RollingModel m);
+// "own", "relative" or "epsd"; nullopt for anything else.
+std::optional<RollingModel> parse_rolling_model(const std::string& name);
 
 // Elastic solid. Validated by validate_material(): all moduli and the density > 0,
 // Poisson ratio in (-1, 0.5).
@@ -22,11 +43,15 @@ struct MaterialSettings {
 };
 
 // What happens when two surfaces meet. Validated once: restitution in (0, 1],
-// static and rolling friction >= 0.
+// static and rolling friction >= 0, rolling damping ratio in [0, 10].
 struct InteractionSettings {
   double restitution = 0.9;      // not given by the source for coated balls: every run states it
   double static_friction = 0.25; // steel, no powder (docs/science.md §3 table)
   double rolling_friction = 0.01;
+  // The rolling sub-model of this pair; unset: the simulation's (SimulationSettings::rolling_model).
+  std::optional<RollingModel> rolling_model = std::nullopt;
+  // epsd only: eta_r, the rolling dashpot's fraction of critical damping (Ai et al. 2011 use 0.3).
+  double rolling_damping_ratio = 0.3;
 };
 
 // One row of the interaction table. For ball–ball rows, material_a/material_b are the
@@ -55,6 +80,9 @@ struct PairConstants {
   double beta = 0;            // ln e / sqrt(ln^2 e + pi^2), <= 0
   double static_friction = 0;
   double rolling_friction = 0;
+  bool has_rolling_model = false;  // false: the simulation's rolling model
+  RollingModel rolling_model = RollingModel::own;
+  double rolling_damping_ratio = 0;
 };
 
 // Dense lookup tables built from MaterialTableSettings (validated: every row's values and

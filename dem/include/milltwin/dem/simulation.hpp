@@ -24,14 +24,6 @@
 
 namespace milltwin::dem {
 
-// Rolling friction between two balls (a ball and a wall: always the ball's spin relative
-// to the wall, with the ball's radius):
-// own:      each ball's torque from its own angular velocity and radius,
-//           tau_i = -mu_r F_n R_i w_i/|w_i| (a constant directional torque on each
-//           ball's own spin; it also resists two balls that turn together);
-// relative: from the relative rotation and the effective radius, tau_i = -tau_j =
-//           -mu_r F_n R* (w_i - w_j)/|w_i - w_j| (LIGGGHTS's cdt form).
-enum class RollingModel { own, relative };
 
 struct SimulationSettings {
   double time_step_s = 1e-6;                 // docs/science.md §3: 1 µs for 9.5 mm steel balls
@@ -42,6 +34,8 @@ struct SimulationSettings {
   EventStatisticsSettings events;
   bool keep_events = false;                  // keep every closed event (an event log)
   bool energy_accounting = true;             // dissipation and work per step (off: faster)
+  // The rolling sub-model of every interaction that does not name its own
+  // (InteractionSettings::rolling_model; RollingModel in material.hpp).
   RollingModel rolling_model = RollingModel::own;
   // Runs (run_steps) of scenes with fewer balls + candidate pairs than this, at its start,
   // step on one thread: a team's step has four barriers, and on a shared machine a barrier

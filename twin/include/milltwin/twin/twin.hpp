@@ -122,8 +122,10 @@ struct MillConfig {
   dem::MaterialSettings ball_material;  // steel
   dem::MaterialSettings wall_material;  // steel
   std::string coating = "steel";
-  // contact.rolling_model: "own" (each ball's own w and radius) or "relative" (relative
-  // rotation and R*, LIGGGHTS's cdt); see dem::RollingModel
+  // contact.rolling_model: "own" (each ball's own w and radius), "relative" (relative
+  // rotation and R*, LIGGGHTS's cdt) or "epsd" (Ai et al.'s rolling spring-dashpot); see
+  // dem::RollingModel. contact.<pair>.rolling_model overrides it per pair
+  // (InteractionSettings::rolling_model).
   std::string rolling_model = "own";
   dem::InteractionSettings ball_ball, ball_wall;
   // powder (per gram figures; no powder in the DEM)
@@ -231,8 +233,24 @@ struct Histograms {
   std::vector<double> cumulative_fraction_by_duration() const;
 };
 
+// The contact models and coefficients a run ran with, as every result records them
+// (`contact` in the JSON of dem run, dem compare, scaleup and the daemon's twin rows).
+struct ContactPairRecord {
+  std::string rolling_model;  // the pair's own or contact.rolling_model
+  double restitution = 0, static_friction = 0, rolling_friction = 0;
+  double rolling_damping_ratio = 0;  // epsd only (recorded as given)
+};
+struct ContactRecord {
+  std::string normal_model = "hertz";  // Hertz-Mindlin (elastic)
+  std::string cohesion = "none";
+  std::string coating;                 // contact.coating (the friction table's row)
+  ContactPairRecord ball_ball, ball_wall;
+};
+ContactRecord contact_record(const MillConfig& c);
+
 struct RunResult {
   std::string config;          // mill.name
+  ContactRecord contact;
   std::string source;
   MillKind kind = MillKind::attritor;  // mill.kind
   int driven_body = 1;         // index of the driven body in the series (impeller; vial without one)
