@@ -100,24 +100,26 @@ json run_json(const twin::RunResult& r) {
     w.push_back({{"t0_s", x.t0_s},
                  {"t1_s", x.t1_s},
                  {"dissipated_W", number(x.dissipated_W)},
+                 {"plastic_W", number(x.plastic_W)},
                  {"screened_W", number(x.screened_W)},
                  {"drive_power_W", number(x.drive_power_W)},
                  {"motor_power_W", number(x.motor_power_W)},
                  {"damper_W", number(x.damper_W)}});
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
   auto pair = [](const twin::ContactPairRecord& p) {
-    json j = {{"rolling_model", p.rolling_model},
+    json j = {{"normal_model", p.normal_model}};
+    if (p.normal_model == "thornton") j["yield_pressure_GPa"] = p.yield_pressure_GPa;
+    j.update(json{{"rolling_model", p.rolling_model},
               {"restitution", p.restitution},
               {"static_friction", p.static_friction},
-              {"rolling_friction", p.rolling_friction}};
+              {"rolling_friction", p.rolling_friction}});
     if (p.rolling_model == "epsd") j["rolling_damping_ratio"] = p.rolling_damping_ratio;
     return j;
   };
   json out = {{"config", r.config},
           {"source", r.source},
           {"contact",
-           {{"normal_model", r.contact.normal_model},
-            {"cohesion", r.contact.cohesion},
+           {{"cohesion", r.contact.cohesion},
             {"coating", r.contact.coating},
             {"ball_ball", pair(r.contact.ball_ball)},
             {"ball_wall", pair(r.contact.ball_wall)}}},
@@ -134,6 +136,7 @@ json run_json(const twin::RunResult& r) {
           {"windows", w},
           {"dissipated_W", mean_std(r.dissipated_W)},
           {"screened_W", mean_std(r.screened_W)},
+          {"plastic_W", mean_std(r.plastic_W)},
           {"drive_power_W", mean_std(r.drive_power_W)},
           {"motor_power_W", mean_std(r.motor_power_W)},
           {"damper_W", mean_std(r.damper_W)},
@@ -158,6 +161,7 @@ json run_json(const twin::RunResult& r) {
             {"potential_change_J", number(r.potential_change_J)},
             {"elastic_change_J", number(r.elastic_change_J)},
             {"dissipated_J", number(r.dissipated_J)},
+            {"plastic_J", number(r.plastic_J)},
             {"motor_work_J", number(r.motor_work_J)},
             {"work_on_balls_J", number(r.work_on_balls_J)},
             {"body_kinetic_change_J", number(r.body_kinetic_change_J)},

@@ -41,11 +41,12 @@ void Simulation::Impl::close_event(ContactCold& c, int a, int b, bool wall) {
   e.mean_normal_force_N = c.ev_steps > 0 ? c.ev_force_sum_N / static_cast<double>(c.ev_steps) : 0.0;
   e.max_normal_force_N = c.ev_force_max_N;
   e.dissipated_J = c.ev_dissipated_J;
+  e.plastic_J = c.ev_plastic_J;
   event_stats.add(e);
   screen_event(c, e.mean_normal_force_N);
   if (set.keep_events || event_file) closed_events.push_back(e);
   c.ev_steps = 0;
-  c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = c.ev_win_J = 0.0;
+  c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = c.ev_win_J = c.ev_plastic_J = 0.0;
   c.ev_parts = -1;
 }
 
@@ -136,7 +137,8 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
   ew.td = -dot(c.damp_t, u) * dt;
   ew.sl = -dot(c.spring_t, u) * dt - (c.u_t_new_J - L.cold[k].u_t_J);
   ew.roll = e_roll - (c.u_r_new_J - L.cold[k].u_r_J);  // epsd: less what its spring stored (0 otherwise)
-  ew.total = ew.nd + ew.td + ew.sl + ew.roll;
+  ew.pl = c.w_p_new_J - L.cold[k].w_p_J;  // thornton: the plastic work of this step (0 otherwise)
+  ew.total = ew.nd + ew.td + ew.sl + ew.roll + ew.pl;
 }
 
 // A team's share of the books, in the next step's ball pass: for the pairs this thread
@@ -225,7 +227,7 @@ void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
     L.flags[k] = static_cast<std::uint8_t>(fl | kActive);
     c.ev_start_s = t;
     c.ev_steps = 0;
-    c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = c.ev_win_J = 0.0;
+    c.ev_force_sum_N = c.ev_force_max_N = c.ev_dissipated_J = c.ev_win_J = c.ev_plastic_J = 0.0;
     c.ev_win = screen_window;
     c.ev_parts = -1;
   }
@@ -235,8 +237,10 @@ void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
   c.ev_force_max_N = std::max(c.ev_force_max_N, fh);
   c.u_t_J = L.out[k].u_t_new_J;
   c.u_r_J = L.out[k].u_r_new_J;
+  c.w_p_J = L.out[k].w_p_new_J;
   if (!set.energy_accounting) return;
   const double total = L.e[k].total;
+  c.ev_plastic_J += L.e[k].pl;
   c.ev_dissipated_J += total;
   c.ev_win_J += total;
 }
@@ -261,6 +265,7 @@ void Simulation::Impl::touch_sums(const ContactWork& ew, int a, int b, bool wall
   diss.sliding_J += ew.sl;
   if (!(fl & kSliding)) diss.sticking_spring_residual_J += ew.sl;
   diss.rolling_J += ew.roll;
+  diss.plastic_J += ew.pl;
   step_diss += ew.total;
   if (wall) {
     dissipated_J[static_cast<std::size_t>(a)] += ew.total;

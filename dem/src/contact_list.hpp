@@ -31,6 +31,7 @@ struct ContactOut {
   double f_hertz_N = 0;
   double u_n_J = 0, u_t_new_J = 0;
   double u_r_new_J = 0;       // the rolling spring's energy after this step (epsd; 0 for the other models)
+  double w_p_new_J = 0;       // the plastic work since the contact began, after this step (thornton; else 0)
   double body_torque_Nm = 0;  // wall pairs: torque of the ball on the body about its axis
 };
 
@@ -41,6 +42,11 @@ struct ContactCold {
   // persistent while touching, and its energy at the last step.
   Vec3 roll_spring_Nm;
   double u_r_J = 0;
+  // The elastic-plastic normal spring (NormalModel::thornton): the largest overlap of this
+  // contact so far, and its plastic work at the last step; the event's plastic work.
+  double max_overlap_m = 0;
+  double w_p_J = 0;
+  double ev_plastic_J = 0;
   double ev_start_s = 0;
   std::int64_t ev_steps = 0;
   double ev_force_sum_N = 0, ev_force_max_N = 0, ev_dissipated_J = 0;
@@ -53,7 +59,7 @@ struct ContactCold {
 
 // This step's work of each force component (J), written in parallel, summed serially.
 struct ContactWork {
-  double nd = 0, td = 0, sl = 0, roll = 0, total = 0, work = 0;
+  double nd = 0, td = 0, sl = 0, roll = 0, pl = 0, total = 0, work = 0;
 };
 
 // A candidate's factors of the law that depend on its balls (contact_model.hpp),

@@ -19,8 +19,19 @@ namespace {
 // the tangential force.
 Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConstants& pc, double overlap,
                  const Vec3& u, double dt_hist, double& fh_out) {
-  const contact::ContactForces r = contact::hertz_mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist);
   ContactOut& o = L.out[k];
+  contact::ContactForces r;
+  if (pc.normal_model == NormalModel::thornton) {
+    ContactCold& c = L.cold[k];
+    const contact::PlasticSpring ps =
+        contact::thornton_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.yield_pressure_Pa, overlap, c.max_overlap_m);
+    c.max_overlap_m = ps.max_overlap_m;
+    o.w_p_new_J = ps.plastic_work_J;
+    r = contact::mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist, ps.spring);
+  } else {
+    o.w_p_new_J = 0.0;
+    r = contact::hertz_mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist);
+  }
   L.disp[k] = r.displacement_m;
   // At the Coulomb limit the whole tangential force is friction: its work (less the
   // change of the spring's energy) is booked as sliding, none as damping.
@@ -57,6 +68,8 @@ void separated(ContactList& L, std::size_t k) {
   L.flags[k] = static_cast<std::uint8_t>((fl & kActive) ? (kActive | kClosed) : 0);
   L.disp[k] = Vec3{};
   L.cold[k].roll_spring_Nm = Vec3{};  // its energy (cold.u_r_J) is released by the books at the separation
+  L.cold[k].max_overlap_m = 0.0;       // a new contact starts undeformed (its plastic work is booked)
+  L.cold[k].w_p_J = 0.0;
   L.fa[k] = L.ta[k] = L.tb[k] = Vec3{};  // non-touching pairs add zero (sum_forces adds all)
   ContactOut& o = L.out[k];
   o.u_t_new_J = 0.0;

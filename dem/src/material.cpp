@@ -28,6 +28,8 @@ Status validate_interaction(const InteractionSettings& i, const std::string& f) 
     return err(f + ".rolling_friction", "must be >= 0");
   if (!(i.rolling_damping_ratio >= 0.0 && i.rolling_damping_ratio <= 10.0))
     return err(f + ".rolling_damping_ratio", "must be in [0, 10]");
+  if (i.normal_model == NormalModel::thornton && !(std::isfinite(i.yield_pressure_Pa) && i.yield_pressure_Pa > 0.0))
+    return err(f + ".yield_pressure_Pa", "must be > 0 for the thornton normal model");
   return Ok{};
 }
 
@@ -38,6 +40,14 @@ const char* rolling_model_name(RollingModel m) {
     case RollingModel::epsd: return "epsd";
   }
   return "own";
+}
+
+const char* normal_model_name(NormalModel m) { return m == NormalModel::thornton ? "thornton" : "hertz"; }
+
+std::optional<NormalModel> parse_normal_model(const std::string& name) {
+  for (NormalModel m : {NormalModel::hertz, NormalModel::thornton})
+    if (name == normal_model_name(m)) return m;
+  return std::nullopt;
 }
 
 std::optional<RollingModel> parse_rolling_model(const std::string& name) {
@@ -91,6 +101,8 @@ Result<MaterialTable> MaterialTable::create(const MaterialTableSettings& s) {
       pc.has_rolling_model = row.interaction.rolling_model.has_value();
       pc.rolling_model = row.interaction.rolling_model.value_or(RollingModel::own);
       pc.rolling_damping_ratio = row.interaction.rolling_damping_ratio;
+      pc.normal_model = row.interaction.normal_model;
+      pc.yield_pressure_Pa = row.interaction.yield_pressure_Pa;
       const std::size_t ab = t.index(row.material_a, row.material_b);
       const std::size_t ba = t.index(row.material_b, row.material_a);
       if (set[ab]) return err(f, "gives a pair of materials that an earlier row already gave");

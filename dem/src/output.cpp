@@ -43,13 +43,13 @@ Status write_series_csv(const Simulation& sim, const std::string& path) {
 }
 
 const char* const kEventsCsvHeader =
-    "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J\n";
+    "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J,plastic_J\n";
 const std::string kBallPartnerKind = "ball";
 
 std::string event_csv_row(const ContactEvent& e, const std::string& partner_kind) {
   char tail[192];
-  std::snprintf(tail, sizeof tail, ",%d,%.9g,%.9g,%.9g,%.9g,%.9g\n", e.partner, e.start_s, e.duration_s,
-                e.mean_normal_force_N, e.max_normal_force_N, e.dissipated_J);
+  std::snprintf(tail, sizeof tail, ",%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", e.partner, e.start_s, e.duration_s,
+                e.mean_normal_force_N, e.max_normal_force_N, e.dissipated_J, e.plastic_J);
   return std::to_string(e.ball) + "," + partner_kind + tail;
 }
 

@@ -92,6 +92,7 @@ void Simulation::Impl::prepare() {
       const bool touching = (list->flags[k] & kTouch) != 0;
       list->cold[k].u_t_J = touching ? list->out[k].u_t_new_J : 0.0;
       list->cold[k].u_r_J = touching ? list->out[k].u_r_new_J : 0.0;
+      list->cold[k].w_p_J = touching ? list->out[k].w_p_new_J : 0.0;
       list->flags[k] = touching ? static_cast<std::uint8_t>(kTouch | kActive) : std::uint8_t{0};
       list->cold[k].ev_start_s = t;
       list->cold[k].ev_win = screen_window;

@@ -100,11 +100,19 @@ ImpactTrace trace_impact(Simulation& sim, Overlap overlap, int ball, std::int64_
 struct WallImpact {
   ImpactTrace trace;
   double mass_kg = 0, radius_m = 0, youngs_eff_Pa = 0;
+  double max_force_N = 0, plastic_J = 0, plastic_book_J = 0;  // with a yield pressure: from the event, the books
 };
 
-WallImpact wall_impact(double v_normal, double v_tangential, double restitution, double friction, double dt) {
+WallImpact wall_impact(double v_normal, double v_tangential, double restitution, double friction, double dt,
+                       double yield_pressure_Pa = 0.0) {
   WallImpact out;
-  auto made = Simulation::create(impact_scene(restitution, friction, 0.0, dt));
+  SceneSettings sc = impact_scene(restitution, friction, 0.0, dt);
+  if (yield_pressure_Pa > 0.0) {
+    sc.materials.ball_wall[0].interaction.normal_model = NormalModel::thornton;
+    sc.materials.ball_wall[0].interaction.yield_pressure_Pa = yield_pressure_Pa;
+    sc.simulation.keep_events = true;
+  }
+  auto made = Simulation::create(sc);
   if (!made) return out;
   Simulation sim = std::move(made).value();
   BodySettings floor;
@@ -122,6 +130,14 @@ WallImpact wall_impact(double v_normal, double v_tangential, double restitution,
   out.radius_m = r;
   out.youngs_eff_Pa = contact::effective_youngs_Pa(steel, steel);
   out.trace = trace_impact(sim, [&](const Simulation& s) { return r - s.position_m(id).z; }, id, 10000000);
+  if (yield_pressure_Pa > 0.0) {
+    sim.close_open_events();
+    for (const ContactEvent& e : sim.events()) {
+      out.max_force_N = std::max(out.max_force_N, e.max_normal_force_N);
+      out.plastic_J += e.plastic_J;
+    }
+    out.plastic_book_J = sim.dissipation().plastic_J;
+  }
   return out;
 }
 
@@ -168,6 +184,79 @@ std::vector<VerificationCase> verify_normal_impacts() {
       out.push_back(make_case("chung_ooi.elastic_sphere_sphere." + tag, "maximum overlap (m)", dmax, tr.max_overlap_m, 0.01));
     }
   }
+  return out;
+}
+
+// The elastic-perfectly-plastic normal contact (Thornton 1997) in its own closed form: an
+// undamped sphere-wall impact at speed v. Up to the yield speed v_y (the impact whose
+// largest Hertz pressure is p_y: 1/2 m v_y^2 = the Hertz energy at d_y) it rebounds
+// elastically; above, its largest overlap solves 1/2 m v^2 = U_y + F_y x + 1/2 pi p_y R* x^2
+// (x = d_max - d_y) and e^2 = (elastic energy returned) / (1/2 m v^2) = 2/5 F_max
+// (d_max - d_p) / (1/2 m v^2).
+namespace {
+struct PlasticImpactClosedForm {
+  double yield_speed = 0, max_overlap_m = 0, restitution = 1, plastic_J = 0, yield_overlap_m = 0;
+};
+PlasticImpactClosedForm plastic_impact(double m, double r, double Y, double p_y, double v) {
+  PlasticImpactClosedForm c;
+  const double dy = contact::yield_overlap_m(Y, r, p_y);
+  const double uy = contact::hertz_energy_J(Y, r, dy), fy = contact::hertz_force_N(Y, r, dy);
+  const double ke = 0.5 * m * v * v, slope = kPi * p_y * r;
+  c.yield_overlap_m = dy;
+  c.yield_speed = std::sqrt(2.0 * uy / m);
+  if (ke <= uy) {
+    c.max_overlap_m = std::pow(ke / (8.0 / 15.0 * Y * std::sqrt(r)), 0.4);
+    return c;
+  }
+  const double x = (-fy + std::sqrt(fy * fy + 2.0 * slope * (ke - uy))) / slope;
+  c.max_overlap_m = dy + x;
+  const contact::PlasticSpring at_max = contact::thornton_normal(Y, r, p_y, c.max_overlap_m, c.max_overlap_m);
+  c.restitution = std::sqrt(at_max.spring.energy_J / ke);
+  c.plastic_J = at_max.plastic_work_J;
+  return c;
+}
+
+}  // namespace
+
+// Thornton's elastic-plastic contact: restitution against impact speed (constant 1 below
+// the yield speed without damping, falling as v^(-1/4) far above it: the published curve),
+// the plastic work booked, and the largest mean contact pressure capped at p_y.
+std::vector<VerificationCase> verify_elastic_plastic() {
+  std::vector<VerificationCase> out;
+  const double p_y = 1.0e9, dt = 1e-8;
+  const MaterialSettings steel = MaterialSettings::steel();
+  const double Y = contact::effective_youngs_Pa(steel, steel), r = 4.75e-3;
+  const double m = 7800.0 * 4.0 / 3.0 * kPi * r * r * r;
+  const double vy = plastic_impact(m, r, Y, p_y, 0.0).yield_speed;
+  double e10 = NAN, e40 = NAN;
+  for (double ratio : {0.5, 2.0, 5.0, 10.0, 40.0}) {
+    const double v = ratio * vy;
+    const PlasticImpactClosedForm cf = plastic_impact(m, r, Y, p_y, v);
+    const WallImpact wi = wall_impact(v, 0.0, 1.0, 0.0, dt, p_y);
+    const double e = wi.trace.v_after.z / v;
+    if (ratio == 10.0) e10 = e;
+    if (ratio == 40.0) e40 = e;
+    char tag[64];
+    std::snprintf(tag, sizeof tag, "thornton.sphere_wall.v=%gv_y", ratio);
+    out.push_back(make_case(tag, "restitution against the model's closed form", cf.restitution, e, 2e-3));
+    if (ratio > 1.0) {
+      out.push_back(make_case(tag, "restitution against Thornton 1997 eq. 40", contact::thornton_restitution(ratio), e,
+                              2e-3));
+      out.push_back(make_case(tag, "plastic work booked (J) against the closed form", cf.plastic_J, wi.plastic_book_J, 0.01));
+      out.push_back(make_case(tag, "the event's plastic work = the books' (J)", wi.plastic_book_J, wi.plastic_J, 1e-9));
+    }
+    if (ratio == 40.0) {
+      // largest mean pressure F_max / (pi a^2), a^2 = R* d_max: p_y (1 - d_y / (3 d_max)) in closed form
+      const double pm = wi.max_force_N / (kPi * r * wi.trace.max_overlap_m);
+      const double hertz_peak = 2.0 * Y / kPi * std::sqrt(std::pow(15.0 * m * v * v / (16.0 * Y * std::sqrt(r)), 0.4) / r);
+      char q[160];
+      std::snprintf(q, sizeof q, "largest mean contact pressure / p_y (Hertz alone: peak %.2f GPa)", hertz_peak * 1e-9);
+      out.push_back(make_case(tag, q, 1.0 - cf.yield_overlap_m / (3.0 * cf.max_overlap_m), pm / p_y, 0.01));
+    }
+  }
+  // far above yield e ~ v^(-1/4): the log slope between 10 and 40 v_y
+  out.push_back(make_case("thornton.sphere_wall.slope", "d ln e / d ln v between 10 and 40 v_y", -0.25,
+                          std::log(e40 / e10) / std::log(4.0), 0.03, false));
   return out;
 }
 
@@ -564,7 +653,7 @@ std::vector<VerificationCase> verify_determinism() {
 std::vector<VerificationCase> run_verification() {
   std::vector<VerificationCase> all;
   for (auto group : {verify_normal_impacts, verify_restitution, verify_oblique_impacts, verify_rolling_friction,
-                     verify_rolling_models, verify_energy_conservation, verify_rocking_cylinder, verify_responsive_rotor,
+                     verify_rolling_models, verify_elastic_plastic, verify_energy_conservation, verify_rocking_cylinder, verify_responsive_rotor,
                      verify_energy_balance, verify_determinism}) {
     auto cases = group();
     all.insert(all.end(), cases.begin(), cases.end());

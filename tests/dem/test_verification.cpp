@@ -23,6 +23,8 @@ TEST(Verification, ChungOoiElasticNormalImpacts) { expect_all_pass(verify_normal
 TEST(Verification, ChungOoiRestitution) { expect_all_pass(verify_restitution()); }
 TEST(Verification, ChungOoiObliqueImpacts) { expect_all_pass(verify_oblique_impacts()); }
 TEST(Verification, RollingFrictionStopsTheSphere) { expect_all_pass(verify_rolling_friction()); }
+TEST(Verification, EpsdRollingStopsAndHolds) { expect_all_pass(verify_rolling_models()); }
+TEST(Verification, ThorntonElasticPlasticImpacts) { expect_all_pass(verify_elastic_plastic()); }
 TEST(Verification, ElasticBoxConservesEnergy) { expect_all_pass(verify_energy_conservation()); }
 TEST(Verification, RockingBallInACylinder) { expect_all_pass(verify_rocking_cylinder()); }
 TEST(Verification, ResponsiveRotor) { expect_all_pass(verify_responsive_rotor()); }

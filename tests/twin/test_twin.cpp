@@ -440,7 +440,7 @@ TEST(TwinRun, ExactScreeningEqualsTheEventRows) {
   std::ifstream in(log);
   std::string line;
   std::getline(in, line);
-  ASSERT_EQ(line, "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J");
+  ASSERT_EQ(line, "ball,partner_kind,partner,start_s,duration_s,mean_normal_force_N,max_normal_force_N,dissipated_J,plastic_J");
   double rows_J = 0, above_J = 0;
   long rows = 0, above = 0;
   while (std::getline(in, line)) {

@@ -142,6 +142,14 @@ Result<MillConfig> read(Reader& r) {
     if (r.root->at_path(p + ".rolling_model"))
       i.rolling_model = dem::parse_rolling_model(r.str(p + ".rolling_model", "own", {"own", "relative", "epsd"}));
     i.rolling_damping_ratio = r.num(p + ".rolling_damping_ratio", 0.3, 0, 10, true, true);
+    // the normal spring: hertz (elastic) or thornton (elastic-perfectly plastic above p_y)
+    i.normal_model = dem::parse_normal_model(r.str(p + ".normal_model", "hertz", {"hertz", "thornton"}))
+                         .value_or(dem::NormalModel::hertz);
+    if (i.normal_model == dem::NormalModel::thornton)
+      i.yield_pressure_Pa = r.num(p + ".yield_pressure_GPa", 0, 0, 1000, true, false, true) * 1e9;
+    else if (r.root->at_path(p + ".yield_pressure_GPa"))
+      r.fail(p + ".yield_pressure_GPa", r.get(p + ".yield_pressure_GPa"),
+             "applies to the thornton normal model only: set " + p + ".normal_model = \"thornton\"");
     (std::strcmp(pair, "ball_ball") == 0 ? c.ball_ball : c.ball_wall) = i;
   }
 
@@ -295,6 +303,10 @@ std::uint64_t MillConfig::settle_fingerprint() const {
   for (const dem::InteractionSettings* i : {&ball_ball, &ball_wall}) {
     if (i->rolling_model) mix(20.0 + static_cast<double>(*i->rolling_model));
     if (rolling_model == "epsd" || i->rolling_model == dem::RollingModel::epsd) mix(i->rolling_damping_ratio);
+    if (i->normal_model == dem::NormalModel::thornton) {
+      mix(30.0);
+      mix(i->yield_pressure_Pa);
+    }
   }
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.

@@ -161,6 +161,8 @@ ContactRecord contact_record(const MillConfig& c) {
     p.static_friction = i.static_friction;
     p.rolling_friction = i.rolling_friction;
     p.rolling_damping_ratio = i.rolling_damping_ratio;
+    p.normal_model = dem::normal_model_name(i.normal_model);
+    p.yield_pressure_GPa = i.yield_pressure_Pa * 1e-9;
     return p;
   };
   r.ball_ball = pair(c.ball_ball);
@@ -390,10 +392,11 @@ struct MeasuringStart {
   BodyBooks bodies;
   dem::EventStatistics events;
   std::size_t series_index = 0;
+  double plastic_J = 0;
 };
 MeasuringStart measuring_start(const dem::Simulation& sim) {
   return {sim.time_s(),           sim.dissipation().total_J(), sim.work_on_balls_J(), sim.energy(),
-          body_books(sim),        sim.event_statistics(),      sim.series().size()};
+          body_books(sim),        sim.event_statistics(),      sim.series().size(), sim.dissipation().plastic_J};
 }
 
 // The configuration's figures every result carries.
@@ -451,6 +454,7 @@ class Snapshots {
 Status measure_windows(dem::Simulation& sim, const MillConfig& c, const RunOptions& o, double window, double total,
                        const MeasuringStart& start, Snapshots& snaps, RunResult& res) {
   double dprev = start.dissipated_J, wprev = start.work_on_balls_J, tprev = start.t_s;
+  double pprev = start.plastic_J;
   double mprev = start.bodies.motor, dampprev = start.bodies.damper;
   for (int k = 0; k < c.windows; ++k) {
     if (!advance_to(sim, c.spinup_s + (k + 1) * window, total, o)) return Error{kStoppedMessage};
@@ -461,6 +465,8 @@ Status measure_windows(dem::Simulation& sim, const MillConfig& c, const RunOptio
     win.t0_s = tprev;
     win.t1_s = t;
     win.dissipated_W = (d - dprev) / (t - tprev);
+    win.plastic_W = (sim.dissipation().plastic_J - pprev) / (t - tprev);
+    pprev = sim.dissipation().plastic_J;
     win.drive_power_W = (w - wprev) / (t - tprev);
     win.motor_power_W = (bk.motor - mprev) / (t - tprev);
     win.damper_W = (bk.damper - dampprev) / (t - tprev);
@@ -496,9 +502,10 @@ void screen_windows(dem::Simulation& sim, int first_window, RunResult& res) {
 
 // The windows' means and stds.
 void summarise_windows(RunResult& res) {
-  std::vector<double> dw, sw, pw, mw, lw;
+  std::vector<double> dw, sw, pw, mw, lw, plw;
   for (const Window& w : res.windows) {
     dw.push_back(w.dissipated_W);
+    plw.push_back(w.plastic_W);
     sw.push_back(w.screened_W);
     pw.push_back(w.drive_power_W);
     mw.push_back(w.motor_power_W);
@@ -506,6 +513,7 @@ void summarise_windows(RunResult& res) {
   }
   res.damper_W = mean_std(lw);
   res.dissipated_W = mean_std(dw);
+  res.plastic_W = mean_std(plw);
   res.screened_W = mean_std(sw);
   res.drive_power_W = mean_std(pw);
   res.motor_power_W = mean_std(mw);
@@ -549,6 +557,7 @@ void close_books(const dem::Simulation& sim, const MeasuringStart& start, RunRes
       (e1.elastic_normal_J + e1.elastic_tangential_J + e1.elastic_rolling_J) -
       (e0.elastic_normal_J + e0.elastic_tangential_J + e0.elastic_rolling_J);
   res.dissipated_J = sim.dissipation().total_J() - start.dissipated_J;
+  res.plastic_J = sim.dissipation().plastic_J - start.plastic_J;
   const BodyBooks b1 = body_books(sim);
   const BodyBooks& b0 = start.bodies;
   res.work_on_balls_J = res.work_in_J;

@@ -25,9 +25,12 @@ struct Dissipation {
   // energy a spring sheds or gains when its stiffness changes with the overlap), and the
   // springs' energy left at a separation.
   double rolling_J = 0;
+  // Plastic deformation (NormalModel::thornton): the plastic work of the elastic-plastic
+  // normal springs, a function of each contact's largest overlap (contact_model.hpp).
+  double plastic_J = 0;
   // Diagnostic, already inside sliding_J: its part booked while sticking.
   double sticking_spring_residual_J = 0;
-  double total_J() const { return normal_damping_J + tangential_damping_J + sliding_J + rolling_J; }
+  double total_J() const { return normal_damping_J + tangential_damping_J + sliding_J + rolling_J + plastic_J; }
 };
 
 // The state's energy (J), at the current step.
@@ -83,6 +86,7 @@ struct ContactEvent {
   double mean_normal_force_N = 0;  // time average of the Hertz force over the contact
   double max_normal_force_N = 0;
   double dissipated_J = 0;         // all mechanisms
+  double plastic_J = 0;            // of which plastic work (NormalModel::thornton; 0 otherwise)
 };
 
 // What the closed events above a force threshold dissipated in one window (J): at 0.5x,

@@ -12,6 +12,7 @@
 // positive while approaching, so d(d_n)/dt = v_n.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -235,27 +236,97 @@ struct ContactForces {
   Vec3 tangential_spring_N;     // the rest of the tangential force (all of it at the limit)
   Vec3 tangential_N;            // tangential_damping_N + tangential_spring_N
   Vec3 displacement_m;          // stored tangential displacement to keep
-  double hertz_force_N = 0;     // F_n
-  double normal_energy_J = 0;   // Hertz spring
+  double hertz_force_N = 0;     // F_n (the normal spring's: Hertz, or elastic-plastic)
+  double normal_energy_J = 0;   // the normal spring's elastic energy
   double tangential_energy_J = 0;  // S_t |d_t|^2 / 2 after this step
   bool sliding = false;
 };
 
-// Hertz–Mindlin on one contact (always inlined: the force pass calls it per touching pair).
-// The stored displacement `displacement_m` is turned into the tangent plane and grows by
-// v_t dt_hist (dt_hist = 0: the first evaluation of a step-less start), then the
+// The normal spring's state on one contact: its force F_n, the contact radius a it gives
+// (the Mindlin stiffness S_t = 8 G* a and the damping's S_n = 2 Y* a use it) and its
+// elastic energy. Hertz: a = sqrt(R* d_n).
+struct NormalSpring {
+  double force_N = 0, contact_radius_m = 0, energy_J = 0;
+};
+[[gnu::always_inline]] inline NormalSpring hertz_normal(double youngs_eff_Pa, double r_eff_m, double overlap_m) {
+  const double root = std::sqrt(r_eff_m * overlap_m);
+  return {hertz_force_from_root_N(youngs_eff_Pa, root, overlap_m), root,
+          hertz_energy_from_root_J(youngs_eff_Pa, root, overlap_m)};
+}
+
+// Elastic-perfectly-plastic normal contact (Thornton, J. Appl. Mech. 64 (1997) 383; Thornton
+// & Ning, Powder Technol. 99 (1998) 154), on a contact whose largest overlap so far is
+// `max_overlap_m` (0: a new contact). Hertz until the centre's pressure reaches the limit
+// p_y, at d_y = R* (pi p_y / (2 Y*))^2; beyond it the pressure is capped at p_y and the
+// force grows linearly, F = F_y + pi p_y R* (d - d_y), with a = sqrt(R* d). Unloading (and
+// reloading up to the largest overlap) is Hertzian with the plastically enlarged radius
+// R_p = 4 Y* a_p^3 / (3 F_max) about the residual overlap d_p = d_max - a_p^2 / R_p; no
+// force below d_p. The plastic work is a function of the largest overlap alone:
+// W_p(d_max) = integral of the loading force to d_max less the elastic energy the
+// unloading returns, 2/5 F_max (d_max - d_p).
+struct PlasticSpring {
+  NormalSpring spring;
+  double max_overlap_m = 0;   // to keep
+  double plastic_work_J = 0;  // W_p(max_overlap_m), since the contact began
+  double yield_overlap_m = 0; // d_y
+};
+inline double yield_overlap_m(double youngs_eff_Pa, double r_eff_m, double yield_pressure_Pa) {
+  const double q = std::numbers::pi * yield_pressure_Pa / (2.0 * youngs_eff_Pa);
+  return r_eff_m * q * q;
+}
+inline PlasticSpring thornton_normal(double youngs_eff_Pa, double r_eff_m, double yield_pressure_Pa,
+                                     double overlap_m, double max_overlap_m) {
+  PlasticSpring out;
+  const double d = overlap_m, dm = std::max(max_overlap_m, overlap_m);
+  const double dy = yield_overlap_m(youngs_eff_Pa, r_eff_m, yield_pressure_Pa);
+  out.max_overlap_m = dm;
+  out.yield_overlap_m = dy;
+  if (dm <= dy) {  // elastic so far
+    out.spring = hertz_normal(youngs_eff_Pa, r_eff_m, d);
+    return out;
+  }
+  const double fy = hertz_force_N(youngs_eff_Pa, r_eff_m, dy);
+  const double slope = std::numbers::pi * yield_pressure_Pa * r_eff_m;
+  const double f_max = fy + slope * (dm - dy);
+  const double ap2 = r_eff_m * dm, ap = std::sqrt(ap2);
+  const double r_p = 4.0 * youngs_eff_Pa * ap2 * ap / (3.0 * f_max);
+  const double elastic_part = ap2 / r_p;  // d_max - d_p
+  const double d_p = dm - elastic_part;
+  const double loading_work = hertz_energy_J(youngs_eff_Pa, r_eff_m, dy) + fy * (dm - dy) + 0.5 * slope * (dm - dy) * (dm - dy);
+  out.plastic_work_J = loading_work - 0.4 * f_max * elastic_part;
+  if (d >= dm) {
+    out.spring = {f_max, ap, 0.4 * f_max * elastic_part};
+  } else if (d > d_p) {
+    out.spring = hertz_normal(youngs_eff_Pa, r_p, d - d_p);
+  }
+  return out;
+}
+// Thornton's closed form of the restitution of an elastic-perfectly-plastic impact without
+// damping, against the impact speed v over the yield speed v_y (Thornton 1997, eq. 40):
+// e = sqrt(6 sqrt3 / 5) sqrt(1 - (v_y/v)^2 / 6) ((v_y/v) / ((v_y/v) + 2 sqrt(6/5 - (v_y/v)^2 / 5)))^(1/4),
+// 1 at v <= v_y; for v >> v_y it falls as v^(-1/4).
+inline double thornton_restitution(double speed_over_yield_speed) {
+  if (speed_over_yield_speed <= 1.0) return 1.0;
+  const double q = 1.0 / speed_over_yield_speed, q2 = q * q;
+  return std::sqrt(6.0 * std::sqrt(3.0) / 5.0) * std::sqrt(1.0 - q2 / 6.0) *
+         std::pow(q / (q + 2.0 * std::sqrt(6.0 / 5.0 - q2 / 5.0)), 0.25);
+}
+
+// Mindlin's tangential spring with its Coulomb limit, and the dampers, on one contact
+// whose normal spring is `normal` (always inlined: the force pass calls it per touching
+// pair). The stored displacement `displacement_m` is turned into the tangent plane and
+// grows by v_t dt_hist (dt_hist = 0: the first evaluation of a step-less start), then the
 // tangential force with its Coulomb limit.
-[[gnu::always_inline]] inline ContactForces hertz_mindlin(const PairConstants& pc, const PairFactors& k,
-                                                          const ContactGeometry& g, const Vec3& displacement_m,
-                                                          double dt_hist_s) {
+[[gnu::always_inline]] inline ContactForces mindlin(const PairConstants& pc, const PairFactors& k,
+                                                    const ContactGeometry& g, const Vec3& displacement_m,
+                                                    double dt_hist_s, const NormalSpring& normal) {
   ContactForces out;
   const Vec3& n = g.normal;
-  const double d = g.overlap_m;
   const double vn = dot(g.velocity_m_per_s, n);
   const Vec3 vt = g.velocity_m_per_s - n * vn;
-  const double root = std::sqrt(k.r_eff_m * d);
+  const double root = normal.contact_radius_m;
   const double fourth = std::sqrt(root);
-  const double fh = hertz_force_from_root_N(pc.youngs_eff_Pa, root, d);
+  const double fh = normal.force_N;
   const double s_t = tangential_stiffness_from_root_N_per_m(pc.shear_eff_Pa, root);
   const double c_n = k.cn0 * fourth;
   const double c_t = k.ct0 * fourth;
@@ -273,9 +344,16 @@ struct ContactForces {
   out.tangential_N = out.tangential_damping_N + out.tangential_spring_N;
   out.force_N = n * (-fh) + out.normal_damping_N + tang.force_N;
   out.hertz_force_N = fh;
-  out.normal_energy_J = hertz_energy_from_root_J(pc.youngs_eff_Pa, root, d);
+  out.normal_energy_J = normal.energy_J;
   out.tangential_energy_J = 0.5 * s_t * norm2(tang.displacement_m);
   return out;
+}
+
+// Hertz–Mindlin on one contact: mindlin() on the Hertz spring.
+[[gnu::always_inline]] inline ContactForces hertz_mindlin(const PairConstants& pc, const PairFactors& k,
+                                                          const ContactGeometry& g, const Vec3& displacement_m,
+                                                          double dt_hist_s) {
+  return mindlin(pc, k, g, displacement_m, dt_hist_s, hertz_normal(pc.youngs_eff_Pa, k.r_eff_m, g.overlap_m));
 }
 
 }  // namespace milltwin::dem::contact

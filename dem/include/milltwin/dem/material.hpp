@@ -26,6 +26,13 @@ namespace milltwin::dem {
 //           sum capped too),
 //           C_r = eta_r 2 sqrt(I_r k_r) (k_n = F_n / d_n, the Hertz secant stiffness).
 enum class RollingModel { own, relative, epsd };
+
+// The normal spring of an interaction: hertz (elastic), or thornton: elastic-perfectly
+// plastic above a limiting contact pressure (Thornton 1997; contact_model.hpp
+// thornton_normal), whose plastic work is booked as its own mechanism (Dissipation::plastic_J).
+enum class NormalModel { hertz, thornton };
+const char* normal_model_name(NormalModel m);
+std::optional<NormalModel> parse_normal_model(const std::string& name);
 const char* rolling_model_name(RollingModel m);
 // "own", "relative" or "epsd"; nullopt for anything else.
 std::optional<RollingModel> parse_rolling_model(const std::string& name);
@@ -52,6 +59,9 @@ struct InteractionSettings {
   std::optional<RollingModel> rolling_model = std::nullopt;
   // epsd only: eta_r, the rolling dashpot's fraction of critical damping (Ai et al. 2011 use 0.3).
   double rolling_damping_ratio = 0.3;
+  NormalModel normal_model = NormalModel::hertz;
+  // thornton: the limiting contact pressure p_y (Pa), > 0 (p_y ~ 1.6 sigma_y, docs/dem.md)
+  double yield_pressure_Pa = 0;
 };
 
 // One row of the interaction table. For ball–ball rows, material_a/material_b are the
@@ -83,6 +93,8 @@ struct PairConstants {
   bool has_rolling_model = false;  // false: the simulation's rolling model
   RollingModel rolling_model = RollingModel::own;
   double rolling_damping_ratio = 0;
+  NormalModel normal_model = NormalModel::hertz;
+  double yield_pressure_Pa = 0;
 };
 
 // Dense lookup tables built from MaterialTableSettings (validated: every row's values and

@@ -219,6 +219,7 @@ struct MeanStd {
 MeanStd mean_std(const std::vector<double>& v);
 struct Window {
   double t0_s = 0, t1_s = 0, dissipated_W = 0, screened_W = 0, drive_power_W = 0;
+  double plastic_W = 0;  // of dissipated_W, the plastic work's (thornton contacts; 0 otherwise)
   double motor_power_W = 0;  // the motors' T w (all driven bodies)
   double damper_W = 0;       // the lateral damper's (and stop's) dissipation per second
 };
@@ -236,12 +237,13 @@ struct Histograms {
 // The contact models and coefficients a run ran with, as every result records them
 // (`contact` in the JSON of dem run, dem compare, scaleup and the daemon's twin rows).
 struct ContactPairRecord {
+  std::string normal_model = "hertz";  // hertz, or thornton (elastic-plastic)
+  double yield_pressure_GPa = 0;       // thornton only
   std::string rolling_model;  // the pair's own or contact.rolling_model
   double restitution = 0, static_friction = 0, rolling_friction = 0;
   double rolling_damping_ratio = 0;  // epsd only (recorded as given)
 };
 struct ContactRecord {
-  std::string normal_model = "hertz";  // Hertz-Mindlin (elastic)
   std::string cohesion = "none";
   std::string coating;                 // contact.coating (the friction table's row)
   ContactPairRecord ball_ball, ball_wall;
@@ -265,6 +267,8 @@ struct RunResult {
   std::int64_t steps = 0;
   std::vector<Window> windows;
   MeanStd dissipated_W, screened_W, drive_power_W;  // over the window means
+  MeanStd plastic_W;      // of dissipated_W, the plastic work's (0 without thornton contacts)
+  double plastic_J = 0;   // the plastic work over the measuring time
   MeanStd motor_power_W;  // T w at the motor(s), over the window means
   MeanStd damper_W;       // the lateral damper's power, over the window means (0 without play)
   // screened power (mean over the windows) at 0.5x and 2x run.screening_force_N, same run

@@ -1,0 +1,134 @@
+// The elastic-perfectly-plastic normal spring (NormalModel::thornton, Thornton 1997) as a
+// pure kernel against its closed form, and in the engine: its plastic work booked so that
+// a driven bed's books close as with Hertz, on any thread count.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <numbers>
+
+#include "milltwin/dem/contact_model.hpp"
+#include "milltwin/dem/scenes.hpp"
+#include "milltwin/dem/simulation.hpp"
+
+using namespace milltwin::dem;
+
+namespace {
+constexpr double kY = 108.5e9, kR = 2.375e-3, kPy = 1.5e9;  // two 9.5 mm steel balls: R* = R/2
+}
+
+// Up to the yield overlap the spring is Hertz's; at it the centre's pressure is p_y.
+TEST(ThorntonNormal, HertzBelowYieldWithItsPressureAtTheLimit) {
+  const double dy = contact::yield_overlap_m(kY, kR, kPy);
+  const double p0 = 2.0 * kY / std::numbers::pi * std::sqrt(dy / kR);  // Hertz peak pressure at d_y
+  EXPECT_NEAR(p0, kPy, 1e-9 * kPy);
+  for (double d : {0.1 * dy, 0.9 * dy, dy}) {
+    const contact::PlasticSpring s = contact::thornton_normal(kY, kR, kPy, d, 0.0);
+    EXPECT_DOUBLE_EQ(s.spring.force_N, contact::hertz_force_N(kY, kR, d));
+    EXPECT_DOUBLE_EQ(s.spring.energy_J, contact::hertz_energy_J(kY, kR, d));
+    EXPECT_EQ(s.plastic_work_J, 0.0);
+  }
+}
+
+// Loading beyond yield: F = F_y + pi p_y R* (d - d_y), mean pressure F / (pi R* d) below
+// p_y; unloading: Hertzian about the residual overlap, F_max at d_max and 0 at d_p; the
+// plastic work plus the elastic energy at d_max is the loading curve's integral.
+TEST(ThorntonNormal, PlasticLoadingAndEnlargedUnloading) {
+  const double dy = contact::yield_overlap_m(kY, kR, kPy);
+  const double fy = contact::hertz_force_N(kY, kR, dy);
+  const double dm = 8.0 * dy;
+  const contact::PlasticSpring at = contact::thornton_normal(kY, kR, kPy, dm, 0.0);
+  const double f_max = fy + std::numbers::pi * kPy * kR * (dm - dy);
+  EXPECT_NEAR(at.spring.force_N, f_max, 1e-12 * f_max);
+  EXPECT_LT(at.spring.force_N / (std::numbers::pi * kR * dm), kPy);
+  EXPECT_NEAR(at.spring.force_N / (std::numbers::pi * kR * dm), kPy * (1.0 - dy / (3.0 * dm)), 1e-9 * kPy);
+  // the loading integral, numerically (midpoint rule over the two branches)
+  double integral = 0;
+  const int n = 200000;
+  for (int k = 0; k < n; ++k) {
+    const double d = (k + 0.5) * dm / n;
+    integral += contact::thornton_normal(kY, kR, kPy, d, 0.0).spring.force_N * dm / n;
+  }
+  EXPECT_NEAR(at.plastic_work_J + at.spring.energy_J, integral, 1e-6 * integral);
+  EXPECT_GT(at.plastic_work_J, 0.0);
+  // unloading from dm: continuous at dm, zero at and below the residual overlap
+  const contact::PlasticSpring just_below = contact::thornton_normal(kY, kR, kPy, dm * (1 - 1e-9), dm);
+  EXPECT_NEAR(just_below.spring.force_N, f_max, 1e-6 * f_max);
+  EXPECT_NEAR(just_below.spring.energy_J, at.spring.energy_J, 1e-6 * at.spring.energy_J);
+  double d_p = 0;  // bisection for where the unloading force vanishes
+  {
+    double lo = 0, hi = dm;
+    for (int k = 0; k < 200; ++k) {
+      const double mid = 0.5 * (lo + hi);
+      (contact::thornton_normal(kY, kR, kPy, mid, dm).spring.force_N > 0 ? hi : lo) = mid;
+    }
+    d_p = hi;
+  }
+  EXPECT_GT(d_p, 0.0);
+  EXPECT_EQ(contact::thornton_normal(kY, kR, kPy, 0.999 * d_p, dm).spring.force_N, 0.0);
+  // the elastic energy returned from dm to d_p is the unloading curve's integral
+  double back = 0;
+  for (int k = 0; k < n; ++k) {
+    const double d = d_p + (k + 0.5) * (dm - d_p) / n;
+    back += contact::thornton_normal(kY, kR, kPy, d, dm).spring.force_N * (dm - d_p) / n;
+  }
+  EXPECT_NEAR(back, at.spring.energy_J, 1e-6 * back);
+  // the plastic work depends on the largest overlap alone: unloading books none
+  EXPECT_EQ(contact::thornton_normal(kY, kR, kPy, 0.5 * dm, dm).plastic_work_J, at.plastic_work_J);
+}
+
+// A driven bed with elastic-plastic contacts (p_y = 1.5 GPa, so most of its impacts yield):
+// the plastic work has its own book, the books close as with Hertz (velocity Verlet's
+// residual, within 2x of Hertz's and below 1e-3 of the dissipation), the events' plastic
+// work adds up to the book, and the bed is bit-identical on one and two threads.
+TEST(ThorntonNormal, DrivenBedBooksCloseOnAnyThreadCount) {
+  auto run = [](bool plastic, int threads, double* rel, double* plastic_J, double* events_plastic_J) {
+    StirredBedSettings s;
+    s.balls = 30;
+    if (plastic) {
+      for (InteractionSettings* i : {&s.ball_ball, &s.ball_wall}) {
+        i->normal_model = NormalModel::thornton;
+        i->yield_pressure_Pa = kPy;
+      }
+    }
+    s.simulation.threads = threads;
+    s.simulation.min_parallel_items = 0;
+    s.simulation.adaptive_team = false;
+    s.simulation.keep_events = true;
+    auto bed = std::move(make_stirred_bed(s)).value();
+    Simulation& sim = bed.sim;
+    const EnergyState e0 = sim.energy();
+    sim.run_for(0.1);
+    const EnergyState e1 = sim.energy();
+    const double d = sim.dissipation().total_J();
+    if (rel) *rel = std::abs(sim.work_on_balls_J() - (e1.mechanical_J() - e0.mechanical_J()) - d) / d;
+    if (plastic_J) *plastic_J = sim.dissipation().plastic_J;
+    const std::uint64_t hash = site_state_hash(bed);
+    if (events_plastic_J) {
+      sim.close_open_events();
+      *events_plastic_J = 0;
+      for (const ContactEvent& e : sim.events()) *events_plastic_J += e.plastic_J;
+    }
+    return hash;
+  };
+  double rel = 1, rel_hertz = 1, plastic = 0, events_plastic = 0, hertz_plastic = 1;
+  const std::uint64_t one = run(true, 1, &rel, &plastic, &events_plastic);
+  run(false, 1, &rel_hertz, &hertz_plastic, nullptr);
+  std::printf("  residual / dissipated: thornton %.3g, hertz %.3g; plastic %.4g J\n", rel, rel_hertz, plastic);
+  EXPECT_LT(rel, 1e-3);
+  EXPECT_LT(rel, 2.0 * rel_hertz + 1e-6);
+  EXPECT_GT(plastic, 0.0);
+  EXPECT_EQ(hertz_plastic, 0.0);
+  EXPECT_NEAR(events_plastic, plastic, 1e-9 * plastic);
+  EXPECT_EQ(run(true, 2, nullptr, nullptr, nullptr), one);
+}
+
+// A thornton pair needs its limiting pressure.
+TEST(ThorntonNormal, YieldPressureIsRequired) {
+  SceneSettings s;
+  s.materials.ball_ball[0].interaction.normal_model = NormalModel::thornton;
+  auto made = Simulation::create(s);
+  ASSERT_FALSE(static_cast<bool>(made));
+  EXPECT_NE(made.error().find("yield_pressure_Pa must be > 0"), std::string::npos) << made.error();
+}
