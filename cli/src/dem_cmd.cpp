@@ -109,6 +109,8 @@ json run_json(const twin::RunResult& r) {
   auto pair = [](const twin::ContactPairRecord& p) {
     json j = {{"normal_model", p.normal_model}};
     if (p.normal_model == "thornton") j["yield_pressure_GPa"] = p.yield_pressure_GPa;
+    j["cohesion"] = p.cohesion;
+    if (p.cohesion == "jkr") j["surface_energy_J_m2"] = p.surface_energy_J_m2;
     j.update(json{{"rolling_model", p.rolling_model},
               {"restitution", p.restitution},
               {"static_friction", p.static_friction},
@@ -119,8 +121,7 @@ json run_json(const twin::RunResult& r) {
   json out = {{"config", r.config},
           {"source", r.source},
           {"contact",
-           {{"cohesion", r.contact.cohesion},
-            {"coating", r.contact.coating},
+           {{"coating", r.contact.coating},
             {"ball_ball", pair(r.contact.ball_ball)},
             {"ball_wall", pair(r.contact.ball_wall)}}},
           {"kind", twin::mill_kind_name(r.kind)},

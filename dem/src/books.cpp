@@ -18,11 +18,12 @@ void Simulation::Impl::book_lost_contacts() {
     ContactCold& c = l.cold;
     diss.sliding_J += c.u_t_J;
     diss.rolling_J += c.u_r_J;
-    const double released = c.u_t_J + c.u_r_J;
+    diss.cohesion_J += c.u_coh_J;
+    const double released = c.u_t_J + c.u_r_J + c.u_coh_J;
     win_diss_J += released;
     c.ev_dissipated_J += released;
     c.ev_win_J += released;
-    c.u_t_J = c.u_r_J = 0.0;
+    c.u_t_J = c.u_r_J = c.u_coh_J = 0.0;
     close_event(c, l.a, l.b, l.wall);
   }
   lost.clear();
@@ -207,13 +208,14 @@ void Simulation::Impl::book_separation(ContactList& L, std::size_t k, bool wall,
   ContactCold& c = L.cold[k];
   diss.sliding_J += c.u_t_J;
   diss.rolling_J += c.u_r_J;
-  const double released = c.u_t_J + c.u_r_J;
+  diss.cohesion_J += c.u_coh_J;
+  const double released = c.u_t_J + c.u_r_J + c.u_coh_J;
   step_diss += released;
   c.ev_dissipated_J += released;
   c.ev_win_J += released;
   dissipated_J[static_cast<std::size_t>(L.a[k])] += wall ? released : 0.5 * released;
   if (!wall) dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * released;
-  c.u_t_J = c.u_r_J = 0.0;
+  c.u_t_J = c.u_r_J = c.u_coh_J = 0.0;
   close_event(c, L.a[k], L.b[k], wall);
   L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~(kActive | kClosed));
 }

@@ -46,6 +46,9 @@ struct ContactCold {
   // contact so far, and its plastic work at the last step; the event's plastic work.
   double max_overlap_m = 0;
   double w_p_J = 0;
+  // JKR cohesion: the normal spring's energy at the last step (from d = 0 along the attached
+  // branch), released into the cohesion book when the contact snaps off; 0 otherwise.
+  double u_coh_J = 0;
   double ev_plastic_J = 0;
   double ev_start_s = 0;
   std::int64_t ev_steps = 0;

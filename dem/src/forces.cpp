@@ -28,6 +28,11 @@ Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConst
     c.max_overlap_m = ps.max_overlap_m;
     o.w_p_new_J = ps.plastic_work_J;
     r = contact::mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist, ps.spring);
+  } else if (pc.cohesion == Cohesion::jkr) {
+    o.w_p_new_J = 0.0;
+    const contact::NormalSpring js = contact::jkr_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2, overlap);
+    L.cold[k].u_coh_J = js.energy_J;  // released into the cohesion book if it snaps off
+    r = contact::mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist, js);
   } else {
     o.w_p_new_J = 0.0;
     r = contact::hertz_mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist);
@@ -44,7 +49,7 @@ Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConst
   o.f_hertz_N = r.hertz_force_N;
   o.u_n_J = r.normal_energy_J;
   o.u_t_new_J = r.tangential_energy_J;
-  fh_out = r.hertz_force_N;
+  fh_out = r.friction_load_N;  // rolling friction's load (Hertz, thornton: F_n)
   return r.tangential_N;
 }
 
@@ -110,11 +115,18 @@ void Simulation::Impl::ball_ball(std::size_t k, double dt_hist) {
   const Vec3 dxv = x[j] - x[i];
   const double rs = radius[i] + radius[j];
   const double d2 = norm2(dxv);
-  if (d2 >= rs * rs || d2 == 0.0) { separated(L, k); return; }
+  const PairConstants& pc = pc_bb_base()[L.pc[k]];
+  if (d2 >= rs * rs || d2 == 0.0) {
+    // a JKR contact holds to its snap-off overlap (< 0)
+    if (!(pc.cohesion == Cohesion::jkr && (L.flags[k] & kTouch) && d2 > 0.0 &&
+          rs - std::sqrt(d2) > contact::jkr_constants(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2).snap_overlap_m)) {
+      separated(L, k);
+      return;
+    }
+  }
   const double dist = std::sqrt(d2);
   const Vec3 nrm = dxv * (1.0 / dist);
   const double overlap = rs - dist;
-  const PairConstants& pc = pc_bb_base()[L.pc[k]];
   const Vec3 u = v[i] - v[j] + cross(w[i] * radius[i] + w[j] * radius[j], nrm);
   double fh;
   const Vec3 ft = contact_law(L, k, nrm, pc, overlap, u, dt_hist, fh);
@@ -148,10 +160,17 @@ void Simulation::Impl::ball_wall(std::size_t k, double dt_hist) {
   const auto p = static_cast<std::size_t>(L.b[k]);
   const BodyState& body = bodies[static_cast<std::size_t>(prim_body[p])];
   const SurfaceContact sc = detail::surface_contact_inline(prims_world[p], x[i], radius[i]);
-  if (!sc.valid || sc.overlap_m <= 0.0) { separated(L, k); return; }
+  const PairConstants& pc = pc_bw_base()[L.pc[k]];
+  if (!sc.valid || sc.overlap_m <= 0.0) {
+    // a JKR contact holds to its snap-off overlap (< 0)
+    if (!(sc.valid && pc.cohesion == Cohesion::jkr && (L.flags[k] & kTouch) &&
+          sc.overlap_m > contact::jkr_constants(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2).snap_overlap_m)) {
+      separated(L, k);
+      return;
+    }
+  }
   const Vec3 nrm = sc.normal;
   const Vec3 cp = x[i] + nrm * radius[i];
-  const PairConstants& pc = pc_bw_base()[L.pc[k]];
   const Vec3 vw = wall_velocity(body, cp, false);
   const Vec3 u = v[i] + cross(w[i] * radius[i], nrm) - vw;
   double fh;

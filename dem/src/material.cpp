@@ -30,6 +30,12 @@ Status validate_interaction(const InteractionSettings& i, const std::string& f) 
     return err(f + ".rolling_damping_ratio", "must be in [0, 10]");
   if (i.normal_model == NormalModel::thornton && !(std::isfinite(i.yield_pressure_Pa) && i.yield_pressure_Pa > 0.0))
     return err(f + ".yield_pressure_Pa", "must be > 0 for the thornton normal model");
+  if (i.cohesion == Cohesion::jkr) {
+    if (!(std::isfinite(i.surface_energy_J_m2) && i.surface_energy_J_m2 > 0.0))
+      return err(f + ".surface_energy_J_m2", "must be > 0 for jkr cohesion");
+    if (i.normal_model != NormalModel::hertz)
+      return err(f + ".cohesion", "jkr replaces the Hertz spring: it needs normal_model hertz");
+  }
   return Ok{};
 }
 
@@ -43,6 +49,14 @@ const char* rolling_model_name(RollingModel m) {
 }
 
 const char* normal_model_name(NormalModel m) { return m == NormalModel::thornton ? "thornton" : "hertz"; }
+
+const char* cohesion_name(Cohesion c) { return c == Cohesion::jkr ? "jkr" : "none"; }
+
+std::optional<Cohesion> parse_cohesion(const std::string& name) {
+  for (Cohesion c : {Cohesion::none, Cohesion::jkr})
+    if (name == cohesion_name(c)) return c;
+  return std::nullopt;
+}
 
 std::optional<NormalModel> parse_normal_model(const std::string& name) {
   for (NormalModel m : {NormalModel::hertz, NormalModel::thornton})
@@ -103,6 +117,8 @@ Result<MaterialTable> MaterialTable::create(const MaterialTableSettings& s) {
       pc.rolling_damping_ratio = row.interaction.rolling_damping_ratio;
       pc.normal_model = row.interaction.normal_model;
       pc.yield_pressure_Pa = row.interaction.yield_pressure_Pa;
+      pc.cohesion = row.interaction.cohesion;
+      pc.surface_energy_J_m2 = row.interaction.surface_energy_J_m2;
       const std::size_t ab = t.index(row.material_a, row.material_b);
       const std::size_t ba = t.index(row.material_b, row.material_a);
       if (set[ab]) return err(f, "gives a pair of materials that an earlier row already gave");

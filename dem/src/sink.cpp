@@ -74,7 +74,7 @@ void Simulation::Impl::sink_mark(double dt, double h) {
         // a spring between two leaving balls goes with the first one's kind
         if ((la ? la : lb) > 1) sink_acc.spilled_energy_J += spring_J;
       }
-      L.cold[k].u_t_J = L.cold[k].u_r_J = 0.0;
+      L.cold[k].u_t_J = L.cold[k].u_r_J = L.cold[k].u_coh_J = 0.0;
       if (L.flags[k] & kActive) close_event(L.cold[k], L.a[k], L.b[k], wl == 1);
       L.flags[k] = 0;
     }

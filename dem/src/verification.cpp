@@ -260,6 +260,118 @@ std::vector<VerificationCase> verify_elastic_plastic() {
   return out;
 }
 
+// JKR adhesion (Johnson, Kendall & Roberts 1971) against its closed forms:
+// - the spring alone: -8/9 F_c at zero overlap, its least force -F_c = -3/2 pi gamma R*, the
+//   snap-off overlap d_c = -3/4 (pi^2 gamma^2 R* / Y*^2)^(1/3);
+// - pull-off: a ball held to a plane by adhesion against a pull m g (gravity away from the
+//   plane) stays at 0.8 F_c and comes off at 1.2 F_c;
+// - sticking: an undamped impact at speed v keeps its energy on the attached branch and
+//   snaps off only with 1/2 m v^2 > U(d_c) (the branch's energy from zero overlap to
+//   d_c): below v_crit = sqrt(2 U(d_c) / m) it sticks, above it leaves at sqrt(v^2 - v_crit^2).
+std::vector<VerificationCase> verify_cohesion() {
+  std::vector<VerificationCase> out;
+  const MaterialSettings steel = MaterialSettings::steel();
+  const double Y = contact::effective_youngs_Pa(steel, steel);
+  {
+    const double r = 2.375e-3, gamma = 0.5;
+    const contact::JkrConstants k = contact::jkr_constants(Y, r, gamma);
+    const double fc = 1.5 * kPi * gamma * r;
+    out.push_back(make_case("jkr.spring", "force at zero overlap / F_c", -8.0 / 9.0,
+                            contact::jkr_normal(Y, r, gamma, 0.0).force_N / fc, 1e-9));
+    double f_min = 0;
+    for (int i = 0; i <= 4000; ++i) {
+      const double d = k.snap_overlap_m * (1.0 - i / 2000.0);
+      f_min = std::min(f_min, contact::jkr_normal(Y, r, gamma, d).force_N);
+    }
+    out.push_back(make_case("jkr.spring", "least force on the attached branch (pull-off, N)", -fc, f_min, 1e-5));
+    out.push_back(make_case("jkr.spring", "snap-off overlap (m)", -0.75 * std::cbrt(kPi * kPi * gamma * gamma * r / (Y * Y)),
+                            k.snap_overlap_m, 1e-9));
+    out.push_back(make_case("jkr.spring", "energy at zero overlap (J)", 0.0, contact::jkr_normal(Y, r, gamma, 0.0).energy_J,
+                            1e-25, false));
+  }
+  // pull-off from a plane (R* = R): gamma chosen so that 1.2 F_c is the ball's weight
+  {
+    const double r = 4.75e-3, g = 9.81, dt = 1e-7;
+    const double m = 7800.0 * 4.0 / 3.0 * kPi * r * r * r;
+    for (double load : {0.8, 1.2}) {
+      const double gamma = m * g / (1.2 * 1.5 * kPi * r);
+      const double pull = load * 1.5 * kPi * gamma * r;  // the weight away from the plane at this load
+      SceneSettings s = impact_scene(0.3, 0.3, 0.0, dt);
+      s.simulation.gravity_m_per_s2 = {0, 0, pull / m};
+      s.materials.ball_wall[0].interaction.cohesion = Cohesion::jkr;
+      s.materials.ball_wall[0].interaction.surface_energy_J_m2 = gamma;
+      auto made = Simulation::create(s);
+      if (!made) { out.push_back(failed_case("jkr.pull_off", made.error())); continue; }
+      Simulation sim = std::move(made).value();
+      BodySettings floor;
+      floor.primitives = {Primitive::plane({0, 0, 0}, {0, 0, 1})};
+      (void)sim.add_body(floor);
+      // start at the stable equilibrium when there is one (F_jkr = -pull), else just touching
+      double d0 = 1e-12;
+      {
+        const double kA = 4.0 * Y / (3.0 * r), kB = std::sqrt(8.0 * kPi * gamma * Y);
+        const double disc = kB * kB - 4.0 * kA * pull;
+        if (disc >= 0) {
+          const double s15 = (kB + std::sqrt(disc)) / (2.0 * kA), a = std::cbrt(s15 * s15);
+          d0 = a * a / r - std::sqrt(2.0 * kPi * gamma * a / Y);
+        }
+      }
+      BallSettings b;
+      b.radius_m = r;
+      b.position_m = {0, 0, r - d0};
+      const int id = sim.add_ball(b).value();
+      sim.run_for(0.02);
+      const double gap = sim.position_m(id).z - r;  // > 0: off the plane
+      char tag[64];
+      std::snprintf(tag, sizeof tag, "jkr.pull_off.weight=%.1fF_c", load);
+      if (load < 1.0)
+        out.push_back(make_case(tag, "held: distance from the equilibrium overlap after 20 ms (m)", 0.0, gap + d0,
+                                1e-9, false));
+      else
+        out.push_back(make_case(tag, "pulled off: off the plane after 20 ms (1 = yes, gap > 1 um)", 1.0,
+                                gap > 1e-6 ? 1.0 : 0.0, 0.0, false));
+    }
+  }
+  // sticking and rebound of a 50 um steel bead on a plane, undamped (e = 1)
+  {
+    const double r = 25e-6, gamma = 0.1, dt = 1e-10;
+    const double m = 7800.0 * 4.0 / 3.0 * kPi * r * r * r;
+    const contact::JkrConstants k = contact::jkr_constants(Y, r, gamma);
+    const double u_c = contact::jkr_normal(Y, r, gamma, k.snap_overlap_m).energy_J;
+    const double v_crit = std::sqrt(2.0 * u_c / m);
+    for (double ratio : {0.7, 2.0}) {
+      const double v = ratio * v_crit;
+      SceneSettings s = impact_scene(1.0, 0.0, 0.0, dt);
+      s.materials.ball_wall[0].interaction.cohesion = Cohesion::jkr;
+      s.materials.ball_wall[0].interaction.surface_energy_J_m2 = gamma;
+      auto made = Simulation::create(s);
+      if (!made) { out.push_back(failed_case("jkr.impact", made.error())); continue; }
+      Simulation sim = std::move(made).value();
+      BodySettings floor;
+      floor.primitives = {Primitive::plane({0, 0, 0}, {0, 0, 1})};
+      (void)sim.add_body(floor);
+      BallSettings b;
+      b.radius_m = r;
+      b.position_m = {0, 0, r + 2.0 * v * dt};
+      b.velocity_m_per_s = {0, 0, -v};
+      const int id = sim.add_ball(b).value();
+      sim.run_steps(60000);  // ~ten contact durations
+      char tag[64];
+      std::snprintf(tag, sizeof tag, "jkr.impact.v=%.1fv_crit", ratio);
+      const double gap = sim.position_m(id).z - r;
+      if (ratio < 1.0) {
+        out.push_back(make_case(tag, "sticks: still in contact after 6 us (1 = yes)", 1.0,
+                                sim.contact_count() == 1 && gap < -k.snap_overlap_m ? 1.0 : 0.0, 0.0, false));
+      } else {
+        char q[120];
+        std::snprintf(q, sizeof q, "rebound speed sqrt(v^2 - v_crit^2), v_crit = %.3g mm/s (m/s)", v_crit * 1e3);
+        out.push_back(make_case(tag, q, std::sqrt(v * v - v_crit * v_crit), sim.velocity_m_per_s(id).z, 2e-3));
+      }
+    }
+  }
+  return out;
+}
+
 std::vector<VerificationCase> verify_restitution() {
   std::vector<VerificationCase> out;
   for (double e : {0.2, 0.5, 0.8, 0.95}) {
@@ -653,7 +765,7 @@ std::vector<VerificationCase> verify_determinism() {
 std::vector<VerificationCase> run_verification() {
   std::vector<VerificationCase> all;
   for (auto group : {verify_normal_impacts, verify_restitution, verify_oblique_impacts, verify_rolling_friction,
-                     verify_rolling_models, verify_elastic_plastic, verify_energy_conservation, verify_rocking_cylinder, verify_responsive_rotor,
+                     verify_rolling_models, verify_elastic_plastic, verify_cohesion, verify_energy_conservation, verify_rocking_cylinder, verify_responsive_rotor,
                      verify_energy_balance, verify_determinism}) {
     auto cases = group();
     all.insert(all.end(), cases.begin(), cases.end());

@@ -132,3 +132,39 @@ TEST(ThorntonNormal, YieldPressureIsRequired) {
   ASSERT_FALSE(static_cast<bool>(made));
   EXPECT_NE(made.error().find("yield_pressure_Pa must be > 0"), std::string::npos) << made.error();
 }
+
+// JKR cohesion in a driven bed (gamma large enough that the 9.5 mm balls stick at the
+// bed's slow contacts): contacts snap off with the energy their branch holds, booked as
+// cohesion; the books close as with Hertz alone and the bits are the same on two threads.
+TEST(JkrCohesion, DrivenBedBooksCloseOnAnyThreadCount) {
+  auto run = [](bool jkr, int threads, double* rel, double* cohesion_J) {
+    StirredBedSettings s;
+    s.balls = 30;
+    if (jkr)
+      for (InteractionSettings* i : {&s.ball_ball, &s.ball_wall}) {
+        i->cohesion = Cohesion::jkr;
+        i->surface_energy_J_m2 = 2.0;
+      }
+    s.simulation.threads = threads;
+    s.simulation.min_parallel_items = 0;
+    s.simulation.adaptive_team = false;
+    auto bed = std::move(make_stirred_bed(s)).value();
+    Simulation& sim = bed.sim;
+    const EnergyState e0 = sim.energy();
+    sim.run_for(0.1);
+    const EnergyState e1 = sim.energy();
+    const double d = sim.dissipation().total_J();
+    if (rel) *rel = std::abs(sim.work_on_balls_J() - (e1.mechanical_J() - e0.mechanical_J()) - d) / d;
+    if (cohesion_J) *cohesion_J = sim.dissipation().cohesion_J;
+    return site_state_hash(bed);
+  };
+  double rel = 1, rel_hertz = 1, cohesion = 0, hertz_cohesion = 1;
+  const std::uint64_t one = run(true, 1, &rel, &cohesion);
+  run(false, 1, &rel_hertz, &hertz_cohesion);
+  std::printf("  residual / dissipated: jkr %.3g, hertz %.3g; cohesion %.4g J\n", rel, rel_hertz, cohesion);
+  EXPECT_LT(rel, 1e-3);
+  EXPECT_LT(rel, 2.0 * rel_hertz + 1e-6);
+  EXPECT_GT(cohesion, 0.0);
+  EXPECT_EQ(hertz_cohesion, 0.0);
+  EXPECT_EQ(run(true, 2, nullptr, nullptr), one);
+}

@@ -25,6 +25,7 @@ TEST(Verification, ChungOoiObliqueImpacts) { expect_all_pass(verify_oblique_impa
 TEST(Verification, RollingFrictionStopsTheSphere) { expect_all_pass(verify_rolling_friction()); }
 TEST(Verification, EpsdRollingStopsAndHolds) { expect_all_pass(verify_rolling_models()); }
 TEST(Verification, ThorntonElasticPlasticImpacts) { expect_all_pass(verify_elastic_plastic()); }
+TEST(Verification, JkrPullOffAndSticking) { expect_all_pass(verify_cohesion()); }
 TEST(Verification, ElasticBoxConservesEnergy) { expect_all_pass(verify_energy_conservation()); }
 TEST(Verification, RockingBallInACylinder) { expect_all_pass(verify_rocking_cylinder()); }
 TEST(Verification, ResponsiveRotor) { expect_all_pass(verify_responsive_rotor()); }

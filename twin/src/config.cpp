@@ -145,11 +145,20 @@ Result<MillConfig> read(Reader& r) {
     // the normal spring: hertz (elastic) or thornton (elastic-perfectly plastic above p_y)
     i.normal_model = dem::parse_normal_model(r.str(p + ".normal_model", "hertz", {"hertz", "thornton"}))
                          .value_or(dem::NormalModel::hertz);
+    // a key that only applies to a model the pair does not run is an error, not ignored
+    auto only_for = [&](const std::string& key, bool applies, const std::string& needs) {
+      if (!applies && r.root->at_path(key)) r.fail(key, r.get(key), "applies only with " + needs);
+    };
     if (i.normal_model == dem::NormalModel::thornton)
       i.yield_pressure_Pa = r.num(p + ".yield_pressure_GPa", 0, 0, 1000, true, false, true) * 1e9;
-    else if (r.root->at_path(p + ".yield_pressure_GPa"))
-      r.fail(p + ".yield_pressure_GPa", r.get(p + ".yield_pressure_GPa"),
-             "applies to the thornton normal model only: set " + p + ".normal_model = \"thornton\"");
+    only_for(p + ".yield_pressure_GPa", i.normal_model == dem::NormalModel::thornton,
+             p + ".normal_model = \"thornton\"");
+    i.cohesion = dem::parse_cohesion(r.str(p + ".cohesion", "none", {"none", "jkr"})).value_or(dem::Cohesion::none);
+    if (i.cohesion == dem::Cohesion::jkr)
+      i.surface_energy_J_m2 = r.num(p + ".surface_energy_J_m2", 0, 0, 100, true, false, true);
+    only_for(p + ".surface_energy_J_m2", i.cohesion == dem::Cohesion::jkr, p + ".cohesion = \"jkr\"");
+    if (i.cohesion == dem::Cohesion::jkr && i.normal_model != dem::NormalModel::hertz)
+      r.fail(p + ".cohesion", r.get(p + ".cohesion"), "jkr needs " + p + ".normal_model = \"hertz\"");
     (std::strcmp(pair, "ball_ball") == 0 ? c.ball_ball : c.ball_wall) = i;
   }
 
@@ -306,6 +315,10 @@ std::uint64_t MillConfig::settle_fingerprint() const {
     if (i->normal_model == dem::NormalModel::thornton) {
       mix(30.0);
       mix(i->yield_pressure_Pa);
+    }
+    if (i->cohesion == dem::Cohesion::jkr) {
+      mix(40.0);
+      mix(i->surface_energy_J_m2);
     }
   }
   // Restart format and engine revision: bumped whenever the engine's results change, so a

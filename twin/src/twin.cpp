@@ -163,6 +163,8 @@ ContactRecord contact_record(const MillConfig& c) {
     p.rolling_damping_ratio = i.rolling_damping_ratio;
     p.normal_model = dem::normal_model_name(i.normal_model);
     p.yield_pressure_GPa = i.yield_pressure_Pa * 1e-9;
+    p.cohesion = dem::cohesion_name(i.cohesion);
+    p.surface_energy_J_m2 = i.surface_energy_J_m2;
     return p;
   };
   r.ball_ball = pair(c.ball_ball);

@@ -28,9 +28,12 @@ struct Dissipation {
   // Plastic deformation (NormalModel::thornton): the plastic work of the elastic-plastic
   // normal springs, a function of each contact's largest overlap (contact_model.hpp).
   double plastic_J = 0;
+  // Adhesion (Cohesion::jkr): what the JKR springs hold when they snap off (their energy
+  // counts from zero overlap; the hysteresis of an approach and separation).
+  double cohesion_J = 0;
   // Diagnostic, already inside sliding_J: its part booked while sticking.
   double sticking_spring_residual_J = 0;
-  double total_J() const { return normal_damping_J + tangential_damping_J + sliding_J + rolling_J + plastic_J; }
+  double total_J() const { return normal_damping_J + tangential_damping_J + sliding_J + rolling_J + plastic_J + cohesion_J; }
 };
 
 // The state's energy (J), at the current step.

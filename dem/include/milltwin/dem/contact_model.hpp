@@ -236,7 +236,8 @@ struct ContactForces {
   Vec3 tangential_spring_N;     // the rest of the tangential force (all of it at the limit)
   Vec3 tangential_N;            // tangential_damping_N + tangential_spring_N
   Vec3 displacement_m;          // stored tangential displacement to keep
-  double hertz_force_N = 0;     // F_n (the normal spring's: Hertz, or elastic-plastic)
+  double hertz_force_N = 0;     // F_n (the normal spring's: Hertz, elastic-plastic or JKR; JKR's may be < 0)
+  double friction_load_N = 0;   // the Coulomb limit's and rolling friction's load (NormalSpring)
   double normal_energy_J = 0;   // the normal spring's elastic energy
   double tangential_energy_J = 0;  // S_t |d_t|^2 / 2 after this step
   bool sliding = false;
@@ -245,13 +246,65 @@ struct ContactForces {
 // The normal spring's state on one contact: its force F_n, the contact radius a it gives
 // (the Mindlin stiffness S_t = 8 G* a and the damping's S_n = 2 Y* a use it) and its
 // elastic energy. Hertz: a = sqrt(R* d_n).
+// friction_load_N: the normal load of the Coulomb limit and of rolling friction (F_n; JKR:
+// F_n + 2 F_c, which the adhesion adds to the load the surfaces carry).
 struct NormalSpring {
-  double force_N = 0, contact_radius_m = 0, energy_J = 0;
+  double force_N = 0, contact_radius_m = 0, energy_J = 0, friction_load_N = 0;
 };
 [[gnu::always_inline]] inline NormalSpring hertz_normal(double youngs_eff_Pa, double r_eff_m, double overlap_m) {
   const double root = std::sqrt(r_eff_m * overlap_m);
-  return {hertz_force_from_root_N(youngs_eff_Pa, root, overlap_m), root,
-          hertz_energy_from_root_J(youngs_eff_Pa, root, overlap_m)};
+  const double f = hertz_force_from_root_N(youngs_eff_Pa, root, overlap_m);
+  return {f, root, hertz_energy_from_root_J(youngs_eff_Pa, root, overlap_m), f};
+}
+
+// JKR adhesion (Johnson, Kendall & Roberts 1971) with the work of adhesion gamma, in the
+// displacement-controlled form: the contact radius a and the overlap d are tied by
+// d = a^2/R* - sqrt(2 pi gamma a / Y*), the force is F = 4 Y* a^3 / (3 R*) - sqrt(8 pi gamma Y* a^3)
+// (positive: repulsive). The contact forms at d = 0 (a_0 = (R* sqrt(2 pi gamma / Y*))^(2/3),
+// an attractive 8/9 F_c at once), holds while d > d_c = -3/4 (pi^2 gamma^2 R* / Y*^2)^(1/3),
+// and snaps off there; its least force is -F_c = -3/2 pi gamma R* (the pull-off force).
+// The energy is the force's integral from d = 0 along the attached branch (0 at d = 0; the
+// snap-off releases what is left: the books' cohesion).
+struct JkrConstants {
+  double a0_m = 0, snap_overlap_m = 0, pull_off_N = 0;
+};
+inline JkrConstants jkr_constants(double youngs_eff_Pa, double r_eff_m, double gamma_J_m2) {
+  const double c = std::sqrt(2.0 * std::numbers::pi * gamma_J_m2 / youngs_eff_Pa);
+  JkrConstants k;
+  k.a0_m = std::cbrt(c * r_eff_m * c * r_eff_m);
+  const double ac = std::cbrt(c * r_eff_m / 4.0 * c * r_eff_m / 4.0);
+  k.snap_overlap_m = ac * ac / r_eff_m - c * std::sqrt(ac);
+  k.pull_off_N = 1.5 * std::numbers::pi * gamma_J_m2 * r_eff_m;
+  return k;
+}
+// The attached branch at overlap d >= d_c (newton's method on x = sqrt(a) from above, where
+// d(x) = x^4/R* - c x is convex and increasing: monotone convergence).
+inline NormalSpring jkr_normal(double youngs_eff_Pa, double r_eff_m, double gamma_J_m2, double overlap_m) {
+  const double c = std::sqrt(2.0 * std::numbers::pi * gamma_J_m2 / youngs_eff_Pa);
+  const double xc = std::pow(c * r_eff_m / 4.0, 1.0 / 3.0);  // sqrt(a_c): d(x)'s minimum
+  double x = std::sqrt(std::sqrt(2.0 * r_eff_m * std::max(overlap_m, 0.0))) + std::cbrt(2.0 * r_eff_m * c);
+  for (int it = 0; it < 60; ++it) {
+    const double x3 = x * x * x;
+    const double f = x3 * x / r_eff_m - c * x - overlap_m, fp = 4.0 * x3 / r_eff_m - c;
+    if (!(fp > 0.0)) break;
+    const double nx = std::max(x - f / fp, xc);
+    if (std::abs(nx - x) <= 1e-15 * x) { x = nx; break; }
+    x = nx;
+  }
+  const double a = x * x, a3 = a * a * a;
+  const double kA = 4.0 * youngs_eff_Pa / (3.0 * r_eff_m), kB = std::sqrt(8.0 * std::numbers::pi * gamma_J_m2 * youngs_eff_Pa);
+  // G(a) = integral of F dd/da da: (2A/(5R)) a^5 - (A c/2 + 2B/R) a^3.5 / 3.5 + (B c / 4) a^2
+  auto G = [&](double aa, double sa) {
+    return 2.0 * kA / (5.0 * r_eff_m) * aa * aa * aa * aa * aa - (0.5 * kA * c + 2.0 * kB / r_eff_m) * aa * aa * aa * sa / 3.5 +
+           0.25 * kB * c * aa * aa;
+  };
+  const double a0 = std::cbrt(c * r_eff_m * c * r_eff_m);
+  NormalSpring s;
+  s.force_N = kA * a3 - kB * a * x;
+  s.contact_radius_m = a;
+  s.energy_J = G(a, x) - G(a0, std::sqrt(a0));
+  s.friction_load_N = std::max(0.0, s.force_N + 2.0 * 1.5 * std::numbers::pi * gamma_J_m2 * r_eff_m);
+  return s;
 }
 
 // Elastic-perfectly-plastic normal contact (Thornton, J. Appl. Mech. 64 (1997) 383; Thornton
@@ -295,7 +348,7 @@ inline PlasticSpring thornton_normal(double youngs_eff_Pa, double r_eff_m, doubl
   const double loading_work = hertz_energy_J(youngs_eff_Pa, r_eff_m, dy) + fy * (dm - dy) + 0.5 * slope * (dm - dy) * (dm - dy);
   out.plastic_work_J = loading_work - 0.4 * f_max * elastic_part;
   if (d >= dm) {
-    out.spring = {f_max, ap, 0.4 * f_max * elastic_part};
+    out.spring = {f_max, ap, 0.4 * f_max * elastic_part, f_max};
   } else if (d > d_p) {
     out.spring = hertz_normal(youngs_eff_Pa, r_p, d - d_p);
   }
@@ -331,7 +384,7 @@ inline double thornton_restitution(double speed_over_yield_speed) {
   const double c_n = k.cn0 * fourth;
   const double c_t = k.ct0 * fourth;
   const Vec3 disp = project_history(displacement_m, n) + vt * dt_hist_s;
-  const TangentialOutcome tang = tangential_force(disp, vt, s_t, c_t, pc.static_friction, fh);
+  const TangentialOutcome tang = tangential_force(disp, vt, s_t, c_t, pc.static_friction, normal.friction_load_N);
   out.displacement_m = tang.displacement_m;
   out.normal_damping_N = n * (-c_n * vn);
   out.sliding = tang.sliding;
@@ -344,6 +397,7 @@ inline double thornton_restitution(double speed_over_yield_speed) {
   out.tangential_N = out.tangential_damping_N + out.tangential_spring_N;
   out.force_N = n * (-fh) + out.normal_damping_N + tang.force_N;
   out.hertz_force_N = fh;
+  out.friction_load_N = normal.friction_load_N;
   out.normal_energy_J = normal.energy_J;
   out.tangential_energy_J = 0.5 * s_t * norm2(tang.displacement_m);
   return out;

@@ -32,6 +32,14 @@ enum class RollingModel { own, relative, epsd };
 // thornton_normal), whose plastic work is booked as its own mechanism (Dissipation::plastic_J).
 enum class NormalModel { hertz, thornton };
 const char* normal_model_name(NormalModel m);
+
+// Cohesion of an interaction: none, or jkr: Johnson-Kendall-Roberts adhesion (Proc. R. Soc.
+// A 324 (1971) 301) with the work of adhesion gamma (InteractionSettings::surface_energy_J_m2,
+// as EDEM's "surface energy": pull-off force 3/2 pi gamma R*); the contact forms at zero
+// overlap and holds to the negative overlap d_c where it snaps off (contact_model.hpp jkr_normal).
+enum class Cohesion { none, jkr };
+const char* cohesion_name(Cohesion c);
+std::optional<Cohesion> parse_cohesion(const std::string& name);
 std::optional<NormalModel> parse_normal_model(const std::string& name);
 const char* rolling_model_name(RollingModel m);
 // "own", "relative" or "epsd"; nullopt for anything else.
@@ -62,6 +70,8 @@ struct InteractionSettings {
   NormalModel normal_model = NormalModel::hertz;
   // thornton: the limiting contact pressure p_y (Pa), > 0 (p_y ~ 1.6 sigma_y, docs/dem.md)
   double yield_pressure_Pa = 0;
+  Cohesion cohesion = Cohesion::none;
+  double surface_energy_J_m2 = 0;  // jkr: gamma > 0 (the work of adhesion of the pair)
 };
 
 // One row of the interaction table. For ball–ball rows, material_a/material_b are the
@@ -95,6 +105,8 @@ struct PairConstants {
   double rolling_damping_ratio = 0;
   NormalModel normal_model = NormalModel::hertz;
   double yield_pressure_Pa = 0;
+  Cohesion cohesion = Cohesion::none;
+  double surface_energy_J_m2 = 0;
 };
 
 // Dense lookup tables built from MaterialTableSettings (validated: every row's values and

@@ -24,6 +24,7 @@ std::vector<VerificationCase> verify_restitution();        // rebound ratio = e 
 std::vector<VerificationCase> verify_oblique_impacts();    // gross sliding theory over a range of angles
 std::vector<VerificationCase> verify_rolling_friction();   // a rolling sphere stops as the constant torque predicts
 std::vector<VerificationCase> verify_elastic_plastic();    // Thornton: restitution vs impact speed, plastic work, pressure cap
+std::vector<VerificationCase> verify_cohesion();           // JKR: the spring's closed forms, pull-off, sticking below v_crit
 std::vector<VerificationCase> verify_rolling_models();     // epsd: stops where its cap predicts, holds on a slope (cdt oscillates)
 std::vector<VerificationCase> verify_energy_conservation();// closed box of elastic frictionless balls
 std::vector<VerificationCase> verify_rocking_cylinder();   // docs/science.md §7: falling peak heights
