@@ -12,4 +12,4 @@ target_link_libraries(milltwin PRIVATE milltwin::pipeline milltwin::acquire mill
                                        CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_sources(milltwin PRIVATE src/hopper_cmd.cpp src/calibrate_hopper_cmd.cpp)  # hopper run, calibrate hopper
 target_sources(milltwin PRIVATE src/calibrate_queue.cpp)  # calibrate drive's twins as run-queue jobs
-target_link_libraries(milltwin PRIVATE milltwin::hopper)
+target_link_libraries(milltwin PRIVATE milltwin::hopper milltwin::contact)

@@ -3,4 +3,4 @@
 add_library(milltwin_hopper src/config.cpp src/run.cpp src/settled.cpp)
 add_library(milltwin::hopper ALIAS milltwin_hopper)
 target_include_directories(milltwin_hopper PUBLIC include)
-target_link_libraries(milltwin_hopper PUBLIC milltwin::dem PRIVATE milltwin::config milltwin::plot tomlplusplus::tomlplusplus)
+target_link_libraries(milltwin_hopper PUBLIC milltwin::dem PRIVATE milltwin::config milltwin::contact milltwin::plot tomlplusplus::tomlplusplus)

@@ -19,6 +19,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "milltwin/contact/contact_keys.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -106,24 +108,12 @@ json run_json(const twin::RunResult& r) {
                  {"motor_power_W", number(x.motor_power_W)},
                  {"damper_W", number(x.damper_W)}});
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
-  auto pair = [](const twin::ContactPairRecord& p) {
-    json j = {{"normal_model", p.normal_model}};
-    if (p.normal_model == "thornton") j["yield_pressure_GPa"] = p.yield_pressure_GPa;
-    j["cohesion"] = p.cohesion;
-    if (p.cohesion == "jkr") j["surface_energy_J_m2"] = p.surface_energy_J_m2;
-    j.update(json{{"rolling_model", p.rolling_model},
-              {"restitution", p.restitution},
-              {"static_friction", p.static_friction},
-              {"rolling_friction", p.rolling_friction}});
-    if (p.rolling_model == "epsd") j["rolling_damping_ratio"] = p.rolling_damping_ratio;
-    return j;
-  };
   json out = {{"config", r.config},
           {"source", r.source},
           {"contact",
            {{"coating", r.contact.coating},
-            {"ball_ball", pair(r.contact.ball_ball)},
-            {"ball_wall", pair(r.contact.ball_wall)}}},
+            {"ball_ball", contact::pair_json(r.contact.ball_ball, r.contact.rolling_model)},
+            {"ball_wall", contact::pair_json(r.contact.ball_wall, r.contact.rolling_model)}}},
           {"kind", twin::mill_kind_name(r.kind)},
           {"balls", r.balls},
           {"ball_load_kg", r.ball_load_kg},

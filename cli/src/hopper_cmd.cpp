@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "milltwin/contact/contact_keys.hpp"
 #include "term.hpp"
 
 namespace milltwin::cli {
@@ -77,6 +78,9 @@ json hopper_json(const hopper::RunResult& x) {
   for (std::size_t k = 0; k < x.rate_t_s.size(); ++k) rate.push_back({x.rate_t_s[k], x.rate_per_s[k]});
   return {{"config", x.config},
           {"name", x.name},
+          {"contact",
+           {{"particle_particle", contact::pair_json(x.particle_particle, dem::RollingModel::own)},
+            {"particle_wall", contact::pair_json(x.particle_wall, dem::RollingModel::own)}}},
           {"particles", x.particles},
           {"frequency_Hz", x.frequency_Hz},
           {"amplitude_mm", x.amplitude_m * 1e3},

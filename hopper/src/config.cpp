@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "milltwin/config/config.hpp"
+#include "milltwin/contact/contact_keys.hpp"
 #include "milltwin/hopper/hopper.hpp"
 
 namespace milltwin::hopper {
@@ -88,6 +89,7 @@ dem::Result<HopperConfig> load_config(const std::string& path, const std::vector
     i.restitution = num(t + ".restitution", i.restitution, 0, 1, true);
     i.static_friction = num(t + ".static_friction", i.static_friction, 0, 10);
     i.rolling_friction = num(t + ".rolling_friction", i.rolling_friction, 0, 10);
+    contact::read_sub_models(r, t, i);  // rolling_model, normal_model, cohesion (docs/config.md)
     return i;
   };
   c.particle_particle = interaction("contact.particle_particle", c.particle_particle);

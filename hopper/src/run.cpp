@@ -208,6 +208,8 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
   const auto wall0 = std::chrono::steady_clock::now();
   RunResult r;
   r.config = c.path;
+  r.particle_particle = c.particle_particle;
+  r.particle_wall = c.particle_wall;
   r.name = c.name;
   r.frequency_Hz = c.frequency_Hz;
   r.amplitude_m = c.amplitude_m;

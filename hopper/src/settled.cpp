@@ -4,6 +4,7 @@
 // fingerprint of those keys; a file that does not match is settled afresh and replaced.
 #include <filesystem>
 
+#include "milltwin/contact/contact_keys.hpp"
 #include "milltwin/dem/ball_state_file.hpp"
 #include "milltwin/hopper/hopper.hpp"
 #include "milltwin/base/fnv1a.hpp"
@@ -30,6 +31,8 @@ std::uint64_t settle_fingerprint(const HopperConfig& c) {
     mix(b.diameter_m);
     mix(b.number_fraction);
   }
+  for (const dem::InteractionSettings* i : {&c.particle_particle, &c.particle_wall})
+    for (double v : contact::fingerprint_terms(*i, false)) mix(v);
   // the file format and the engine's revision: bump when the engine settles differently
   mix(1.0);
   return h.value;

@@ -448,8 +448,9 @@ TEST(TwinRun, ExactScreeningEqualsTheEventRows) {
     std::size_t p0 = 0;
     for (std::size_t p; (p = line.find(',', p0)) != std::string::npos; p0 = p + 1) f.push_back(line.substr(p0, p - p0));
     f.push_back(line.substr(p0));
-    ASSERT_EQ(f.size(), 8u) << line;
+    ASSERT_EQ(f.size(), 9u) << line;
     const double start = std::stod(f[3]), dur = std::stod(f[4]), mean = std::stod(f[5]), e = std::stod(f[7]);
+    EXPECT_EQ(std::stod(f[8]), 0.0) << line;  // plastic_J: an elastic (hertz) mill
     EXPECT_GE(start, r->windows.front().t0_s - 1e-12);
     EXPECT_LE(start + dur, r->windows.back().t1_s + 2 * c.time_step_s);  // start + duration may pass the end by a step (duration counts steps)
     ++rows;

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "milltwin/config/config.hpp"
+#include "milltwin/contact/contact_keys.hpp"
 #include "milltwin/twin/twin.hpp"
 #include "milltwin/base/fnv1a.hpp"
 
@@ -138,27 +139,7 @@ Result<MillConfig> read(Reader& r) {
     i.restitution = r.num(p + ".restitution", 0.6, 0, 1, true, false, true);
     i.static_friction = r.opt_num(p + ".static_friction", 0, 10, false, false).value_or(row.static_friction);
     i.rolling_friction = r.opt_num(p + ".rolling_friction", 0, 10, false, false).value_or(row.rolling_friction);
-    // a pair's own rolling model (docs/config.md): else contact.rolling_model
-    if (r.root->at_path(p + ".rolling_model"))
-      i.rolling_model = dem::parse_rolling_model(r.str(p + ".rolling_model", "own", {"own", "relative", "epsd"}));
-    i.rolling_damping_ratio = r.num(p + ".rolling_damping_ratio", 0.3, 0, 10, true, true);
-    // the normal spring: hertz (elastic) or thornton (elastic-perfectly plastic above p_y)
-    i.normal_model = dem::parse_normal_model(r.str(p + ".normal_model", "hertz", {"hertz", "thornton"}))
-                         .value_or(dem::NormalModel::hertz);
-    // a key that only applies to a model the pair does not run is an error, not ignored
-    auto only_for = [&](const std::string& key, bool applies, const std::string& needs) {
-      if (!applies && r.root->at_path(key)) r.fail(key, r.get(key), "applies only with " + needs);
-    };
-    if (i.normal_model == dem::NormalModel::thornton)
-      i.yield_pressure_Pa = r.num(p + ".yield_pressure_GPa", 0, 0, 1000, true, false, true) * 1e9;
-    only_for(p + ".yield_pressure_GPa", i.normal_model == dem::NormalModel::thornton,
-             p + ".normal_model = \"thornton\"");
-    i.cohesion = dem::parse_cohesion(r.str(p + ".cohesion", "none", {"none", "jkr"})).value_or(dem::Cohesion::none);
-    if (i.cohesion == dem::Cohesion::jkr)
-      i.surface_energy_J_m2 = r.num(p + ".surface_energy_J_m2", 0, 0, 100, true, false, true);
-    only_for(p + ".surface_energy_J_m2", i.cohesion == dem::Cohesion::jkr, p + ".cohesion = \"jkr\"");
-    if (i.cohesion == dem::Cohesion::jkr && i.normal_model != dem::NormalModel::hertz)
-      r.fail(p + ".cohesion", r.get(p + ".cohesion"), "jkr needs " + p + ".normal_model = \"hertz\"");
+    contact::read_sub_models(r, p, i);  // rolling_model (else contact.rolling_model), normal_model, cohesion
     (std::strcmp(pair, "ball_ball") == 0 ? c.ball_ball : c.ball_wall) = i;
   }
 
@@ -309,18 +290,8 @@ std::uint64_t MillConfig::settle_fingerprint() const {
   if (kind == MillKind::planetary) mix(planetary.sun_radius_m);
   if (rolling_model == "relative") mix(11.0);  // (today's states keep their fingerprint)
   if (rolling_model == "epsd") mix(12.0);
-  for (const dem::InteractionSettings* i : {&ball_ball, &ball_wall}) {
-    if (i->rolling_model) mix(20.0 + static_cast<double>(*i->rolling_model));
-    if (rolling_model == "epsd" || i->rolling_model == dem::RollingModel::epsd) mix(i->rolling_damping_ratio);
-    if (i->normal_model == dem::NormalModel::thornton) {
-      mix(30.0);
-      mix(i->yield_pressure_Pa);
-    }
-    if (i->cohesion == dem::Cohesion::jkr) {
-      mix(40.0);
-      mix(i->surface_energy_J_m2);
-    }
-  }
+  for (const dem::InteractionSettings* i : {&ball_ball, &ball_wall})
+    for (double v : contact::fingerprint_terms(*i, rolling_model == "epsd")) mix(v);
   // Restart format and engine revision: bumped whenever the engine's results change, so a
   // cached settled state is never reused by a build that would settle differently.
   mix(3.0);

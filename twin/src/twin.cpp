@@ -152,24 +152,8 @@ Status add_balls(dem::Simulation& sim, const SettledState& state) {
 }  // namespace
 
 ContactRecord contact_record(const MillConfig& c) {
-  ContactRecord r;
-  r.coating = c.coating;
-  auto pair = [&](const dem::InteractionSettings& i) {
-    ContactPairRecord p;
-    p.rolling_model = i.rolling_model ? dem::rolling_model_name(*i.rolling_model) : c.rolling_model;
-    p.restitution = i.restitution;
-    p.static_friction = i.static_friction;
-    p.rolling_friction = i.rolling_friction;
-    p.rolling_damping_ratio = i.rolling_damping_ratio;
-    p.normal_model = dem::normal_model_name(i.normal_model);
-    p.yield_pressure_GPa = i.yield_pressure_Pa * 1e-9;
-    p.cohesion = dem::cohesion_name(i.cohesion);
-    p.surface_energy_J_m2 = i.surface_energy_J_m2;
-    return p;
-  };
-  r.ball_ball = pair(c.ball_ball);
-  r.ball_wall = pair(c.ball_wall);
-  return r;
+  return {c.coating, dem::parse_rolling_model(c.rolling_model).value_or(dem::RollingModel::own), c.ball_ball,
+          c.ball_wall};
 }
 
 MeanStd mean_std(const std::vector<double>& v) {

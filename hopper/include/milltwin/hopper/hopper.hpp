@@ -113,6 +113,7 @@ struct MeanStd {
 
 struct RunResult {
   std::string config, name;
+  dem::InteractionSettings particle_particle, particle_wall;  // the contacts it ran with (recorded in --json)
   int particles = 0;
   double frequency_Hz = 0, amplitude_m = 0, frequency2_Hz = 0, amplitude2_m = 0;
   double time_step_s = 0, rayleigh_time_s = 0;

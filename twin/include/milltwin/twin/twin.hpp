@@ -236,18 +236,10 @@ struct Histograms {
 
 // The contact models and coefficients a run ran with, as every result records them
 // (`contact` in the JSON of dem run, dem compare, scaleup and the daemon's twin rows).
-struct ContactPairRecord {
-  std::string normal_model = "hertz";  // hertz, or thornton (elastic-plastic)
-  double yield_pressure_GPa = 0;       // thornton only
-  std::string cohesion = "none";       // none, or jkr
-  double surface_energy_J_m2 = 0;      // jkr only
-  std::string rolling_model;  // the pair's own or contact.rolling_model
-  double restitution = 0, static_friction = 0, rolling_friction = 0;
-  double rolling_damping_ratio = 0;  // epsd only (recorded as given)
-};
 struct ContactRecord {
-  std::string coating;                 // contact.coating (the friction table's row)
-  ContactPairRecord ball_ball, ball_wall;
+  std::string coating;  // contact.coating (the friction table's row)
+  dem::RollingModel rolling_model = dem::RollingModel::own;  // contact.rolling_model (pairs without their own)
+  dem::InteractionSettings ball_ball, ball_wall;
 };
 ContactRecord contact_record(const MillConfig& c);
 
