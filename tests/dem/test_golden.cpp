@@ -142,14 +142,27 @@ void expect_near_vec(const Vec3& got, const Vec3& want, double scale, double tol
 // values at the given geometry (with no tangential history yet) to ~1e-7.
 TEST(Golden, TwoBallForceFile) {
   const auto rows = read_force_file(std::string(MILLTWIN_SOURCE_DIR) + "/tests/data/two_ball_forces.csv");
-  ASSERT_GE(rows.size(), 4u);
+  ASSERT_GE(rows.size(), 13u);
   for (const ForceRow& r : rows) {
     SceneSettings sc;
     sc.simulation.time_step_s = 1e-12;
     sc.simulation.series_interval_s = 1e-12;
     sc.simulation.gravity_m_per_s2 = {0, 0, 0};
     sc.simulation.threads = 1;
-    sc.materials.ball_ball = {InteractionRow{0, 0, {0.6, 0.3, 0.05}}};
+    InteractionSettings in{0.6, 0.3, 0.05};
+    // MODEL:case rows: the sub-model (tests/data/two_ball_forces.py: the same constants)
+    const std::string model = r.name.find(':') != std::string::npos ? r.name.substr(0, r.name.find(':')) : "own";
+    if (model == "relative") in.rolling_model = RollingModel::relative;
+    if (model == "epsd") in.rolling_model = RollingModel::epsd;
+    if (model == "thornton") {
+      in.normal_model = NormalModel::thornton;
+      in.yield_pressure_Pa = 1.07e9;
+    }
+    if (model == "jkr") {
+      in.cohesion = Cohesion::jkr;
+      in.surface_energy_J_m2 = 5.0;
+    }
+    sc.materials.ball_ball = {InteractionRow{0, 0, in}};
     auto made = Simulation::create(sc);
     ASSERT_TRUE(static_cast<bool>(made)) << made.error();
     Simulation sim = std::move(made).value();
