@@ -32,6 +32,7 @@ EventStatistics::EventStatistics(const EventStatisticsSettings& s) : s_(s) {
   const int db = decades_bins(s.duration_min_s, s.duration_max_s, s.bins_per_decade);
   force_count_.assign(static_cast<std::size_t>(fb), 0);
   force_energy_.assign(static_cast<std::size_t>(fb), 0.0);
+  force_plastic_.assign(static_cast<std::size_t>(fb), 0.0);
   duration_count_.assign(static_cast<std::size_t>(db), 0);
   duration_energy_.assign(static_cast<std::size_t>(db), 0.0);
 }
@@ -39,11 +40,16 @@ EventStatistics::EventStatistics(const EventStatisticsSettings& s) : s_(s) {
 void EventStatistics::add(const ContactEvent& e) {
   ++count_;
   dissipated_J_ += e.dissipated_J;
-  if (e.mean_normal_force_N > s_.screening_force_N) screened_out_J_ += e.dissipated_J;
+  plastic_J_ += e.plastic_J;
+  if (e.mean_normal_force_N > s_.screening_force_N) {
+    screened_out_J_ += e.dissipated_J;
+    screened_out_plastic_J_ += e.plastic_J;
+  }
   const auto fb = static_cast<std::size_t>(log_bin(e.mean_normal_force_N, s_.force_min_N, s_.bins_per_decade, force_bins()));
   const auto db = static_cast<std::size_t>(log_bin(e.duration_s, s_.duration_min_s, s_.bins_per_decade, duration_bins()));
   ++force_count_[fb];
   force_energy_[fb] += e.dissipated_J;
+  force_plastic_[fb] += e.plastic_J;
   ++duration_count_[db];
   duration_energy_[db] += e.dissipated_J;
 }

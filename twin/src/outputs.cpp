@@ -385,10 +385,10 @@ Result<std::vector<std::string>> write_outputs(const RunResult& r, const std::st
   const auto cf = h.cumulative_fraction_by_force(), cd = h.cumulative_fraction_by_duration();
   {
     std::ostringstream o;
-    o << "force_lo_N,force_hi_N,events,dissipated_J,cumulative_energy_fraction\n";
+    o << "force_lo_N,force_hi_N,events,dissipated_J,cumulative_energy_fraction,plastic_J\n";
     for (std::size_t b = 0; b < h.force_counts.size(); ++b)
       o << h.force_edges_N[b] << ',' << h.force_edges_N[b + 1] << ',' << h.force_counts[b] << ',' << h.force_energy_J[b]
-        << ',' << cf[b] << '\n';
+        << ',' << cf[b] << ',' << (b < h.force_plastic_J.size() ? h.force_plastic_J[b] : 0.0) << '\n';
     if (auto st = write_text(dir + "/events_by_force.csv", o.str(), files); !st) return dem::Error{st.error()};
   }
   {

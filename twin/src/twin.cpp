@@ -569,6 +569,7 @@ void collect_events(const dem::Simulation& sim, const dem::EventStatistics& ev0,
     const auto i = static_cast<std::size_t>(b);
     h.force_counts.push_back(ev.force_counts()[i] - ev0.force_counts()[i]);
     h.force_energy_J.push_back(ev.force_energy_J()[i] - ev0.force_energy_J()[i]);
+    h.force_plastic_J.push_back(ev.force_plastic_J()[i] - ev0.force_plastic_J()[i]);
     if (ev.force_edge_N(b) >= screening_force_N * (1 - 1e-9)) res.events_above_threshold += h.force_counts.back();
   }
   for (int b = 0; b < ev.duration_bins(); ++b) {

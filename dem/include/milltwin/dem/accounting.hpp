@@ -126,6 +126,11 @@ class EventStatistics {
   const std::vector<std::int64_t>& duration_counts() const { return duration_count_; }
   const std::vector<double>& force_energy_J() const { return force_energy_; }
   const std::vector<double>& duration_energy_J() const { return duration_energy_; }
+  // The plastic work of the events (NormalModel::thornton; 0 otherwise), in all and per
+  // force bin, and of the events above the screening threshold.
+  double plastic_J() const { return plastic_J_; }
+  double screened_out_plastic_J() const { return screened_out_plastic_J_; }
+  const std::vector<double>& force_plastic_J() const { return force_plastic_; }
   // Fraction of the dissipated energy in events with mean force below edge(b+1): monotone, last = 1.
   std::vector<double> cumulative_energy_fraction_by_force() const;
   std::vector<double> cumulative_energy_fraction_by_duration() const;
@@ -134,8 +139,9 @@ class EventStatistics {
   EventStatisticsSettings s_;
   std::int64_t count_ = 0;
   double dissipated_J_ = 0, screened_out_J_ = 0;
+  double plastic_J_ = 0, screened_out_plastic_J_ = 0;
   std::vector<std::int64_t> force_count_, duration_count_;
-  std::vector<double> force_energy_, duration_energy_;
+  std::vector<double> force_energy_, duration_energy_, force_plastic_;
 };
 
 }  // namespace milltwin::dem

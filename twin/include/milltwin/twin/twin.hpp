@@ -229,6 +229,7 @@ struct Histograms {
   std::vector<double> force_edges_N, duration_edges_s;  // bins + 1 edges
   std::vector<std::int64_t> force_counts, duration_counts;
   std::vector<double> force_energy_J, duration_energy_J;
+  std::vector<double> force_plastic_J;  // of force_energy_J, the plastic work (thornton contacts)
   // fraction of the dissipated energy in events below edges[b+1]
   std::vector<double> cumulative_fraction_by_force() const;
   std::vector<double> cumulative_fraction_by_duration() const;
