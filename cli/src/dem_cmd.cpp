@@ -19,7 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "milltwin/contact/contact_keys.hpp"
+#include "milltwin/twin/result_json.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -86,97 +86,6 @@ int run_verify(bool as_json) {
     std::printf("%zu cases, %d failed (tolerance r: relative, a: absolute)\n", cases.size(), failed);
   }
   return failed == 0 ? 0 : 1;
-}
-
-json mean_std(const twin::MeanStd& m) { return {{"mean", number(m.mean)}, {"std", number(m.std)}}; }
-
-// The motor-side balance's residual relative to everything dissipated (contacts, damper, drag).
-double balance_relative(const twin::RunResult& r) {
-  const double d = r.dissipated_J + r.damper_dissipated_J + r.drag_dissipated_J;
-  return d > 0 ? r.balance_residual_J / d : 0.0;
-}
-
-json run_json(const twin::RunResult& r) {
-  json w = json::array();
-  for (const auto& x : r.windows)
-    w.push_back({{"t0_s", x.t0_s},
-                 {"t1_s", x.t1_s},
-                 {"dissipated_W", number(x.dissipated_W)},
-                 {"plastic_W", number(x.plastic_W)},
-                 {"screened_W", number(x.screened_W)},
-                 {"drive_power_W", number(x.drive_power_W)},
-                 {"motor_power_W", number(x.motor_power_W)},
-                 {"damper_W", number(x.damper_W)}});
-  const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
-  json out = {{"config", r.config},
-          {"source", r.source},
-          {"contact",
-           {{"coating", r.contact.coating},
-            {"ball_ball", contact::pair_json(r.contact.ball_ball, r.contact.rolling_model)},
-            {"ball_wall", contact::pair_json(r.contact.ball_wall, r.contact.rolling_model)}}},
-          {"kind", twin::mill_kind_name(r.kind)},
-          {"balls", r.balls},
-          {"ball_load_kg", r.ball_load_kg},
-          {"length_scale", r.length_scale},
-          {"powder_mass_g", r.powder_mass_g},
-          {"settled_reused", r.settled_reused},
-          {"settle_time_s", r.settle_time_s},
-          {"sim_time_s", r.sim_time_s},
-          {"wall_s", r.wall_s},
-          {"steps", r.steps},
-          {"windows", w},
-          {"dissipated_W", mean_std(r.dissipated_W)},
-          {"screened_W", mean_std(r.screened_W)},
-          {"plastic_W", mean_std(r.plastic_W)},
-          {"drive_power_W", mean_std(r.drive_power_W)},
-          {"motor_power_W", mean_std(r.motor_power_W)},
-          {"damper_W", mean_std(r.damper_W)},
-          {"screening_sensitivity",
-           {{"half_threshold_W", number(r.screening_half_threshold_W)},
-            {"double_threshold_W", number(r.screening_double_threshold_W)}}},
-          {"dissipated_W_per_g", g > 0 ? number(r.dissipated_W.mean / g) : json(nullptr)},
-          {"screened_W_per_g", g > 0 ? number(r.screened_W.mean / g) : json(nullptr)},
-          {"dissipated_1ms_std_W", number(r.dissipated_1ms_std_W)},
-          {"impeller",
-           {{"rpm_mean", number(r.rpm_mean)},
-            {"rpm_std", number(r.rpm_std)},
-            {"rpm_min", number(r.rpm_min)},
-            {"rpm_max", number(r.rpm_max)},
-            {"torque_mean_Nm", number(r.torque_mean_Nm)},
-            {"torque_std_Nm", number(r.torque_std_Nm)},
-            {"torque_min_Nm", number(r.torque_min_Nm)},
-            {"torque_max_Nm", number(r.torque_max_Nm)}}},
-          {"energy",
-           {{"work_in_J", number(r.work_in_J)},
-            {"kinetic_change_J", number(r.kinetic_change_J)},
-            {"potential_change_J", number(r.potential_change_J)},
-            {"elastic_change_J", number(r.elastic_change_J)},
-            {"dissipated_J", number(r.dissipated_J)},
-            {"plastic_J", number(r.plastic_J)},
-            {"motor_work_J", number(r.motor_work_J)},
-            {"work_on_balls_J", number(r.work_on_balls_J)},
-            {"body_kinetic_change_J", number(r.body_kinetic_change_J)},
-            {"lateral_elastic_change_J", number(r.lateral_elastic_change_J)},
-            {"damper_dissipated_J", number(r.damper_dissipated_J)},
-            {"drag_dissipated_J", number(r.drag_dissipated_J)},
-            {"balance_residual_J", number(r.balance_residual_J)},
-            {"balance_relative", number(balance_relative(r))}}},
-          {"events",
-           {{"count", r.events},
-            {"above_threshold", r.events_above_threshold},
-            {"dissipated_above_threshold_fraction", number(r.dissipated_above_threshold_fraction)}}},
-          {"state_hash", [&] {
-             char b[32];
-             std::snprintf(b, sizeof b, "%016" PRIx64, r.state_hash);
-             return std::string(b);
-           }()},
-          {"files", r.files}};
-  if (r.kind != twin::MillKind::attritor) out.erase("impeller");  // the closed vials have no impeller
-  if (r.kind == twin::MillKind::planetary)  // one jar's figures above; the mill's beside them (planetary.jars)
-    out["planetary"] = {{"jars", r.jars},
-                        {"mill_dissipated_W", number(r.jars * r.dissipated_W.mean)},
-                        {"mill_powder_mass_g", r.jars * r.powder_mass_g}};
-  return out;
 }
 
 // The driven body's 1 ms series of the measuring time (motor-side T w and mean speed), each
@@ -344,7 +253,7 @@ int run_twin(const DemArgs& a) {
     r->files.insert(r->files.end(), f->begin(), f->end());
   }
   if (a.json_out) {
-    json out = run_json(*r);
+    json out = twin::result_json(*r);
     if (ens) out["ensemble"] = ensemble_json(*ens);
     if (a.series) out["series"] = series_json(*r);
     std::printf("%s\n", out.dump(2).c_str());
@@ -387,7 +296,7 @@ int run_twin(const DemArgs& a) {
               "elastic %.3g J + damper %.4g J + drag %.3g J (residual %.2g %% of the dissipation)\n",
               r->motor_power_W.mean, r->motor_power_W.std, r->motor_work_J, r->work_on_balls_J,
               r->body_kinetic_change_J, r->lateral_elastic_change_J, r->damper_dissipated_J, r->drag_dissipated_J,
-              100 * balance_relative(*r));
+              100 * twin::balance_relative(*r));
   if (r->powder_mass_g > 0)
     std::printf("per gram of powder (%.4g g): dissipated %.4g W/g, screened %.4g W/g\n", r->powder_mass_g,
                 r->dissipated_W.mean / r->powder_mass_g, r->screened_W.mean / r->powder_mass_g);
@@ -457,7 +366,7 @@ int run_compare(const DemArgs& a) {
                 {"twin", {{"seeds", r->twin_seeds},
                           {"converged", r->twin_converged},
                           {"ended_by", r->twin_ended_by},
-                          {"power_W", mean_std(r->twin_power_W)},
+                          {"power_W", json{{"mean", number(r->twin_power_W.mean)}, {"std", number(r->twin_power_W.std)}}},
                           {"motor_power_W", {{"mean", number(r->twin_motor_power_W.mean)},
                                              {"std", number(r->twin_motor_power_W.std)},
                                              {"sem", number(r->twin_motor_power_sem_W)}}},
@@ -468,7 +377,7 @@ int run_compare(const DemArgs& a) {
                           {"torque_Nm", {{"min", number(r->twin_torque_Nm.min)}, {"max", number(r->twin_torque_Nm.max)}}}}},
                 {"ratio", number(r->ratio)},
                 {"ratio_dissipated", number(r->ratio_dissipated)},
-                {"run", run_json(r->twin)}};
+                {"run", twin::result_json(r->twin)}};
     std::printf("%s\n", out.dump(2).c_str());
     return 0;
   }

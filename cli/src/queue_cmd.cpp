@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "dem_cmd.hpp"
+#include "milltwin/twin/result_json.hpp"
 #include "term.hpp"
 
 namespace milltwin::cli {
@@ -101,72 +102,6 @@ std::string queue_key_text(const std::string& config_path, std::uint64_t settle_
   return kept + fp;
 }
 
-twin::Result<twin::RunResult> run_result_from_json(const std::string& text) {
-  try {
-    const json j = json::parse(text);
-    twin::RunResult r;
-    r.config = j.at("config").get<std::string>();
-    r.source = j.at("source").get<std::string>();
-    const auto kind = twin::parse_mill_kind(j.at("kind").get<std::string>());
-    if (!kind) throw std::invalid_argument("kind \"" + j.at("kind").get<std::string>() + "\" is not a mill kind");
-    r.kind = *kind;
-    r.balls = j.at("balls").get<int>();
-    r.ball_load_kg = num(j.at("ball_load_kg"));
-    r.length_scale = num(j.at("length_scale"));
-    r.powder_mass_g = num(j.at("powder_mass_g"));
-    r.settled_reused = j.at("settled_reused").get<bool>();
-    r.settle_time_s = num(j.at("settle_time_s"));
-    r.sim_time_s = num(j.at("sim_time_s"));
-    r.wall_s = num(j.at("wall_s"));
-    r.steps = j.at("steps").get<std::int64_t>();
-    for (const auto& w : j.at("windows"))
-      r.windows.push_back({num(w.at("t0_s")), num(w.at("t1_s")), num(w.at("dissipated_W")), num(w.at("screened_W")),
-                           num(w.at("drive_power_W")), num(w.at("motor_power_W")),
-                           w.contains("damper_W") ? num(w.at("damper_W")) : 0.0});
-    r.dissipated_W = mean_std_of(j.at("dissipated_W"));
-    r.screened_W = mean_std_of(j.at("screened_W"));
-    r.drive_power_W = mean_std_of(j.at("drive_power_W"));
-    r.motor_power_W = mean_std_of(j.at("motor_power_W"));
-    if (j.contains("damper_W")) r.damper_W = mean_std_of(j.at("damper_W"));
-    r.screening_half_threshold_W = num(j.at("screening_sensitivity").at("half_threshold_W"));
-    r.screening_double_threshold_W = num(j.at("screening_sensitivity").at("double_threshold_W"));
-    r.dissipated_1ms_std_W = num(j.at("dissipated_1ms_std_W"));
-    if (j.contains("impeller")) {
-      const auto& i = j.at("impeller");
-      r.rpm_mean = num(i.at("rpm_mean"));
-      r.rpm_std = num(i.at("rpm_std"));
-      r.rpm_min = num(i.at("rpm_min"));
-      r.rpm_max = num(i.at("rpm_max"));
-      r.torque_mean_Nm = num(i.at("torque_mean_Nm"));
-      r.torque_std_Nm = num(i.at("torque_std_Nm"));
-      r.torque_min_Nm = num(i.at("torque_min_Nm"));
-      r.torque_max_Nm = num(i.at("torque_max_Nm"));
-    }
-    const auto& e = j.at("energy");
-    r.work_in_J = num(e.at("work_in_J"));
-    r.kinetic_change_J = num(e.at("kinetic_change_J"));
-    r.potential_change_J = num(e.at("potential_change_J"));
-    r.elastic_change_J = num(e.at("elastic_change_J"));
-    r.dissipated_J = num(e.at("dissipated_J"));
-    r.motor_work_J = num(e.at("motor_work_J"));
-    r.work_on_balls_J = num(e.at("work_on_balls_J"));
-    r.body_kinetic_change_J = num(e.at("body_kinetic_change_J"));
-    r.lateral_elastic_change_J = num(e.at("lateral_elastic_change_J"));
-    r.damper_dissipated_J = num(e.at("damper_dissipated_J"));
-    r.drag_dissipated_J = num(e.at("drag_dissipated_J"));
-    r.balance_residual_J = num(e.at("balance_residual_J"));
-    r.events = j.at("events").at("count").get<std::int64_t>();
-    r.events_above_threshold = j.at("events").at("above_threshold").get<std::int64_t>();
-    r.dissipated_above_threshold_fraction = num(j.at("events").at("dissipated_above_threshold_fraction"));
-    r.state_hash = std::stoull(j.at("state_hash").get<std::string>(), nullptr, 16);
-    r.files = j.at("files").get<std::vector<std::string>>();
-    if (j.contains("planetary")) r.jars = j.at("planetary").at("jars").get<int>();
-    return r;
-  } catch (const std::exception& ex) {
-    return dem::Error{std::string("not a dem run result: ") + ex.what()};
-  }
-}
-
 twin::Result<twin::EnsembleResult> run_ensemble_via(const std::string& config_path, const std::vector<std::string>& sets,
                                                     const twin::MillConfig& c, const twin::EnsembleOptions& eo,
                                                     const QueueFlags& f, const std::string& what) {
@@ -219,7 +154,7 @@ twin::Result<twin::EnsembleResult> run_ensemble_via(const std::string& config_pa
       bar.finish();
       if (!o.ok()) return dem::Error{o.error};
       for (int k = 0; k < batch; ++k) {
-        auto r = run_result_from_json(o.results[static_cast<std::size_t>(k)]);
+        auto r = twin::run_result_from_json(o.results[static_cast<std::size_t>(k)]);
         if (!r) return dem::Error{jobs[static_cast<std::size_t>(k)].label + ": " + r.error()};
         r->source = c.source;  // the job ran on the absolute path; report the mill file as given
         out.seed_values.push_back(c.seed + static_cast<std::uint64_t>(first + k));

@@ -46,8 +46,5 @@ twin::Result<twin::EnsembleResult> run_ensemble_via(const std::string& config_pa
 // state's fingerprint (which carries the engine revision) and milltwin's version.
 std::string queue_key_text(const std::string& config_path, std::uint64_t settle_fingerprint);
 
-// A twin run's JSON (as `dem run --json` prints it) back into a RunResult: every field the
-// JSON carries (not the series, histograms or settled balls).
-twin::Result<twin::RunResult> run_result_from_json(const std::string& text);
 
 }  // namespace milltwin::cli

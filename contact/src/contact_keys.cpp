@@ -1,5 +1,7 @@
 #include "milltwin/contact/contact_keys.hpp"
 
+#include <stdexcept>
+
 namespace milltwin::contact {
 
 void read_sub_models(config::Reader& r, const std::string& p, dem::InteractionSettings& i) {
@@ -44,7 +46,7 @@ std::vector<double> fingerprint_terms(const dem::InteractionSettings& i, bool ep
 nlohmann::ordered_json pair_json(const dem::InteractionSettings& i, dem::RollingModel default_rolling) {
   nlohmann::ordered_json j;
   j["normal_model"] = dem::normal_model_name(i.normal_model);
-  if (i.normal_model == dem::NormalModel::thornton) j["yield_pressure_GPa"] = i.yield_pressure_Pa * 1e-9;
+  if (i.normal_model == dem::NormalModel::thornton) j["yield_pressure_GPa"] = i.yield_pressure_Pa / 1e9;  // reads back exactly (x 1e9)
   j["cohesion"] = dem::cohesion_name(i.cohesion);
   if (i.cohesion == dem::Cohesion::jkr) j["surface_energy_J_m2"] = i.surface_energy_J_m2;
   const dem::RollingModel rm = i.rolling_model.value_or(default_rolling);
@@ -54,6 +56,26 @@ nlohmann::ordered_json pair_json(const dem::InteractionSettings& i, dem::Rolling
   j["static_friction"] = i.static_friction;
   j["rolling_friction"] = i.rolling_friction;
   return j;
+}
+
+dem::InteractionSettings pair_from_json(const nlohmann::json& j) {
+  dem::InteractionSettings i;
+  auto named = [](auto parsed, const std::string& what, const std::string& v) {
+    if (!parsed) throw std::invalid_argument(what + " \"" + v + "\" is not one of the engine's");
+    return *parsed;
+  };
+  const std::string nm = j.at("normal_model").get<std::string>(), co = j.at("cohesion").get<std::string>(),
+                    rm = j.at("rolling_model").get<std::string>();
+  i.normal_model = named(dem::parse_normal_model(nm), "normal_model", nm);
+  if (j.contains("yield_pressure_GPa")) i.yield_pressure_Pa = j.at("yield_pressure_GPa").get<double>() * 1e9;
+  i.cohesion = named(dem::parse_cohesion(co), "cohesion", co);
+  if (j.contains("surface_energy_J_m2")) i.surface_energy_J_m2 = j.at("surface_energy_J_m2").get<double>();
+  i.rolling_model = named(dem::parse_rolling_model(rm), "rolling_model", rm);
+  if (j.contains("rolling_damping_ratio")) i.rolling_damping_ratio = j.at("rolling_damping_ratio").get<double>();
+  i.restitution = j.at("restitution").get<double>();
+  i.static_friction = j.at("static_friction").get<double>();
+  i.rolling_friction = j.at("rolling_friction").get<double>();
+  return i;
 }
 
 }  // namespace milltwin::contact

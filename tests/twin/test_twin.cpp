@@ -681,3 +681,44 @@ TEST(TwinConfig, BarHeightsOffsetShiftsEveryBar) {
   ASSERT_FALSE(off);
   EXPECT_NE(off.error().find("impeller.bar_heights_mm"), std::string::npos) << off.error();
 }
+
+// The run's JSON has one writer and one reader (twin/result_json.hpp): a result with every
+// contact sub-model and plastic work reads back to the same JSON, field for field.
+#include "milltwin/twin/result_json.hpp"
+TEST(TwinResultJson, WriterAndReaderRoundTrip) {
+  using namespace milltwin::twin;
+  namespace dem = milltwin::dem;
+  RunResult r;
+  r.config = "x";
+  r.source = "configs/mills/x.toml";
+  r.kind = MillKind::attritor;
+  r.balls = 514;
+  r.contact.coating = "AlMgO";
+  r.contact.rolling_model = dem::RollingModel::epsd;
+  r.contact.ball_ball.normal_model = dem::NormalModel::thornton;
+  r.contact.ball_ball.yield_pressure_Pa = 1.07e9;
+  r.contact.ball_wall.cohesion = dem::Cohesion::jkr;
+  r.contact.ball_wall.surface_energy_J_m2 = 0.05;
+  r.contact.ball_wall.rolling_model = dem::RollingModel::relative;
+  Window w;
+  w.t0_s = 0.2;
+  w.t1_s = 0.3;
+  w.dissipated_W = 120.5;
+  w.plastic_W = 25.25;
+  w.motor_power_W = 121.0;
+  w.damper_W = 0.5;
+  r.windows = {w, w};
+  r.dissipated_W = {120.5, 0.0};
+  r.plastic_W = {25.25, 0.0};
+  r.plastic_J = 5.05;
+  r.state_hash = 0x1234abcdull;
+  const std::string text = result_json(r).dump();
+  const auto back = run_result_from_json(text);
+  ASSERT_TRUE(static_cast<bool>(back)) << back.error();
+  EXPECT_EQ(result_json(*back).dump(), text);
+  EXPECT_EQ(back->windows[1].plastic_W, 25.25);
+  EXPECT_EQ(back->windows[1].motor_power_W, 121.0);
+  EXPECT_EQ(back->contact.ball_ball.normal_model, dem::NormalModel::thornton);
+  EXPECT_EQ(back->contact.ball_wall.rolling_model, dem::RollingModel::relative);
+  EXPECT_FALSE(static_cast<bool>(run_result_from_json("{\"config\": 1}")));
+}

@@ -36,5 +36,7 @@ std::vector<double> fingerprint_terms(const dem::InteractionSettings& i, bool ep
 // [, rolling_damping_ratio], restitution, static_friction, rolling_friction}; the rolling
 // model is the pair's own or `default_rolling`.
 nlohmann::ordered_json pair_json(const dem::InteractionSettings& i, dem::RollingModel default_rolling);
+// pair_json's record read back (the rolling model as the pair's own); throws on a bad record.
+dem::InteractionSettings pair_from_json(const nlohmann::json& j);
 
 }  // namespace milltwin::contact

@@ -219,9 +219,9 @@ struct MeanStd {
 MeanStd mean_std(const std::vector<double>& v);
 struct Window {
   double t0_s = 0, t1_s = 0, dissipated_W = 0, screened_W = 0, drive_power_W = 0;
-  double plastic_W = 0;  // of dissipated_W, the plastic work's (thornton contacts; 0 otherwise)
   double motor_power_W = 0;  // the motors' T w (all driven bodies)
   double damper_W = 0;       // the lateral damper's (and stop's) dissipation per second
+  double plastic_W = 0;      // of dissipated_W, the plastic work's (thornton contacts; 0 otherwise)
 };
 // Event histograms (log bins of the engine's EventStatistics), differenced to the
 // measuring time. Bin b covers [edges[b], edges[b+1]).
