@@ -34,6 +34,7 @@ using Clock = std::chrono::steady_clock;
 struct BurstJob {
   std::int64_t batch_id = 0;
   std::vector<acquire::Sample> samples;
+  double t0_s = 0, t1_s = 0;  // a burst to cut again: its window (samples read back from the stream)
   double milling_time_h = 0;
   std::string trigger;  // "schedule" or "request"
 };
@@ -199,6 +200,12 @@ struct Daemon::Impl final : acquire::SampleSink {
   std::int64_t dropped_in_episode = 0;
   double last_queued_t = 0;
   std::atomic<std::uint64_t> queued{0}, dropped{0}, committed{0}, commits{0}, writer_errors{0};
+  // Commits failing in a row (disk full, I/O error) and since when (steady clock);
+  // samples that could still not be written when the stop's retry time ran out.
+  std::atomic<std::uint64_t> failed_commits_in_row{0};
+  std::atomic<Clock::rep> failing_since{0};
+  std::atomic<std::uint64_t> unwritten_at_stop{0}, bursts_recut{0};
+  std::string last_write_error;  // under problem_mu
   // Sample-to-stored-row latency of the last commit: its oldest and its newest sample.
   std::atomic<double> commit_latency_oldest_s{0}, commit_latency_newest_s{0};
   std::atomic<std::uint64_t> bursts_stored{0}, bursts_dropped{0}, bursts_failed{0};
@@ -505,7 +512,51 @@ struct Daemon::Impl final : acquire::SampleSink {
       last_burst = std::move(rec);
     } catch (const std::exception& e) {
       bursts_failed.fetch_add(1);
-      log(3, std::string("bursts: a burst could not be stored: ") + e.what());
+      const bool write_failed = dynamic_cast<const store::StoreError*>(&e) != nullptr;
+      if (write_failed && recut.size() < kMaxRecutBursts) {
+        // Cut again from stream_samples once commits work (the window's samples are in
+        // the retry list, stored before the burst is tried again).
+        BurstJob again = job;
+        again.t0_s = job.samples.front().t_s;
+        again.t1_s = job.samples.back().t_s;
+        if (s.stream.raw) again.samples.clear();  // read back from the stored stream
+        recut.push_back(std::move(again));
+        log(3, std::string("bursts: a burst could not be stored: ") + e.what() +
+                   " (cut again from the stored stream once writing works)");
+      } else {
+        log(3, std::string("bursts: a burst could not be stored: ") + e.what());
+      }
+    }
+  }
+
+  // Bursts whose store failed, cut again from stream_samples once nothing waits for a
+  // retry (the writer's own connection, so the rows just committed are seen).
+  std::deque<BurstJob> recut;
+  static constexpr std::size_t kMaxRecutBursts = 16;
+  void recut_bursts(signal::PeriodFinder& finder) {
+    if (recut.empty() || !retry.empty()) return;
+    std::deque<BurstJob> todo;
+    todo.swap(recut);
+    for (auto& job : todo) {
+      if (s.stream.raw) {
+        std::vector<store::StreamSample> rows;
+        try {
+          rows = store->stream_window(job.batch_id, job.t0_s, std::nextafter(job.t1_s, 1e300));
+        } catch (const store::StoreError& e) {
+          log(3, std::string("bursts: cannot read the stream back to cut a burst again: ") + e.what());
+          recut.push_back(std::move(job));
+          continue;
+        }
+        if (rows.size() < 2) {
+          log(3, "bursts: a burst could not be cut again: its samples are not in the stream");
+          continue;
+        }
+        job.samples.clear();
+        for (const auto& r : rows) job.samples.push_back({r.t_s, r.rpm, r.torque_Nm, r.power_W});
+      }
+      const auto stored_before = bursts_stored.load();
+      process_burst(job, finder);
+      if (bursts_stored.load() > stored_before) bursts_recut.fetch_add(1);
     }
   }
 
@@ -623,8 +674,15 @@ struct Daemon::Impl final : acquire::SampleSink {
           }
           if (logged_error) log(5, "writer: writing again");
           logged_error = false;
+          failed_commits_in_row.store(0);
         } catch (const store::StoreError& e) {
           writer_errors.fetch_add(1);
+          if (failed_commits_in_row.load() == 0) failing_since.store(Clock::now().time_since_epoch().count());
+          failed_commits_in_row.fetch_add(1);  // after failing_since: a snapshot never sees a count without it
+          {
+            std::lock_guard lk(problem_mu);
+            last_write_error = e.what();
+          }
           if (!logged_error) log(3, std::string("writer: ") + e.what() + " (kept in memory and retried at each flush)");
           logged_error = true;
           keep_for_retry(batch, g);
@@ -636,6 +694,7 @@ struct Daemon::Impl final : acquire::SampleSink {
       check_db_file();
       for (const auto& job : j) process_burst(job, finder);
       j.clear();
+      recut_bursts(finder);
       if ((s.stream.retention_h > 0 || s.stream.rollup_retention_h > 0) &&
           Clock::now() - last_retention > std::chrono::seconds(60)) {
         last_retention = Clock::now();
@@ -649,11 +708,43 @@ struct Daemon::Impl final : acquire::SampleSink {
         }
       }
       if (stop) {
-        std::lock_guard lk(qmu);
-        if (count == 0 && gaps.empty() && jobs.empty()) break;
+        {
+          std::lock_guard lk(qmu);
+          if (count != 0 || !gaps.empty() || !jobs.empty()) continue;
+        }
+        if (retry.empty() && retry_gaps.empty() && rollup_rows.empty()) break;
+        // Commits fail at stop (disk full): retry for stream.stop_retry_s, a flush apart,
+        // then give up, counting what is still unwritten as dropped.
+        const std::size_t left = s.stream.raw ? retry.size() : 0;
+        const auto now = Clock::now();
+        if (!stop_deadline) {
+          stop_deadline = now + std::chrono::duration_cast<Clock::duration>(
+                                    std::chrono::duration<double>(s.stream.stop_retry_s));
+          log(4, "writer: stopping with " + std::to_string(left) + " samples not yet written; retrying for up to " +
+                     std::to_string(s.stream.stop_retry_s) + " s (stream.stop_retry_s)");
+        }
+        if (now >= *stop_deadline) {
+          std::string why;
+          {
+            std::lock_guard lk(problem_mu);
+            why = last_write_error;
+          }
+          dropped.fetch_add(left);
+          unwritten_at_stop.store(left);
+          char span[96] = "";
+          if (left) std::snprintf(span, sizeof span, " (%s to %s)", iso_utc(retry.front().t_s).c_str(),
+                                  iso_utc(retry.back().t_s).c_str());
+          log(2, "writer: " + std::to_string(left) + " samples" + span +
+                     " could not be written before stopping, counted as dropped: " + why);
+          retry.clear();
+          retry_gaps.clear();
+          break;
+        }
+        std::this_thread::sleep_for(flush);
       }
     }
   }
+  std::optional<Clock::time_point> stop_deadline;
 };
 
 Daemon::Daemon(DaemonSettings settings, acquire::Logger log)
@@ -723,9 +814,14 @@ void Daemon::stop() {
   m.twin_cancel.request_stop();
   m.tcv.notify_all();
   if (m.twin_worker.joinable()) m.twin_worker.join();
-  m.log(6, "writer: flushed; " + std::to_string(m.committed.load()) + " samples committed, " +
-               std::to_string(m.dropped.load()) + " dropped");
+  const auto unwritten = m.unwritten_at_stop.load();
+  m.log(unwritten ? 2 : 6, std::string(unwritten ? "writer: stopped with samples lost; " : "writer: flushed; ") +
+                               std::to_string(m.committed.load()) + " samples committed, " +
+                               std::to_string(m.dropped.load()) + " dropped" +
+                               (unwritten ? " (" + std::to_string(unwritten) + " of them unwritten at stop)" : ""));
 }
+
+std::uint64_t Daemon::unwritten_at_stop() const { return impl_->unwritten_at_stop.load(); }
 
 std::vector<std::string> Daemon::reload(const DaemonSettings& n) {
   Impl& m = *impl_;
@@ -814,6 +910,12 @@ Snapshot Daemon::snapshot() const {
   out.commit_latency_oldest_s = m.commit_latency_oldest_s;
   out.commit_latency_newest_s = m.commit_latency_newest_s;
   out.writer_errors = m.writer_errors;
+  out.failed_commits_in_row = m.failed_commits_in_row;
+  if (out.failed_commits_in_row)
+    out.writer_failing_s = std::chrono::duration<double>(Clock::now().time_since_epoch() -
+                                                         Clock::duration(m.failing_since.load()))
+                               .count();
+  out.bursts_recut = m.bursts_recut;
   out.bursts_stored = m.bursts_stored;
   out.bursts_dropped = m.bursts_dropped;
   out.bursts_failed = m.bursts_failed;
@@ -835,6 +937,7 @@ Snapshot Daemon::snapshot() const {
   {
     std::lock_guard lk(m.problem_mu);
     out.db_problem = m.db_problem;
+    if (out.failed_commits_in_row) out.write_error = m.last_write_error;
   }
   std::lock_guard lk(m.live_mu);
   out.batch = m.batch_name;

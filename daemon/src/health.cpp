@@ -29,6 +29,12 @@ Health health_of(const Snapshot& s) {
     h.reasons.push_back(std::move(why));
   };
   if (!s.db_problem.empty()) unhealthy(s.db_problem);
+  if (s.failed_commits_in_row >= 2) {  // one failure may be a moment's lock; two in a row is a fault
+    char why[96];
+    std::snprintf(why, sizeof why, "writer: %llu commits in a row failed over %.1f s: ",
+                  static_cast<unsigned long long>(s.failed_commits_in_row), s.writer_failing_s);
+    unhealthy(why + s.write_error + " (samples kept in memory, retried at each flush)");
+  }
   if (!s.acquire.connected && !s.acquire.ended) unhealthy("source not connected");
   if (h.status == 200 && rate_degraded(s)) {
     char why[160];
@@ -67,6 +73,13 @@ std::string robustness_metrics_text(const Snapshot& s) {
          static_cast<double>(a.discarded_bytes));
   metric("milltwin_db_file_ok", "gauge", "0 once the database file was deleted or replaced while running",
          s.db_problem.empty() ? 1 : 0);
+  metric("milltwin_writer_failing", "gauge", "1 while commits fail (two or more in a row: disk full, I/O error)",
+         s.failed_commits_in_row >= 2 ? 1 : 0);
+  metric("milltwin_writer_failing_seconds", "gauge", "how long commits have been failing (0 when the last worked)",
+         s.writer_failing_s);
+  metric("milltwin_bursts_recut_total", "counter",
+         "bursts stored after a failed store, cut again from stream_samples once writing worked",
+         static_cast<double>(s.bursts_recut));
   auto& hc = http_counters();
   metric("milltwin_http_sessions", "gauge", "HTTP connections being served", hc.sessions.load());
   metric("milltwin_http_sessions_refused_total", "counter", "HTTP connections closed at accept (http.max_sessions)",

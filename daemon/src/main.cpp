@@ -184,6 +184,10 @@ int main(int argc, char** argv) {
 
     io.run();
     d.stop();
+    if (const auto lost = d.unwritten_at_stop()) {
+      log(2, "exit status 1: " + std::to_string(lost) + " samples could not be written (see above)");
+      return 1;
+    }
     return 0;
   } catch (const std::exception& e) {
     log(3, std::string("fatal: ") + e.what());

@@ -66,6 +66,7 @@ void read_bursts_dose_stream(config::Reader& r, DaemonSettings& s) {
   if (const auto v = r.opt_num("stream.queue_samples", 1024, 1e8, false, false))
     s.stream.queue_samples = static_cast<std::size_t>(*v);
   if (const auto v = r.opt_num("stream.flush_every_s", 0.001, 60, false, false)) s.stream.flush_every_s = *v;
+  if (const auto v = r.opt_num("stream.stop_retry_s", 0, 600, false, false)) s.stream.stop_retry_s = *v;
 }
 
 void read_twin(config::Reader& r, TwinSettings& t) {

@@ -151,3 +151,57 @@ tests:
       - eval_time: 60m
         alertname: MilltwinNoBurst
         exp_alerts: []
+
+  # Commits fail from 2 min to 5 min: pending for `for: 1m`, firing at 4 min, gone at 6.
+  - interval: 1m
+    input_series:
+      - series: 'milltwin_writer_failing{job="milltwind", instance="127.0.0.1:8080"}'
+        values: '0 0 1 1 1 1 0 0'
+    alert_rule_test:
+      - eval_time: 2m
+        alertname: MilltwinWriterFailing
+        exp_alerts: []
+      - eval_time: 4m
+        alertname: MilltwinWriterFailing
+        exp_alerts:
+          - exp_labels: {severity: critical, job: milltwind, instance: "127.0.0.1:8080"}
+            exp_annotations:
+              summary: "milltwind 127.0.0.1:8080 : commits to the database fail (disk full?)"
+      - eval_time: 6m
+        alertname: MilltwinWriterFailing
+        exp_alerts: []
+
+  # 300 samples dropped at 3 min, none after: fires at once, quiet 5 min later.
+  - interval: 1m
+    input_series:
+      - series: 'milltwin_samples_dropped_total{job="milltwind", instance="127.0.0.1:8080"}'
+        values: '0 0 0 300 300 300 300 300 300 300 300 300'
+    alert_rule_test:
+      - eval_time: 2m
+        alertname: MilltwinSamplesDropped
+        exp_alerts: []
+      - eval_time: 3m
+        alertname: MilltwinSamplesDropped
+        exp_alerts:
+          - exp_labels: {severity: warning, job: milltwind, instance: "127.0.0.1:8080"}
+            exp_annotations:
+              summary: "milltwind 127.0.0.1:8080 : samples dropped in the last 5 min"
+      - eval_time: 10m
+        alertname: MilltwinSamplesDropped
+        exp_alerts: []
+
+  # The database file is deleted at 2 min.
+  - interval: 1m
+    input_series:
+      - series: 'milltwin_db_file_ok{job="milltwind", instance="127.0.0.1:8080"}'
+        values: '1 1 0 0'
+    alert_rule_test:
+      - eval_time: 1m
+        alertname: MilltwinDbFileGone
+        exp_alerts: []
+      - eval_time: 2m
+        alertname: MilltwinDbFileGone
+        exp_alerts:
+          - exp_labels: {severity: critical, job: milltwind, instance: "127.0.0.1:8080"}
+            exp_annotations:
+              summary: "milltwind 127.0.0.1:8080: the database file was deleted or replaced while running"

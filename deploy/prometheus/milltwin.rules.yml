@@ -66,3 +66,32 @@ groups:
           severity: warning
         annotations:
           summary: "milltwind {{ $labels.instance }} {{ $labels.mill }}: no burst stored for 45 min"
+
+      # Commits fail (disk full, I/O error, read-only file system): samples wait in
+      # memory, up to stream.queue_samples more, then the oldest are dropped; a stop now
+      # loses what is unwritten (docs/daemon.md "Faults and what the daemon does").
+      - alert: MilltwinWriterFailing
+        expr: milltwin_writer_failing == 1
+        for: 1m
+        labels:
+          severity: critical
+        annotations:
+          summary: "milltwind {{ $labels.instance }} {{ $labels.mill }}: commits to the database fail (disk full?)"
+
+      # Samples were lost: the writer queue overflowed, a failed commit's retry list
+      # overflowed, or a stop gave up on unwritten samples.
+      - alert: MilltwinSamplesDropped
+        expr: increase(milltwin_samples_dropped_total[5m]) > 0
+        labels:
+          severity: warning
+        annotations:
+          summary: "milltwind {{ $labels.instance }} {{ $labels.mill }}: samples dropped in the last 5 min"
+
+      # The database file was deleted or replaced while running: commits no longer reach
+      # the path; restart milltwind once the file is back in place.
+      - alert: MilltwinDbFileGone
+        expr: milltwin_db_file_ok == 0
+        labels:
+          severity: critical
+        annotations:
+          summary: "milltwind {{ $labels.instance }}: the database file was deleted or replaced while running"

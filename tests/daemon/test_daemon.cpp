@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <regex>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -160,42 +161,125 @@ TEST_F(DaemonTest, Kill9LeavesAnIntactDatabaseWithEveryCommittedSample) {
 }
 
 // Disk full: the database on a small tmpfs that fills up. Failed commits are kept
-// and retried; once space returns everything acquired meanwhile is stored.
+// and retried; /healthz is unhealthy while they fail; once space returns everything
+// acquired meanwhile is stored, and the bursts that could not be stored are cut again
+// from the stored stream.
+namespace {
+struct SmallDisk {
+  fs::path mnt;
+  bool mounted = false;
+  explicit SmallDisk(const fs::path& dir) : mnt(dir / "small") {
+    fs::create_directories(mnt);
+    mounted = std::system(("mount -t tmpfs -o size=3m tmpfs " + mnt.string() + " 2>/dev/null").c_str()) == 0;
+    // Leave ~300 kB: a few seconds of samples at 47 B each.
+    if (mounted) std::system(("dd if=/dev/zero of=" + (mnt / "filler").string() + " bs=100k count=27 2>/dev/null").c_str());
+  }
+  ~SmallDisk() {
+    if (mounted) std::system(("umount -l " + mnt.string()).c_str());
+  }
+};
+// "writer: ...; C samples committed, D dropped"
+std::pair<double, double> committed_dropped(const std::string& log) {
+  const auto at = log.find(" samples committed, ");
+  if (at == std::string::npos) return {NAN, NAN};
+  const auto from = log.rfind("; ", at) + 2;
+  return {std::stod(log.substr(from)), std::stod(log.substr(at + std::string(" samples committed, ").size()))};
+}
+}  // namespace
+
 TEST_F(DaemonTest, DiskFullKeepsSamplesAndWritesThemWhenSpaceReturns) {
-  const fs::path mnt = dir_ / "small";
-  fs::create_directories(mnt);
-  if (std::system(("mount -t tmpfs -o size=3m tmpfs " + mnt.string() + " 2>/dev/null").c_str()) != 0)
-    GTEST_SKIP() << "cannot mount a tmpfs here (needs root)";
-  struct Unmount {
-    fs::path p;
-    ~Unmount() { std::system(("umount -l " + p.string()).c_str()); }
-  } unmount{mnt};
-  // Leave ~300 kB: a few seconds of samples at 47 B each.
-  std::system(("dd if=/dev/zero of=" + (mnt / "filler").string() + " bs=100k count=27 2>/dev/null").c_str());
-  db_ = mnt / "live.db";
+  SmallDisk disk(dir_);
+  if (!disk.mounted) GTEST_SKIP() << "cannot mount a tmpfs here (needs root)";
+  db_ = disk.mnt / "live.db";
   auto sim = simulator();
-  auto d = daemon();
+  // A burst every 1.2 s: some fall due while commits fail.
+  auto d = daemon("[bursts]\nduration_s = 0.5\nevery_min = 0.02\n");
   ASSERT_TRUE(eventually([&] { return metric_now("milltwin_writer_errors_total") >= 1; }, 60s))
       << read_file(dir_ / "milltwind.log");
-  fs::remove(mnt / "filler");  // space returns
-  const double errors = metric_now("milltwin_writer_errors_total");
+  // Failing commits are unhealthy within a few flush intervals, and say why.
+  int code = 0;
+  std::string body;
+  EXPECT_TRUE(eventually([&] {
+    body = http("/healthz", "GET", &code);
+    return code == 503 && body.find("writer: ") != std::string::npos;
+  }, 5s)) << code << " " << body;
+  EXPECT_NE(body.find("commits in a row failed"), std::string::npos) << body;
+  EXPECT_EQ(metric_now("milltwin_writer_failing"), 1);
+  EXPECT_GT(metric_now("milltwin_writer_failing_seconds"), 0);
+  EXPECT_EQ(metric_now("milltwin_healthy"), 0);
+  // Commits fail for 3 s: two or three bursts fall due meanwhile.
   ASSERT_TRUE(eventually([&] {
-    return metric_now("milltwin_commits_total") > 0 && metric_now("milltwin_queue_depth") < 500 &&
-           metric_now("milltwin_writer_errors_total") == errors;
+    return metric_now("milltwin_bursts_failed_total") >= 1 && metric_now("milltwin_writer_failing_seconds") >= 3;
+  }, 30s)) << read_file(dir_ / "milltwind.log");
+  const double queued_while_failing = metric_now("milltwin_samples_total") - metric_now("milltwin_samples_committed_total");
+  fs::remove(disk.mnt / "filler");  // space returns
+  ASSERT_TRUE(eventually([&] {
+    return metric_now("milltwin_writer_failing") == 0 && metric_now("milltwin_queue_depth") < 500;
   }, 30s));
+  EXPECT_TRUE(eventually([&] {
+    http("/healthz", "GET", &code);
+    return code == 200;
+  }, 10s));
+  // Every burst that failed was cut again from the stream and stored.
+  EXPECT_TRUE(eventually([&] {
+    return metric_now("milltwin_bursts_recut_total") == metric_now("milltwin_bursts_failed_total");
+  }, 10s)) << read_file(dir_ / "milltwind.log");
+  const double recut = metric_now("milltwin_bursts_recut_total");
+  EXPECT_GE(recut, 1);
+  std::fprintf(stderr, "disk full for 3 s: %.0f samples waiting, %.0f bursts failed and were cut again\n",
+               queued_while_failing, recut);
   sim.reset();
   d->signal(SIGTERM);
   EXPECT_EQ(d->wait(20s), 0);
   const std::string log = read_file(dir_ / "milltwind.log");
   EXPECT_NE(log.find("retried at each flush"), std::string::npos) << log;
   EXPECT_NE(log.find("writer: writing again"), std::string::npos) << log;
-  const auto committed_line = log.substr(log.find("writer: flushed; "));
-  const double committed = std::stod(committed_line.substr(std::string("writer: flushed; ").size()));
+  EXPECT_NE(log.find("cut again from the stored stream once writing works"), std::string::npos) << log;
+  const auto [committed, dropped] = committed_dropped(log);
   EXPECT_EQ(query(db_, "PRAGMA integrity_check"), 1.0);
   EXPECT_EQ(query(db_, "SELECT count(*) FROM stream_samples"), committed);
   // Nothing was lost to the failed commits: no write_failed gap, no drops.
   EXPECT_EQ(query(db_, "SELECT count(*) FROM stream_gaps WHERE reason = 'write_failed'"), 0);
-  EXPECT_NE(log.find(" 0 dropped"), std::string::npos) << log;
+  EXPECT_EQ(dropped, 0) << log;
+  // The bursts cut again are in the store, each of the samples stored for its window.
+  EXPECT_GE(query(db_, "SELECT count(*) FROM bursts"), recut);
+}
+
+// SIGTERM while the disk is still full: the writer retries for stream.stop_retry_s, then
+// counts what it could not write as dropped and exits 1; acquired = committed + dropped.
+TEST_F(DaemonTest, StopWhileTheDiskIsFullCountsTheUnwrittenSamplesAndExitsOne) {
+  SmallDisk disk(dir_);
+  if (!disk.mounted) GTEST_SKIP() << "cannot mount a tmpfs here (needs root)";
+  db_ = disk.mnt / "live.db";
+  auto sim = simulator();
+  auto d = daemon("stop_retry_s = 1.5\n");  // [stream] is the harness's last table
+  // Commits fail for 2 s before the stop: ~2000 samples wait.
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_writer_failing_seconds") >= 2; }, 60s))
+      << read_file(dir_ / "milltwind.log");
+  const double depth_before_stop = metric_now("milltwin_samples_committed_total");
+  const auto t0 = std::chrono::steady_clock::now();
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 1);
+  const double stop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_GE(stop_s, 1.5);  // it tried for stream.stop_retry_s
+  const std::string log = read_file(dir_ / "milltwind.log");
+  EXPECT_NE(log.find("retrying for up to 1.5"), std::string::npos) << log;
+  EXPECT_NE(log.find("could not be written before stopping, counted as dropped"), std::string::npos) << log;
+  EXPECT_NE(log.find("writer: stopped with samples lost; "), std::string::npos) << log;
+  EXPECT_NE(log.find("exit status 1: "), std::string::npos) << log;
+  EXPECT_EQ(log.find("flushed;"), std::string::npos) << log;
+  static const std::regex acquired_re(R"(acquire: stopped: \d+ polls, (\d+) samples)");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(log, m, acquired_re)) << log;
+  const double acquired = std::stod(m[1]);
+  const auto [committed, dropped] = committed_dropped(log);
+  std::fprintf(stderr, "disk full at stop: %.0f acquired, %.0f committed, %.0f dropped (%.2f s to stop)\n", acquired,
+               committed, dropped, stop_s);
+  EXPECT_GT(dropped, 0);
+  EXPECT_GE(committed, depth_before_stop);
+  EXPECT_EQ(committed + dropped, acquired) << log;
+  EXPECT_EQ(query(db_, "SELECT count(*) FROM stream_samples"), committed);
+  EXPECT_EQ(query(db_, "PRAGMA integrity_check"), 1.0);
 }
 
 // Wire compatibility with a client nobody here wrote: mbpoll (Debian) reads the

@@ -31,6 +31,12 @@ struct Snapshot {
   std::size_t queue_depth = 0, queue_capacity = 0;
   std::uint64_t samples_queued = 0, samples_dropped = 0, samples_committed = 0, commits = 0;
   std::uint64_t writer_errors = 0;
+  // Commits failing now: how many in a row, for how long, and the last error ("" when
+  // the last commit worked). /healthz is unhealthy from the second failure in a row.
+  std::uint64_t failed_commits_in_row = 0;
+  double writer_failing_s = 0;
+  std::string write_error;
+  std::uint64_t bursts_recut = 0;  // bursts stored after a failed store, cut again from the stream
   double commit_latency_oldest_s = 0, commit_latency_newest_s = 0;  // sample time to committed row, last commit
   std::uint64_t bursts_stored = 0, bursts_dropped = 0, bursts_failed = 0;
   // live
@@ -72,7 +78,10 @@ class Daemon {
 
   void start();  // the writer thread, then acquisition
   // Stops acquisition, then writes everything queued and joins the writer. Idempotent.
+  // While commits fail it retries for stream.stop_retry_s, then gives up: what is still
+  // unwritten is counted as dropped and returned by unwritten_at_stop() (main exits 1).
   void stop();
+  std::uint64_t unwritten_at_stop() const;
   // Settings that can change without a restart (bursts, dose, batch details);
   // returns the keys that need a restart to take effect.
   std::vector<std::string> reload(const DaemonSettings& s);

@@ -32,6 +32,9 @@ struct StreamSettings {
   double rollup_retention_h = 0;      // delete 1 s rollup rows older than this; 0 keeps all (≥ retention_h)
   std::size_t queue_samples = 262144; // writer queue bound (~4 min at 1 kHz); beyond: newest dropped, counted
   double flush_every_s = 0.25;        // one transaction per flush
+  // At stop, failed commits (disk full) are retried this long before what is unwritten
+  // is given up (counted as dropped, exit status 1); below the unit's TimeoutStopSec=30.
+  double stop_retry_s = 20;
 };
 
 // Twin coupling (docs/daemon.md "Twin coupling"): after each stored burst, a twin run of
