@@ -1,5 +1,6 @@
-// One writer per database: an exclusive lock on a file beside it, and the identity
-// (device, inode) of the database file, to notice it being deleted or replaced.
+// One writer per database: an exclusive lock on the database file itself (its inode,
+// whatever name reaches it), and the identity (device, inode) of the database file, to
+// notice it being deleted or replaced.
 #pragma once
 
 #include <sys/types.h>
@@ -8,15 +9,17 @@
 
 namespace milltwin::daemon {
 
-// Holds `<db>.lock` (flock, exclusive) while alive. A second milltwind on the same
-// database gets std::runtime_error naming the holder's pid and the lock file.
+// Holds an exclusive flock on the database file (created empty when new) while alive,
+// and notes its pid in `<real path of db>.lock`. A second milltwind on the same file,
+// by any path, gets std::runtime_error naming the holder's pid; a file with more than
+// one hard link, or not a regular file, is refused. Must outlive the Store.
 class InstanceLock {
  public:
   explicit InstanceLock(const std::string& db_path);
   ~InstanceLock();
   InstanceLock(const InstanceLock&) = delete;
   InstanceLock& operator=(const InstanceLock&) = delete;
-  const std::string& path() const { return path_; }
+  const std::string& note_path() const { return path_; }  // the pid note
 
  private:
   std::string path_;
