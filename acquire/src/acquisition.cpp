@@ -1,6 +1,7 @@
 #include "milltwin/acquire/acquisition.hpp"
 
 #include <modbus.h>
+#include <sys/ioctl.h>
 
 #include <algorithm>
 #include <boost/asio/io_context.hpp>
@@ -88,15 +89,27 @@ class ModbusTransport final : public Transport {
                     std::to_string(r.count) + ": " + (o.kind == ReadOutcome::bad ? "bad answer: " : "") + res.message;
         return o;
       }
+      // Whatever waits in the input before a request is not its answer (junk after the
+      // last frame, line noise, an RS-485 echo): dropped, or the next answer starts with it.
+      flush_input();
       const int rc = r.function == Function::holding
                          ? modbus_read_registers(ctx_, r.address, r.count, buffers_[i].data())
                          : modbus_read_input_registers(ctx_, r.address, r.count, buffers_[i].data());
       if (rc != r.count) {
         const int e = errno;
         ReadOutcome o;
-        o.kind = (rc == -1 && e >= EMBXILFUN && e <= EMBXGTAR) ? ReadOutcome::exception : ReadOutcome::fault;
+        // A frame that arrived but is wrong (CRC, slave id, function, length) is a bad
+        // answer on an intact line: the port stays open, the poll is lost. Only an I/O
+        // error or a timeout (nothing or too little came) is a fault that reopens it.
+        const bool bad_frame = rc >= 0 || e == EMBBADCRC || e == EMBBADDATA || e == EMBBADEXC || e == EMBUNKEXC ||
+                               e == EMBMDATA || e == EMBBADSLAVE;
+        o.kind = (rc == -1 && e >= EMBXILFUN && e <= EMBXGTAR) ? ReadOutcome::exception
+                 : bad_frame                                   ? ReadOutcome::bad
+                                                               : ReadOutcome::fault;
+        if (bad_frame) flush_input();
         o.message = std::string("read ") + to_string(r.function) + " " + std::to_string(r.address) + "+" +
-                    std::to_string(r.count) + ": " + (rc == -1 ? modbus_strerror(e) : "short response");
+                    std::to_string(r.count) + ": " + (bad_frame ? "bad answer: " : "") +
+                    (rc == -1 ? modbus_strerror(e) : "short response");
         return o;
       }
     }
@@ -108,7 +121,17 @@ class ModbusTransport final : public Transport {
     return {};
   }
 
-  std::uint64_t discarded_bytes() const override { return tcp_ ? tcp_->discarded_bytes() : 0; }
+  std::uint64_t discarded_bytes() const override { return tcp_ ? tcp_->discarded_bytes() : discarded_; }
+
+  // RTU: drops the bytes waiting in the port's input (modbus_flush), counting them.
+  void flush_input() {
+    int waiting = 0;
+    const int fd = modbus_get_socket(ctx_);
+    if (fd >= 0 && ::ioctl(fd, FIONREAD, &waiting) == 0 && waiting > 0) {
+      discarded_ += static_cast<std::uint64_t>(waiting);
+      modbus_flush(ctx_);
+    }
+  }
 
   void close() override {
     if (tcp_) tcp_->close();
@@ -125,6 +148,7 @@ class ModbusTransport final : public Transport {
   ReadPlan plan_;
   double timeout_s_;
   modbus_t* ctx_ = nullptr;                // RTU (libmodbus checks the CRC and the unit)
+  std::uint64_t discarded_ = 0;            // RTU: bytes flushed from the input
   std::unique_ptr<ModbusTcpClient> tcp_;   // TCP
   std::vector<std::vector<std::uint16_t>> buffers_;
 };
@@ -376,6 +400,7 @@ struct Acquisition::Impl {
         {
           std::lock_guard lk(mu);
           ++stats.samples;
+          stats.discarded_bytes = transport->discarded_bytes();  // junk flushed before the request
         }
         deliver(k, v);
         break;
