@@ -84,6 +84,9 @@ std::string robustness_metrics_text(const Snapshot& s) {
   metric("milltwin_http_sessions", "gauge", "HTTP connections being served", hc.sessions.load());
   metric("milltwin_http_sessions_refused_total", "counter", "HTTP connections closed at accept (http.max_sessions)",
          static_cast<double>(hc.refused.load()));
+  metric("milltwin_http_sessions_evicted_total", "counter",
+         "idle HTTP connections closed to make room (http.max_sessions, http.max_sessions_per_client)",
+         static_cast<double>(hc.evicted.load()));
   metric("milltwin_http_accept_errors_total", "counter", "failed accepts (each followed by a growing pause)",
          static_cast<double>(hc.accept_errors.load()));
   metric("milltwin_http_unauthorised_total", "counter", "POST requests refused for want of the bearer token",

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <list>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -207,16 +208,32 @@ namespace {
 
 class Session : public std::enable_shared_from_this<Session> {
  public:
-  Session(tcp::socket socket, Daemon& d) : stream_(std::move(socket)), daemon_(d) { ++http_counters().sessions; }
+  Session(tcp::socket socket, Daemon& d, std::string client)
+      : stream_(std::move(socket)), daemon_(d), client_(std::move(client)) {
+    ++http_counters().sessions;
+  }
   ~Session() { --http_counters().sessions; }
   void start() { read(); }
+  // Waiting for a request (idle keep-alive, or a request still arriving): such a session
+  // may be closed to make room for a new connection.
+  bool waiting() const { return waiting_ && !evicted_; }
+  bool evicted() const { return evicted_; }
+  const std::string& client() const { return client_; }
+  void evict() {
+    evicted_ = true;
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);  // the pending read ends with operation_aborted
+  }
 
  private:
   void read() {
     req_ = {};
+    waiting_ = true;
     stream_.expires_after(std::chrono::seconds(10));
     http::async_read(stream_, buffer_, req_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
-      if (ec) return self->close();
+      self->waiting_ = false;
+      if (ec || self->evicted_) return self->close();
       self->answer();
     });
   }
@@ -250,6 +267,8 @@ class Session : public std::enable_shared_from_this<Session> {
   http::request<http::string_body> req_;
   http::response<http::string_body> res_;
   Daemon& daemon_;
+  std::string client_;  // the peer's address
+  bool waiting_ = false, evicted_ = false;
 };
 
 }  // namespace
@@ -260,6 +279,41 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
   asio::steady_timer retry;  // the pause after a failed accept
   double pause_s = 0;
   Daemon& daemon;
+  std::list<std::weak_ptr<Session>> sessions;  // oldest first
+
+  // Room for a connection from `client`: at http.max_sessions_per_client the client's
+  // own oldest waiting session is closed, at http.max_sessions the oldest waiting one of
+  // anyone's. Idle connections cannot lock /healthz and /metrics out; false when every
+  // session is busy answering (the new one is refused).
+  bool make_room(const std::string& client) {
+    int total = 0, mine = 0;
+    for (auto it = sessions.begin(); it != sessions.end();) {
+      auto p = it->lock();
+      if (!p || p->evicted()) {
+        it = sessions.erase(it);
+        continue;
+      }
+      ++total;
+      if (p->client() == client) ++mine;
+      ++it;
+    }
+    const auto& st = daemon.settings();
+    auto evict_oldest = [&](bool same_client) {
+      for (auto& w : sessions)
+        if (auto p = w.lock(); p && p->waiting() && (!same_client || p->client() == client)) {
+          p->evict();
+          ++http_counters().evicted;
+          return true;
+        }
+      return false;
+    };
+    if (mine >= st.http_max_sessions_per_client) {
+      if (!evict_oldest(true)) return false;
+      --total;
+    }
+    if (total >= st.http_max_sessions && !evict_oldest(false)) return false;
+    return true;
+  }
   void accept() {
     acceptor.async_accept([self = shared_from_this()](beast::error_code ec, tcp::socket socket) {
       if (ec == asio::error::operation_aborted || !self->acceptor.is_open()) return;
@@ -275,12 +329,16 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
         return;
       }
       self->pause_s = 0;
-      if (http_counters().sessions.load() >= self->daemon.settings().http_max_sessions) {
-        ++http_counters().refused;  // http.max_sessions: closed at once
+      beast::error_code addr_ec;
+      const std::string client = socket.remote_endpoint(addr_ec).address().to_string();
+      if (!self->make_room(client)) {
+        ++http_counters().refused;  // every session busy: closed at once
         beast::error_code ignored;
         socket.close(ignored);
       } else {
-        std::make_shared<Session>(std::move(socket), self->daemon)->start();
+        auto session = std::make_shared<Session>(std::move(socket), self->daemon, client);
+        self->sessions.push_back(session);
+        session->start();
       }
       self->accept();
     });

@@ -95,6 +95,8 @@ void read_http(config::Reader& r, DaemonSettings& s) {
     else s.http_token = *v;
   }
   if (const auto v = r.opt_integer("http.max_sessions", 1, 10000)) s.http_max_sessions = static_cast<int>(*v);
+  if (const auto v = r.opt_integer("http.max_sessions_per_client", 1, 10000))
+    s.http_max_sessions_per_client = static_cast<int>(*v);
 }
 
 // A relative path written in a config file means "next to this file", whatever the
@@ -197,8 +199,13 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
   }
   if (s.http != "off") {
     const auto c = s.http.rfind(':');
+    const std::string port = c == std::string::npos ? "" : s.http.substr(c + 1);
+    const bool digits = !port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos;
     if (c == std::string::npos || c == 0 || c + 1 == s.http.size())
       errors.push_back(at({"http.listen"}) + "http.listen (--http) '" + s.http + "' must be HOST:PORT or \"off\"");
+    else if (!digits || std::stoi(port) > 65535)  // a resolver would take 70000 as 70000 mod 65536
+      errors.push_back(at({"http.listen"}) + "http.listen (--http) '" + s.http + "': the port must be a number from 0 to "
+                       "65535, got '" + port + "'");
     else if (!listens_on_loopback_only(s.http) && !s.http_allow_remote)
       errors.push_back(at({"http.listen", "http.allow_remote"}) + "http.listen (--http) '" + s.http +
                        "' listens beyond this machine: set http.allow_remote = true (and http.token, which POST "

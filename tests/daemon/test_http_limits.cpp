@@ -123,7 +123,53 @@ TEST_F(HttpLimitsTest, TheSessionCapClosesExtraConnectionsAndAcquisitionGoesOn) 
   EXPECT_GT(rate, 300) << "samples per second while the HTTP cap was hit";
   for (int fd : idle)
     if (fd >= 0) close(fd);
-  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_http_sessions_refused_total") >= 36; }));
+  // Each connection beyond the cap closed the oldest waiting one (none was busy answering).
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_http_sessions_evicted_total") >= 36; }));
+  EXPECT_EQ(metric_now("milltwin_http_sessions_refused_total"), 0);
+}
+
+// 64 idle connections (the default cap) from one client, then more: /healthz and
+// /metrics answer at once, each from a new connection, and the idle ones are closed
+// oldest first, beyond http.max_sessions_per_client of that client.
+TEST_F(HttpLimitsTest, IdleConnectionsNeverLockOutHealthzAndMetrics) {
+  auto sim = simulator();
+  auto d = daemon_with("", "127.0.0.1:" + std::to_string(http_port_));
+  ASSERT_TRUE(eventually([&] { return samples_in_db() > 100; })) << read_file(dir_ / "milltwind.log");
+  std::vector<int> idle;
+  for (int i = 0; i < 80; ++i) idle.push_back(connect_loopback(http_port_));
+  std::this_thread::sleep_for(300ms);
+  for (const char* path : {"/healthz", "/metrics"}) {
+    const auto t0 = std::chrono::steady_clock::now();
+    int st = 0;
+    const std::string out = run("curl -s -m 2 -o /dev/null -w '%{http_code}' 'http://127.0.0.1:" +
+                                    std::to_string(http_port_) + path + "'",
+                                &st);
+    EXPECT_EQ(out, "200") << path;
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s) << path;
+  }
+  int closed = 0;
+  for (int fd : idle) {
+    char c;
+    if (fd >= 0 && recv(fd, &c, 1, MSG_DONTWAIT) == 0) ++closed;
+  }
+  EXPECT_GE(closed, 80 - 16);  // http.max_sessions_per_client = 16 by default
+  EXPECT_LE(metric_now("milltwin_http_sessions"), 16 + 1);
+  for (int fd : idle)
+    if (fd >= 0) close(fd);
+}
+
+// A port out of range is an error, not a silent other port (70000 would bind 4464).
+TEST_F(HttpLimitsTest, AnOutOfRangeListenPortIsAnError) {
+  for (const std::string listen : {"127.0.0.1:70000", "127.0.0.1:-1", "127.0.0.1:80x"}) {
+    int st = 0;
+    const std::string out = run(kBin + "milltwind --check-config --source modbus-tcp://127.0.0.1:1 --db " +
+                                    db_.string() + " --http " + listen + " 2>&1",
+                                &st);
+    EXPECT_EQ(st, 1) << out;
+    EXPECT_NE(out.find("http.listen (--http) '" + listen + "': the port must be a number from 0 to 65535"),
+              std::string::npos)
+        << out;
+  }
 }
 
 TEST_F(HttpLimitsTest, OutOfFileDescriptorsTheAcceptLoopPausesInsteadOfSpinning) {
@@ -135,7 +181,7 @@ TEST_F(HttpLimitsTest, OutOfFileDescriptorsTheAcceptLoopPausesInsteadOfSpinning)
 #endif
   auto sim = simulator();
   // Few descriptors, a cap above them: accepts fail with EMFILE.
-  auto d = daemon_with("[http]\nmax_sessions = 1000\n", "127.0.0.1:" + std::to_string(http_port_), "ulimit -n 48;");
+  auto d = daemon_with("[http]\nmax_sessions = 1000\nmax_sessions_per_client = 1000\n", "127.0.0.1:" + std::to_string(http_port_), "ulimit -n 48;");
   ASSERT_TRUE(eventually([&] { return samples_in_db() > 200; })) << read_file(dir_ / "milltwind.log");
   std::vector<int> idle;
   for (int i = 0; i < 80; ++i) idle.push_back(connect_loopback(http_port_));

@@ -23,7 +23,8 @@ Health health_of(const Snapshot& s);
 // The HTTP server's own counters (one server per process).
 struct HttpCounters {
   std::atomic<int> sessions{0};                 // connections being served now
-  std::atomic<std::uint64_t> refused{0};        // closed at accept: http.max_sessions reached
+  std::atomic<std::uint64_t> refused{0};        // closed at accept: every session busy answering
+  std::atomic<std::uint64_t> evicted{0};        // waiting sessions closed to make room (per client or in all)
   std::atomic<std::uint64_t> accept_errors{0};  // failed accepts (out of file descriptors, ...)
   std::atomic<std::uint64_t> unauthorised{0};   // POSTs refused (no or wrong token, read-only)
 };

@@ -71,6 +71,9 @@ struct DaemonSettings {
   bool http_allow_remote = false;
   std::string http_token;
   int http_max_sessions = 64;
+  // At most this many connections from one address; beyond it (or beyond
+  // http.max_sessions) the oldest connection waiting for a request is closed.
+  int http_max_sessions_per_client = 16;
 };
 
 // Reads FILE over `base` through milltwin::config, the pipeline's sections and the
