@@ -15,6 +15,7 @@
 #include <stdexcept>
 #include <deque>
 #include <mutex>
+#include <set>
 #include <stop_token>
 #include <thread>
 
@@ -75,6 +76,7 @@ struct Daemon::Impl final : acquire::SampleSink {
     bursts = s.bursts;
     dose = s.dose;
     powder_mass_g = s.pipeline.batch.powder_mass_g;
+    twin_tolerance = s.twin.tolerance;
     open_batch();
     started = Clock::now();
   }
@@ -238,6 +240,7 @@ struct Daemon::Impl final : acquire::SampleSink {
   bool twin_running = false, twin_stop = false;
   std::stop_source twin_cancel;  // requested at shutdown: the running twin stops within a simulated ms
   std::atomic<std::uint64_t> twin_runs{0}, twin_skipped{0}, twin_failed{0};
+  std::atomic<double> twin_tolerance{0};  // twin.tolerance (SIGHUP changes it)
   std::optional<TwinSnapshot> last_twin;  // under live_mu
 
   // Writer thread: never waits for the twin (only for tmu, held briefly).
@@ -319,7 +322,7 @@ struct Daemon::Impl final : acquire::SampleSink {
       rec.twin_motor_power_sem_W = r->twin_motor_power_sem_W;
       rec.measured_power_sem_W = r->measured_power_sem_W;
       rec.ratio = r->ratio;  // T w at the motor against the measured T w
-      rec.diverged = !(std::fabs(r->ratio - 1.0) <= s.twin.tolerance);
+      rec.diverged = !(std::fabs(r->ratio - 1.0) <= twin_tolerance.load());
       rec.config = twin_label;
       rec.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
       rec.created_utc = iso_utc(now_unix_s());
@@ -823,22 +826,72 @@ void Daemon::stop() {
 
 std::uint64_t Daemon::unwritten_at_stop() const { return impl_->unwritten_at_stop.load(); }
 
-std::vector<std::string> Daemon::reload(const DaemonSettings& n) {
+// Each key the file changed is applied here, or named as needing a restart. Runs on the
+// thread that serves HTTP (main's io thread): the fields of `s` it changes (http_token,
+// http_max_sessions, min_rate_fraction, bursts, dose) are read by that thread only; the
+// live state goes under live_mu, the twin's tolerance is atomic.
+Daemon::ReloadReport Daemon::reload(const DaemonSettings& n) {
   Impl& m = *impl_;
-  std::vector<std::string> restart;
-  const DaemonSettings& o = m.s;
-  if (n.acquire.source != o.acquire.source) restart.push_back("source.url");
-  if (n.acquire.period_s != o.acquire.period_s) restart.push_back("source.period_s");
-  if (n.pipeline.store.db != o.pipeline.store.db) restart.push_back("store.db");
-  if (n.pipeline.batch.name != o.pipeline.batch.name) restart.push_back("batch.name");
-  if (n.http != o.http) restart.push_back("http.listen");
+  DaemonSettings& o = m.s;
+  ReloadReport out;
+  std::set<std::string> keys;
+  for (const auto& kv : o.key_value) keys.insert(kv.first);
+  for (const auto& kv : n.key_value) keys.insert(kv.first);
+  auto value = [](const std::map<std::string, std::string>& kv, const std::string& k) -> std::optional<std::string> {
+    const auto it = kv.find(k);
+    return it == kv.end() ? std::nullopt : std::optional<std::string>(it->second);
+  };
+  // Keys a flag overrides (--source, --db, --http, --batch) change nothing from the file.
+  auto overridden = [&](const std::string& k) {
+    return (k == "source.url" && n.acquire.source == o.acquire.source) ||
+           (k == "store.db" && n.pipeline.store.db == o.pipeline.store.db) ||
+           (k == "http.listen" && n.http == o.http) || (k == "batch.name" && n.pipeline.batch.name == o.pipeline.batch.name);
+  };
   std::lock_guard lk(m.live_mu);
-  if (n.bursts.every_s != m.bursts.every_s && m.next_burst_end_t && m.last)
-    m.next_burst_end_t = m.last->t_s + n.bursts.every_s;
-  m.bursts = n.bursts;
-  m.dose = n.dose;
-  if (n.pipeline.batch.powder_mass_g) m.powder_mass_g = n.pipeline.batch.powder_mass_g;
-  return restart;
+  for (const auto& k : keys) {
+    const auto was = value(o.key_value, k), now = value(n.key_value, k);
+    if (was == now || overridden(k)) continue;
+    bool applied = true;
+    if (k == "bursts.every_min") {
+      if (n.bursts.every_s != m.bursts.every_s && m.next_burst_end_t && m.last)
+        m.next_burst_end_t = m.last->t_s + n.bursts.every_s;
+      m.bursts.every_s = o.bursts.every_s = n.bursts.every_s;
+    } else if (k == "bursts.duration_s") {
+      m.bursts.duration_s = o.bursts.duration_s = n.bursts.duration_s;
+    } else if (k == "bursts.at_start") {
+      m.bursts.at_start = o.bursts.at_start = n.bursts.at_start;
+    } else if (k == "bursts.milling_time_at_start_h") {
+      m.bursts.milling_time_at_start_h = o.bursts.milling_time_at_start_h = n.bursts.milling_time_at_start_h;
+    } else if (k == "dose.reference_Wh_per_g") {
+      m.dose.reference_Wh_per_g = o.dose.reference_Wh_per_g = n.dose.reference_Wh_per_g;
+    } else if (k == "dose.milling_rpm_min") {
+      m.dose.milling_rpm_min = o.dose.milling_rpm_min = n.dose.milling_rpm_min;
+    } else if (k == "batch.powder_mass_g") {
+      if (n.pipeline.batch.powder_mass_g) m.powder_mass_g = n.pipeline.batch.powder_mass_g;
+      o.pipeline.batch.powder_mass_g = n.pipeline.batch.powder_mass_g;
+    } else if (k == "http.token") {
+      o.http_token = n.http_token;
+    } else if (k == "http.max_sessions") {
+      o.http_max_sessions = n.http_max_sessions;
+    } else if (k == "http.max_sessions_per_client") {
+      o.http_max_sessions_per_client = n.http_max_sessions_per_client;
+    } else if (k == "source.min_rate_fraction") {
+      o.min_rate_fraction = n.min_rate_fraction;
+    } else if (k == "twin.tolerance") {
+      o.twin.tolerance = n.twin.tolerance;
+      m.twin_tolerance.store(n.twin.tolerance);
+    } else {
+      applied = false;
+    }
+    (applied ? out.applied : out.restart).push_back(k);
+    // What runs is what the next reload compares against: a key that needs a restart
+    // keeps its running value (and is named again until the restart).
+    if (applied) {
+      if (now) o.key_value[k] = *now;
+      else o.key_value.erase(k);
+    }
+  }
+  return out;
 }
 
 void Daemon::set_dose(std::optional<double> reference_Wh_per_g, std::optional<double> powder_mass_g) {

@@ -130,8 +130,17 @@ int main(int argc, char** argv) {
           if (!errs.empty()) {
             for (const auto& e : errs) log(3, "SIGHUP: config error, settings kept: " + e);
           } else {
-            for (const auto& key : d.reload(n)) log(4, "SIGHUP: " + key + " changed; it takes effect after a restart");
-            log(6, "SIGHUP: settings reloaded");
+            const auto r = d.reload(n);
+            auto joined = [](const std::vector<std::string>& v) {
+              std::string out;
+              for (const auto& k : v) out += (out.empty() ? "" : ", ") + k;
+              return out;
+            };
+            if (!r.restart.empty())
+              log(4, "SIGHUP: " + joined(r.restart) + " changed; kept as running until a restart (milltwind applies "
+                     "these at start only)");
+            log(6, r.applied.empty() ? std::string("SIGHUP: settings reloaded; no key that applies live changed")
+                                     : "SIGHUP: settings reloaded; applied " + joined(r.applied));
           }
           notify("READY=1");
         }

@@ -5,8 +5,12 @@
 #include "milltwin/config/config.hpp"
 #include "milltwin/twin/twin.hpp"
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <functional>
 #include <limits>
+#include <sstream>
 
 namespace milltwin::daemon {
 
@@ -99,6 +103,25 @@ void read_http(config::Reader& r, DaemonSettings& s) {
     s.http_max_sessions_per_client = static_cast<int>(*v);
 }
 
+// Every value of the file by its dotted key, as TOML text: what a reload compares.
+std::map<std::string, std::string> flatten(const toml::table& root) {
+  std::map<std::string, std::string> out;
+  std::function<void(const toml::table&, const std::string&)> walk = [&](const toml::table& t, const std::string& prefix) {
+    for (const auto& [k, v] : t) {
+      const std::string key = prefix + std::string(k.str());
+      if (const auto* sub = v.as_table()) {
+        walk(*sub, key + ".");
+        continue;
+      }
+      std::ostringstream o;
+      v.visit([&](const auto& x) { o << x; });
+      out[key] = o.str();
+    }
+  };
+  walk(root, "");
+  return out;
+}
+
 // A relative path written in a config file means "next to this file", whatever the
 // working directory (systemd runs the daemon in /var/lib/milltwin): the file's own
 // values of store.db and twin.config are made relative to its folder. Paths from flags
@@ -117,12 +140,36 @@ void resolve_paths_from(const std::string& config_path, const toml::table& root,
 }  // namespace
 
 DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings s, std::vector<std::string>& errors) {
+  // Looked at before it is read: a FIFO blocks the reader, a device never ends.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    errors.push_back(path + ": cannot read the config file: " + std::strerror(errno));
+    return s;
+  }
+  if (!S_ISREG(st.st_mode)) {
+    errors.push_back(path + ": not a regular file (" +
+                     (S_ISDIR(st.st_mode)    ? "a directory"
+                      : S_ISFIFO(st.st_mode) ? "a FIFO"
+                      : S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode) ? "a device"
+                                                                   : "a socket or the like") +
+                     "); the config is a TOML text file");
+    return s;
+  }
+  if (st.st_size > (1 << 20)) {
+    errors.push_back(path + ": larger than 1 MiB; the config is a TOML text file");
+    return s;
+  }
   auto parsed = config::parse_file(path);
   if (!parsed) {  // syntax: nothing more can be read
     errors.push_back(parsed.error());
     return s;
   }
   const toml::table& root = *parsed;
+  if (root.empty()) {  // every key would fall back to its default (the reference dose, the batch, the token)
+    errors.push_back(path + ": the config file holds no settings (empty or only comments)");
+    return s;
+  }
+  s.key_value = flatten(root);
   // one reader for the whole file: the pipeline's sections, then the daemon's own, then
   // every key neither asked for
   config::Reader r(path, root);

@@ -82,9 +82,15 @@ class Daemon {
   // unwritten is counted as dropped and returned by unwritten_at_stop() (main exits 1).
   void stop();
   std::uint64_t unwritten_at_stop() const;
-  // Settings that can change without a restart (bursts, dose, batch details);
-  // returns the keys that need a restart to take effect.
-  std::vector<std::string> reload(const DaemonSettings& s);
+  // SIGHUP: compares the config file's keys (DaemonSettings::key_value) with what runs
+  // and applies each changed key that can change without a restart (bursts.*, dose.*,
+  // batch.powder_mass_g, http.token, http.max_sessions, source.min_rate_fraction,
+  // twin.tolerance); every other changed key is named in `restart` and keeps its running
+  // value. Call it on the thread that serves HTTP.
+  struct ReloadReport {
+    std::vector<std::string> applied, restart;
+  };
+  ReloadReport reload(const DaemonSettings& s);
   // Sets the reference dose (W·h/g) and/or the powder mass (g) of the running batch,
   // as `POST /api/dose` does; values must be > 0 (std::invalid_argument otherwise).
   void set_dose(std::optional<double> reference_Wh_per_g, std::optional<double> powder_mass_g);

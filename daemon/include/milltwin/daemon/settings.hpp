@@ -60,6 +60,8 @@ struct DaemonSettings {
   // "FILE:LINE" of each key read from a config file without error, so checks across
   // keys name where.
   std::map<std::string, std::string> key_origin;
+  // Every value the config file sets, by dotted key, as TOML text (what SIGHUP compares).
+  std::map<std::string, std::string> key_value;
   std::string http = "127.0.0.1:8080";  // HOST:PORT; "off" disables the HTTP server
   // /healthz says "degraded" while samples arrive at less than this fraction of the
   // poll rate (1 / source.period_s); 0 turns the check off.
@@ -77,7 +79,8 @@ struct DaemonSettings {
 };
 
 // Reads FILE over `base` through milltwin::config, the pipeline's sections and the
-// daemon's own in one pass. Every problem is appended to `errors` ("FILE:LINE: key what",
+// daemon's own in one pass. A FILE that is not a regular file, is over 1 MiB or holds
+// no key is one error and nothing is read. Every problem is appended to `errors` ("FILE:LINE: key what",
 // unknown keys "FILE:LINE: key is an unknown key"); none when the file is good. A TOML
 // syntax error is one entry.
 DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings base, std::vector<std::string>& errors);
