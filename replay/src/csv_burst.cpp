@@ -358,6 +358,7 @@ class Parser {
     }
     if (b_.power_computed) power = torque * rpm * kRadPerSecPerRpm;
     b_.t_s.push_back(t);
+    raw_t_.push_back(value[static_cast<int>(Role::time)]);
     b_.rpm.push_back(rpm);
     b_.torque_Nm.push_back(torque);
     b_.power_W.push_back(power);
@@ -370,12 +371,18 @@ class Parser {
     if (opt_.nominal_period_s) {
       period = *opt_.nominal_period_s;
     } else if (t.size() >= 2) {
+      // Steps in the file's own unit, scaled after: epoch milliseconds (~1.7e12, whole
+      // numbers) step exactly, while their seconds (~1.7e9, a 2.4e-7 s ulp) would
+      // quantise a 1 ms step to 4194 ulps, 72 ppm short.
+      const auto& raw = raw_t_.size() == t.size() ? raw_t_ : t;
+      const double scale = raw_t_.size() == t.size() ? time_scale_ : 1.0;
       std::vector<double> steps(t.size() - 1);
-      for (std::size_t i = 1; i < t.size(); ++i) steps[i - 1] = t[i] - t[i - 1];
+      for (std::size_t i = 1; i < t.size(); ++i) steps[i - 1] = raw[i] - raw[i - 1];
       auto mid = steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2);
       std::nth_element(steps.begin(), mid, steps.end());
-      period = *mid;
+      period = *mid * scale;
     }
+    raw_t_ = {};
     b_.sample_period_s = period;
     if (period <= 0) return;
     // Times read in the wrong unit: epoch milliseconds taken for seconds lie beyond any
@@ -414,6 +421,7 @@ class Parser {
   std::size_t fields_ = 0;
   std::vector<Role> roles_;
   std::vector<std::string> col_name_;
+  std::vector<double> raw_t_;  // the time column as written (before time_scale_), for the period
   std::vector<std::string> unknown_;
   double time_scale_ = 1.0;
   std::size_t blank_lines_ = 0;

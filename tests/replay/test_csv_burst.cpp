@@ -113,6 +113,17 @@ TEST(CsvBurst, MillisecondTimeColumnsAreScaled) {
   }
 }
 
+// Epoch milliseconds: the period is the step as written, exactly 1 ms, not the step of
+// the ~1.7e9 s values (a 2.4e-7 s ulp: 4194 ulps, 72 ppm short).
+TEST(CsvBurst, EpochMillisecondTimesGiveTheExactPeriod) {
+  std::string text = "t_ms,rpm,torque_Nm\n";
+  for (long long k = 0; k < 2000; ++k) text += std::to_string(1766400000000LL + k) + ",400,4\n";
+  const auto b = parse_csv_burst("epoch_ms.csv", text);
+  EXPECT_EQ(b.sample_period_s, 0.001);
+  EXPECT_TRUE(b.gaps.empty());
+  EXPECT_NEAR(b.t_s[1999] - b.t_s[0], 1.999, 1e-6);
+}
+
 TEST(CsvBurst, QuotedHeaderNamesAndSpacesAreAccepted) {
   const auto b = parse_csv_burst("q.csv", "\"time_s\", \"rpm\" ,torque_Nm\n 0 , 400 ,+4\n0.001,400,4\n");
   EXPECT_DOUBLE_EQ(b.torque_Nm[0], 4);
