@@ -139,7 +139,8 @@ std::string latest_json(const Snapshot& s) {
 HttpResponse handle_request(Daemon& d, const std::string& method, const std::string& target) {
   const std::string path = target.substr(0, target.find('?'));
   try {
-    if (auto r = handle_extra(d, method, target)) return *r;  // api_extra.cpp
+    // POST /api/bursts, /api/dose and /api/batch: api_extra.cpp (checked parameters)
+    if (auto r = handle_extra(d, method, target)) return *r;
     if (auto r = dashboard_request(d, method, target)) return *r;  // /, /static/*, /api/series, /api/trend
     if (path == "/healthz" && method == "GET") {
       const Health h = health_of(d.snapshot());
@@ -158,40 +159,6 @@ HttpResponse handle_request(Daemon& d, const std::string& method, const std::str
                        {"indicators", channels_json(b.channels)},
                        {"law", law_json(b.law)}});
       return {200, "application/json", arr.dump() + "\n"};
-    }
-    if (path == "/api/bursts" && method == "POST") {
-      const bool fresh = d.request_burst();
-      return {202, "application/json",
-              json{{"requested", true}, {"already_pending", !fresh}, {"duration_s", d.settings().bursts.duration_s}}
-                      .dump() +
-                  "\n"};
-    }
-    if (path == "/api/dose" && method == "POST") {
-      // Query parameters: reference_Wh_per_g, powder_mass_g (either or both).
-      const std::string query = target.find('?') == std::string::npos ? "" : target.substr(target.find('?') + 1);
-      std::optional<double> reference, mass;
-      std::size_t pos = 0;
-      while (pos < query.size()) {
-        const std::size_t amp = std::min(query.find('&', pos), query.size());
-        const std::string kv = query.substr(pos, amp - pos);
-        const std::size_t eq = kv.find('=');
-        const std::string key = kv.substr(0, eq), value = eq == std::string::npos ? "" : kv.substr(eq + 1);
-        char* end = nullptr;
-        const double v = std::strtod(value.c_str(), &end);
-        if (value.empty() || *end != '\0')
-          return {400, "text/plain", "bad value for '" + key + "': expected a number\n"};
-        if (key == "reference_Wh_per_g") reference = v;
-        else if (key == "powder_mass_g") mass = v;
-        else return {400, "text/plain", "unknown parameter '" + key + "' (reference_Wh_per_g, powder_mass_g)\n"};
-        pos = amp + 1;
-      }
-      if (!reference && !mass) return {400, "text/plain", "give reference_Wh_per_g and/or powder_mass_g\n"};
-      try {
-        d.set_dose(reference, mass);
-      } catch (const std::invalid_argument& e) {
-        return {400, "text/plain", std::string(e.what()) + "\n"};
-      }
-      return {200, "application/json", latest_json(d.snapshot())};
     }
     if (path == "/healthz" || path == "/metrics" || path == "/api/latest" || path == "/api/bursts" ||
         path == "/api/dose")
