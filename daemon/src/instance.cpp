@@ -31,6 +31,7 @@ std::string pid_note_path(const std::string& db_path) {
 // record locks SQLite takes on the same file (Linux), and the descriptor stays open as
 // long as the store: closing it would drop this process's POSIX locks on the file.
 InstanceLock::InstanceLock(const std::string& db_path) : path_(pid_note_path(db_path)) {
+  if (db_path == ":memory:") return;  // a private database: no file to share
   fd_ = ::open(db_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);  // SQLite takes an empty file as a new database
   if (fd_ < 0) throw std::runtime_error(db_path + ": cannot open the database file: " + std::strerror(errno));
   struct stat st {};

@@ -256,8 +256,13 @@ void Daemon::Impl::writer_loop() {
         char span[96] = "";
         if (left) std::snprintf(span, sizeof span, " (%s to %s)", iso_utc(retry.front().t_s).c_str(),
                                 iso_utc(retry.back().t_s).c_str());
-        log(2, "writer: " + std::to_string(left) + " samples" + span +
-                   " could not be written before stopping, counted as dropped: " + why);
+        if (left || !retry_gaps.empty())
+          log(2, "writer: " + std::to_string(left) + " samples" + span +
+                     (retry_gaps.empty() ? "" : " and " + std::to_string(retry_gaps.size()) + " gap rows") +
+                     " could not be written before stopping, counted as dropped: " + why);
+        else  // stream.raw = false: only the 1 s rollup was waiting
+          log(3, "writer: " + std::to_string(rollup_rows.size()) +
+                     " rows of the 1 s rollup could not be written before stopping: " + why);
         retry.clear();
         retry_gaps.clear();
         break;
