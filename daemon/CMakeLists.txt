@@ -15,7 +15,7 @@ add_custom_command(
   COMMENT "Embedding the dashboard page"
   VERBATIM)
 
-add_library(milltwin_daemon src/settings.cpp src/daemon.cpp src/batch.cpp src/live.cpp src/writer.cpp src/twin_worker.cpp src/http.cpp src/metrics.cpp src/health.cpp src/instance.cpp
+add_library(milltwin_daemon src/settings.cpp src/daemon.cpp src/batch.cpp src/live.cpp src/writer.cpp src/twin_worker.cpp src/routes.cpp src/http.cpp src/metrics.cpp src/health.cpp src/instance.cpp
                             src/api_extra.cpp src/rollup.cpp
                             src/dashboard.cpp ${CMAKE_CURRENT_BINARY_DIR}/dashboard_assets.cpp)
 add_library(milltwin::daemon ALIAS milltwin_daemon)

@@ -115,74 +115,88 @@ json batch_state_json(const Snapshot& s) {
           {"restarts", s.restarts}};
 }
 
-std::optional<HttpResponse> handle_extra(Daemon& d, const std::string& method, const std::string& target) {
-  const std::string path = target.substr(0, target.find('?'));
+namespace {
+
+// std::invalid_argument (a bad parameter) is a 400 naming it.
+template <class F>
+HttpResponse checked(F f) {
   try {
-    if (path == "/api/batch" && method == "GET") {
-      const auto s = d.snapshot();
-      json j = batch_state_json(s);
-      j["powder_mass_g"] = s.powder_mass_g ? json(*s.powder_mass_g) : json(nullptr);
-      j["reference_Wh_per_g"] = s.reference_Wh_per_g ? json(*s.reference_Wh_per_g) : json(nullptr);
-      j["dose_Wh_per_g"] = s.dose_Wh_per_g && std::isfinite(*s.dose_Wh_per_g) ? json(*s.dose_Wh_per_g) : json(nullptr);
-      return HttpResponse{200, "application/json", j.dump() + "\n"};
-    }
-    if (path == "/api/batch" && method == "POST") {
-      // name (required), material, powder_mass_g, reference_Wh_per_g
-      const auto q = parse_query(target);
-      Daemon::NewBatch b;
-      for (const auto& [k, v] : q) {
-        if (k == "name") b.name = v;
-        else if (k == "material") b.material = v;
-        else if (k == "powder_mass_g") b.powder_mass_g = parameter_number(k, v, 1e-3, 1e7);
-        else if (k == "reference_Wh_per_g") b.reference_Wh_per_g = parameter_number(k, v, 1e-6, 1e6);
-        else return bad_request("unknown parameter '" + k + "' (name, material, powder_mass_g, reference_Wh_per_g)");
-      }
-      if (b.name.empty()) return bad_request("give the new batch's name (POST /api/batch?name=...)");
-      try {
-        d.start_batch(b);
-      } catch (const std::invalid_argument& e) {
-        const std::string why = e.what();
-        const bool conflict = why.find("already exists") != std::string::npos || why.find("still being") != std::string::npos;
-        return HttpResponse{conflict ? 409 : 400, "text/plain", why + "\n"};
-      }
-      return HttpResponse{202, "application/json",
-                          json{{"started", b.name}, {"note", "takes effect at the writer's next flush"}}.dump() + "\n"};
-    }
-    if (path == "/api/bursts" && method == "POST") {
-      const double wait = d.snapshot().burst_wait_s;
-      if (!d.request_burst())
-        return HttpResponse{409, "application/json",
-                            json{{"requested", false},
-                                 {"already_pending", true},
-                                 {"reason", "a burst request is already waiting (bursts never overlap)"},
-                                 {"retry_after_s", wait}}
-                                    .dump() +
-                                "\n"};
-      return HttpResponse{202, "application/json",
-                          json{{"requested", true},
-                               {"already_pending", false},
-                               {"duration_s", d.settings().bursts.duration_s},
-                               {"starts_after_s", wait}}
-                                  .dump() +
-                              "\n"};
-    }
-    if (path == "/api/dose" && method == "POST") {
-      const auto q = parse_query(target);
-      std::optional<double> reference, mass;
-      for (const auto& [k, v] : q) {
-        if (k == "reference_Wh_per_g") reference = parameter_number(k, v, 1e-6, 1e6);
-        else if (k == "powder_mass_g") mass = parameter_number(k, v, 1e-3, 1e7);
-        else return bad_request("unknown parameter '" + k + "' (reference_Wh_per_g, powder_mass_g)");
-      }
-      if (!reference && !mass) return bad_request("give reference_Wh_per_g and/or powder_mass_g");
-      d.set_dose(reference, mass);
-      return HttpResponse{200, "application/json", latest_json(d.snapshot())};
-    }
-    if (path == "/api/batch") return HttpResponse{405, "text/plain", "method not allowed\n"};
+    return f();
   } catch (const std::invalid_argument& e) {
     return bad_request(e.what());
   }
-  return std::nullopt;
+}
+
+}  // namespace
+
+HttpResponse get_batch(Daemon& d, const std::string&) {
+  const auto s = d.snapshot();
+  json j = batch_state_json(s);
+  j["powder_mass_g"] = s.powder_mass_g ? json(*s.powder_mass_g) : json(nullptr);
+  j["reference_Wh_per_g"] = s.reference_Wh_per_g ? json(*s.reference_Wh_per_g) : json(nullptr);
+  j["dose_Wh_per_g"] = s.dose_Wh_per_g && std::isfinite(*s.dose_Wh_per_g) ? json(*s.dose_Wh_per_g) : json(nullptr);
+  return HttpResponse{200, "application/json", j.dump() + "\n"};
+}
+
+HttpResponse post_batch(Daemon& d, const std::string& target) {
+  return checked([&] {
+    // name (required), material, powder_mass_g, reference_Wh_per_g
+    const auto q = parse_query(target);
+    Daemon::NewBatch b;
+    for (const auto& [k, v] : q) {
+      if (k == "name") b.name = v;
+      else if (k == "material") b.material = v;
+      else if (k == "powder_mass_g") b.powder_mass_g = parameter_number(k, v, 1e-3, 1e7);
+      else if (k == "reference_Wh_per_g") b.reference_Wh_per_g = parameter_number(k, v, 1e-6, 1e6);
+      else return bad_request("unknown parameter '" + k + "' (name, material, powder_mass_g, reference_Wh_per_g)");
+    }
+    if (b.name.empty()) return bad_request("give the new batch's name (POST /api/batch?name=...)");
+    try {
+      d.start_batch(b);
+    } catch (const std::invalid_argument& e) {
+      const std::string why = e.what();
+      const bool conflict = why.find("already exists") != std::string::npos || why.find("still being") != std::string::npos;
+      return HttpResponse{conflict ? 409 : 400, "text/plain", why + "\n"};
+    }
+    return HttpResponse{202, "application/json",
+                        json{{"started", b.name}, {"note", "takes effect at the writer's next flush"}}.dump() + "\n"};
+  });
+}
+
+HttpResponse post_burst(Daemon& d, const std::string&) {
+  return checked([&] {
+    const double wait = d.snapshot().burst_wait_s;
+    if (!d.request_burst())
+      return HttpResponse{409, "application/json",
+                          json{{"requested", false},
+                               {"already_pending", true},
+                               {"reason", "a burst request is already waiting (bursts never overlap)"},
+                               {"retry_after_s", wait}}
+                                  .dump() +
+                              "\n"};
+    return HttpResponse{202, "application/json",
+                        json{{"requested", true},
+                             {"already_pending", false},
+                             {"duration_s", d.settings().bursts.duration_s},
+                             {"starts_after_s", wait}}
+                                .dump() +
+                            "\n"};
+  });
+}
+
+HttpResponse post_dose(Daemon& d, const std::string& target) {
+  return checked([&] {
+    const auto q = parse_query(target);
+    std::optional<double> reference, mass;
+    for (const auto& [k, v] : q) {
+      if (k == "reference_Wh_per_g") reference = parameter_number(k, v, 1e-6, 1e6);
+      else if (k == "powder_mass_g") mass = parameter_number(k, v, 1e-3, 1e7);
+      else return bad_request("unknown parameter '" + k + "' (reference_Wh_per_g, powder_mass_g)");
+    }
+    if (!reference && !mass) return bad_request("give reference_Wh_per_g and/or powder_mass_g");
+    d.set_dose(reference, mass);
+    return HttpResponse{200, "application/json", latest_json(d.snapshot())};
+  });
 }
 
 }  // namespace milltwin::daemon

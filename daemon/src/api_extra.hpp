@@ -1,6 +1,6 @@
 // The HTTP endpoints of the batch (POST/GET /api/batch), the burst request that never
 // overlaps (POST /api/bursts) and the strictly checked dose (POST /api/dose), kept out
-// of http.cpp. handle_extra answers the requests it owns and nullopt for the others.
+// of http.cpp; routed by the one table of routes.cpp. A bad parameter is a 400 naming it.
 #pragma once
 
 #include <map>
@@ -12,7 +12,13 @@
 
 namespace milltwin::daemon {
 
-std::optional<HttpResponse> handle_extra(Daemon& d, const std::string& method, const std::string& target);
+// One route each (target: the request target, query included).
+HttpResponse get_batch(Daemon& d, const std::string& target);
+HttpResponse post_batch(Daemon& d, const std::string& target);
+HttpResponse post_burst(Daemon& d, const std::string& target);
+HttpResponse post_dose(Daemon& d, const std::string& target);
+// GET /api/bursts (http.cpp): this batch's stored bursts.
+HttpResponse get_bursts(Daemon& d, const std::string& target);
 
 // "batch_state" of /api/latest: since when the batch runs, its milling time and downtime.
 nlohmann::json batch_state_json(const Snapshot& s);

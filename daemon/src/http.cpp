@@ -134,39 +134,19 @@ std::string latest_json(const Snapshot& s) {
   return j.dump() + "\n";
 }
 
-// metrics_text: metrics.cpp
+// metrics_text: metrics.cpp; handle_request: routes.cpp
 
-HttpResponse handle_request(Daemon& d, const std::string& method, const std::string& target) {
-  const std::string path = target.substr(0, target.find('?'));
-  try {
-    // POST /api/bursts, /api/dose and /api/batch: api_extra.cpp (checked parameters)
-    if (auto r = handle_extra(d, method, target)) return *r;
-    if (auto r = dashboard_request(d, method, target)) return *r;  // /, /static/*, /api/series, /api/trend
-    if (path == "/healthz" && method == "GET") {
-      const Health h = health_of(d.snapshot());
-      return {h.status, "text/plain", h.body()};
-    }
-    if (path == "/metrics" && method == "GET") return {200, "text/plain; version=0.0.4", metrics_text(d.snapshot())};
-    if (path == "/api/latest" && method == "GET") return {200, "application/json", latest_json(d.snapshot())};
-    if (path == "/api/bursts" && method == "GET") {
-      json arr = json::array();
-      for (const auto& b : d.bursts())
-        arr.push_back({{"burst_id", b.burst_id},
-                       {"source_file", b.source_file},
-                       {"milling_time_h", opt(b.milling_time_h)},
-                       {"samples", b.samples},
-                       {"gaps", b.gaps},
-                       {"indicators", channels_json(b.channels)},
-                       {"law", law_json(b.law)}});
-      return {200, "application/json", arr.dump() + "\n"};
-    }
-    if (path == "/healthz" || path == "/metrics" || path == "/api/latest" || path == "/api/bursts" ||
-        path == "/api/dose")
-      return {405, "text/plain", "method not allowed\n"};
-    return {404, "text/plain", "not found\n"};
-  } catch (const std::exception& e) {
-    return {500, "text/plain", std::string(e.what()) + "\n"};
-  }
+HttpResponse get_bursts(Daemon& d, const std::string&) {
+  json arr = json::array();
+  for (const auto& b : d.bursts())
+    arr.push_back({{"burst_id", b.burst_id},
+                   {"source_file", b.source_file},
+                   {"milling_time_h", opt(b.milling_time_h)},
+                   {"samples", b.samples},
+                   {"gaps", b.gaps},
+                   {"indicators", channels_json(b.channels)},
+                   {"law", law_json(b.law)}});
+  return {200, "application/json", arr.dump() + "\n"};
 }
 
 // ---------------------------------------------------------------------------

@@ -22,6 +22,8 @@
 #include <thread>
 #include <vector>
 
+#include "milltwin/daemon/daemon.hpp"
+#include "milltwin/daemon/http.hpp"
 #include "milltwin/daemon/settings.hpp"
 #include "milltwin/pipeline/analyse.hpp"
 #include "milltwin/store/store.hpp"
@@ -572,6 +574,38 @@ TEST(DaemonSettings, OneReaderNamesEveryProblemAndWhereEachKeyWasSet) {
   EXPECT_EQ(s.key_origin.at("stream.queue_samples"), f + ":8");
   EXPECT_EQ(s.key_origin.count("source.timeout_s"), 0u);  // refused: not set
   EXPECT_EQ(s.key_origin.count("csv.gap_factor"), 0u);
+  fs::remove_all(dir);
+}
+
+// The one route table (daemon/src/routes.cpp): each endpoint under its method, another
+// method on a known path 405, an unknown path 404, a bad parameter 400. A Daemon on a
+// real store file, not started (no source needed to answer).
+TEST(DaemonRoutes, OneTableAnswersEachPathItsMethodsAnd405Or404Otherwise) {
+  const fs::path dir = fs::temp_directory_path() / ("milltwind-routes-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  milltwin::daemon::DaemonSettings st;
+  st.pipeline.store.db = (dir / "routes.db").string();
+  st.acquire.source = "csv://" + kCsv;
+  milltwin::daemon::Daemon d(st, [](int, const std::string&) {});
+  using milltwin::daemon::handle_request;
+  const std::vector<std::pair<std::string, std::string>> get200 = {
+      {"GET", "/metrics"}, {"GET", "/api/latest"}, {"GET", "/api/bursts"}, {"GET", "/api/batch"},
+      {"GET", "/api/trend"}, {"GET", "/"}, {"POST", "/api/dose?powder_mass_g=20"}};
+  for (const auto& [method, target] : get200) EXPECT_EQ(handle_request(d, method, target).status, 200) << method << " " << target;
+  EXPECT_EQ(handle_request(d, "GET", "/healthz").status, 503);  // not started: source not connected
+  EXPECT_EQ(handle_request(d, "POST", "/api/bursts").status, 202);
+  for (const auto& [method, target] :
+       std::vector<std::pair<std::string, std::string>>{{"DELETE", "/healthz"}, {"POST", "/metrics"},
+                                                         {"PUT", "/api/batch"}, {"GET", "/api/dose"},
+                                                         {"POST", "/api/series"}, {"POST", "/"}, {"HEAD", "/api/latest"}})
+    EXPECT_EQ(handle_request(d, method, target).status, 405) << method << " " << target;
+  EXPECT_EQ(handle_request(d, "GET", "/nothing").status, 404);
+  EXPECT_EQ(handle_request(d, "GET", "/api/latest/x").status, 404);
+  const auto bad = handle_request(d, "POST", "/api/dose?powder_mass_g=abc");
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_NE(bad.body.find("parameter 'powder_mass_g'"), std::string::npos) << bad.body;
+  EXPECT_EQ(handle_request(d, "POST", "/api/batch").status, 400);  // no name
   fs::remove_all(dir);
 }
 

@@ -16,7 +16,8 @@ struct HttpResponse {
   std::string body;
 };
 
-// The pure part: one request's answer (method "GET"/"POST", target "/api/latest").
+// The pure part: one request's answer (method "GET"/"POST", target "/api/latest"),
+// through the one route table of src/routes.cpp.
 HttpResponse handle_request(Daemon& daemon, const std::string& method, const std::string& target);
 std::string metrics_text(const Snapshot& s);
 std::string latest_json(const Snapshot& s);
