@@ -36,6 +36,7 @@ class Transport {
   virtual void close() = 0;
   virtual double period_s(double configured) const { return configured; }
   virtual std::uint64_t discarded_bytes() const { return 0; }
+  virtual void set_map(const RegisterMap&) {}
 };
 
 class ModbusTransport final : public Transport {
@@ -122,6 +123,14 @@ class ModbusTransport final : public Transport {
   }
 
   std::uint64_t discarded_bytes() const override { return tcp_ ? tcp_->discarded_bytes() : discarded_; }
+
+  void set_map(const RegisterMap& map) override {
+    ReadPlan plan = plan_reads(map);
+    map_ = map;
+    plan_ = std::move(plan);
+    buffers_.clear();
+    for (const ReadRequest& r : plan_.requests) buffers_.emplace_back(r.count);
+  }
 
   // RTU: drops the bytes waiting in the port's input (modbus_flush), counting them.
   void flush_input() {
@@ -522,6 +531,15 @@ void Acquisition::stop() {
     m.io.stop();
   });
   m.thread.join();
+}
+
+void Acquisition::set_registers(const RegisterMap& map) {
+  (void)plan_reads(map);  // checked here, in the caller's thread
+  Impl& m = *impl_;
+  boost::asio::post(m.io, [&m, map] {
+    m.settings.registers = map;
+    if (m.transport) m.transport->set_map(map);
+  });
 }
 
 AcquireStats Acquisition::stats() const {

@@ -108,6 +108,7 @@ Daemon::ReloadReport Daemon::reload(const DaemonSettings& n) {
            (k == "store.db" && n.pipeline.store.db == o.pipeline.store.db) ||
            (k == "http.listen" && n.http == o.http) || (k == "batch.name" && n.pipeline.batch.name == o.pipeline.batch.name);
   };
+  bool registers_changed = false;
   std::lock_guard lk(m.live_mu);
   for (const auto& k : keys) {
     const auto was = value(o.key_value, k), now = value(n.key_value, k);
@@ -138,6 +139,8 @@ Daemon::ReloadReport Daemon::reload(const DaemonSettings& n) {
       o.http_max_sessions_per_client = n.http_max_sessions_per_client;
     } else if (k == "source.min_rate_fraction") {
       o.min_rate_fraction = n.min_rate_fraction;
+    } else if (k.rfind("registers.", 0) == 0) {
+      registers_changed = true;  // the whole map, once, below (validate() checked it)
     } else if (k == "twin.tolerance") {
       o.twin.tolerance = n.twin.tolerance;
       m.twin_tolerance.store(n.twin.tolerance);
@@ -150,6 +153,14 @@ Daemon::ReloadReport Daemon::reload(const DaemonSettings& n) {
     if (applied) {
       if (now) o.key_value[k] = *now;
       else o.key_value.erase(k);
+    }
+  }
+  if (registers_changed) {  // the acquisition thread takes it between two polls
+    try {
+      if (m.acq) m.acq->set_registers(n.acquire.registers);
+      o.acquire.registers = n.acquire.registers;
+    } catch (const std::exception& e) {  // validate() passed it: not expected
+      out.restart.push_back(std::string("registers.* (") + e.what() + ")");
     }
   }
   return out;

@@ -95,8 +95,9 @@ TEST_F(ReloadTest, ADatabaseWithAHardLinkIsRefused) {
   EXPECT_EQ(fourth->wait(3s), -1) << read_file(dir_ / "fourth.log");
 }
 
-// SIGHUP with a new token: the old token is refused at once, the new one works; a key
-// that needs a restart is named and keeps its running value.
+// SIGHUP with a new token and a new register scale: the old token is refused at once,
+// the new one works, the next samples carry the new scale; a key that needs a restart
+// is named and keeps its running value.
 TEST_F(ReloadTest, SighupAppliesTheNewTokenAndNamesKeysThatNeedARestart) {
   auto sim = simulator();
   const std::string t1 = "first-token-0123456789", t2 = "second-token-0123456789";
@@ -113,24 +114,29 @@ TEST_F(ReloadTest, SighupAppliesTheNewTokenAndNamesKeysThatNeedARestart) {
   EXPECT_EQ(post("/api/dose?powder_mass_g=50", t1), 200);
   std::ofstream(dir_ / "milltwind.toml") << "[batch]\nname = \"live\"\npowder_mass_g = 50\n[dose]\n"
                                          << "reference_Wh_per_g = 0.7\n[source]\nreconnect_max_s = 0.4\n"
-                                         << "min_rate_fraction = 0.25\n[stream]\nflush_every_s = 0.05\n"
-                                         << "[http]\ntoken = \"" << t2 << "\"\n[registers.rpm]\naddress = 40\n";
+                                         << "min_rate_fraction = 0.25\ntimeout_s = 0.7\n[stream]\nflush_every_s = 0.05\n"
+                                         << "[http]\ntoken = \"" << t2 << "\"\n[registers.rpm]\nscale = 2\n";
   tail = hup(*d, log_size());
   EXPECT_NE(tail.find("SIGHUP: settings reloaded; applied dose.reference_Wh_per_g, http.token, "
-                      "source.min_rate_fraction"),
+                      "registers.rpm.scale, source.min_rate_fraction"),
             std::string::npos)
       << tail;
-  EXPECT_NE(tail.find("SIGHUP: registers.rpm.address changed; kept as running until a restart"), std::string::npos)
+  EXPECT_NE(tail.find("SIGHUP: source.timeout_s changed; kept as running until a restart"), std::string::npos)
       << tail;
+  // The simulator's ~400 rpm, scaled by 2 from the next poll on.
+  EXPECT_TRUE(eventually([&] {
+    const auto j = nlohmann::json::parse(http("/api/latest"), nullptr, false);
+    return !j.is_discarded() && j["last_sample"].is_object() && j["last_sample"]["rpm"].get<double>() > 700;
+  }, 10s)) << http("/api/latest");
   EXPECT_EQ(post("/api/dose?powder_mass_g=50", t1), 401);
   EXPECT_EQ(post("/api/dose?powder_mass_g=50", t2), 200);
   EXPECT_EQ(reference_dose(http("/api/latest")), 0.7);
-  // The register map was not changed under the running acquisition: samples go on.
+  // Samples go on under the new map.
   const double before = metric_now("milltwin_samples_total");
   EXPECT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > before + 50; }));
   // The same file again: the restart key is named again (it still differs from what runs).
   tail = hup(*d, log_size());
-  EXPECT_NE(tail.find("SIGHUP: registers.rpm.address changed"), std::string::npos) << tail;
+  EXPECT_NE(tail.find("SIGHUP: source.timeout_s changed"), std::string::npos) << tail;
   EXPECT_NE(tail.find("no key that applies live changed"), std::string::npos) << tail;
   d->signal(SIGTERM);
   EXPECT_EQ(d->wait(20s), 0);

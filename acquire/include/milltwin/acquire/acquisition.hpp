@@ -87,6 +87,10 @@ class Acquisition {
   void start();  // spawns the thread; throws SourceError for a bad source
   void stop();   // asks the thread to end and joins it
   AcquireStats stats() const;
+  // A new register map (addresses, types, scales, valid ranges), taken by the
+  // acquisition thread between two polls; the map must pass plan_reads (RegisterMapError
+  // otherwise, nothing changed). A CSV source ignores it.
+  void set_registers(const RegisterMap& map);
 
   struct Impl;
 

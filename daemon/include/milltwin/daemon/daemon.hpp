@@ -84,9 +84,10 @@ class Daemon {
   std::uint64_t unwritten_at_stop() const;
   // SIGHUP: compares the config file's keys (DaemonSettings::key_value) with what runs
   // and applies each changed key that can change without a restart (bursts.*, dose.*,
-  // batch.powder_mass_g, http.token, http.max_sessions, source.min_rate_fraction,
-  // twin.tolerance); every other changed key is named in `restart` and keeps its running
-  // value. Call it on the thread that serves HTTP.
+  // batch.powder_mass_g, http.token, http.max_sessions[_per_client],
+  // source.min_rate_fraction, twin.tolerance, registers.* — the map is taken by the
+  // acquisition thread between two polls); every other changed key is named in `restart`
+  // and keeps its running value. Call it on the thread that serves HTTP.
   struct ReloadReport {
     std::vector<std::string> applied, restart;
   };
