@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <list>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -133,72 +134,19 @@ std::string latest_json(const Snapshot& s) {
   return j.dump() + "\n";
 }
 
-// metrics_text: metrics.cpp
+// metrics_text: metrics.cpp; handle_request: routes.cpp
 
-HttpResponse handle_request(Daemon& d, const std::string& method, const std::string& target) {
-  const std::string path = target.substr(0, target.find('?'));
-  try {
-    if (auto r = handle_extra(d, method, target)) return *r;  // api_extra.cpp
-    if (auto r = dashboard_request(d, method, target)) return *r;  // /, /static/*, /api/series, /api/trend
-    if (path == "/healthz" && method == "GET") {
-      const Health h = health_of(d.snapshot());
-      return {h.status, "text/plain", h.body()};
-    }
-    if (path == "/metrics" && method == "GET") return {200, "text/plain; version=0.0.4", metrics_text(d.snapshot())};
-    if (path == "/api/latest" && method == "GET") return {200, "application/json", latest_json(d.snapshot())};
-    if (path == "/api/bursts" && method == "GET") {
-      json arr = json::array();
-      for (const auto& b : d.bursts())
-        arr.push_back({{"burst_id", b.burst_id},
-                       {"source_file", b.source_file},
-                       {"milling_time_h", opt(b.milling_time_h)},
-                       {"samples", b.samples},
-                       {"gaps", b.gaps},
-                       {"indicators", channels_json(b.channels)},
-                       {"law", law_json(b.law)}});
-      return {200, "application/json", arr.dump() + "\n"};
-    }
-    if (path == "/api/bursts" && method == "POST") {
-      const bool fresh = d.request_burst();
-      return {202, "application/json",
-              json{{"requested", true}, {"already_pending", !fresh}, {"duration_s", d.settings().bursts.duration_s}}
-                      .dump() +
-                  "\n"};
-    }
-    if (path == "/api/dose" && method == "POST") {
-      // Query parameters: reference_Wh_per_g, powder_mass_g (either or both).
-      const std::string query = target.find('?') == std::string::npos ? "" : target.substr(target.find('?') + 1);
-      std::optional<double> reference, mass;
-      std::size_t pos = 0;
-      while (pos < query.size()) {
-        const std::size_t amp = std::min(query.find('&', pos), query.size());
-        const std::string kv = query.substr(pos, amp - pos);
-        const std::size_t eq = kv.find('=');
-        const std::string key = kv.substr(0, eq), value = eq == std::string::npos ? "" : kv.substr(eq + 1);
-        char* end = nullptr;
-        const double v = std::strtod(value.c_str(), &end);
-        if (value.empty() || *end != '\0')
-          return {400, "text/plain", "bad value for '" + key + "': expected a number\n"};
-        if (key == "reference_Wh_per_g") reference = v;
-        else if (key == "powder_mass_g") mass = v;
-        else return {400, "text/plain", "unknown parameter '" + key + "' (reference_Wh_per_g, powder_mass_g)\n"};
-        pos = amp + 1;
-      }
-      if (!reference && !mass) return {400, "text/plain", "give reference_Wh_per_g and/or powder_mass_g\n"};
-      try {
-        d.set_dose(reference, mass);
-      } catch (const std::invalid_argument& e) {
-        return {400, "text/plain", std::string(e.what()) + "\n"};
-      }
-      return {200, "application/json", latest_json(d.snapshot())};
-    }
-    if (path == "/healthz" || path == "/metrics" || path == "/api/latest" || path == "/api/bursts" ||
-        path == "/api/dose")
-      return {405, "text/plain", "method not allowed\n"};
-    return {404, "text/plain", "not found\n"};
-  } catch (const std::exception& e) {
-    return {500, "text/plain", std::string(e.what()) + "\n"};
-  }
+HttpResponse get_bursts(Daemon& d, const std::string&) {
+  json arr = json::array();
+  for (const auto& b : d.bursts())
+    arr.push_back({{"burst_id", b.burst_id},
+                   {"source_file", b.source_file},
+                   {"milling_time_h", opt(b.milling_time_h)},
+                   {"samples", b.samples},
+                   {"gaps", b.gaps},
+                   {"indicators", channels_json(b.channels)},
+                   {"law", law_json(b.law)}});
+  return {200, "application/json", arr.dump() + "\n"};
 }
 
 // ---------------------------------------------------------------------------
@@ -207,16 +155,32 @@ namespace {
 
 class Session : public std::enable_shared_from_this<Session> {
  public:
-  Session(tcp::socket socket, Daemon& d) : stream_(std::move(socket)), daemon_(d) { ++http_counters().sessions; }
+  Session(tcp::socket socket, Daemon& d, std::string client)
+      : stream_(std::move(socket)), daemon_(d), client_(std::move(client)) {
+    ++http_counters().sessions;
+  }
   ~Session() { --http_counters().sessions; }
   void start() { read(); }
+  // Waiting for a request (idle keep-alive, or a request still arriving): such a session
+  // may be closed to make room for a new connection.
+  bool waiting() const { return waiting_ && !evicted_; }
+  bool evicted() const { return evicted_; }
+  const std::string& client() const { return client_; }
+  void evict() {
+    evicted_ = true;
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);  // the pending read ends with operation_aborted
+  }
 
  private:
   void read() {
     req_ = {};
+    waiting_ = true;
     stream_.expires_after(std::chrono::seconds(10));
     http::async_read(stream_, buffer_, req_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
-      if (ec) return self->close();
+      self->waiting_ = false;
+      if (ec || self->evicted_) return self->close();
       self->answer();
     });
   }
@@ -250,6 +214,8 @@ class Session : public std::enable_shared_from_this<Session> {
   http::request<http::string_body> req_;
   http::response<http::string_body> res_;
   Daemon& daemon_;
+  std::string client_;  // the peer's address
+  bool waiting_ = false, evicted_ = false;
 };
 
 }  // namespace
@@ -260,6 +226,41 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
   asio::steady_timer retry;  // the pause after a failed accept
   double pause_s = 0;
   Daemon& daemon;
+  std::list<std::weak_ptr<Session>> sessions;  // oldest first
+
+  // Room for a connection from `client`: at http.max_sessions_per_client the client's
+  // own oldest waiting session is closed, at http.max_sessions the oldest waiting one of
+  // anyone's. Idle connections cannot lock /healthz and /metrics out; false when every
+  // session is busy answering (the new one is refused).
+  bool make_room(const std::string& client) {
+    int total = 0, mine = 0;
+    for (auto it = sessions.begin(); it != sessions.end();) {
+      auto p = it->lock();
+      if (!p || p->evicted()) {
+        it = sessions.erase(it);
+        continue;
+      }
+      ++total;
+      if (p->client() == client) ++mine;
+      ++it;
+    }
+    const auto& st = daemon.settings();
+    auto evict_oldest = [&](bool same_client) {
+      for (auto& w : sessions)
+        if (auto p = w.lock(); p && p->waiting() && (!same_client || p->client() == client)) {
+          p->evict();
+          ++http_counters().evicted;
+          return true;
+        }
+      return false;
+    };
+    if (mine >= st.http_max_sessions_per_client) {
+      if (!evict_oldest(true)) return false;
+      --total;
+    }
+    if (total >= st.http_max_sessions && !evict_oldest(false)) return false;
+    return true;
+  }
   void accept() {
     acceptor.async_accept([self = shared_from_this()](beast::error_code ec, tcp::socket socket) {
       if (ec == asio::error::operation_aborted || !self->acceptor.is_open()) return;
@@ -275,12 +276,16 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
         return;
       }
       self->pause_s = 0;
-      if (http_counters().sessions.load() >= self->daemon.settings().http_max_sessions) {
-        ++http_counters().refused;  // http.max_sessions: closed at once
+      beast::error_code addr_ec;
+      const std::string client = socket.remote_endpoint(addr_ec).address().to_string();
+      if (!self->make_room(client)) {
+        ++http_counters().refused;  // every session busy: closed at once
         beast::error_code ignored;
         socket.close(ignored);
       } else {
-        std::make_shared<Session>(std::move(socket), self->daemon)->start();
+        auto session = std::make_shared<Session>(std::move(socket), self->daemon, client);
+        self->sessions.push_back(session);
+        session->start();
       }
       self->accept();
     });

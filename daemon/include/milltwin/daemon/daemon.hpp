@@ -31,6 +31,12 @@ struct Snapshot {
   std::size_t queue_depth = 0, queue_capacity = 0;
   std::uint64_t samples_queued = 0, samples_dropped = 0, samples_committed = 0, commits = 0;
   std::uint64_t writer_errors = 0;
+  // Commits failing now: how many in a row, for how long, and the last error ("" when
+  // the last commit worked). /healthz is unhealthy from the second failure in a row.
+  std::uint64_t failed_commits_in_row = 0;
+  double writer_failing_s = 0;
+  std::string write_error;
+  std::uint64_t bursts_recut = 0;  // bursts stored after a failed store, cut again from the stream
   double commit_latency_oldest_s = 0, commit_latency_newest_s = 0;  // sample time to committed row, last commit
   std::uint64_t bursts_stored = 0, bursts_dropped = 0, bursts_failed = 0;
   // live
@@ -72,10 +78,20 @@ class Daemon {
 
   void start();  // the writer thread, then acquisition
   // Stops acquisition, then writes everything queued and joins the writer. Idempotent.
+  // While commits fail it retries for stream.stop_retry_s, then gives up: what is still
+  // unwritten is counted as dropped and returned by unwritten_at_stop() (main exits 1).
   void stop();
-  // Settings that can change without a restart (bursts, dose, batch details);
-  // returns the keys that need a restart to take effect.
-  std::vector<std::string> reload(const DaemonSettings& s);
+  std::uint64_t unwritten_at_stop() const;
+  // SIGHUP: compares the config file's keys (DaemonSettings::key_value) with what runs
+  // and applies each changed key that can change without a restart (bursts.*, dose.*,
+  // batch.powder_mass_g, http.token, http.max_sessions[_per_client],
+  // source.min_rate_fraction, twin.tolerance, registers.* — the map is taken by the
+  // acquisition thread between two polls); every other changed key is named in `restart`
+  // and keeps its running value. Call it on the thread that serves HTTP.
+  struct ReloadReport {
+    std::vector<std::string> applied, restart;
+  };
+  ReloadReport reload(const DaemonSettings& s);
   // Sets the reference dose (W·h/g) and/or the powder mass (g) of the running batch,
   // as `POST /api/dose` does; values must be > 0 (std::invalid_argument otherwise).
   void set_dose(std::optional<double> reference_Wh_per_g, std::optional<double> powder_mass_g);

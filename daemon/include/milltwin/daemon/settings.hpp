@@ -32,6 +32,9 @@ struct StreamSettings {
   double rollup_retention_h = 0;      // delete 1 s rollup rows older than this; 0 keeps all (≥ retention_h)
   std::size_t queue_samples = 262144; // writer queue bound (~4 min at 1 kHz); beyond: newest dropped, counted
   double flush_every_s = 0.25;        // one transaction per flush
+  // At stop, failed commits (disk full) are retried this long before what is unwritten
+  // is given up (counted as dropped, exit status 1); below the unit's TimeoutStopSec=30.
+  double stop_retry_s = 20;
 };
 
 // Twin coupling (docs/daemon.md "Twin coupling"): after each stored burst, a twin run of
@@ -57,6 +60,8 @@ struct DaemonSettings {
   // "FILE:LINE" of each key read from a config file without error, so checks across
   // keys name where.
   std::map<std::string, std::string> key_origin;
+  // Every value the config file sets, by dotted key, as TOML text (what SIGHUP compares).
+  std::map<std::string, std::string> key_value;
   std::string http = "127.0.0.1:8080";  // HOST:PORT; "off" disables the HTTP server
   // /healthz says "degraded" while samples arrive at less than this fraction of the
   // poll rate (1 / source.period_s); 0 turns the check off.
@@ -68,10 +73,14 @@ struct DaemonSettings {
   bool http_allow_remote = false;
   std::string http_token;
   int http_max_sessions = 64;
+  // At most this many connections from one address; beyond it (or beyond
+  // http.max_sessions) the oldest connection waiting for a request is closed.
+  int http_max_sessions_per_client = 16;
 };
 
 // Reads FILE over `base` through milltwin::config, the pipeline's sections and the
-// daemon's own in one pass. Every problem is appended to `errors` ("FILE:LINE: key what",
+// daemon's own in one pass. A FILE that is not a regular file, is over 1 MiB or holds
+// no key is one error and nothing is read. Every problem is appended to `errors` ("FILE:LINE: key what",
 // unknown keys "FILE:LINE: key is an unknown key"); none when the file is good. A TOML
 // syntax error is one entry.
 DaemonSettings load_daemon_settings(const std::string& path, DaemonSettings base, std::vector<std::string>& errors);
