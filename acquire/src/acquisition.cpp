@@ -507,6 +507,8 @@ AcquireStats Acquisition::stats() const {
   // bytes, a long timeout) the window since the last refresh says what is arriving now.
   const double since = std::chrono::duration<double>(Clock::now() - m.rate_since).count();
   if (since > 1.5) s.rate_Hz = std::min(s.rate_Hz, static_cast<double>(m.stats.samples - m.rate_samples) / since);
+  // With the source gone nothing arrives: 0, not the last window's samples over a growing time.
+  if (!s.connected || s.ended) s.rate_Hz = 0;
   std::uint64_t total = 0;
   for (auto c : m.jitter) total += c;
   if (total) {

@@ -831,6 +831,7 @@ Snapshot Daemon::snapshot() const {
   out.db = m.s.pipeline.store.db;
   out.uptime_s = std::chrono::duration<double>(Clock::now() - m.started).count();
   out.min_rate_fraction = m.s.min_rate_fraction;
+  out.milling_rpm_min = m.s.dose.milling_rpm_min;
   out.csv_source = m.s.acquire.source.rfind("csv://", 0) == 0;
   {
     std::lock_guard lk(m.problem_mu);

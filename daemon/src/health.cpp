@@ -1,5 +1,7 @@
 #include "milltwin/daemon/health.hpp"
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <sstream>
 
@@ -39,6 +41,19 @@ Health health_of(const Snapshot& s) {
     h.reasons.push_back(why);
   }
   return h;
+}
+
+double wall_now_s() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+double stale_after_s(const Snapshot& s) { return std::max(2.0, 5 * s.acquire.period_s); }
+
+// A CSV replayed faster than real time has slot times ahead of the clock: a negative age,
+// still acquiring until the file ends.
+bool acquiring(const Snapshot& s, double now_s) {
+  if (!s.acquire.connected || s.acquire.ended || !s.last_sample) return false;
+  return now_s - s.last_sample->t_s <= stale_after_s(s);
 }
 
 HttpCounters& http_counters() {

@@ -62,6 +62,16 @@ std::string latest_json(const Snapshot& s) {
   j["batch"] = s.batch;
   j["source"] = s.source;
   j["connected"] = s.acquire.connected;
+  // The page's state banner and stale marks (health.hpp): the daemon's clock, so a browser
+  // with another clock still ages the values right.
+  const double now_s = wall_now_s();
+  const Health h = health_of(s);
+  j["now_s"] = now_s;
+  j["acquiring"] = acquiring(s, now_s);
+  j["stale_after_s"] = stale_after_s(s);
+  j["source_ended"] = s.acquire.ended;
+  j["health"] = {{"state", h.state}, {"reasons", h.reasons}};
+  j["milling_rpm_min"] = s.milling_rpm_min;
   j["last_sample"] = s.last_sample ? json{{"t_s", s.last_sample->t_s},
                                           {"rpm", s.last_sample->rpm},
                                           {"torque_Nm", s.last_sample->torque_Nm},

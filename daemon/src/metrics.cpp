@@ -104,7 +104,9 @@ std::string metrics_text(const Snapshot& s) {
   // Acquisition
   e.gauge("milltwin_up", "1 while the source is connected", a.connected ? 1 : 0);
   e.gauge("milltwin_poll_period_seconds", "configured poll period", a.period_s);
-  e.gauge("milltwin_poll_rate_hertz", "samples per second over the last second", a.rate_Hz);
+  const bool live = acquiring(s, wall_now_s());
+  e.gauge("milltwin_poll_rate_hertz", "samples per second over the last second (0 while not acquiring)",
+          live ? a.rate_Hz : 0);
   e.header("milltwin_poll_jitter_seconds", "histogram", "lateness of each poll after its slot, since start");
   for (const auto& b : a.jitter_buckets)
     e.sample("milltwin_poll_jitter_seconds_bucket", "le=\"" + value_text(b.upper_s) + "\"", u(b.count));
@@ -142,14 +144,21 @@ std::string metrics_text(const Snapshot& s) {
           "end of the last stored burst's window since the Unix epoch in seconds (0: none yet)", last_burst_end_s);
 
   // The live channels: the last sample and the trailing window (signal.rolling_window_s).
-  // Speed stays in rpm, the unit of the drive, its setpoint and its torque law.
-  if (s.last_sample) {
-    e.gauge("milltwin_speed_rpm", "last sample: impeller speed in rpm", s.last_sample->rpm);
-    e.gauge("milltwin_torque_newton_metres", "last sample: drive torque", s.last_sample->torque_Nm);
-    e.gauge("milltwin_power_watts", "last sample: drive power", s.last_sample->power_W);
-    e.gauge("milltwin_last_sample_timestamp_seconds", "slot time of the last sample since the Unix epoch",
-            s.last_sample->t_s);
+  // Speed stays in rpm, the unit of the drive, its setpoint and its torque law. While not
+  // acquiring (source gone, or no sample for stale_after_s) the three live gauges are
+  // absent, not NaN and not the last value: Prometheus marks the series stale, so no query
+  // and no Grafana "Now" panel shows a value that is not there (docs/daemon.md).
+  if (s.last_sample && live) {
+    e.gauge("milltwin_speed_rpm", "last sample: impeller speed in rpm (absent while not acquiring)", s.last_sample->rpm);
+    e.gauge("milltwin_torque_newton_metres", "last sample: drive torque (absent while not acquiring)",
+            s.last_sample->torque_Nm);
+    e.gauge("milltwin_power_watts", "last sample: drive power (absent while not acquiring)", s.last_sample->power_W);
   }
+  e.gauge("milltwin_last_sample_timestamp_seconds",
+          "slot time of the last sample since the Unix epoch in seconds (0: none yet)",
+          s.last_sample ? s.last_sample->t_s : 0.0);
+  e.gauge("milltwin_acquiring", "1 while samples arrive (source connected, last sample younger than the stale limit)",
+          live ? 1 : 0);
   if (s.rolling) {
     const auto& r = *s.rolling;
     e.gauge("milltwin_rolling_speed_mean_rpm", "trailing-window mean speed", r.rpm_mean);
@@ -186,8 +195,9 @@ std::string metrics_text(const Snapshot& s) {
   if (s.reference_Wh_per_g)
     e.gauge("milltwin_dose_reference_joules_per_gram", "the dose that means done", *s.reference_Wh_per_g * kJoulesPerWh);
   if (s.progress) e.gauge("milltwin_dose_progress_ratio", "dose / reference dose", *s.progress);
-  if (s.time_left_s)
-    e.gauge("milltwin_dose_time_left_seconds", "time to the reference dose at the current power", *s.time_left_s);
+  if (s.time_left_s && live)  // no current power while not acquiring: paused, absent
+    e.gauge("milltwin_dose_time_left_seconds", "time to the reference dose at the current power (absent while not acquiring)",
+            *s.time_left_s);
   e.gauge("milltwin_dose_uncovered_seconds", "time inside gaps, not integrated into the dose", s.uncovered_s);
 
   // Old names, one release more (docs/daemon.md)

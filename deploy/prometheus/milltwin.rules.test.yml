@@ -43,6 +43,39 @@ tests:
         alertname: MilltwinSourceDown
         exp_alerts: []
 
+  # Samples until 3 min (the last one's time follows the clock), then none: the alert
+  # pends from 3.5 min, fires after `for: 1m`. A daemon started at 9 min that has no
+  # sample yet (timestamp 0) is quiet for its first 30 s.
+  - interval: 1m
+    input_series:
+      - series: 'milltwin_last_sample_timestamp_seconds{job="milltwind", instance="127.0.0.1:8080", mill="01HD"}'
+        values: '0 60 120 180 180 180 180 180'
+      - series: 'process_start_time_seconds{job="milltwind", instance="127.0.0.1:8080", mill="01HD"}'
+        values: '0x7'
+      - series: 'milltwin_last_sample_timestamp_seconds{job="milltwind", instance="b:8080"}'
+        values: '0x10'
+      - series: 'process_start_time_seconds{job="milltwind", instance="b:8080"}'
+        values: '540x10'
+    alert_rule_test:
+      - eval_time: 3m
+        alertname: MilltwinNoSamples
+        exp_alerts: []
+      - eval_time: 4m
+        alertname: MilltwinNoSamples
+        exp_alerts: []
+      - eval_time: 6m
+        alertname: MilltwinNoSamples
+        exp_alerts:
+          - exp_labels: {severity: critical, job: milltwind, instance: "127.0.0.1:8080", mill: "01HD"}
+            exp_annotations:
+              summary: "milltwind 127.0.0.1:8080 01HD: no sample for 3m 0s"
+      - eval_time: 9m
+        alertname: MilltwinNoSamples
+        exp_alerts:
+          - exp_labels: {severity: critical, job: milltwind, instance: "127.0.0.1:8080", mill: "01HD"}
+            exp_annotations:
+              summary: "milltwind 127.0.0.1:8080 01HD: no sample for 6m 0s"
+
   # 1 kHz polling; from 10 min on, 6000 of every 66 000 slots a minute are missed (9 %).
   - interval: 1m
     input_series:

@@ -23,6 +23,20 @@ groups:
         annotations:
           summary: "milltwind {{ $labels.instance }} {{ $labels.mill }}: the drive (source) is not connected"
 
+      # Connected or not, no sample for 30 s: a drive that answers nothing, a stalled
+      # peer, or a source that is gone. milltwin_last_sample_timestamp_seconds is 0 before
+      # the first sample, hence the daemon's own age. The live gauges (milltwin_speed_rpm,
+      # _torque_newton_metres, _power_watts) are absent meanwhile.
+      - alert: MilltwinNoSamples
+        expr: |
+          (time() - milltwin_last_sample_timestamp_seconds) > 30
+          and on(instance, job) (time() - process_start_time_seconds) > 30
+        for: 1m
+        labels:
+          severity: critical
+        annotations:
+          summary: "milltwind {{ $labels.instance }} {{ $labels.mill }}: no sample for {{ $value | humanizeDuration }}"
+
       # More than 5 % of the poll slots skipped over 5 min while connected: the host is
       # too busy or the line too slow for source.period_s; the stream has `missed` gaps.
       - alert: MilltwinMissedPolls

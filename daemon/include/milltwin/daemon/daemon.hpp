@@ -59,6 +59,7 @@ struct Snapshot {
   double downtime_s = 0;             // time the daemon was not running during the batch
   std::int64_t restarts = 0;
   double min_rate_fraction = 0;      // settings' min_rate_fraction (health)
+  double milling_rpm_min = 10;       // dose.milling_rpm_min: below it the page says STOPPED
   bool csv_source = false;
   double burst_wait_s = 0;           // a burst requested now would start after this (no overlap)  // non-empty once the database file was deleted or replaced (unhealthy)
 };

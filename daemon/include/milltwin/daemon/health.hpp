@@ -20,6 +20,15 @@ struct Health {
 
 Health health_of(const Snapshot& s);
 
+// Whether the daemon is acquiring at wall time now_s (Unix s): the source connected and
+// not ended, and its last sample at most stale_after_s(s) old. While it is not, the live
+// gauges of /metrics are absent and the poll rate is 0 (docs/daemon.md "Prometheus
+// metrics"); /api/latest says so in `acquiring` and the page greys its live values.
+bool acquiring(const Snapshot& s, double now_s);
+// Five poll periods, and never under 2 s: the page polls every second, Prometheus every 5 s.
+double stale_after_s(const Snapshot& s);
+double wall_now_s();  // the system clock, Unix s
+
 // The HTTP server's own counters (one server per process).
 struct HttpCounters {
   std::atomic<int> sessions{0};                 // connections being served now
