@@ -494,10 +494,11 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
   const json series = get_json("/api/series?channel=power_W&since=-300&step_s=1");
   const json bursts = get_json("/api/bursts");
   const json again = get_json("/api/latest");
-  // With the source gone the sample rate decays (samples since its last refresh over the
-  // time since): the one figure that moves. The rest of the state must not.
+  // With the source gone the daemon's clock (`now_s`, for the page's stale marks) is the
+  // one figure that moves, and the rate has dropped to 0. The rest of the state must not.
   const auto without_rate = [](json j) {
     j["acquisition"].erase("rate_Hz");
+    j.erase("now_s");
     return j.dump();
   };
   ASSERT_EQ(without_rate(latest), without_rate(again)) << "the daemon's state changed while the page was read";
@@ -536,7 +537,11 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
       if (format == "int") {
         EXPECT_EQ(text, std::to_string(want.get<std::int64_t>()));
       } else if (format == "duration") {
-        EXPECT_NEAR(parse_duration(text), want.get<double>(), 0.5 + 1e-9);
+        if (field == "dose.time_left_s" && !latest["acquiring"].get<bool>()) {
+          EXPECT_EQ(text, "paused");  // no current power while not acquiring
+        } else {
+          EXPECT_NEAR(parse_duration(text), want.get<double>(), 0.5 + 1e-9);
+        }
       } else {
         const double shown = std::stod(text), exact = want.get<double>() * f["scale"].get<double>();
         const int digits = f["digits"].get<int>();
@@ -554,8 +559,11 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
   EXPECT_NEAR(cdp.eval("parseFloat(document.getElementById('dose-bar').style.width)").get<double>(),
               std::min(1.0, latest["dose"]["progress"].get<double>()) * 100, 1e-3);  // CSS keeps ~6 digits
 
-  // The charts hold the rollup: the power chart's points are /api/series's.
-  const json chart = cdp.eval("milltwin.charts.power_W.data");
+  // The charts hold the rollup: the power chart's points are /api/series's (the nulls
+  // between them mark gaps, here the time since the source went).
+  const json chart = cdp.eval(
+      "(() => { const d = milltwin.charts.power_W.data, keep = d[0].map((_, i) => i).filter(i => d[1][i] !== null);"
+      " return d.map(col => keep.map(i => col[i])); })()");
   ASSERT_GE(chart[0].size(), 3u);
   EXPECT_EQ(chart[0], series["t_s"]);
   EXPECT_EQ(chart[1], series["mean"]);
@@ -608,6 +616,239 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
 
   d->signal(SIGTERM);
   EXPECT_EQ(d->wait(30s), 0) << log();
+}
+
+// ---------------------------------------------------------------------------
+// The page on a bad day: the state banner, stale values, gaps, a phone's width
+// ---------------------------------------------------------------------------
+
+namespace {
+
+// A headless Chromium with one page on the daemon's dashboard, at WIDTH x HEIGHT.
+struct BrowserPage {
+  milltwin::test::Chromium browser;
+  std::unique_ptr<milltwin::test::Cdp> cdp;
+
+  BrowserPage(const fs::path& dir, int http_port, int width, int height, bool mobile)
+      : browser(dir / "chromium-profile", dir / "chromium.log") {
+    const json targets = json::parse(run("curl -s -m 10 http://127.0.0.1:" + browser.port() + "/json/list"));
+    std::string ws;
+    for (const auto& t : targets)
+      if (t["type"] == "page") ws = t["webSocketDebuggerUrl"];
+    if (ws.empty()) throw std::runtime_error("no page target: " + targets.dump());
+    cdp = std::make_unique<milltwin::test::Cdp>("127.0.0.1", browser.port(),
+                                                ws.substr(ws.find('/', std::string("ws://").size())));
+    cdp->call("Runtime.enable");
+    cdp->call("Log.enable");
+    cdp->call("Page.enable");
+    resize(width, height, mobile);
+    cdp->call("Page.navigate", {{"url", "http://127.0.0.1:" + std::to_string(http_port) + "/"}});
+  }
+  void resize(int width, int height, bool mobile) {
+    cdp->call("Emulation.setDeviceMetricsOverride",
+              {{"width", width}, {"height", height}, {"deviceScaleFactor", 1}, {"mobile", mobile}});
+  }
+  json eval(const std::string& js) { return cdp->eval(js); }
+  // Waits until the JavaScript expression is true.
+  bool until(const std::string& js, std::chrono::seconds timeout = 30s) {
+    return cdp->pump_until([&] { return eval("!!(" + js + ")").get<bool>(); }, timeout);
+  }
+  // Waits for N more api/latest and api/series renders than now.
+  bool renders(int n) {
+    const int u = eval("milltwin.updates").get<int>(), s = eval("milltwin.seriesUpdates").get<int>();
+    return until("milltwin.updates >= " + std::to_string(u + n) + " && milltwin.seriesUpdates >= " +
+                 std::to_string(s + n));
+  }
+};
+
+constexpr const char* kReady =
+    "window.milltwin && milltwin.view && milltwin.seriesUpdates >= 2 && milltwin.charts.power_W.data[0].length > 2";
+
+}  // namespace
+
+TEST_F(DashboardTest, SourceStopsTheBannerSaysFaultAndTheLiveValuesGreyWithTheirAge) {
+  ASSERT_TRUE(fs::exists(milltwin::test::Chromium::kBinary)) << "scripts/deps.sh installs chromium";
+  auto sim = simulator();
+  auto d = daemon("[source]\nreconnect_min_s = 30\nreconnect_max_s = 60\n");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 100; })) << log();
+  BrowserPage page(dir_, http_port_, 1400, 1000, false);
+  ASSERT_TRUE(page.until(kReady, 60s));
+  ASSERT_TRUE(page.until("milltwin.view.state === 'RUNNING'")) << page.eval("milltwin.view").dump();
+  EXPECT_FALSE(page.eval("milltwin.view.stale").get<bool>());
+  EXPECT_EQ(page.eval("document.querySelectorAll('.card.stale').length").get<int>(), 0);
+  EXPECT_EQ(page.eval("getComputedStyle(document.getElementById('banner')).backgroundColor"), "rgb(26, 127, 55)");
+  // Acquiring: the live gauges are there, with a rate.
+  std::string m = http("/metrics");
+  EXPECT_TRUE(std::isfinite(metric(m, "milltwin_speed_rpm"))) << m;
+  EXPECT_EQ(metric(m, "milltwin_acquiring"), 1);
+  EXPECT_GT(metric(m, "milltwin_poll_rate_hertz"), 100);
+
+  sim.reset();  // the drive's stream stops; the daemon waits 30 s before reconnecting
+  ASSERT_TRUE(page.until("milltwin.view.state === 'FAULT'", 20s)) << page.eval("milltwin.view").dump();
+  EXPECT_NE(page.eval("document.getElementById('banner').textContent").get<std::string>().find("source not connected"),
+            std::string::npos);
+  // Red, and in type large enough to read across a room.
+  EXPECT_EQ(page.eval("getComputedStyle(document.getElementById('banner')).backgroundColor"), "rgb(198, 40, 40)");
+  EXPECT_GE(page.eval("parseFloat(getComputedStyle(document.getElementById('banner-state')).fontSize)").get<double>(), 30);
+  // Every live card greyed, with the last sample's age, which keeps growing.
+  EXPECT_EQ(page.eval("document.querySelectorAll('.card.live.stale').length").get<int>(),
+            page.eval("document.querySelectorAll('.card.live').length").get<int>());
+  EXPECT_GE(page.eval("document.querySelectorAll('.card.live').length").get<int>(), 4);
+  EXPECT_EQ(page.eval("getComputedStyle(document.querySelector('[data-field=\"last_sample.rpm\"]')).color"),
+            "rgb(163, 171, 179)");
+  const double age1 = page.eval("milltwin.view.age_s").get<double>();
+  ASSERT_TRUE(page.renders(2));
+  const double age2 = page.eval("milltwin.view.age_s").get<double>();
+  EXPECT_GT(age2, age1 + 1.5);
+  const std::string age_text = page.eval("document.querySelector('.card.live .age').textContent");
+  EXPECT_TRUE(std::regex_match(age_text, std::regex(R"(last sample \d+ s ago)"))) << age_text;
+  // The numbers are still the last sample's (greyed, not blanked), the ETA paused.
+  const json latest = get_json("/api/latest");
+  EXPECT_FALSE(latest["acquiring"].get<bool>());
+  EXPECT_EQ(std::stod(page.eval("document.querySelector('[data-field=\"last_sample.rpm\"]').dataset.value")
+                          .get<std::string>()),
+            latest["last_sample"]["rpm"].get<double>());
+  EXPECT_EQ(page.eval("document.querySelector('[data-field=\"dose.time_left_s\"]').textContent"), "paused");
+  // /metrics: the live gauges absent, the rate 0, the last sample's time kept.
+  m = http("/metrics");
+  EXPECT_EQ(m.find("\nmilltwin_speed_rpm "), std::string::npos) << m;
+  EXPECT_EQ(m.find("\nmilltwin_torque_newton_metres "), std::string::npos);
+  EXPECT_EQ(m.find("\nmilltwin_power_watts "), std::string::npos);
+  EXPECT_EQ(m.find("\nmilltwin_dose_time_left_seconds "), std::string::npos);
+  EXPECT_EQ(metric(m, "milltwin_poll_rate_hertz"), 0);
+  EXPECT_EQ(metric(m, "milltwin_acquiring"), 0);
+  EXPECT_EQ(metric(m, "milltwin_last_sample_timestamp_seconds"), latest["last_sample"]["t_s"].get<double>());
+  EXPECT_EQ(latest["acquisition"]["rate_Hz"].get<double>(), 0);
+
+  for (const auto& e : page_errors(*page.cdp)) ADD_FAILURE() << e;
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0) << log();
+}
+
+TEST_F(DashboardTest, AnOutageIsAGapInEveryChart) {
+  ASSERT_TRUE(fs::exists(milltwin::test::Chromium::kBinary)) << "scripts/deps.sh installs chromium";
+  auto sim = simulator();
+  auto d = daemon("[source]\nreconnect_min_s = 0.2\nreconnect_max_s = 0.5\n");
+  ASSERT_TRUE(eventually([&] { return scalar(db_, "SELECT count(*) FROM stream_rollup_1s") >= 3; }, 60s)) << log();
+  sim.reset();
+  ASSERT_TRUE(eventually([&] { return get_json("/api/latest")["connected"] == false; }, 20s));
+  std::this_thread::sleep_for(5s);  // an outage of at least 5 s
+  const double before = scalar(db_, "SELECT max(t_s) FROM stream_rollup_1s");
+  sim = simulator();
+  ASSERT_TRUE(eventually([&] { return scalar(db_, "SELECT count(*) FROM stream_rollup_1s WHERE t_s > " +
+                                                  std::to_string(before)) >= 4; }, 60s)) << log();
+
+  // The stored rollup has the hole: seconds missing between two rows.
+  const json s = get_json("/api/series?channel=power_W&since=-300&step_s=1");
+  double widest = 0;
+  for (std::size_t i = 1; i < s["t_s"].size(); ++i)
+    widest = std::max(widest, s["t_s"][i].get<double>() - s["t_s"][i - 1].get<double>());
+  ASSERT_GE(widest, 4) << s.dump();
+
+  BrowserPage page(dir_, http_port_, 1400, 1000, false);
+  ASSERT_TRUE(page.until(kReady, 60s));
+  ASSERT_TRUE(page.renders(1));
+  // Each chart: a null between two points at least 4 s apart, where the straight line was.
+  for (const char* chart : {"rpm", "torque_Nm", "power_W", "std"}) {
+    SCOPED_TRACE(chart);
+    const json data = page.eval(std::string("milltwin.charts['") + chart + "'].data");
+    int gaps = 0;
+    for (std::size_t i = 1; i + 1 < data[0].size(); ++i)
+      if (data[1][i].is_null() && !data[1][i - 1].is_null() && !data[1][i + 1].is_null() &&
+          data[0][i + 1].get<double>() - data[0][i - 1].get<double>() >= 4)
+        ++gaps;
+    EXPECT_GE(gaps, 1) << data[0].dump();
+  }
+  // Apart from the nulls the power chart holds exactly the rollup's points.
+  const json pts = page.eval(
+      "(() => { const d = milltwin.charts.power_W.data, s = milltwin.series.power_W;"
+      " const keep = d[0].map((_, i) => i).filter(i => d[1][i] !== null);"
+      " return [keep.map(i => d[0][i]), keep.map(i => d[1][i]), s.t_s, s.mean]; })()");
+  EXPECT_EQ(pts[0], pts[2]);
+  EXPECT_EQ(pts[1], pts[3]);
+  EXPECT_EQ(page.eval("milltwin.charts.power_W.series[1].spanGaps || false"), false);
+  for (const auto& e : page_errors(*page.cdp)) ADD_FAILURE() << e;
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0) << log();
+}
+
+TEST_F(DashboardTest, PageFitsAPhoneAndAWallDisplayWithoutSidewaysScroll) {
+  ASSERT_TRUE(fs::exists(milltwin::test::Chromium::kBinary)) << "scripts/deps.sh installs chromium";
+  auto sim = simulator();
+  auto d = daemon();
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 100; })) << log();
+  BrowserPage page(dir_, http_port_, 390, 844, true);
+  ASSERT_TRUE(page.until(kReady, 60s));
+  // Nothing sticks out on the right: the page, every chart (axes, legends) and card.
+  constexpr const char* kOverflow = R"js(
+    (() => {
+      const w = document.documentElement.clientWidth, out = [];
+      if (document.documentElement.scrollWidth > w) out.push('page ' + document.documentElement.scrollWidth);
+      for (const el of document.querySelectorAll('.uplot, .card, .chart, #banner, header'))
+        if (el.getBoundingClientRect().right > w + 0.5)
+          out.push((el.id || el.className) + ' ' + el.getBoundingClientRect().right);
+      return [w, out];
+    })()
+  )js";
+  for (const int width : {390, 360, 1920, 3840}) {
+    SCOPED_TRACE("width " + std::to_string(width));
+    page.resize(width, width < 1000 ? 844 : 1080, width < 1000);
+    page.cdp->pump_for(1500ms);  // the charts follow the resize
+    ASSERT_TRUE(page.renders(1));
+    const json r = page.eval(kOverflow);
+    EXPECT_EQ(r[0].get<int>(), width);
+    EXPECT_TRUE(r[1].empty()) << r.dump();
+    // The charts use the width they are given (not a fixed desktop minimum).
+    const double chart_w = page.eval("milltwin.charts.power_W.width").get<double>();
+    EXPECT_LE(chart_w, width);
+    if (width < 1000) {
+      EXPECT_GE(chart_w, width - 60);
+    }
+  }
+  EXPECT_GE(page.eval("parseFloat(getComputedStyle(document.getElementById('banner-state')).fontSize)").get<double>(), 50)
+      << "a wall display gets the larger type";
+  // No reference dose: the hint says how to give one (this daemon has one: hidden).
+  EXPECT_TRUE(page.eval("document.getElementById('dose-hint').hidden").get<bool>());
+  for (const auto& e : page_errors(*page.cdp)) ADD_FAILURE() << e;
+  d->signal(SIGTERM);
+  EXPECT_EQ(d->wait(20s), 0) << log();
+}
+
+TEST_F(DashboardTest, ASlowSourceIsDegradedNotRunningAndWithoutAReferenceDoseTheHintShows) {
+  ASSERT_TRUE(fs::exists(milltwin::test::Chromium::kBinary)) << "scripts/deps.sh installs chromium";
+  if (std::system("/usr/bin/python3 -c 'import pymodbus.server' >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "python3-pymodbus is not installed (scripts/deps.sh installs it)";
+  // Debian's pymodbus answering 50 ms late: ~20 samples/s against a 1 kHz schedule.
+  Proc peer({"/usr/bin/python3", kSrc + "/tests/daemon/pymodbus_peer.py", std::to_string(modbus_port_), "slow"},
+            dir_ / "peer.log");
+  std::this_thread::sleep_for(1500ms);
+  std::ofstream(dir_ / "milltwind.toml") << "[batch]\nname = \"slow\"\npowder_mass_g = 50\n";
+  Proc d({kBin + "milltwind", "--config", (dir_ / "milltwind.toml").string(), "--source",
+          "modbus-tcp://127.0.0.1:" + std::to_string(modbus_port_), "--db", db_.string(), "--http",
+          "127.0.0.1:" + std::to_string(http_port_)},
+         dir_ / "milltwind.log");
+  int code = 0;
+  ASSERT_TRUE(eventually([&] {
+    http("/healthz", "GET", &code);
+    return code == 503;
+  })) << log();
+  BrowserPage page(dir_, http_port_, 1400, 1000, false);
+  ASSERT_TRUE(page.until("window.milltwin && milltwin.view && milltwin.updates >= 2", 60s));
+  ASSERT_TRUE(page.until("milltwin.view.state === 'DEGRADED'")) << page.eval("milltwin.view").dump();
+  const std::string why = page.eval("document.getElementById('banner-why').textContent");
+  EXPECT_EQ(why.rfind("sample rate ", 0), 0u) << why;
+  EXPECT_NE(why.find("below 50 % of the poll rate 1000 Hz"), std::string::npos) << why;
+  EXPECT_EQ(page.eval("getComputedStyle(document.getElementById('banner')).backgroundColor"), "rgb(179, 89, 0)");
+  // Samples still arrive: the values are live, not greyed.
+  EXPECT_FALSE(page.eval("milltwin.view.stale").get<bool>()) << page.eval("milltwin.view").dump();
+  EXPECT_TRUE(std::isfinite(metric_now("milltwin_speed_rpm")));
+  // No reference dose in this config: the hint shows, the progress is a dash.
+  EXPECT_FALSE(page.eval("document.getElementById('dose-hint').hidden").get<bool>());
+  EXPECT_GT(page.eval("document.getElementById('dose-hint').getBoundingClientRect().height").get<double>(), 0);
+  EXPECT_EQ(page.eval("document.querySelector('[data-field=\"dose.progress\"]').textContent"), "–");
+  for (const auto& e : page_errors(*page.cdp)) ADD_FAILURE() << e;
+  d.signal(SIGTERM);
+  EXPECT_EQ(d.wait(20s), 0) << log();
 }
 
 // ---------------------------------------------------------------------------

@@ -15,6 +15,9 @@
     burstUpdates: 0,
     lastBurstId: null,
     errors: 0,
+    latestAt: null, // performance.now() when state.latest arrived
+    answering: false, // the last api/latest request was answered
+    view: null, // what the banner and the stale marks show: {state, why, stale, age_s}
   };
   window.milltwin = state; // for the browser test and for curious users
 
@@ -48,6 +51,83 @@
     return h + ":" + String(m).padStart(2, "0") + ":" + String(sec).padStart(2, "0");
   }
 
+  // Time as ISO 8601 in the browser's zone: "2026-12-22 10:48:05", or the time alone.
+  const pad2 = (n) => String(n).padStart(2, "0");
+  function isoTime(t_s, withDate, withSeconds = true) {
+    const d = new Date(t_s * 1000);
+    const time = pad2(d.getHours()) + ":" + pad2(d.getMinutes()) + (withSeconds ? ":" + pad2(d.getSeconds()) : "");
+    if (!withDate) return time;
+    return d.getFullYear() + "-" + pad2(d.getMonth() + 1) + "-" + pad2(d.getDate()) + " " + time;
+  }
+  // x-axis ticks: the time, with the date on the first tick and where the day changes.
+  function timeTicks(u, ticks) {
+    const step = ticks.length > 1 ? ticks[1] - ticks[0] : 1;
+    let day = null;
+    return ticks.map((t) => {
+      const full = isoTime(t, true, step < 60);
+      const d = full.slice(0, 10);
+      const out = d !== day ? d + "\n" + full.slice(11) : full.slice(11);
+      day = d;
+      return out;
+    });
+  }
+  const timeAxis = () => ({ values: timeTicks, space: 80, size: 52 });
+  const timeLegend = (u, v) => (v === null || v === undefined ? "–" : isoTime(v, true));
+
+  function ageText(s) {
+    if (s < 120) return Math.max(0, Math.round(s)) + " s";
+    if (s < 7200) return Math.round(s / 60) + " min";
+    return fmt(s / 3600, 3) + " h";
+  }
+
+  // The age of the last sample now, by the daemon's clock at its answer plus the time
+  // since the answer came (so it keeps growing while the daemon does not answer).
+  function sampleAge() {
+    const l = state.latest;
+    if (!l || !l.last_sample || l.now_s === undefined || state.latestAt === null) return null;
+    return l.now_s - l.last_sample.t_s + (performance.now() - state.latestAt) / 1000;
+  }
+
+  // RUNNING, STOPPED, FAULT or DEGRADED, and why (docs/dashboard.md "The state banner").
+  function pageState(l, age) {
+    if (!state.answering) return ["FAULT", "the daemon does not answer"];
+    const h = l.health || { state: "ok", reasons: [] };
+    if (h.state === "unhealthy") return ["FAULT", h.reasons.join("; ")];
+    if (h.state === "degraded") return ["DEGRADED", h.reasons.join("; ")];
+    if (l.source_ended) return ["STOPPED", "the source has ended"];
+    if (!l.last_sample) return ["STOPPED", "no sample yet"];
+    if (!l.acquiring || (age !== null && age > l.stale_after_s)) return ["DEGRADED", "no sample for " + ageText(age)];
+    const rpm = l.rolling ? l.rolling.rpm_mean : l.last_sample.rpm;
+    if (Math.abs(rpm) < l.milling_rpm_min)
+      return ["STOPPED", "the mill is not turning (" + fmt(rpm, 3) + " rpm, below " + fmt(l.milling_rpm_min, 3) + ")"];
+    return ["RUNNING", fmt(l.last_sample.rpm, 4) + " rpm · " + fmt(l.last_sample.power_W, 4) + " W"];
+  }
+
+  // The banner, and every live value greyed with its age once the last sample is older
+  // than stale_after_s (a few poll periods) or the daemon stopped acquiring.
+  function renderState() {
+    const l = state.latest;
+    const age = sampleAge();
+    const [st, why] = l ? pageState(l, age) : ["FAULT", "the daemon does not answer"];
+    const stale = !state.answering || !l || !l.acquiring || age === null || age > l.stale_after_s;
+    const banner = $("#banner");
+    banner.dataset.state = st;
+    $("#banner-state").textContent = st;
+    $("#banner-why").textContent = why;
+    const ageLabel = age === null ? "no sample" : "last sample " + ageText(age) + " ago";
+    for (const card of document.querySelectorAll(".card.live")) {
+      card.classList.toggle("stale", stale);
+      card.querySelector(".age").textContent = stale ? ageLabel : "";
+    }
+    // The time left is at the current power: none while not acquiring, so it pauses.
+    const eta = document.querySelector('[data-field="dose.time_left_s"]');
+    const paused = stale && eta.dataset.value !== "null";
+    $("#dose-eta").classList.toggle("paused", paused);
+    if (paused) eta.textContent = "paused";
+    $("#dose-card .age").textContent = paused ? "time left paused: not acquiring" : "";
+    state.view = { state: st, why: why, stale: stale, age_s: age };
+  }
+
   function renderFields(latest) {
     for (const el of document.querySelectorAll("[data-field]")) {
       const v = get(latest, el.dataset.field);
@@ -68,6 +148,7 @@
     const p = get(latest, "dose.progress");
     $("#dose-bar").style.width = (p === null ? 0 : Math.max(0, Math.min(1, p)) * 100) + "%";
     $("#dose-bar").classList.toggle("done", p !== null && p >= 1);
+    $("#dose-hint").hidden = get(latest, "dose.reference_Wh_per_g") !== null;
     const twinOn = latest.twin !== null;
     $("#twin-off").hidden = twinOn;
     $("#twin-on").hidden = !twinOn;
@@ -78,7 +159,33 @@
   const colours = { rpm: "#1f77b4", torque_Nm: "#d62728", power_W: "#2ca02c" };
 
   function width(el) {
-    return Math.max(280, el.parentElement.clientWidth - 8);
+    return Math.max(200, el.parentElement.clientWidth - 8);
+  }
+
+  // Seconds without a rollup row are a gap, drawn as one: a null one step after the
+  // last row before each jump (uPlot breaks its lines at nulls), and one at the daemon's
+  // `now` when the newest row is older than two steps (the source is gone now).
+  function withGaps(t, cols, step, now_s) {
+    const out = [[], ...cols.map(() => [])];
+    const gap = (x) => {
+      out[0].push(x);
+      for (let j = 1; j < out.length; j++) out[j].push(null);
+    };
+    for (let k = 0; k < t.length; k++) {
+      if (k > 0 && t[k] - t[k - 1] > 1.5 * step) gap(t[k - 1] + step);
+      out[0].push(t[k]);
+      for (let j = 0; j < cols.length; j++) out[j + 1].push(cols[j][k]);
+    }
+    if (t.length && now_s !== null && now_s - t[t.length - 1] > 2 * step + 1) gap(Math.floor(now_s));
+    return out;
+  }
+
+  // A sane range for few points: one burst at 0 h gets a short span around it, not 0-100 h.
+  function padRange(u, min, max) {
+    if (min === null || max === null || !Number.isFinite(min) || !Number.isFinite(max)) return [0, 1];
+    const span = max - min;
+    const pad = span > 0 ? span * 0.08 : Math.max(Math.abs(min) * 0.1, 0.05);
+    return [min - pad, max + pad];
   }
 
   function bandChart(channel, unit) {
@@ -89,13 +196,13 @@
         width: width(el),
         height: 180,
         series: [
-          {},
+          { value: timeLegend },
           { label: "mean", stroke: c, width: 1.5, value: (u, v) => fmt(v, 5) + " " + unit },
           { label: "min", stroke: c + "55", width: 1, points: { show: false }, value: (u, v) => fmt(v, 5) },
           { label: "max", stroke: c + "55", width: 1, points: { show: false }, value: (u, v) => fmt(v, 5) },
         ],
         bands: [{ series: [3, 2], fill: c + "22" }],
-        axes: [{}, { label: unit, size: 60 }],
+        axes: [timeAxis(), { label: unit, size: 60 }],
         scales: { x: { time: true } },
         legend: { live: true },
       },
@@ -111,11 +218,11 @@
         width: width(el),
         height: 180,
         series: [
-          {},
+          { value: timeLegend },
           { label: "speed std", stroke: colours.rpm, width: 1.5, scale: "rpm", value: (u, v) => fmt(v, 3) + " rpm" },
           { label: "torque std", stroke: colours.torque_Nm, width: 1.5, scale: "Nm", value: (u, v) => fmt(v, 3) + " N·m" },
         ],
-        axes: [{}, { scale: "rpm", label: "rpm", size: 60 }, { scale: "Nm", label: "N·m", side: 1, size: 60, grid: { show: false } }],
+        axes: [timeAxis(), { scale: "rpm", label: "rpm", size: 60 }, { scale: "Nm", label: "N·m", side: 1, size: 60, grid: { show: false } }],
         scales: { x: { time: true } },
       },
       [[], [], []],
@@ -145,7 +252,7 @@
             value: (u, v) => fmt(v, 4) + " " + unit },
         ],
         axes: [{ label: "milling time, h", values: tickLabels }, { label: unit, size: 60 }],
-        scales: { x: { time: false } },
+        scales: { x: { time: false, range: padRange }, y: { range: padRange } },
         legend: { show: false }, // the note below the plot says what the line is
       },
       [[], [], []],
@@ -182,6 +289,7 @@
   }
 
   function status(text, ok) {
+    state.answering = ok;
     const s = $("#status");
     s.textContent = text;
     s.classList.toggle("bad", !ok);
@@ -191,10 +299,12 @@
     try {
       const latest = await fetchJson("api/latest");
       state.latest = latest;
+      state.latestAt = performance.now();
       renderFields(latest);
-      state.updates++;
       const t = get(latest, "last_sample.t_s");
-      status(t === null ? "no sample yet" : "last sample " + new Date(t * 1000).toLocaleTimeString(), true);
+      status(t === null ? "no sample yet" : "last sample " + isoTime(t, true), true);
+      renderState();
+      state.updates++;
       const id = get(latest, "last_burst.burst_id");
       if (id !== state.lastBurstId) {
         state.lastBurstId = id;
@@ -203,6 +313,7 @@
     } catch (e) {
       state.errors++;
       status("daemon not answering (" + e.message + ")", false);
+      renderState();
     }
   }
 
@@ -217,15 +328,17 @@
       const answers = await Promise.all(
         ["rpm", "torque_Nm", "power_W"].map((c) => fetchJson("api/series?channel=" + c + "&since=" + since + "&step_s=" + step))
       );
+      const now = state.latest && state.latest.now_s !== undefined ? state.latest.now_s : null;
       for (const s of answers) {
         state.series[s.channel] = s;
-        state.charts[s.channel].setData([s.t_s, s.mean, s.min, s.max]);
+        state.charts[s.channel].setData(withGaps(s.t_s, [s.mean, s.min, s.max], s.step_s, now));
       }
       // The std chart has one x axis: torque's std at speed's seconds (the two
       // answers may differ by the second committed between them).
       const r = state.series.rpm, q = state.series.torque_Nm;
       const torqueStd = new Map(q.t_s.map((t, k) => [t, q.std[k]]));
-      state.charts.std.setData([r.t_s, r.std, r.t_s.map((t) => (torqueStd.has(t) ? torqueStd.get(t) : null))]);
+      const tq = r.t_s.map((t) => (torqueStd.has(t) ? torqueStd.get(t) : null));
+      state.charts.std.setData(withGaps(r.t_s, [r.std, tq], r.step_s, now));
       state.seriesUpdates++;
     } catch (e) {
       state.errors++;
