@@ -10,6 +10,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libnlopt-dev
   libgtest-dev libbenchmark-dev
   prometheus systemd
+  debhelper lintian help2man dpkg-dev
   liggghts munge openmpi-bin slurm-wlm
 )
 missing=()

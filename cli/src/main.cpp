@@ -8,7 +8,8 @@
 int main(int argc, char** argv) {
   using namespace milltwin::cli;
   CLI::App app{"milltwin: milling-progress indicators and physics twin of a ball mill's drive signals.\n"
-               "Docs: docs/cli.md, docs/config.md, docs/csv-format.md, docs/schema.md"};
+               "Documentation: man milltwin; cli.md, config.md, csv-format.md and schema.md in\n"
+               "/usr/share/doc/milltwin (the package)."};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("milltwin ") + MILLTWIN_VERSION);
 

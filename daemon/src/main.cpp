@@ -65,9 +65,9 @@ daemon::DaemonSettings settings_from(const Flags& f, std::vector<std::string>& e
 
 int main(int argc, char** argv) {
   CLI::App app{"milltwind: live acquisition of a mill drive over Modbus, stored in SQLite, served over HTTP.\n"
-               "Docs: docs/daemon.md"};
+               "Documentation: man milltwind; /usr/share/doc/milltwin/daemon.md and config.md (the package)."};
   Flags f;
-  app.add_option("--config", f.config, "TOML settings file (keys: docs/daemon.md, docs/config.md)")
+  app.add_option("--config", f.config, "TOML settings file (keys: daemon.md, config.md)")
       ->check(CLI::ExistingFile);
   app.add_option("--source", f.source,
                  "modbus-tcp://HOST:PORT, modbus-rtu:///dev/ttyUSB0?baud=115200&parity=N&unit=1 or csv://FILE[,FILE]");

@@ -18,7 +18,8 @@ if(Python3_Interpreter_FOUND)
   set_tests_properties(deploy_prometheus_scrape PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
 endif()
 
-# The Debian package: cpack, dpkg -c, dpkg-deb -x into a scratch root, the units verified.
+# The Debian package: debian/ with debhelper (scripts/deb.sh on the built binaries), lintian
+# errors = 0, dpkg -c, dpkg-deb -x into a scratch root, the units verified, purge leaves no link.
 add_test(NAME deploy_deb_package
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/deb_package.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
 set_tests_properties(deploy_deb_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL ON)
