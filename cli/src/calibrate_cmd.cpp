@@ -82,9 +82,10 @@ int run_rolling_ball(const Args& a) {
                  "milltwin calibrate rolling-ball: warning: the track does not determine the restitution (sigma %.3g "
                  "exceeds its range): the ball never leaves the wall, so restitution barely acts; keep an assumed value\n",
                  fit->restitution->sigma);
-  const std::string svg = a.svg.empty() ? std::filesystem::path(a.experiment).stem().string() + "-fit.svg" : a.svg;
+  // Files only where asked for: nothing lands in the working directory unasked.
+  const std::string& svg = a.svg;
   const std::string fragment = calibrate::rolling_ball_toml_fragment(*e, *fit);
-  if (!write_file(svg, calibrate::rolling_ball_svg(*e, *fit))) return kExitUsage;
+  if (!svg.empty() && !write_file(svg, calibrate::rolling_ball_svg(*e, *fit))) return kExitUsage;
   if (!a.toml_out.empty() && !write_file(a.toml_out, fragment)) return kExitUsage;
   if (a.json_out) {
     json f{{"static_friction", fitted(fit->static_friction)}, {"rolling_friction", fitted(fit->rolling_friction)}};
@@ -108,7 +109,10 @@ int run_rolling_ball(const Args& a) {
   for (std::size_t i = 0; i < e->track.height_mm.size(); ++i)
     std::printf("  %4zu %6.3f %10.2f %10.2f\n", i + 1, e->track.t_s[i], e->track.height_mm[i],
                 e->track.height_mm[i] + fit->residual_mm[i]);
-  std::printf("  wrote %s%s%s\n\n%s", svg.c_str(), a.toml_out.empty() ? "" : ", ", a.toml_out.c_str(), fragment.c_str());
+  std::string wrote = svg;
+  if (!a.toml_out.empty()) wrote += (wrote.empty() ? "" : ", ") + a.toml_out;
+  if (!wrote.empty()) std::printf("  wrote %s\n", wrote.c_str());
+  std::printf("\n%s", fragment.c_str());
   return kExitOk;
 }
 
@@ -236,8 +240,8 @@ int run_drive(Args& a) {
     }
     toml = *t;
   }
-  const std::string svg = a.svg.empty() ? "drive-fit.svg" : a.svg;
-  if (!write_file(svg, calibrate::drive_svg(*fit))) return kExitUsage;
+  const std::string& svg = a.svg;  // only when asked for (--svg)
+  if (!svg.empty() && !write_file(svg, calibrate::drive_svg(*fit))) return kExitUsage;
   if (!a.out.empty() && !write_file(a.out, toml)) return kExitUsage;
   const std::string fragment = calibrate::drive_toml_fragment(*fit);
   if (!a.toml_out.empty() && !write_file(a.toml_out, fragment)) return kExitUsage;
@@ -277,8 +281,11 @@ int run_drive(Args& a) {
                 r.power_mean_W.twin, r.power_std_W.measured, r.power_std_W.twin, r.rpm_mean.measured, r.rpm_mean.twin);
   for (const auto& n : fit->notes) std::printf("  note: %s\n", n.c_str());
   if (queued) std::printf("  %s\n", queue_line.c_str());
-  std::printf("  wrote %s%s%s%s%s\n\n%s", svg.c_str(), a.out.empty() ? "" : ", ", a.out.c_str(),
-              a.toml_out.empty() ? "" : ", ", a.toml_out.c_str(), fragment.c_str());
+  std::string wrote = svg;
+  for (const std::string* f : {&a.out, &a.toml_out})
+    if (!f->empty()) wrote += (wrote.empty() ? "" : ", ") + *f;
+  if (!wrote.empty()) std::printf("  wrote %s\n", wrote.c_str());
+  std::printf("\n%s", fragment.c_str());
   return kExitOk;
 }
 
@@ -287,7 +294,7 @@ struct RollingBallCommand final : Command {
   void declare(CLI::App& c) override {
     c.add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required();
     c.add_flag("--json", a.json_out, "the fit as JSON on stdout");
-    c.add_option("--svg", a.svg, "picture of measured vs fitted peaks (default: <EXPERIMENT stem>-fit.svg)");
+    c.add_option("--svg", a.svg, "write a picture of measured vs fitted peaks to FILE (none without it)");
     c.add_option("--toml", a.toml_out, "also write the TOML fragment for a mill file here");
     c.add_flag("--quiet,-q", a.quiet, "no progress bar");
   }
@@ -312,7 +319,7 @@ struct DriveCommand final : Command {
     c.add_option("--max-evaluations", a.max_evaluations, "optimiser evaluations at most (default 30)")->check(CLI::PositiveNumber);
     c.add_option("--max-wall", a.max_wall_s, "stop after S seconds of wall time with the best point so far")->check(CLI::PositiveNumber);
     c.add_option("--out", a.out, "write the calibrated mill TOML here");
-    c.add_option("--svg", a.svg, "measured vs twin power against load (default drive-fit.svg)");
+    c.add_option("--svg", a.svg, "write measured vs twin power against load to FILE (none without it)");
     c.add_option("--toml", a.toml_out, "also write the fitted keys as a TOML fragment for a mill file here");
     c.add_option("--threads", a.threads, "DEM threads (default: OpenMP's)");
     c.add_flag("--quick", a.quick, "CI mode: one key, 0.1 s spin-up, 0.3 s runs, 2 seeds, 4 evaluations (+ 2 probes)");

@@ -225,6 +225,20 @@ TEST_F(Calibrate, ShippedAlMgOExampleIsRecovered) {
   EXPECT_NE(slurp(dir_ / "frag.toml").find("contact.ball_wall.static_friction = "), std::string::npos);
 }
 
+// Without --svg (or --toml) nothing is written: the working directory stays as it was.
+TEST_F(Calibrate, NoFileIsWrittenUnaskedIntoTheWorkingDirectory) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a whole fit");
+  const auto exp = (kSource / "configs/calibration/rolling-ball-almgo.toml").string();
+  const auto r = run("calibrate rolling-ball " + exp);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("contact.ball_wall.static_friction = "), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("wrote"), std::string::npos) << r.out;
+  std::vector<std::string> files;  // the test's own stdout and stderr only
+  for (const auto& e : fs::directory_iterator(dir_)) files.push_back(e.path().filename().string());
+  std::sort(files.begin(), files.end());
+  EXPECT_EQ(files, (std::vector<std::string>{"stderr", "stdout"}));
+}
+
 }  // namespace
 
 namespace {
