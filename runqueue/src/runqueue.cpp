@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -112,6 +113,17 @@ std::string tail_lines(const std::string& path, int n) {
 
 }  // namespace detail
 
+namespace {
+bool on_path(const std::string& program) {
+  const char* path = std::getenv("PATH");
+  std::stringstream dirs(path ? path : "");
+  std::string dir;
+  while (std::getline(dirs, dir, ':'))
+    if (!dir.empty() && ::access((fs::path(dir) / program).c_str(), X_OK) == 0) return true;
+  return false;
+}
+}  // namespace
+
 Outcome run_jobs(const std::vector<Job>& jobs, const Settings& s_in, const std::function<void(const Progress&)>& progress) {
   Outcome out;
   out.results.assign(jobs.size(), std::string());
@@ -123,6 +135,12 @@ Outcome run_jobs(const std::vector<Job>& jobs, const Settings& s_in, const std::
   Settings s = s_in;
   if (s.binary.empty()) s.binary = self_executable();
   std::error_code ec;
+  // Without a cluster, say so before anything is written (a --work-dir such as /shared/mt
+  // must not appear on a machine that cannot submit).
+  if (s.executor == "slurm" && !on_path("sbatch")) {
+    out.error = "runqueue.executor = slurm needs a Slurm cluster: sbatch is not on PATH (nothing written)";
+    return out;
+  }
   if (!s.cache_dir.empty()) fs::create_directories(s.cache_dir, ec);
   const bool own_work_dir = s.work_dir.empty();  // ours to remove once the results are in
   if (own_work_dir) {

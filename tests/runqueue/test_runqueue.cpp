@@ -107,6 +107,22 @@ TEST(RunQueue, SettingsFileErrorsNameFileLineAndKey) {
   fs::remove_all(d);
 }
 
+// On a machine without Slurm the README's `--executor slurm --work-dir DIR` stops before it
+// writes anything: DIR (the README's was /shared/mt, at the filesystem root) stays absent.
+TEST(RunQueue, SlurmWithoutSbatchWritesNothing) {
+  const fs::path d = fresh_dir("no-sbatch");
+  fs::create_directories(d / "empty-path");
+  int st = -1;
+  const std::string out = testshell::run("env PATH=" + (d / "empty-path").string() + " " + kMilltwin + " dem run " +
+                                             kShaker + " --seeds 2 --executor slurm --work-dir " +
+                                             (d / "shared" / "mt").string() + " 2>&1",
+                                         &st);
+  EXPECT_NE(st, 0) << out;
+  EXPECT_NE(out.find("needs a Slurm cluster: sbatch is not on PATH"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(d / "shared")) << out;
+  fs::remove_all(d);
+}
+
 // The local executor (milltwin processes) against the in-process ensemble: same numbers,
 // and a second ask is answered from the result cache.
 TEST(RunQueue, LocalExecutorEqualsInProcessEnsembleAndCaches) {
