@@ -922,18 +922,27 @@ TEST_F(DashboardTest, GrafanaDashboardQueriesRunAgainstADaemonStore) {
   d->signal(SIGTERM);
   ASSERT_EQ(d->wait(30s), 0) << log();
 
-  // The dashboard's variables as Grafana fills them: batch from its own query.
+  // The dashboard's variables as Grafana fills them: batch from its own query on the
+  // chosen store; mill (Prometheus) and store (a data source) are not SQL.
   std::map<std::string, std::string> vars;
   for (const auto& v : dash["templating"]["list"]) {
-    if (v["type"] == "query") {
+    if (v["type"] == "query" && v["datasource"]["type"] == "frser-sqlite-datasource") {
+      EXPECT_EQ(v["datasource"]["uid"], "${store}") << v["name"];
       const auto r = rows(db_, v["query"]["rawQueryText"]);
       ASSERT_FALSE(r.empty()) << v["name"];
       vars[v["name"]] = r[0][0].get<std::string>();
-    } else {
+    } else if (v["type"] == "custom") {
       vars[v["name"]] = v["current"]["value"];
     }
   }
   EXPECT_EQ(vars["batch"], "live");
+  // One mill at a time: every SQLite panel reads the store chosen for it.
+  each_target(dash["panels"], [&](const json& p, const json& t) {
+    if (t.contains("rawQueryText")) {
+      EXPECT_EQ(p["datasource"]["uid"], "${store}") << p["title"];
+      EXPECT_EQ(t["datasource"]["uid"], "${store}") << p["title"];
+    }
+  });
   const double first = scalar(db_, "SELECT min(t_s) FROM stream_rollup_1s");
   const double last = scalar(db_, "SELECT max(t_s) FROM stream_rollup_1s");
   const double from_ms = (first - 60) * 1000, to_ms = (last + 60) * 1000;
@@ -990,7 +999,7 @@ TEST_F(DashboardTest, GrafanaDashboardQueriesRunAgainstADaemonStore) {
     for (const auto& a : dash["annotations"]["list"])
       if (a.contains("target")) check(a["name"], a["target"]);
   }
-  EXPECT_GE(queries, 2 * 15);
+  EXPECT_GE(queries, 2 * 15);  // 15 panel queries and the annotation, at two steps
 
   // The example queries of docs/schema.md run on the same store; the ones on the
   // daemon's stream and rollup return rows (a daemon burst's raw power among them).

@@ -7,6 +7,10 @@ if(MILLTWIN_PROMTOOL)
   add_test(NAME deploy_promtool_check_config COMMAND ${MILLTWIN_PROMTOOL} check config ${_prom_dir}/prometheus.yml)
   add_test(NAME deploy_promtool_test_rules COMMAND ${MILLTWIN_PROMTOOL} test rules milltwin.rules.test.yml
            WORKING_DIRECTORY ${_prom_dir})
+  # The Grafana dashboard's PromQL parses and filters by its `mill` variable.
+  add_test(NAME deploy_grafana_promql
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/grafana_promql.py
+                   ${PROJECT_SOURCE_DIR}/deploy/grafana/dashboards/milltwin.json ${MILLTWIN_PROMTOOL})
 else()
   message(STATUS "promtool not found: deploy_promtool_* tests not registered (scripts/deps.sh installs prometheus)")
 endif()

@@ -5,8 +5,12 @@ apiVersion: 1
 datasources:
   # The SQLite store milltwind writes. Needs the community plugin:
   #   grafana-cli plugins install frser-sqlite-datasource
-  # Read-only: the plugin opens "<pathPrefix><path>?<pathOptions>". The Grafana user
-  # needs read access to the file and write access to its folder (WAL: the -shm file).
+  # Read-only: the plugin opens "<pathPrefix><path>?<pathOptions>". Access: put the
+  # grafana user in the group milltwin (`adduser grafana milltwin`): the store is 0640
+  # in a 0750 folder; it reads while the daemon runs (docs/dashboard.md "Letting Grafana
+  # read the store"). Several mills: one data source per milltwind@<mill> instance,
+  # named "milltwin store <mill>", path /var/lib/milltwin/<mill>/milltwin.db; the
+  # dashboard's `store` variable lists every "milltwin store…" source.
   - name: milltwin store
     uid: milltwin-sqlite
     type: frser-sqlite-datasource
