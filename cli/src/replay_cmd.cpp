@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <set>
 
 #include "commands.hpp"
 #include "share.hpp"
@@ -27,6 +28,20 @@ struct Input {
   std::string file;
   store::BatchInfo batch;
 };
+
+// The batch of a folder's bursts: named after the folder, described by its batch.toml
+// (mill, material, powder_vs_media) when it has one; a bad one is an error naming its
+// file, line and key.
+Result<store::BatchInfo> folder_batch(const fs::path& d, const pipeline::Settings& settings) {
+  store::BatchInfo batch = settings.batch;
+  if (fs::exists(d / "batch.toml")) {
+    auto described = pipeline::load_settings((d / "batch.toml").string(), settings);
+    if (!described) return Error{described.error()};
+    batch = described->batch;
+  }
+  batch.name = d.filename().string();
+  return batch;
+}
 
 // The bundled sample bursts: one batch per folder of data/bursts (found by
 // find_data_dir: installed share folder or beside the build), described by the
@@ -47,14 +62,9 @@ Result<std::vector<Input>> bundled_inputs(const pipeline::Settings& settings) {
     for (const auto& e : fs::directory_iterator(d))
       if (e.is_regular_file() && e.path().extension() == ".csv") files.push_back(e.path());
     std::sort(files.begin(), files.end());
-    store::BatchInfo batch = settings.batch;
-    if (fs::exists(d / "batch.toml")) {
-      auto described = pipeline::load_settings((d / "batch.toml").string(), settings);
-      if (!described) return Error{described.error()};
-      batch = described->batch;
-    }
-    batch.name = d.filename().string();
-    for (const auto& f : files) out.push_back({f.string(), batch});
+    auto batch = folder_batch(d, settings);
+    if (!batch) return Error{batch.error()};
+    for (const auto& f : files) out.push_back({f.string(), *batch});
   }
   return out;
 }
@@ -162,6 +172,19 @@ int run_replay(const ReplayArgs& args) {
       for (auto& in : inputs) in.batch = args.settings.batch;
   } else {
     for (const auto& f : args.files) inputs.push_back({f, args.settings.batch});
+    // Files from several folders and no batch named: one batch per folder, as with no
+    // FILE (two materials never share a batch, nor its trend).
+    std::set<fs::path> folders;
+    for (const auto& f : args.files) folders.insert(fs::absolute(f).parent_path());
+    if (!args.batch_given && folders.size() > 1)
+      for (auto& in : inputs) {
+        auto batch = folder_batch(fs::absolute(in.file).parent_path(), args.settings);
+        if (!batch) {
+          std::fprintf(stderr, "milltwin: config error: %s\n", batch.error().c_str());
+          return kExitUsage;
+        }
+        in.batch = *batch;
+      }
   }
   if (args.milling_time_h.size() > 1 && args.milling_time_h.size() != inputs.size()) {
     std::fprintf(stderr, "milltwin replay: %zu --milling-time values for %zu files: give one, or one per file\n",

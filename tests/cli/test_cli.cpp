@@ -145,6 +145,29 @@ TEST_F(CliTest, EmbeddedDefaultReplaysTheBundledBatchesAndTrendsReadThem) {
   EXPECT_NE(t.out.find("consistent with refinement"), std::string::npos);
 }
 
+// Files of two folders, no --batch: one batch per folder, named and described by the
+// folder as with no FILE, so Al·MgO and Al·B4C get a trend each (not one line across both).
+TEST_F(CliTest, FilesOfSeveralFoldersMakeOneBatchPerFolder) {
+  const fs::path bursts = fs::path(MILLTWIN_SOURCE_DIR) / "data" / "bursts";
+  std::string files;
+  for (const char* f : {"almgo-400rpm/almgo_400rpm_t0.25h.csv", "almgo-400rpm/almgo_400rpm_t1.00h.csv",
+                        "alb4c-400rpm/alb4c_400rpm_t0.25h.csv", "alb4c-400rpm/alb4c_400rpm_t2.00h.csv"})
+    files += " " + (bursts / f).string();
+  const Outcome r = run("replay -q --db " + db_ + files);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(sql("SELECT group_concat(name || ':' || n) FROM (SELECT b.name, count(u.id) AS n FROM batches b "
+                "JOIN bursts u ON u.batch_id = b.id GROUP BY b.id ORDER BY b.name)"),
+            "alb4c-400rpm:2,almgo-400rpm:2");
+  EXPECT_EQ(sql("SELECT count(*) FROM batches WHERE name = 'default'"), "0");
+  // Named with --batch: one batch, as asked.
+  const std::string db2 = db_ + ".one";
+  ASSERT_EQ(run("replay -q --db " + db2 + " --batch mixed" + files).status, 0);
+  const std::string saved = db_;
+  db_ = db2;
+  EXPECT_EQ(sql("SELECT group_concat(name) FROM batches"), "mixed");
+  db_ = saved;
+}
+
 TEST_F(CliTest, FlatBatchSaysNoTrendDetectable) {
   // Cryogenic milling kept the indicators flat: bursts with the same drive at
   // different milling times must not produce an invented trend.
