@@ -117,7 +117,7 @@ def main():
         names = sorted(r["name"] for g in rules_state for r in g["rules"])
         bad = [r for g in rules_state for r in g["rules"] if r.get("health") not in ("ok", "unknown")]
         print("rules:", names)
-        assert len(names) == 6 and not bad, (names, bad)
+        assert len(names) == 7 and "MilltwinNoSamples" in names and not bad, (names, bad)
         # The alert rules evaluate against the scraped series without error.
         eventually(lambda: all(r.get("health") == "ok"
                                for g in json.loads(get(api + "rules"))["data"]["groups"] for r in g["rules"]),
