@@ -16,8 +16,13 @@ for t in dpkg-buildpackage dh help2man lintian; do
   command -v "$t" >/dev/null || { echo "deb.sh: $t is not installed (scripts/deps.sh installs it)" >&2; exit 77; }
 done
 rm -rf "$out/src" && mkdir -p "$out/src"
-# The tracked and the new (not ignored) files: what a commit of this tree would hold.
-(cd "$src" && git ls-files -co --exclude-standard -z | xargs -0 cp --parents -t "$out/src")
+# The tracked and the new (not ignored) files: what a commit of this tree would hold
+# (outside git: the tree without build folders).
+if git -C "$src" rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+  (cd "$src" && git ls-files -co --exclude-standard -z | xargs -0 cp --parents -t "$out/src")
+else
+  tar -C "$src" --exclude='./build*' --exclude='./obj-*' --exclude='./out' -cf - . | tar -C "$out/src" -xf -
+fi
 cd "$out/src"
 MILLTWIN_PREBUILT=$prebuilt MILLTWIN_DEB_DESTDIR=$out \
   dpkg-buildpackage -b -us -uc --no-sign >"$out/build.log" 2>&1 || { tail -40 "$out/build.log"; exit 1; }

@@ -661,6 +661,27 @@ struct BrowserPage {
   }
 };
 
+// The viewport as a PNG under build/test-artifacts/ (for a person to look at).
+void save_screenshot(milltwin::test::Cdp& cdp, const std::string& name) {
+  const std::string b64 = cdp.call("Page.captureScreenshot", {{"format", "png"}})["data"];
+  std::string png;
+  int val = 0, bits = -8;
+  const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  for (unsigned char c : b64) {
+    const char* p = c ? std::strchr(tbl, c) : nullptr;
+    if (!p) continue;
+    val = (val << 6) + static_cast<int>(p - tbl);
+    bits += 6;
+    if (bits >= 0) {
+      png.push_back(static_cast<char>((val >> bits) & 0xFF));
+      bits -= 8;
+    }
+  }
+  fs::create_directories(kArtifacts);
+  std::ofstream(kArtifacts / name, std::ios::binary) << png;
+  std::fprintf(stderr, "screenshot: %s (%zu bytes)\n", (kArtifacts / name).c_str(), png.size());
+}
+
 constexpr const char* kReady =
     "window.milltwin && milltwin.view && milltwin.seriesUpdates >= 2 && milltwin.charts.power_W.data[0].length > 2";
 
@@ -796,6 +817,7 @@ TEST_F(DashboardTest, PageFitsAPhoneAndAWallDisplayWithoutSidewaysScroll) {
     page.cdp->pump_for(1500ms);  // the charts follow the resize
     ASSERT_TRUE(page.renders(1));
     const json r = page.eval(kOverflow);
+    if (width == 390) save_screenshot(*page.cdp, "dashboard-390px.png");
     EXPECT_EQ(r[0].get<int>(), width);
     EXPECT_TRUE(r[1].empty()) << r.dump();
     // The charts use the width they are given (not a fixed desktop minimum).
