@@ -744,6 +744,10 @@ TEST_F(DashboardTest, SourceStopsTheBannerSaysFaultAndTheLiveValuesGreyWithTheir
   for (const auto& e : page_errors(*page.cdp)) ADD_FAILURE() << e;
   d->signal(SIGTERM);
   EXPECT_EQ(d->wait(20s), 0) << log();
+  // The daemon gone too: still FAULT, now because nothing answers; the age keeps growing.
+  ASSERT_TRUE(page.until("milltwin.view.why === 'the daemon does not answer'", 15s)) << page.eval("milltwin.view").dump();
+  EXPECT_EQ(page.eval("milltwin.view.state"), "FAULT");
+  EXPECT_GT(page.eval("milltwin.view.age_s").get<double>(), age2);
 }
 
 TEST_F(DashboardTest, AnOutageIsAGapInEveryChart) {
