@@ -800,10 +800,20 @@ TEST_F(DashboardTest, AnOutageIsAGapInEveryChart) {
 TEST_F(DashboardTest, PageFitsAPhoneAndAWallDisplayWithoutSidewaysScroll) {
   ASSERT_TRUE(fs::exists(milltwin::test::Chromium::kBinary)) << "scripts/deps.sh installs chromium";
   auto sim = simulator();
-  auto d = daemon();
-  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_samples_total") > 100; })) << log();
+  auto d = daemon("[bursts]\nduration_s = 1\nmilling_time_at_start_h = 0\n");  // one burst, at 0 h
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_bursts_stored_total") >= 1; }, 60s)) << log();
   BrowserPage page(dir_, http_port_, 390, 844, true);
   ASSERT_TRUE(page.until(kReady, 60s));
+  // One burst at 0 h: the trend plots span a fraction of an hour around it, not 0-100 h.
+  ASSERT_TRUE(page.until("milltwin.charts.trend['power_W.mean'].data[0].length === 1", 30s));
+  for (const char* t : {"power_W.mean", "power_W.std", "torque_Nm.std", "rpm.std"}) {
+    const json x = page.eval(std::string("(u => [u.scales.x.min, u.scales.x.max, u.data[0][0]])(milltwin.charts.trend['") +
+                             t + "'])");
+    SCOPED_TRACE(std::string(t) + ": " + x.dump());
+    EXPECT_LT(x[0].get<double>(), x[2].get<double>());
+    EXPECT_GT(x[1].get<double>(), x[2].get<double>());
+    EXPECT_LE(x[1].get<double>() - x[0].get<double>(), 0.5);
+  }
   // Nothing sticks out on the right: the page, every chart (axes, legends) and card.
   constexpr const char* kOverflow = R"js(
     (() => {

@@ -187,6 +187,11 @@
     const pad = span > 0 ? span * 0.08 : Math.max(Math.abs(min) * 0.1, 0.05);
     return [min - pad, max + pad];
   }
+  // uPlot hands the x range of a single point over as [x, x + 100]: range on the data itself.
+  function padDataRange(u, min, max) {
+    const xs = (u.data && u.data[0] ? u.data[0] : []).filter((v) => Number.isFinite(v));
+    return xs.length ? padRange(u, Math.min(...xs), Math.max(...xs)) : padRange(u, min, max);
+  }
 
   function bandChart(channel, unit) {
     const el = document.getElementById("chart-" + channel);
@@ -252,7 +257,7 @@
             value: (u, v) => fmt(v, 4) + " " + unit },
         ],
         axes: [{ label: "milling time, h", values: tickLabels }, { label: unit, size: 60 }],
-        scales: { x: { time: false, range: padRange }, y: { range: padRange } },
+        scales: { x: { time: false, range: padDataRange }, y: { range: padRange } },
         legend: { show: false }, // the note below the plot says what the line is
       },
       [[], [], []],
