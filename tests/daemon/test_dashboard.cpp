@@ -792,6 +792,12 @@ TEST_F(DashboardTest, AnOutageIsAGapInEveryChart) {
   EXPECT_EQ(pts[0], pts[2]);
   EXPECT_EQ(pts[1], pts[3]);
   EXPECT_EQ(page.eval("milltwin.charts.power_W.series[1].spanGaps || false"), false);
+  // Time axes in ISO 8601: the date on the first tick, then the time, as uPlot gets them.
+  const json ticks = page.eval(
+      "(u => u.axes[0].values(u, [u.data[0][0], u.data[0][0] + 10, u.data[0][0] + 20], 0, 80, 10))(milltwin.charts.power_W)");
+  ASSERT_EQ(ticks.size(), 3u) << ticks.dump();
+  EXPECT_TRUE(std::regex_match(ticks[0].get<std::string>(), std::regex(R"(\d{4}-\d{2}-\d{2}\n\d{2}:\d{2}:\d{2})"))) << ticks.dump();
+  EXPECT_TRUE(std::regex_match(ticks[1].get<std::string>(), std::regex(R"(\d{2}:\d{2}:\d{2})"))) << ticks.dump();
   for (const auto& e : page_errors(*page.cdp)) ADD_FAILURE() << e;
   d->signal(SIGTERM);
   EXPECT_EQ(d->wait(20s), 0) << log();
