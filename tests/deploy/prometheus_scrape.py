@@ -122,6 +122,27 @@ def main():
         eventually(lambda: all(r.get("health") == "ok"
                                for g in json.loads(get(api + "rules"))["data"]["groups"] for r in g["rules"]),
                    30, "every rule evaluated (health ok)")
+        # The Grafana dashboard's "Now" queries, as Grafana sends them ($mill = this daemon's
+        # label): values while acquiring; once the drive's stream stops, no value at all
+        # (the live gauges leave the exposition, Prometheus marks them stale), the rate 0,
+        # and the last sample's age growing.
+        dash = json.load(open(os.path.join(src_dir, "deploy", "grafana", "dashboards", "milltwin.json")))
+        now = {p["title"]: p["targets"][0]["expr"].replace("$mill", 'test \\"mill\\" 01HD')
+               for p in dash["panels"] if p.get("type") == "stat" and p.get("datasource", {}).get("type") == "prometheus"}
+        live = [now[t] for t in ("Speed", "Torque", "Power")]
+        for e in live:
+            eventually(lambda: query(e), 15, f"{e} while acquiring")
+        procs[0].kill()  # the simulator: the drive's stream stops
+        procs[0].wait()
+        for e in live:
+            eventually(lambda: query(e) == [] or None, 20, f"{e} absent once the source is gone")
+        eventually(lambda: [r for r in query('milltwin_poll_rate_hertz{mill=~"test \\"mill\\" 01HD"}')
+                            if float(r["value"][1]) == 0], 20, "milltwin_poll_rate_hertz 0")
+        age1 = float(eventually(lambda: query(now["Last sample"]), 10, "the last sample's age")[0]["value"][1])
+        time.sleep(2)
+        age2 = float(query(now["Last sample"])[0]["value"][1])
+        print(f"after the source stopped: {', '.join(live)} absent; last sample {age1:.1f} s, then {age2:.1f} s ago")
+        assert age2 > age1 + 1, (age1, age2)
         assert daemon.poll() is None, "the daemon exited"
         print("PASS")
         return 0
