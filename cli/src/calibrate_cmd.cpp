@@ -292,7 +292,7 @@ int run_drive(Args& a) {
 struct RollingBallCommand final : Command {
   Args a;
   void declare(CLI::App& c) override {
-    c.add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required();
+    c.add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: calibration.md)")->required();
     c.add_flag("--json", a.json_out, "the fit as JSON on stdout");
     c.add_option("--svg", a.svg, "write a picture of measured vs fitted peaks to FILE (none without it)");
     c.add_option("--toml", a.toml_out, "also write the TOML fragment for a mill file here");
@@ -306,7 +306,7 @@ struct DriveCommand final : Command {
   CLI::App* cmd = nullptr;
   void declare(CLI::App& c) override {
     cmd = &c;
-    c.add_option("BURSTS", a.bursts, "drive bursts (CSV, docs/csv-format.md)")->required()->check(CLI::ExistingFile);
+    c.add_option("BURSTS", a.bursts, "drive bursts (CSV, csv-format.md)")->required()->check(CLI::ExistingFile);
     c.add_option("--config", a.config, "the mill file (impeller.drive = \"responsive\")")->required()->check(CLI::ExistingFile);
     c.add_option("--fit", a.fits, "KEY or KEY=LO:HI: a numeric key of the mill file to fit (repeatable)")->required();
     c.add_option("--set", a.sets, "KEY=VALUE: a fixed override of the mill file (repeatable)");
@@ -339,7 +339,7 @@ struct DriveCommand final : Command {
 
 void add_calibrate_commands(Commands& commands) {
   CLI::App& calibrate = commands.group(commands.app(), "calibrate",
-                                       "Fit the twin's interaction parameters to experiments (docs/calibration.md).");
+                                       "Fit the twin's interaction parameters to experiments (calibration.md).");
   commands.add<RollingBallCommand>(
       calibrate, "rolling-ball",
       "Ball–wall static and rolling friction from the track of a ball rocking to rest in a horizontal vial.");

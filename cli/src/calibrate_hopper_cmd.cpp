@@ -93,7 +93,7 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
     std::printf("no coefficient identifiable: all held at their start (nothing was fitted)\n");
   if (f.seeds < 2)
     std::printf("one fill per rate (fit.seeds = 1): the model's own scatter is not measured, and a sensitivity may be "
-                "that scatter (--seeds 2 or more; docs/calibration.md)\n");
+                "that scatter (--seeds 2 or more; calibration.md)\n");
   else
     std::printf("%d fills per rate; step/sd: a step's largest rate change over its noise (identifiable needs >= %g)\n",
                 f.seeds, ex.identify_sigma);
@@ -109,7 +109,7 @@ namespace {
 struct CalibrateHopperCommand final : Command {
   HopperFitArgs a;
   void declare(CLI::App& cmd) override {
-    cmd.add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: docs/calibration.md)")->required()->check(CLI::ExistingFile);
+    cmd.add_option("EXPERIMENT", a.experiment, "experiment TOML (keys: calibration.md)")->required()->check(CLI::ExistingFile);
     cmd.add_flag("--json", a.json_out, "the fit as JSON on stdout");
     cmd.add_option("--max-wall", a.max_wall_s, "wall budget, s (default fit.max_wall_s)")->check(CLI::PositiveNumber);
     cmd.add_option("--max-evaluations", a.max_evaluations, "model evaluations at most (default fit.max_evaluations)")

@@ -136,7 +136,7 @@ struct HopperRunCommand final : Command {
 }  // namespace
 
 void add_hopper_commands(Commands& commands) {
-  CLI::App& hopper = commands.group(commands.app(), "hopper", "The vibrating miniature hopper (docs/hopper.md).");
+  CLI::App& hopper = commands.group(commands.app(), "hopper", "The vibrating miniature hopper (hopper.md).");
   commands.add<HopperRunCommand>(hopper, "run", "Fill and settle the hopper, vibrate it, count the beads that fall out.");
 }
 

@@ -38,7 +38,7 @@ struct ReplayCommand final : Command {
   void declare(CLI::App& c) override {
     cmd = &c;
     c.add_option("--db", db, "SQLite database file (default: store.db of the config, milltwin.db)");
-    c.add_option("--config", config, "TOML settings file (keys: docs/config.md)")->check(CLI::ExistingFile);
+    c.add_option("--config", config, "TOML settings file (keys: config.md)")->check(CLI::ExistingFile);
     c.add_option("--batch", batch, "batch the bursts belong to (default: batch.name, 'default')");
     c.add_option("--milling-time", args.milling_time_h,
                  "milling time in hours: once for all files or once per file in order "

@@ -366,7 +366,7 @@ struct ScaleupCommand final : Command {
 void add_scaleup_command(Commands& commands) {
   commands.add<ScaleupCommand>(commands.app(), "scaleup",
                                "Milling dose of a reference experiment and predicted milling times for targets "
-                               "(docs/science.md §2; files: docs/scaleup.md)");
+                               "(science.md §2; files: scaleup.md)");
 }
 
 }  // namespace milltwin::cli

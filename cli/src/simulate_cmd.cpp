@@ -60,7 +60,7 @@ struct SimulateCommand final : Command {
 void add_simulate_command(Commands& commands) {
   commands.add<SimulateCommand>(commands.app(), "simulate",
                                 "Serve a recorded burst as Modbus TCP registers in real time, looping "
-                                "(the daemon's default register map; docs/daemon.md).");
+                                "(the daemon's default register map; daemon.md).");
 }
 
 }  // namespace milltwin::cli

@@ -56,9 +56,9 @@ bin="$root/usr/bin"
 "$bin/milltwind" --version | grep -x "milltwind $version" >/dev/null || fail "milltwind --version"
 "$bin/milltwin" --version | grep -x "milltwin $version" >/dev/null || fail "milltwin --version"
 # --help (and so the man page made from it) names no repository path such as docs/daemon.md
-# (milltwin: its own description; its subcommands' one-liners still name docs/*.md)
-if "$bin/milltwind" --help | grep -E '(^|[^/a-z])docs/'; then fail "milltwind --help points at a repository path"; fi
-if "$bin/milltwin" --help | sed -n 1,3p | grep -E '(^|[^/a-z])docs/'; then fail "milltwin --help points at a repository path"; fi
+for b in milltwind milltwin; do
+  if "$bin/$b" --help | grep -E '(^|[^/a-z])docs/'; then fail "$b --help points at a repository path"; fi
+done
 zcat "$root/usr/share/man/man1/milltwind.1.gz" | grep -qF 'check\-config' || fail "the man page lacks --help's options"
 # (debug builds name their source files in the debug info: look for the data folder only)
 if strings "$bin/milltwin" | grep -F "$src/data" >/dev/null; then fail "the source data path is compiled into milltwin"; fi
@@ -131,5 +131,7 @@ if unshare -m true 2>/dev/null; then
     [ -z "$left" ] || { echo "left after purge: $left"; exit 1; }
     echo "purge: no link left"
   ' || fail "purge left a link"
+else
+  echo "purge check skipped: no private mount namespace here (unshare -m needs CAP_SYS_ADMIN)"
 fi
 echo PASS
