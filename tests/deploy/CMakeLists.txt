@@ -7,6 +7,10 @@ if(MILLTWIN_PROMTOOL)
   add_test(NAME deploy_promtool_check_config COMMAND ${MILLTWIN_PROMTOOL} check config ${_prom_dir}/prometheus.yml)
   add_test(NAME deploy_promtool_test_rules COMMAND ${MILLTWIN_PROMTOOL} test rules milltwin.rules.test.yml
            WORKING_DIRECTORY ${_prom_dir})
+  # The Grafana dashboard's PromQL parses and filters by its `mill` variable.
+  add_test(NAME deploy_grafana_promql
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/grafana_promql.py
+                   ${PROJECT_SOURCE_DIR}/deploy/grafana/dashboards/milltwin.json ${MILLTWIN_PROMTOOL})
 else()
   message(STATUS "promtool not found: deploy_promtool_* tests not registered (scripts/deps.sh installs prometheus)")
 endif()
@@ -18,7 +22,8 @@ if(Python3_Interpreter_FOUND)
   set_tests_properties(deploy_prometheus_scrape PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
 endif()
 
-# The Debian package: cpack, dpkg -c, dpkg-deb -x into a scratch root, the units verified.
+# The Debian package: debian/ with debhelper (scripts/deb.sh on the built binaries), lintian
+# errors = 0, dpkg -c, dpkg-deb -x into a scratch root, the units verified, purge leaves no link.
 add_test(NAME deploy_deb_package
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/deb_package.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
 set_tests_properties(deploy_deb_package PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL ON)
