@@ -149,6 +149,25 @@ bool one_of(const std::string& name, const std::array<std::string_view, N>& name
 }
 
 // Parses and validates rows one line at a time; keeps only the four columns.
+// A step between two times as written: their difference in binary carries the rounding of
+// the larger one (ulp u), e.g. 99.8 - 99.6 = 0.20000000000000284. A step many times u is
+// rounded to the decimal grid just above 4 u (1e-13 for times below 100; 1e-3 for epoch
+// milliseconds, 1e-6 for epoch seconds), which restores the decimal step the file wrote.
+double decimal_step(double step, const std::vector<double>& raw) {
+  double top = 0;
+  for (double v : raw) top = std::max(top, std::abs(v));
+  const double ulp = std::nextafter(top, INFINITY) - top;
+  if (!(step > 0) || !(ulp > 0) || !std::isfinite(step)) return step;
+  const int e = static_cast<int>(std::ceil(std::log10(4.0 * ulp)));
+  if (e < -300 || step < 100.0 * std::pow(10.0, e)) return step;
+  if (e < 0 && e >= -22) {
+    const double inv = std::pow(10.0, -e);  // an exact integer
+    return std::round(step * inv) / inv;
+  }
+  const double q = std::pow(10.0, e);
+  return e >= 0 && e <= 22 ? std::round(step / q) * q : step;
+}
+
 class Parser {
  public:
   Parser(std::string name, const CsvOptions& options) : name_(std::move(name)), opt_(options) {}
@@ -380,7 +399,7 @@ class Parser {
       for (std::size_t i = 1; i < t.size(); ++i) steps[i - 1] = raw[i] - raw[i - 1];
       auto mid = steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2);
       std::nth_element(steps.begin(), mid, steps.end());
-      period = *mid * scale;
+      period = decimal_step(*mid, raw) * scale;
     }
     raw_t_ = {};
     b_.sample_period_s = period;

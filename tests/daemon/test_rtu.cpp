@@ -86,7 +86,9 @@ TEST_P(RtuNoiseTest, StoredRowsEqualGoodAnswersAndTheRateKeepsSixSevenths) {
   // Every poll was answered: a bad one costs its own poll only.
   EXPECT_EQ(polls, good + bad);
   EXPECT_GE(static_cast<double>(samples), std::floor(static_cast<double>(polls) * 6 / 7) - 1);
-  if (mode == "junk") EXPECT_EQ(bad, 0);
+  if (mode == "junk") {
+    EXPECT_EQ(bad, 0);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(NoisyLine, RtuNoiseTest, ::testing::Values("junk", "crc", "slave", "function"));
