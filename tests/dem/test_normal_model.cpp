@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <numbers>
 
+#include "driven_bed.hpp"
 #include "milltwin/dem/contact_model.hpp"
 #include "milltwin/dem/scenes.hpp"
 #include "milltwin/dem/simulation.hpp"
@@ -83,45 +84,21 @@ TEST(ThorntonNormal, PlasticLoadingAndEnlargedUnloading) {
 // residual, within 2x of Hertz's and below 1e-3 of the dissipation), the events' plastic
 // work adds up to the book, and the bed is bit-identical on one and two threads.
 TEST(ThorntonNormal, DrivenBedBooksCloseOnAnyThreadCount) {
-  auto run = [](bool plastic, int threads, double* rel, double* plastic_J, double* events_plastic_J) {
-    StirredBedSettings s;
-    s.balls = 30;
-    if (plastic) {
-      for (InteractionSettings* i : {&s.ball_ball, &s.ball_wall}) {
-        i->normal_model = NormalModel::thornton;
-        i->yield_pressure_Pa = kPy;
-      }
-    }
-    s.simulation.threads = threads;
-    s.simulation.min_parallel_items = 0;
-    s.simulation.adaptive_team = false;
-    s.simulation.keep_events = true;
-    auto bed = std::move(make_stirred_bed(s)).value();
-    Simulation& sim = bed.sim;
-    const EnergyState e0 = sim.energy();
-    sim.run_for(0.1);
-    const EnergyState e1 = sim.energy();
-    const double d = sim.dissipation().total_J();
-    if (rel) *rel = std::abs(sim.work_on_balls_J() - (e1.mechanical_J() - e0.mechanical_J()) - d) / d;
-    if (plastic_J) *plastic_J = sim.dissipation().plastic_J;
-    const std::uint64_t hash = site_state_hash(bed);
-    if (events_plastic_J) {
-      sim.close_open_events();
-      *events_plastic_J = 0;
-      for (const ContactEvent& e : sim.events()) *events_plastic_J += e.plastic_J;
-    }
-    return hash;
-  };
-  double rel = 1, rel_hertz = 1, plastic = 0, events_plastic = 0, hertz_plastic = 1;
-  const std::uint64_t one = run(true, 1, &rel, &plastic, &events_plastic);
-  run(false, 1, &rel_hertz, &hertz_plastic, nullptr);
-  std::printf("  residual / dissipated: thornton %.3g, hertz %.3g; plastic %.4g J\n", rel, rel_hertz, plastic);
-  EXPECT_LT(rel, 1e-3);
-  EXPECT_LT(rel, 2.0 * rel_hertz + 1e-6);
-  EXPECT_GT(plastic, 0.0);
-  EXPECT_EQ(hertz_plastic, 0.0);
-  EXPECT_NEAR(events_plastic, plastic, 1e-9 * plastic);
-  EXPECT_EQ(run(true, 2, nullptr, nullptr, nullptr), one);
+  StirredBedSettings plastic, elastic;
+  for (InteractionSettings* i : {&plastic.ball_ball, &plastic.ball_wall}) {
+    i->normal_model = NormalModel::thornton;
+    i->yield_pressure_Pa = kPy;
+  }
+  const test_beds::DrivenBedBooks one = test_beds::run_driven_bed(plastic, 1);
+  const test_beds::DrivenBedBooks hertz = test_beds::run_driven_bed(elastic, 1);
+  std::printf("  residual / dissipated: thornton %.3g, hertz %.3g; plastic %.4g J\n", one.residual_relative,
+              hertz.residual_relative, one.dissipation.plastic_J);
+  EXPECT_LT(one.residual_relative, 1e-3);
+  EXPECT_LT(one.residual_relative, 2.0 * hertz.residual_relative + 1e-6);
+  EXPECT_GT(one.dissipation.plastic_J, 0.0);
+  EXPECT_EQ(hertz.dissipation.plastic_J, 0.0);
+  EXPECT_NEAR(one.events_plastic_J, one.dissipation.plastic_J, 1e-9 * one.dissipation.plastic_J);
+  EXPECT_EQ(test_beds::run_driven_bed(plastic, 2).hash, one.hash);
 }
 
 // A thornton pair needs its limiting pressure.
@@ -137,34 +114,18 @@ TEST(ThorntonNormal, YieldPressureIsRequired) {
 // bed's slow contacts): contacts snap off with the energy their branch holds, booked as
 // cohesion; the books close as with Hertz alone and the bits are the same on two threads.
 TEST(JkrCohesion, DrivenBedBooksCloseOnAnyThreadCount) {
-  auto run = [](bool jkr, int threads, double* rel, double* cohesion_J) {
-    StirredBedSettings s;
-    s.balls = 30;
-    if (jkr)
-      for (InteractionSettings* i : {&s.ball_ball, &s.ball_wall}) {
-        i->cohesion = Cohesion::jkr;
-        i->surface_energy_J_m2 = 2.0;
-      }
-    s.simulation.threads = threads;
-    s.simulation.min_parallel_items = 0;
-    s.simulation.adaptive_team = false;
-    auto bed = std::move(make_stirred_bed(s)).value();
-    Simulation& sim = bed.sim;
-    const EnergyState e0 = sim.energy();
-    sim.run_for(0.1);
-    const EnergyState e1 = sim.energy();
-    const double d = sim.dissipation().total_J();
-    if (rel) *rel = std::abs(sim.work_on_balls_J() - (e1.mechanical_J() - e0.mechanical_J()) - d) / d;
-    if (cohesion_J) *cohesion_J = sim.dissipation().cohesion_J;
-    return site_state_hash(bed);
-  };
-  double rel = 1, rel_hertz = 1, cohesion = 0, hertz_cohesion = 1;
-  const std::uint64_t one = run(true, 1, &rel, &cohesion);
-  run(false, 1, &rel_hertz, &hertz_cohesion);
-  std::printf("  residual / dissipated: jkr %.3g, hertz %.3g; cohesion %.4g J\n", rel, rel_hertz, cohesion);
-  EXPECT_LT(rel, 1e-3);
-  EXPECT_LT(rel, 2.0 * rel_hertz + 1e-6);
-  EXPECT_GT(cohesion, 0.0);
-  EXPECT_EQ(hertz_cohesion, 0.0);
-  EXPECT_EQ(run(true, 2, nullptr, nullptr), one);
+  StirredBedSettings sticky, elastic;
+  for (InteractionSettings* i : {&sticky.ball_ball, &sticky.ball_wall}) {
+    i->cohesion = Cohesion::jkr;
+    i->surface_energy_J_m2 = 2.0;
+  }
+  const test_beds::DrivenBedBooks one = test_beds::run_driven_bed(sticky, 1);
+  const test_beds::DrivenBedBooks hertz = test_beds::run_driven_bed(elastic, 1);
+  std::printf("  residual / dissipated: jkr %.3g, hertz %.3g; cohesion %.4g J\n", one.residual_relative,
+              hertz.residual_relative, one.dissipation.cohesion_J);
+  EXPECT_LT(one.residual_relative, 1e-3);
+  EXPECT_LT(one.residual_relative, 2.0 * hertz.residual_relative + 1e-6);
+  EXPECT_GT(one.dissipation.cohesion_J, 0.0);
+  EXPECT_EQ(hertz.dissipation.cohesion_J, 0.0);
+  EXPECT_EQ(test_beds::run_driven_bed(sticky, 2).hash, one.hash);
 }

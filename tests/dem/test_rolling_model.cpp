@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <cstdio>
 
+#include "driven_bed.hpp"
 #include "milltwin/dem/scenes.hpp"
 #include "milltwin/dem/simulation.hpp"
 
@@ -30,6 +31,18 @@ Simulation scene(RollingModel model, InteractionSettings bb, InteractionSettings
   floor.primitives = {Primitive::plane({0, 0, 0}, {0, 0, 1})};
   EXPECT_TRUE(sim.add_body(floor).ok());
   return sim;
+}
+
+// Two balls stacked on the floor (one resting on the other), both spinning at w0 about the
+// vertical line of their centres.
+void add_spinning_stack(Simulation& sim, double w0) {
+  BallSettings b;
+  b.radius_m = kR;
+  b.angular_velocity_rad_s = {0, 0, w0};
+  b.position_m = {0, 0, kR};
+  ASSERT_TRUE(sim.add_ball(b).ok());
+  b.position_m = {0, 0, 3 * kR};
+  ASSERT_TRUE(sim.add_ball(b).ok());
 }
 
 }  // namespace
@@ -67,13 +80,7 @@ TEST(RollingModel, TwoBallsTurningTogetherFeelNoRelativeRollingTorque) {
   const double mu_r = 0.05, w0 = 40.0;
   for (const RollingModel model : {RollingModel::relative, RollingModel::own}) {
     Simulation sim = scene(model, {0.3, 0.3, mu_r}, {0.3, 0.3, 0.0});
-    BallSettings b;
-    b.radius_m = kR;
-    b.angular_velocity_rad_s = {0, 0, w0};
-    b.position_m = {0, 0, kR};
-    ASSERT_TRUE(sim.add_ball(b).ok());
-    b.position_m = {0, 0, 3 * kR};
-    ASSERT_TRUE(sim.add_ball(b).ok());
+    add_spinning_stack(sim, w0);
     sim.run_for(0.02);  // the normal oscillation dies out (e = 0.3)
     const double w1_top = sim.angular_velocity_rad_s(1).z, w1_bottom = sim.angular_velocity_rad_s(0).z;
     sim.run_for(0.04);
@@ -95,13 +102,7 @@ TEST(RollingModel, TwoBallsTurningTogetherFeelNoRelativeRollingTorque) {
 TEST(RollingModel, EpsdTwoBallsTurningTogetherFeelNoTorque) {
   const double mu_r = 0.05, w0 = 40.0;
   Simulation sim = scene(RollingModel::epsd, {0.3, 0.3, mu_r}, {0.3, 0.3, 0.0});
-  BallSettings b;
-  b.radius_m = kR;
-  b.angular_velocity_rad_s = {0, 0, w0};
-  b.position_m = {0, 0, kR};
-  ASSERT_TRUE(sim.add_ball(b).ok());
-  b.position_m = {0, 0, 3 * kR};
-  ASSERT_TRUE(sim.add_ball(b).ok());
+  add_spinning_stack(sim, w0);
   sim.run_for(0.06);
   EXPECT_EQ(sim.angular_velocity_rad_s(1).z, w0);
   EXPECT_EQ(sim.angular_velocity_rad_s(0).z, w0);
@@ -142,13 +143,7 @@ TEST(RollingModel, PairModelOverridesTheSimulations) {
   InteractionSettings bb{0.3, 0.3, mu_r};
   bb.rolling_model = RollingModel::relative;
   Simulation sim = scene(RollingModel::own, bb, {0.3, 0.3, 0.0});
-  BallSettings b;
-  b.radius_m = kR;
-  b.angular_velocity_rad_s = {0, 0, w0};
-  b.position_m = {0, 0, kR};
-  ASSERT_TRUE(sim.add_ball(b).ok());
-  b.position_m = {0, 0, 3 * kR};
-  ASSERT_TRUE(sim.add_ball(b).ok());
+  add_spinning_stack(sim, w0);
   sim.run_for(0.03);
   EXPECT_EQ(sim.angular_velocity_rad_s(1).z, w0);
   EXPECT_EQ(sim.angular_velocity_rad_s(0).z, w0);
@@ -160,32 +155,17 @@ TEST(RollingModel, PairModelOverridesTheSimulations) {
 // the same for every rolling model: within 2x of relative's, below 1e-3 of the
 // dissipation), the rolling book positive, and the bed bit-identical on one and two threads.
 TEST(RollingModel, EpsdBooksCloseInADrivenBedOnAnyThreadCount) {
-  auto run = [](RollingModel model, int threads, double* residual_rel, double* rolling_J, double* roll_elastic_J) {
-    StirredBedSettings s;
-    s.balls = 30;
-    s.ball_ball.rolling_model = model;
-    s.ball_wall.rolling_model = model;
-    s.simulation.threads = threads;
-    s.simulation.min_parallel_items = 0;
-    s.simulation.adaptive_team = false;
-    auto bed = std::move(make_stirred_bed(s)).value();
-    Simulation& sim = bed.sim;
-    const EnergyState e0 = sim.energy();
-    sim.run_for(0.1);
-    const EnergyState e1 = sim.energy();
-    const double d = sim.dissipation().total_J();
-    if (residual_rel) *residual_rel = std::abs(sim.work_on_balls_J() - (e1.mechanical_J() - e0.mechanical_J()) - d) / d;
-    if (rolling_J) *rolling_J = sim.dissipation().rolling_J;
-    if (roll_elastic_J) *roll_elastic_J = e1.elastic_rolling_J;
-    return site_state_hash(bed);
-  };
-  double rel = 1, rolling = 0, elastic = 0, rel_cdt = 1;
-  const std::uint64_t one = run(RollingModel::epsd, 1, &rel, &rolling, &elastic);
-  run(RollingModel::relative, 1, &rel_cdt, nullptr, nullptr);
-  std::printf("  relative residual / dissipated: epsd %.3g, relative %.3g\n", rel, rel_cdt);
-  EXPECT_LT(rel, 1e-3);
-  EXPECT_LT(rel, 2.0 * rel_cdt + 1e-6);
-  EXPECT_GT(rolling, 0.0);
-  EXPECT_GT(elastic, 0.0);
-  EXPECT_EQ(run(RollingModel::epsd, 2, nullptr, nullptr, nullptr), one);
+  StirredBedSettings epsd, relative;
+  for (StirredBedSettings* s : {&epsd, &relative})
+    for (InteractionSettings* i : {&s->ball_ball, &s->ball_wall})
+      i->rolling_model = s == &epsd ? RollingModel::epsd : RollingModel::relative;
+  const test_beds::DrivenBedBooks one = test_beds::run_driven_bed(epsd, 1);
+  const test_beds::DrivenBedBooks cdt = test_beds::run_driven_bed(relative, 1);
+  std::printf("  relative residual / dissipated: epsd %.3g, relative %.3g\n", one.residual_relative,
+              cdt.residual_relative);
+  EXPECT_LT(one.residual_relative, 1e-3);
+  EXPECT_LT(one.residual_relative, 2.0 * cdt.residual_relative + 1e-6);
+  EXPECT_GT(one.dissipation.rolling_J, 0.0);
+  EXPECT_GT(one.elastic_rolling_J, 0.0);
+  EXPECT_EQ(test_beds::run_driven_bed(epsd, 2).hash, one.hash);
 }
