@@ -12,19 +12,25 @@ namespace milltwin::dem {
 
 using namespace detail;
 
+// The energy a contact's springs hold when it ends goes into no work: dissipated, each by
+// its mechanism (the tangential spring's as sliding, an epsd rolling spring's as rolling, a
+// JKR spring's at snap-off as cohesion), and into the event's record. Returns it all.
+double Simulation::Impl::release_springs(ContactCold& c) {
+  diss.sliding_J += c.u_t_J;
+  diss.rolling_J += c.u_r_J;
+  diss.cohesion_J += c.u_coh_J;
+  const double released = c.u_t_J + c.u_r_J + c.u_coh_J;
+  c.ev_dissipated_J += released;
+  c.ev_win_J += released;
+  c.u_t_J = c.u_r_J = c.u_coh_J = 0.0;
+  return released;
+}
+
 // A contact the rebuild lost while its event was open: its spring energy goes with it.
 void Simulation::Impl::book_lost_contacts() {
   for (LostContact& l : lost) {
-    ContactCold& c = l.cold;
-    diss.sliding_J += c.u_t_J;
-    diss.rolling_J += c.u_r_J;
-    diss.cohesion_J += c.u_coh_J;
-    const double released = c.u_t_J + c.u_r_J + c.u_coh_J;
-    win_diss_J += released;
-    c.ev_dissipated_J += released;
-    c.ev_win_J += released;
-    c.u_t_J = c.u_r_J = c.u_coh_J = 0.0;
-    close_event(c, l.a, l.b, l.wall);
+    win_diss_J += release_springs(l.cold);
+    close_event(l.cold, l.a, l.b, l.wall);
   }
   lost.clear();
 }
@@ -202,20 +208,13 @@ void Simulation::Impl::account_serial(double& step_diss, bool one_thread) {
   }
 }
 
-// The spring energy left at separation (tangential, and an epsd rolling spring's) is
-// released into no work: dissipated.
+// At separation the springs' energy is released (release_springs), shared by the balls.
 void Simulation::Impl::book_separation(ContactList& L, std::size_t k, bool wall, double& step_diss) {
   ContactCold& c = L.cold[k];
-  diss.sliding_J += c.u_t_J;
-  diss.rolling_J += c.u_r_J;
-  diss.cohesion_J += c.u_coh_J;
-  const double released = c.u_t_J + c.u_r_J + c.u_coh_J;
+  const double released = release_springs(c);
   step_diss += released;
-  c.ev_dissipated_J += released;
-  c.ev_win_J += released;
   dissipated_J[static_cast<std::size_t>(L.a[k])] += wall ? released : 0.5 * released;
   if (!wall) dissipated_J[static_cast<std::size_t>(L.b[k])] += 0.5 * released;
-  c.u_t_J = c.u_r_J = c.u_coh_J = 0.0;
   close_event(c, L.a[k], L.b[k], wall);
   L.flags[k] = static_cast<std::uint8_t>(L.flags[k] & ~(kActive | kClosed));
 }

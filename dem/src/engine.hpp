@@ -266,6 +266,7 @@ struct Simulation::Impl {
 
   // --- books.cpp
   void book_lost_contacts();
+  double release_springs(detail::ContactCold& c);
   void close_event(detail::ContactCold& c, int a, int b, bool wall);
   void screen_event(const detail::ContactCold& c, double mean_force_N);
   void begin_window();
