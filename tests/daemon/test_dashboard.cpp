@@ -127,10 +127,24 @@ class DashboardTest : public ::testing::Test {
     if (!HasFailure()) fs::remove_all(dir_);
     else std::fprintf(stderr, "logs kept in %s\n", dir_.c_str());
   }
+  // The simulator, listening when this returns (up to 30 s): a daemon started before the
+  // port is open waits out its reconnect back-off, which some tests set to 30 s.
   std::unique_ptr<Proc> simulator() {
-    return std::make_unique<Proc>(std::vector<std::string>{kBin + "milltwin", "simulate", "--modbus-tcp",
-                                                           "127.0.0.1:" + std::to_string(modbus_port_), "--from", kCsv},
-                                  dir_ / "simulate.log");
+    auto p = std::make_unique<Proc>(std::vector<std::string>{kBin + "milltwin", "simulate", "--modbus-tcp",
+                                                             "127.0.0.1:" + std::to_string(modbus_port_), "--from", kCsv},
+                                    dir_ / "simulate.log");
+    for (int k = 0; k < 300; ++k) {
+      const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+      sockaddr_in a{};
+      a.sin_family = AF_INET;
+      a.sin_port = htons(static_cast<std::uint16_t>(modbus_port_));
+      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+      const bool up = ::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+      ::close(fd);
+      if (up) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    return p;
   }
   std::unique_ptr<Proc> daemon(const std::string& extra_toml = "") {
     std::ofstream(dir_ / "milltwind.toml") << "[batch]\nname = \"live\"\npowder_mass_g = 50\n"
