@@ -64,9 +64,6 @@ namespace {
 
 using json = nlohmann::json;
 
-double num(const json& j) { return j.is_null() ? std::nan("") : j.get<double>(); }
-twin::MeanStd mean_std_of(const json& j) { return {num(j.at("mean")), num(j.at("std"))}; }
-
 std::string slurp(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(in)), {});

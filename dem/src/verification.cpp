@@ -513,24 +513,11 @@ std::vector<VerificationCase> verify_rolling_models() {
 std::vector<VerificationCase> verify_rolling_friction() {
   std::vector<VerificationCase> out;
   const double mu_r = 0.1, v0 = 0.05, g = 9.81, dt = 2e-6;
-  SceneSettings s = impact_scene(0.5, 0.3, mu_r, dt);
-  s.simulation.gravity_m_per_s2 = {0, 0, -g};
-  auto made = Simulation::create(s);
-  Simulation sim = std::move(made).value();
-  BodySettings floor;
-  floor.primitives = {Primitive::plane({0, 0, 0}, {0, 0, 1})};
-  (void)sim.add_body(floor);
-  const double r = 4.75e-3;
-  const MaterialSettings steel = MaterialSettings::steel();
-  const double Y = contact::effective_youngs_Pa(steel, steel);
-  const double m = 7800.0 * 4.0 / 3.0 * kPi * r * r * r;
-  const double d_eq = std::pow(m * g / (4.0 / 3.0 * Y * std::sqrt(r)), 2.0 / 3.0);  // rests on its Hertz spring
-  BallSettings b;
-  b.radius_m = r;
-  b.position_m = {0, 0, r - d_eq};
-  b.velocity_m_per_s = {v0, 0, 0};
-  b.angular_velocity_rad_s = {0, v0 / r, 0};  // rolling without slip
-  const int id = sim.add_ball(b).value();
+  auto made = ball_on_plane(RollingModel::own, mu_r, {0, 0, -g}, {v0, 0, 0}, dt);
+  if (!made) { out.push_back(failed_case("rolling_friction.sphere_on_plane", made.error())); return out; }
+  BallOnPlane bp = std::move(made).value();
+  Simulation& sim = bp.sim;
+  const int id = bp.ball;
   const double a = 5.0 / 7.0 * mu_r * g;
   const double t_exp = v0 / a, s_exp = v0 * v0 / (2.0 * a);
   double t_prev = 0, vx_prev = v0, x_prev = 0;

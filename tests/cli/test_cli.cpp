@@ -152,7 +152,7 @@ TEST_F(CliTest, FilesOfSeveralFoldersMakeOneBatchPerFolder) {
   std::string files;
   for (const char* f : {"almgo-400rpm/almgo_400rpm_t0.25h.csv", "almgo-400rpm/almgo_400rpm_t1.00h.csv",
                         "alb4c-400rpm/alb4c_400rpm_t0.25h.csv", "alb4c-400rpm/alb4c_400rpm_t2.00h.csv"})
-    files += " " + (bursts / f).string();
+    files.append(" ").append((bursts / f).string());
   const Outcome r = run("replay -q --db " + db_ + files);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(sql("SELECT group_concat(name || ':' || n) FROM (SELECT b.name, count(u.id) AS n FROM batches b "

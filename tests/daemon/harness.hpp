@@ -19,6 +19,7 @@
 #include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -45,6 +46,48 @@ inline int free_port() {
   getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
   close(fd);
   return ntohs(a.sin_port);
+}
+
+// A connected socket to 127.0.0.1:port (the caller closes it), or -1 when nothing accepts.
+inline int connect_loopback(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    close(fd);
+    return -1;
+  }
+  return fd;
+}
+// Whether something accepts connections on 127.0.0.1:port now.
+inline bool accepts_on_loopback(int port) {
+  const int fd = connect_loopback(port);
+  if (fd >= 0) close(fd);
+  return fd >= 0;
+}
+
+// The acquisition's counts from the daemon's stop line in its log (-1: no such line):
+// "acquire: stopped: P polls, S samples, F faults, B bad answers, I invalid, R out of range, C reconnects"
+struct StopCounts {
+  long polls = -1, samples = -1, faults = -1, bad = -1, invalid = -1, out_of_range = -1, reconnects = -1;
+};
+inline StopCounts stop_counts(const std::string& log) {
+  static const std::regex re(
+      R"(acquire: stopped: (\d+) polls, (\d+) samples, (\d+) faults, (\d+) bad answers, (\d+) invalid, (\d+) out of range, (\d+) reconnects)");
+  std::smatch m;
+  StopCounts c;
+  if (std::regex_search(log, m, re)) {
+    c.polls = std::stol(m[1]);
+    c.samples = std::stol(m[2]);
+    c.faults = std::stol(m[3]);
+    c.bad = std::stol(m[4]);
+    c.invalid = std::stol(m[5]);
+    c.out_of_range = std::stol(m[6]);
+    c.reconnects = std::stol(m[7]);
+  }
+  return c;
 }
 
 // A child process; killed (SIGKILL) if still running at destruction.

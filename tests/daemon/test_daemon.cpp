@@ -344,16 +344,7 @@ class PymodbusPeerTest : public DaemonTest {
         std::vector<std::string>{"/usr/bin/python3", std::string(MILLTWIN_SOURCE_DIR) + "/tests/daemon/pymodbus_peer.py",
                                  std::to_string(modbus_port_), mode},
         dir_ / "peer.log");
-    const bool listening = eventually([&] {
-      const int fd = socket(AF_INET, SOCK_STREAM, 0);
-      sockaddr_in a{};
-      a.sin_family = AF_INET;
-      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-      a.sin_port = htons(static_cast<std::uint16_t>(modbus_port_));
-      const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-      close(fd);
-      return ok;
-    }, 20s);
+    const bool listening = eventually([&] { return accepts_on_loopback(modbus_port_); }, 20s);
     EXPECT_TRUE(listening) << read_file(dir_ / "peer.log");
     return p;
   }

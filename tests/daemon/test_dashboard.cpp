@@ -43,6 +43,24 @@ const std::string kSrc = MILLTWIN_SOURCE_DIR;
 const std::string kCsv = kSrc + "/data/bursts/almgo-400rpm/almgo_400rpm_t1.00h.csv";
 const fs::path kArtifacts = fs::path(MILLTWIN_BINARY_DIR) / "test-artifacts";
 
+// Chromium's screenshots come base64-encoded (CDP Page.captureScreenshot): the bytes.
+std::string base64_decode(const std::string& b64) {
+  static const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  int val = 0, bits = -8;
+  for (unsigned char c : b64) {
+    const char* p = c ? std::strchr(tbl, c) : nullptr;
+    if (!p) continue;
+    val = (val << 6) + static_cast<int>(p - tbl);
+    bits += 6;
+    if (bits >= 0) {
+      out.push_back(static_cast<char>((val >> bits) & 0xFF));
+      bits -= 8;
+    }
+  }
+  return out;
+}
+
 // The process, curl and metric helpers are the daemon tests' (harness.hpp).
 using harness::free_port;
 using harness::metric;
@@ -133,17 +151,8 @@ class DashboardTest : public ::testing::Test {
     auto p = std::make_unique<Proc>(std::vector<std::string>{kBin + "milltwin", "simulate", "--modbus-tcp",
                                                              "127.0.0.1:" + std::to_string(modbus_port_), "--from", kCsv},
                                     dir_ / "simulate.log");
-    for (int k = 0; k < 300; ++k) {
-      const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-      sockaddr_in a{};
-      a.sin_family = AF_INET;
-      a.sin_port = htons(static_cast<std::uint16_t>(modbus_port_));
-      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-      const bool up = ::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-      ::close(fd);
-      if (up) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    }
+    EXPECT_TRUE(eventually([&] { return harness::accepts_on_loopback(modbus_port_); }, 30s))
+        << read_file(dir_ / "simulate.log");
     return p;
   }
   std::unique_ptr<Proc> daemon(const std::string& extra_toml = "") {
@@ -600,23 +609,7 @@ TEST_F(DashboardTest, PageInChromiumShowsTheApiWithoutConsoleErrors) {
            {{"width", 1400}, {"height", height}, {"deviceScaleFactor", 1}, {"mobile", false}});
   cdp.pump_for(1500ms);  // charts resize on the viewport change
   const auto shot = cdp.call("Page.captureScreenshot", {{"format", "png"}, {"captureBeyondViewport", true}});
-  const std::string b64 = shot["data"];
-  std::string png;
-  {
-    // base64 decode
-    int val = 0, bits = -8;
-    for (unsigned char c : b64) {
-      const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-      const char* p = std::strchr(tbl, c);
-      if (!p || c == 0) continue;
-      val = (val << 6) + static_cast<int>(p - tbl);
-      bits += 6;
-      if (bits >= 0) {
-        png.push_back(static_cast<char>((val >> bits) & 0xFF));
-        bits -= 8;
-      }
-    }
-  }
+  const std::string png = base64_decode(shot["data"]);
   fs::create_directories(kArtifacts);
   const fs::path out = kArtifacts / "dashboard.png";
   std::ofstream(out, std::ios::binary) << png;
@@ -677,20 +670,7 @@ struct BrowserPage {
 
 // The viewport as a PNG under build/test-artifacts/ (for a person to look at).
 void save_screenshot(milltwin::test::Cdp& cdp, const std::string& name) {
-  const std::string b64 = cdp.call("Page.captureScreenshot", {{"format", "png"}})["data"];
-  std::string png;
-  int val = 0, bits = -8;
-  const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  for (unsigned char c : b64) {
-    const char* p = c ? std::strchr(tbl, c) : nullptr;
-    if (!p) continue;
-    val = (val << 6) + static_cast<int>(p - tbl);
-    bits += 6;
-    if (bits >= 0) {
-      png.push_back(static_cast<char>((val >> bits) & 0xFF));
-      bits -= 8;
-    }
-  }
+  const std::string png = base64_decode(cdp.call("Page.captureScreenshot", {{"format", "png"}})["data"]);
   fs::create_directories(kArtifacts);
   std::ofstream(kArtifacts / name, std::ios::binary) << png;
   std::fprintf(stderr, "screenshot: %s (%zu bytes)\n", (kArtifacts / name).c_str(), png.size());

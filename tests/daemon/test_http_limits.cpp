@@ -35,19 +35,6 @@ class HttpLimitsTest : public DaemonHarness {
   double samples_in_db() { return query(db_, "SELECT count(*) FROM stream_samples"); }
 };
 
-int connect_loopback(int port) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = htons(static_cast<std::uint16_t>(port));
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    close(fd);
-    return -1;
-  }
-  return fd;
-}
-
 // CPU seconds (user + system) of a process, from /proc/PID/stat.
 double cpu_s(pid_t pid) {
   std::ifstream f("/proc/" + std::to_string(pid) + "/stat");

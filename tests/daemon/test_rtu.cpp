@@ -23,23 +23,6 @@ class RtuNoiseTest : public DaemonHarness, public ::testing::WithParamInterface<
   }
 };
 
-// "acquire: stopped: P polls, S samples, F faults, B bad answers, I invalid, R out of range, C reconnects"
-struct StopCounts {
-  long polls = -1, samples = -1, bad = -1, reconnects = -1;
-};
-StopCounts stop_counts(const std::string& log) {
-  static const std::regex re(
-      R"(acquire: stopped: (\d+) polls, (\d+) samples, \d+ faults, (\d+) bad answers, \d+ invalid, \d+ out of range, (\d+) reconnects)");
-  std::smatch m;
-  StopCounts c;
-  if (std::regex_search(log, m, re)) {
-    c.polls = std::stol(m[1]);
-    c.samples = std::stol(m[2]);
-    c.bad = std::stol(m[3]);
-    c.reconnects = std::stol(m[4]);
-  }
-  return c;
-}
 
 }  // namespace
 

@@ -33,6 +33,16 @@ Simulation scene(RollingModel model, InteractionSettings bb, InteractionSettings
   return sim;
 }
 
+// A ball on the floor rolling without slip at v0 along +x.
+void add_rolling_ball(Simulation& sim, double v0) {
+  BallSettings b;
+  b.position_m = {0, 0, kR};
+  b.velocity_m_per_s = {v0, 0, 0};
+  b.angular_velocity_rad_s = {0, v0 / kR, 0};
+  b.radius_m = kR;
+  ASSERT_TRUE(sim.add_ball(b).ok());
+}
+
 // Two balls stacked on the floor (one resting on the other), both spinning at w0 about the
 // vertical line of their centres.
 void add_spinning_stack(Simulation& sim, double w0) {
@@ -53,12 +63,7 @@ TEST(RollingModel, BallRollingOnAPlaneStopsWherePredicted) {
   for (const RollingModel model : {RollingModel::own, RollingModel::relative}) {
     const double mu_r = 0.05, v0 = 0.1;
     Simulation sim = scene(model, {0.5, 0.5, mu_r}, {0.5, 0.5, mu_r});
-    BallSettings b;
-    b.position_m = {0, 0, kR};
-    b.velocity_m_per_s = {v0, 0, 0};
-    b.angular_velocity_rad_s = {0, v0 / kR, 0};
-    b.radius_m = kR;
-    ASSERT_TRUE(sim.add_ball(b).ok());
+    add_rolling_ball(sim, v0);
     const double a = 5.0 / 7.0 * mu_r * kG;
     const double stop_s = v0 / a, distance_m = v0 * v0 / (2 * a);
     sim.run_for(0.5 * stop_s);
@@ -115,12 +120,7 @@ TEST(RollingModel, EpsdTwoBallsTurningTogetherFeelNoTorque) {
 TEST(RollingModel, EpsdBallRollingOnAPlaneStopsAndStays) {
   const double mu_r = 0.05, v0 = 0.1;
   Simulation sim = scene(RollingModel::epsd, {0.5, 0.5, mu_r}, {0.5, 0.5, mu_r});
-  BallSettings b;
-  b.position_m = {0, 0, kR};
-  b.velocity_m_per_s = {v0, 0, 0};
-  b.angular_velocity_rad_s = {0, v0 / kR, 0};
-  b.radius_m = kR;
-  ASSERT_TRUE(sim.add_ball(b).ok());
+  add_rolling_ball(sim, v0);
   const double a = 5.0 / 7.0 * mu_r * kG;
   const double stop_s = v0 / a, distance_m = v0 * v0 / (2 * a);
   sim.run_for(0.5 * stop_s);

@@ -52,7 +52,8 @@ const twin::RunResult& cached(const std::string& file, const std::vector<std::st
   o.threads = 2;
   auto r = twin::run(config(file, sets), o);
   EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error());
-  return runs.emplace(key, r.ok() ? std::move(r).value() : twin::RunResult{}).first->second;
+  if (!r.ok()) return runs[key];  // a default result (the failure is reported above)
+  return runs.emplace(key, std::move(r).value()).first->second;
 }
 
 }  // namespace

@@ -31,7 +31,8 @@ void read_sub_models(config::Reader& r, const std::string& pair, dem::Interactio
 // rolling model is epsd (its damping ratio then matters too).
 std::vector<double> fingerprint_terms(const dem::InteractionSettings& i, bool epsd_by_default);
 
-// What a result records of a pair (the `contact` object of every --json result, docs/cli.md):
+// What a result records of a pair (the `contact` object of dem run's, dem compare's and hopper
+// run's --json, docs/twins.md):
 // {normal_model[, yield_pressure_GPa], cohesion[, surface_energy_J_m2], rolling_model
 // [, rolling_damping_ratio], restitution, static_friction, rolling_friction}; the rolling
 // model is the pair's own or `default_rolling`.

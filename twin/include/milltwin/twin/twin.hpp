@@ -235,8 +235,8 @@ struct Histograms {
   std::vector<double> cumulative_fraction_by_duration() const;
 };
 
-// The contact models and coefficients a run ran with, as every result records them
-// (`contact` in the JSON of dem run, dem compare, scaleup and the daemon's twin rows).
+// The contact models and coefficients a run ran with (`contact` in the JSON of dem run and
+// dem compare, result_json.hpp).
 struct ContactRecord {
   std::string coating;  // contact.coating (the friction table's row)
   dem::RollingModel rolling_model = dem::RollingModel::own;  // contact.rolling_model (pairs without their own)
