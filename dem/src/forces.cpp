@@ -20,23 +20,25 @@ namespace {
 Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConstants& pc, double overlap,
                  const Vec3& u, double dt_hist, double& fh_out) {
   ContactOut& o = L.out[k];
-  contact::ContactForces r;
-  if (pc.normal_model == NormalModel::thornton) {
-    ContactCold& c = L.cold[k];
-    const contact::PlasticSpring ps =
-        contact::thornton_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.yield_pressure_Pa, overlap, c.max_overlap_m);
-    c.max_overlap_m = ps.max_overlap_m;
-    o.w_p_new_J = ps.plastic_work_J;
-    r = contact::mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist, ps.spring);
-  } else if (pc.cohesion == Cohesion::jkr) {
+  const contact::ContactGeometry g{nrm, overlap, u};
+  // the pair's normal spring (Hertz the common case), then Mindlin on it
+  const contact::ContactForces r = [&] {
+    if (pc.normal_model == NormalModel::thornton) {
+      ContactCold& c = L.cold[k];
+      const contact::PlasticSpring ps =
+          contact::thornton_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.yield_pressure_Pa, overlap, c.max_overlap_m);
+      c.max_overlap_m = ps.max_overlap_m;
+      o.w_p_new_J = ps.plastic_work_J;
+      return contact::mindlin(pc, L.pk[k], g, L.disp[k], dt_hist, ps.spring);
+    }
     o.w_p_new_J = 0.0;
-    const contact::NormalSpring js = contact::jkr_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2, overlap);
-    L.cold[k].u_coh_J = js.energy_J;  // released into the cohesion book if it snaps off
-    r = contact::mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist, js);
-  } else {
-    o.w_p_new_J = 0.0;
-    r = contact::hertz_mindlin(pc, L.pk[k], {nrm, overlap, u}, L.disp[k], dt_hist);
-  }
+    if (pc.cohesion == Cohesion::jkr) {
+      const contact::NormalSpring js = contact::jkr_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2, overlap);
+      L.cold[k].u_coh_J = js.energy_J;  // released into the cohesion book if it snaps off
+      return contact::mindlin(pc, L.pk[k], g, L.disp[k], dt_hist, js);
+    }
+    return contact::hertz_mindlin(pc, L.pk[k], g, L.disp[k], dt_hist);
+  }();
   L.disp[k] = r.displacement_m;
   // At the Coulomb limit the whole tangential force is friction: its work (less the
   // change of the spring's energy) is booked as sliding, none as damping.
