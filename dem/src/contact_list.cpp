@@ -58,24 +58,7 @@ void ContactList::size_slots() {
 void ContactList::swap(ContactList& o) {
   a.swap(o.a); b.swap(o.b); pc.swap(o.pc); pk.swap(o.pk); rs2.swap(o.rs2); flags.swap(o.flags); disp.swap(o.disp);
   fa.swap(o.fa); ta.swap(o.ta); tb.swap(o.tb); out.swap(o.out); cold.swap(o.cold); e.swap(o.e);
-  off.swap(o.off); ent.swap(o.ent); gap0.swap(o.gap0);
-}
-
-void ContactList::build_csr(int balls, bool two_sided, std::vector<int>& fill) {
-  const auto N = static_cast<std::size_t>(balls);
-  off.assign(N + 1, 0);
-  for (std::size_t k = 0; k < size(); ++k) {
-    ++off[static_cast<std::size_t>(a[k]) + 1];
-    if (two_sided) ++off[static_cast<std::size_t>(b[k]) + 1];
-  }
-  for (std::size_t i = 0; i < N; ++i) off[i + 1] += off[i];
-  ent.assign(static_cast<std::size_t>(off[N]), 0);
-  fill.assign(off.begin(), off.end() - 1);
-  // entries in contact order: fixed for a given list, whatever the thread count
-  for (int k = 0; k < static_cast<int>(size()); ++k) {
-    ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(a[static_cast<std::size_t>(k)])]++)] = 2 * k;
-    if (two_sided) ent[static_cast<std::size_t>(fill[static_cast<std::size_t>(b[static_cast<std::size_t>(k)])]++)] = 2 * k + 1;
-  }
+  gap0.swap(o.gap0);
 }
 
 void merge_part(const ContactList& old, std::size_t k0, std::size_t k1, const Candidates& part, ContactList& dest,

@@ -87,7 +87,6 @@ struct ContactList {
   std::vector<ContactOut> out;
   std::vector<ContactCold> cold;
   std::vector<ContactWork> e;
-  std::vector<int> off, ent;          // CSR: per ball, entries (pair index * 2 + side)
   // Live candidates. A candidate whose gap at the rebuild exceeds how far the pair can have
   // closed since (twice the largest ball displacement; ball–wall: that plus the walls'
   // displacement bound) is apart and was apart at the last step: the force pass would
@@ -115,8 +114,6 @@ struct ContactList {
   void grow_live(double closing, double margin);
   void size_slots();
   void swap(ContactList& o);
-  // The per-ball entries (CSR) of a list in contact order; `two_sided`: ball pairs.
-  void build_csr(int balls, bool two_sided, std::vector<int>& fill);
 };
 
 // The candidates one thread of a rebuild found for its range of balls, sorted by (a, b).

@@ -226,7 +226,16 @@ struct Simulation::Impl {
   // of the sums (balls), thread t's from share[t] to share[t + 1]
   std::vector<long> share_bb, share_bw, share_balls;
   std::vector<int> share_cost;
+  std::vector<long> share_cut;  // the cut of the two lists' words, one sequence
+  // Per thread: its last force pass's estimated cost and measured time, and its running
+  // seconds per unit of cost (0: none yet), which plan_shares balances the cut by.
+  struct alignas(64) ForceTime {
+    double start_s = 0, took_s = 0, s_per_cost = 0;
+    long cost = 0;
+  };
+  std::vector<ForceTime> force_time;
   void plan_shares(int team, bool after_rebuild);
+  void force_clock(bool start);
 
   // --- bodies.cpp (Impl's part): the walls where their bodies are now, the bodies' half step
   void update_world_primitives();
@@ -237,7 +246,7 @@ struct Simulation::Impl {
   void rebuild();  // fills `lost`; on the calling thread
   void rebuild_begin();                // serial: the spatial sort, the cell grid, the walls' boxes
   void rebuild_shared(int team);       // every thread of the team: candidates and merge of its balls
-  void rebuild_end();                  // serial: the lists' CSR, bins, references
+  void rebuild_end();                  // serial: the lists' bins, references
   void ball_pair_grid();
   void wall_boxes();
   void ball_pair_candidates(int i0, int i1, detail::Candidates& out, PairKCache& cache);
@@ -260,7 +269,14 @@ struct Simulation::Impl {
   void ball_ball(std::size_t k, double dt_hist);
   void ball_wall(std::size_t k, double dt_hist);
   void scatter_forces();
-  void gather_forces(int team);
+  void gather_forces();
+  void full_step_velocities(int i0, int i1);
+  // A team's sums this step: by the master alone (scatter_forces; the team waits) when the
+  // last step touched fewer than kSerialSumsPairs pairs, else shared (gather_forces): at
+  // tens of contacts the shared sums cost more in cache lines moved between the cores than
+  // the master's scatter takes. Either gives the same bits.
+  static constexpr std::size_t kSerialSumsPairs = 1024;
+  bool serial_sums = true;
   void reset_touched_forces();
   void body_torques();
 

@@ -248,8 +248,8 @@ void Simulation::Impl::contacts_pass(ContactList& L, bool wall, double dt_hist, 
 
 // The force on each ball: its weight, then its ball–ball pairs by index, then its
 // ball–wall pairs by index. One thread scatters the touching pairs of the lists in index
-// order onto f = weight (reset_touched_forces); a team gathers per ball in the fixed
-// order of its CSR entries. Both add the same terms to each ball in the same order (the
+// order onto f = weight (reset_touched_forces); a team's threads each add them to the balls
+// of their own range (gather_forces). Both add the same terms to each ball in the same order (the
 // same bits). No kick here: the second kick is deferred to the next drift pass.
 void Simulation::Impl::scatter_forces() {
   for (int tid = 0; tid < team_size; ++tid)
@@ -269,40 +269,69 @@ void Simulation::Impl::scatter_forces() {
     }
 }
 
-// A team's sums; for the balls with a touching contact also the full-step velocities the
-// contacts' work reads (v_full, w_full: v + the deferred half kick, as kick_v gives it).
-void Simulation::Impl::gather_forces(int team) {
+// A team's sums: each thread owns a range of balls (share_balls), starts them from their
+// weight and adds the touching pairs of every thread's touched lists (index order: ball
+// pairs, then ball–wall pairs) whose ball is in its range. Each ball gets the terms of
+// scatter_forces in its order (the same bits), and a thread reads only the touching pairs,
+// not every candidate entry of its balls (a gather over per-ball entries visited ~10
+// candidates per contact). Then, for its balls with a touching contact, the full-step
+// velocities the contacts' work reads (full_step_velocities).
+void Simulation::Impl::gather_forces() {
   const Vec3 g = set.gravity_m_per_s2;
-  const double h = 0.5 * set.time_step_s;
-  const long i0 = share_balls[static_cast<std::size_t>(thread_id())];
-  const long i1 = share_balls[static_cast<std::size_t>(thread_id()) + 1];
-  (void)team;
-  for (long i = i0; i < i1; ++i) {
+  const int i0 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id())]);
+  const int i1 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id()) + 1]);
+  for (int i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
-    Vec3 fi = g * mass[si];
-    Vec3 ti;
-    bool touching = false;
-    for (int e = bb.off[si]; e < bb.off[si + 1]; ++e) {
-      const int code = bb.ent[static_cast<std::size_t>(e)];
-      const auto k = static_cast<std::size_t>(code >> 1);
+    f[si] = g * mass[si];
+    tq[si] = Vec3{};
+  }
+  const auto mine = [&](int i) { return i >= i0 && i < i1; };
+  for (int tid = 0; tid < team_size; ++tid)
+    for (int kk : touched[static_cast<std::size_t>(tid)].bb) {
+      const auto k = static_cast<std::size_t>(kk);
       if (!(bb.flags[k] & kTouch)) continue;
-      touching = true;
-      if ((code & 1) == 0) { fi += bb.fa[k]; ti += bb.ta[k]; }
-      else { fi -= bb.fa[k]; ti += bb.tb[k]; }
+      const int i = bb.a[k], j = bb.b[k];
+      if (mine(i)) {
+        f[static_cast<std::size_t>(i)] += bb.fa[k];
+        tq[static_cast<std::size_t>(i)] += bb.ta[k];
+      }
+      if (mine(j)) {
+        f[static_cast<std::size_t>(j)] -= bb.fa[k];
+        tq[static_cast<std::size_t>(j)] += bb.tb[k];
+      }
     }
-    for (int e = bw.off[si]; e < bw.off[si + 1]; ++e) {
-      const auto k = static_cast<std::size_t>(bw.ent[static_cast<std::size_t>(e)] >> 1);
+  for (int tid = 0; tid < team_size; ++tid)
+    for (int kk : touched[static_cast<std::size_t>(tid)].bw) {
+      const auto k = static_cast<std::size_t>(kk);
       if (!(bw.flags[k] & kTouch)) continue;
-      touching = true;
-      fi += bw.fa[k];
-      ti += bw.ta[k];
+      const int i = bw.a[k];
+      if (!mine(i)) continue;
+      f[static_cast<std::size_t>(i)] += bw.fa[k];
+      tq[static_cast<std::size_t>(i)] += bw.ta[k];
     }
-    f[si] = fi;
-    tq[si] = ti;
-    if (touching) {
-      v_full[si] = v[si] + kick_v(si, h);
-      w_full[si] = w[si] + kick_w(si, h);
-    }
+  full_step_velocities(i0, i1);
+}
+
+// The full-step velocities (v_full, w_full: v + the deferred half kick, as kick_v gives it)
+// of the balls in [i0, i1) with a touching contact, which the team's contacts' work reads
+// while the next ball pass changes v and w (a ball of several contacts is written again
+// with the same bits).
+void Simulation::Impl::full_step_velocities(int i0, int i1) {
+  const double h = 0.5 * set.time_step_s;
+  const auto full = [&](int i) {
+    if (i < i0 || i >= i1) return;
+    const auto si = static_cast<std::size_t>(i);
+    v_full[si] = v[si] + kick_v(si, h);
+    w_full[si] = w[si] + kick_w(si, h);
+  };
+  for (int tid = 0; tid < team_size; ++tid) {
+    for (int kk : touched[static_cast<std::size_t>(tid)].bb)
+      if (bb.flags[static_cast<std::size_t>(kk)] & kTouch) {
+        full(bb.a[static_cast<std::size_t>(kk)]);
+        full(bb.b[static_cast<std::size_t>(kk)]);
+      }
+    for (int kk : touched[static_cast<std::size_t>(tid)].bw)
+      if (bw.flags[static_cast<std::size_t>(kk)] & kTouch) full(bw.a[static_cast<std::size_t>(kk)]);
   }
 }
 

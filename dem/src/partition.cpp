@@ -1,10 +1,21 @@
-// The team's shares of the force pass and of the sums per ball, balanced by an estimate of
-// their cost. Any split into consecutive ranges in thread order gives the same bits (each
-// pair and each ball is computed alone, and the touched lists concatenate in index order),
-// so the split decides only how long each thread works. A static split by count gives
-// thread 0 the low part of the spatial order, where a settled bed's contacts are (twice
-// thread 1's force pass at 20,000 balls).
+// The team's shares of the force pass and of the sums per ball. Any split into consecutive
+// ranges in thread order gives the same bits (each pair and each ball is computed alone,
+// and the touched lists concatenate in index order), so the split decides only how long
+// each thread works.
+//
+// The force pass: the words of both lists' live bits, ball pairs then ball–wall pairs, are
+// one sequence cut into one range per thread (a thread may take the end of the ball pairs
+// and the start of the walls), by an estimate of each word's cost (its live candidates, and
+// kTouchCost per pair touching at the last step). The estimate is corrected by what the
+// team measured: each thread's force pass is timed, its seconds per unit of estimated cost
+// kept as a running mean, and the cut gives each thread a share of the cost proportional to
+// its speed. So a part of the lists that costs more than its estimate (ball–wall pairs near
+// a wall with many candidates, a jammed cluster) moves to the faster side until both
+// threads end together. A static split by count gave thread 0 the low part of the spatial
+// order, where a settled bed's contacts are (twice thread 1's force pass at 20,000 balls);
+// the estimate alone left 0.4–0.7 of thread 0's ball–wall time on thread 1 at 514 balls.
 #include <algorithm>
+#include <chrono>
 
 #include "engine.hpp"
 
@@ -16,61 +27,98 @@ namespace {
 
 // A touching pair's contact law against a live candidate's distance test.
 constexpr int kTouchCost = 16;
-// A ball's own cost in the sums against one of its candidate entries.
-constexpr long kBallCost = 2;
-
-// Thread t's words start at the first word whose cost before it reaches t/team of the total.
-void split_by_cost(const std::vector<int>& cost, int team, std::vector<long>& share) {
-  share.assign(static_cast<std::size_t>(team) + 1, static_cast<long>(cost.size()));
-  share[0] = 0;
-  long total = 0;
-  for (int c : cost) total += c;
-  long before = 0;
-  int t = 1;
-  for (std::size_t w = 0; w < cost.size() && t < team; ++w) {
-    while (t < team && before * team >= total * t) share[static_cast<std::size_t>(t++)] = static_cast<long>(w);
-    before += cost[w];
-  }
-}
+// The running mean's weight of one step's measurement, and the most one measurement may
+// move it (a thread preempted in its force pass measures a time slice, not its speed).
+constexpr double kSpeedWeight = 1.0 / 16.0;
+constexpr double kSpeedClamp = 4.0;
 
 }  // namespace
 
+// This thread's force pass time (seconds), for the next plan_shares.
+void Simulation::Impl::force_clock(bool start) {
+  ForceTime& ft = force_time[static_cast<std::size_t>(thread_id())];
+  const double now = std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  if (start) ft.start_s = now;
+  else ft.took_s = now - ft.start_s;
+}
+
 // Master, before the force pass: the word ranges of both lists (their live candidates,
 // and the pairs touching at the last step: from the touched lists, or after a rebuild
-// from the contacts still open) and the ball ranges of the sums (their candidate entries).
+// from the contacts still open) and the ball ranges of the sums.
 void Simulation::Impl::plan_shares(int team, bool after_rebuild) {
+  // what the last force pass measured: each thread's seconds per unit of cost
+  for (int t = 0; t < team; ++t) {
+    ForceTime& ft = force_time[static_cast<std::size_t>(t)];
+    if (ft.cost > 0 && ft.took_s > 0.0) {
+      const double rate = ft.took_s / static_cast<double>(ft.cost);
+      if (ft.s_per_cost <= 0.0) {
+        ft.s_per_cost = rate;
+      } else {
+        const double r = std::clamp(rate, ft.s_per_cost / kSpeedClamp, ft.s_per_cost * kSpeedClamp);
+        ft.s_per_cost += kSpeedWeight * (r - ft.s_per_cost);
+      }
+    }
+    ft.cost = 0;
+    ft.took_s = 0.0;
+  }
+  const std::size_t nbb = bb.live.size(), nbw = bw.live.size();
+  std::vector<int>& cost = share_cost;
+  cost.resize(nbb + nbw);
   for (int wl = 0; wl < 2; ++wl) {
     const ContactList& L = wl ? bw : bb;
-    std::vector<int>& cost = share_cost;
-    cost.resize(L.live.size());
-    for (std::size_t w = 0; w < L.live.size(); ++w) cost[w] = __builtin_popcountll(L.live[w]);
+    int* c = cost.data() + (wl ? nbb : 0);
+    for (std::size_t w = 0; w < L.live.size(); ++w) c[w] = __builtin_popcountll(L.live[w]);
     if (after_rebuild) {
       for (std::size_t k = 0; k < L.size(); ++k)
-        if (L.flags[k] & kActive) cost[k >> 6] += kTouchCost;
+        if (L.flags[k] & kActive) c[k >> 6] += kTouchCost;
     } else {
       for (int tid = 0; tid < touched_lists; ++tid)
         for (int k : wl ? touched[static_cast<std::size_t>(tid)].bw : touched[static_cast<std::size_t>(tid)].bb)
-          cost[static_cast<std::size_t>(k) >> 6] += kTouchCost;
+          c[static_cast<std::size_t>(k) >> 6] += kTouchCost;
     }
-    split_by_cost(cost, team, wl ? share_bw : share_bb);
   }
+  // each thread's share of the total cost: proportional to its measured speed (equal
+  // until every thread has measured one)
+  double speed_sum = 0.0;
+  bool measured = true;
+  for (int t = 0; t < team; ++t) {
+    const ForceTime& ft = force_time[static_cast<std::size_t>(t)];
+    measured = measured && ft.s_per_cost > 0.0;
+    speed_sum += ft.s_per_cost > 0.0 ? 1.0 / ft.s_per_cost : 0.0;
+  }
+  long total = 0;
+  for (int c : cost) total += c;
+  // thread t starts at the first word whose cost before it reaches its threads' shares
+  std::vector<long>& cut = share_cut;
+  cut.assign(static_cast<std::size_t>(team) + 1, static_cast<long>(cost.size()));
+  cut[0] = 0;
+  double target = 0.0;
+  long before = 0;
+  std::size_t w = 0;
+  for (int t = 1; t < team; ++t) {
+    const ForceTime& prev = force_time[static_cast<std::size_t>(t - 1)];
+    target += static_cast<double>(total) * (measured ? 1.0 / prev.s_per_cost / speed_sum : 1.0 / team);
+    while (w < cost.size() && static_cast<double>(before) < target) before += cost[w++];
+    cut[static_cast<std::size_t>(t)] = static_cast<long>(w);
+  }
+  share_bb.resize(static_cast<std::size_t>(team) + 1);
+  share_bw.resize(static_cast<std::size_t>(team) + 1);
+  for (int t = 0; t <= team; ++t) {
+    const long c = cut[static_cast<std::size_t>(t)];
+    share_bb[static_cast<std::size_t>(t)] = std::min(c, static_cast<long>(nbb));
+    share_bw[static_cast<std::size_t>(t)] = std::max(0L, c - static_cast<long>(nbb));
+  }
+  for (int t = 0; t < team; ++t) {
+    long c = 0;
+    for (long k = cut[static_cast<std::size_t>(t)]; k < cut[static_cast<std::size_t>(t) + 1]; ++k)
+      c += cost[static_cast<std::size_t>(k)];
+    force_time[static_cast<std::size_t>(t)].cost = c;
+  }
+  // the sums (gather_forces): every thread reads all touching pairs and adds those of its
+  // balls, then sets its balls' weight and full-step velocities: equal counts of balls
   const long N = n();
   share_balls.assign(static_cast<std::size_t>(team) + 1, N);
-  share_balls[0] = 0;
-  auto before = [&](long i) {
-    const auto si = static_cast<std::size_t>(i);
-    return static_cast<long>(bb.off[si]) + static_cast<long>(bw.off[si]) + kBallCost * i;
-  };
-  const long total = before(N);
-  for (int t = 1; t < team; ++t) {
-    long lo = 0, hi = N;  // the first ball whose cost before it reaches t/team of the total
-    while (lo < hi) {
-      const long mid = (lo + hi) / 2;
-      if (before(mid) * team >= total * t) hi = mid;
-      else lo = mid + 1;
-    }
-    share_balls[static_cast<std::size_t>(t)] = lo;
-  }
+  for (int t = 0; t < team; ++t) share_balls[static_cast<std::size_t>(t)] = N * t / team;
 }
 
 }  // namespace milltwin::dem

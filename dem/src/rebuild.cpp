@@ -95,8 +95,6 @@ void Simulation::Impl::rebuild_end() {
     p.bb.clear();
     p.bw.clear();
   }
-  bb.build_csr(N, true, buf_int);
-  bw.build_csr(N, false, buf_int);
   bb.bin_by_gap(skin);
   bw.bin_by_gap(skin);
   // rounding of the gaps and displacements: far below this, at any scene's scale

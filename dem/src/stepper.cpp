@@ -40,6 +40,7 @@ Simulation::Impl::Impl(const SimulationSettings& s, MaterialTable tab)
   thread_max.assign(static_cast<std::size_t>(threads) * 8, 0.0);
   touched.resize(static_cast<std::size_t>(threads));
   rebuild_parts.resize(static_cast<std::size_t>(threads));
+  force_time.resize(static_cast<std::size_t>(threads));
   steps_per_sample = std::max<std::int64_t>(1, std::llround(s.series_interval_s / s.time_step_s));
 }
 
@@ -162,7 +163,13 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     }
     if (closed_events.size() >= kFlushEvents) flush_events();
     sink_mark(dt, h);                  // balls past the discharge plane (reads step n's force)
-    if (!par) reset_touched_forces();  // the one thread's sums start from the weight
+    if (par) {
+      std::size_t touching = 0;
+      for (int k = 0; k < team_size; ++k)
+        touching += touched[static_cast<std::size_t>(k)].bb.size() + touched[static_cast<std::size_t>(k)].bw.size();
+      serial_sums = touching < kSerialSumsPairs;
+    }
+    if (!par || serial_sums) reset_touched_forces();  // scatter_forces' sums start from the weight
     half_step_and_neighbours(dt, team);
     if (par && !rebuild_now && !rebase_now) plan_shares(team, false);
     lap(StepStage::live_bins);
@@ -192,14 +199,18 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     }
     sync(team, StepStage::wait_serial, StepStage::wait_serial);
   }
-  contacts_pass(bb, false, dt, team);  // 3. the force pass
+  if (par) force_clock(true);  // 3. the force pass (timed on a team: plan_shares balances by it)
+  contacts_pass(bb, false, dt, team);
   lap(StepStage::force_bb);
   contacts_pass(bw, true, dt, team);
+  if (par) force_clock(false);
   sync(team, StepStage::force_bw, StepStage::wait_force);
-  if (par)  // 4. the sums per ball; the bodies' second half
-    gather_forces(team);
-  else
+  if (par && !serial_sums) {  // 4. the sums per ball; the bodies' second half
+    gather_forces();
+  } else if (master) {
     scatter_forces();
+    if (par) full_step_velocities(0, n());
+  }
   lap(StepStage::sums);
   if (master) {
     body_torques();
