@@ -192,30 +192,7 @@ StirredBedSettings settled_bed(int n, double settle_ms, const std::string& cache
 // The step profile of the last measured run: us of wall time per step in each stage, per
 // thread, and what the waits and CPU time were.
 void print_profile(const char* label, const Simulation& sim, int threads) {
-  const StepProfile p = sim.step_profile();
-  if (p.steps == 0) return;
-  const double per = 1e6 / static_cast<double>(p.steps);
-  std::printf("profile %s balls=%d threads=%d steps=%lld on_team=%lld rebuilds=%lld regions=%lld (us per step)\n", label,
-              sim.ball_count(), threads, static_cast<long long>(p.steps), static_cast<long long>(p.steps_on_team),
-              static_cast<long long>(p.rebuilds), static_cast<long long>(p.regions));
-  const int nt = p.steps_on_team > 0 ? static_cast<int>(p.threads.size()) : 1;
-  for (int s = 0; s < kStepStages; ++s) {
-    double any = 0;
-    for (int t = 0; t < nt; ++t) any += p.threads[static_cast<std::size_t>(t)].stage_s[static_cast<std::size_t>(s)];
-    if (any == 0) continue;
-    std::printf("profile   %-44s", step_stage_name(static_cast<StepStage>(s)));
-    for (int t = 0; t < nt; ++t)
-      std::printf("  t%d %8.3f", t, per * p.threads[static_cast<std::size_t>(t)].stage_s[static_cast<std::size_t>(s)]);
-    std::printf("\n");
-  }
-  for (int t = 0; t < nt; ++t) {
-    const StepProfile::Thread& q = p.threads[static_cast<std::size_t>(t)];
-    double work = 0, wait = 0;
-    for (int s = 0; s < kStepStages; ++s) (is_wait(static_cast<StepStage>(s)) ? wait : work) += q.stage_s[static_cast<std::size_t>(s)];
-    std::printf("profile   t%d: work %.3f wait %.3f wall %.3f cpu %.3f us per step; waits %lld (yielded %lld, slept %lld)\n", t,
-                per * work, per * wait, per * q.wall_s, per * q.cpu_s, static_cast<long long>(q.waits),
-                static_cast<long long>(q.waits_yielded), static_cast<long long>(q.waits_slept));
-  }
+  std::fputs(format_step_profile(sim.step_profile(), label, sim.ball_count(), threads).c_str(), stdout);
   std::fflush(stdout);
 }
 

@@ -26,6 +26,7 @@ struct HopperArgs {
   double duration_s = 0;
   int threads = 0;
   bool json_out = false;
+  bool profile = false;
 };
 
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -42,6 +43,7 @@ int run_hopper(const HopperArgs& a) {
   o.out_dir = a.out_dir;
   o.export_fill = a.export_fill;
   o.settled_path = a.settled;
+  o.profile = a.profile;
   Progress bar("hopper", 1000, isatty(2) != 0);
   o.progress = [&bar](double f, const std::string& d) { bar.update(static_cast<std::size_t>(std::llround(f * 1000)), d); };
   auto r = hopper::run(cfg.value(), o);
@@ -51,6 +53,8 @@ int run_hopper(const HopperArgs& a) {
     return 1;
   }
   const hopper::RunResult& x = r.value();
+  if (a.profile)
+    std::fputs(dem::format_step_profile(x.step_profile, "hopper", x.particles, x.threads).c_str(), stderr);
   if (a.json_out) {
     std::printf("%s\n", hopper_json(x).dump(2).c_str());
   } else {
@@ -104,6 +108,7 @@ json hopper_json(const hopper::RunResult& x) {
           {"settle_wall_s", x.settle_wall_s},
           {"settled_reused", x.settled_reused},
           {"particle_steps_per_s", x.particle_steps_per_s},
+          {"threads", x.threads},
           {"rate_series", rate},
           {"energy",
            {{"work_in_J", x.work_in_J},
@@ -126,6 +131,8 @@ struct HopperRunCommand final : Command {
         ->check(CLI::PositiveNumber);
     run.add_option("--threads", a.threads, "threads (default: OpenMP's)")->check(CLI::NonNegativeNumber);
     run.add_flag("--json", a.json_out, "the result as JSON on stdout");
+    run.add_flag("--profile", a.profile,
+                 "print where the discharge's steps spent their time (per stage and thread, us per step) to stderr");
     run.add_option("--out", a.out_dir, "write discharge_rate.csv, discharge_rate.svg and ParaView snapshots to DIR")
         ->option_text("DIR");
     run.add_option("--settled", a.settled,

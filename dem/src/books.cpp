@@ -17,12 +17,16 @@ using namespace detail;
 // JKR spring's at snap-off as cohesion), and into the event's record. Returns it all.
 double Simulation::Impl::release_springs(ContactCold& c) {
   diss.sliding_J += c.u_t_J;
-  diss.rolling_J += c.u_r_J;
-  diss.cohesion_J += c.u_coh_J;
-  const double released = c.u_t_J + c.u_r_J + c.u_coh_J;
+  double released = c.u_t_J;
+  if (sub_models) {  // else the sub-models' springs hold nothing
+    diss.rolling_J += c.u_r_J;
+    diss.cohesion_J += c.u_coh_J;
+    released = c.u_t_J + c.u_r_J + c.u_coh_J;
+    c.u_r_J = c.u_coh_J = 0.0;
+  }
   c.ev_dissipated_J += released;
   c.ev_win_J += released;
-  c.u_t_J = c.u_r_J = c.u_coh_J = 0.0;
+  c.u_t_J = 0.0;
   return released;
 }
 
@@ -118,9 +122,9 @@ void Simulation::Impl::close_open_events() {
 // reads them from v_full, w_full (`FromFull`), which its sums wrote with the same
 // expression.
 template <bool FromFull>
-void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h) {
+ContactWork Simulation::Impl::contact_work(const ContactList& L, std::size_t k, bool wall, double dt, double h) const {
   const ContactOut& c = L.out[k];
-  ContactWork& ew = L.e[k];
+  ContactWork ew;
   const auto i = static_cast<std::size_t>(L.a[k]);
   const Vec3 vi = FromFull ? v_full[i] : v[i] + kick_v(i, h), wi = FromFull ? w_full[i] : w[i] + kick_w(i, h);
   Vec3 u;
@@ -140,12 +144,18 @@ void Simulation::Impl::contact_work(ContactList& L, std::size_t k, bool wall, do
     u = vi - vj + cross(wi * radius[i] + wj * radius[j], c.n);
     e_roll = -(dot(c.roll_a, wi) + dot(c.roll_b, wj)) * dt;
   }
-  ew.nd = -dot(c.damp_n, u) * dt;
+  ew.nd = -dot(c.n * c.damp_n_N, u) * dt;  // the damping vector as the law made it
   ew.td = -dot(c.damp_t, u) * dt;
   ew.sl = -dot(c.spring_t, u) * dt - (c.u_t_new_J - L.cold[k].u_t_J);
-  ew.roll = e_roll - (c.u_r_new_J - L.cold[k].u_r_J);  // epsd: less what its spring stored (0 otherwise)
-  ew.pl = c.w_p_new_J - L.cold[k].w_p_J;  // thornton: the plastic work of this step (0 otherwise)
+  if (sub_models) {
+    ew.roll = e_roll - (c.u_r_new_J - L.cold[k].u_r_J);  // epsd: less what its spring stored (0 otherwise)
+    ew.pl = c.w_p_new_J - L.cold[k].w_p_J;  // thornton: the plastic work of this step (0 otherwise)
+  } else {  // the same values: both terms are 0 - 0
+    ew.roll = e_roll;
+    ew.pl = 0.0;
+  }
   ew.total = ew.nd + ew.td + ew.sl + ew.roll + ew.pl;
+  return ew;
 }
 
 // A team's share of the books, in the next step's ball pass: for the pairs this thread
@@ -162,10 +172,9 @@ void Simulation::Impl::account_pass(ContactList& L, bool wall) {
     const auto k = static_cast<std::size_t>(kk);
     const std::uint8_t fl = L.flags[k];
     if (fl & kTouch) {
-      if (books) contact_work<true>(L, k, wall, dt, h);
-      touch_record(L, k);
-      if (books)
-        packed.push_back({L.e[k], L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], kk, fl});
+      const ContactWork ew = books ? contact_work<true>(L, k, wall, dt, h) : ContactWork{};
+      touch_record(L, k, ew);
+      if (books) packed.push_back({ew, L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], kk, fl});
     } else if (fl & kClosed) {
       packed.push_back({ContactWork{}, 0, 0, kk, fl});
     }
@@ -195,10 +204,11 @@ void Simulation::Impl::account_serial(double& step_diss, bool one_thread) {
         const std::uint8_t fl = L.flags[k];
         if (!(fl & (kTouch | kClosed))) continue;
         if (fl & kTouch) {
-          if (books) contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s);
-          touch_record(L, k);
+          const ContactWork ew =
+              books ? contact_work<false>(L, k, wall, set.time_step_s, 0.5 * set.time_step_s) : ContactWork{};
+          touch_record(L, k, ew);
           if (books)
-            touch_sums(L.e[k], L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], wall, fl,
+            touch_sums(ew, L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], wall, fl,
                        step_diss);
         } else {
           book_separation(L, k, wall, step_diss);
@@ -221,7 +231,7 @@ void Simulation::Impl::book_separation(ContactList& L, std::size_t k, bool wall,
 
 // A touching contact's own record: its event (opened at its first step), and with the
 // books its dissipation. Reads the spring energy of the last step (contact_work has).
-void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
+void Simulation::Impl::touch_record(ContactList& L, std::size_t k, const ContactWork& ew) {
   const std::uint8_t fl = L.flags[k];
   ContactCold& c = L.cold[k];
   if (!(fl & kActive)) {  // a new event
@@ -237,11 +247,13 @@ void Simulation::Impl::touch_record(ContactList& L, std::size_t k) {
   c.ev_force_sum_N += fh;
   c.ev_force_max_N = std::max(c.ev_force_max_N, fh);
   c.u_t_J = L.out[k].u_t_new_J;
-  c.u_r_J = L.out[k].u_r_new_J;
-  c.w_p_J = L.out[k].w_p_new_J;
+  if (sub_models) {
+    c.u_r_J = L.out[k].u_r_new_J;
+    c.w_p_J = L.out[k].w_p_new_J;
+    if (set.energy_accounting) c.ev_plastic_J += ew.pl;
+  }
   if (!set.energy_accounting) return;
-  const double total = L.e[k].total;
-  c.ev_plastic_J += L.e[k].pl;
+  const double total = ew.total;
   c.ev_dissipated_J += total;
   c.ev_win_J += total;
 }

@@ -52,12 +52,12 @@ void ContactList::grow_live(double closing, double margin) {
 
 void ContactList::size_slots() {
   const std::size_t m = a.size();
-  fa.resize(m); ta.resize(m); tb.resize(m); out.resize(m); e.resize(m);
+  fa.resize(m); ta.resize(m); tb.resize(m); out.resize(m);
 }
 
 void ContactList::swap(ContactList& o) {
   a.swap(o.a); b.swap(o.b); pc.swap(o.pc); pk.swap(o.pk); rs2.swap(o.rs2); flags.swap(o.flags); disp.swap(o.disp);
-  fa.swap(o.fa); ta.swap(o.ta); tb.swap(o.tb); out.swap(o.out); cold.swap(o.cold); e.swap(o.e);
+  fa.swap(o.fa); ta.swap(o.ta); tb.swap(o.tb); out.swap(o.out); cold.swap(o.cold);
   gap0.swap(o.gap0);
 }
 

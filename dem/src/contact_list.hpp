@@ -23,21 +23,35 @@ enum : std::uint8_t {
 };
 
 // Written by the force pass of a touching pair, read by the books.
-struct ContactOut {
+struct alignas(64) ContactOut {  // three cache lines, each contact's its own
   Vec3 n;                   // unit normal from a towards b
-  Vec3 damp_n, damp_t;      // damping parts of the force on a (damp_t = 0 while sliding)
+  Vec3 damp_t;              // tangential damping force on a (0 while sliding)
   Vec3 spring_t;            // the rest of the tangential force (all of it while sliding)
   Vec3 roll_a, roll_b;      // rolling-friction torques on a and b; wall pairs: roll_b is the contact point
+  double damp_n_N = 0;      // normal damping force on a along n (its vector: n * damp_n_N)
   double f_hertz_N = 0;
   double u_n_J = 0, u_t_new_J = 0;
   double u_r_new_J = 0;       // the rolling spring's energy after this step (epsd; 0 for the other models)
   double w_p_new_J = 0;       // the plastic work since the contact began, after this step (thornton; else 0)
   double body_torque_Nm = 0;  // wall pairs: torque of the ball on the body about its axis
 };
+static_assert(sizeof(ContactOut) == 192, "three cache lines");
 
-// Persistent per pair: spring energy at the last step and the running event.
-struct ContactCold {
+// Persistent per pair: spring energy at the last step and the running event. Its first
+// cache line is what every model's books touch each step; the second holds the state of
+// the sub-models (epsd, thornton, jkr), touched only when a pair of the table runs one
+// (Impl::sub_models), so the common Hertz–Mindlin contact reads and writes one line.
+struct alignas(64) ContactCold {
   double u_t_J = 0;
+  double ev_start_s = 0;
+  std::int64_t ev_steps = 0;
+  double ev_force_sum_N = 0, ev_force_max_N = 0, ev_dissipated_J = 0;
+  // exact screening: the event's dissipation since the current window (ev_win) began,
+  // and its parts in earlier windows (a chain in Impl::parts; -1: none)
+  double ev_win_J = 0;
+  int ev_win = 0;
+  int ev_parts = -1;
+  // --- the sub-models' line
   // The rolling spring (RollingModel::epsd): its torque on ball a (b takes the opposite),
   // persistent while touching, and its energy at the last step.
   Vec3 roll_spring_Nm;
@@ -50,17 +64,12 @@ struct ContactCold {
   // branch), released into the cohesion book when the contact snaps off; 0 otherwise.
   double u_coh_J = 0;
   double ev_plastic_J = 0;
-  double ev_start_s = 0;
-  std::int64_t ev_steps = 0;
-  double ev_force_sum_N = 0, ev_force_max_N = 0, ev_dissipated_J = 0;
-  // exact screening: the event's dissipation since the current window (ev_win) began,
-  // and its parts in earlier windows (a chain in Impl::parts; -1: none)
-  double ev_win_J = 0;
-  int ev_win = 0;
-  int ev_parts = -1;
 };
+static_assert(sizeof(ContactCold) == 128 && offsetof(ContactCold, roll_spring_Nm) == 64,
+              "two cache lines: the books' and the sub-models'");
 
-// This step's work of each force component (J), written in parallel, summed serially.
+// This step's work of each force component (J) of a touching contact: computed by the
+// books (contact_work), packed for a team's serial sums, never stored per candidate.
 struct ContactWork {
   double nd = 0, td = 0, sl = 0, roll = 0, pl = 0, total = 0, work = 0;
 };
@@ -86,7 +95,6 @@ struct ContactList {
   std::vector<Vec3> fa, ta, tb;       // force on a, torques on a and b (b: ball pairs only)
   std::vector<ContactOut> out;
   std::vector<ContactCold> cold;
-  std::vector<ContactWork> e;
   // Live candidates. A candidate whose gap at the rebuild exceeds how far the pair can have
   // closed since (twice the largest ball displacement; ball–wall: that plus the walls'
   // displacement bound) is apart and was apart at the last step: the force pass would
@@ -101,7 +109,7 @@ struct ContactList {
   std::vector<std::uint64_t> live;    // bit k: candidate k is visited by the force pass
 
   std::size_t size() const { return a.size(); }
-  // The per-step slots (fa, ta, tb, out, e) are read only for pairs touching at this
+  // The per-step slots (fa, ta, tb, out) are read only for pairs touching at this
   // step, which the force pass has just written: a rebuild only sizes them (size_slots)
   // instead of zeroing ~250 bytes per candidate.
   // Sizes every array to m for merge_part, keeping what they hold (the rebuild's target

@@ -40,6 +40,10 @@ struct Simulation::Impl {
   SimulationSettings set;
   MaterialTable table;
   int threads = 1;
+  // Some pair of the table runs a sub-model with per-contact state (the epsd rolling
+  // spring, the thornton normal spring, JKR cohesion): the books and the force pass keep
+  // ContactCold's second line; else it stays zero and is never touched.
+  bool sub_models = false;
 
   // --- balls, hot state (SoA, internal order: canonical, see prepare())
   std::vector<Vec3> x, v, w, f, tq;
@@ -288,11 +292,11 @@ struct Simulation::Impl {
   void begin_window();
   void close_open_events();
   template <bool FromFull>
-  void contact_work(ContactList& L, std::size_t k, bool wall, double dt, double h);
+  detail::ContactWork contact_work(const ContactList& L, std::size_t k, bool wall, double dt, double h) const;
   void account_pass(ContactList& L, bool wall);
   void account_serial(double& step_diss, bool one_thread);
   void book_separation(ContactList& L, std::size_t k, bool wall, double& step_diss);
-  void touch_record(ContactList& L, std::size_t k);
+  void touch_record(ContactList& L, std::size_t k, const detail::ContactWork& ew);
   void touch_sums(const detail::ContactWork& ew, int a, int b, bool wall, std::uint8_t fl, double& step_diss);
   void series_books(double step_diss);
   void flush_events();

@@ -46,7 +46,7 @@ Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConst
   o.damp_t = r.tangential_damping_N;
   o.spring_t = r.tangential_spring_N;
   o.n = nrm;
-  o.damp_n = r.normal_damping_N;
+  o.damp_n_N = r.normal_damping_along_n_N;
   L.fa[k] = r.force_N;
   o.f_hertz_N = r.hertz_force_N;
   o.u_n_J = r.normal_energy_J;
@@ -69,14 +69,16 @@ Vec3 rolling_spring(ContactList& L, std::size_t k, const PairConstants& pc, doub
   return r.torque_Nm;
 }
 
-void separated(ContactList& L, std::size_t k) {
+void separated(ContactList& L, std::size_t k, bool sub_models) {
   const std::uint8_t fl = L.flags[k];
   if (!(fl & (kTouch | kActive))) return;  // a candidate that was not touching: nothing to reset
   L.flags[k] = static_cast<std::uint8_t>((fl & kActive) ? (kActive | kClosed) : 0);
   L.disp[k] = Vec3{};
-  L.cold[k].roll_spring_Nm = Vec3{};  // its energy (cold.u_r_J) is released by the books at the separation
-  L.cold[k].max_overlap_m = 0.0;       // a new contact starts undeformed (its plastic work is booked)
-  L.cold[k].w_p_J = 0.0;
+  if (sub_models) {
+    L.cold[k].roll_spring_Nm = Vec3{};  // its energy (cold.u_r_J) is released by the books at the separation
+    L.cold[k].max_overlap_m = 0.0;       // a new contact starts undeformed (its plastic work is booked)
+    L.cold[k].w_p_J = 0.0;
+  }
   L.fa[k] = L.ta[k] = L.tb[k] = Vec3{};  // non-touching pairs add zero (sum_forces adds all)
   ContactOut& o = L.out[k];
   o.u_t_new_J = 0.0;
@@ -122,7 +124,7 @@ void Simulation::Impl::ball_ball(std::size_t k, double dt_hist) {
     // a JKR contact holds to its snap-off overlap (< 0)
     if (!(pc.cohesion == Cohesion::jkr && (L.flags[k] & kTouch) && d2 > 0.0 &&
           rs - std::sqrt(d2) > contact::jkr_constants(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2).snap_overlap_m)) {
-      separated(L, k);
+      separated(L, k, sub_models);
       return;
     }
   }
@@ -167,7 +169,7 @@ void Simulation::Impl::ball_wall(std::size_t k, double dt_hist) {
     // a JKR contact holds to its snap-off overlap (< 0)
     if (!(sc.valid && pc.cohesion == Cohesion::jkr && (L.flags[k] & kTouch) &&
           sc.overlap_m > contact::jkr_constants(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2).snap_overlap_m)) {
-      separated(L, k);
+      separated(L, k, sub_models);
       return;
     }
   }

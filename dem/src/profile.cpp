@@ -1,7 +1,9 @@
 // The step profile (step_profile.hpp): wall time per stage and per thread, barrier waits,
 // each thread's CPU time. Reads clocks only; changes no bit of the simulation.
 #include <chrono>
+#include <cstdio>
 #include <ctime>
+#include <string>
 
 #include "engine.hpp"
 
@@ -47,6 +49,40 @@ const char* step_stage_name(StepStage s) {
   return "?";
 }
 
+std::string format_step_profile(const StepProfile& p, const std::string& label, int balls, int threads) {
+  if (p.steps == 0) return {};
+  std::string out;
+  char line[512];
+  const double per = 1e6 / static_cast<double>(p.steps);
+  std::snprintf(line, sizeof line, "profile %s balls=%d threads=%d steps=%lld on_team=%lld rebuilds=%lld regions=%lld (us per step)\n",
+                label.c_str(), balls, threads, static_cast<long long>(p.steps), static_cast<long long>(p.steps_on_team),
+                static_cast<long long>(p.rebuilds), static_cast<long long>(p.regions));
+  out += line;
+  const int nt = p.steps_on_team > 0 ? static_cast<int>(p.threads.size()) : 1;
+  for (int s = 0; s < kStepStages; ++s) {
+    double any = 0;
+    for (int t = 0; t < nt; ++t) any += p.threads[static_cast<std::size_t>(t)].stage_s[static_cast<std::size_t>(s)];
+    if (any == 0) continue;
+    std::snprintf(line, sizeof line, "profile   %-44s", step_stage_name(static_cast<StepStage>(s)));
+    out += line;
+    for (int t = 0; t < nt; ++t) {
+      std::snprintf(line, sizeof line, "  t%d %8.3f", t, per * p.threads[static_cast<std::size_t>(t)].stage_s[static_cast<std::size_t>(s)]);
+      out += line;
+    }
+    out += '\n';
+  }
+  for (int t = 0; t < nt; ++t) {
+    const StepProfile::Thread& q = p.threads[static_cast<std::size_t>(t)];
+    double work = 0, wait = 0;
+    for (int s = 0; s < kStepStages; ++s) (is_wait(static_cast<StepStage>(s)) ? wait : work) += q.stage_s[static_cast<std::size_t>(s)];
+    std::snprintf(line, sizeof line, "profile   t%d: work %.3f wait %.3f wall %.3f cpu %.3f us per step; waits %lld (yielded %lld, slept %lld)\n",
+                  t, per * work, per * wait, per * q.wall_s, per * q.cpu_s, static_cast<long long>(q.waits),
+                  static_cast<long long>(q.waits_yielded), static_cast<long long>(q.waits_slept));
+    out += line;
+  }
+  return out;
+}
+
 void Simulation::Impl::lap_now(StepStage stage) {
   ProfThread& p = prof[static_cast<std::size_t>(thread_id())];
   const std::int64_t t1 = now_ns();
@@ -83,6 +119,8 @@ void Simulation::set_step_profile(bool on) {
   m.prof_total = StepProfile{};
   m.prof_total.rebuilds = -m.rebuilds;  // the count since now (see step_profile)
 }
+
+int Simulation::thread_count() const { return impl_->threads; }
 
 StepProfile Simulation::step_profile() const {
   const Impl& m = *impl_;

@@ -42,6 +42,16 @@ Simulation::Impl::Impl(const SimulationSettings& s, MaterialTable tab)
   rebuild_parts.resize(static_cast<std::size_t>(threads));
   force_time.resize(static_cast<std::size_t>(threads));
   steps_per_sample = std::max<std::int64_t>(1, std::llround(s.series_interval_s / s.time_step_s));
+  const int nm = table.material_count();
+  for (int a = 0; a < nm; ++a)
+    for (int b = 0; b < nm; ++b)
+      for (const bool wall : {false, true}) {
+        if (!(wall ? table.has_ball_wall(a, b) : table.has_ball_ball(a, b))) continue;
+        const PairConstants& pc = wall ? table.ball_wall(a, b) : table.ball_ball(a, b);
+        const RollingModel rm = pc.has_rolling_model ? pc.rolling_model : s.rolling_model;
+        sub_models = sub_models || rm == RollingModel::epsd || pc.normal_model == NormalModel::thornton ||
+                     pc.cohesion == Cohesion::jkr;
+      }
 }
 
 void Simulation::Impl::prepare() {

@@ -306,6 +306,8 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
     return dem::Ok{};
   };
   if (auto st = snapshot(); !st) return dem::Error{st.error()};
+  r.threads = sim->thread_count();
+  if (o.profile) sim->set_step_profile(true);
   const double e0 = sim->energy().mechanical_J();
   const double dt = sim->time_step_s();
   const std::int64_t chunk = std::max<std::int64_t>(1, std::llround(5e-4 / dt));
@@ -342,6 +344,7 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
   r.sim_time_s = sim->time_s();
   r.steps = sim->step_count();
   r.particle_steps_per_s = discharge_wall > 0 ? particle_steps / discharge_wall : 0.0;
+  if (o.profile) r.step_profile = sim->step_profile();
   const dem::SinkAccount& out = sim->sink_account();
   r.discharge_times_s = out.times_s;
   r.discharged_fraction = r.particles > 0 ? static_cast<double>(out.discharged) / r.particles : 0.0;

@@ -232,6 +232,7 @@ struct ContactGeometry {
 struct ContactForces {
   Vec3 force_N;                 // total force on the ball: -F_n n + normal damping + tangential
   Vec3 normal_damping_N;        // -c_n v_n n
+  double normal_damping_along_n_N = 0;  // -c_n v_n: normal_damping_N = n * this (the same bits)
   Vec3 tangential_damping_N;    // -c_t v_t; 0 at the Coulomb limit (all of it is friction then)
   Vec3 tangential_spring_N;     // the rest of the tangential force (all of it at the limit)
   Vec3 tangential_N;            // tangential_damping_N + tangential_spring_N
@@ -386,7 +387,8 @@ inline double thornton_restitution(double speed_over_yield_speed) {
   const Vec3 disp = project_history(displacement_m, n) + vt * dt_hist_s;
   const TangentialOutcome tang = tangential_force(disp, vt, s_t, c_t, pc.static_friction, normal.friction_load_N);
   out.displacement_m = tang.displacement_m;
-  out.normal_damping_N = n * (-c_n * vn);
+  out.normal_damping_along_n_N = -c_n * vn;
+  out.normal_damping_N = n * out.normal_damping_along_n_N;
   out.sliding = tang.sliding;
   if (tang.sliding) {
     out.tangential_spring_N = tang.force_N;

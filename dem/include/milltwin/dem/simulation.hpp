@@ -129,6 +129,8 @@ class Simulation {
   // The step profile (step_profile.hpp): set_step_profile(true) resets it and times every
   // following step by stage and thread; the same bits either way.
   void set_step_profile(bool on);
+  // The threads a team of this simulation has (SimulationSettings::threads, 0 resolved).
+  int thread_count() const;
   StepProfile step_profile() const;
 
   // Exact screening. Every event's dissipation is booked, step by step, to the window it

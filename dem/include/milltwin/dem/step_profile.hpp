@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace milltwin::dem {
@@ -50,5 +51,10 @@ struct StepProfile {
   std::int64_t regions = 0;        // parallel regions entered (one per team chunk)
   std::vector<Thread> threads;     // thread 0 is the master (the serial parts)
 };
+
+// The profile as text, one line per stage with µs of wall time per step for each thread of
+// the team, then each thread's work, waits, wall and CPU time per step; every line starts
+// with "profile " (bench_dem --profile, milltwin hopper run --profile). Empty with no steps.
+std::string format_step_profile(const StepProfile& p, const std::string& label, int balls, int threads);
 
 }  // namespace milltwin::dem

@@ -12,6 +12,7 @@
 #include "milltwin/dem/ball_state_file.hpp"
 #include "milltwin/dem/material.hpp"
 #include "milltwin/dem/result.hpp"
+#include "milltwin/dem/step_profile.hpp"
 #include "milltwin/dem/vec3.hpp"
 
 namespace milltwin::hopper {
@@ -103,6 +104,7 @@ struct RunOptions {
   std::string out_dir;     // non-empty: rate CSV, SVG, ParaView snapshots here
   std::string settled_path; // non-empty (and `settled` null): the settled-fill cache file (settled_fill)
   std::string export_fill; // non-empty: the settled fill as text, one bead a line "x_m y_m z_m radius_m" (bench/hopper_liggghts.sh)
+  bool profile = false;    // the discharge's step profile into RunResult::step_profile (the same bits)
   // called with the fraction of the work done (settling, then discharge)
   std::function<void(double fraction, const std::string& detail)> progress;
 };
@@ -122,6 +124,8 @@ struct RunResult {
   double wall_s = 0, settle_wall_s = 0;
   bool settled_reused = false;          // the fill came from the settled-fill cache
   double particle_steps_per_s = 0;      // discharge part
+  int threads = 1;                      // the simulation's team size (RunOptions::threads resolved)
+  dem::StepProfile step_profile;        // the discharge's, with RunOptions::profile (else empty)
   std::vector<double> discharge_times_s;
   std::vector<double> rate_t_s, rate_per_s;  // bins: centre, rate
   MeanStd discharge_rate_per_s;             // quasi-steady part
