@@ -376,6 +376,7 @@ int run_compare(const DemArgs& a) {
                           {"rpm", {{"min", number(r->twin_rpm.min)}, {"max", number(r->twin_rpm.max)}}},
                           {"torque_Nm", {{"min", number(r->twin_torque_Nm.min)}, {"max", number(r->twin_torque_Nm.max)}}}}},
                 {"ratio", number(r->ratio)},
+                {"ratio_sem", number(r->ratio_sem)},
                 {"ratio_dissipated", number(r->ratio_dissipated)},
                 {"run", twin::result_json(r->twin)}};
     std::printf("%s\n", out.dump(2).c_str());
@@ -399,8 +400,8 @@ int run_compare(const DemArgs& a) {
   std::printf("%-10s %22s %12.4g %22s %9.2f..%-9.2f %10.4g..%-10.4g\n", "twin", pa, r->twin_motor_power_W.std, pb,
               r->twin_rpm.min, r->twin_rpm.max, r->twin_torque_Nm.min, r->twin_torque_Nm.max);
   const double comb = std::hypot(r->measured_power_sem_W, r->twin_motor_power_sem_W);
-  std::printf("ratio twin motor power / measured %.4g (difference %.4g ± %.2g W); twin E_d / measured %.4g\n",
-              r->ratio, r->twin_motor_power_W.mean - r->measured_power_W.mean, comb, r->ratio_dissipated);
+  std::printf("ratio twin motor power / measured %.4g ± %.2g (difference %.4g ± %.2g W); twin E_d / measured %.4g\n",
+              r->ratio, r->ratio_sem, r->twin_motor_power_W.mean - r->measured_power_W.mean, comb, r->ratio_dissipated);
   return 0;
 }
 

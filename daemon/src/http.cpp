@@ -108,6 +108,8 @@ std::string latest_json(const Snapshot& s) {
                  {"twin_motor_power_sem_W", num(r.twin_motor_power_sem_W)},
                  {"measured_power_sem_W", num(r.measured_power_sem_W)},
                  {"ratio", num(r.ratio)},
+                 {"ratio_sem", num(t.ratio_sem)},
+                 {"seeds", t.seeds},
                  {"diverged", r.diverged},
                  {"config", r.config},
                  {"balls", t.balls},

@@ -182,6 +182,7 @@ std::string metrics_text(const Snapshot& s) {
     e.gauge("milltwin_twin_running", "1 while a twin run is going", s.twin_running ? 1 : 0);
     if (s.twin) {
       e.gauge("milltwin_twin_ratio", "last comparison: twin motor power / measured mean power", s.twin->record.ratio);
+      e.gauge("milltwin_twin_ratio_sem", "last comparison: the ratio's standard error", s.twin->ratio_sem);
       e.gauge("milltwin_twin_diverged", "1 when the last comparison is beyond twin.tolerance",
               s.twin->record.diverged ? 1 : 0);
     }

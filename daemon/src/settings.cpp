@@ -1,5 +1,7 @@
 #include "milltwin/daemon/settings.hpp"
 
+#include <thread>
+
 #include <sys/stat.h>
 
 #include "milltwin/config/config.hpp"
@@ -13,6 +15,12 @@
 #include <sstream>
 
 namespace milltwin::daemon {
+
+int TwinSettings::resolved_threads() const {
+  if (threads > 0) return threads;
+  const unsigned cores = std::thread::hardware_concurrency();
+  return cores > 0 ? static_cast<int>(cores) : 1;
+}
 
 namespace {
 
@@ -83,7 +91,7 @@ void read_twin(config::Reader& r, TwinSettings& t) {
   }
   if (const auto v = r.opt_num("twin.tolerance", 1e-6, 100, false, false)) t.tolerance = *v;
   if (const auto v = r.opt_integer("twin.threads", 0, 256)) t.threads = static_cast<int>(*v);
-  if (const auto v = r.opt_integer("twin.seeds", 1, 1000)) t.seeds = static_cast<int>(*v);
+  if (const auto v = r.opt_integer("twin.seeds", 0, 1000)) t.seeds = static_cast<int>(*v);
   if (const auto v = r.opt_num("twin.target_sem", 0, 1, false, false)) t.target_sem = *v;
   if (const auto v = r.opt_integer("twin.max_seeds", 1, 1000)) t.max_seeds = static_cast<int>(*v);
 }

@@ -59,10 +59,10 @@ void Daemon::Impl::compare_one(const TwinJob& job, std::unique_ptr<store::Store>
   twin::CompareOptions co;
   co.run.threads = s.twin.threads;
   co.run.restart_path = s.pipeline.store.db + ".twin-settled";
-  co.seeds = s.twin.seeds;
+  co.seeds = s.twin.resolved_seeds();
   co.target_sem = s.twin.target_sem;
   co.max_seeds = s.twin.max_seeds;
-  if (s.twin.seeds > 1 || s.twin.target_sem > 0) {  // each seed its own settled state
+  if (co.seeds > 1 || s.twin.target_sem > 0) {  // each seed its own settled state
     const std::string base = co.run.restart_path;
     co.restart_path_for = [base](const twin::MillConfig& c) { return base + "-seed" + std::to_string(c.seed); };
   }
@@ -100,14 +100,17 @@ void Daemon::Impl::compare_one(const TwinJob& job, std::unique_ptr<store::Store>
     t.fitted_intercept_Nm = r->fitted_intercept_Nm;
     t.balls = r->twin.balls;
     t.window_s = r->window_s;
+    t.ratio_sem = r->ratio_sem;
+    t.seeds = r->twin_seeds;
     if (!db) db = std::make_unique<store::Store>(s.pipeline.store.db);  // this thread's own connection
     db->insert_twin_comparison(rec);
     twin_runs.fetch_add(1);
     char msg[256];
-    std::snprintf(msg, sizeof msg, "twin: burst %lld: measured %.4g W, twin motor %.4g W (E_d %.4g W), ratio %.3f%s (%.1f s)",
+    std::snprintf(msg, sizeof msg,
+                  "twin: burst %lld: measured %.4g W, twin motor %.4g W (E_d %.4g W), ratio %.3f ± %.3f (%d seed%s)%s (%.1f s)",
                   static_cast<long long>(job.burst_id), rec.measured_power_mean_W, rec.twin_motor_power_mean_W,
-                  rec.twin_dissipated_mean_W,
-                  rec.ratio, rec.diverged ? ", DIVERGED beyond twin.tolerance" : "", rec.wall_s);
+                  rec.twin_dissipated_mean_W, rec.ratio, r->ratio_sem, r->twin_seeds, r->twin_seeds == 1 ? "" : "s",
+                  rec.diverged ? ", DIVERGED beyond twin.tolerance" : "", rec.wall_s);
     log(rec.diverged ? 4 : 6, msg);
     std::lock_guard lk(live_mu);
     last_twin = std::move(t);

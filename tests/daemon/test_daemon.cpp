@@ -480,6 +480,13 @@ TEST_F(DaemonTest, TwinComparisonIsStoredAndShown) {
   EXPECT_TRUE(t["measured_power_std_W"].is_number());
   EXPECT_EQ(t["diverged"].get<bool>(), std::abs(t["ratio"].get<double>() - 1) > 0.25);
   EXPECT_EQ(t["balls"].get<int>(), 30);
+  // twin.seeds unset: one fill seed per twin thread (twin.threads unset: every core), and
+  // the ratio's standard error from both means' (> 0: the twin's windows scatter)
+  const unsigned cores = std::thread::hardware_concurrency();
+  EXPECT_EQ(t["seeds"].get<int>(), cores > 0 ? static_cast<int>(cores) : 1);
+  EXPECT_GT(t["ratio_sem"].get<double>(), 0);
+  EXPECT_LT(t["ratio_sem"].get<double>(), t["ratio"].get<double>());
+  EXPECT_DOUBLE_EQ(metric(metrics, "milltwin_twin_ratio_sem"), t["ratio_sem"].get<double>());
 
   d->signal(SIGTERM);
   EXPECT_EQ(d->wait(30s), 0) << read_file(dir_ / "milltwind.log");

@@ -631,6 +631,11 @@ Result<RunResult> run(const MillConfig& c, const RunOptions& o) {
   return res;
 }
 
+double ratio_sem(double a, double sem_a, double b, double sem_b) {
+  if (a == 0.0 || b == 0.0) return 0.0;
+  return std::abs(a / b) * std::hypot(sem_a / a, sem_b / b);
+}
+
 Result<CompareResult> compare(const std::string& burst_csv, const MillConfig& c, const CompareOptions& o) {
   if (c.drive != Drive::responsive)
     return dem::Error{c.source + ": impeller.drive must be \"responsive\" for a comparison with a measured burst"};
@@ -740,6 +745,8 @@ Result<CompareResult> compare(const std::string& burst_csv, const std::vector<do
   }
   out.ratio = out.measured_power_W.mean != 0 ? out.twin_motor_power_W.mean / out.measured_power_W.mean : 0.0;
   out.ratio_dissipated = out.measured_power_W.mean != 0 ? out.twin_power_W.mean / out.measured_power_W.mean : 0.0;
+  out.ratio_sem = ratio_sem(out.twin_motor_power_W.mean, out.twin_motor_power_sem_W, out.measured_power_W.mean,
+                            out.measured_power_sem_W);
   out.twin_rpm = {out.twin.rpm_min, out.twin.rpm_max};
   out.twin_torque_Nm = {out.twin.torque_min_Nm, out.twin.torque_max_Nm};
   return out;

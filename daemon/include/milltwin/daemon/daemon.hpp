@@ -22,6 +22,8 @@ struct TwinSnapshot {
   double fitted_slope_Nm_per_rpm = 0, fitted_intercept_Nm = 0;
   int balls = 0;
   double window_s = 0;  // the twin's measuring time (and the measured window's length)
+  double ratio_sem = 0;  // the ratio's standard error (both means' standard errors)
+  int seeds = 1;         // the fill seeds the twin ran
 };
 
 // Everything /metrics and /api/latest show, copied out under the daemon's locks.

@@ -43,11 +43,15 @@ struct TwinSettings {
   std::string config;             // a mill file (configs/mills/*.toml, responsive drive); empty: off
   std::vector<std::string> set;   // "key=value" overrides, as `milltwin dem compare --set`
   double tolerance = 0.25;        // flagged as diverged when |twin/measured - 1| exceeds this
-  int threads = 1;                // the twin run's threads (0: the engine's default, every core)
-  // an ensemble twin (seeds > 1 or target_sem > 0; as `milltwin dem compare --seeds/--target-sem`)
-  int seeds = 1, max_seeds = 16;
+  int threads = 0;                // the twin run's threads (0: every core; the worker runs at nice +10)
+  // an ensemble twin (seeds > 1 or target_sem > 0; as `milltwin dem compare --seeds/--target-sem`);
+  // seeds 0: one fill seed per twin thread, run side by side, so the comparison has a
+  // between-seed standard error for the cost of one run's wall time
+  int seeds = 0, max_seeds = 16;
   double target_sem = 0;
   bool enabled() const { return !config.empty(); }
+  int resolved_threads() const;
+  int resolved_seeds() const { return seeds > 0 ? seeds : resolved_threads(); }
 };
 
 struct DaemonSettings {

@@ -385,6 +385,7 @@ struct CompareResult {
   // measuring time (the twin's windows; the measured window cut the same way).
   double measured_power_sem_W = 0, twin_motor_power_sem_W = 0, twin_dissipated_sem_W = 0;
   double ratio = 0;                        // twin motor power mean / measured mean
+  double ratio_sem = 0;                    // its standard error (ratio_sem(): both means' standard errors)
   double ratio_dissipated = 0;             // twin dissipated mean / measured mean
   Range measured_rpm, measured_torque_Nm, twin_rpm, twin_torque_Nm;
   RunResult twin;
@@ -393,6 +394,10 @@ struct CompareResult {
   bool twin_converged = false;
   std::string twin_ended_by = "seeds";
 };
+// The standard error of a ratio of two independent means a / b from theirs, to first
+// order: |a/b| sqrt((sem_a/a)^2 + (sem_b/b)^2); 0 where a or b is 0.
+double ratio_sem(double a, double sem_a, double b, double sem_b);
+
 // The fitted law T = slope * rpm + intercept replaces the responsive impeller's linear
 // branch (intercept and slope, converted to rad/s); the saturation torque and the speed
 // bound stay the config's. The config must have impeller.drive = "responsive".
