@@ -196,11 +196,22 @@ void print_profile(const char* label, const Simulation& sim, int threads) {
   std::fflush(stdout);
 }
 
+// The 1-minute load average now (/proc/loadavg; -1 where unreadable): a figure taken at a
+// load above the cores' count measures the machine's other jobs as much as the engine.
+double load_average() {
+  double l = -1;
+  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &l) != 1) l = -1;
+    std::fclose(f);
+  }
+  return l;
+}
+
 void print(const char* label, int balls, int threads, const Figures& f) {
   std::printf("%-10s balls=%-6d threads=%d  sim=%7.4f s wall=%7.3f s  s_wall_per_s_sim=%7.3f  ball_steps_per_s=%.4g  "
-              "contacts=%.0f contacts_per_s=%.4g  impeller_power_W=%.2f\n",
+              "contacts=%.0f contacts_per_s=%.4g  impeller_power_W=%.2f  load_after=%.2f\n",
               label, balls, threads, f.sim_s, f.wall_s, f.wall_s / f.sim_s, f.ball_steps_per_s, f.mean_contacts,
-              f.contacts_per_s, f.impeller_power_W);
+              f.contacts_per_s, f.impeller_power_W, load_average());
   std::fflush(stdout);
 }
 
@@ -289,19 +300,24 @@ int main(int argc, char** argv) {
   }
 
   if (attritor) {
-    std::printf("# attritor: 514 balls, settled %.0f ms from a dense lattice, then %.0f ms measured\n", settle_ms, run_ms);
+    std::printf("# attritor: 514 balls, settled %.0f ms from a dense lattice, then %.0f ms measured; load before %.2f\n",
+                settle_ms, run_ms, load_average());
+    double one = 0;
     for (int nt : threads) {
       StirredBed bed = make(514, nt);
       bed.sim.run_steps(settle_steps);
-      print("attritor", 514, nt, measure(bed, run_steps));
+      const Figures f = measure(bed, run_steps);
+      print("attritor", 514, nt, f);
       if (g_profile) print_profile("attritor", bed.sim, nt);
+      if (nt == threads.front()) one = f.wall_s;
+      else std::printf("# attritor: %d threads / %d thread(s) wall: %.2f\n", nt, threads.front(), f.wall_s / one);
     }
   }
   if (scaling) {
     // Each size: a settled bed (cached), 1 ms to rebuild the tangential history, then a
     // span of about 5e7 ball-steps measured on each thread count from the same start.
     std::printf("# scaled attritor: lengths x (N/514)^(1/3); settled %.0f ms from the lattice (cached), 1 ms warm-up, "
-                "~%.0g ball-steps measured\n", settle_scaled_ms, ball_steps);
+                "~%.0g ball-steps measured; load before %.2f\n", settle_scaled_ms, ball_steps, load_average());
     for (int n : sizes) {
       const StirredBedSettings start = settled_bed(n, settle_scaled_ms, cache_dir);
       const std::int64_t steps = std::max<std::int64_t>(500, static_cast<std::int64_t>(ball_steps / n));
@@ -313,7 +329,7 @@ int main(int argc, char** argv) {
         print("scaled", bed.sim.ball_count(), nt, f);
         if (g_profile) print_profile("scaled", bed.sim, nt);
         if (nt == threads.front()) one = f.wall_s;
-        else std::printf("# %d balls: %d threads / %d thread(s): %.2fx\n", n, nt, threads.front(), one / f.wall_s);
+        else std::printf("# %d balls: %d threads / %d thread(s) wall: %.2f\n", n, nt, threads.front(), f.wall_s / one);
       }
     }
   }

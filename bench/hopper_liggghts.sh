@@ -7,10 +7,13 @@
 # plane deleted every 0.5 ms as milltwin's sink removes them. Prints, for each engine, the
 # wall time, particle-steps per second and the beads discharged.
 #
-# Usage: bench/hopper_liggghts.sh [CONFIG] [--duration S] [--threads N] [--settled FILE] [--set K=V]...
+# Usage: bench/hopper_liggghts.sh [CONFIG] [--duration S] [--threads N[,M...]] [--settled FILE]
+#        [--set K=V]... [--milltwin-only]
 #        (default configs/hopper/zirconia-120Hz.toml, 0.1 s, 1 thread; figures: docs/hopper.md;
+#        --threads 1,2: milltwin's discharge once per thread count, one after the other, each
+#        line with the load average before and after it and the wall against the first's;
 #        --settled: milltwin's settled-fill cache, `hopper run --settled`, so a repeated
-#        benchmark does not settle the fill again)
+#        benchmark does not settle the fill again; --milltwin-only: no LIGGGHTS run)
 # Env:   BUILD_DIR (default build), LIGGGHTS (default liggghts), KEEP=1 keeps the work dir
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,13 +24,15 @@ duration=0.1
 threads=1
 sets=()
 settled=()
+milltwin_only=
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration=$2; shift ;;
     --threads) threads=$2; shift ;;
+    --milltwin-only) milltwin_only=1 ;;
     --set) sets+=(--set "$2"); shift ;;
     --settled) settled=(--settled "$2"); shift ;;
-    -*) echo "usage: $0 [CONFIG] [--duration S] [--threads N] [--settled FILE] [--set K=V]..." >&2; exit 2 ;;
+    -*) echo "usage: $0 [CONFIG] [--duration S] [--threads N[,M...]] [--settled FILE] [--set K=V]... [--milltwin-only]" >&2; exit 2 ;;
     *) config=$1 ;;
   esac
   shift
@@ -40,18 +45,26 @@ fi
 work=$(mktemp -d)
 [ -n "${KEEP:-}" ] && echo "# work dir kept: $work" || trap 'rm -rf "$work"' EXIT
 
-echo "# milltwin: $config, ${duration} s of discharge, $threads thread(s)"
-# LIGGGHTS's wiggle starts at full amplitude: milltwin's ramp off to match
-"$build/bin/milltwin" hopper run "$config" --set vibration.ramp_periods=0 "${sets[@]}" "${settled[@]}" --duration "$duration" --threads "$threads" --json \
-  --export-fill "$work/fill.txt" >"$work/ours.json"
-python3 - "$work/ours.json" <<'PY'
+load() { cut -d' ' -f1 /proc/loadavg; }
+IFS=, read -r -a thread_list <<<"$threads"
+first=
+for nt in "${thread_list[@]}"; do
+  echo "# milltwin: $config, ${duration} s of discharge, $nt thread(s), load before $(load)"
+  # LIGGGHTS's wiggle starts at full amplitude: milltwin's ramp off to match
+  "$build/bin/milltwin" hopper run "$config" --set vibration.ramp_periods=0 "${sets[@]}" "${settled[@]}" --duration "$duration" --threads "$nt" --json \
+    --export-fill "$work/fill.txt" >"$work/ours-$nt.json"
+  [ -z "$first" ] && first=$nt && cp "$work/ours-$nt.json" "$work/ours.json"
+  python3 - "$work/ours-$nt.json" "$work/ours-$first.json" "$(load)" <<'PY'
 import json, sys
-r = json.load(open(sys.argv[1]))
-print(f"milltwin : {r['particles']} beads, {r['steps']} steps of {r['time_step_s']:.3g} s, discharge wall "
-      f"{r['wall_s'] - r['settle_wall_s']:.1f} s, {r['particle_steps_per_s']:.3g} particle-steps/s, "
-      f"discharged {r['discharged_fraction'] * r['particles']:.0f}, rate {r['discharge_rate_per_s']['mean']}")
+r, r0 = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+wall, wall0 = r['wall_s'] - r['settle_wall_s'], r0['wall_s'] - r0['settle_wall_s']
+print(f"milltwin : {r['particles']} beads, {r['threads']} thread(s), {r['steps']} steps of {r['time_step_s']:.3g} s, discharge wall "
+      f"{wall:.1f} s ({wall / wall0:.2f} x the first run's), {r['particle_steps_per_s']:.3g} particle-steps/s, "
+      f"discharged {r['discharged_fraction'] * r['particles']:.0f}, rate {r['discharge_rate_per_s']['mean']}; load after {sys.argv[3]}")
 PY
+done
 
+if [ -n "$milltwin_only" ]; then exit 0; fi
 if ! command -v "$lig" >/dev/null 2>&1; then
   echo "(LIGGGHTS not installed: apt-get install -y liggghts; no comparison)"
   exit 0
@@ -165,15 +178,15 @@ print "BEADS_LEFT ${{n}}"
 open(f"{work}/meta.txt", "w").write(f"{len(beads)} {dt} {loops * chunk}\n")
 PY
 read nb dt steps <"$work/meta.txt"
-echo "# LIGGGHTS: same fill ($nb beads), step $dt s, $steps steps, $threads thread(s) (OMP_NUM_THREADS)"
+echo "# LIGGGHTS: same fill ($nb beads), step $dt s, $steps steps, ${thread_list[0]} thread(s) (OMP_NUM_THREADS), load before $(load)"
 start=$(date +%s.%N)
-( cd "$work" && OMP_NUM_THREADS=$threads "$lig" -in in.hopper -log log.lammps >out.txt 2>&1 ) || { tail -20 "$work/out.txt"; exit 1; }
+( cd "$work" && OMP_NUM_THREADS=${thread_list[0]} "$lig" -in in.hopper -log log.lammps >out.txt 2>&1 ) || { tail -20 "$work/out.txt"; exit 1; }
 end=$(date +%s.%N)
 left=$(grep BEADS_LEFT "$work/out.txt" | awk '{print $2}')
-python3 - "$nb" "$steps" "$start" "$end" "$left" <<'PY'
+python3 - "$nb" "$steps" "$start" "$end" "$left" "$(load)" <<'PY'
 import sys
 nb, steps, t0, t1, left = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
 w = t1 - t0
 print(f"LIGGGHTS : {nb} beads, {steps} steps, wall {w:.1f} s, ~{(nb + left) / 2 * steps / w:.3g} particle-steps/s "
-      f"(mean of the start and end counts), discharged {nb - left}")
+      f"(mean of the start and end counts), discharged {nb - left}; load after {sys.argv[6]}")
 PY

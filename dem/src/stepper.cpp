@@ -33,7 +33,7 @@ constexpr std::size_t kFlushEvents = 4096;
 Simulation::Impl::Impl(const SimulationSettings& s, MaterialTable tab)
     : set(s), table(std::move(tab)), event_stats(s.events) {
 #ifdef _OPENMP
-  threads = s.threads > 0 ? s.threads : omp_get_max_threads();
+  threads = std::min(s.threads > 0 ? s.threads : omp_get_max_threads(), detail::TeamBarrier::kMaxTeam);
 #else
   threads = 1;
 #endif
@@ -244,6 +244,7 @@ void Simulation::Impl::run_team(std::int64_t count, int nt, bool pending) {
   team_count = count;
   team_pending = pending;
   threads_now = nt;
+  barrier.reset(nt);
   tsan_release(&tsan_sync);  // fork: libgomp's hand-over is invisible to ThreadSanitizer
 #pragma omp parallel num_threads(threads_now)
   {

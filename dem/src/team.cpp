@@ -1,6 +1,7 @@
 // The parallel team: barrier, thread id, ThreadSanitizer annotations.
 #include "team.hpp"
 
+#include <algorithm>
 #include <thread>
 
 #ifdef _OPENMP
@@ -23,23 +24,45 @@ void cpu_relax() {
 }  // namespace
 
 int TeamBarrier::wait(int team) {
-  const std::uint32_t gen = generation.load(std::memory_order_acquire);
-  if (arrived.fetch_add(1, std::memory_order_acq_rel) == team - 1) {
-    arrived.store(0, std::memory_order_relaxed);
-    generation.store(gen + 1, std::memory_order_release);
-    generation.notify_all();
-    return 0;
+  const int me = thread_id();
+  const std::uint32_t mine = count[me].arrivals.load(std::memory_order_relaxed) + 1;
+  // seq_cst store, then seq_cst load of the sleepers (a sleeper: seq_cst increment, then
+  // seq_cst load of the count it waits for): one of the two sees the other's write, so no
+  // wake-up is lost
+  count[me].arrivals.store(mine, std::memory_order_seq_cst);
+  if (sleepers.load(std::memory_order_seq_cst) != 0) count[me].arrivals.notify_all();
+  // another thread has arrived when its count is mine or one more (it may have passed
+  // this barrier and arrived at the next); mine - 1 while it has not
+  const auto arrived = [mine](std::uint32_t c) { return static_cast<std::int32_t>(c - mine) >= 0; };
+  int how = 0;
+  for (int t = 0; t < team; ++t) {
+    if (t == me) continue;
+    std::atomic<std::uint32_t>& other = count[t].arrivals;
+    if (arrived(other.load(std::memory_order_acquire))) continue;
+    bool done = false;
+    for (int k = 0; k < kSpins && !done; ++k) {
+      cpu_relax();
+      done = arrived(other.load(std::memory_order_acquire));
+    }
+    for (int k = 0; k < kYields && !done; ++k) {
+      how = std::max(how, 1);
+      std::this_thread::yield();
+      done = arrived(other.load(std::memory_order_acquire));
+    }
+    while (!done) {
+      how = 2;
+      sleepers.fetch_add(1, std::memory_order_seq_cst);
+      const std::uint32_t seen = other.load(std::memory_order_seq_cst);
+      if (!arrived(seen)) other.wait(seen, std::memory_order_seq_cst);
+      sleepers.fetch_sub(1, std::memory_order_seq_cst);
+      done = arrived(other.load(std::memory_order_acquire));
+    }
   }
-  for (int k = 0; k < kSpins; ++k) {
-    if (generation.load(std::memory_order_acquire) != gen) return 0;
-    cpu_relax();
-  }
-  for (int k = 0; k < kYields; ++k) {
-    if (generation.load(std::memory_order_acquire) != gen) return 1;
-    std::this_thread::yield();
-  }
-  while (generation.load(std::memory_order_acquire) == gen) generation.wait(gen, std::memory_order_acquire);
-  return 2;
+  return how;
+}
+
+void TeamBarrier::reset(int team) {
+  for (int t = 0; t < team && t < kMaxTeam; ++t) count[t].arrivals.store(0, std::memory_order_relaxed);
 }
 
 int thread_id() {

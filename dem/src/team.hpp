@@ -7,17 +7,26 @@
 
 namespace milltwin::dem::detail {
 
-// A barrier of the run's team: a counter and a generation word, spinning briefly, then
-// yielding, then sleeping on the generation (futex), so that a team on an
-// oversubscribed machine neither burns its time slice nor livelocks. A step is ~10 µs of
-// work in a few phases: libgomp's barrier (and a fork per step) cost more than the second
-// thread saves. Its atomics (acquire/release) are what ThreadSanitizer sees.
+// A barrier of the run's team: each thread's arrival count on its own cache line, so
+// arriving is one store to a line no other thread writes, and waiting reads the others'
+// lines until each has arrived (one line moved per thread and barrier; a shared counter
+// and generation word moved two). A waiter spins briefly, then yields, then sleeps on the
+// awaited thread's count (futex), so that a team on an oversubscribed machine neither
+// burns its time slice nor livelocks; an arriving thread wakes sleepers only when one
+// says it sleeps. A step is ~10 µs of work in a few phases: libgomp's barrier (and a fork
+// per step) cost more than the second thread saves. Its atomics are what ThreadSanitizer
+// sees. reset() between parallel regions (no thread waiting): every count to 0.
 struct TeamBarrier {
-  alignas(64) std::atomic<int> arrived{0};
-  alignas(64) std::atomic<std::uint32_t> generation{0};
-  // Returns how this thread waited: 0 last to arrive or released while spinning, 1 after
+  static constexpr int kMaxTeam = 64;
+  struct alignas(64) Count {
+    std::atomic<std::uint32_t> arrivals{0};
+  };
+  Count count[kMaxTeam];
+  alignas(64) std::atomic<int> sleepers{0};
+  // Returns how this thread waited: 0 released while spinning (or last to arrive), 1 after
   // yielding, 2 after sleeping (the step profile counts them).
   int wait(int team);
+  void reset(int team);
   static constexpr int kSpins = 4000, kYields = 50;
 };
 
