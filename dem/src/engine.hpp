@@ -124,6 +124,7 @@ struct Simulation::Impl {
   };
   struct alignas(64) Touched {
     std::vector<int> bb, bw;
+    std::vector<int> sink;  // balls of this thread's range past the sink this step (sink_scan)
     std::vector<PackedWork> wbb, wbw;
   };
   std::vector<Touched> touched;
@@ -240,6 +241,17 @@ struct Simulation::Impl {
   std::vector<ForceTime> force_time;
   void plan_shares(int team, bool after_rebuild);
   void force_clock(bool start);
+  // Between rebuilds the shares stay valid (the lists' words and the balls do not change)
+  // and are planned again every kReplanSteps steps; at once when they no longer cover the
+  // lists (a rebuild on one thread, another team size).
+  static constexpr int kReplanSteps = 8;
+  int planned_team = 0, steps_since_plan = 0;
+  std::size_t planned_bb_words = 0, planned_bw_words = 0;
+  long planned_balls = 0;
+  bool shares_due(int team) {
+    return ++steps_since_plan >= kReplanSteps || team != planned_team || bb.live.size() != planned_bb_words ||
+           bw.live.size() != planned_bw_words || n() != planned_balls;
+  }
 
   // --- bodies.cpp (Impl's part): the walls where their bodies are now, the bodies' half step
   void update_world_primitives();
@@ -304,7 +316,8 @@ struct Simulation::Impl {
   EnergyState energy_before_start() const;
 
   // --- sink.cpp
-  void sink_mark(double dt, double h);  // after the drift, before the force reset: step n's force still in f
+  void sink_scan(int team);                       // each thread after its drift: the balls leaving
+  void sink_mark(double dt, double h, int team);  // serial, after the drift, before the force reset: step n's force still in f
   bool sink_remove();                   // before the neighbour lists; true when balls left (a rebuild follows)
 
   // --- integrator.cpp

@@ -42,7 +42,8 @@ void Simulation::Impl::force_clock(bool start) {
   else ft.took_s = now - ft.start_s;
 }
 
-// Master, before the force pass: the word ranges of both lists (their live candidates,
+// Master, before the force pass (after a rebuild or a re-base, else every kReplanSteps
+// steps): the word ranges of both lists (their live candidates,
 // and the pairs touching at the last step: from the touched lists, or after a rebuild
 // from the contacts still open) and the ball ranges of the sums.
 void Simulation::Impl::plan_shares(int team, bool after_rebuild) {
@@ -119,6 +120,11 @@ void Simulation::Impl::plan_shares(int team, bool after_rebuild) {
   const long N = n();
   share_balls.assign(static_cast<std::size_t>(team) + 1, N);
   for (int t = 0; t < team; ++t) share_balls[static_cast<std::size_t>(t)] = N * t / team;
+  planned_team = team;
+  planned_bb_words = nbb;
+  planned_bw_words = nbw;
+  planned_balls = N;
+  steps_since_plan = 0;
 }
 
 }  // namespace milltwin::dem

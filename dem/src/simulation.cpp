@@ -121,6 +121,7 @@ Status Simulation::set_sink(const SinkSettings& s) {
   if (auto st = validate_sink(s); !st) return st;
   impl_->sink = s;
   impl_->sink_on = true;
+  impl_->leaving.assign(static_cast<std::size_t>(impl_->n()), 0);  // the team's scan writes its ranges
   return Ok{};
 }
 const SinkAccount& Simulation::sink_account() const { return impl_->sink_acc; }

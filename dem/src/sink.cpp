@@ -25,40 +25,55 @@ Status validate_sink(const SinkSettings& s) {
   return Ok{};
 }
 
-void Simulation::Impl::sink_mark(double dt, double h) {
+// Every thread of the team (one thread: the whole range), after its drift: the balls of
+// its range past the plane or spilled, coded in `leaving` (1 discharged, 2 spilled past
+// the plane, 3 spilled by spilled_if; 0 staying) and listed in increasing index in its
+// touched record for sink_mark. The test reads x_{n+1} and t_n only.
+void Simulation::Impl::sink_scan(int team) {
   if (!sink_on) return;
-  const int N = n();
+  const int tid = team > 1 ? thread_id() : 0;
+  const long N = n();
+  const long i0 = N * tid / team, i1 = N * (tid + 1) / team;
+  std::vector<int>& found = touched[static_cast<std::size_t>(tid)].sink;
+  found.clear();
   const Vec3 nrm = normalized(sink.normal);
-  leaving.assign(static_cast<std::size_t>(N), 0);
-  leaving_any = false;
   const double r2 = sink.footprint_radius_m * sink.footprint_radius_m;
-  for (int i = 0; i < N; ++i) {
+  for (long i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
-    // leaving: 1 discharged, 2 spilled past the plane, 3 spilled by spilled_if
     const Vec3 rel = x[si] - sink.point_m;
     const double along = dot(rel, nrm);
-    if (along < 0.0) {
-      leaving[si] = sink.footprint_radius_m > 0.0 && norm2(rel - nrm * along) > r2 ? 2 : 1;
-    } else if (sink.spilled_if && sink.spilled_if(x[si], t)) {
-      leaving[si] = 3;
-    } else {
-      continue;
-    }
-    leaving_any = true;
-    const Vec3 vn = v[si] - kick_v(si, h), wn = w[si] - kick_w(si, h), xn = x[si] - v[si] * dt;
-    const double ek = 0.5 * mass[si] * norm2(vn) + 0.5 * inertia[si] * norm2(wn), ep = -mass[si] * dot(set.gravity_m_per_s2, xn);
-    sink_acc.kinetic_J += ek;
-    sink_acc.potential_J += ep;
-    sink_acc.mass_kg += mass[si];
-    sink_acc.dissipated_by_balls_J += dissipated_J[si];
-    if (leaving[si] == 1) {
-      ++sink_acc.discharged;
-      sink_acc.times_s.push_back(t);
-    } else {
-      ++sink_acc.spilled;
-      if (leaving[si] == 2) ++sink_acc.spilled_at_plane;
-      sink_acc.spilled_energy_J += ek + ep;
-      sink_acc.spilled_times_s.push_back(t);
+    std::uint8_t code = 0;
+    if (along < 0.0) code = sink.footprint_radius_m > 0.0 && norm2(rel - nrm * along) > r2 ? 2 : 1;
+    else if (sink.spilled_if && sink.spilled_if(x[si], t)) code = 3;
+    leaving[si] = code;
+    if (code != 0) found.push_back(static_cast<int>(i));
+  }
+}
+
+// Serially: the balls the scan found, in index order (the threads' lists in thread order),
+// booked; their contacts' springs and events.
+void Simulation::Impl::sink_mark(double dt, double h, int team) {
+  if (!sink_on) return;
+  leaving_any = false;
+  for (int tid = 0; tid < team; ++tid) {
+    for (int i : touched[static_cast<std::size_t>(tid)].sink) {
+      const auto si = static_cast<std::size_t>(i);
+      leaving_any = true;
+      const Vec3 vn = v[si] - kick_v(si, h), wn = w[si] - kick_w(si, h), xn = x[si] - v[si] * dt;
+      const double ek = 0.5 * mass[si] * norm2(vn) + 0.5 * inertia[si] * norm2(wn), ep = -mass[si] * dot(set.gravity_m_per_s2, xn);
+      sink_acc.kinetic_J += ek;
+      sink_acc.potential_J += ep;
+      sink_acc.mass_kg += mass[si];
+      sink_acc.dissipated_by_balls_J += dissipated_J[si];
+      if (leaving[si] == 1) {
+        ++sink_acc.discharged;
+        sink_acc.times_s.push_back(t);
+      } else {
+        ++sink_acc.spilled;
+        if (leaving[si] == 2) ++sink_acc.spilled_at_plane;
+        sink_acc.spilled_energy_J += ek + ep;
+        sink_acc.spilled_times_s.push_back(t);
+      }
     }
   }
   if (!leaving_any) return;

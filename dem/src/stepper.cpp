@@ -79,6 +79,7 @@ void Simulation::Impl::prepare() {
   f.assign(static_cast<std::size_t>(N), Vec3{});
   tq.assign(static_cast<std::size_t>(N), Vec3{});
   dissipated_J.assign(static_cast<std::size_t>(N), 0.0);
+  leaving.assign(static_cast<std::size_t>(N), 0);
   for (auto& b : bodies) {
     b.cos_a = std::cos(b.angle_rad);
     b.sin_a = std::sin(b.angle_rad);
@@ -162,7 +163,8 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     account_pass(bw, true);
     lap(StepStage::contact_work);
   }
-  kick_drift(dt, h, pending);  // 1. the balls' kicks and drift
+  kick_drift(dt, h, pending);  // 1. the balls' kicks and drift; the balls past the sink
+  sink_scan(team);
   sync(team, StepStage::ball_pass, StepStage::wait_ball_pass);
   if (master) {  // 2. serial: the last step's books (team), bodies' half step, neighbours
     lap(par ? StepStage::wait_ball_pass : StepStage::ball_pass);
@@ -172,7 +174,7 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
       lap(StepStage::books);
     }
     if (closed_events.size() >= kFlushEvents) flush_events();
-    sink_mark(dt, h);                  // balls past the discharge plane (reads step n's force)
+    sink_mark(dt, h, team);            // balls past the discharge plane (reads step n's force)
     if (par) {
       std::size_t touching = 0;
       for (int k = 0; k < team_size; ++k)
@@ -181,7 +183,7 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     }
     if (!par || serial_sums) reset_touched_forces();  // scatter_forces' sums start from the weight
     half_step_and_neighbours(dt, team);
-    if (par && !rebuild_now && !rebase_now) plan_shares(team, false);
+    if (par && !rebuild_now && !rebase_now && shares_due(team)) plan_shares(team, false);
     lap(StepStage::live_bins);
   }
   sync(team, StepStage::wait_serial, StepStage::wait_serial);

@@ -1,6 +1,7 @@
 // The hopper's run: the scene from primitives, a seeded fill settled with the outlet shut,
 // then the vibrating discharge with the beads counted at a plane below the outlet.
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -278,12 +279,18 @@ dem::Result<RunResult> run(const HopperConfig& c, const RunOptions& o) {
   {
     const double ro = 0.5 * c.outlet_diameter_m, rc = 0.5 * c.cylinder_diameter_m, hc = cone_height_m(c);
     const double tan_a = std::tan(c.cone_half_angle_deg * std::numbers::pi / 180.0), margin = 0.25 * c.smallest_diameter_m();
-    sink.spilled_if = [=, t_last = -1.0, dz = 0.0](const dem::Vec3& x, double t) mutable {
-      if (t != t_last) {
-        dz = dem::sines_displacement_m(motion, t).z;
-        t_last = t;
-      }
-      const double z = x.z - dz;
+    // the walls' displacement at t, once per step and thread (the engine's team calls the
+    // test from both threads; the cache is each thread's own, and keyed by this hopper)
+    static std::atomic<std::uint64_t> hoppers{0};
+    const std::uint64_t me = ++hoppers;
+    sink.spilled_if = [=](const dem::Vec3& x, double t) {
+      struct Cache {
+        std::uint64_t hopper = 0;
+        double t = -1.0, dz = 0.0;
+      };
+      thread_local Cache cache;
+      if (cache.hopper != me || cache.t != t) cache = {me, t, dem::sines_displacement_m(motion, t).z};
+      const double z = x.z - cache.dz;
       if (z < 0) return false;
       const double wall = z < hc ? ro + z * tan_a : rc;
       const double lim = wall + margin;

@@ -23,7 +23,9 @@ struct SinkSettings {
   // removed as spilled. 0: the whole plane discharges.
   double footprint_radius_m = 0;
   // Optional: a ball whose centre x at time t makes this true is removed as spilled, wherever
-  // it is (a hopper: a bead outside its walls). Called in the step's serial part, every step.
+  // it is (a hopper: a bead outside its walls). Called every step for every ball on the
+  // plane's staying side, by each thread of a team for its own range of balls, concurrently:
+  // it must be safe to call from several threads at once (a cache only per thread).
   std::function<bool(const Vec3& x_m, double t_s)> spilled_if;
 };
 Status validate_sink(const SinkSettings& s);
