@@ -41,7 +41,7 @@ struct SimulationSettings {
   // step on one thread: a team's step has four barriers, and on a shared machine a barrier
   // can wait for a descheduled thread, more than a small scene's work saves (figures:
   // docs/dem.md, Benchmark). The result is the same bits either way.
-  int min_parallel_items = 16384;
+  int min_parallel_items = 512;
   // A team run times its steps against one thread's, in chunks of team_chunk_steps: on a
   // machine whose other core is busy the team's barriers wait for a descheduled thread and
   // cost more than the second core saves, so the run goes on with whichever stepped faster
