@@ -20,6 +20,7 @@ namespace milltwin::acquire {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr int kMaxChannels = 3 + static_cast<int>(kMaxNamedChannels);
 
 struct ReadOutcome {
   // fault: the link is broken (reconnect); bad: a bad answer on an intact link
@@ -32,7 +33,8 @@ class Transport {
  public:
   virtual ~Transport() = default;
   virtual bool connect(std::string& error) = 0;
-  virtual ReadOutcome read(double out[3]) = 0;
+  // out: one value per channel of the map (RegisterMap::channel order), kMaxChannels at most.
+  virtual ReadOutcome read(double* out) = 0;
   virtual void close() = 0;
   virtual double period_s(double configured) const { return configured; }
   virtual std::uint64_t discarded_bytes() const { return 0; }
@@ -76,11 +78,12 @@ class ModbusTransport final : public Transport {
     return true;
   }
 
-  ReadOutcome read(double out[3]) override {
+  ReadOutcome read(double* out) override {
     for (std::size_t i = 0; i < plan_.requests.size(); ++i) {
       const ReadRequest& r = plan_.requests[i];
       if (tcp_) {
-        const auto res = tcp_->read(r.function == Function::holding ? 0x03 : 0x04, r.address, r.count, buffers_[i].data());
+        const auto res =
+            tcp_->read(r.function == Function::holding ? 0x03 : 0x04, r.address, r.count, buffers_[i].data(), r.unit_id);
         if (res.kind == ModbusTcpClient::Result::ok) continue;
         ReadOutcome o;
         o.kind = res.kind == ModbusTcpClient::Result::exception ? ReadOutcome::exception
@@ -93,6 +96,7 @@ class ModbusTransport final : public Transport {
       // Whatever waits in the input before a request is not its answer (junk after the
       // last frame, line noise, an RS-485 echo): dropped, or the next answer starts with it.
       flush_input();
+      modbus_set_slave(ctx_, r.unit_id.value_or(std::get<RtuSource>(src_).unit));
       const int rc = r.function == Function::holding
                          ? modbus_read_registers(ctx_, r.address, r.count, buffers_[i].data())
                          : modbus_read_input_registers(ctx_, r.address, r.count, buffers_[i].data());
@@ -114,9 +118,10 @@ class ModbusTransport final : public Transport {
         return o;
       }
     }
-    for (int c = 0; c < 3; ++c) {
-      const auto& buf = buffers_[static_cast<std::size_t>(plan_.request_of[c])];
-      out[c] = decode(std::span<const std::uint16_t>(buf).subspan(static_cast<std::size_t>(plan_.offset_of[c])),
+    for (int c = 0; c < map_.channels(); ++c) {
+      const auto k = static_cast<std::size_t>(c);
+      const auto& buf = buffers_[static_cast<std::size_t>(plan_.request_of[k])];
+      out[c] = decode(std::span<const std::uint16_t>(buf).subspan(static_cast<std::size_t>(plan_.offset_of[k])),
                       map_.channel(c));
     }
     return {};
@@ -164,19 +169,22 @@ class ModbusTransport final : public Transport {
 
 // Recorded bursts, one row per slot, file after file (time gaps inside the files
 // are not re-enacted: rows are served back to back).
+// The map's named channels are the files' columns of those names (each file must have them).
 class CsvTransport final : public Transport {
  public:
-  explicit CsvTransport(const CsvSource& src) {
+  CsvTransport(const CsvSource& src, const RegisterMap& map) {
+    replay::CsvOptions options;
+    for (const auto& ch : map.named) options.channel_columns.push_back(ch.name);
     for (const auto& f : src.files) {
       try {
-        bursts_.push_back(replay::read_csv_burst(f));
+        bursts_.push_back(replay::read_csv_burst(f, options));
       } catch (const replay::CsvError& e) {
         throw SourceError(e.what());
       }
     }
   }
   bool connect(std::string&) override { return true; }
-  ReadOutcome read(double out[3]) override {
+  ReadOutcome read(double* out) override {
     while (file_ < bursts_.size() && row_ >= bursts_[file_].samples()) {
       ++file_;
       row_ = 0;
@@ -186,6 +194,7 @@ class CsvTransport final : public Transport {
     out[0] = b.rpm[row_];
     out[1] = b.torque_Nm[row_];
     out[2] = b.power_W[row_];
+    for (std::size_t i = 0; i < b.channels.size(); ++i) out[3 + i] = b.channels[i].values[row_];
     ++row_;
     return {};
   }
@@ -208,7 +217,9 @@ constexpr std::int64_t kJitterBucketBounds_us[] = {10, 25, 50, 100, 250, 500, 10
 struct Acquisition::Impl {
   Impl(AcquireSettings s, SampleSink& k, Logger l) : settings(std::move(s)), sink(k), log(std::move(l)), timer(io) {
     jitter.assign(kJitterBins + 1, 0);
+    for (const auto& ch : settings.registers.named) named_at_start.push_back(ch.name);
   }
+  std::vector<std::string> named_at_start;  // fixed: set_registers may not change them
 
   AcquireSettings settings;
   SampleSink& sink;
@@ -288,8 +299,9 @@ struct Acquisition::Impl {
 
   // A read gave values: is it a sample? Non-finite values and values outside the
   // channel's valid range are counted and leave a gap, never a sample.
-  bool plausible(const double v[3]) {
-    for (int c = 0; c < 3; ++c)
+  bool plausible(const double* v) {
+    const int n = settings.registers.channels();
+    for (int c = 0; c < n; ++c)
       if (!std::isfinite(v[c])) {
         std::lock_guard lk(mu);
         ++stats.invalid_polls;
@@ -297,11 +309,11 @@ struct Acquisition::Impl {
         return false;
       }
     bool ok = true;
-    for (int c = 0; c < 3; ++c) {
+    for (int c = 0; c < n; ++c) {
       const ChannelMap& ch = settings.registers.channel(c);
       if ((ch.valid_min && v[c] < *ch.valid_min) || (ch.valid_max && v[c] > *ch.valid_max)) {
         std::lock_guard lk(mu);
-        ++stats.out_of_range_polls[c];
+        ++(c < 3 ? stats.out_of_range_polls[c] : stats.named_out_of_range_polls[static_cast<std::size_t>(c - 3)]);
         ok = false;
       }
     }
@@ -368,12 +380,14 @@ struct Acquisition::Impl {
     });
   }
 
-  void deliver(std::int64_t slot, const double v[3]) {
+  void deliver(std::int64_t slot, const double* v) {
     const double t = wall_of(slot);
     if (last_good_k >= 0 && slot - last_good_k > 1)
       sink.on_gap(last_good_t, t, slot - last_good_k - 1, gap_reason(gap_rank));
     gap_rank = 0;
-    sink.on_sample({t, v[0], v[1], v[2]});
+    Sample x{t, v[0], v[1], v[2]};
+    for (int c = 3; c < settings.registers.channels(); ++c) x.named[static_cast<std::size_t>(c - 3)] = v[c];
+    sink.on_sample(x);
     last_good_k = slot;
     last_good_t = t;
   }
@@ -399,7 +413,7 @@ struct Acquisition::Impl {
       stats.jitter_max_s = std::max(stats.jitter_max_s, std::chrono::duration<double>(late).count());
       stats.jitter_sum_s += std::max(0.0, std::chrono::duration<double>(late).count());
     }
-    double v[3];
+    double v[kMaxChannels];
     const ReadOutcome o = transport->read(v);
     switch (o.kind) {
       case ReadOutcome::ok:
@@ -445,7 +459,7 @@ struct Acquisition::Impl {
   void fast_step() {
     if (stopping) return;
     for (int i = 0; i < 256; ++i) {  // a run of rows between checks for stop()
-      double v[3];
+      double v[kMaxChannels];
       const ReadOutcome o = transport->read(v);
       if (o.kind == ReadOutcome::end) {
         end();
@@ -490,7 +504,7 @@ void Acquisition::start() {
   const Source src = parse_source(m.settings.source);
   if (!(m.settings.period_s > 0)) throw SourceError("period_s must be > 0");
   if (const auto* csv = std::get_if<CsvSource>(&src)) {
-    m.transport = std::make_unique<CsvTransport>(*csv);
+    m.transport = std::make_unique<CsvTransport>(*csv, m.settings.registers);
     m.is_csv = true;
   } else {
     m.transport = std::make_unique<ModbusTransport>(src, m.settings.registers, m.settings.timeout_s);
@@ -536,6 +550,10 @@ void Acquisition::stop() {
 void Acquisition::set_registers(const RegisterMap& map) {
   (void)plan_reads(map);  // checked here, in the caller's thread
   Impl& m = *impl_;
+  // Samples carry the named channels by position: their names are fixed at construction.
+  bool same = map.named.size() == m.named_at_start.size();
+  for (std::size_t i = 0; same && i < map.named.size(); ++i) same = map.named[i].name == m.named_at_start[i];
+  if (!same) throw RegisterMapError("registers: the named channels cannot change while running (restart milltwind)");
   boost::asio::post(m.io, [&m, map] {
     m.settings.registers = map;
     if (m.transport) m.transport->set_map(map);

@@ -130,14 +130,15 @@ std::size_t ModbusTcpClient::drain() {
 }
 
 ModbusTcpClient::Result ModbusTcpClient::read(std::uint8_t function, std::uint16_t address, std::uint16_t count,
-                                              std::uint16_t* out) {
+                                              std::uint16_t* out, std::optional<int> unit_id) {
   if (fd_ < 0) return {Result::broken, "not connected"};
+  const auto unit = static_cast<std::uint8_t>(unit_id.value_or(unit_));
   // Leftovers of an earlier bad frame (the peer only talks when asked, so anything
   // readable now belongs to no request of ours).
   drain();
   const std::uint16_t tid = ++tid_;
   std::uint8_t req[12];
-  build_read_request(req, tid, static_cast<std::uint8_t>(unit_), function, address, count);
+  build_read_request(req, tid, unit, function, address, count);
   for (std::size_t sent = 0; sent < sizeof req;) {
     const ssize_t w = ::send(fd_, req + sent, sizeof req - sent, MSG_NOSIGNAL);
     if (w < 0 && (errno == EAGAIN || errno == EINTR)) {
@@ -185,7 +186,7 @@ ModbusTcpClient::Result ModbusTcpClient::read(std::uint8_t function, std::uint16
   }
   if (!read_exactly(frame + 7, len - 1u, err)) return {Result::broken, err};
   const auto check = check_read_answer(std::span<const std::uint8_t>(frame, 6u + len), tid,
-                                       static_cast<std::uint8_t>(unit_), function, count);
+                                       unit, function, count);
   if (check.kind == AnswerCheck::bad) {
     drain();  // a frame longer than its MBAP length said
     return {Result::bad, check.why};

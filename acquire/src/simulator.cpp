@@ -34,12 +34,13 @@ void show_due_row(const replay::Burst& burst, const RegisterMap& map, modbus_map
                   Clock::time_point start) {
   const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
   const auto row = static_cast<std::size_t>(elapsed / burst.sample_period_s) % burst.samples();
-  const double v[3] = {burst.rpm[row], burst.torque_Nm[row], burst.power_W[row]};
-  for (int c = 0; c < 3; ++c) {
+  for (int c = 0; c < map.channels(); ++c) {
+    const double v = c == 0 ? burst.rpm[row] : c == 1 ? burst.torque_Nm[row] : c == 2 ? burst.power_W[row]
+                   : burst.channels[static_cast<std::size_t>(c - 3)].values[row];
     const auto& ch = map.channel(c);
     const auto cnt = static_cast<std::size_t>(register_count(ch.type));
-    encode(v[c], ch, std::span<std::uint16_t>(mapping->tab_registers + ch.address, cnt));
-    encode(v[c], ch, std::span<std::uint16_t>(mapping->tab_input_registers + ch.address, cnt));
+    encode(v, ch, std::span<std::uint16_t>(mapping->tab_registers + ch.address, cnt));
+    encode(v, ch, std::span<std::uint16_t>(mapping->tab_input_registers + ch.address, cnt));
   }
 }
 
@@ -170,11 +171,27 @@ std::optional<std::string> serve_tcp(const replay::Burst& burst, const std::stri
 
 }  // namespace
 
-std::optional<std::string> serve_burst(const replay::Burst& burst, const std::string& name, const RegisterMap& map,
+std::optional<std::string> serve_burst(const replay::Burst& in, const std::string& name, const RegisterMap& map,
                                        const SimulatorOptions& options) {
-  if (burst.samples() == 0 || !(burst.sample_period_s > 0)) return name + ": no samples to serve";
+  if (in.samples() == 0 || !(in.sample_period_s > 0)) return name + ": no samples to serve";
+  // The named channels' values, in the map's order, from the burst's columns of their names.
+  replay::Burst burst = in;
+  burst.channels.clear();
+  for (const auto& ch : map.named) {
+    const auto it = std::find_if(in.channels.begin(), in.channels.end(), [&](const auto& s) { return s.name == ch.name; });
+    if (it == in.channels.end()) return name + ": no column '" + ch.name + "' for the named channel registers." + ch.name;
+    burst.channels.push_back(*it);
+  }
+  // One register block answers every unit id: channels of different units may not share registers.
+  RegisterMap one_unit = map;
+  for (int c = 0; c < one_unit.channels(); ++c) one_unit.channel(c).unit_id.reset();
+  try {
+    plan_reads(one_unit);
+  } catch (const RegisterMapError& e) {
+    return std::string("the simulator serves one register block for every unit id: ") + e.what();
+  }
   int registers = 0;
-  for (int c = 0; c < 3; ++c)
+  for (int c = 0; c < map.channels(); ++c)
     registers = std::max(registers, map.channel(c).address + register_count(map.channel(c).type));
   registers += 10;  // a few spare registers; reading past them answers an exception
   if (!options.rtu.empty()) return serve_rtu(burst, name, map, registers, options);

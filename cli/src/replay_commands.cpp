@@ -1,5 +1,6 @@
 // `milltwin replay` and `milltwin trend`: their flags, folded into pipeline::Settings
 // (defaults, then the --config file, then the flags given); the work is run_replay/run_trend.
+#include <algorithm>
 #include <cstdio>
 
 #include "command.hpp"
@@ -33,6 +34,7 @@ struct ReplayCommand final : Command {
   std::string config, db, batch, delim, time_col, time_unit, rpm_col, torque_col, power_col;
   double window = 0, period = 0, gap = 0;
   bool no_raw = false;
+  std::vector<std::string> channels;
   ReplayArgs args;
 
   void declare(CLI::App& c) override {
@@ -56,6 +58,11 @@ struct ReplayCommand final : Command {
     c.add_option("--rpm-column", rpm_col, "name of the speed column (rpm)");
     c.add_option("--torque-column", torque_col, "name of the torque column (N·m)");
     c.add_option("--power-column", power_col, "name of the power column (W)");
+    c.add_option("--channel", channels,
+                 "a named channel to read beside speed, torque and power: the CSV column NAME, its unit the "
+                 "name's last part (vial_temperature_C: C); repeatable; adds to csv.channels")
+        ->option_text("NAME")
+        ->allow_extra_args(false);
     c.add_option("--period", period, "nominal sample period in seconds (default: the median time step)");
     c.add_option("--gap-factor", gap, "a time step above this many periods is a gap (default 1.5)");
     c.add_option("--plot", args.plot_dir,
@@ -86,6 +93,9 @@ struct ReplayCommand final : Command {
     if (!rpm_col.empty()) s.csv.rpm_column = rpm_col;
     if (!torque_col.empty()) s.csv.torque_column = torque_col;
     if (!power_col.empty()) s.csv.power_column = power_col;
+    for (const auto& ch : channels)
+      if (std::find(s.csv.channel_columns.begin(), s.csv.channel_columns.end(), ch) == s.csv.channel_columns.end())
+        s.csv.channel_columns.push_back(ch);
     if (time_unit == "s") s.csv.time_unit = replay::TimeUnit::seconds;
     if (time_unit == "ms") s.csv.time_unit = replay::TimeUnit::milliseconds;
     if (time_unit == "auto") s.csv.time_unit = replay::TimeUnit::auto_detect;

@@ -1,5 +1,6 @@
 // `milltwin simulate`: a recorded burst served as Modbus registers in real time, looping
-// (milltwin::acquire's simulator, the daemon's default register map). Thin: read, serve.
+// (milltwin::acquire's simulator; the daemon's default register map, or the [registers.*]
+// of a milltwind.toml with its named channels). Thin: read, serve.
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -7,7 +8,9 @@
 
 #include "command.hpp"
 #include "commands.hpp"
+#include "milltwin/acquire/register_config.hpp"
 #include "milltwin/acquire/registers.hpp"
+#include "milltwin/config/config.hpp"
 #include "milltwin/acquire/simulator.hpp"
 #include "milltwin/replay/csv_burst.hpp"
 
@@ -22,7 +25,7 @@ extern "C" void on_stop_signal(int) { g_stop.store(true); }
 
 struct SimulateCommand final : Command {
   acquire::SimulatorOptions options;
-  std::string from;
+  std::string from, registers_file;
   bool quiet = false;
 
   void declare(CLI::App& c) override {
@@ -32,13 +35,41 @@ struct SimulateCommand final : Command {
     c.add_option("--from", from, "CSV burst to serve")->required()->check(CLI::ExistingFile);
     c.add_option("--duration", options.duration_s, "stop after this many seconds (default: until SIGTERM)")
         ->check(CLI::NonNegativeNumber);
+    c.add_option("--registers", registers_file,
+                 "serve the register map of this TOML file's [registers.*] tables (a milltwind.toml: its named "
+                 "channels come from the CSV columns of their names); default: the daemon's default map")
+        ->check(CLI::ExistingFile);
     c.add_flag("--quiet,-q", quiet, "no start-up line on stderr");
   }
 
   int run() override {
+    acquire::RegisterMap map = acquire::default_register_map();
+    if (!registers_file.empty()) {
+      auto parsed = config::parse_file(registers_file);
+      if (!parsed) {
+        std::fprintf(stderr, "milltwin simulate: %s\n", parsed.error().c_str());
+        return kExitUsage;
+      }
+      config::Reader r(registers_file, *parsed);
+      acquire::read_register_map(r, map);
+      std::vector<std::string> errors;
+      acquire::check_valid_ranges(map, errors);
+      try {
+        acquire::plan_reads(map);
+      } catch (const acquire::RegisterMapError& e) {
+        errors.push_back(registers_file + ": " + e.what());
+      }
+      for (const auto& e : errors) r.errors.push_back(e);
+      if (!r.ok()) {
+        std::fprintf(stderr, "milltwin simulate: %s\n", r.joined().c_str());
+        return kExitUsage;
+      }
+    }
+    replay::CsvOptions csv;
+    for (const auto& ch : map.named) csv.channel_columns.push_back(ch.name);
     replay::Burst burst;
     try {
-      burst = replay::read_csv_burst(from);
+      burst = replay::read_csv_burst(from, csv);
     } catch (const replay::CsvError& e) {
       std::fprintf(stderr, "milltwin simulate: %s\n", e.what());
       return kExitUsage;
@@ -47,7 +78,7 @@ struct SimulateCommand final : Command {
     std::signal(SIGINT, on_stop_signal);
     options.stop = &g_stop;
     if (!quiet) options.log = [](const std::string& line) { std::fprintf(stderr, "milltwin simulate: %s\n", line.c_str()); };
-    if (const auto error = acquire::serve_burst(burst, from, acquire::default_register_map(), options)) {
+    if (const auto error = acquire::serve_burst(burst, from, map, options)) {
       std::fprintf(stderr, "milltwin simulate: %s\n", error->c_str());
       return kExitUsage;
     }
@@ -60,7 +91,7 @@ struct SimulateCommand final : Command {
 void add_simulate_command(Commands& commands) {
   commands.add<SimulateCommand>(commands.app(), "simulate",
                                 "Serve a recorded burst as Modbus TCP registers in real time, looping "
-                                "(the daemon's default register map; daemon.md).");
+                                "(the daemon's default register map, or --registers FILE's; daemon.md).");
 }
 
 }  // namespace milltwin::cli

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <cstdio>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
@@ -17,14 +18,15 @@ using json = nlohmann::ordered_json;
 namespace {
 
 struct Indicator {
-  const char* name;     // e.g. "power_W.mean"
-  const char* channel;  // channel row in the store
+  std::string name;     // e.g. "power_W.mean"
+  std::string channel;  // channel row in the store
   bool std_dev;         // the standard deviation instead of the mean
   bool sign_reads_refinement;   // its trend's sign means refinement or not (docs/science.md §6)
+  std::string unit = "";        // a named channel's
 };
 // Power, torque and the variation of speed are the indicators whose trend reads as
 // refinement (docs/science.md §6); mean speed is shown but its drift is not read as refinement.
-constexpr Indicator kIndicators[] = {
+const Indicator kIndicators[] = {
     {"power_W.mean", "power_W", false, true},     {"power_W.std", "power_W", true, true},
     {"torque_Nm.mean", "torque_Nm", false, true}, {"torque_Nm.std", "torque_Nm", true, true},
     {"rpm.mean", "rpm", false, false},            {"rpm.std", "rpm", true, true},
@@ -46,8 +48,27 @@ std::string verdict(const signal::Trend& t, const Indicator& ind, const std::opt
 // The axis label of an indicator, with its unit.
 std::string label_of(const Indicator& ind) {
   const std::string ch = ind.channel;
-  const std::string what = ch == "power_W" ? "power, W" : ch == "torque_Nm" ? "torque, N·m" : "speed, rpm";
+  const std::string what = !ind.unit.empty() ? ch + ", " + ind.unit
+                           : ch == "power_W"   ? "power, W"
+                           : ch == "torque_Nm" ? "torque, N·m"
+                                               : "speed, rpm";
   return (ind.std_dev ? "std of " : "mean ") + what;
+}
+
+// The three channels' indicators, then <name>.mean and <name>.std of every named channel
+// (vial_temperature_C, ...) stored with the batch's bursts: trends like any indicator,
+// whose sign is not read as refinement (docs/science.md §6 speaks of the drive's).
+std::vector<Indicator> indicators_of(const std::vector<store::StoredBurst>& bursts) {
+  std::vector<Indicator> out(std::begin(kIndicators), std::end(kIndicators));
+  std::map<std::string, std::string> named;
+  for (const auto& b : bursts)
+    for (const auto& c : b.channels)
+      if (!store::is_drive_channel(c.channel)) named.emplace(c.channel, c.unit);
+  for (const auto& [channel, unit] : named) {
+    out.push_back({channel + ".mean", channel, false, false, unit});
+    out.push_back({channel + ".std", channel, true, false, unit});
+  }
+  return out;
 }
 
 }  // namespace
@@ -66,6 +87,7 @@ int run_trend(const TrendArgs& args) {
       return kExitUsage;
     }
     const auto bursts = db.batch_bursts(name);
+    const std::vector<Indicator> indicators = indicators_of(bursts);
     std::vector<const store::StoredBurst*> timed;
     // Bursts closer in milling time than the earlier one lasts share samples (or, for
     // recorded files, measure the same moment twice): the later one is left out of
@@ -99,7 +121,7 @@ int run_trend(const TrendArgs& args) {
     json rows = json::array();
     for (const auto* b : timed) {
       json r{{"burst_id", b->burst_id}, {"file", b->source_file}, {"milling_time_h", *b->milling_time_h}};
-      for (const auto& ind : kIndicators) {
+      for (const auto& ind : indicators) {
         const auto v = value_of(*b, ind);
         r[ind.name] = v ? json(*v) : json(nullptr);
       }
@@ -108,7 +130,7 @@ int run_trend(const TrendArgs& args) {
     out["bursts"] = rows;
     json trends;
     std::vector<pipeline::TrendSeries> pictured;
-    for (const auto& ind : kIndicators) {
+    for (const auto& ind : indicators) {
       std::vector<double> t, v;
       for (const auto* b : timed)
         if (const auto x = value_of(*b, ind)) {
@@ -147,20 +169,20 @@ int run_trend(const TrendArgs& args) {
     if (info->powder_vs_media) std::printf(", powder %s than the media", info->powder_vs_media->c_str());
     std::printf(": %zu bursts, %zu with a milling time\n\n", bursts.size(), timed.size());
     std::printf("%8s", "time_h");
-    for (const auto& ind : kIndicators) std::printf(" %15s", ind.name);
+    for (const auto& ind : indicators) std::printf(" %15s", ind.name.c_str());
     std::printf("  file\n");
     for (const auto& r : rows) {
       std::printf("%8.3f", r["milling_time_h"].get<double>());
-      for (const auto& ind : kIndicators) {
+      for (const auto& ind : indicators) {
         if (r[ind.name].is_null()) std::printf(" %15s", "-");
         else std::printf(" %15.4f", r[ind.name].get<double>());
       }
       std::printf("  %s\n", r["file"].get<std::string>().c_str());
     }
     std::printf("\n%-16s %12s %12s %9s  %s\n", "indicator", "slope/h", "stderr", "p", "verdict");
-    for (const auto& ind : kIndicators) {
+    for (const auto& ind : indicators) {
       const auto& tr = trends[ind.name];
-      std::printf("%-16s %+12.4g %12.4g %9.3g  %s\n", ind.name, tr["slope_per_h"].get<double>(),
+      std::printf("%-16s %+12.4g %12.4g %9.3g  %s\n", ind.name.c_str(), tr["slope_per_h"].get<double>(),
                   tr["slope_stderr"].get<double>(), tr["p_value"].get<double>(), tr["verdict"].get<std::string>().c_str());
     }
     if (timed.size() < 3) std::printf("\n(fewer than 3 bursts with a milling time: no trend can be detected)\n");

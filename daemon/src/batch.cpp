@@ -29,6 +29,7 @@ Daemon::Impl::Impl(DaemonSettings settings, acquire::Logger l) : s(std::move(set
   store = std::make_unique<store::Store>(s.pipeline.store.db);
   db_identity = FileIdentity(s.pipeline.store.db);
   ring.resize(s.stream.queue_samples);
+  for (const auto& ch : s.acquire.registers.named) named_channels.push_back({ch.name, ch.unit});
   period_s = s.acquire.period_s;
   bursts = s.bursts;
   dose = s.dose;

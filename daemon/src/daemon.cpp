@@ -280,6 +280,15 @@ Snapshot Daemon::snapshot() const {
     out.rolling = store::RollingRecord{m.last->t_s, v.rpm_mean, v.rpm_std, v.torque_mean_Nm, v.torque_std_Nm,
                                        v.power_mean_W, v.power_std_W};
   }
+  for (std::size_t c = 0; c < m.named_channels.size(); ++c) {
+    Snapshot::NamedChannelLive live{m.named_channels[c].name, m.named_channels[c].unit, {}, {}, {}};
+    if (m.last) live.value = m.last->named[c];
+    if (c < m.named_rolling.size() && m.named_rolling[c].count() > 0) {
+      live.rolling_mean = m.named_rolling[c].mean();
+      live.rolling_std = m.named_rolling[c].stddev();
+    }
+    out.channels.push_back(std::move(live));
+  }
   out.energy_Wh = m.energy_J / 3600.0;
   out.uncovered_s = m.uncovered_s;
   out.powder_mass_g = m.powder_mass_g;
@@ -306,6 +315,16 @@ std::vector<store::RollupRow> Daemon::rollup(double since_s, double until_s) con
   if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
   return m.reader->rollup_window(m.batch_id, since_s, until_s);
 }
+
+std::vector<store::ChannelRollupRow> Daemon::channel_rollup(const std::string& channel, double since_s,
+                                                            double until_s) const {
+  const Impl& m = *impl_;
+  std::lock_guard lk(m.read_mu);
+  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
+  return m.reader->channel_rollup_window(m.batch_id, channel, since_s, until_s);
+}
+
+const std::vector<store::StreamChannel>& Daemon::named_channels() const { return impl_->named_channels; }
 
 std::optional<std::int64_t> Daemon::rollup_newest() const {
   const Impl& m = *impl_;

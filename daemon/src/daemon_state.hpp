@@ -64,6 +64,7 @@ struct Daemon::Impl final : acquire::SampleSink {
 
   // ---- fixed at construction (read by every thread) ----
   DaemonSettings s;  // main's io thread may change the few fields only it reads (Daemon::reload)
+  std::vector<store::StreamChannel> named_channels;  // registers.<name>: Sample::named's order (fixed)
   acquire::Logger log;
   std::unique_ptr<InstanceLock> lock;  // before the stores: outlives them (its descriptor holds the flock)
 
@@ -101,6 +102,7 @@ struct Daemon::Impl final : acquire::SampleSink {
   std::atomic<bool> switch_requested{false};
   double period_s = 0.001;
   std::unique_ptr<signal::RollingIndicators> rolling;
+  std::vector<signal::RollingStats> named_rolling;  // one per named channel, the same window
   std::optional<acquire::Sample> last;
   double energy_J = 0, uncovered_s = 0;
   std::optional<double> powder_mass_g;

@@ -91,7 +91,7 @@ constexpr Channel kChannels[] = {{"rpm", "rpm", &store::RollupRow::rpm},
                                  {"torque_Nm", "N·m", &store::RollupRow::torque_Nm},
                                  {"power_W", "W", &store::RollupRow::power_W}};
 
-// GET /api/series?channel=rpm|torque_Nm|power_W&since=S&step_s=N
+// GET /api/series?channel=rpm|torque_Nm|power_W|<named channel>&since=S&step_s=N
 HttpResponse series(const Daemon& d, const std::string& target) {
   std::string error;
   const auto params = parse_query(target, error);
@@ -100,12 +100,17 @@ HttpResponse series(const Daemon& d, const std::string& target) {
     if (key != "channel" && key != "since" && key != "step_s")
       return bad("/api/series: unknown parameter '" + key + "' (channel, since, step_s)");
 
+  std::string known = "rpm, torque_Nm, power_W";
+  for (const auto& ch : d.named_channels()) known += ", " + ch.name;
   const auto c = params.find("channel");
-  if (c == params.end()) return bad("/api/series: channel is missing (rpm, torque_Nm or power_W)");
+  if (c == params.end()) return bad("/api/series: channel is missing (" + known + ")");
   const Channel* channel = nullptr;
   for (const auto& ch : kChannels)
     if (c->second == ch.name) channel = &ch;
-  if (!channel) return bad("/api/series: channel '" + c->second + "' is not one of rpm, torque_Nm, power_W");
+  const store::StreamChannel* named = nullptr;
+  for (const auto& ch : d.named_channels())
+    if (c->second == ch.name) named = &ch;
+  if (!channel && !named) return bad("/api/series: channel '" + c->second + "' is not one of " + known);
 
   double since = -300;
   if (const auto s = params.find("since"); s != params.end()) {
@@ -123,8 +128,8 @@ HttpResponse series(const Daemon& d, const std::string& target) {
 
   const auto newest = d.rollup_newest();
   json out;
-  out["channel"] = channel->name;
-  out["unit"] = channel->unit;
+  out["channel"] = channel ? channel->name : named->name;
+  out["unit"] = channel ? channel->unit : named->unit;
   out["step_s"] = step;
   json t = json::array(), n = json::array(), mean = json::array(), mn = json::array(), mx = json::array(),
        sd = json::array();
@@ -142,7 +147,13 @@ HttpResponse series(const Daemon& d, const std::string& target) {
     }
     out["since_s"] = from;
     out["until_s"] = until;
-    const auto rows = d.rollup(from, until);
+    // One channel's seconds, drive channel or named alike.
+    std::vector<store::ChannelRollupRow> rows;
+    if (channel) {
+      for (const auto& r : d.rollup(from, until)) rows.push_back({r.second_s, r.n, r.*(channel->stats)});
+    } else {
+      rows = d.channel_rollup(named->name, from, until);
+    }
     // One point per step: the mean over its samples, its min and max, and the
     // mean of its 1 s standard deviations (the rolling indicator, not the spread
     // of the whole step).
@@ -153,7 +164,7 @@ HttpResponse series(const Daemon& d, const std::string& target) {
       double sum = 0, std_sum = 0, lo = INFINITY, hi = -INFINITY;
       const std::size_t first = i;
       for (; i < rows.size() && rows[i].second_s < bucket + step; ++i) {
-        const auto& st = rows[i].*(channel->stats);
+        const auto& st = rows[i].stats;
         const auto k = rows[i].n;
         count += k;
         sum += st.mean * static_cast<double>(k);
@@ -167,7 +178,7 @@ HttpResponse series(const Daemon& d, const std::string& target) {
       t.push_back(bucket);
       n.push_back(count);
       if (i - first == 1) {  // one stored second: its values as stored (x*n/n need not round back to x)
-        const auto& st = rows[first].*(channel->stats);
+        const auto& st = rows[first].stats;
         mean.push_back(num(count ? st.mean : NAN));
         sd.push_back(num(std::isfinite(st.std) ? st.std : NAN));
       } else {
@@ -204,7 +215,8 @@ constexpr Indicator kIndicators[] = {
 };
 
 // GET /api/trend: per indicator, the bursts' values against milling time and the
-// least-squares trend (signal::fit_trend at signal.trend_alpha).
+// least-squares trend (signal::fit_trend at signal.trend_alpha). The named channels
+// stored with the bursts are indicators too: <name>.mean and <name>.std.
 HttpResponse trend(const Daemon& d) {
   const auto bursts = d.bursts();
   const double alpha = d.settings().pipeline.signal.trend_alpha;
@@ -212,7 +224,22 @@ HttpResponse trend(const Daemon& d) {
   out["batch"] = d.settings().pipeline.batch.name;
   out["alpha"] = alpha;
   json inds = json::object();
-  for (const auto& ind : kIndicators) {
+  std::vector<Indicator> all(std::begin(kIndicators), std::end(kIndicators));
+  std::vector<std::string> names;  // the named channels' indicator names, kept alive for `all`
+  std::map<std::string, std::string> unit_of;
+  for (const auto& b : bursts)
+    for (const auto& c : b.channels)
+      if (!store::is_drive_channel(c.channel) && !unit_of.count(c.channel)) unit_of[c.channel] = c.unit;
+  names.reserve(2 * unit_of.size());
+  for (const auto& [channel, unit] : unit_of) {
+    names.push_back(channel + ".mean");
+    names.push_back(channel + ".std");
+  }
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    const auto& channel = names[i].substr(0, names[i].rfind('.'));
+    all.push_back({names[i].c_str(), unit_of.find(channel)->first.c_str(), i % 2 == 1});
+  }
+  for (const auto& ind : all) {
     std::vector<double> t, v;
     json ids = json::array();
     for (const auto& b : bursts) {
@@ -236,6 +263,7 @@ HttpResponse trend(const Daemon& d) {
                       {"slope_stderr", num(tr.slope_stderr)},
                       {"p_value", num(tr.p_value)},
                       {"detectable", tr.detectable}};
+    if (const auto u = unit_of.find(ind.channel); u != unit_of.end()) inds[ind.name]["unit"] = u->second;
   }
   out["indicators"] = inds;
   return {200, "application/json", out.dump() + "\n"};

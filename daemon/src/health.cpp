@@ -84,6 +84,9 @@ std::string robustness_metrics_text(const Snapshot& s) {
   for (int c = 0; c < 3; ++c)
     o << "milltwin_out_of_range_polls_total{channel=\"" << acquire::kChannelNames[c] << "\"} "
       << a.out_of_range_polls[c] << '\n';
+  for (std::size_t c = 0; c < s.channels.size() && c < acquire::kMaxNamedChannels; ++c)
+    o << "milltwin_out_of_range_polls_total{channel=\"" << s.channels[c].name << "\"} "
+      << a.named_out_of_range_polls[c] << '\n';
   metric("milltwin_resync_discarded_bytes_total", "counter", "bytes discarded to resynchronise after bad frames",
          static_cast<double>(a.discarded_bytes));
   metric("milltwin_db_file_ok", "gauge", "0 once the database file was deleted or replaced while running",

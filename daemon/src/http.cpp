@@ -40,9 +40,11 @@ json rolling_json(const store::RollingRecord& r) {
 
 json channels_json(const std::vector<store::ChannelRecord>& cs) {
   json out = json::object();
-  for (const auto& c : cs)
+  for (const auto& c : cs) {
     out[c.channel] = {{"n", c.n}, {"mean", num(c.mean)}, {"std", num(c.std)}, {"min", num(c.min)},
                       {"max", num(c.max)}, {"period_s", opt(c.period_s)}};
+    if (!c.unit.empty()) out[c.channel]["unit"] = c.unit;  // a named channel's
+  }
   return out;
 }
 
@@ -79,6 +81,13 @@ std::string latest_json(const Snapshot& s) {
                                           {"power_W", s.last_sample->power_W}}
                                    : json(nullptr);
   j["rolling"] = s.rolling ? rolling_json(*s.rolling) : json(nullptr);
+  j["channels"] = json::array();  // the named channels: last value and trailing window
+  for (const auto& c : s.channels)
+    j["channels"].push_back({{"name", c.name},
+                             {"unit", c.unit},
+                             {"value", opt(c.value)},
+                             {"rolling_mean", opt(c.rolling_mean)},
+                             {"rolling_std", opt(c.rolling_std)}});
   j["batch_state"] = batch_state_json(s);
   if (s.last_burst) {
     const auto& b = *s.last_burst;

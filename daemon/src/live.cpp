@@ -33,7 +33,8 @@ void Daemon::Impl::enqueue(const acquire::Sample& x) {
     dropping = false;
     dropped_in_episode = 0;
   }
-  ring[(head + count) % ring.size()] = {x.t_s, x.rpm, x.torque_Nm, x.power_W};
+  static_assert(acquire::kMaxNamedChannels == store::kMaxNamedChannels);
+  ring[(head + count) % ring.size()] = {x.t_s, x.rpm, x.torque_Nm, x.power_W, x.named};
   ++count;
   last_queued_t = x.t_s;
   queued.fetch_add(1, std::memory_order_relaxed);
@@ -65,7 +66,9 @@ void Daemon::Impl::on_sample(const acquire::Sample& x) {
   if (!first_t) {
     first_t = x.t_s;
     next_burst_end_t = x.t_s + (bursts.at_start ? 0.0 : bursts.every_s) + bursts.duration_s - period_s / 2;
-    rolling = std::make_unique<signal::RollingIndicators>(pipeline::samples_in(s.pipeline.signal.rolling_window_s, period_s));
+    const std::size_t w = pipeline::samples_in(s.pipeline.signal.rolling_window_s, period_s);
+    rolling = std::make_unique<signal::RollingIndicators>(w);
+    named_rolling.assign(named_channels.size(), signal::RollingStats(w));
   }
   if (restart_from_t) {  // the first sample after a restart: the time the daemon was away is a gap
     const double dt = x.t_s - *restart_from_t;
@@ -93,6 +96,7 @@ void Daemon::Impl::on_sample(const acquire::Sample& x) {
   }
   last = x;
   rolling->push(x.rpm, x.torque_Nm, x.power_W);
+  for (std::size_t c = 0; c < named_rolling.size(); ++c) named_rolling[c].push(x.named[c]);
   window.push_back(x);
   while (!window.empty() && window.front().t_s <= x.t_s - bursts.duration_s + period_s / 2) window.pop_front();
   if (x.t_s >= *next_burst_end_t) {

@@ -172,6 +172,23 @@ std::string metrics_text(const Snapshot& s) {
             r.power_std_W);
     e.deprecated("milltwin_rolling_rpm_std", "gauge", "milltwin_rolling_speed_std_rpm", r.rpm_std);
   }
+  // The named channels ([registers.<name>]), one series per channel, labelled with its
+  // name and unit: the last value (absent while not acquiring, like the three) and the
+  // same trailing window.
+  if (!s.channels.empty()) {
+    auto labels = [](const Snapshot::NamedChannelLive& c) {
+      return "channel=\"" + escape_label(c.name) + "\",unit=\"" + escape_label(c.unit) + "\"";
+    };
+    e.header("milltwin_channel_value", "gauge", "last sample of a named channel, in its unit (absent while not acquiring)");
+    for (const auto& c : s.channels)
+      if (c.value && live) e.sample("milltwin_channel_value", labels(c), *c.value);
+    e.header("milltwin_rolling_channel_mean", "gauge", "trailing-window mean of a named channel, in its unit");
+    for (const auto& c : s.channels)
+      if (c.rolling_mean) e.sample("milltwin_rolling_channel_mean", labels(c), *c.rolling_mean);
+    e.header("milltwin_rolling_channel_std", "gauge", "trailing-window standard deviation of a named channel");
+    for (const auto& c : s.channels)
+      if (c.rolling_std) e.sample("milltwin_rolling_channel_std", labels(c), *c.rolling_std);
+  }
 
   // Twin
   if (s.twin_enabled) {

@@ -28,6 +28,7 @@ store::RollupStats RollupAccumulator::Channel::stats(std::int64_t n) const {
 void RollupAccumulator::close(std::vector<store::RollupRow>& done) {
   if (!second_ || n_ == 0) return;
   done.push_back({*second_, n_, rpm_.stats(n_), torque_.stats(n_), power_.stats(n_)});
+  for (std::size_t c = 0; c < named_.size(); ++c) done.back().named[c] = named_[c].stats(n_);
   n_ = 0;
 }
 
@@ -44,6 +45,7 @@ void RollupAccumulator::add(std::span<const store::StreamSample> samples, std::v
     rpm_.add(x.rpm, n_);
     torque_.add(x.torque_Nm, n_);
     power_.add(x.power_W, n_);
+    for (std::size_t c = 0; c < named_.size(); ++c) named_[c].add(x.named[c], n_);
   }
 }
 

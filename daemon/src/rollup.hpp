@@ -2,6 +2,7 @@
 // drains: one store::RollupRow per second that has samples (stream_rollup_1s).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -29,6 +30,7 @@ class RollupAccumulator {
   std::optional<std::int64_t> second_;
   std::int64_t n_ = 0;
   Channel rpm_, torque_, power_;
+  std::array<Channel, store::kMaxNamedChannels> named_;  // every slot (unused ones hold zeros)
   void close(std::vector<store::RollupRow>& done);
 };
 

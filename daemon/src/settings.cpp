@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include "milltwin/acquire/register_config.hpp"
 #include "milltwin/config/config.hpp"
 #include "milltwin/twin/twin.hpp"
 
@@ -18,32 +19,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// One register channel, [registers.<name>] (docs/daemon.md "Register map").
-void read_channel(config::Reader& r, const std::string& name, acquire::ChannelMap& ch) {
-  const std::string p = "registers." + name + ".";
-  if (const auto v = r.opt_integer(p + "address", 0, 65535)) ch.address = static_cast<std::uint16_t>(*v);
-  // the names acquire knows, with its words for what it accepts
-  auto parsed = [&](const std::string& key, auto parse, auto& field) {
-    const auto text = r.opt_str(key);
-    if (!text) return;
-    try {
-      field = parse(*text);
-    } catch (const acquire::RegisterMapError& e) {
-      r.fail(key, r.get(key), std::string(e.what()) + ", got \"" + *text + "\"");
-    }
-  };
-  parsed(p + "function", acquire::parse_function, ch.function);
-  parsed(p + "type", acquire::parse_value_type, ch.type);
-  parsed(p + "word_order", acquire::parse_word_order, ch.order);
-  if (const auto v = r.opt_num(p + "scale", -kInf, kInf, false, false)) {
-    if (*v == 0) r.fail(p + "scale", r.get(p + "scale"), "must not be 0");
-    else ch.scale = *v;
-  }
-  if (const auto v = r.opt_num(p + "offset", -kInf, kInf, false, false)) ch.offset = *v;
-  if (const auto v = r.opt_num(p + "valid_min", -kInf, kInf, false, false)) ch.valid_min = *v;
-  if (const auto v = r.opt_num(p + "valid_max", -kInf, kInf, false, false)) ch.valid_max = *v;
-}
-
 void read_source(config::Reader& r, DaemonSettings& s) {
   auto& a = s.acquire;
   if (const auto v = r.opt_str("source.url")) a.source = *v;
@@ -53,7 +28,7 @@ void read_source(config::Reader& r, DaemonSettings& s) {
   if (const auto v = r.opt_num("source.reconnect_max_s", 1e-3, 3600, false, false)) a.reconnect_max_s = *v;
   if (const auto v = r.opt_num("source.min_rate_fraction", 0, 1, false, false)) s.min_rate_fraction = *v;
   if (const auto v = r.opt_bool("source.as_fast_as_possible")) a.as_fast_as_possible = *v;
-  for (int c = 0; c < 3; ++c) read_channel(r, acquire::kChannelNames[c], a.registers.channel(c));
+  acquire::read_register_map(r, a.registers);
 }
 
 void read_bursts_dose_stream(config::Reader& r, DaemonSettings& s) {
@@ -210,13 +185,13 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
   } catch (const acquire::RegisterMapError& e) {
     errors.push_back(e.what());
   }
-  for (int c = 0; c < 3; ++c) {
-    const auto& ch = s.acquire.registers.channel(c);
-    if (ch.valid_min && ch.valid_max && !(*ch.valid_min < *ch.valid_max))
-      errors.push_back(at({(std::string("registers.") + acquire::kChannelNames[c] + ".valid_min").c_str(),
-                           (std::string("registers.") + acquire::kChannelNames[c] + ".valid_max").c_str()}) +
-                       std::string("registers.") + acquire::kChannelNames[c] + ".valid_min must be below registers." +
-                       acquire::kChannelNames[c] + ".valid_max");
+  {
+    std::vector<std::string> range_errors;
+    acquire::check_valid_ranges(s.acquire.registers, range_errors);
+    for (const auto& e : range_errors) {
+      const std::string ch = e.substr(0, e.find(".valid_min"));  // "registers.<ch>"
+      errors.push_back(at({(ch + ".valid_min").c_str(), (ch + ".valid_max").c_str()}) + e);
+    }
   }
   if (s.acquire.reconnect_max_s < s.acquire.reconnect_min_s)
     errors.push_back(at({"source.reconnect_min_s", "source.reconnect_max_s"}) +

@@ -31,12 +31,14 @@ void Daemon::Impl::process_burst(const BurstJob& job, signal::PeriodFinder& find
   b.rpm.resize(n);
   b.torque_Nm.resize(n);
   b.power_W.resize(n);
+  for (const auto& ch : named_channels) b.channels.push_back({ch.name, ch.unit, std::vector<double>(n)});
   for (std::size_t i = 0; i < n; ++i) {
     const auto& x = job.samples[i];
     b.t_s[i] = x.t_s;
     b.rpm[i] = x.rpm;
     b.torque_Nm[i] = x.torque_Nm;
     b.power_W[i] = x.power_W;
+    for (std::size_t c = 0; c < b.channels.size(); ++c) b.channels[c].values[i] = x.named[c];
   }
   double period;
   {
@@ -56,6 +58,8 @@ void Daemon::Impl::process_burst(const BurstJob& job, signal::PeriodFinder& find
     if (twin_cfg && !res.already_stored) submit_twin(res.burst_id, b);
     rec.rolling.clear();
     rec.t_s = rec.rpm = rec.torque_Nm = rec.power_W = {};
+    rec.channel_rolling.clear();
+    rec.channel_samples.clear();
     log(6, "bursts: stored burst " + std::to_string(res.burst_id) + " (" + job.trigger + ", " +
                std::to_string(n) + " samples, " + std::to_string(b.gaps.size()) + " gaps, power " +
                std::to_string(rec.channels[2].mean) + " W)");
@@ -89,7 +93,7 @@ void Daemon::Impl::recut_bursts(signal::PeriodFinder& finder) {
     if (s.stream.raw) {
       std::vector<store::StreamSample> rows;
       try {
-        rows = store->stream_window(job.batch_id, job.t0_s, std::nextafter(job.t1_s, 1e300));
+        rows = store->stream_window(job.batch_id, job.t0_s, std::nextafter(job.t1_s, 1e300), named_channels);
       } catch (const store::StoreError& e) {
         log(3, std::string("bursts: cannot read the stream back to cut a burst again: ") + e.what());
         recut.push_back(std::move(job));
@@ -100,7 +104,7 @@ void Daemon::Impl::recut_bursts(signal::PeriodFinder& finder) {
         continue;
       }
       job.samples.clear();
-      for (const auto& r : rows) job.samples.push_back({r.t_s, r.rpm, r.torque_Nm, r.power_W});
+      for (const auto& r : rows) job.samples.push_back({r.t_s, r.rpm, r.torque_Nm, r.power_W, r.named});
     }
     const auto stored_before = bursts_stored.load();
     process_burst(job, finder);
@@ -184,7 +188,7 @@ void Daemon::Impl::writer_loop() {
       try {
         store->append_stream(commit_id, s.stream.raw ? std::span<const store::StreamSample>(batch)
                                                     : std::span<const store::StreamSample>(),
-                             g, rollup_rows);
+                             g, rollup_rows, named_channels);
         rollup_rows.clear();
         if (s.stream.raw) committed.fetch_add(batch.size());
         commits.fetch_add(1);

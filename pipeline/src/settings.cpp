@@ -24,6 +24,7 @@ void read_csv(config::Reader& r, replay::CsvOptions& c) {
   if (const auto v = r.opt_str("csv.rpm_column")) c.rpm_column = *v;
   if (const auto v = r.opt_str("csv.torque_column")) c.torque_column = *v;
   if (const auto v = r.opt_str("csv.power_column")) c.power_column = *v;
+  if (const auto v = r.opt_str_array("csv.channels")) c.channel_columns = *v;
   const std::string unit = r.str("csv.time_unit", "", {"s", "ms", "auto"});
   if (unit == "s") c.time_unit = replay::TimeUnit::seconds;
   else if (unit == "ms") c.time_unit = replay::TimeUnit::milliseconds;

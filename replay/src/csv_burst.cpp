@@ -132,7 +132,7 @@ class Sha256 {
   std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> ctx_;
 };
 
-enum class Role { time, rpm, torque, power, unknown };
+enum class Role { time, rpm, torque, power, unknown, channel };
 
 struct ColumnNames {
   // Accepted header names, lower case, in order of preference.
@@ -218,6 +218,7 @@ class Parser {
     b_.rpm.reserve(rows);
     b_.torque_Nm.reserve(rows);
     b_.power_W.reserve(rows);
+    reserve_rows_ = rows;
   }
 
   [[noreturn]] void fail(std::size_t lineno, const std::string& reason) const { throw CsvError(name_, lineno, reason); }
@@ -306,6 +307,28 @@ class Parser {
     if (r < 0) missing("speed", opt_.rpm_column, "rpm, speed_rpm, speed");
     if (q < 0) missing("torque", opt_.torque_column, "torque_Nm, torque");
     if (p < 0 && opt_.power_column) missing("power", opt_.power_column, "");
+    channel_of_col_.assign(fields_, -1);
+    for (std::size_t k = 0; k < opt_.channel_columns.size(); ++k) {
+      const std::string& want = opt_.channel_columns[k];
+      int found = -1;
+      for (std::size_t i = 0; i < names.size() && found < 0; ++i)
+        if (names[i] == want) found = static_cast<int>(i);
+      for (std::size_t i = 0; i < names.size() && found < 0; ++i)
+        if (lower(names[i]) == lower(want)) found = static_cast<int>(i);
+      if (found < 0) {
+        std::string seen;
+        for (const auto& n : names) seen += (seen.empty() ? "" : ", ") + shown(n);
+        fail(lineno, "missing channel column '" + want + "' (asked for by csv.channels, --channel or a named register); header has " + seen);
+      }
+      const auto col = static_cast<std::size_t>(found);
+      if (roles_[col] != Role::unknown)
+        fail(lineno, "column '" + names[col] + "' is both a drive column and the channel '" + want + "'");
+      roles_[col] = Role::channel;
+      channel_of_col_[col] = static_cast<int>(k);
+      const auto u = want.rfind('_');
+      b_.channels.push_back({want, u == std::string::npos ? "" : want.substr(u + 1), {}});
+      b_.channels.back().values.reserve(reserve_rows_);
+    }
     b_.power_computed = p < 0;
     if (opt_.time_unit != TimeUnit::auto_detect) {
       time_scale_ = opt_.time_unit == TimeUnit::milliseconds ? 1e-3 : 1.0;
@@ -337,7 +360,7 @@ class Parser {
   // Data rows: fields of the four columns go through the fast scan; the general
   // path (and the binary check of ignored columns) runs only where needed.
   void row(std::string_view text, std::size_t lineno) {
-    double value[5] = {0, 0, 0, 0, 0};  // indexed by Role
+    double value[6] = {0, 0, 0, 0, 0, 0};  // indexed by Role (channel: the values go to b_.channels)
     const char* const begin = text.data();
     const char* const end = begin + text.size();
     const char* p = begin;
@@ -354,6 +377,7 @@ class Parser {
         if (role == Role::unknown) check_text(field, lineno, offset);
         else v = number(field, col, lineno, offset);
       }
+      if (role == Role::channel) b_.channels[static_cast<std::size_t>(channel_of_col_[col])].values.push_back(v);
       value[static_cast<int>(role)] = v;
       if (p == end) break;
       ++p;
@@ -439,6 +463,8 @@ class Parser {
   char delim_ = ',';
   std::size_t fields_ = 0;
   std::vector<Role> roles_;
+  std::vector<int> channel_of_col_;  // per column: index into b_.channels, -1 for none
+  std::size_t reserve_rows_ = 0;
   std::vector<std::string> col_name_;
   std::vector<double> raw_t_;  // the time column as written (before time_scale_), for the period
   std::vector<std::string> unknown_;
@@ -502,6 +528,12 @@ void check_options(const std::string& name, const CsvOptions& o) {
   if (o.nominal_period_s && !(*o.nominal_period_s > 0)) throw CsvError(name, 0, "csv.nominal_period_s must be > 0");
   if (!(o.gap_factor > 1)) throw CsvError(name, 0, "csv.gap_factor must be > 1");
   if (o.max_line_bytes < 16) throw CsvError(name, 0, "csv.max_line_bytes must be >= 16");
+  for (std::size_t a = 0; a < o.channel_columns.size(); ++a) {
+    if (o.channel_columns[a].empty()) throw CsvError(name, 0, "csv.channels: a channel name is empty");
+    for (std::size_t b = 0; b < a; ++b)
+      if (o.channel_columns[a] == o.channel_columns[b])
+        throw CsvError(name, 0, "csv.channels: '" + o.channel_columns[a] + "' is given twice");
+  }
 }
 
 }  // namespace

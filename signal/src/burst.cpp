@@ -52,6 +52,8 @@ Spread spread_about(std::span<const double> v, double mean) {
           std::min(std::min(lo[0], lo[1]), std::min(lo[2], lo[3])), std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3]))};
 }
 
+}  // namespace
+
 ChannelStats channel_stats(std::span<const double> t_s, std::span<const double> v, double dt,
                            PeriodFinder& finder, double min_frequency_Hz) {
   ChannelStats c;
@@ -67,8 +69,6 @@ ChannelStats channel_stats(std::span<const double> t_s, std::span<const double> 
   if (std::isfinite(dt) && dt > 0.0) c.period_s = finder.dominant_period_s(t_s, v, dt, min_frequency_Hz);
   return c;
 }
-
-}  // namespace
 
 TorqueSpeedLaw fit_torque_speed_law(std::span<const double> rpm, std::span<const double> torque_Nm) {
   if (rpm.size() != torque_Nm.size())

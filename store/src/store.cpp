@@ -13,6 +13,11 @@
 #include <utility>
 
 namespace milltwin::store {
+
+bool is_drive_channel(const std::string& channel) {
+  return channel == "rpm" || channel == "torque_Nm" || channel == "power_W";
+}
+
 namespace {
 
 // ---------------------------------------------------------------------------
@@ -260,6 +265,59 @@ ALTER TABLE twin_comparisons ADD COLUMN twin_motor_power_std_W  REAL;
 ALTER TABLE twin_comparisons ADD COLUMN twin_motor_power_sem_W  REAL;  -- standard error of its mean (window means)
 ALTER TABLE twin_comparisons ADD COLUMN measured_power_sem_W    REAL;  -- the same for the measured mean (blocks)
 )sql",
+    // ---- v7: named channels beside rpm, torque and power (vial_temperature_C, ...) ----
+    // A burst's named channels get the indicators, rolling rows and raw samples the three
+    // have, in tables keyed by the channel's name; the stream keeps them the same way.
+    R"sql(
+CREATE TABLE channel_indicators (
+  burst_id INTEGER NOT NULL REFERENCES bursts(id) ON DELETE CASCADE,
+  channel  TEXT    NOT NULL CHECK (channel <> '' AND channel NOT IN ('rpm', 'torque_Nm', 'power_W')),  -- e.g. vial_temperature_C
+  unit     TEXT    NOT NULL,  -- e.g. C
+  n        INTEGER NOT NULL,
+  mean     REAL,
+  std      REAL,
+  min      REAL,
+  max      REAL,
+  period_s REAL,
+  PRIMARY KEY (burst_id, channel)
+);
+CREATE TABLE channel_rolling (
+  burst_id INTEGER NOT NULL REFERENCES bursts(id) ON DELETE CASCADE,
+  channel  TEXT    NOT NULL,
+  t_s      REAL    NOT NULL,
+  mean     REAL,
+  std      REAL,
+  PRIMARY KEY (burst_id, channel, t_s)
+) WITHOUT ROWID;
+CREATE TABLE channel_samples (
+  burst_id INTEGER NOT NULL,  -- bursts.id; no REFERENCES, as for samples (insert rate)
+  channel  TEXT    NOT NULL,
+  idx      INTEGER NOT NULL,  -- samples.idx of the same row
+  value    REAL    NOT NULL,
+  PRIMARY KEY (burst_id, channel, idx)
+) WITHOUT ROWID;
+CREATE TABLE stream_channels (
+  batch_id INTEGER NOT NULL REFERENCES batches(id),
+  channel  TEXT    NOT NULL,
+  unit     TEXT    NOT NULL,
+  PRIMARY KEY (batch_id, channel)
+) WITHOUT ROWID;
+CREATE TABLE stream_channel_samples (
+  batch_id INTEGER NOT NULL,  -- batches.id; no REFERENCES, as for stream_samples
+  channel  TEXT    NOT NULL,
+  t_s      REAL    NOT NULL,  -- stream_samples.t_s of the same poll
+  value    REAL    NOT NULL,
+  PRIMARY KEY (batch_id, channel, t_s)
+) WITHOUT ROWID;
+CREATE TABLE stream_channel_rollup_1s (
+  batch_id INTEGER NOT NULL,
+  channel  TEXT    NOT NULL,
+  t_s      INTEGER NOT NULL,  -- the second, as in stream_rollup_1s
+  n        INTEGER NOT NULL,
+  mean     REAL, min REAL, max REAL, std REAL,
+  PRIMARY KEY (batch_id, channel, t_s)
+) WITHOUT ROWID;
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -457,15 +515,27 @@ struct Store::Statements {
                         "WHERE a.name = ?1 "
                         "ORDER BY b.milling_time_h IS NULL, b.milling_time_h, b.id"),
         channels_of_burst(db,
-                          "SELECT channel, n, mean, std, min, max, period_s FROM indicators WHERE burst_id = ?1 "
+                          "SELECT * FROM (SELECT channel, n, mean, std, min, max, period_s, '' AS unit "
+                          "FROM indicators WHERE burst_id = ?1 "
+                          "UNION ALL SELECT channel, n, mean, std, min, max, period_s, unit FROM channel_indicators "
+                          "WHERE burst_id = ?1) "
                           "ORDER BY CASE channel WHEN 'rpm' THEN 0 WHEN 'torque_Nm' THEN 1 "
-                          "WHEN 'power_W' THEN 2 ELSE 3 END, channel") {}
+                          "WHEN 'power_W' THEN 2 ELSE 3 END, channel"),
+        channel_indicator_insert(db,
+                                 "INSERT INTO channel_indicators (burst_id, channel, unit, n, mean, std, min, max, "
+                                 "period_s) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
+        channel_rolling_insert(db,
+                               "INSERT INTO channel_rolling (burst_id, channel, t_s, mean, std) "
+                               "VALUES (?1, ?2, ?3, ?4, ?5)"),
+        channel_sample_insert(db,
+                              "INSERT INTO channel_samples (burst_id, channel, idx, value) VALUES (?1, ?2, ?3, ?4)") {}
 
   Stmt begin_read, begin_write, commit, rollback, user_version;
   Stmt batch_insert, batch_fill, batch_id, batch_get;
   Stmt burst_find, burst_insert, gap_insert, indicator_insert, law_insert, rolling_insert;
   Stmt sample_insert, sample_insert_many;  // 1 and kSampleRowsPerInsert rows per execution
   Stmt bursts_of_batch, channels_of_burst;
+  Stmt channel_indicator_insert, channel_rolling_insert, channel_sample_insert;  // v7
 };
 
 struct Store::StreamStatements {
@@ -498,9 +568,30 @@ struct Store::StreamStatements {
                       "torque_max_Nm, torque_std_Nm, power_mean_W, power_min_W, power_max_W, power_std_W "
                       "FROM stream_rollup_1s WHERE batch_id = ?1 AND t_s >= ?2 AND t_s < ?3 ORDER BY t_s"),
         rollup_newest(db, "SELECT max(t_s) FROM stream_rollup_1s WHERE batch_id = ?1"),
-        rollup_delete(db, "DELETE FROM stream_rollup_1s WHERE batch_id = ?1 AND t_s < ?2") {}
+        rollup_delete(db, "DELETE FROM stream_rollup_1s WHERE batch_id = ?1 AND t_s < ?2"),
+        channel_insert(db, "INSERT OR IGNORE INTO stream_channels (batch_id, channel, unit) VALUES (?1, ?2, ?3)"),
+        channels_of_batch(db, "SELECT channel, unit FROM stream_channels WHERE batch_id = ?1 ORDER BY channel"),
+        channel_sample_insert(db,
+                              "INSERT OR IGNORE INTO stream_channel_samples (batch_id, channel, t_s, value) "
+                              "VALUES (?1, ?2, ?3, ?4)"),
+        channel_window(db,
+                       "SELECT t_s, value FROM stream_channel_samples WHERE batch_id = ?1 AND channel = ?2 "
+                       "AND t_s >= ?3 AND t_s < ?4 ORDER BY t_s"),
+        channel_delete_samples(db, "DELETE FROM stream_channel_samples WHERE batch_id = ?1 AND t_s < ?2"),
+        channel_rollup_insert(db,
+                              "INSERT INTO stream_channel_rollup_1s (batch_id, channel, t_s, n, mean, min, max, std) "
+                              "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8) ON CONFLICT (batch_id, channel, t_s) DO NOTHING"),
+        channel_rollup_replace(db,
+                               "INSERT OR REPLACE INTO stream_channel_rollup_1s (batch_id, channel, t_s, n, mean, "
+                               "min, max, std) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"),
+        channel_rollup_window(db,
+                              "SELECT t_s, n, mean, min, max, std FROM stream_channel_rollup_1s WHERE batch_id = ?1 "
+                              "AND channel = ?2 AND t_s >= ?3 AND t_s < ?4 ORDER BY t_s"),
+        channel_rollup_delete(db, "DELETE FROM stream_channel_rollup_1s WHERE batch_id = ?1 AND t_s < ?2") {}
   Stmt sample_insert, gap_insert, delete_samples, delete_gaps, count_samples, count_gaps, window;
   Stmt rollup_insert, rollup_replace, rollup_window, rollup_newest, rollup_delete;
+  Stmt channel_insert, channels_of_batch, channel_sample_insert, channel_window, channel_delete_samples;  // v7
+  Stmt channel_rollup_insert, channel_rollup_replace, channel_rollup_window, channel_rollup_delete;
 };
 
 namespace {
@@ -672,6 +763,11 @@ InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst
                           std::to_string(burst.rpm.size()) + ", torque_Nm " + std::to_string(burst.torque_Nm.size()) +
                           ", power_W " + std::to_string(burst.power_W.size()) + ")");
   const bool raw = n > 0;
+  for (const ChannelSamples& c : burst.channel_samples)
+    if (c.values.size() != n)
+      throw store_error(path_, what,
+                        "raw samples of channel " + c.channel + " (" + std::to_string(c.values.size()) +
+                            ") differ in length from t_s (" + std::to_string(n) + ")");
   if (raw && static_cast<std::int64_t>(n) != burst.samples)
     throw store_error(path_, what,
                       "burst has " + std::to_string(burst.samples) + " samples but " + std::to_string(n) +
@@ -693,7 +789,8 @@ InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst
     }
     if (existing) {  // replace: the old rows go in this same transaction
       // Every child table by name: samples has no foreign key (insert rate), so no cascade.
-      for (const char* table : {"twin_comparisons", "samples", "rolling", "gaps", "indicators", "torque_speed_law"}) {
+      for (const char* table : {"twin_comparisons", "samples", "rolling", "gaps", "indicators", "torque_speed_law",
+                                "channel_indicators", "channel_rolling", "channel_samples"}) {
         Stmt del(db_, std::string("DELETE FROM ") + table + " WHERE burst_id = ?1");
         Use(del).bind(1, *existing).run();
       }
@@ -728,9 +825,37 @@ InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst
       Use q(s.indicator_insert);
       q.bind(1, id);
       for (const ChannelRecord& c : burst.channels) {
+        if (!is_drive_channel(c.channel)) continue;
         q.bind(2, c.channel).bind(3, c.n).bind(4, c.mean).bind(5, c.std).bind(6, c.min).bind(7, c.max).bind(
             8, c.period_s);
         q.run_and_reset();
+      }
+      Use named(s.channel_indicator_insert);
+      named.bind(1, id);
+      for (const ChannelRecord& c : burst.channels) {
+        if (is_drive_channel(c.channel)) continue;
+        named.bind(2, c.channel).bind(3, c.unit).bind(4, c.n).bind(5, c.mean).bind(6, c.std).bind(7, c.min).bind(
+            8, c.max).bind(9, c.period_s);
+        named.run_and_reset();
+      }
+    }
+    if (!burst.channel_rolling.empty()) {
+      Use q(s.channel_rolling_insert);
+      q.bind(1, id);
+      for (const ChannelRollingRecord& r : burst.channel_rolling) {
+        q.bind(2, r.channel).bind(3, r.t_s).bind(4, r.mean).bind(5, r.std);
+        q.run_and_reset();
+      }
+    }
+    if (raw && !burst.channel_samples.empty()) {
+      Use q(s.channel_sample_insert);
+      q.bind(1, id);
+      for (const ChannelSamples& c : burst.channel_samples) {
+        q.bind(2, c.channel);
+        for (std::size_t i = 0; i < n; ++i) {
+          q.bind(3, static_cast<std::int64_t>(i)).bind(4, c.values[i]);
+          q.run_and_reset();
+        }
       }
     }
     {
@@ -846,6 +971,7 @@ std::vector<StoredBurst> Store::batch_bursts(const std::string& batch_name) cons
         c.min = q.real(4);
         c.max = q.real(5);
         c.period_s = q.opt_real(6);
+        c.unit = q.text(7);
         b.channels.push_back(std::move(c));
       }
     }
@@ -900,6 +1026,15 @@ void bind_rollup_row(Use& q, std::int64_t batch_id, const RollupRow& r) {
 
 std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
                                   std::span<const StreamGap> gaps, std::span<const RollupRow> rollup) {
+  return append_stream(batch_id, samples, gaps, rollup, {});
+}
+
+std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
+                                  std::span<const StreamGap> gaps, std::span<const RollupRow> rollup,
+                                  std::span<const StreamChannel> channels) {
+  if (channels.size() > kMaxNamedChannels)
+    throw store_error(path_, "appending to the stream",
+                      std::to_string(channels.size()) + " named channels, at most " + std::to_string(kMaxNamedChannels));
   try {
     auto& s = *stmts_;
     Transaction tx(db_, s.begin_write, s.commit, s.rollback);
@@ -916,6 +1051,25 @@ std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamS
         if (sqlite3_step(st) != SQLITE_DONE) throw_sqlite(db_);
         written += sqlite3_changes(db_);
         sqlite3_reset(st);
+      }
+    }
+    if (!channels.empty()) {
+      {
+        Use q(stream_->channel_insert);
+        q.bind(1, batch_id);
+        for (const StreamChannel& c : channels) {
+          q.bind(2, c.name).bind(3, c.unit);
+          q.run_and_reset();
+        }
+      }
+      Use q(stream_->channel_sample_insert);
+      q.bind(1, batch_id);
+      for (std::size_t c = 0; c < channels.size(); ++c) {
+        q.bind(2, channels[c].name);
+        for (const StreamSample& x : samples) {
+          q.bind(3, x.t_s).bind(4, x.named[c]);
+          q.run_and_reset();
+        }
       }
     }
     if (!gaps.empty()) {
@@ -951,6 +1105,30 @@ std::int64_t Store::append_stream(std::int64_t batch_id, std::span<const StreamS
       bind_rollup_row(q, batch_id, merged);
       q.run();
     }
+    for (std::size_t c = 0; c < channels.size(); ++c)
+      for (const RollupRow& r : rollup) {
+        if (r.n <= 0) continue;
+        auto bind = [&](Use& q, std::int64_t n, const RollupStats& st) {
+          q.bind(1, batch_id).bind(2, channels[c].name).bind(3, r.second_s).bind(4, n);
+          q.bind(5, st.mean).bind(6, st.min).bind(7, st.max).bind(8, st.std);
+        };
+        {
+          Use q(stream_->channel_rollup_insert);
+          bind(q, r.n, r.named[c]);
+          q.run();
+        }
+        if (sqlite3_changes(db_) > 0) continue;
+        ChannelRollupRow old;  // a restart within the second: pooled, as above
+        {
+          Use q(stream_->channel_rollup_window);
+          q.bind(1, batch_id).bind(2, channels[c].name).bind(3, r.second_s).bind(4, r.second_s + 1);
+          if (!q.step()) throw SqlFailure("rollup row " + std::to_string(r.second_s) + " vanished");
+          old = {q.int64(0), q.int64(1), {q.real(2), q.real(3), q.real(4), q.real(5)}};
+        }
+        Use q(stream_->channel_rollup_replace);
+        bind(q, old.n + r.n, pool(old.stats, old.n, r.named[c], r.n));
+        q.run();
+      }
     tx.commit();
     return written;
   } catch (const SqlFailure& e) {
@@ -996,6 +1174,7 @@ std::int64_t Store::delete_stream_before(std::int64_t batch_id, double t_s) {
     Transaction tx(db_, s.begin_write, s.commit, s.rollback);
     Use(stream_->delete_samples).bind(1, batch_id).bind(2, t_s).run();
     const std::int64_t n = sqlite3_changes(db_);
+    Use(stream_->channel_delete_samples).bind(1, batch_id).bind(2, t_s).run();
     Use(stream_->delete_gaps).bind(1, batch_id).bind(2, t_s).run();
     tx.commit();
     return n;
@@ -1034,11 +1213,32 @@ StreamCounts Store::stream_counts(std::int64_t batch_id) const {
 }
 
 std::vector<StreamSample> Store::stream_window(std::int64_t batch_id, double t_from_s, double t_to_s) const {
+  return stream_window(batch_id, t_from_s, t_to_s, {});
+}
+
+std::vector<StreamSample> Store::stream_window(std::int64_t batch_id, double t_from_s, double t_to_s,
+                                               std::span<const StreamChannel> channels) const {
   try {
+    auto& s = *stmts_;
+    Transaction tx(db_, s.begin_read, s.commit, s.rollback);
     std::vector<StreamSample> out;
-    Use q(stream_->window);
-    q.bind(1, batch_id).bind(2, t_from_s).bind(3, t_to_s);
-    while (q.step()) out.push_back({q.real(0), q.real(1), q.real(2), q.real(3)});
+    {
+      Use q(stream_->window);
+      q.bind(1, batch_id).bind(2, t_from_s).bind(3, t_to_s);
+      while (q.step()) out.push_back({q.real(0), q.real(1), q.real(2), q.real(3)});
+    }
+    for (std::size_t c = 0; c < channels.size() && c < kMaxNamedChannels; ++c) {
+      for (StreamSample& x : out) x.named[c] = kNaN;
+      Use q(stream_->channel_window);
+      q.bind(1, batch_id).bind(2, channels[c].name).bind(3, t_from_s).bind(4, t_to_s);
+      std::size_t i = 0;  // both in time order: a merge
+      while (q.step()) {
+        const double t = q.real(0);
+        while (i < out.size() && out[i].t_s < t) ++i;
+        if (i < out.size() && out[i].t_s == t) out[i].named[c] = q.real(1);
+      }
+    }
+    tx.commit();
     return out;
   } catch (const SqlFailure& e) {
     throw store_error(path_, "reading the stream", e.what());
@@ -1051,8 +1251,13 @@ std::vector<StreamSample> Store::stream_window(std::int64_t batch_id, double t_f
 
 std::int64_t Store::delete_rollup_before(std::int64_t batch_id, double t_s) {
   try {
+    auto& s = *stmts_;
+    Transaction tx(db_, s.begin_write, s.commit, s.rollback);
     Use(stream_->rollup_delete).bind(1, batch_id).bind(2, t_s).run();
-    return sqlite3_changes(db_);
+    const std::int64_t n = sqlite3_changes(db_);
+    Use(stream_->channel_rollup_delete).bind(1, batch_id).bind(2, t_s).run();
+    tx.commit();
+    return n;
   } catch (const SqlFailure& e) {
     throw store_error(path_, "deleting old rollup rows", e.what());
   }
@@ -1067,6 +1272,31 @@ std::vector<RollupRow> Store::rollup_window(std::int64_t batch_id, double t_from
     return out;
   } catch (const SqlFailure& e) {
     throw store_error(path_, "reading the rollup", e.what());
+  }
+}
+
+std::vector<StreamChannel> Store::stream_channels(std::int64_t batch_id) const {
+  try {
+    std::vector<StreamChannel> out;
+    Use q(stream_->channels_of_batch);
+    q.bind(1, batch_id);
+    while (q.step()) out.push_back({q.text(0), q.text(1)});
+    return out;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the stream's channels", e.what());
+  }
+}
+
+std::vector<ChannelRollupRow> Store::channel_rollup_window(std::int64_t batch_id, const std::string& channel,
+                                                           double t_from_s, double t_to_s) const {
+  try {
+    std::vector<ChannelRollupRow> out;
+    Use q(stream_->channel_rollup_window);
+    q.bind(1, batch_id).bind(2, channel).bind(3, t_from_s).bind(4, t_to_s);
+    while (q.step()) out.push_back({q.int64(0), q.int64(1), {q.real(2), q.real(3), q.real(4), q.real(5)}});
+    return out;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the rollup of channel " + channel, e.what());
   }
 }
 

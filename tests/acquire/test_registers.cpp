@@ -138,6 +138,6 @@ TEST(Registers, OverlapAndBadValuesAreRefused) {
   m.rpm.scale = 0;
   EXPECT_THROW(plan_reads(m), RegisterMapError);
   EXPECT_THROW(parse_word_order("ABDC"), RegisterMapError);
-  EXPECT_THROW(parse_value_type("float64"), RegisterMapError);
+  EXPECT_THROW(parse_value_type("float16"), RegisterMapError);
   EXPECT_EQ(parse_function("input"), Function::input);
 }

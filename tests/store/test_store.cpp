@@ -181,7 +181,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 6);
+    EXPECT_EQ(kSchemaVersion, 7);
   }
   RawDb raw(db_);
   EXPECT_EQ(raw.i64("PRAGMA user_version"), kSchemaVersion);
@@ -192,7 +192,9 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
   });
   for (const char* want :
        {"batches", "bursts", "gaps", "samples", "indicators", "torque_speed_law", "rolling", "burst_summary",
-        "stream_samples", "stream_gaps", "twin_comparisons", "batch_state", "daemon_state", "stream_rollup_1s"})
+        "stream_samples", "stream_gaps", "twin_comparisons", "batch_state", "daemon_state", "stream_rollup_1s",
+        "channel_indicators", "channel_rolling", "channel_samples", "stream_channels", "stream_channel_samples",
+        "stream_channel_rollup_1s"})
     EXPECT_TRUE(names.count(want)) << want;
   // The two big tables are clustered on their primary key.
   EXPECT_NE(raw.text("SELECT sql FROM sqlite_schema WHERE name = 'samples'").find("WITHOUT ROWID"),
@@ -227,9 +229,11 @@ TEST_F(StoreTest, VersionOneFileMigratesToVersionTwoKeepingItsBursts) {
     s.insert_burst(batch_id, b->rec);
   }
   {
-    // Put the file back as version 1 wrote it: no stream tables, no twin comparisons.
+    // Put the file back as version 1 wrote it: no stream tables, no twin comparisons, no named channels.
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
     raw.exec(
+        "DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
+        "DROP TABLE stream_channel_samples; DROP TABLE stream_channel_rollup_1s; "
         "DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; DROP TABLE twin_comparisons; "
         "DROP TABLE stream_samples; DROP TABLE stream_gaps; PRAGMA user_version = 1;");
   }
@@ -674,9 +678,10 @@ TEST_F(StoreAtomicityTest, DuplicateChannelFailsMidwayAndRollsBack) {
   expect_untouched("dup-channel");
 }
 
-TEST_F(StoreAtomicityTest, UnknownChannelFailsMidwayAndRollsBack) {
+// A named channel (v7) is stored in channel_indicators; one without a name is refused there.
+TEST_F(StoreAtomicityTest, UnnamedChannelFailsMidwayAndRollsBack) {
   auto b = make_burst("bad-channel", 100);
-  b->rec.channels[1].channel = "current_A";
+  b->rec.channels[1].channel = "";
   EXPECT_THROW(store_->insert_burst(batch_, b->rec), StoreError);
   expect_untouched("bad-channel");
 }
@@ -869,8 +874,10 @@ TEST_F(StoreTest, VersionThreeFileMigratesToFourKeepingGapsAndTakingNewReasons) 
   }
   {
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
-    // back to version 3: what versions 4 to 6 added goes
-    raw.exec("DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; "
+    // back to version 3: what versions 4 to 7 added goes
+    raw.exec("DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
+        "DROP TABLE stream_channel_samples; DROP TABLE stream_channel_rollup_1s; "
+        "DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; "
         "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_mean_W; "
         "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_std_W; "
         "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_sem_W; "

@@ -195,7 +195,7 @@
 
   function bandChart(channel, unit) {
     const el = document.getElementById("chart-" + channel);
-    const c = colours[channel];
+    const c = colours[channel] || "#9467bd"; // a named channel
     return new uPlot(
       {
         width: width(el),
@@ -277,12 +277,63 @@
       "power_W.mean": trendChart("power_W.mean", "W"),
     };
     window.addEventListener("resize", () => {
-      for (const k of ["rpm", "torque_Nm", "power_W", "std"]) {
+      for (const k of ["rpm", "torque_Nm", "power_W", "std", ...named.map((n) => n.name)]) {
         const u = state.charts[k];
         u.setSize({ width: width(u.root.parentElement), height: 180 });
       }
       for (const u of Object.values(state.charts.trend)) u.setSize({ width: width(u.root.parentElement), height: 170 });
     });
+  }
+
+  // ---- named channels ([registers.<name>]: vial_temperature_C, motor_current_A, ...) ----
+  // Fixed while the daemon runs: made once, the first time api/latest lists them.
+
+  const named = []; // [{name, unit}] in api/latest's order
+
+  function element(tag, attrs, text) {
+    const el = document.createElement(tag);
+    for (const [k, v] of Object.entries(attrs || {})) el.setAttribute(k, v);
+    if (text !== undefined) el.textContent = text;
+    return el;
+  }
+
+  function ensureNamed(channels) {
+    if (!channels || channels.length === named.length) return;
+    const cards = $("#named-cards"), charts = $("#named-charts"), trends = $("#named-trends");
+    channels.forEach((c, k) => {
+      if (k < named.length) return;
+      named.push({ name: c.name, unit: c.unit });
+      const card = element("div", { class: "card live", "data-channel": c.name });
+      const h = element("h2", {}, c.name + " ");
+      h.appendChild(element("small", { class: "age" }));
+      card.appendChild(h);
+      const big = element("div", { class: "big" });
+      big.appendChild(element("span", { "data-field": "channels." + k + ".value", "data-digits": "4" }));
+      big.append(" ");
+      big.appendChild(element("small", {}, c.unit));
+      card.appendChild(big);
+      const sub = element("div", { class: "sub" }, "rolling mean ");
+      sub.appendChild(element("span", { "data-field": "channels." + k + ".rolling_mean", "data-digits": "5" }));
+      sub.append(" " + c.unit + ", std ");
+      sub.appendChild(element("span", { "data-field": "channels." + k + ".rolling_std", "data-digits": "3" }));
+      sub.append(" " + c.unit);
+      card.appendChild(sub);
+      cards.appendChild(card);
+      const chart = element("div", { class: "chart" });
+      chart.appendChild(element("h3", {}, c.name + ", " + c.unit + " — 1 s mean, min–max band"));
+      chart.appendChild(element("div", { id: "chart-" + c.name }));
+      charts.appendChild(chart);
+      state.charts[c.name] = bandChart(c.name, c.unit);
+      const trend = element("div", { class: "chart" });
+      trend.appendChild(element("h3", {}, c.name + " mean, " + c.unit));
+      trend.appendChild(element("div", { id: "trend-" + c.name + ".mean" }));
+      trend.appendChild(element("div", { class: "note", id: "trend-note-" + c.name + ".mean" }));
+      trends.appendChild(trend);
+      state.charts.trend[c.name + ".mean"] = trendChart(c.name + ".mean", c.unit);
+    });
+    cards.hidden = charts.hidden = trends.hidden = named.length === 0;
+    pollSeries();
+    pollBursts();
   }
 
   // ---- polling ----
@@ -305,6 +356,7 @@
       const latest = await fetchJson("api/latest");
       state.latest = latest;
       state.latestAt = performance.now();
+      ensureNamed(latest.channels);
       renderFields(latest);
       const t = get(latest, "last_sample.t_s");
       status(t === null ? "no sample yet" : "last sample " + isoTime(t, true), true);
@@ -331,7 +383,7 @@
     const { since, step } = windowStep();
     try {
       const answers = await Promise.all(
-        ["rpm", "torque_Nm", "power_W"].map((c) => fetchJson("api/series?channel=" + c + "&since=" + since + "&step_s=" + step))
+        ["rpm", "torque_Nm", "power_W", ...named.map((n) => n.name)].map((c) => fetchJson("api/series?channel=" + c + "&since=" + since + "&step_s=" + step))
       );
       const now = state.latest && state.latest.now_s !== undefined ? state.latest.now_s : null;
       for (const s of answers) {

@@ -3,6 +3,7 @@
 // schedule is a Boost.Asio steady_timer whose k-th deadline is start + k·period.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -20,9 +21,12 @@ namespace milltwin::acquire {
 
 // One sample. t_s is the poll's slot time (start + k·period on the monotonic clock),
 // anchored to wall time: seconds since the Unix epoch.
+// named[i]: the value of registers.named[i] (a CSV source: the column of that name);
+// entries past the map's named channels stay 0.
 struct Sample {
   double t_s = 0;
   double rpm = 0, torque_Nm = 0, power_W = 0;
+  std::array<double, kMaxNamedChannels> named{};
 };
 
 struct AcquireSettings {
@@ -57,6 +61,7 @@ struct AcquireStats {
   std::uint64_t bad_answers = 0;    // answers that were not a valid answer to the request (also faults)
   std::uint64_t invalid_polls = 0;  // answers with a non-finite decoded value (NaN, ±inf): no sample
   std::uint64_t out_of_range_polls[3] = {0, 0, 0};  // per channel: value outside valid_min/valid_max
+  std::array<std::uint64_t, kMaxNamedChannels> named_out_of_range_polls{};  // the same per named channel
   std::uint64_t discarded_bytes = 0;  // bytes thrown away to resynchronise after bad frames
   double period_s = 0;              // the schedule's period (a CSV source: the file's)
   double rate_Hz = 0;               // samples per second over the last whole second (or since, when polls stall)

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 
@@ -49,8 +50,9 @@ class ModbusTcpClient {
     } kind = ok;
     std::string message;
   };
-  // One read of `count` registers into out[0..count).
-  Result read(std::uint8_t function, std::uint16_t address, std::uint16_t count, std::uint16_t* out);
+  // One read of `count` registers into out[0..count), from unit_id (unset: the client's unit).
+  Result read(std::uint8_t function, std::uint16_t address, std::uint16_t count, std::uint16_t* out,
+              std::optional<int> unit_id = std::nullopt);
 
   // Bytes discarded to resynchronise (leftovers of bad frames, answers to nothing asked).
   std::uint64_t discarded_bytes() const { return discarded_bytes_; }

@@ -42,6 +42,12 @@ struct Snapshot {
   // live
   std::optional<acquire::Sample> last_sample;
   std::optional<store::RollingRecord> rolling;  // trailing window (signal.rolling_window_s)
+  // The named channels ([registers.<name>]): the last value and the same trailing window.
+  struct NamedChannelLive {
+    std::string name, unit;
+    std::optional<double> value, rolling_mean, rolling_std;
+  };
+  std::vector<NamedChannelLive> channels;
   double energy_Wh = 0;
   std::optional<double> dose_Wh_per_g, reference_Wh_per_g, progress, time_left_s;
   double uncovered_s = 0;  // time in gaps, not integrated into the dose
@@ -116,6 +122,10 @@ class Daemon {
   // This batch's 1 s rollup rows with since_s <= second < until_s, and its newest second.
   std::vector<store::RollupRow> rollup(double since_s, double until_s) const;
   std::optional<std::int64_t> rollup_newest() const;
+  // The 1 s rollup of one named channel (the register map's name), since_s <= second < until_s.
+  std::vector<store::ChannelRollupRow> channel_rollup(const std::string& channel, double since_s, double until_s) const;
+  // The named channels of the register map, in the order of Sample::named.
+  const std::vector<store::StreamChannel>& named_channels() const;
   const DaemonSettings& settings() const;
 
   struct Impl;

@@ -14,6 +14,10 @@ struct AnalysedBurst {
   signal::BurstIndicators indicators;
   std::size_t rolling_window_samples = 0;
   std::vector<store::RollingRecord> rolling;  // decimated trailing-window indicators
+  // Per named channel of the burst (replay::Burst::channels, same order): its
+  // indicators, and its rolling mean/std rows at the same times as `rolling`.
+  std::vector<signal::ChannelStats> channels;
+  std::vector<store::ChannelRollingRecord> channel_rolling;
 };
 
 // Rows in `seconds` at the sample period (at least 1): a rolling window of N samples

@@ -24,6 +24,18 @@ struct CsvOptions {
   // read as seconds) and the file is refused with a suggestion.
   double max_period_s = 0.5;
   std::size_t max_line_bytes = 64 * 1024;       // longer lines are rejected
+  // Named channels to read beside the three (csv.channels, replay --channel, the daemon's
+  // named registers): each must be a column of the file (its header name, matched
+  // exactly, else ignoring case), numbers on every row. Their unit is the name's last
+  // part after '_' (vial_temperature_C: C).
+  std::vector<std::string> channel_columns;
+};
+
+// A named channel's samples, one per row (the same length as t_s).
+struct ChannelSeries {
+  std::string name;  // as asked for (vial_temperature_C)
+  std::string unit;  // the name's part after its last '_' ("C"); "" when none
+  std::vector<double> values;
 };
 
 // A rejected file: what() is "FILE:LINE: reason" (LINE 0 when no line applies).
@@ -47,11 +59,12 @@ struct Gap {
   std::size_t line = 0;  // line of the first sample after the gap
 };
 
-// One burst, as structure of arrays (all four the same length).
+// One burst, as structure of arrays (all four, and each channel's values, the same length).
 struct Burst {
   std::string file;
   std::string content_sha256;  // of the file's bytes
   std::vector<double> t_s, rpm, torque_Nm, power_W;
+  std::vector<ChannelSeries> channels;  // CsvOptions::channel_columns, in that order
   bool power_computed = false;  // no power column: torque × angular speed
   double sample_period_s = 0;   // nominal period used for gap detection
   std::vector<Gap> gaps;

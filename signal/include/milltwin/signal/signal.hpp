@@ -101,6 +101,12 @@ struct ChannelStats {
   std::optional<double> period_s;              // dominant oscillation period
 };
 
+// One channel's statistics over a burst (any channel: speed, torque, power, or a named
+// one such as vial_temperature_C): mean, sample std, min, max, and its dominant period
+// (PeriodFinder on the grid of sample_period_s; none when that is not > 0).
+ChannelStats channel_stats(std::span<const double> t_s, std::span<const double> v, double sample_period_s,
+                           PeriodFinder& finder, double min_frequency_Hz = 0.5);
+
 // Least-squares torque = slope * rpm + intercept (Eigen), with R^2 and the
 // Pearson torque–speed correlation (negative: torque and speed in opposite phase).
 struct TorqueSpeedLaw {

@@ -4,6 +4,7 @@
 // maths: it stores plain records.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -26,13 +27,26 @@ class StoreError : public std::runtime_error {
 // live stream tables (stream_samples, stream_gaps; docs/schema.md). Every Store
 // migrates a file forward to kSchemaVersion; a newer file is refused.
 // v3 twin_comparisons; v4 batch_state, daemon_state and the new stream_gaps reasons;
-// v5 the stream's 1 s rollup (stream_rollup_1s); v6 twin_comparisons' motor-power columns.
-inline constexpr int kSchemaVersion = 6;
+// v5 the stream's 1 s rollup (stream_rollup_1s); v6 twin_comparisons' motor-power columns;
+// v7 named channels (vial_temperature_C, ...): channel_indicators, channel_rolling,
+// channel_samples for bursts, stream_channels, stream_channel_samples and
+// stream_channel_rollup_1s for the live stream.
+inline constexpr int kSchemaVersion = 7;
 
-// One sample of the live stream (t_s: seconds since the Unix epoch).
+// Named channels a stream sample carries (milltwin::acquire::kMaxNamedChannels).
+inline constexpr std::size_t kMaxNamedChannels = 8;
+
+// A named channel of the stream: its name (vial_temperature_C) and unit ("C").
+struct StreamChannel {
+  std::string name, unit;
+};
+
+// One sample of the live stream (t_s: seconds since the Unix epoch). named[i] is the
+// value of the i-th channel of the StreamChannel list given with it.
 struct StreamSample {
   double t_s = 0;
   double rpm = 0, torque_Nm = 0, power_W = 0;
+  std::array<double, kMaxNamedChannels> named{};
 };
 
 // Polls that gave no sample between two stored samples, or samples never stored.
@@ -60,6 +74,13 @@ struct RollupRow {
   std::int64_t second_s = 0;  // Unix seconds, floor of the samples' t_s
   std::int64_t n = 0;         // samples in that second
   RollupStats rpm, torque_Nm, power_W;
+  std::array<RollupStats, kMaxNamedChannels> named{};  // per StreamChannel given with it (v7)
+};
+
+// One second of a named channel (schema v7, table stream_channel_rollup_1s).
+struct ChannelRollupRow {
+  std::int64_t second_s = 0, n = 0;
+  RollupStats stats;
 };
 
 struct StreamCounts {
@@ -81,12 +102,16 @@ struct GapRecord {
   std::int64_t missing_samples = 0;
 };
 
+// The indicators of one channel over a burst: rpm, torque_Nm and power_W go to table
+// indicators, any other (named) channel to channel_indicators (v7) with its unit.
 struct ChannelRecord {
-  std::string channel;  // "rpm", "torque_Nm", "power_W"
+  std::string channel;  // "rpm", "torque_Nm", "power_W", or a named channel ("vial_temperature_C")
   std::int64_t n = 0;
   double mean = 0, std = 0, min = 0, max = 0;
   std::optional<double> period_s;
+  std::string unit;  // a named channel's ("C"); the three's are in their names
 };
+bool is_drive_channel(const std::string& channel);  // rpm, torque_Nm or power_W
 
 struct LawRecord {
   double slope_Nm_per_rpm = 0, intercept_Nm = 0, r2 = 0, torque_rpm_corr = 0;
@@ -98,6 +123,18 @@ struct LawRecord {
 struct RollingRecord {  // trailing-window indicators at time t_s (decimated)
   double t_s = 0;
   double rpm_mean = 0, rpm_std = 0, torque_mean_Nm = 0, torque_std_Nm = 0, power_mean_W = 0, power_std_W = 0;
+};
+
+// A named channel's trailing-window mean and std at t_s (v7, table channel_rolling).
+struct ChannelRollingRecord {
+  std::string channel;
+  double t_s = 0, mean = 0, std = 0;
+};
+
+// A named channel's raw samples, one per t_s (v7, table channel_samples).
+struct ChannelSamples {
+  std::string channel;
+  std::span<const double> values;
 };
 
 struct BurstRecord {
@@ -114,6 +151,9 @@ struct BurstRecord {
   std::vector<RollingRecord> rolling;
   // Raw samples; left empty when raw storage is off. All four the same length.
   std::span<const double> t_s, rpm, torque_Nm, power_W;
+  // Named channels (v7): their rolling rows, and their raw samples with t_s's.
+  std::vector<ChannelRollingRecord> channel_rolling;
+  std::vector<ChannelSamples> channel_samples;
 };
 
 struct InsertResult {
@@ -201,6 +241,16 @@ class Store {
   // standard deviations are pooled, min and max widen.
   std::int64_t append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
                              std::span<const StreamGap> gaps, std::span<const RollupRow> rollup);
+  // The same with named channels (v7): channels[i] names StreamSample::named[i] and
+  // RollupRow::named[i]; the channels are recorded for the batch (stream_channels).
+  std::int64_t append_stream(std::int64_t batch_id, std::span<const StreamSample> samples,
+                             std::span<const StreamGap> gaps, std::span<const RollupRow> rollup,
+                             std::span<const StreamChannel> channels);
+  // The named channels the batch's stream has carried, by name.
+  std::vector<StreamChannel> stream_channels(std::int64_t batch_id) const;
+  // One named channel's rollup rows with t_from_s <= second_s < t_to_s, in time order.
+  std::vector<ChannelRollupRow> channel_rollup_window(std::int64_t batch_id, const std::string& channel,
+                                                      double t_from_s, double t_to_s) const;
   // Deletes the stream's samples and gaps older than t_s (retention); returns the samples deleted.
   // The rollup is kept (delete_rollup_before has its own retention).
   std::int64_t delete_stream_before(std::int64_t batch_id, double t_s);
@@ -222,6 +272,10 @@ class Store {
   StreamCounts stream_counts(std::int64_t batch_id) const;
   // Samples with t_from_s <= t_s < t_to_s, in time order.
   std::vector<StreamSample> stream_window(std::int64_t batch_id, double t_from_s, double t_to_s) const;
+  // The same with the named channels' values filled in (named[i] of channels[i]; NaN where
+  // a sample has no value of that channel).
+  std::vector<StreamSample> stream_window(std::int64_t batch_id, double t_from_s, double t_to_s,
+                                          std::span<const StreamChannel> channels) const;
 
  private:
   struct Statements;  // the prepared statements, made once per Store (store.cpp)
