@@ -1001,7 +1001,9 @@ TEST_F(DashboardTest, GrafanaDashboardQueriesRunAgainstADaemonStore) {
         return;
       }
       // Every panel has rows on this store but the gaps one (a run may miss no poll).
-      if (sql.find("FROM stream_gaps") == std::string::npos) {
+      // (and the named channels': this daemon has none; NamedChannelsFlow... runs those)
+      if (sql.find("FROM stream_gaps") == std::string::npos && sql.find("channel_indicators") == std::string::npos &&
+          sql.find("stream_channel_") == std::string::npos) {
         EXPECT_FALSE(r.empty());
       }
       const auto cols = column_names(db_, sql);
@@ -1066,4 +1068,166 @@ TEST_F(DashboardTest, GrafanaDashboardQueriesRunAgainstADaemonStore) {
   EXPECT_EQ(units["Speed"], "rotrpm");
   EXPECT_EQ(units["Torque"], "forceNm");
   EXPECT_EQ(units["Power"], "watt");
+}
+
+// ---------------------------------------------------------------------------
+// Named channels: a vial temperature from `milltwin simulate` to the page and a trend
+// ---------------------------------------------------------------------------
+
+// A minute of a running mill (1 ms rows) whose vial warms 0.5 °C/s, with a motor current
+// beside it; torque rises with the row too, so that every stored sample shows whether
+// its named channels came from the same row as its torque (one poll, one row).
+void write_warming_burst(const fs::path& csv) {
+  std::ofstream f(csv);
+  f << "time_s,rpm,torque_Nm,power_W,vial_temperature_C,motor_current_A\n";
+  char line[200];
+  for (int row = 0; row < 60000; ++row) {
+    const double t = row * 1e-3;
+    const double rpm = 400 + 2 * std::sin(2 * M_PI * (400.0 / 60) * t);
+    const double torque = 5 + row * 1e-5;
+    std::snprintf(line, sizeof line, "%.3f,%.6f,%.6f,%.6f,%.2f,%.6f\n", t, rpm, torque, torque * rpm * 2 * M_PI / 60,
+                  25 + 0.5 * t, 12 + row * 1e-6);
+    f << line;
+  }
+}
+
+// The register map both sides read: the temperature an int16 in hundredths of a degree on
+// unit 2, the current a float64 in word-swapped input registers.
+constexpr const char* kNamedRegisters =
+    "[registers.vial_temperature_C]\naddress = 10\ntype = \"int16\"\nscale = 0.01\nunit_id = 2\n"
+    "[registers.motor_current_A]\naddress = 20\ntype = \"float64\"\nword_order = \"CDAB\"\nfunction = \"input\"\n";
+
+TEST_F(DashboardTest, NamedChannelsFlowFromTheSimulatorToThePageAndATrend) {
+  ASSERT_TRUE(fs::exists(milltwin::test::Chromium::kBinary))
+      << "Debian's chromium is needed for this test: scripts/deps.sh installs it";
+  write_warming_burst(dir_ / "warming.csv");
+  std::ofstream(dir_ / "registers.toml") << kNamedRegisters;
+  auto sim = std::make_unique<Proc>(
+      std::vector<std::string>{kBin + "milltwin", "simulate", "--modbus-tcp", "127.0.0.1:" + std::to_string(modbus_port_),
+                               "--from", (dir_ / "warming.csv").string(), "--registers",
+                               (dir_ / "registers.toml").string()},
+      dir_ / "simulate.log");
+  ASSERT_TRUE(eventually([&] { return harness::accepts_on_loopback(modbus_port_); }, 30s)) << read_file(dir_ / "simulate.log");
+  auto d = daemon(std::string(kNamedRegisters) +
+                  "[bursts]\nduration_s = 1\nevery_min = 0.04\nat_start = true\n[signal]\nrolling_window_s = 0.2\n");
+  ASSERT_TRUE(eventually([&] { return metric_now("milltwin_bursts_stored_total") >= 4; }, 60s)) << log();
+  // While acquiring: the live gauges of the named channels.
+  const std::string metrics = http("/metrics");
+  EXPECT_NE(metrics.find("milltwin_channel_value{channel=\"vial_temperature_C\",unit=\"C\"} "), std::string::npos);
+  EXPECT_NE(metrics.find("milltwin_rolling_channel_mean{channel=\"motor_current_A\",unit=\"A\"} "), std::string::npos);
+  // Then the source goes (well within the minute the simulator serves before it loops):
+  // what follows reads a state that no longer changes.
+  freeze(sim);
+
+  // The live values and their series.
+  const json latest = get_json("/api/latest");
+  ASSERT_EQ(latest["channels"].size(), 2u) << latest.dump();
+  const json& current = latest["channels"][0];
+  const json& temp = latest["channels"][1];
+  EXPECT_EQ(current["name"], "motor_current_A");
+  EXPECT_EQ(current["unit"], "A");
+  EXPECT_EQ(temp["name"], "vial_temperature_C");
+  EXPECT_EQ(temp["unit"], "C");
+  EXPECT_GT(temp["value"].get<double>(), 25);
+  EXPECT_LT(temp["value"].get<double>(), 55);
+  EXPECT_NEAR(current["value"].get<double>(), 12.03, 0.031);
+  const json series = get_json("/api/series?channel=vial_temperature_C&since=-300&step_s=1");
+  EXPECT_EQ(series["unit"], "C");
+  ASSERT_GE(series["mean"].size(), 3u);
+  for (const auto& m : series["mean"]) {
+    EXPECT_GE(m.get<double>(), 25);
+    EXPECT_LE(m.get<double>(), 55);
+  }
+  int code = 0;
+  const std::string refused = http("/api/series?channel=vial_temp", "GET", &code);
+  EXPECT_EQ(code, 400);
+  EXPECT_NE(refused.find("motor_current_A, vial_temperature_C"), std::string::npos) << refused;
+
+  // The page: a card, a chart and a trend plot per named channel, the card's number /api/latest's.
+  milltwin::test::Chromium browser(dir_ / "chromium-profile", dir_ / "chromium.log");
+  const json targets = json::parse(run("curl -s -m 10 http://127.0.0.1:" + browser.port() + "/json/list"));
+  std::string ws;
+  for (const auto& t : targets)
+    if (t["type"] == "page") ws = t["webSocketDebuggerUrl"];
+  ASSERT_FALSE(ws.empty()) << targets.dump();
+  milltwin::test::Cdp cdp("127.0.0.1", browser.port(), ws.substr(ws.find('/', std::string("ws://").size())));
+  cdp.call("Runtime.enable");
+  cdp.call("Page.enable");
+  cdp.call("Page.navigate", {{"url", "http://127.0.0.1:" + std::to_string(http_port_) + "/"}});
+  ASSERT_TRUE(cdp.pump_until(
+      [&] {
+        const auto v = cdp.eval(
+            "window.milltwin && milltwin.charts.vial_temperature_C && milltwin.charts.trend['vial_temperature_C.mean'] "
+            "? [milltwin.charts.vial_temperature_C.data[0].length, "
+            "milltwin.charts.trend['vial_temperature_C.mean'].data[0].length] : [0, 0]");
+        return v[0].get<int>() > 0 && v[1].get<int>() >= 4;
+      },
+      60s));
+  const json value_on_page = cdp.eval(
+      "document.querySelector('[data-channel=\"vial_temperature_C\"] [data-field=\"channels.1.value\"]').dataset.value");
+  EXPECT_EQ(std::stod(value_on_page.get<std::string>()), temp["value"].get<double>());
+  EXPECT_EQ(cdp.eval("document.querySelector('[data-channel=\"vial_temperature_C\"] h2').firstChild.textContent.trim()"),
+            "vial_temperature_C");
+  EXPECT_EQ(cdp.eval("document.getElementById('named-cards').hidden"), false);
+  EXPECT_EQ(cdp.eval("milltwin.errors").get<int>(), 0);
+
+  // The trend: the vial warms 0.5 °C per second served, 1800 °C/h of wall time; milling
+  // time leaves out the polls missed (gaps), so per hour of milling it is that times the
+  // wall time per milling time of the bursts (checked below, from the stored bursts).
+  const json trend = get_json("/api/trend");
+  const json& t = trend["indicators"]["vial_temperature_C.mean"];
+  ASSERT_TRUE(t.is_object()) << trend.dump();
+  EXPECT_EQ(t["unit"], "C");
+  EXPECT_GE(t["n"].get<int>(), 4);
+  EXPECT_TRUE(t["detectable"].get<bool>()) << t.dump();
+  EXPECT_TRUE(trend["indicators"]["motor_current_A.std"].is_object());
+
+  d->signal(SIGTERM);
+  ASSERT_EQ(d->wait(30s), 0) << log();
+  const auto span = rows(db_, "SELECT max(t0_s) - min(t0_s), max(milling_time_h) - min(milling_time_h) FROM bursts")[0];
+  const double wall_per_milling = span[0].get<double>() / 3600 / span[1].get<double>();
+  EXPECT_GE(wall_per_milling, 1.0);
+  EXPECT_NEAR(t["slope_per_h"].get<double>(), 1800 * wall_per_milling, 0.05 * 1800 * wall_per_milling) << t.dump();
+  // Every stored sample's named values are its poll's: temperature and current follow the
+  // torque (int16 hundredths, float32 torque, float64 current). The three are three
+  // requests (another unit id, input registers), so the simulator may have moved on a
+  // few rows between them: 20 rows (20 ms) at most, 0.01 °C and 2e-5 A; a wrong scale,
+  // word order or unit would be off by far more.
+  const double stream = scalar(db_, "SELECT count(*) FROM stream_samples");
+  EXPECT_GT(stream, 1000);
+  EXPECT_EQ(scalar(db_, "SELECT count(*) FROM stream_channel_samples WHERE channel = 'vial_temperature_C'"), stream);
+  EXPECT_LT(scalar(db_, "SELECT max(abs(c.value - (25 + 50 * (s.torque_Nm - 5)))) FROM stream_samples s "
+                        "JOIN stream_channel_samples c ON c.batch_id = s.batch_id AND c.t_s = s.t_s "
+                        "WHERE c.channel = 'vial_temperature_C'"),
+            0.005 + 20 * 0.0005);
+  EXPECT_LT(scalar(db_, "SELECT max(abs((c.value - 12) * 10 - (s.torque_Nm - 5))) FROM stream_samples s "
+                        "JOIN stream_channel_samples c ON c.batch_id = s.batch_id AND c.t_s = s.t_s "
+                        "WHERE c.channel = 'motor_current_A'"),
+            20 * 1e-5);
+  EXPECT_GE(scalar(db_, "SELECT count(*) FROM channel_indicators WHERE channel = 'vial_temperature_C' AND unit = 'C'"), 4);
+  EXPECT_GT(scalar(db_, "SELECT count(*) FROM channel_rolling WHERE channel = 'vial_temperature_C'"), 0);
+  EXPECT_EQ(rows(db_, "SELECT unit FROM stream_channels WHERE channel = 'motor_current_A'")[0][0], "A");
+
+  // `milltwin trend` reads the same bursts: the temperature trend is an indicator like any.
+  const json cli = json::parse(run(kBin + "milltwin trend --db " + db_.string() + " --batch live --min-span-h 0 --json"));
+  ASSERT_TRUE(cli["trends"].contains("vial_temperature_C.mean")) << cli.dump();
+  EXPECT_TRUE(cli["trends"]["vial_temperature_C.mean"]["detectable"].get<bool>());
+  EXPECT_NEAR(cli["trends"]["vial_temperature_C.mean"]["slope_per_h"].get<double>(),
+              t["slope_per_h"].get<double>(), 1e-9 * 1800);
+
+  // Grafana's named-channel panels have rows on this store.
+  const json dash = json::parse(read_file(kSrc + "/deploy/grafana/dashboards/milltwin.json"));
+  const double first = scalar(db_, "SELECT min(t_s) FROM stream_rollup_1s");
+  const double last = scalar(db_, "SELECT max(t_s) FROM stream_rollup_1s");
+  int named_panels = 0;
+  each_target(dash["panels"], [&](const json& p, const json& tg) {
+    if (!tg.contains("rawQueryText")) return;
+    const std::string raw = tg["rawQueryText"];
+    if (raw.find("channel_indicators") == std::string::npos && raw.find("stream_channel_") == std::string::npos) return;
+    ++named_panels;
+    const std::string sql = expand(raw, {{"batch", "live"}, {"step_s", "1"}}, (first - 60) * 1000, (last + 60) * 1000);
+    SCOPED_TRACE(p["title"].get<std::string>() + ":\n" + sql);
+    EXPECT_FALSE(rows(db_, sql).empty());
+  });
+  EXPECT_EQ(named_panels, 2);
 }
