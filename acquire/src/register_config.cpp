@@ -66,7 +66,10 @@ void read_register_map(config::Reader& r, RegisterMap& map) {
     ch.name = name;
     ch.unit = r.opt_str(path + ".unit").value_or(unit_of_name(name));
     read_channel(r, name, ch.map);
-    if (!r.get(path + ".address")) r.fail(path, &value, "needs an address (a named channel has no default register)");
+    if (!r.get(path + ".address")) {
+      r.fail(path, &value, "needs an address (a named channel has no default register)");
+      continue;  // not planned: its default register would only add an overlap to the report
+    }
     named.push_back(std::move(ch));
   }
   map.named = std::move(named);

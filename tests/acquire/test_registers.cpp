@@ -141,3 +141,101 @@ TEST(Registers, OverlapAndBadValuesAreRefused) {
   EXPECT_THROW(parse_value_type("float16"), RegisterMapError);
   EXPECT_EQ(parse_function("input"), Function::input);
 }
+
+// Golden wire images of a 64-bit value 0x1122334455667788 (A=11 ... H=88) in each order:
+// ABCD words most significant first, CDAB words reversed, BADC/DCBA bytes of each word swapped.
+TEST(Registers, WordOrdersOf64BitValues) {
+  struct Case {
+    WordOrder o;
+    std::array<std::uint16_t, 4> regs;
+  } cases[] = {{WordOrder::ABCD, {0x1122, 0x3344, 0x5566, 0x7788}},
+               {WordOrder::CDAB, {0x7788, 0x5566, 0x3344, 0x1122}},
+               {WordOrder::BADC, {0x2211, 0x4433, 0x6655, 0x8877}},
+               {WordOrder::DCBA, {0x8877, 0x6655, 0x4433, 0x2211}}};
+  const double v = static_cast<double>(0x1122334455667788ULL);  // the nearest double, as decode gives it
+  for (const auto& c : cases) {
+    SCOPED_TRACE(to_string(c.o));
+    EXPECT_EQ(decode(c.regs, ch(ValueType::uint64, c.o)), v);
+    // float64: the same words carry the IEEE bits of a double.
+    const double f = std::bit_cast<double>(0x1122334455667788ULL);
+    EXPECT_EQ(decode(c.regs, ch(ValueType::float64, c.o)), f);
+    std::array<std::uint16_t, 4> out{};
+    encode(f, ch(ValueType::float64, c.o), out);
+    EXPECT_EQ(out, c.regs);
+  }
+  // Integers exact up to 2^53, signed and clamped like the 32-bit types.
+  for (auto o : {WordOrder::ABCD, WordOrder::CDAB, WordOrder::BADC, WordOrder::DCBA}) {
+    std::array<std::uint16_t, 4> r{};
+    encode(-9007199254740991.0, ch(ValueType::int64, o), r);  // -(2^53 - 1)
+    EXPECT_EQ(decode(r, ch(ValueType::int64, o)), -9007199254740991.0);
+    encode(-1, ch(ValueType::uint64, o), r);
+    EXPECT_EQ(decode(r, ch(ValueType::uint64, o)), 0);
+    encode(1234.5678, ch(ValueType::float64, o, 0.001, 10), r);  // raw = (v - 10) / 0.001
+    EXPECT_NEAR(decode(r, ch(ValueType::float64, o, 0.001, 10)), 1234.5678, 1e-12);
+  }
+  EXPECT_EQ(register_count(ValueType::float64), 4);
+  EXPECT_EQ(parse_value_type("int64"), ValueType::int64);
+  EXPECT_EQ(parse_value_type("uint64"), ValueType::uint64);
+  EXPECT_EQ(parse_value_type("float64"), ValueType::float64);
+  EXPECT_STREQ(to_string(ValueType::float64), "float64");
+}
+
+// Named channels join the plan: read with the three where they are near, in requests of
+// their own for another unit id, and may share addresses with channels of other units.
+TEST(Registers, NamedChannelsArePlannedPerUnitAndFunction) {
+  RegisterMap m = default_register_map();
+  NamedChannel temp{"vial_temperature_C", "C", ch(ValueType::int16, WordOrder::ABCD, 0.01)};
+  temp.map.address = 8;  // a hole of 2 after power_W: read through
+  NamedChannel current{"motor_current_A", "A", ch(ValueType::float64, WordOrder::CDAB)};
+  current.map.address = 0;  // rpm's registers, but on unit 7
+  current.map.unit_id = 7;
+  m.named = {temp, current};
+  const ReadPlan p = plan_reads(m);
+  ASSERT_EQ(p.requests.size(), 2u);
+  ASSERT_EQ(p.request_of.size(), 5u);
+  EXPECT_EQ(p.request_of[3], p.request_of[0]);
+  EXPECT_EQ(p.requests[p.request_of[0]].count, 9);
+  EXPECT_EQ(p.offset_of[3], 8);
+  EXPECT_FALSE(p.requests[p.request_of[0]].unit_id.has_value());
+  const ReadRequest& other = p.requests[p.request_of[4]];
+  EXPECT_EQ(other.unit_id, 7);
+  EXPECT_EQ(other.address, 0);
+  EXPECT_EQ(other.count, 4);
+  EXPECT_EQ(m.channel_name(3), "vial_temperature_C");
+  EXPECT_EQ(m.channel(4).type, ValueType::float64);
+  // On the same unit they overlap.
+  m.named[1].map.unit_id.reset();
+  try {
+    plan_reads(m);
+    FAIL() << "overlap not refused";
+  } catch (const RegisterMapError& e) {
+    EXPECT_STREQ(e.what(), "registers.rpm and registers.motor_current_A overlap");
+  }
+}
+
+TEST(Registers, NamedChannelNamesAreCheckedAndCounted) {
+  EXPECT_EQ(check_channel_name("vial_temperature_C"), "");
+  EXPECT_NE(check_channel_name("rpm"), "");
+  EXPECT_NE(check_channel_name("Temperature"), "");
+  EXPECT_NE(check_channel_name("vial temperature"), "");
+  EXPECT_NE(check_channel_name(""), "");
+  EXPECT_EQ(unit_of_name("vial_temperature_C"), "C");
+  EXPECT_EQ(unit_of_name("motor_current_A"), "A");
+  EXPECT_EQ(unit_of_name("counter"), "");
+  RegisterMap m = default_register_map();
+  for (std::size_t i = 0; i <= kMaxNamedChannels; ++i) {
+    NamedChannel c{"ch" + std::to_string(i) + "_V", "V", ch(ValueType::uint16, WordOrder::ABCD)};
+    c.map.address = static_cast<std::uint16_t>(100 + i);
+    m.named.push_back(c);
+  }
+  EXPECT_THROW(plan_reads(m), RegisterMapError);  // one too many
+  m.named.pop_back();
+  EXPECT_NO_THROW(plan_reads(m));
+  m.named[1].name = m.named[0].name;
+  try {
+    plan_reads(m);
+    FAIL() << "a repeated name not refused";
+  } catch (const RegisterMapError& e) {
+    EXPECT_STREQ(e.what(), "registers.ch0_V is given twice");
+  }
+}

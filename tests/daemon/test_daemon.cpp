@@ -415,7 +415,7 @@ TEST_F(PymodbusPeerTest, ExceptionResponsesAreCountedAndLoggedOncePerEpisode) {
 
 TEST_F(DaemonTest, CheckConfigNamesEveryBadKey) {
   std::ofstream(dir_ / "bad.toml") << "[source]\nperiod_s = -1\nurl = \"http://x\"\n"
-                                   << "[registers.rpm]\ntype = \"float64\"\n"
+                                   << "[registers.rpm]\ntype = \"float16\"\n"
                                    << "[signal]\nrolling_window = 2\n"
                                    << "[bursts]\nevery_hours = 1\n";
   int st = 0;
@@ -425,7 +425,7 @@ TEST_F(DaemonTest, CheckConfigNamesEveryBadKey) {
   const std::string f = (dir_ / "bad.toml").string();
   // one style for the pipeline's sections and the daemon's own: "FILE:LINE: key what"
   for (const std::string& want : {f + ":2: source.period_s must be in [1e-05, 60], got -1",
-                                  f + ":5: registers.rpm.type must be one of int16, uint16, int32, uint32, float32, got \"float64\"",
+                                  f + ":5: registers.rpm.type must be one of int16, uint16, int32, uint32, float32, int64, uint64, float64, got \"float16\"",
                                   f + ":7: signal.rolling_window is an unknown key", f + ":9: bursts.every_hours is an unknown key",
                                   std::string("source.url (--source): http://x: unknown source")})
     EXPECT_NE(out.find(want), std::string::npos) << want << "\n" << out;
@@ -535,6 +535,54 @@ TEST(DaemonSettings, RegisterKeysAndOverrides) {
   EXPECT_DOUBLE_EQ(p.scale, 0.1);
   EXPECT_DOUBLE_EQ(p.offset, -5);
   EXPECT_DOUBLE_EQ(s.bursts.every_s, 3600);
+  fs::remove_all(dir);
+}
+
+// Any other [registers.<name>] table is a named channel: its unit from the name or `unit`,
+// its own Modbus unit id; what is wrong is named with FILE:LINE and the key.
+TEST(DaemonSettings, NamedRegisterChannels) {
+  const auto dir = fs::temp_directory_path() / ("milltwind-named-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "ok.toml") << "[registers.vial_temperature_C]\naddress = 10\ntype = \"int16\"\nscale = 0.01\n"
+                                    "unit_id = 2\nvalid_max = 200\n"
+                                    "[registers.motor_current_A]\naddress = 20\ntype = \"uint64\"\nunit = \"mA\"\n";
+  std::vector<std::string> errors;
+  const auto s = milltwin::daemon::load_daemon_settings((dir / "ok.toml").string(), {}, errors);
+  EXPECT_TRUE(errors.empty()) << errors.front();
+  const auto& named = s.acquire.registers.named;
+  ASSERT_EQ(named.size(), 2u);
+  EXPECT_EQ(named[0].name, "motor_current_A");  // by name
+  EXPECT_EQ(named[0].unit, "mA");               // as given
+  EXPECT_EQ(named[0].map.type, milltwin::acquire::ValueType::uint64);
+  EXPECT_EQ(named[1].unit, "C");  // from the name
+  EXPECT_EQ(named[1].map.unit_id, 2);
+  EXPECT_DOUBLE_EQ(named[1].map.scale, 0.01);
+  EXPECT_EQ(*named[1].map.valid_max, 200);
+
+  const std::string bad = (dir / "bad.toml").string();
+  std::ofstream(bad) << "[registers.Vial]\naddress = 1\n"      // 1-2
+                        "[registers.current_A]\ntype = \"int16\"\n"  // 3-4: no address
+                        "[registers.volts_V]\naddress = 30\nunit_id = 300\n"  // 5-7
+                        "[registers]\nlevel_mm = 3\n";  // 8-9: not a table
+  errors.clear();
+  milltwin::daemon::load_daemon_settings(bad, {}, errors);
+  std::string all;
+  for (const auto& e : errors) all += e + "\n";
+  for (const std::string& want :
+       {bad + ":1: registers.Vial a channel name starts with a lower-case letter",
+        bad + ":3: registers.current_A needs an address (a named channel has no default register)",
+        bad + ":7: registers.volts_V.unit_id must be in [0, 255], got 300",
+        bad + ":9: registers.level_mm must be a table (a named channel: [registers.level_mm] with address, type, ...)"})
+    EXPECT_NE(all.find(want), std::string::npos) << want << "\n" << all;
+  EXPECT_EQ(errors.size(), 4u) << all;
+  // A named channel on the drive's registers (same unit): the checks across keys refuse it.
+  std::ofstream(dir / "overlap.toml") << "[registers.speed_rpm]\naddress = 1\n";
+  errors.clear();
+  const auto overlapping = milltwin::daemon::load_daemon_settings((dir / "overlap.toml").string(), {}, errors);
+  EXPECT_TRUE(errors.empty());
+  milltwin::daemon::validate(overlapping, errors);
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_EQ(errors[0], "registers.rpm and registers.speed_rpm overlap");
   fs::remove_all(dir);
 }
 

@@ -369,3 +369,47 @@ TEST(CsvBurst, FastDecimalPathGivesTheSameDoublesAsFromChars) {
     ASSERT_EQ(std::memcmp(&expected, &b.torque_Nm[i], sizeof(double)), 0) << fields[i];
   }
 }
+
+// Named channels (csv.channels, replay --channel, a daemon's named registers): the columns
+// asked for are read like the three, the others still ignored with a notice.
+TEST(CsvBurst, NamedChannelColumnsAreReadInTheOrderAsked) {
+  CsvOptions opt;
+  opt.channel_columns = {"vial_temperature_C", "motor_current_A"};
+  const auto b = parse_csv_burst("a.csv",
+                                 "time_s,rpm,Motor_Current_A,torque_Nm,note,vial_temperature_C\n"
+                                 "0,400,12.5,4,x,25.25\n0.001,401,12.75,4.1,y,25.5\n",
+                                 opt);
+  ASSERT_EQ(b.channels.size(), 2u);
+  EXPECT_EQ(b.channels[0].name, "vial_temperature_C");
+  EXPECT_EQ(b.channels[0].unit, "C");
+  EXPECT_EQ(b.channels[0].values, (std::vector<double>{25.25, 25.5}));
+  EXPECT_EQ(b.channels[1].name, "motor_current_A");  // matched ignoring case
+  EXPECT_EQ(b.channels[1].unit, "A");
+  EXPECT_EQ(b.channels[1].values, (std::vector<double>{12.5, 12.75}));
+  ASSERT_EQ(b.notices.size(), 2u);
+  EXPECT_NE(b.notices[0].find("ignoring unknown columns: note"), std::string::npos) << b.notices[0];
+  // Without asking, the same file reads as before: the extra columns are unknown.
+  const auto plain = parse_csv_burst("a.csv", "time_s,rpm,torque_Nm,vial_temperature_C\n0,400,4,25\n0.001,401,4,25\n");
+  EXPECT_TRUE(plain.channels.empty());
+  EXPECT_NE(plain.notices[0].find("ignoring unknown columns: vial_temperature_C"), std::string::npos);
+}
+
+TEST(CsvBurst, NamedChannelProblemsNameTheFileLineAndColumn) {
+  CsvOptions opt;
+  opt.channel_columns = {"vial_temperature_C"};
+  const std::string h = "time_s,rpm,torque_Nm,vial_temperature_C\n0,400,4,25\n";
+  expect_rejected("time_s,rpm,torque_Nm\n0,400,4\n", 1, "missing channel column 'vial_temperature_C'", opt);
+  expect_rejected(h + "0.001,400,4,hot\n", 3, "not a number: 'hot' in column 'vial_temperature_C'", opt);
+  expect_rejected(h + "0.001,400,4,\n", 3, "empty field in column 'vial_temperature_C'", opt);
+  CsvOptions clash;
+  clash.channel_columns = {"torque_Nm"};
+  expect_rejected(h, 1, "is both a drive column and the channel 'torque_Nm'", clash);
+  CsvOptions twice;
+  twice.channel_columns = {"vial_temperature_C", "vial_temperature_C"};
+  try {
+    parse_csv_burst("in.csv", h, twice);
+    FAIL() << "a channel asked for twice was accepted";
+  } catch (const CsvError& e) {
+    EXPECT_STREQ(e.what(), "in.csv: csv.channels: 'vial_temperature_C' is given twice");
+  }
+}

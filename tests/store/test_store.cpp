@@ -921,3 +921,99 @@ TEST_F(StoreTest, VersionThreeFileMigratesToFourKeepingGapsAndTakingNewReasons) 
   s.set_daemon_value("active_batch", "next");
   EXPECT_EQ(*s.daemon_value("active_batch"), "next");
 }
+
+// ---------------------------------------------------------------------------
+// Named channels (schema v7)
+// ---------------------------------------------------------------------------
+
+// A burst's named channel goes where the three's go, in its own tables: indicators with
+// its unit, rolling rows, raw samples; read back after the three; replaced with the burst.
+TEST_F(StoreTest, NamedChannelsOfABurstAreStoredReadBackAndReplaced) {
+  Store s(db_.string());
+  const auto batch = s.ensure_batch(named("B1"));
+  auto b = make_burst("named", 40);
+  std::vector<double> temp;
+  for (std::size_t i = 0; i < 40; ++i) temp.push_back(25.0 + 0.01 * static_cast<double>(i));
+  ChannelRecord t{"vial_temperature_C", 40, 25.195, 0.117, 25.0, 25.39, std::nullopt};
+  t.unit = "C";
+  b->rec.channels.push_back(t);
+  b->rec.channel_rolling = {{"vial_temperature_C", 12.01, 25.1, 0.03}, {"vial_temperature_C", 12.02, 25.2, 0.03}};
+  b->rec.channel_samples = {{"vial_temperature_C", temp}};
+  const auto id = s.insert_burst(batch, b->rec).burst_id;
+
+  RawDb raw(db_);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM indicators WHERE burst_id = " + std::to_string(id)), 3);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM channel_indicators WHERE unit = 'C'"), 1);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM channel_rolling"), 2);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM channel_samples"), 40);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM channel_samples c JOIN samples s ON s.burst_id = c.burst_id AND s.idx = c.idx "
+                    "WHERE c.value = 25.0 + 0.01 * s.idx"),
+            40);
+  const auto back = s.batch_bursts("B1");
+  ASSERT_EQ(back.size(), 1u);
+  ASSERT_EQ(back[0].channels.size(), 4u);
+  EXPECT_EQ(back[0].channels[0].channel, "rpm");  // the three first, in their order
+  EXPECT_EQ(back[0].channels[3].channel, "vial_temperature_C");
+  EXPECT_EQ(back[0].channels[3].unit, "C");
+  EXPECT_DOUBLE_EQ(back[0].channels[3].mean, 25.195);
+  EXPECT_EQ(back[0].channels[0].unit, "");
+
+  // Raw samples of another length than t_s: refused before anything is written.
+  b->rec.channel_samples = {{"vial_temperature_C", std::span<const double>(temp).first(39)}};
+  EXPECT_THROW(s.insert_burst(batch, b->rec, true), StoreError);
+  // Replaced with the burst: the old rows go.
+  b->rec.channel_samples = {{"vial_temperature_C", temp}};
+  EXPECT_TRUE(s.insert_burst(batch, b->rec, true).replaced);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM channel_samples"), 40);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM channel_indicators"), 1);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM channel_rolling"), 2);
+}
+
+// The stream's named channels: samples beside stream_samples, the 1 s rollup (pooled when
+// a second is stored twice, as after a restart), read back in windows, and retention.
+TEST_F(StoreTest, NamedChannelsOfTheStreamAreStoredRolledUpAndKept) {
+  Store s(db_.string());
+  const auto b = s.ensure_batch(named("live"));
+  const std::vector<StreamChannel> channels{{"vial_temperature_C", "C"}, {"motor_current_A", "A"}};
+  std::vector<StreamSample> x;
+  for (int i = 0; i < 10; ++i) {
+    StreamSample v{1000.0 + i * 0.1, 400.0, 3.5, 150.0};
+    v.named[0] = 30.0 + i;
+    v.named[1] = 12.0;
+    x.push_back(v);
+  }
+  RollupRow first{1000, 6, {}, {}, {}};
+  first.named[0] = {32.5, 30.0, 35.0, 1.8708286933869707};  // samples 30..35
+  first.named[1] = {12.0, 12.0, 12.0, 0.0};
+  EXPECT_EQ(s.append_stream(b, x, {}, std::span<const RollupRow>(&first, 1), channels), 10);
+  // The rest of that second, stored as a second row of it: pooled into one.
+  RollupRow rest{1000, 4, {}, {}, {}};
+  rest.named[0] = {37.5, 36.0, 39.0, 1.2909944487358056};  // samples 36..39
+  rest.named[1] = {12.0, 12.0, 12.0, 0.0};
+  s.append_stream(b, {}, {}, std::span<const RollupRow>(&rest, 1), channels);
+
+  const auto stored = s.stream_channels(b);
+  ASSERT_EQ(stored.size(), 2u);
+  EXPECT_EQ(stored[0].name, "motor_current_A");  // by name
+  EXPECT_EQ(stored[1].unit, "C");
+  const auto r = s.channel_rollup_window(b, "vial_temperature_C", 999, 1001);
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_EQ(r[0].n, 10);
+  EXPECT_DOUBLE_EQ(r[0].stats.mean, 34.5);
+  EXPECT_DOUBLE_EQ(r[0].stats.min, 30.0);
+  EXPECT_DOUBLE_EQ(r[0].stats.max, 39.0);
+  EXPECT_NEAR(r[0].stats.std, 3.0276503540974917, 1e-12);  // the std of 30..39
+  const auto w = s.stream_window(b, 1000.25, 1000.55, channels);
+  ASSERT_EQ(w.size(), 3u);
+  EXPECT_DOUBLE_EQ(w[0].named[0], 33.0);
+  EXPECT_DOUBLE_EQ(w[2].named[1], 12.0);
+  EXPECT_DOUBLE_EQ(s.stream_window(b, 1000.25, 1000.55)[0].named[0], 0.0);  // not asked for
+  EXPECT_EQ(s.delete_stream_before(b, 1000.45), 5);
+  RawDb raw(db_);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM stream_channel_samples"), 10);  // 5 left of each
+  EXPECT_EQ(s.delete_rollup_before(b, 1001), 1);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM stream_channel_rollup_1s"), 0);
+  // More channels than a sample carries: refused, naming the limit.
+  std::vector<StreamChannel> many(kMaxNamedChannels + 1, {"x_V", "V"});
+  EXPECT_THROW(s.append_stream(b, x, {}, {}, many), StoreError);
+}

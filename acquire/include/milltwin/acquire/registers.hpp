@@ -42,7 +42,7 @@ struct ChannelMap {
 // A channel beyond the three, named in domain words with its unit as the name's last
 // part (vial_temperature_C, motor_current_A): [registers.<name>] in milltwind.toml.
 struct NamedChannel {
-  std::string name;  // [a-z][a-z0-9_]*, at most 64 characters, not rpm, torque_Nm or power_W
+  std::string name;  // [a-z][A-Za-z0-9_]*, at most 64 characters, not rpm, torque_Nm or power_W
   std::string unit;  // engineering unit as shown ("C", "A"); default: the name's part after its last '_'
   ChannelMap map;
 };

@@ -109,7 +109,7 @@ struct ChannelRecord {
   std::int64_t n = 0;
   double mean = 0, std = 0, min = 0, max = 0;
   std::optional<double> period_s;
-  std::string unit;  // a named channel's ("C"); the three's are in their names
+  std::string unit = "";  // a named channel's ("C"); the three's are in their names
 };
 bool is_drive_channel(const std::string& channel);  // rpm, torque_Nm or power_W
 
