@@ -102,6 +102,10 @@ json burst_json(const replay::Burst& b, const pipeline::AnalysedBurst& a, const 
   j["content_sha256"] = b.content_sha256;
   j["power_computed"] = b.power_computed;
   j["channels"] = {{"rpm", channel(ind.rpm)}, {"torque_Nm", channel(ind.torque_Nm)}, {"power_W", channel(ind.power_W)}};
+  for (std::size_t c = 0; c < b.channels.size() && c < a.channels.size(); ++c) {  // named channels (--channel)
+    j["channels"][b.channels[c].name] = channel(a.channels[c]);
+    j["channels"][b.channels[c].name]["unit"] = b.channels[c].unit;
+  }
   j["torque_rpm_law"] = {{"slope_Nm_per_rpm", ind.law.slope_Nm_per_rpm},
                          {"intercept_Nm", ind.law.intercept_Nm},
                          {"r2", ind.law.r2}};

@@ -339,3 +339,45 @@ TEST_F(CliTest, KillNineDuringReplayLosesNoAcknowledgedBurst) {
   // Every stored burst is whole.
   EXPECT_EQ(sql("SELECT count(*) FROM bursts b WHERE samples != (SELECT count(*) FROM samples s WHERE s.burst_id = b.id)"), "0");
 }
+
+// A named channel read by `replay --channel`: its indicators in --json and the store, and
+// its trend across the batch in `milltwin trend` like any indicator's (5 °C per hour here:
+// the vial is 25, 30 and 35 °C after 1, 2 and 3 h of milling).
+TEST_F(CliTest, ReplayedChannelsAreStoredAndTrendLikeAnyIndicator) {
+  std::string files;
+  for (int h = 1; h <= 3; ++h) {
+    std::string text = "time_s,rpm,torque_Nm,vial_temperature_C\n";
+    for (int i = 0; i < 500; ++i) {
+      char row[96];
+      std::snprintf(row, sizeof row, "%.3f,%.3f,4,%.2f\n", i * 0.001, 400 + (i % 2 ? 1.0 : -1.0),
+                    20 + 5.0 * h + (i % 2 ? 0.5 : -0.5));
+      text += row;
+    }
+    files.append(" ").append(write("burst_t" + std::to_string(h) + "h.csv", text));
+  }
+  const Outcome r = run("replay --json --batch warm --channel vial_temperature_C --db " + db_ + files);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto lines = json_lines(r.out);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[1]["channels"]["vial_temperature_C"]["unit"], "C");
+  EXPECT_DOUBLE_EQ(lines[1]["channels"]["vial_temperature_C"]["mean"].get<double>(), 30.0);
+  EXPECT_DOUBLE_EQ(lines[1]["channels"]["vial_temperature_C"]["max"].get<double>(), 30.5);
+  EXPECT_EQ(sql("SELECT count(*) FROM channel_indicators WHERE channel = 'vial_temperature_C' AND unit = 'C'"), "3");
+  EXPECT_EQ(sql("SELECT count(*) FROM channel_samples"), "1500");
+
+  const Outcome t = run("trend --json --db " + db_ + " --batch warm");
+  ASSERT_EQ(t.status, 0) << t.err;
+  const json j = json::parse(t.out);
+  const auto& tr = j["trends"]["vial_temperature_C.mean"];
+  EXPECT_NEAR(tr["slope_per_h"].get<double>(), 5.0, 1e-9);
+  EXPECT_TRUE(tr["detectable"].get<bool>());
+  EXPECT_EQ(tr["verdict"], "rising");  // not read as refinement: not a drive channel
+  EXPECT_NEAR(j["bursts"][2]["vial_temperature_C.mean"].get<double>(), 35.0, 1e-9);
+  EXPECT_TRUE(j["trends"].contains("vial_temperature_C.std"));
+
+  // A file without the column asked for is rejected naming it; the others are stored.
+  const std::string plain = write("plain_t4h.csv", "time_s,rpm,torque_Nm\n0,400,4\n0.001,401,4\n");
+  const Outcome bad = run("replay --batch warm --channel vial_temperature_C --db " + db_ + " " + plain);
+  EXPECT_EQ(bad.status, 2) << bad.err;
+  EXPECT_NE(bad.err.find(plain + ":1: missing channel column 'vial_temperature_C'"), std::string::npos) << bad.err;
+}
