@@ -158,10 +158,46 @@ std::string pm(const scaleup::Uncertain& u) {
 }
 
 
+// A recipe's steps: name, E_d, time (given, or predicted for a target's last step), share
+// of the dose; and the step that dominates (1-based, with its name).
+json steps_json(const Experiment& e, const std::vector<double>& share, std::size_t dominant,
+                const std::optional<scaleup::Uncertain>& predicted_last_h) {
+  json steps = json::array();
+  for (std::size_t i = 0; i < e.mill.steps.size(); ++i) {
+    const auto& st = e.mill.steps[i];
+    const bool predicted = i + 1 == e.mill.steps.size() && predicted_last_h;
+    steps.push_back({{"step", i + 1},
+                     {"name", st.name},
+                     {"dissipated_W", uncertain(st.dissipation_W)},
+                     {"dissipated_from", e.step_e_d_from[i]},
+                     {"time_h", predicted ? uncertain(*predicted_last_h)
+                                          : st.time_h ? uncertain(*st.time_h) : json(nullptr)},
+                     {"time_predicted", predicted},
+                     {"dose_share", i < share.size() ? json(share[i]) : json(nullptr)}});
+  }
+  return {{"steps", steps},
+          {"dominant_step", {{"step", dominant + 1}, {"name", e.mill.steps[dominant].name}, {"dose_share", share[dominant]}}}};
+}
+
+// "step 2 (attritor 400 rpm) dominates: 64.2 % of the dose"
+std::string dominant_text(const Experiment& e, const std::vector<double>& share, std::size_t dominant) {
+  char b[64];
+  std::snprintf(b, sizeof b, " dominates: %.1f %% of the dose", 100 * share[dominant]);
+  const std::string& name = e.mill.steps[dominant].name;
+  return "step " + std::to_string(dominant + 1) + (name.empty() ? "" : " (" + name + ")") + b;
+}
+
 // The predicted times of one target, as both the reference table and the cross table give them.
-json predicted_json(const scaleup::Prediction& p) {
-  return {{"predicted_time_h", uncertain(p.time_h)},
-          {"predicted_time_coating_h", p.time_coating_h ? uncertain(*p.time_coating_h) : json(nullptr)}};
+// A target in steps: predicted_time_h is its last step's time (in that step's mill), with
+// its total and the steps' shares beside it.
+json predicted_json(const scaleup::Prediction& p, const Experiment& target) {
+  json out = {{"predicted_time_h", uncertain(p.time_h)},
+              {"predicted_time_coating_h", p.time_coating_h ? uncertain(*p.time_coating_h) : json(nullptr)}};
+  if (p.recipe) {
+    out["predicted_total_time_h"] = uncertain(p.recipe->total_time_h);
+    out.update(steps_json(target, p.recipe->share, p.recipe->dominant, p.recipe->last_step_time_h));
+  }
+  return out;
 }
 
 json experiment_json(const Experiment& e) {
@@ -200,7 +236,7 @@ int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
       for (std::size_t k = 0; k < all.size(); ++k) {
         const auto& p = rows[i].predictions[k];
         json row = {{"name", p.target}};
-        row.update(predicted_json(p));
+        row.update(predicted_json(p, all[k]));
         preds.push_back(row);
       }
       out["references"].push_back(
@@ -284,7 +320,10 @@ int run_scaleup(ScaleupFlags& g) {
   std::vector<Experiment> refs;
   if (load(g.reference, refs) != kExitOk) return kExitUsage;
   const Experiment& ref = refs.front();
-  if (!ref.measured_time_h) return fail(g.reference + ": the reference needs experiment.time_h (measured)");
+  if (!ref.measured_time_h)
+    return fail(g.reference + (ref.mill.steps.empty() ? ": the reference needs experiment.time_h (measured)"
+                                                      : ": the reference's steps all need their step.time_h (measured); "
+                                                        "the last one has none"));
   for (const auto& f : *target_files)
     if (load(f, targets) != kExitOk) return kExitUsage;
   std::vector<scaleup::Mill> mills;
@@ -304,6 +343,9 @@ int run_scaleup(ScaleupFlags& g) {
                         {"dissipated_from", ref.e_d_from},
                         {"powder_mass_g", ref.mill.powder_mass_g},
                         {"time_h", uncertain(*ref.measured_time_h)}};
+    if (result.reference_recipe)
+      out["reference"].update(
+          steps_json(ref, result.reference_recipe->share, result.reference_recipe->dominant, std::nullopt));
     out["dose_Wh_per_g"] = uncertain(result.dose_Wh_per_g);
     out["dose_coating_Wh_per_g"] = result.dose_coating_Wh_per_g ? uncertain(*result.dose_coating_Wh_per_g) : json(nullptr);
     json preds = json::array();
@@ -313,7 +355,7 @@ int run_scaleup(ScaleupFlags& g) {
                   {"dissipated_W", uncertain(targets[i].mill.dissipation_W)},
                   {"dissipated_from", targets[i].e_d_from},
                   {"powder_mass_g", targets[i].mill.powder_mass_g}};
-      row.update(predicted_json(p));
+      row.update(predicted_json(p, targets[i]));
       row["measured_time_h"] = targets[i].measured_time_h ? uncertain(*targets[i].measured_time_h) : json(nullptr);
       preds.push_back(row);
     }
@@ -324,6 +366,15 @@ int run_scaleup(ScaleupFlags& g) {
   std::printf("reference %s: E_d %.4g ± %.2g W, %.4g g powder, %.3g ± %.2g h\n", ref.mill.name.c_str(),
               ref.mill.dissipation_W.value, ref.mill.dissipation_W.sigma, ref.mill.powder_mass_g,
               ref.measured_time_h->value, ref.measured_time_h->sigma);
+  if (result.reference_recipe) {
+    for (std::size_t i = 0; i < ref.mill.steps.size(); ++i) {
+      const auto& st = ref.mill.steps[i];
+      std::printf("  step %zu %-24s E_d %.4g ± %.2g W for %.3g ± %.2g h: %4.1f %% of the dose\n", i + 1,
+                  st.name.c_str(), st.dissipation_W.value, st.dissipation_W.sigma, st.time_h->value, st.time_h->sigma,
+                  100 * result.reference_recipe->share[i]);
+    }
+    std::printf("  %s\n", dominant_text(ref, result.reference_recipe->share, result.reference_recipe->dominant).c_str());
+  }
   std::printf("  milling dose D_m  = %.4g ± %.2g W·h/g\n", result.dose_Wh_per_g.value, result.dose_Wh_per_g.sigma);
   if (result.dose_coating_Wh_per_g)
     std::printf("  coating dose D_m* = %.4g ± %.2g W·h/g (coated powder)\n", result.dose_coating_Wh_per_g->value,
@@ -341,6 +392,18 @@ int run_scaleup(ScaleupFlags& g) {
     std::snprintf(pt, sizeof pt, "%.3g ± %.2g", p.time_h.value, p.time_h.sigma);
     std::printf("%-28s %10.4g %10.4g %18s %18s %16s\n", p.target.c_str(), targets[i].mill.dissipation_W.value,
                 targets[i].mill.powder_mass_g, pt, pc, meas);
+    if (p.recipe) {  // a recipe: the time above is its last step's, in that step's mill
+      const auto& steps = targets[i].mill.steps;
+      for (std::size_t k = 0; k < steps.size(); ++k) {
+        const bool last = k + 1 == steps.size();
+        const scaleup::Uncertain tk = last ? p.recipe->last_step_time_h : *steps[k].time_h;
+        std::printf("    step %zu %-24s E_d %.4g ± %.2g W, %.3g ± %.2g h%s: %4.1f %% of the dose\n", k + 1,
+                    steps[k].name.c_str(), steps[k].dissipation_W.value, steps[k].dissipation_W.sigma, tk.value,
+                    tk.sigma, last ? " (predicted)" : "", 100 * p.recipe->share[k]);
+      }
+      std::printf("    total %.3g ± %.2g h; %s\n", p.recipe->total_time_h.value, p.recipe->total_time_h.sigma,
+                  dominant_text(targets[i], p.recipe->share, p.recipe->dominant).c_str());
+    }
   }
   return kExitOk;
 }

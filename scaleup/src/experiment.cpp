@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 
 #include "milltwin/config/config.hpp"
@@ -15,40 +16,47 @@ namespace milltwin::scaleup {
 
 namespace {
 
-// The E_d source of an experiment, resolved: the figures and what the twin tells of the mill.
+// The E_d source of an experiment (or of one step), resolved: the figures and what the
+// twin tells of the mill.
 struct Dissipation {
+  Uncertain dissipation_W;
+  std::string from;                 // Experiment::e_d_from
+  std::string sigma_is = "given";   // Experiment::sigma_is
+  int seeds = 0;
+  bool converged = false;
   std::optional<int> twin_balls;
   std::optional<double> twin_area_m2, twin_powder_g;
 };
 
-// twin.config: the mill file (relative to the experiment) run as an ensemble by run_twin.
-Result<Dissipation> from_twin_run(config::Reader& r, Experiment& e, const std::string& mill_file,
+// <p>config (p: "twin." or "step[i]."): the mill file (relative to the experiment) run as
+// an ensemble by run_twin, with <p>set, <p>seeds, <p>target_sem and <p>max_seeds.
+Result<Dissipation> from_twin_run(config::Reader& r, const std::string& p, const std::string& mill_file,
                                   const std::string& power, const TwinRunner& run_twin) {
-  const std::vector<std::string> sets = r.opt_str_array("twin.set").value_or(std::vector<std::string>{});
-  const int seeds = static_cast<int>(r.integer("twin.seeds", 1, 1, 1000));
-  const double target_sem = r.num("twin.target_sem", 0, 0, 1, false, false);
-  const int max_seeds = static_cast<int>(r.integer("twin.max_seeds", 16, 1, 1000));
+  const std::vector<std::string> sets = r.opt_str_array(p + "set").value_or(std::vector<std::string>{});
+  const int seeds = static_cast<int>(r.integer(p + "seeds", 1, 1, 1000));
+  const double target_sem = r.num(p + "target_sem", 0, 0, 1, false, false);
+  const int max_seeds = static_cast<int>(r.integer(p + "max_seeds", 16, 1, 1000));
   if (!r.ok()) return Error{r.joined()};
   auto c = twin::load_config(mill_file, sets);
-  if (!c) return Error{r.file + ": twin.config: " + c.error()};
+  if (!c) return Error{r.file + ": " + p + "config: " + c.error()};
   auto f = run_twin(TwinRequest{r.file, *c, sets, seeds, target_sem, max_seeds});
   if (!f) return Error{f.error()};
   const twin::EnsembleStat& m = power == "screened" ? f->screened_W : f->dissipated_W;
+  Dissipation d{{m.mean, m.quoted_sem()}, "", "", f->seeds, f->converged, f->balls, twin::coated_vial_area_m2(*c),
+                c->powder_mass_g};
   // the standard error of the mean, not the window std: the between-seed one where larger
-  e.mill.dissipation_W = {m.mean, m.quoted_sem()};
-  e.seeds = f->seeds;
-  e.converged = f->converged;
-  e.sigma_is = m.quoted_sem_is_seeds() ? "seed_sem" : "sem";
-  e.e_d_from = "twin run " + c->source + (power == "screened" ? " (screened)" : "") + ", " +
-               std::to_string(f->seeds) + " seed(s), ± " + (e.sigma_is == "seed_sem" ? "sem between seeds" : "sem") +
-               (f->target_sem > 0 ? (f->converged ? ", converged" : ", NOT converged") : "");
-  return Dissipation{f->balls, twin::coated_vial_area_m2(*c), c->powder_mass_g};
+  d.sigma_is = m.quoted_sem_is_seeds() ? "seed_sem" : "sem";
+  d.from = "twin run " + c->source + (power == "screened" ? " (screened)" : "") + ", " +
+           std::to_string(f->seeds) + " seed(s), ± " + (d.sigma_is == "seed_sem" ? "sem between seeds" : "sem") +
+           (f->target_sem > 0 ? (f->converged ? ", converged" : ", NOT converged") : "");
+  return d;
 }
 
-// twin.result: a `milltwin dem run --json` output (one run or an ensemble).
-Result<Dissipation> from_twin_result(config::Reader& r, Experiment& e, const std::string& res, const std::string& power) {
+// <p>result: a `milltwin dem run --json` output (one run or an ensemble).
+Result<Dissipation> from_twin_result(config::Reader& r, const std::string& p, const std::string& res,
+                                     const std::string& power) {
   std::ifstream in(res);
-  if (!in) return Error{r.where("twin.result", r.get("twin.result")) + ": " + res + ": cannot open"};
+  if (!in) return Error{r.where(p + "result", r.get(p + "result")) + ": " + res + ": cannot open"};
   Dissipation d;
   try {
     const nlohmann::json j = nlohmann::json::parse(in);
@@ -56,26 +64,55 @@ Result<Dissipation> from_twin_result(config::Reader& r, Experiment& e, const std
       const auto& en = j.at("ensemble");
       const auto& m = en.at(power == "screened" ? "screened_W" : "dissipated_W");
       const bool seeds_sem = m.value("quoted_sem_is", std::string("windows")) == "seeds";
-      e.mill.dissipation_W = {m.at("mean").get<double>(), m.at(seeds_sem ? "quoted_sem" : "sem").get<double>()};
-      e.sigma_is = seeds_sem ? "seed_sem" : "sem";
-      e.seeds = en.at("seeds").get<int>();
-      e.converged = en.at("converged").get<bool>();
+      d.dissipation_W = {m.at("mean").get<double>(), m.at(seeds_sem ? "quoted_sem" : "sem").get<double>()};
+      d.sigma_is = seeds_sem ? "seed_sem" : "sem";
+      d.seeds = en.at("seeds").get<int>();
+      d.converged = en.at("converged").get<bool>();
     } else {
       const auto& m = j.at(power == "screened" ? "screened_W" : "dissipated_W");
-      e.mill.dissipation_W = {m.at("mean").get<double>(), m.at("std").get<double>()};
-      e.sigma_is = "std";
-      e.seeds = 1;
+      d.dissipation_W = {m.at("mean").get<double>(), m.at("std").get<double>()};
+      d.sigma_is = "std";
+      d.seeds = 1;
     }
     d.twin_balls = j.at("balls").get<int>();
     if (j.contains("powder_mass_g")) d.twin_powder_g = j.at("powder_mass_g").get<double>();
   } catch (const std::exception& x) {
-    return Error{r.file + ": twin.result: " + res + ": not a `milltwin dem run --json` output (" + x.what() + ")"};
+    return Error{r.file + ": " + p + "result: " + res + ": not a `milltwin dem run --json` output (" + x.what() + ")"};
   }
-  e.e_d_from = "twin result " + res + (power == "screened" ? " (screened)" : "") +
-               (e.sigma_is != "std" ? ", " + std::to_string(e.seeds) + " seed(s), ± " + e.sigma_is +
-                                          (e.converged ? ", converged" : ", NOT converged")
-                                    : ", one run, ± window std");
+  d.from = "twin result " + res + (power == "screened" ? " (screened)" : "") +
+           (d.sigma_is != "std" ? ", " + std::to_string(d.seeds) + " seed(s), ± " + d.sigma_is +
+                                      (d.converged ? ", converged" : ", NOT converged")
+                                : ", one run, ± window std");
   return d;
+}
+
+// One step of a recipe as the file gives it ([[step]] i), before its E_d is resolved.
+struct StepKeys {
+  std::string prefix;  // "step[i]."
+  std::optional<std::string> name, mill_file, result_file;
+  std::optional<double> time_h, time_error_h, given_W, given_std_W;
+  std::string power;
+};
+
+// The keys a [[step]] takes (docs/scaleup.md "Recipes in steps").
+constexpr const char* kStepKeys[] = {"name", "time_h", "time_error_h", "dissipated_W", "dissipated_std_W", "config",
+                                     "set", "seeds", "target_sem", "max_seeds", "result", "power"};
+
+// E_d from exactly one of <p>dissipated_W, <p>config, <p>result.
+Result<Dissipation> resolve_dissipation(config::Reader& r, const std::string& p, const std::optional<double>& given_W,
+                                        const std::optional<double>& given_std_W,
+                                        const std::optional<std::string>& mill_file,
+                                        const std::optional<std::string>& result_file, const std::string& power,
+                                        const std::function<std::string(const std::string&)>& relative,
+                                        const TwinRunner& run_twin) {
+  if (given_W) {
+    Dissipation d;
+    d.dissipation_W = {*given_W, given_std_W.value_or(0)};
+    d.from = "file (± as given)";
+    return d;
+  }
+  return mill_file ? from_twin_run(r, p, relative(*mill_file), power, run_twin)
+                   : from_twin_result(r, p, relative(*result_file), power);
 }
 
 }  // namespace
@@ -86,11 +123,11 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   const toml::table& t = *parsed;
   config::Reader r(path, t);
   // Every value of an experiment file is a finite number >= 0.
-  auto number = [&](const char* key, bool required = false) {
+  auto number = [&](const std::string& key, bool required = false) {
     return r.opt_num(key, 0, HUGE_VAL, false, true, required);
   };
   const std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  auto relative = [&](const std::string& p) {
+  const std::function<std::string(const std::string&)> relative = [&](const std::string& p) {
     const std::filesystem::path q(p);
     return (q.is_absolute() ? q : dir / q).lexically_normal().string();
   };
@@ -103,34 +140,109 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   const auto time_error_h = number("experiment.time_error_h");
   if (time_h) e.measured_time_h = Uncertain{*time_h, time_error_h.value_or(0)};
   const auto powder_mass_g = number("experiment.powder_mass_g");
-  const std::string power = r.str("twin.power", "dissipated", {"dissipated", "screened"});
-  const auto given_W = number("twin.dissipated_W"), given_std_W = number("twin.dissipated_std_W");
-  const auto mill_file = r.opt_str("twin.config"), result_file = r.opt_str("twin.result");
-  if (const toml::node* s = r.get("twin.set"); s && !t.at_path("twin.config")) r.fail("twin.set", s, "needs twin.config");
   const bool coated = t.contains("coating");
   const auto per_ball_g = number("coating.per_ball_g", coated), per_ball_error_g = number("coating.per_ball_error_g");
   const auto coating_balls = number("coating.balls"), ball_diameter_mm = number("coating.ball_diameter_mm", coated);
   const auto coated_area_mm2 = number("coating.coated_vial_area_mm2");
-  r.known.insert({"twin.seeds", "twin.target_sem", "twin.max_seeds"});  // read with twin.config, below
   r.skipped.insert("runqueue");  // where the twin's seeds run: the caller's (runqueue::load_settings)
+
+  // A recipe in steps ([[step]]), or one mill ([twin]).
+  std::vector<StepKeys> steps;
+  const toml::node* step_node = r.get("step");
+  if (step_node) {
+    r.skipped.insert("step");  // its keys are checked here, per step
+    const toml::array* a = step_node->as_array();
+    if (!a || a->empty() || !a->is_array_of_tables()) {
+      r.fail("step", step_node, "must be one or more [[step]] tables");
+    } else {
+      for (std::size_t i = 0; i < a->size(); ++i) {
+        const std::string p = "step[" + std::to_string(i) + "].";
+        const toml::table& st = *a->get(i)->as_table();
+        for (const auto& [k, v] : st)
+          if (std::find(std::begin(kStepKeys), std::end(kStepKeys), std::string(k.str())) == std::end(kStepKeys))
+            r.fail(p + std::string(k.str()), &v, "is an unknown key (a step takes name, time_h, time_error_h and its "
+                                                 "mill's E_d: dissipated_W, config or result, as [twin] does)");
+        StepKeys k{p, r.opt_str(p + "name"), r.opt_str(p + "config"), r.opt_str(p + "result"), number(p + "time_h"),
+                   number(p + "time_error_h"), number(p + "dissipated_W"), number(p + "dissipated_std_W"),
+                   r.str(p + "power", "dissipated", {"dissipated", "screened"})};
+        r.known.insert({p + "set", p + "seeds", p + "target_sem", p + "max_seeds"});  // read with config, below
+        if (r.get(p + "set") && !k.mill_file) r.fail(p + "set", r.get(p + "set"), "needs " + p + "config");
+        const int sources = (k.given_W ? 1 : 0) + (k.mill_file ? 1 : 0) + (k.result_file ? 1 : 0);
+        if (sources != 1)
+          r.fail("step[" + std::to_string(i) + "]", &st,
+                 "needs exactly one of dissipated_W (a value), config (a mill file to run) or result (a `milltwin dem "
+                 "run --json` output): the E_d of that step's mill");
+        if (k.time_error_h && !k.time_h) r.fail(p + "time_error_h", r.get(p + "time_error_h"), "needs " + p + "time_h");
+        if (!k.time_h && i + 1 < a->size())
+          r.fail("step[" + std::to_string(i) + "]", &st,
+                 "needs time_h: only the last step's time can be left out (to be predicted in a target)");
+        steps.push_back(std::move(k));
+      }
+      if (t.contains("twin"))
+        r.fail("twin", t.get("twin"), "and [[step]] exclude each other: in a recipe each step names its mill's E_d");
+      if (time_h)
+        r.fail("experiment.time_h", r.get("experiment.time_h"),
+               "is not for a recipe in steps: its time is its steps' (step.time_h)");
+      if (coated)
+        r.fail("coating", t.get("coating"), "is for one-mill experiments only: a recipe in steps has no coating dose");
+    }
+  }
+  const std::string power = steps.empty() ? r.str("twin.power", "dissipated", {"dissipated", "screened"}) : "";
+  const auto given_W = steps.empty() ? number("twin.dissipated_W") : std::nullopt;
+  const auto given_std_W = steps.empty() ? number("twin.dissipated_std_W") : std::nullopt;
+  const auto mill_file = steps.empty() ? r.opt_str("twin.config") : std::nullopt;
+  const auto result_file = steps.empty() ? r.opt_str("twin.result") : std::nullopt;
+  if (steps.empty()) {
+    if (const toml::node* s = r.get("twin.set"); s && !t.at_path("twin.config")) r.fail("twin.set", s, "needs twin.config");
+    r.known.insert({"twin.seeds", "twin.target_sem", "twin.max_seeds"});  // read with twin.config, below
+  } else {
+    r.skipped.insert("twin");  // reported above
+  }
   r.check_unknown();
-  const int sources = (t.at_path("twin.dissipated_W") ? 1 : 0) + (t.at_path("twin.config") ? 1 : 0) +
-                      (t.at_path("twin.result") ? 1 : 0);
-  if (sources != 1)
-    r.errors.push_back(path + ": [twin] needs exactly one of dissipated_W (a value), config (a mill file to run) "
-                              "or result (a `milltwin dem run --json` output)");
+  if (steps.empty() && !step_node) {
+    const int sources = (t.at_path("twin.dissipated_W") ? 1 : 0) + (t.at_path("twin.config") ? 1 : 0) +
+                        (t.at_path("twin.result") ? 1 : 0);
+    if (sources != 1)
+      r.errors.push_back(path + ": [twin] needs exactly one of dissipated_W (a value), config (a mill file to run) "
+                                "or result (a `milltwin dem run --json` output), or the file gives [[step]]s");
+  }
   if (!r.ok()) return Error{r.joined()};
 
   // E_d: given in the file, read from a `dem run --json` result, or from running the twin.
   Dissipation d;
-  if (given_W) {
-    e.mill.dissipation_W = {*given_W, given_std_W.value_or(0)};
-    e.e_d_from = "file (± as given)";
-  } else {
-    auto got = mill_file ? from_twin_run(r, e, relative(*mill_file), power, run_twin)
-                         : from_twin_result(r, e, relative(*result_file), power);
+  if (steps.empty()) {
+    auto got = resolve_dissipation(r, "twin.", given_W, given_std_W, mill_file, result_file, power, relative, run_twin);
     if (!got) return Error{got.error()};
     d = *got;
+    e.mill.dissipation_W = d.dissipation_W;
+    e.e_d_from = d.from;
+    e.sigma_is = d.sigma_is;
+    e.seeds = d.seeds;
+    e.converged = d.converged;
+  } else {
+    double total_h = 0, var_h = 0;
+    bool all_timed = true;
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      const StepKeys& k = steps[i];
+      auto got = resolve_dissipation(r, k.prefix, k.given_W, k.given_std_W, k.mill_file, k.result_file, k.power,
+                                     relative, run_twin);
+      if (!got) return Error{got.error()};
+      if (i == 0) d = *got;  // the first step's twin gives the powder mass when the file does not
+      Step step{k.name.value_or(""), got->dissipation_W, std::nullopt};
+      if (k.time_h) {
+        step.time_h = Uncertain{*k.time_h, k.time_error_h.value_or(0)};
+        total_h += *k.time_h;
+        var_h += k.time_error_h.value_or(0) * k.time_error_h.value_or(0);
+      } else {
+        all_timed = false;  // the last step: its time is predicted
+      }
+      e.step_e_d_from.push_back(got->from);
+      e.mill.steps.push_back(std::move(step));
+    }
+    e.mill.dissipation_W = e.mill.steps.back().dissipation_W;  // the last step's mill
+    e.e_d_from = std::to_string(steps.size()) + " steps: " + e.step_e_d_from.front() +
+                 (steps.size() > 1 ? "; ...; " + e.step_e_d_from.back() : "");
+    if (all_timed) e.measured_time_h = Uncertain{total_h, std::sqrt(var_h)};
   }
   if (powder_mass_g) e.mill.powder_mass_g = *powder_mass_g;
   else if (d.twin_powder_g) e.mill.powder_mass_g = *d.twin_powder_g;

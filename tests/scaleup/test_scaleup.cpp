@@ -211,3 +211,155 @@ TEST(ScaleUpCli, EnsembleResultsGiveTheirQuotedStandardError) {
               std::hypot(0.1, 0.025), 1e-12);
   fs::remove_all(dir);
 }
+
+// ---------------------------------------------------------------------------
+// Recipes in steps (docs/scaleup.md "Recipes in steps")
+// ---------------------------------------------------------------------------
+
+namespace {
+// Reference: 10 ± 1 W for 1 ± 0.1 h, then 30 ± 3 W for 2 ± 0.2 h, on 50 g.
+Mill two_step_reference() {
+  Mill m{"ref", {30, 3}, 50, std::nullopt};
+  m.steps = {{"slow", {10, 1}, Uncertain{1, 0.1}}, {"fast", {30, 3}, Uncertain{2, 0.2}}};
+  return m;
+}
+}  // namespace
+
+TEST(ScaleUpRecipe, TheDoseIsTheSumOverTheStepsAndTheLargerShareDominates) {
+  const auto d = recipe_dose(two_step_reference().steps, {50, 0});
+  // sum E t = 10·1 + 30·2 = 70 W·h; D = 70 / 50
+  EXPECT_DOUBLE_EQ(d.dose_Wh_per_g.value, (10.0 * 1 + 30.0 * 2) / 50);
+  // each E t with relative error sqrt(0.1² + 0.1²); the two in quadrature
+  const double s1 = 10 * std::sqrt(0.02), s2 = 60 * std::sqrt(0.02);
+  EXPECT_NEAR(d.dose_Wh_per_g.sigma, std::hypot(s1, s2) / 50, 1e-15);
+  ASSERT_EQ(d.share.size(), 2u);
+  EXPECT_DOUBLE_EQ(d.share[0], 10.0 / 70);
+  EXPECT_DOUBLE_EQ(d.share[1], 60.0 / 70);
+  EXPECT_EQ(d.dominant, 1u);
+  // As the reference of a one-mill target: t = D m / E, as for a one-mill reference.
+  Mill target{"tgt", {20, 2}, 30, std::nullopt};
+  const auto r = scale_up(two_step_reference(), {3, 0}, {target});
+  ASSERT_TRUE(r.reference_recipe);
+  EXPECT_EQ(r.reference_recipe->dominant, 1u);
+  EXPECT_DOUBLE_EQ(r.dose_Wh_per_g.value, 1.4);
+  EXPECT_NEAR(r.predictions[0].time_h.value, 1.4 * 30 / 20, 1e-15);
+  const double rel = std::hypot(d.dose_Wh_per_g.sigma / 1.4, 0.1);
+  EXPECT_NEAR(r.predictions[0].time_h.sigma, 2.1 * rel, 1e-15);
+  EXPECT_FALSE(r.predictions[0].recipe);
+}
+
+TEST(ScaleUpRecipe, ATwoStepTargetGetsTheSecondMillsTimeItsTotalAndTheDominantStep) {
+  // Target: 30 g, 1 ± 0.1 h at 20 ± 2 W, then at 50 ± 5 W for the time predicted.
+  Mill target{"tgt", {50, 5}, 30, std::nullopt};
+  target.steps = {{"pre-milling", {20, 2}, Uncertain{1, 0.1}}, {"finish", {50, 5}, std::nullopt}};
+  const auto r = scale_up(two_step_reference(), {3, 0}, {target});
+  const Uncertain D = r.dose_Wh_per_g;  // 1.4 W·h/g: 42 W·h for 30 g
+  ASSERT_TRUE(r.predictions[0].recipe);
+  const auto& rec = *r.predictions[0].recipe;
+  // the first step delivers 20 W·h of the 42; the second mill the other 22 at 50 W
+  const double t2 = (D.value * 30 - 20.0 * 1) / 50;
+  EXPECT_DOUBLE_EQ(t2, 0.44);
+  EXPECT_DOUBLE_EQ(r.predictions[0].time_h.value, t2);
+  EXPECT_DOUBLE_EQ(rec.last_step_time_h.value, t2);
+  EXPECT_DOUBLE_EQ(rec.total_time_h.value, 1 + t2);
+  // first order: dt2/dt1 = -E1/E2, dt2/dE1 = -t1/E2, dt2/dD = m/E2, dt2/dE2 = -t2/E2
+  const double by_t1 = 20.0 / 50 * 0.1, by_e1 = 1.0 / 50 * 2, by_d = 30.0 / 50 * D.sigma, by_e2 = t2 / 50 * 5;
+  EXPECT_NEAR(rec.last_step_time_h.sigma, std::sqrt(by_t1 * by_t1 + by_e1 * by_e1 + by_d * by_d + by_e2 * by_e2), 1e-15);
+  // the total: d(t1 + t2)/dt1 = 1 - E1/E2
+  const double total_by_t1 = (1 - 20.0 / 50) * 0.1;
+  EXPECT_NEAR(rec.total_time_h.sigma,
+              std::sqrt(total_by_t1 * total_by_t1 + by_e1 * by_e1 + by_d * by_d + by_e2 * by_e2), 1e-15);
+  ASSERT_EQ(rec.share.size(), 2u);
+  EXPECT_DOUBLE_EQ(rec.share[0], 20.0 / 42);
+  EXPECT_DOUBLE_EQ(rec.share[1], 22.0 / 42);
+  EXPECT_EQ(rec.dominant, 1u);
+  // A longer first step makes it the dominant one, and shortens the second.
+  target.steps[0].time_h = Uncertain{1.5, 0.1};
+  const auto longer = scale_up(two_step_reference(), {3, 0}, {target}).predictions[0].recipe;
+  EXPECT_DOUBLE_EQ(longer->last_step_time_h.value, (42 - 30.0) / 50);
+  EXPECT_EQ(longer->dominant, 0u);
+  // The reference's own recipe predicts its own second step.
+  const auto self = scale_up(two_step_reference(), {3, 0}, {two_step_reference()});
+  EXPECT_NEAR(self.predictions[0].time_h.value, 2.0, 1e-12);
+}
+
+TEST(ScaleUpRecipe, ImpossibleRecipesAreRefusedSayingWhy) {
+  Mill target{"tgt", {50, 5}, 30, std::nullopt};
+  target.steps = {{"pre-milling", {20, 2}, Uncertain{3, 0.1}}, {"finish", {50, 5}, std::nullopt}};  // 60 > 42 W·h
+  try {
+    scale_up(two_step_reference(), {3, 0}, {target});
+    FAIL() << "a first step beyond the dose was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("tgt: the steps before the last deliver 2 W·h/g, the dose 1.4 W·h/g already"),
+              std::string::npos)
+        << e.what();
+  }
+  Mill untimed = two_step_reference();
+  untimed.steps[1].time_h.reset();
+  EXPECT_THROW(recipe_dose(untimed.steps, {50, 0}), std::invalid_argument);
+  target.steps[0].time_h.reset();  // only the last step's time may be left out
+  EXPECT_THROW(recipe_last_step_time({1.4, 0}, {30, 0}, target.steps), std::invalid_argument);
+  EXPECT_THROW(recipe_dose({}, {50, 0}), std::invalid_argument);
+}
+
+// The same arithmetic from experiment files, through `milltwin scaleup`: the recipe's
+// steps with their shares, the second mill's time, the dominant step; and bad recipes
+// named with their line.
+TEST(ScaleUpCli, TwoStepExperimentFilesPredictTheSecondMillsTime) {
+  const fs::path dir = fs::temp_directory_path() / ("milltwin-scaleup-steps-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "ref.toml") << "[experiment]\nname = \"ref\"\npowder_mass_g = 50\n"
+                                     "[[step]]\nname = \"slow\"\ntime_h = 1\ntime_error_h = 0.1\n"
+                                     "dissipated_W = 10\ndissipated_std_W = 1\n"
+                                     "[[step]]\nname = \"fast\"\ntime_h = 2\ntime_error_h = 0.2\n"
+                                     "dissipated_W = 30\ndissipated_std_W = 3\n";
+  std::ofstream(dir / "tgt.toml") << "[experiment]\nname = \"tgt\"\npowder_mass_g = 30\n"
+                                     "[[step]]\nname = \"pre-milling\"\ntime_h = 1\ntime_error_h = 0.1\n"
+                                     "dissipated_W = 20\ndissipated_std_W = 2\n"
+                                     "[[step]]\nname = \"finish\"\ndissipated_W = 50\ndissipated_std_W = 5\n";
+  const std::string bin = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin";
+  const fs::path out = dir / "out.txt", err = dir / "err.txt";
+  auto scaleup = [&](const std::string& args) {
+    const int rc = std::system((bin + " scaleup " + args + " >" + out.string() + " 2>" + err.string()).c_str());
+    return WEXITSTATUS(rc);
+  };
+  ASSERT_EQ(scaleup("--json --reference " + (dir / "ref.toml").string() + " " + (dir / "tgt.toml").string()), 0)
+      << slurp(err);
+  const auto j = nlohmann::json::parse(slurp(out));
+  EXPECT_DOUBLE_EQ(j["dose_Wh_per_g"]["value"].get<double>(), 70.0 / 50);
+  EXPECT_DOUBLE_EQ(j["reference"]["time_h"]["value"].get<double>(), 3.0);  // the steps' total
+  EXPECT_EQ(j["reference"]["dominant_step"]["step"], 2);
+  EXPECT_EQ(j["reference"]["dominant_step"]["name"], "fast");
+  EXPECT_DOUBLE_EQ(j["reference"]["steps"][0]["dose_share"].get<double>(), 10.0 / 70);
+  const auto& t = j["targets"][0];
+  EXPECT_DOUBLE_EQ(t["predicted_time_h"]["value"].get<double>(), (1.4 * 30 - 20) / 50);
+  EXPECT_DOUBLE_EQ(t["predicted_total_time_h"]["value"].get<double>(), 1 + (1.4 * 30 - 20) / 50);
+  EXPECT_TRUE(t["steps"][1]["time_predicted"].get<bool>());
+  EXPECT_DOUBLE_EQ(t["steps"][1]["time_h"]["value"].get<double>(), 0.44);
+  EXPECT_DOUBLE_EQ(t["steps"][1]["dose_share"].get<double>(), 22.0 / 42);
+  EXPECT_EQ(t["dominant_step"]["step"], 2);
+  EXPECT_EQ(t["steps"][0]["dissipated_from"], "file (± as given)");
+  ASSERT_EQ(scaleup("--reference " + (dir / "ref.toml").string() + " " + (dir / "tgt.toml").string()), 0) << slurp(err);
+  const std::string text = slurp(out);
+  EXPECT_NE(text.find("step 2 (fast) dominates: 85.7 % of the dose"), std::string::npos) << text;
+  EXPECT_NE(text.find("total 1.44 ± 0.13 h; step 2 (finish) dominates: 52.4 % of the dose"), std::string::npos) << text;
+
+  // Bad recipes: every problem at once, each with its line.
+  std::ofstream(dir / "bad.toml") << "[experiment]\npowder_mass_g = 30\ntime_h = 2\n"  // 1-3
+                                     "[twin]\ndissipated_W = 5\n"                        // 4-5
+                                     "[[step]]\ndissipated_W = 20\n"                     // 6-7: no time, not last
+                                     "[[step]]\ntime_h = 1\nspeed = 400\n";              // 8-10: no E_d, unknown key
+  EXPECT_EQ(scaleup("--reference " + (dir / "ref.toml").string() + " " + (dir / "bad.toml").string()), 1);
+  const std::string e = slurp(err);
+  const std::string b = (dir / "bad.toml").string();
+  for (const std::string& want :
+       {b + ":6: step[0] needs time_h: only the last step's time can be left out",
+        b + ":10: step[1].speed is an unknown key", b + ":8: step[1] needs exactly one of dissipated_W",
+        b + ":4: twin and [[step]] exclude each other", b + ":3: experiment.time_h is not for a recipe in steps"})
+    EXPECT_NE(e.find(want), std::string::npos) << want << "\n" << e;
+  // A reference whose last step has no time: said so.
+  EXPECT_EQ(scaleup("--reference " + (dir / "tgt.toml").string() + " " + (dir / "ref.toml").string()), 1);
+  EXPECT_NE(slurp(err).find("the reference's steps all need their step.time_h"), std::string::npos) << slurp(err);
+  fs::remove_all(dir);
+}

@@ -26,6 +26,9 @@ struct Experiment {
   std::string sigma_is = "given";
   int seeds = 0;           // twin seeds behind E_d (0: not known)
   bool converged = false;  // the ensemble met its target_sem
+  // A recipe in steps ([[step]]; mill.steps): where each step's E_d came from. Its
+  // measured_time_h is the steps' total when every step has a time.
+  std::vector<std::string> step_e_d_from;
 };
 
 // What scaleup needs of a twin ensemble: E_d and screened E_d (mean, sem over all windows
