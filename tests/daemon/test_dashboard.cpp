@@ -1144,24 +1144,12 @@ TEST_F(DashboardTest, NamedChannelsFlowFromTheSimulatorToThePageAndATrend) {
   EXPECT_NE(refused.find("motor_current_A, vial_temperature_C"), std::string::npos) << refused;
 
   // The page: a card, a chart and a trend plot per named channel, the card's number /api/latest's.
-  milltwin::test::Chromium browser(dir_ / "chromium-profile", dir_ / "chromium.log");
-  const json targets = json::parse(run("curl -s -m 10 http://127.0.0.1:" + browser.port() + "/json/list"));
-  std::string ws;
-  for (const auto& t : targets)
-    if (t["type"] == "page") ws = t["webSocketDebuggerUrl"];
-  ASSERT_FALSE(ws.empty()) << targets.dump();
-  milltwin::test::Cdp cdp("127.0.0.1", browser.port(), ws.substr(ws.find('/', std::string("ws://").size())));
-  cdp.call("Runtime.enable");
-  cdp.call("Page.enable");
-  cdp.call("Page.navigate", {{"url", "http://127.0.0.1:" + std::to_string(http_port_) + "/"}});
-  ASSERT_TRUE(cdp.pump_until(
-      [&] {
-        const auto v = cdp.eval(
-            "window.milltwin && milltwin.charts.vial_temperature_C && milltwin.charts.trend['vial_temperature_C.mean'] "
-            "? [milltwin.charts.vial_temperature_C.data[0].length, "
-            "milltwin.charts.trend['vial_temperature_C.mean'].data[0].length] : [0, 0]");
-        return v[0].get<int>() > 0 && v[1].get<int>() >= 4;
-      },
+  BrowserPage page(dir_, http_port_, 1400, 1000, false);
+  auto& cdp = *page.cdp;
+  ASSERT_TRUE(page.until(
+      "window.milltwin && milltwin.charts.vial_temperature_C && milltwin.charts.trend['vial_temperature_C.mean'] && "
+      "milltwin.charts.vial_temperature_C.data[0].length > 0 && "
+      "milltwin.charts.trend['vial_temperature_C.mean'].data[0].length >= 4",
       60s));
   const json value_on_page = cdp.eval(
       "document.querySelector('[data-channel=\"vial_temperature_C\"] [data-field=\"channels.1.value\"]').dataset.value");
