@@ -648,6 +648,55 @@ TEST(DaemonRoutes, OneTableAnswersEachPathItsMethodsAnd405Or404Otherwise) {
   fs::remove_all(dir);
 }
 
+// A csv:// source reads the register map's named channels from the columns of their names:
+// every row's value lands in the stream beside its speed, torque and power, and a burst
+// gets the channel's indicators.
+TEST(DaemonCsvSource, NamedChannelsComeFromTheColumnsOfTheirNames) {
+  const fs::path dir = fs::temp_directory_path() / ("milltwind-csv-named-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream csv(dir / "warm.csv");
+  csv << "time_s,rpm,torque_Nm,power_W,vial_temperature_C\n";
+  for (int i = 0; i < 2000; ++i) csv << i * 0.001 << ",400,4,167.5," << 25 + 0.001 * i << "\n";
+  csv.close();
+  milltwin::daemon::DaemonSettings st;
+  st.pipeline.store.db = (dir / "d.db").string();
+  st.acquire.source = "csv://" + (dir / "warm.csv").string();
+  st.acquire.as_fast_as_possible = true;
+  milltwin::acquire::NamedChannel temp;
+  temp.name = "vial_temperature_C";
+  temp.unit = "C";
+  temp.map.address = 10;  // a Modbus address, unused by a CSV source
+  st.acquire.registers.named = {temp};
+  st.bursts.duration_s = 1;
+  std::vector<std::string> errors;
+  milltwin::daemon::validate(st, errors);
+  ASSERT_TRUE(errors.empty()) << errors.front();
+  {
+    milltwin::daemon::Daemon d(st, [](int, const std::string&) {});
+    d.start();
+    ASSERT_TRUE(eventually([&] { return d.source_ended(); }, 30s));
+    d.stop();
+    const auto snap = d.snapshot();
+    ASSERT_EQ(snap.channels.size(), 1u);
+    EXPECT_DOUBLE_EQ(*snap.channels[0].value, 25 + 0.001 * 1999);
+  }
+  milltwin::store::Store s(st.pipeline.store.db);
+  const auto batch = s.ensure_batch({"default", {}, {}, {}, {}});
+  const std::vector<milltwin::store::StreamChannel> channels{{"vial_temperature_C", "C"}};
+  const auto rows = s.stream_window(batch, 0, 1e12, channels);
+  ASSERT_EQ(rows.size(), 2000u);
+  for (std::size_t i = 0; i < rows.size(); ++i) ASSERT_DOUBLE_EQ(rows[i].named[0], 25 + 0.001 * static_cast<double>(i)) << i;
+  const auto bursts = s.batch_bursts("default");
+  ASSERT_GE(bursts.size(), 1u);
+  ASSERT_EQ(bursts[0].channels.size(), 4u);
+  EXPECT_EQ(bursts[0].channels[3].channel, "vial_temperature_C");
+  EXPECT_EQ(bursts[0].channels[3].unit, "C");
+  EXPECT_GT(bursts[0].channels[3].mean, 25);
+  EXPECT_LT(bursts[0].channels[3].mean, 27);
+  fs::remove_all(dir);
+}
+
 // Schema v2: the stream tables.
 TEST(StoreStream, AppendSkipsDuplicatesCountsWindowsAndRetention) {
   using namespace milltwin::store;
