@@ -203,6 +203,7 @@ TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
   const fs::path d = fresh_dir("slurm-scaleup");
   fs::create_directories(d / "experiments");
   for (const auto& f : fs::directory_iterator(kSrc + "/configs/experiments")) {
+    if (!f.is_regular_file()) continue;  // recipes/: the two-step example, not a one-mill experiment
     std::ifstream in(f.path());
     std::string text((std::istreambuf_iterator<char>(in)), {});
     // the mill file by absolute path; a short measuring time
