@@ -55,11 +55,12 @@ void Daemon::stop() {
   if (m.acq) {
     m.acq->stop();  // no more samples after this
     const auto a = m.acq->stats();
+    std::uint64_t out_of_range = a.out_of_range_polls[0] + a.out_of_range_polls[1] + a.out_of_range_polls[2];
+    for (const auto n : a.named_out_of_range_polls) out_of_range += n;  // the named channels'
     m.log(6, "acquire: stopped: " + std::to_string(a.polls) + " polls, " + std::to_string(a.samples) + " samples, " +
                  std::to_string(a.faults) + " faults, " + std::to_string(a.bad_answers) + " bad answers, " +
                  std::to_string(a.invalid_polls) + " invalid, " +
-                 std::to_string(a.out_of_range_polls[0] + a.out_of_range_polls[1] + a.out_of_range_polls[2]) +
-                 " out of range, " + std::to_string(a.reconnects) + " reconnects");
+                 std::to_string(out_of_range) + " out of range, " + std::to_string(a.reconnects) + " reconnects");
   }
   {
     std::lock_guard lk(m.qmu);
