@@ -55,11 +55,12 @@ void Daemon::stop() {
   if (m.acq) {
     m.acq->stop();  // no more samples after this
     const auto a = m.acq->stats();
+    std::uint64_t out_of_range = a.out_of_range_polls[0] + a.out_of_range_polls[1] + a.out_of_range_polls[2];
+    for (const auto n : a.named_out_of_range_polls) out_of_range += n;  // the named channels'
     m.log(6, "acquire: stopped: " + std::to_string(a.polls) + " polls, " + std::to_string(a.samples) + " samples, " +
                  std::to_string(a.faults) + " faults, " + std::to_string(a.bad_answers) + " bad answers, " +
                  std::to_string(a.invalid_polls) + " invalid, " +
-                 std::to_string(a.out_of_range_polls[0] + a.out_of_range_polls[1] + a.out_of_range_polls[2]) +
-                 " out of range, " + std::to_string(a.reconnects) + " reconnects");
+                 std::to_string(out_of_range) + " out of range, " + std::to_string(a.reconnects) + " reconnects");
   }
   {
     std::lock_guard lk(m.qmu);
@@ -280,6 +281,15 @@ Snapshot Daemon::snapshot() const {
     out.rolling = store::RollingRecord{m.last->t_s, v.rpm_mean, v.rpm_std, v.torque_mean_Nm, v.torque_std_Nm,
                                        v.power_mean_W, v.power_std_W};
   }
+  for (std::size_t c = 0; c < m.named_channels.size(); ++c) {
+    Snapshot::NamedChannelLive live{m.named_channels[c].name, m.named_channels[c].unit, {}, {}, {}};
+    if (m.last) live.value = m.last->named[c];
+    if (c < m.named_rolling.size() && m.named_rolling[c].count() > 0) {
+      live.rolling_mean = m.named_rolling[c].mean();
+      live.rolling_std = m.named_rolling[c].stddev();
+    }
+    out.channels.push_back(std::move(live));
+  }
   out.energy_Wh = m.energy_J / 3600.0;
   out.uncovered_s = m.uncovered_s;
   out.powder_mass_g = m.powder_mass_g;
@@ -306,6 +316,16 @@ std::vector<store::RollupRow> Daemon::rollup(double since_s, double until_s) con
   if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
   return m.reader->rollup_window(m.batch_id, since_s, until_s);
 }
+
+std::vector<store::ChannelRollupRow> Daemon::channel_rollup(const std::string& channel, double since_s,
+                                                            double until_s) const {
+  const Impl& m = *impl_;
+  std::lock_guard lk(m.read_mu);
+  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
+  return m.reader->channel_rollup_window(m.batch_id, channel, since_s, until_s);
+}
+
+const std::vector<store::StreamChannel>& Daemon::named_channels() const { return impl_->named_channels; }
 
 std::optional<std::int64_t> Daemon::rollup_newest() const {
   const Impl& m = *impl_;
