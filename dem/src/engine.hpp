@@ -17,6 +17,7 @@
 #pragma once
 
 #include <array>
+#include <chrono>
 #include <cstdint>
 #include <cstdio>
 #include <memory>
@@ -180,8 +181,17 @@ struct Simulation::Impl {
   // adaptive team (SimulationSettings::adaptive_team): seconds per step of the last
   // chunk on the team and on one thread (0: not measured yet), chunks since the slower
   // way was last tried
+  // (since the round "One trajectory on both cores": seconds per unit of work, the work of
+  // a step being its balls + 16 per touching pair, so that a chunk that met a jam does not
+  // read as a slow way)
   double team_s_per_step = 0, one_s_per_step = 0;
   int chunks_since_probe = 0;
+  double chunk_work = 0;  // the running chunk's work (the master's serial part adds each step's)
+  // A chunk is timed from its step chunk_timed_from on: its first quarter warms the caches
+  // of the way it runs (a team after one thread finds the data in the other core's cache
+  // and its second thread asleep, ~2x slower for the first few hundred steps).
+  std::int64_t chunk_step = 0, chunk_timed_from = 0;
+  std::chrono::steady_clock::time_point chunk_t0;
 
   // --- the step profile (step_profile.hpp; profile.cpp): per thread, the clock at the
   // last stage boundary and the time per stage; off unless set_step_profile(true)

@@ -175,12 +175,15 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     }
     if (closed_events.size() >= kFlushEvents) flush_events();
     sink_mark(dt, h, team);            // balls past the discharge plane (reads step n's force)
-    if (par) {
-      std::size_t touching = 0;
-      for (int k = 0; k < team_size; ++k)
-        touching += touched[static_cast<std::size_t>(k)].bb.size() + touched[static_cast<std::size_t>(k)].bw.size();
-      serial_sums = touching < kSerialSumsPairs;
+    std::size_t touching = 0;
+    for (int k = 0; k < team_size; ++k)
+      touching += touched[static_cast<std::size_t>(k)].bb.size() + touched[static_cast<std::size_t>(k)].bw.size();
+    if (par) serial_sums = touching < kSerialSumsPairs;
+    if (++chunk_step == chunk_timed_from) {  // the adaptive team's measure starts
+      chunk_t0 = std::chrono::steady_clock::now();
+      chunk_work = 0.0;
     }
+    chunk_work += static_cast<double>(n()) + 16.0 * static_cast<double>(touching);
     if (!par || serial_sums) reset_touched_forces();  // scatter_forces' sums start from the weight
     half_step_and_neighbours(dt, team);
     if (par && !rebuild_now && !rebase_now && shares_due(team)) plan_shares(team, false);
@@ -298,7 +301,9 @@ void Simulation::Impl::run_chunk(std::int64_t count, bool team, bool pending) {
 
 // The adaptive team's choice for the next chunk: each way once, then the faster; the
 // slower is tried again (the machine's load changes) after 16 chunks times how much slower
-// it was (at most 1024), so re-trying costs about 1/16 of the time at any ratio.
+// it was (at most 1024), so re-trying costs about 1/16 of the time at any ratio. A way's
+// cost is its last chunk's wall per unit of work (balls + 16 per touching pair, summed
+// over the chunk's steps), timed from the chunk's second quarter on (run()).
 bool Simulation::Impl::next_chunk_on_team() {
   if (team_s_per_step == 0.0) return true;
   if (one_s_per_step == 0.0) return false;
@@ -326,11 +331,13 @@ void Simulation::Impl::run(std::int64_t count) {
     for (std::int64_t done = 0; done < count;) {
       const std::int64_t k = std::min<std::int64_t>(set.team_chunk_steps, count - done);
       const bool team = next_chunk_on_team();
-      const auto t0 = std::chrono::steady_clock::now();
+      chunk_work = 0.0;
+      chunk_step = 0;
+      chunk_timed_from = 1 + k / 4;
+      chunk_t0 = std::chrono::steady_clock::now();
       run_chunk(k, team, done > 0);
-      const double s_per_step =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(k);
-      (team ? team_s_per_step : one_s_per_step) = s_per_step;
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - chunk_t0).count();
+      (team ? team_s_per_step : one_s_per_step) = chunk_work > 0.0 ? wall / chunk_work : wall / static_cast<double>(k);
       done += k;
     }
   }
