@@ -26,6 +26,7 @@
 //   --cache DIR                    where the scaled series keeps its settled beds (default
 //                                  bench-cache): each size is settled once (--settle-scaled-ms,
 //                                  default 100 ms from the lattice) and later runs start from it
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -33,6 +34,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -207,6 +209,31 @@ double load_average() {
   return l;
 }
 
+// Two threads bouncing one cache line, 200,000 round trips: ns per round trip. On this
+// project's 2-vCPU machine it moves between ~110 ns and ~600 ns with the host's load, and a
+// team step pays it at each barrier: a two-thread figure means little when it is high.
+double core_round_trip_ns() {
+  alignas(64) static std::atomic<int> ping{0};
+  alignas(64) static std::atomic<int> pong{0};
+  ping = 0;
+  pong = 0;
+  constexpr int kTrips = 200000;
+  std::thread other([] {
+    for (int i = 1; i <= kTrips; ++i) {
+      while (ping.load(std::memory_order_acquire) != i) {}
+      pong.store(i, std::memory_order_release);
+    }
+  });
+  const double t0 = now_s();
+  for (int i = 1; i <= kTrips; ++i) {
+    ping.store(i, std::memory_order_release);
+    while (pong.load(std::memory_order_acquire) != i) {}
+  }
+  const double t1 = now_s();
+  other.join();
+  return (t1 - t0) / kTrips * 1e9;
+}
+
 void print(const char* label, int balls, int threads, const Figures& f) {
   std::printf("%-10s balls=%-6d threads=%d  sim=%7.4f s wall=%7.3f s  s_wall_per_s_sim=%7.3f  ball_steps_per_s=%.4g  "
               "contacts=%.0f contacts_per_s=%.4g  impeller_power_W=%.2f  load_after=%.2f\n",
@@ -300,8 +327,9 @@ int main(int argc, char** argv) {
   }
 
   if (attritor) {
-    std::printf("# attritor: 514 balls, settled %.0f ms from a dense lattice, then %.0f ms measured; load before %.2f\n",
-                settle_ms, run_ms, load_average());
+    std::printf("# attritor: 514 balls, settled %.0f ms from a dense lattice, then %.0f ms measured; load before %.2f; "
+                "core-to-core round trip %.0f ns\n",
+                settle_ms, run_ms, load_average(), core_round_trip_ns());
     double one = 0;
     for (int nt : threads) {
       StirredBed bed = make(514, nt);
