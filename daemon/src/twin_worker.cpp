@@ -57,7 +57,7 @@ void Daemon::Impl::twin_loop() {
 
 void Daemon::Impl::compare_one(const TwinJob& job, std::unique_ptr<store::Store>& db) {
   twin::CompareOptions co;
-  co.run.threads = s.twin.threads;
+  co.run.threads = s.twin.resolved_threads();  // the same count the seeds are planned by
   co.run.restart_path = s.pipeline.store.db + ".twin-settled";
   co.seeds = s.twin.resolved_seeds();
   co.target_sem = s.twin.target_sem;

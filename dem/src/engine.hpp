@@ -182,7 +182,7 @@ struct Simulation::Impl {
   // chunk on the team and on one thread (0: not measured yet), chunks since the slower
   // way was last tried
   // (since the round "One trajectory on both cores": seconds per unit of work, the work of
-  // a step being its balls + 16 per touching pair, so that a chunk that met a jam does not
+  // a step being its balls + kTouchCost per touching pair, so that a chunk that met a jam does not
   // read as a slow way)
   double team_s_per_step = 0, one_s_per_step = 0;
   int chunks_since_probe = 0;
@@ -240,6 +240,9 @@ struct Simulation::Impl {
   // --- partition.cpp: the team's shares of the force pass (words of the live bits) and
   // of the sums (balls), thread t's from share[t] to share[t + 1]
   std::vector<long> share_bb, share_bw, share_balls;
+  // A pair touching at the last step against a live candidate's distance test, in the
+  // cost of a step's work (the shares' estimate, the adaptive team's measure).
+  static constexpr int kTouchCost = 16;
   std::vector<int> share_cost;
   std::vector<long> share_cut;  // the cut of the two lists' words, one sequence
   // Per thread: its last force pass's estimated cost and measured time, and its running
@@ -294,6 +297,7 @@ struct Simulation::Impl {
   void contacts_pass(ContactList& L, bool wall, double dt_hist, int team = 1);
   void ball_ball(std::size_t k, double dt_hist);
   void ball_wall(std::size_t k, double dt_hist);
+  void add_touching_forces(int i0, int i1);
   void scatter_forces();
   void gather_forces();
   void full_step_velocities(int i0, int i1);

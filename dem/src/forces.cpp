@@ -249,44 +249,12 @@ void Simulation::Impl::contacts_pass(ContactList& L, bool wall, double dt_hist, 
 }
 
 // The force on each ball: its weight, then its ball–ball pairs by index, then its
-// ball–wall pairs by index. One thread scatters the touching pairs of the lists in index
-// order onto f = weight (reset_touched_forces); a team's threads each add them to the balls
-// of their own range (gather_forces). Both add the same terms to each ball in the same order (the
-// same bits). No kick here: the second kick is deferred to the next drift pass.
-void Simulation::Impl::scatter_forces() {
-  for (int tid = 0; tid < team_size; ++tid)
-    for (int kk : touched[static_cast<std::size_t>(tid)].bb) {
-      const auto k = static_cast<std::size_t>(kk);
-      if (!(bb.flags[k] & kTouch)) continue;
-      const auto i = static_cast<std::size_t>(bb.a[k]), j = static_cast<std::size_t>(bb.b[k]);
-      f[i] += bb.fa[k]; tq[i] += bb.ta[k];
-      f[j] -= bb.fa[k]; tq[j] += bb.tb[k];
-    }
-  for (int tid = 0; tid < team_size; ++tid)
-    for (int kk : touched[static_cast<std::size_t>(tid)].bw) {
-      const auto k = static_cast<std::size_t>(kk);
-      if (!(bw.flags[k] & kTouch)) continue;
-      const auto i = static_cast<std::size_t>(bw.a[k]);
-      f[i] += bw.fa[k]; tq[i] += bw.ta[k];
-    }
-}
-
-// A team's sums: each thread owns a range of balls (share_balls), starts them from their
-// weight and adds the touching pairs of every thread's touched lists (index order: ball
-// pairs, then ball–wall pairs) whose ball is in its range. Each ball gets the terms of
-// scatter_forces in its order (the same bits), and a thread reads only the touching pairs,
-// not every candidate entry of its balls (a gather over per-ball entries visited ~10
-// candidates per contact). Then, for its balls with a touching contact, the full-step
-// velocities the contacts' work reads (full_step_velocities).
-void Simulation::Impl::gather_forces() {
-  const Vec3 g = set.gravity_m_per_s2;
-  const int i0 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id())]);
-  const int i1 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id()) + 1]);
-  for (int i = i0; i < i1; ++i) {
-    const auto si = static_cast<std::size_t>(i);
-    f[si] = g * mass[si];
-    tq[si] = Vec3{};
-  }
+// ball–wall pairs by index. The touching pairs of the lists, in index order, are added to
+// the balls in [i0, i1) (add_touching_forces): one thread adds them to every ball, onto
+// f = weight (reset_touched_forces; scatter_forces); a team's threads each to the balls of
+// their own range (gather_forces). Both add the same terms to each ball in the same order
+// (the same bits). No kick here: the second kick is deferred to the next drift pass.
+void Simulation::Impl::add_touching_forces(int i0, int i1) {
   const auto mine = [&](int i) { return i >= i0 && i < i1; };
   for (int tid = 0; tid < team_size; ++tid)
     for (int kk : touched[static_cast<std::size_t>(tid)].bb) {
@@ -311,6 +279,25 @@ void Simulation::Impl::gather_forces() {
       f[static_cast<std::size_t>(i)] += bw.fa[k];
       tq[static_cast<std::size_t>(i)] += bw.ta[k];
     }
+}
+
+void Simulation::Impl::scatter_forces() { add_touching_forces(0, n()); }
+
+// A team's sums: each thread owns a range of balls (share_balls), starts them from their
+// weight and adds the touching pairs whose ball is in its range. A thread reads only the
+// touching pairs, not every candidate entry of its balls (a gather over per-ball entries
+// visited ~10 candidates per contact). Then, for its balls with a touching contact, the
+// full-step velocities the contacts' work reads (full_step_velocities).
+void Simulation::Impl::gather_forces() {
+  const Vec3 g = set.gravity_m_per_s2;
+  const int i0 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id())]);
+  const int i1 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id()) + 1]);
+  for (int i = i0; i < i1; ++i) {
+    const auto si = static_cast<std::size_t>(i);
+    f[si] = g * mass[si];
+    tq[si] = Vec3{};
+  }
+  add_touching_forces(i0, i1);
   full_step_velocities(i0, i1);
 }
 

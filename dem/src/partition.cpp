@@ -25,8 +25,6 @@ using namespace detail;
 
 namespace {
 
-// A touching pair's contact law against a live candidate's distance test.
-constexpr int kTouchCost = 16;
 // The running mean's weight of one step's measurement, and the most one measurement may
 // move it (a thread preempted in its force pass measures a time slice, not its speed).
 constexpr double kSpeedWeight = 1.0 / 16.0;

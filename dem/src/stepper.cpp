@@ -183,7 +183,7 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
       chunk_t0 = std::chrono::steady_clock::now();
       chunk_work = 0.0;
     }
-    chunk_work += static_cast<double>(n()) + 16.0 * static_cast<double>(touching);
+    chunk_work += static_cast<double>(n()) + kTouchCost * static_cast<double>(touching);
     if (!par || serial_sums) reset_touched_forces();  // scatter_forces' sums start from the weight
     half_step_and_neighbours(dt, team);
     if (par && !rebuild_now && !rebase_now && shares_due(team)) plan_shares(team, false);
@@ -302,7 +302,7 @@ void Simulation::Impl::run_chunk(std::int64_t count, bool team, bool pending) {
 // The adaptive team's choice for the next chunk: each way once, then the faster; the
 // slower is tried again (the machine's load changes) after 16 chunks times how much slower
 // it was (at most 1024), so re-trying costs about 1/16 of the time at any ratio. A way's
-// cost is its last chunk's wall per unit of work (balls + 16 per touching pair, summed
+// cost is its last chunk's wall per unit of work (balls + kTouchCost per touching pair, summed
 // over the chunk's steps), timed from the chunk's second quarter on (run()).
 bool Simulation::Impl::next_chunk_on_team() {
   if (team_s_per_step == 0.0) return true;

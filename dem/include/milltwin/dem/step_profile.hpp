@@ -24,7 +24,7 @@ enum class StepStage : int {
   force_bb,        // force pass, ball pairs (team: shared)
   force_bw,        // force pass, ball-wall pairs (team: shared)
   wait_force,      // barrier after the force pass
-  sums,            // sums per ball (team: shared gather; one thread: scatter)
+  sums,            // sums per ball (team: each thread its balls, or the master alone; one thread: all)
   bodies_full,     // serial: body torques, bodies' full step
   wait_sums,       // barrier after the sums
   contact_work,    // team: each contact's work (shared)
