@@ -1,7 +1,8 @@
 # Scale-up by the milling dose (docs/science.md §2): pure arithmetic with uncertainties.
-add_library(milltwin_scaleup src/scaleup.cpp)
+add_library(milltwin_scaleup src/scaleup.cpp src/dose_models.cpp)
 add_library(milltwin::scaleup ALIAS milltwin_scaleup)
 target_include_directories(milltwin_scaleup PUBLIC include)
+target_link_libraries(milltwin_scaleup PUBLIC milltwin::base)
 
 # The experiment files of `milltwin scaleup` (docs/scaleup.md): E_d from a value, a twin
 # result or a twin run (the caller runs it). Apart from milltwin::scaleup, which stays pure.

@@ -11,6 +11,7 @@
 #include <numbers>
 #include <sstream>
 
+#include "milltwin/base/sample_stats.hpp"
 #include "milltwin/calibrate/calibrate.hpp"
 #include "milltwin/config/config.hpp"
 #include "milltwin/replay/csv_burst.hpp"
@@ -112,19 +113,6 @@ struct Measured {
   double duration_s = 0;  // the burst's length
   signal::TorqueSpeedLaw law;
 };
-
-double mean_of(const std::vector<double>& v) {
-  double a = 0;
-  for (double e : v) a += e;
-  return v.empty() ? 0.0 : a / static_cast<double>(v.size());
-}
-double sd_of(const std::vector<double>& v) {
-  if (v.size() < 2) return 0;
-  const double m = mean_of(v);
-  double q = 0;
-  for (double e : v) q += (e - m) * (e - m);
-  return std::sqrt(q / static_cast<double>(v.size() - 1));
-}
 
 struct Problem {
   const DriveOptions& o;
@@ -269,9 +257,9 @@ struct Problem {
           spw.push_back(run.motor_power_W[t] / (s * s * s));
           srpm.push_back(run.speed_rad_s[t] * kRpmPerRadS * s);
         }
-        seed_mean.push_back(mean_of(spw));
-        seed_std.push_back(sd_of(spw));
-        seed_rpm.push_back(mean_of(srpm));
+        seed_mean.push_back(sample_mean(spw));
+        seed_std.push_back(sample_std(spw));
+        seed_rpm.push_back(sample_mean(srpm));
         pw.insert(pw.end(), spw.begin(), spw.end());
         rpm.insert(rpm.end(), srpm.begin(), srpm.end());
       }
@@ -290,7 +278,7 @@ struct Problem {
         Target* t3[] = {&row.power_mean_W, &row.power_std_W, &row.rpm_mean};
         const std::vector<double>* sv[] = {&seed_mean, &seed_std, &seed_rpm};
         for (int j = 0; j < 3; ++j) {
-          const double sd = sd_of(*sv[j]);
+          const double sd = sample_std(*sv[j]);
           t3[j]->twin_se = sd / rk;
           t3[j]->measured_se = std::max(t3[j]->measured_se, sd * to_burst);
         }

@@ -49,6 +49,7 @@ struct DemArgs {
   // ensembles
   int seeds = 1, max_seeds = 16;
   double target_sem = 0, max_wall_s = 0;
+  std::string target_power = "dissipated";  // --target-power: the power --target-sem is asked of
   bool ensemble() const { return seeds > 1 || target_sem > 0; }
   QueueFlags queue;  // an ensemble's seeds as run-queue jobs (queue_cmd.hpp)
   bool series = false;  // --series: the driven body's 1 ms series in the JSON (calibrate drive's jobs)
@@ -125,7 +126,9 @@ json ensemble_json(const twin::EnsembleResult& e) {
           {"wall_s", e.wall_s},
           {"dissipated_W", ensemble_stat(e.dissipated_W)},
           {"screened_W", ensemble_stat(e.screened_W)},
-          {"motor_power_W", ensemble_stat(e.motor_power_W)}};
+          {"motor_power_W", ensemble_stat(e.motor_power_W)},
+          {"plastic_W", ensemble_stat(e.plastic_W)},
+          {"target_power", e.target_screened ? "screened_W" : "dissipated_W"}};
 }
 
 twin::EnsembleOptions ensemble_options(const twin::RunOptions& run, int seeds, double target_sem, int max_seeds,
@@ -213,6 +216,7 @@ int run_twin(const DemArgs& a) {
       return 1;
     }
     auto eo = ensemble_options(o, a.seeds, a.target_sem, a.max_seeds, a.max_wall_s, !a.no_restart && a.restart.empty());
+    eo.target_screened = a.target_power == "screened";
     auto ebar = ensemble_progress("ensemble", eo);
     QueueFlags queue = a.queue;
     queue.settings_file = a.config;  // the mill file's own [runqueue] table, under --queue-config and the flags
@@ -433,6 +437,9 @@ void declare_twin_flags(CLI::App& c, DemArgs& a) {
       ->check(CLI::Range(0.0, 1.0));
   c.add_option("--max-seeds", a.max_seeds, "at most this many seeds with --target-sem (default 16)")
       ->check(CLI::Range(1, 1000));
+  c.add_option("--target-power", a.target_power,
+               "the power --target-sem is asked of: dissipated (E_d, default) or screened")
+      ->check(CLI::IsMember({"dissipated", "screened"}));
   c.add_option("--max-wall", a.max_wall_s, "with --target-sem: start no seeds after S seconds of wall time")
       ->check(CLI::NonNegativeNumber);
 }

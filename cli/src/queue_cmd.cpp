@@ -94,8 +94,9 @@ std::string queue_key_text(const std::string& config_path, std::uint64_t settle_
     if (!in_queue) kept += line;
     at = end;
   }
-  char fp[64];
-  std::snprintf(fp, sizeof fp, "\nsettle %016" PRIx64 "\nmilltwin " MILLTWIN_VERSION "\n", settle_fingerprint);
+  // (result 2: a job's result carries events.energy_spectrum; older cached results are not reused)
+  char fp[80];
+  std::snprintf(fp, sizeof fp, "\nsettle %016" PRIx64 "\nmilltwin " MILLTWIN_VERSION "\nresult 2\n", settle_fingerprint);
   return kept + fp;
 }
 

@@ -17,6 +17,7 @@
 #include "commands.hpp"
 #include "dem_cmd.hpp"
 #include "queue_cmd.hpp"
+#include "milltwin/scaleup/dose_models.hpp"
 #include "milltwin/scaleup/experiment.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 #include "milltwin/base/fnv1a.hpp"
@@ -35,6 +36,10 @@ struct ScaleupFlags {
   bool json = false;
   bool cross = false;
   int threads = 0;
+  std::vector<std::string> dose_models;   // --dose-model (names or "all"); empty: screened and coating
+  std::string normalisation = "per-jar";  // --normalisation
+  std::vector<std::string> sets;          // --set, added to every twin's overrides
+  int mc_draws = 2000;                    // --mc-draws: the leave-one-out's uncertainty
   QueueFlags queue;  // the twins as run-queue jobs (queue_cmd.hpp)
   std::map<std::string, scaleup::TwinFigures> twin_runs;
 };
@@ -46,7 +51,7 @@ using scaleup::TwinFigures;
 // the mill file's text, its overrides, the ensemble's settings and the settled state's
 // fingerprint (which carries the engine revision): the same request reuses them.
 std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std::string>& sets, int seeds,
-                                double target_sem, int max_seeds) {
+                                double target_sem, int max_seeds, bool target_screened) {
   std::ifstream in(c.source, std::ios::binary);
   std::string text((std::istreambuf_iterator<char>(in)), {});
   char head[160];
@@ -55,8 +60,10 @@ std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std
   text += head;
   // the twin's own revision: bumped when a mill file's meaning changes without its text
   // (2: impeller.lateral_model defaults to free_clearance; the sideways mass follows the inertia label;
-  // 3: target_sem is asked of the larger of the pooled and the between-seed standard error)
-  text += "twin-results 3\n";
+  // 3: target_sem is asked of the larger of the pooled and the between-seed standard error;
+  // 4: the figures carry the plastic power, the event-energy spectrum and the jars)
+  text += "twin-results 4\n";
+  if (target_screened) text += "target screened_W\n";
   for (const auto& s : sets) text += s + "\n";
   Fnv1a h;
   h.text(text);
@@ -67,6 +74,20 @@ std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std
 
 nlohmann::json stat_json(const twin::EnsembleStat& s) {
   return {{"mean", s.mean}, {"sem", s.sem}, {"windows", s.windows}, {"per_seed", s.per_seed}};
+}
+// The ensemble's kept events' power by event energy, per seed (energy / measuring time).
+scaleup::EnergySpectrum spectrum_of_runs(const std::vector<twin::RunResult>& runs) {
+  scaleup::EnergySpectrum s;
+  for (const auto& r : runs) {
+    double measured_s = 0;
+    for (const auto& w : r.windows) measured_s += w.t1_s - w.t0_s;
+    if (r.histograms.energy_kept_J.empty() || !(measured_s > 0)) return {};  // a seed without one: no spectrum
+    if (s.edges_J.empty()) s.edges_J = r.histograms.energy_edges_J;
+    std::vector<double> w = r.histograms.energy_kept_J;
+    for (double& x : w) x /= measured_s;
+    s.per_seed_W.push_back(std::move(w));
+  }
+  return s;
 }
 twin::EnsembleStat stat_of(const nlohmann::json& j) {
   twin::EnsembleStat s;
@@ -85,10 +106,11 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
   const double target_sem = q.target_sem;
   std::string key = c.source;
   for (const auto& s : sets) key += "\n" + s;
-  key += "\n" + std::to_string(seeds) + " " + std::to_string(target_sem) + " " + std::to_string(max_seeds);
+  key += "\n" + std::to_string(seeds) + " " + std::to_string(target_sem) + " " + std::to_string(max_seeds) +
+         (q.target_screened ? " screened" : "");
   auto it = g.twin_runs.find(key);
   if (it != g.twin_runs.end()) return it->second;
-  const std::string cache = ensemble_cache_path(c, sets, seeds, target_sem, max_seeds);
+  const std::string cache = ensemble_cache_path(c, sets, seeds, target_sem, max_seeds, q.target_screened);
   TwinFigures f;
   bool cached = false;
   if (std::ifstream in(cache); in) {
@@ -96,6 +118,10 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
       const auto j = nlohmann::json::parse(in);
       f.dissipated_W = stat_of(j.at("dissipated_W"));
       f.screened_W = stat_of(j.at("screened_W"));
+      f.plastic_W = stat_of(j.at("plastic_W"));
+      f.spectrum.edges_J = j.at("spectrum").at("edges_J").get<std::vector<double>>();
+      f.spectrum.per_seed_W = j.at("spectrum").at("per_seed_W").get<std::vector<std::vector<double>>>();
+      f.jars = j.at("jars").get<int>();
       f.seeds = j.at("seeds").get<int>();
       f.balls = j.at("balls").get<int>();
       f.converged = j.at("converged").get<bool>();
@@ -111,10 +137,13 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
     twin::RunOptions o;
     o.threads = g.threads;
     auto eo = ensemble_options(o, seeds, target_sem, max_seeds, 0, true);
+    eo.target_screened = q.target_screened;
     const auto bar = ensemble_progress("twin " + c.name, eo);
     std::fprintf(stderr, "scaleup: %s: running the twin %s (%d balls, %s)\n", exp_path.c_str(), c.source.c_str(),
                  c.ball_count(),
-                 target_sem > 0 ? ("seeds until a relative sem of " + std::to_string(target_sem)).c_str()
+                 target_sem > 0 ? ("seeds until a relative sem of " + std::to_string(target_sem) +
+                                   (q.target_screened ? " on the screened power" : " on E_d"))
+                                      .c_str()
                                 : (std::to_string(seeds) + " seed(s)").c_str());
     QueueFlags queue = g.queue;
     queue.settings_file = exp_path;  // the experiment file's [runqueue] table, under --queue-config and the flags
@@ -123,6 +152,9 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
     if (!e) return Error{exp_path + ": twin.config: " + e.error()};
     f.dissipated_W = e->dissipated_W;
     f.screened_W = e->screened_W;
+    f.plastic_W = e->plastic_W;
+    f.spectrum = spectrum_of_runs(e->runs);
+    f.jars = e->runs.front().jars;
     f.seeds = e->seeds;
     f.balls = e->runs.front().balls;
     f.converged = e->converged;
@@ -133,6 +165,9 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
     std::filesystem::create_directories(std::filesystem::path(cache).parent_path(), ec);
     if (std::ofstream out(cache); out)
       out << nlohmann::json{{"dissipated_W", stat_json(f.dissipated_W)}, {"screened_W", stat_json(f.screened_W)},
+                            {"plastic_W", stat_json(f.plastic_W)},
+                            {"spectrum", {{"edges_J", f.spectrum.edges_J}, {"per_seed_W", f.spectrum.per_seed_W}}},
+                            {"jars", f.jars}, {"target_power", q.target_screened ? "screened_W" : "dissipated_W"},
                             {"seeds", f.seeds}, {"balls", f.balls}, {"converged", f.converged},
                             {"target_sem", f.target_sem}, {"ended_by", f.ended_by}, {"wall_s", f.wall_s},
                             {"config", c.source}, {"set", sets}}
@@ -210,11 +245,131 @@ json experiment_json(const Experiment& e) {
           {"converged", e.converged},
           {"powder_mass_g", e.mill.powder_mass_g},
           {"coated_mass_g", e.mill.coating ? uncertain(scaleup::coated_mass_g(*e.mill.coating)) : json(nullptr)},
-          {"measured_time_h", e.measured_time_h ? uncertain(*e.measured_time_h) : json(nullptr)}};
+          {"measured_time_h", e.measured_time_h ? uncertain(*e.measured_time_h) : json(nullptr)},
+          {"powers",
+           {{"dissipated_W", uncertain(e.powers.dissipated_W)},
+            {"screened_W", uncertain(e.powers.screened_W)},
+            {"plastic_W", e.powers.plastic_W ? uncertain(*e.powers.plastic_W) : json(nullptr)},
+            {"plastic_seeds", e.powers.plastic_seeds},
+            {"plastic_converged", e.powers.plastic_converged},
+            {"jars", e.powers.jars}}},
+          {"source_dissipated_W", e.source_dissipated_W ? json(*e.source_dissipated_W) : json(nullptr)},
+          {"twin_over_source", e.source_dissipated_W && *e.source_dissipated_W > 0
+                                   ? json(e.mill.dissipation_W.value / *e.source_dissipated_W)
+                                   : json(nullptr)}};
+}
+
+// --dose-model: names (repeated or comma-separated) or "all"; none given: screened and coating.
+Result<std::vector<scaleup::DoseModel>> chosen_dose_models(const std::vector<std::string>& given) {
+  std::vector<scaleup::DoseModel> out;
+  auto add = [&](scaleup::DoseModel m) {
+    if (std::find(out.begin(), out.end(), m) == out.end()) out.push_back(m);
+  };
+  for (const auto& arg : given) {
+    std::size_t at = 0;
+    while (at <= arg.size()) {
+      const std::size_t comma = std::min(arg.find(',', at), arg.size());
+      const std::string name = arg.substr(at, comma - at);
+      at = comma + 1;
+      if (name == "all") {
+        for (auto m : scaleup::all_dose_models()) add(m);
+      } else if (const auto m = scaleup::parse_dose_model(name)) {
+        add(*m);
+      } else {
+        return Error{"--dose-model: \"" + name +
+                     "\" is not a dose model (dissipated, screened, coating, plastic, spectrum, all)"};
+      }
+    }
+  }
+  if (out.empty()) out = {scaleup::DoseModel::screened, scaleup::DoseModel::coating};
+  return out;
+}
+
+// --normalisation mill-over-jar: a planetary mill's E_d read as the whole mill's (jars x one
+// jar's) over one jar's powder. One-mill experiments only; the dose models apply it themselves.
+void normalise(Experiment& e, scaleup::Normalisation n) {
+  if (n != scaleup::Normalisation::mill_over_jar || !e.mill.steps.empty() || e.powers.jars <= 1) return;
+  e.mill.dissipation_W.value *= e.powers.jars;
+  e.mill.dissipation_W.sigma *= e.powers.jars;
+}
+
+// One dose model's leave-one-out, or why it could not be made.
+struct DoseModelLoo {
+  scaleup::DoseModel model;
+  std::optional<scaleup::LooResult> result;
+  std::string error;
+  std::vector<std::string> left_out;
+};
+DoseModelLoo dose_model_loo(const std::vector<Experiment>& all, scaleup::DoseModel m, scaleup::Normalisation n,
+                            int draws) {
+  DoseModelLoo out{m, std::nullopt, "", {}};
+  const auto cases = scaleup::dose_model_cases(all, m, n);
+  out.left_out = cases.left_out;
+  try {
+    out.result = scaleup::leave_one_out(cases.input, draws);
+  } catch (const std::invalid_argument& e) {
+    out.error = e.what();
+  }
+  return out;
+}
+
+json loo_json(const DoseModelLoo& d) {
+  json j = {{"name", scaleup::dose_model_name(d.model)}};
+  if (!d.result) {
+    j["error"] = d.error;
+    j["left_out"] = d.left_out;
+    return j;
+  }
+  const auto& r = *d.result;
+  j["loo_worst_error"] = r.worst_error.value;
+  j["loo_worst_error_sigma"] = r.worst_error.sigma;
+  j["loo_rms_log_error"] = r.rms_log_error.value;
+  j["loo_rms_log_error_sigma"] = r.rms_log_error.sigma;
+  j["dose_Wh_per_g"] = uncertain(r.dose_Wh_per_g);
+  if (d.model == scaleup::DoseModel::spectrum) j["threshold_J"] = r.threshold_J;
+  json per = json::array();
+  for (const auto& c : r.per_experiment) {
+    json row = {{"name", c.name},         {"predicted_h", c.predicted_h.value}, {"predicted_h_sigma", c.predicted_h.sigma},
+                {"measured_h", c.measured_h.value}, {"measured_h_sigma", c.measured_h.sigma}, {"ratio", c.ratio.value},
+                {"ratio_sigma", c.ratio.sigma}};
+    if (d.model == scaleup::DoseModel::spectrum) row["threshold_J"] = c.threshold_J;
+    per.push_back(row);
+  }
+  j["per_experiment"] = per;
+  j["left_out"] = d.left_out;
+  return j;
+}
+
+void print_loo(const std::vector<DoseModelLoo>& loo, scaleup::Normalisation n) {
+  std::printf("\ndose models, leave-one-out (each time predicted from the dose of the others; %s; ± over draws of "
+              "the inputs)\n",
+              n == scaleup::Normalisation::per_jar ? "planetary: one jar's power over one jar's powder"
+                                                   : "planetary: the mill's power over one jar's powder");
+  for (const auto& d : loo) {
+    if (!d.result) {
+      std::printf("  %-10s  not made: %s\n", scaleup::dose_model_name(d.model), d.error.c_str());
+      for (const auto& w : d.left_out) std::printf("    left out: %s\n", w.c_str());
+      continue;
+    }
+    const auto& r = *d.result;
+    std::printf("  %-10s  worst error %3.0f ± %2.0f %%, RMS log error %.2f ± %.2f, dose %s W·h/g", scaleup::dose_model_name(d.model),
+                100 * r.worst_error.value, 100 * r.worst_error.sigma, r.rms_log_error.value, r.rms_log_error.sigma,
+                pm(r.dose_Wh_per_g).c_str());
+    if (d.model == scaleup::DoseModel::spectrum) std::printf(", E_min %.3g J (fitted on all)", r.threshold_J);
+    std::printf("\n");
+    for (const auto& c : r.per_experiment) {
+      std::printf("    %-26s predicted %s h, measured %s h, ratio %s", c.name.c_str(), pm(c.predicted_h).c_str(),
+                  pm(c.measured_h).c_str(), pm(c.ratio).c_str());
+      if (d.model == scaleup::DoseModel::spectrum) std::printf(", E_min %.3g J", c.threshold_J);
+      std::printf("\n");
+    }
+    for (const auto& w : d.left_out) std::printf("    left out: %s\n", w.c_str());
+  }
 }
 
 // Every experiment with a measured time as the reference in turn: the cross-mill table.
-int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
+int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all, const std::vector<scaleup::DoseModel>& models,
+              scaleup::Normalisation normalisation) {
   std::vector<const Experiment*> refs;
   for (const auto& e : all)
     if (e.measured_time_h) refs.push_back(&e);
@@ -226,8 +381,11 @@ int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
   for (const auto& e : all) mills.push_back(e.mill);
   std::vector<scaleup::ScaleUp> rows;
   for (const Experiment* r : refs) rows.push_back(scaleup::scale_up(r->mill, *r->measured_time_h, mills));
+  std::vector<DoseModelLoo> loo;
+  for (const auto m : models) loo.push_back(dose_model_loo(all, m, normalisation, g.mc_draws));
   if (g.json) {
     json out;
+    out["normalisation"] = scaleup::normalisation_name(normalisation);
     out["experiments"] = json::array();
     for (const auto& e : all) out["experiments"].push_back(experiment_json(e));
     out["references"] = json::array();
@@ -246,11 +404,13 @@ int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
             rows[i].dose_coating_Wh_per_g ? uncertain(*rows[i].dose_coating_Wh_per_g) : json(nullptr)},
            {"predictions", preds}});
     }
+    out["dose_models"] = json::array();
+    for (const auto& m : loo) out["dose_models"].push_back(loo_json(m));
     std::cout << out.dump(2) << '\n';
     return kExitOk;
   }
-  std::printf("%-26s %16s %9s %16s %16s %16s  %s\n", "experiment", "E_d W", "powder g", "D_m W·h/g", "D_m* W·h/g",
-              "measured h", "E_d from");
+  std::printf("%-26s %16s %9s %16s %16s %16s %12s  %s\n", "experiment", "E_d W", "powder g", "D_m W·h/g", "D_m* W·h/g",
+              "measured h", "twin/source", "E_d from");
   for (std::size_t i = 0; i < all.size(); ++i) {
     const Experiment& e = all[i];
     std::string d = "-", dc = "-";
@@ -259,9 +419,12 @@ int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
         d = pm(rows[k].dose_Wh_per_g);
         if (rows[k].dose_coating_Wh_per_g) dc = pm(*rows[k].dose_coating_Wh_per_g);
       }
-    std::printf("%-26s %16s %9.4g %16s %16s %16s  %s\n", e.mill.name.c_str(), pm(e.mill.dissipation_W).c_str(),
+    char ratio[32] = "-";
+    if (e.source_dissipated_W && *e.source_dissipated_W > 0)
+      std::snprintf(ratio, sizeof ratio, "%.3g", e.mill.dissipation_W.value / *e.source_dissipated_W);
+    std::printf("%-26s %16s %9.4g %16s %16s %16s %12s  %s\n", e.mill.name.c_str(), pm(e.mill.dissipation_W).c_str(),
                 e.mill.powder_mass_g, d.c_str(), dc.c_str(), e.measured_time_h ? pm(*e.measured_time_h).c_str() : "-",
-                e.e_d_from.c_str());
+                ratio, e.e_d_from.c_str());
   }
   for (int variant = 0; variant < 2; ++variant) {
     if (variant == 1 && !rows[0].dose_coating_Wh_per_g) break;
@@ -284,6 +447,7 @@ int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all) {
     for (const auto& e : all) std::printf(" %18s", e.measured_time_h ? pm(*e.measured_time_h).c_str() : "-");
     std::printf("\n");
   }
+  print_loo(loo, normalisation);
   return kExitOk;
 }
 
@@ -293,10 +457,17 @@ int run_scaleup(ScaleupFlags& g) {
     std::fprintf(stderr, "milltwin scaleup: %s\n", why.c_str());
     return kExitUsage;
   };
+  const auto models = chosen_dose_models(g.dose_models);
+  if (!models) return fail(models.error());
+  scaleup::LoadOptions load_options;
+  load_options.sets = g.sets;
+  load_options.plastic_twin = std::find(models->begin(), models->end(), scaleup::DoseModel::plastic) != models->end();
+  const auto normalisation = scaleup::parse_normalisation(g.normalisation);
+  if (!normalisation) return fail("--normalisation must be per-jar or mill-over-jar, not \"" + g.normalisation + "\"");
   auto load = [&](const std::string& file, std::vector<Experiment>& into) {
     // the file's [runqueue] table is checked whether or not its twin runs (file:line: runqueue.KEY)
     if (runqueue::Settings probe; const auto q = runqueue::load_settings(file, probe)) return fail(*q);
-    auto e = scaleup::load_experiment(file, runner);
+    auto e = scaleup::load_experiment(file, runner, load_options);
     if (!e) return fail(e.error());
     into.push_back(std::move(*e));
     return kExitOk;
@@ -311,8 +482,9 @@ int run_scaleup(ScaleupFlags& g) {
     if (files.empty()) return fail("--cross needs experiment files or folders");
     for (const auto& f : files)
       if (load(f, targets) != kExitOk) return kExitUsage;
+    for (auto& e : targets) normalise(e, *normalisation);
     try {
-      return run_cross(g, targets);
+      return run_cross(g, targets, *models, *normalisation);
     } catch (const std::invalid_argument& e) {
       return fail(e.what());
     }
@@ -326,6 +498,8 @@ int run_scaleup(ScaleupFlags& g) {
                                                         "the last one has none"));
   for (const auto& f : *target_files)
     if (load(f, targets) != kExitOk) return kExitUsage;
+  normalise(refs.front(), *normalisation);
+  for (auto& e : targets) normalise(e, *normalisation);
   std::vector<scaleup::Mill> mills;
   for (const auto& t : targets) mills.push_back(t.mill);
   scaleup::ScaleUp result;
@@ -346,6 +520,7 @@ int run_scaleup(ScaleupFlags& g) {
     if (result.reference_recipe)
       out["reference"].update(
           steps_json(ref, result.reference_recipe->share, result.reference_recipe->dominant, std::nullopt));
+    out["normalisation"] = scaleup::normalisation_name(*normalisation);
     out["dose_Wh_per_g"] = uncertain(result.dose_Wh_per_g);
     out["dose_coating_Wh_per_g"] = result.dose_coating_Wh_per_g ? uncertain(*result.dose_coating_Wh_per_g) : json(nullptr);
     json preds = json::array();
@@ -418,6 +593,16 @@ struct ScaleupCommand final : Command {
     c.add_flag("--cross", g.cross,
                "every experiment with a measured time as the reference in turn: the cross-mill table");
     c.add_option("--threads", g.threads, "OpenMP threads for twin runs (0: default)");
+    c.add_option("--dose-model", g.dose_models,
+                 "with --cross: the dose models to cross-validate (dissipated, screened, coating, plastic, spectrum, "
+                 "all; repeat or comma-separate; default screened,coating)");
+    c.add_option("--normalisation", g.normalisation,
+                 "a planetary mill's power: per-jar (one jar's over one jar's powder, default) or mill-over-jar (the "
+                 "mill's over one jar's powder)")
+        ->check(CLI::IsMember({"per-jar", "mill-over-jar"}));
+    c.add_option("--set", g.sets, "KEY=VALUE added to every twin's overrides (after the file's twin.set)");
+    c.add_option("--mc-draws", g.mc_draws, "Monte Carlo draws for the leave-one-out's uncertainties (default 2000)")
+        ->check(CLI::Range(0, 1000000));
     c.add_flag("--json", g.json, "JSON on stdout");
     add_queue_flags(&c, g.queue);
   }

@@ -35,16 +35,25 @@ EventStatistics::EventStatistics(const EventStatisticsSettings& s) : s_(s) {
   force_plastic_.assign(static_cast<std::size_t>(fb), 0.0);
   duration_count_.assign(static_cast<std::size_t>(db), 0);
   duration_energy_.assign(static_cast<std::size_t>(db), 0.0);
+  const int eb = decades_bins(s.energy_min_J, s.energy_max_J, s.bins_per_decade);
+  energy_count_.assign(static_cast<std::size_t>(eb), 0);
+  energy_all_.assign(static_cast<std::size_t>(eb), 0.0);
+  energy_kept_.assign(static_cast<std::size_t>(eb), 0.0);
 }
 
 void EventStatistics::add(const ContactEvent& e) {
   ++count_;
   dissipated_J_ += e.dissipated_J;
   plastic_J_ += e.plastic_J;
-  if (e.mean_normal_force_N > s_.screening_force_N) {
+  const bool screened_out = e.mean_normal_force_N > s_.screening_force_N;
+  if (screened_out) {
     screened_out_J_ += e.dissipated_J;
     screened_out_plastic_J_ += e.plastic_J;
   }
+  const auto eb = static_cast<std::size_t>(log_bin(e.dissipated_J, s_.energy_min_J, s_.bins_per_decade, energy_bins()));
+  ++energy_count_[eb];
+  energy_all_[eb] += e.dissipated_J;
+  if (!screened_out) energy_kept_[eb] += e.dissipated_J;
   const auto fb = static_cast<std::size_t>(log_bin(e.mean_normal_force_N, s_.force_min_N, s_.bins_per_decade, force_bins()));
   const auto db = static_cast<std::size_t>(log_bin(e.duration_s, s_.duration_min_s, s_.bins_per_decade, duration_bins()));
   ++force_count_[fb];
@@ -56,6 +65,9 @@ void EventStatistics::add(const ContactEvent& e) {
 
 double EventStatistics::force_edge_N(int b) const {
   return s_.force_min_N * std::pow(10.0, static_cast<double>(b) / s_.bins_per_decade);
+}
+double EventStatistics::energy_edge_J(int b) const {
+  return s_.energy_min_J * std::pow(10.0, static_cast<double>(b) / s_.bins_per_decade);
 }
 double EventStatistics::duration_edge_s(int b) const {
   return s_.duration_min_s * std::pow(10.0, static_cast<double>(b) / s_.bins_per_decade);

@@ -9,6 +9,7 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
+#include "milltwin/base/sample_stats.hpp"
 #include "milltwin/config/config.hpp"
 
 namespace milltwin::scaleup {
@@ -26,27 +27,52 @@ struct Dissipation {
   bool converged = false;
   std::optional<int> twin_balls;
   std::optional<double> twin_area_m2, twin_powder_g;
+  DosePowers powers;
 };
 
+Uncertain quoted(const twin::EnsembleStat& s) { return {s.mean, s.quoted_sem()}; }
+
 // <p>config (p: "twin." or "step[i]."): the mill file (relative to the experiment) run as
-// an ensemble by run_twin, with <p>set, <p>seeds, <p>target_sem and <p>max_seeds.
+// an ensemble by run_twin, with <p>set (then the invocation's sets), <p>seeds,
+// <p>target_sem (default 0.05: converged by default) and <p>max_seeds; with
+// opts.plastic_twin, once more with twin.plastic_set added (the `plastic` dose model).
 Result<Dissipation> from_twin_run(config::Reader& r, const std::string& p, const std::string& mill_file,
-                                  const std::string& power, const TwinRunner& run_twin) {
-  const std::vector<std::string> sets = r.opt_str_array(p + "set").value_or(std::vector<std::string>{});
+                                  const std::string& power, const TwinRunner& run_twin, const LoadOptions& opts) {
+  std::vector<std::string> sets = r.opt_str_array(p + "set").value_or(std::vector<std::string>{});
+  sets.insert(sets.end(), opts.sets.begin(), opts.sets.end());
   const int seeds = static_cast<int>(r.integer(p + "seeds", 1, 1, 1000));
-  const double target_sem = r.num(p + "target_sem", 0, 0, 1, false, false);
+  const double target_sem = r.num(p + "target_sem", 0.05, 0, 1, false, false);
   const int max_seeds = static_cast<int>(r.integer(p + "max_seeds", 16, 1, 1000));
+  const std::vector<std::string> plastic_set =
+      p == "twin." ? r.opt_str_array("twin.plastic_set").value_or(kDefaultPlasticSet) : std::vector<std::string>{};
   if (!r.ok()) return Error{r.joined()};
   auto c = twin::load_config(mill_file, sets);
   if (!c) return Error{r.file + ": " + p + "config: " + c.error()};
-  auto f = run_twin(TwinRequest{r.file, *c, sets, seeds, target_sem, max_seeds});
+  const bool screened = power == "screened";
+  auto f = run_twin(TwinRequest{r.file, *c, sets, seeds, target_sem, max_seeds, screened});
   if (!f) return Error{f.error()};
-  const twin::EnsembleStat& m = power == "screened" ? f->screened_W : f->dissipated_W;
+  const twin::EnsembleStat& m = screened ? f->screened_W : f->dissipated_W;
   Dissipation d{{m.mean, m.quoted_sem()}, "", "", f->seeds, f->converged, f->balls, twin::coated_vial_area_m2(*c),
-                c->powder_mass_g};
+                c->powder_mass_g, {}};
+  d.powers.dissipated_W = quoted(f->dissipated_W);
+  d.powers.screened_W = quoted(f->screened_W);
+  d.powers.spectrum = f->spectrum;
+  d.powers.jars = f->jars;
+  d.powers.from_twin = true;
+  if (opts.plastic_twin && p == "twin.") {
+    std::vector<std::string> psets = sets;
+    psets.insert(psets.end(), plastic_set.begin(), plastic_set.end());
+    auto pc = twin::load_config(mill_file, psets);
+    if (!pc) return Error{r.file + ": twin.plastic_set: " + pc.error()};
+    auto pf = run_twin(TwinRequest{r.file, *pc, psets, seeds, target_sem, max_seeds, screened});
+    if (!pf) return Error{pf.error()};
+    d.powers.plastic_W = quoted(pf->plastic_W);
+    d.powers.plastic_seeds = pf->seeds;
+    d.powers.plastic_converged = pf->converged;
+  }
   // the standard error of the mean, not the window std: the between-seed one where larger
   d.sigma_is = m.quoted_sem_is_seeds() ? "seed_sem" : "sem";
-  d.from = "twin run " + c->source + (power == "screened" ? " (screened)" : "") + ", " +
+  d.from = "twin run " + c->source + (screened ? " (screened)" : "") + ", " +
            std::to_string(f->seeds) + " seed(s), ± " + (d.sigma_is == "seed_sem" ? "sem between seeds" : "sem") +
            (f->target_sem > 0 ? (f->converged ? ", converged" : ", NOT converged") : "");
   return d;
@@ -62,18 +88,48 @@ Result<Dissipation> from_twin_result(config::Reader& r, const std::string& p, co
     const nlohmann::json j = nlohmann::json::parse(in);
     if (j.contains("ensemble")) {  // an ensemble's mean and its standard error
       const auto& en = j.at("ensemble");
-      const auto& m = en.at(power == "screened" ? "screened_W" : "dissipated_W");
-      const bool seeds_sem = m.value("quoted_sem_is", std::string("windows")) == "seeds";
-      d.dissipation_W = {m.at("mean").get<double>(), m.at(seeds_sem ? "quoted_sem" : "sem").get<double>()};
+      const auto of = [&](const char* key) {
+        const auto& m = en.at(key);
+        const bool seeds_sem = m.value("quoted_sem_is", std::string("windows")) == "seeds";
+        return std::pair{Uncertain{m.at("mean").get<double>(), m.at(seeds_sem ? "quoted_sem" : "sem").get<double>()},
+                         seeds_sem};
+      };
+      const auto [u, seeds_sem] = of(power == "screened" ? "screened_W" : "dissipated_W");
+      d.dissipation_W = u;
       d.sigma_is = seeds_sem ? "seed_sem" : "sem";
       d.seeds = en.at("seeds").get<int>();
       d.converged = en.at("converged").get<bool>();
+      d.powers.dissipated_W = of("dissipated_W").first;
+      d.powers.screened_W = of("screened_W").first;
+      if (en.contains("plastic_W")) d.powers.plastic_W = of("plastic_W").first;
     } else {
-      const auto& m = j.at(power == "screened" ? "screened_W" : "dissipated_W");
-      d.dissipation_W = {m.at("mean").get<double>(), m.at("std").get<double>()};
+      const auto of = [&](const char* key) {
+        const auto& m = j.at(key);
+        return Uncertain{m.at("mean").get<double>(), m.at("std").get<double>()};
+      };
+      d.dissipation_W = of(power == "screened" ? "screened_W" : "dissipated_W");
       d.sigma_is = "std";
       d.seeds = 1;
+      d.powers.dissipated_W = of("dissipated_W");
+      d.powers.screened_W = of("screened_W");
+      if (j.contains("plastic_W")) d.powers.plastic_W = of("plastic_W");
+      // one run's spectrum: its kept events' energy per bin over its measuring time
+      if (j.contains("events") && j.at("events").contains("energy_spectrum") && j.contains("sim_time_s")) {
+        const auto& sp = j.at("events").at("energy_spectrum");
+        double measured_s = 0;
+        for (const auto& w : j.at("windows")) measured_s += w.at("t1_s").get<double>() - w.at("t0_s").get<double>();
+        if (measured_s > 0) {
+          EnergySpectrum es;
+          es.edges_J = sp.at("edges_J").get<std::vector<double>>();
+          auto kept = sp.at("kept_J").get<std::vector<double>>();
+          for (double& x : kept) x /= measured_s;
+          es.per_seed_W.push_back(std::move(kept));
+          d.powers.spectrum = std::move(es);
+        }
+      }
     }
+    d.powers.from_twin = true;
+    if (j.contains("planetary")) d.powers.jars = j.at("planetary").at("jars").get<int>();
     d.twin_balls = j.at("balls").get<int>();
     if (j.contains("powder_mass_g")) d.twin_powder_g = j.at("powder_mass_g").get<double>();
   } catch (const std::exception& x) {
@@ -97,6 +153,13 @@ struct StepKeys {
 // The keys a [[step]] takes (docs/scaleup.md "Recipes in steps").
 constexpr const char* kStepKeys[] = {"name", "time_h", "time_error_h", "dissipated_W", "dissipated_std_W", "config",
                                      "set", "seeds", "target_sem", "max_seeds", "result", "power"};
+}  // namespace
+
+const std::vector<std::string> kDefaultPlasticSet = {
+    "contact.ball_ball.normal_model=thornton", "contact.ball_ball.yield_pressure_GPa=1.07",
+    "contact.ball_wall.normal_model=thornton", "contact.ball_wall.yield_pressure_GPa=1.07"};
+
+namespace {
 
 // E_d from exactly one of <p>dissipated_W, <p>config, <p>result.
 Result<Dissipation> resolve_dissipation(config::Reader& r, const std::string& p, const std::optional<double>& given_W,
@@ -104,20 +167,21 @@ Result<Dissipation> resolve_dissipation(config::Reader& r, const std::string& p,
                                         const std::optional<std::string>& mill_file,
                                         const std::optional<std::string>& result_file, const std::string& power,
                                         const std::function<std::string(const std::string&)>& relative,
-                                        const TwinRunner& run_twin) {
+                                        const TwinRunner& run_twin, const LoadOptions& opts) {
   if (given_W) {
     Dissipation d;
     d.dissipation_W = {*given_W, given_std_W.value_or(0)};
     d.from = "file (± as given)";
+    d.powers.dissipated_W = d.powers.screened_W = d.dissipation_W;
     return d;
   }
-  return mill_file ? from_twin_run(r, p, relative(*mill_file), power, run_twin)
+  return mill_file ? from_twin_run(r, p, relative(*mill_file), power, run_twin, opts)
                    : from_twin_result(r, p, relative(*result_file), power);
 }
 
 }  // namespace
 
-Result<Experiment> load_experiment(const std::string& path, const TwinRunner& run_twin) {
+Result<Experiment> load_experiment(const std::string& path, const TwinRunner& run_twin, const LoadOptions& opts) {
   auto parsed = config::parse_file(path);
   if (!parsed) return Error{parsed.error()};
   const toml::table& t = *parsed;
@@ -140,6 +204,8 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   const auto time_error_h = number("experiment.time_error_h");
   if (time_h) e.measured_time_h = Uncertain{*time_h, time_error_h.value_or(0)};
   const auto powder_mass_g = number("experiment.powder_mass_g");
+  e.source_dissipated_W = number("experiment.source_dissipated_W");
+  e.measurement = r.opt_str("experiment.measurement").value_or("");
   const bool coated = t.contains("coating");
   const auto per_ball_g = number("coating.per_ball_g", coated), per_ball_error_g = number("coating.per_ball_error_g");
   const auto coating_balls = number("coating.balls"), ball_diameter_mm = number("coating.ball_diameter_mm", coated);
@@ -194,7 +260,9 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   const auto result_file = steps.empty() ? r.opt_str("twin.result") : std::nullopt;
   if (steps.empty()) {
     if (const toml::node* s = r.get("twin.set"); s && !t.at_path("twin.config")) r.fail("twin.set", s, "needs twin.config");
-    r.known.insert({"twin.seeds", "twin.target_sem", "twin.max_seeds"});  // read with twin.config, below
+    r.known.insert({"twin.seeds", "twin.target_sem", "twin.max_seeds", "twin.plastic_set"});  // read with twin.config, below
+    if (const toml::node* s = r.get("twin.plastic_set"); s && !t.at_path("twin.config"))
+      r.fail("twin.plastic_set", s, "needs twin.config (the elastic–plastic twin is run from the mill file)");
   } else {
     r.skipped.insert("twin");  // reported above
   }
@@ -211,9 +279,11 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   // E_d: given in the file, read from a `dem run --json` result, or from running the twin.
   Dissipation d;
   if (steps.empty()) {
-    auto got = resolve_dissipation(r, "twin.", given_W, given_std_W, mill_file, result_file, power, relative, run_twin);
+    auto got =
+        resolve_dissipation(r, "twin.", given_W, given_std_W, mill_file, result_file, power, relative, run_twin, opts);
     if (!got) return Error{got.error()};
     d = *got;
+    e.powers = d.powers;
     e.mill.dissipation_W = d.dissipation_W;
     e.e_d_from = d.from;
     e.sigma_is = d.sigma_is;
@@ -225,7 +295,7 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
     for (std::size_t i = 0; i < steps.size(); ++i) {
       const StepKeys& k = steps[i];
       auto got = resolve_dissipation(r, k.prefix, k.given_W, k.given_std_W, k.mill_file, k.result_file, k.power,
-                                     relative, run_twin);
+                                     relative, run_twin, opts);
       if (!got) return Error{got.error()};
       if (i == 0) d = *got;  // the first step's twin gives the powder mass when the file does not
       Step step{k.name.value_or(""), got->dissipation_W, std::nullopt};
@@ -263,6 +333,87 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   }
   if (!r.ok()) return Error{r.joined()};
   return e;
+}
+
+DoseModelCases dose_model_cases(const std::vector<Experiment>& all, DoseModel model, Normalisation normalisation) {
+  DoseModelCases out;
+  out.input.model = model;
+  const EnergySpectrum* first_spectrum = nullptr;
+  if (model == DoseModel::spectrum) {
+    for (const Experiment& e : all)
+      if (e.powers.spectrum && !e.powers.spectrum->edges_J.empty()) {
+        first_spectrum = &*e.powers.spectrum;
+        break;
+      }
+    out.input.thresholds_J.clear();
+    if (first_spectrum)  // the candidate E_min: every bin's lower edge
+      out.input.thresholds_J.assign(first_spectrum->edges_J.begin(), first_spectrum->edges_J.end() - 1);
+  }
+  for (const Experiment& e : all) {
+    const std::string& name = e.mill.name;
+    if (!e.mill.steps.empty()) {
+      out.left_out.push_back(name + ": a recipe in steps (the dose models compare one-mill experiments)");
+      continue;
+    }
+    if (!e.measured_time_h) {
+      out.left_out.push_back(name + ": no measured time (experiment.time_h)");
+      continue;
+    }
+    const DosePowers& p = e.powers;
+    const double scale = normalisation == Normalisation::mill_over_jar ? p.jars : 1;
+    const auto scaled = [&](Uncertain u) { return Uncertain{u.value * scale, u.sigma * scale}; };
+    DoseCase c;
+    c.name = name;
+    c.measurement = e.measurement;
+    c.mass_g = {e.mill.powder_mass_g, 0};
+    c.measured_time_h = *e.measured_time_h;
+    switch (model) {
+      case DoseModel::dissipated: c.power_W = {scaled(p.dissipated_W)}; break;
+      case DoseModel::screened: c.power_W = {scaled(p.screened_W)}; break;
+      case DoseModel::coating:
+        if (!e.mill.coating) {
+          out.left_out.push_back(name + ": no [coating] (the coated mass)");
+          continue;
+        }
+        c.power_W = {scaled(p.screened_W)};
+        c.mass_g = coated_mass_g(*e.mill.coating);
+        break;
+      case DoseModel::plastic:
+        if (!p.plastic_W) {
+          out.left_out.push_back(name + (p.from_twin ? ": no elastic–plastic twin ran (--dose-model plastic or all runs it)"
+                                                     : ": E_d given in the file: no plastic work"));
+          continue;
+        }
+        c.power_W = {scaled(*p.plastic_W)};
+        break;
+      case DoseModel::spectrum: {
+        const EnergySpectrum* s = p.spectrum ? &*p.spectrum : nullptr;
+        if (!s || s->per_seed_W.empty() || !first_spectrum || s->edges_J != first_spectrum->edges_J) {
+          out.left_out.push_back(name + (p.from_twin && s ? ": its event spectrum has other bins"
+                                                          : ": no event spectrum (twin.config runs give one)"));
+          continue;
+        }
+        // per threshold: the power of the events at or above it, mean over the seeds; its
+        // error the seeds' sem, at least the screened power's relative error
+        const std::size_t bins = s->edges_J.size() - 1;
+        const double rel = p.screened_W.relative();
+        for (std::size_t b = 0; b < bins; ++b) {
+          std::vector<double> above;
+          for (const auto& seed : s->per_seed_W) {
+            double sum = 0;
+            for (std::size_t k = b; k < bins && k < seed.size(); ++k) sum += seed[k];
+            above.push_back(sum);
+          }
+          const double m = sample_mean(above);
+          const double sem = sample_std(above) / std::sqrt(static_cast<double>(above.size()));
+          c.power_W.push_back(scaled({m, std::max(sem, rel * m)}));
+        }
+        break;
+      }
+    }
+    out.input.cases.push_back(std::move(c));
+  }
+  return out;
 }
 
 Result<std::vector<std::string>> expand_experiment_paths(const std::vector<std::string>& args,

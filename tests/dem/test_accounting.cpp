@@ -35,6 +35,45 @@ TEST(EventStatistics, LogBinsScreeningAndCumulativeFractions) {
   EXPECT_DOUBLE_EQ(st.force_edge_N(2), 100.0);
 }
 
+// By the event's own energy: each event in the bin of its dissipated energy, the kept
+// (not screened out) ones counted apart; the bins' energies add up to the books' totals.
+TEST(EventStatistics, EnergySpectrumBinsEventsByTheirOwnEnergy) {
+  EventStatisticsSettings s;
+  s.energy_min_J = 1e-6;
+  s.energy_max_J = 1.0;
+  s.bins_per_decade = 1;
+  s.screening_force_N = 1000.0;
+  EventStatistics st(s);
+  ASSERT_EQ(st.energy_bins(), 6);
+  EXPECT_DOUBLE_EQ(st.energy_edge_J(3), 1e-3);
+  ContactEvent e;
+  e.mean_normal_force_N = 5.0;
+  e.dissipated_J = 2e-3;  // bin 3: [1e-3, 1e-2)
+  st.add(e);
+  e.dissipated_J = 5e-3;
+  st.add(e);
+  e.mean_normal_force_N = 2000.0;  // screened out
+  e.dissipated_J = 0.5;            // bin 5
+  st.add(e);
+  e.mean_normal_force_N = 1.0;
+  e.dissipated_J = 1e-9;  // below the range: bin 0
+  st.add(e);
+  EXPECT_EQ(st.energy_counts()[3], 2);
+  EXPECT_EQ(st.energy_counts()[5], 1);
+  EXPECT_EQ(st.energy_counts()[0], 1);
+  EXPECT_DOUBLE_EQ(st.energy_dissipated_J()[3], 7e-3);
+  EXPECT_DOUBLE_EQ(st.energy_kept_J()[3], 7e-3);
+  EXPECT_DOUBLE_EQ(st.energy_dissipated_J()[5], 0.5);
+  EXPECT_DOUBLE_EQ(st.energy_kept_J()[5], 0.0);
+  double all = 0, kept = 0;
+  for (int b = 0; b < st.energy_bins(); ++b) {
+    all += st.energy_dissipated_J()[static_cast<std::size_t>(b)];
+    kept += st.energy_kept_J()[static_cast<std::size_t>(b)];
+  }
+  EXPECT_NEAR(all, st.dissipated_J(), 1e-15);
+  EXPECT_NEAR(kept, st.screened_dissipated_J(), 1e-15);
+}
+
 // One damped normal impact on a wall: one event, its energy = the lost kinetic energy,
 // all of it normal damping; maximum force close to Hertz's at the elastic maximum overlap.
 TEST(Accounting, SingleImpactEvent) {

@@ -11,6 +11,7 @@
 #include <numbers>
 #include <sstream>
 
+#include "milltwin/scaleup/dose_models.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 
 using namespace milltwin::scaleup;
@@ -124,7 +125,7 @@ TEST(ScaleUpCli, ExperimentsTakeTheirDissipationFromTheTwins) {
   std::ofstream(dir / "exp" / "a-planetary.toml")
       << "[experiment]\nname = \"planetary\"\ntime_h = 1.7\ntime_error_h = 0.8\n"  // powder mass: the mill file's 30 g
       << "[twin]\nconfig = \"" << fs::relative(src + "/configs/mills/planetary-300rpm.toml", dir / "exp").string()
-      << "\"\nset = [\"run.spinup_s=0.02\", \"run.window_s=0.005\"]\n"
+      << "\"\nset = [\"run.spinup_s=0.02\", \"run.window_s=0.005\"]\ntarget_sem = 0\n"  // one seed, as dem run
       << "[coating]\nper_ball_g = 0.019\nper_ball_error_g = 0.011\nball_diameter_mm = 9.5\n";
   std::ofstream(dir / "exp" / "b-shaker.toml")
       << "[experiment]\nname = \"shaker\"\npowder_mass_g = 5\ntime_h = 0.4\ntime_error_h = 0.1\n"
@@ -361,5 +362,185 @@ TEST(ScaleUpCli, TwoStepExperimentFilesPredictTheSecondMillsTime) {
   // A reference whose last step has no time: said so.
   EXPECT_EQ(scaleup("--reference " + (dir / "tgt.toml").string() + " " + (dir / "ref.toml").string()), 1);
   EXPECT_NE(slurp(err).find("the reference's steps all need their step.time_h"), std::string::npos) << slurp(err);
+  fs::remove_all(dir);
+}
+
+// ---- dose models, leave-one-out (dose_models.hpp) ----
+
+namespace {
+DoseCase dose_case(const std::string& name, double power_W, double rel_power, double mass_g, double time_h,
+                   double time_error_h, const std::string& measurement = "") {
+  return DoseCase{name, measurement, {{power_W, rel_power * power_W}}, {mass_g, 0}, {time_h, time_error_h}};
+}
+}  // namespace
+
+// The three E_d figures docs/scaleup.md quotes from the source (planetary 300 / 350 rpm:
+// the mill's 39 and 58.5 W over one jar's 30 g; the responsive attritor 95 W over 50 g):
+// doses 2.21, 1.95, 3.42 W·h/g; each time from the geometric mean of the other two.
+TEST(DoseModels, LeaveOneOutByHand) {
+  DoseModelInput in;
+  in.cases = {dose_case("p300", 39, 0, 30, 1.7, 0.8), dose_case("p350", 58.5, 0, 30, 1.0, 0.3),
+              dose_case("responsive", 95, 0, 50, 1.8, 0.1)};
+  const auto r = leave_one_out(in, 0);
+  const double d0 = 39 * 1.7 / 30, d1 = 58.5 * 1.0 / 30, d2 = 95 * 1.8 / 50;
+  const double t0 = std::sqrt(d1 * d2) * 30 / 39, t1 = std::sqrt(d0 * d2) * 30 / 58.5, t2 = std::sqrt(d0 * d1) * 50 / 95;
+  ASSERT_EQ(r.per_experiment.size(), 3u);
+  EXPECT_NEAR(r.per_experiment[0].predicted_h.value, t0, 1e-12);
+  EXPECT_NEAR(r.per_experiment[1].predicted_h.value, t1, 1e-12);
+  EXPECT_NEAR(r.per_experiment[2].predicted_h.value, t2, 1e-12);
+  EXPECT_NEAR(r.per_experiment[1].ratio.value, t1 / 1.0, 1e-12);
+  const double worst = std::max({std::abs(t0 / 1.7 - 1), std::abs(t1 - 1), std::abs(t2 / 1.8 - 1)});
+  EXPECT_NEAR(r.worst_error.value, worst, 1e-12);
+  EXPECT_NEAR(worst, 0.41, 0.01);  // the responsive attritor and planetary 350 rpm miss by ~40 %, as the source says
+  const double rms = std::sqrt((std::pow(std::log(t0 / 1.7), 2) + std::pow(std::log(t1), 2) +
+                                std::pow(std::log(t2 / 1.8), 2)) / 3);
+  EXPECT_NEAR(r.rms_log_error.value, rms, 1e-12);
+  EXPECT_NEAR(r.dose_Wh_per_g.value, std::cbrt(d0 * d1 * d2), 1e-12);
+}
+
+// Two twins of one measured run are left out together: the other twin's dose (the same
+// measured time) does not predict it.
+TEST(DoseModels, TwinsOfOneMeasurementAreLeftOutTogether) {
+  DoseModelInput in;
+  in.cases = {dose_case("a constant", 10, 0, 10, 1, 0.1, "a"), dose_case("a responsive", 20, 0, 10, 1, 0.1, "a"),
+              dose_case("b", 40, 0, 10, 1, 0.1, "b")};
+  const auto r = leave_one_out(in, 0);
+  EXPECT_NEAR(r.per_experiment[0].predicted_h.value, 4.0, 1e-12);  // from b's dose 4 alone
+  EXPECT_NEAR(r.per_experiment[1].predicted_h.value, 2.0, 1e-12);
+  EXPECT_NEAR(r.per_experiment[2].predicted_h.value, std::sqrt(1.0 * 2.0) * 10 / 40, 1e-12);  // from both a's
+}
+
+// First-order check of the Monte Carlo: predicting A from B alone, t_A = P_B t_B m_A / (m_B P_A),
+// and the ratio to A's measured time carries four relative errors of 5 % each: ~10 %.
+TEST(DoseModels, MonteCarloErrorsMatchFirstOrderPropagation) {
+  DoseModelInput in;
+  in.cases = {dose_case("A", 10, 0.05, 10, 2, 0.1), dose_case("B", 20, 0.05, 5, 1, 0.05)};
+  const auto r = leave_one_out(in, 20000, 7);
+  EXPECT_NEAR(r.per_experiment[0].predicted_h.value, 20.0 * 1 * 10 / (5 * 10), 1e-12);
+  const double ratio = r.per_experiment[0].ratio.value;
+  EXPECT_NEAR(r.per_experiment[0].ratio.sigma / ratio, 0.10, 0.004);
+  EXPECT_NEAR(r.per_experiment[0].predicted_h.sigma / r.per_experiment[0].predicted_h.value, std::sqrt(3) * 0.05, 0.004);
+  // the same seed, the same figures
+  const auto again = leave_one_out(in, 20000, 7);
+  EXPECT_EQ(again.worst_error.sigma, r.worst_error.sigma);
+}
+
+// The spectrum's threshold is fitted on the training experiments: where one threshold makes
+// their doses equal, it is chosen, and a left-out experiment that follows the same law is
+// predicted exactly.
+TEST(DoseModels, SpectrumThresholdIsFittedWithoutTheLeftOutExperiment) {
+  DoseModelInput in;
+  in.model = DoseModel::spectrum;
+  in.thresholds_J = {1e-6, 1e-4, 1e-2};
+  // dose at threshold 1 (1e-4 J) is 1 W·h/g for all three; the others spread
+  auto c = [](const std::string& n, double p0, double p1, double p2, double mass, double t) {
+    return DoseCase{n, "", {{p0, 0}, {p1, 0}, {p2, 0}}, {mass, 0}, {t, 0.1 * t}};
+  };
+  in.cases = {c("x", 50, 10, 1, 10, 1.0), c("y", 90, 20, 9, 10, 0.5), c("z", 30, 5, 4, 20, 4.0)};
+  const auto r = leave_one_out(in, 0);
+  for (const auto& e : r.per_experiment) {
+    EXPECT_NEAR(e.ratio.value, 1.0, 1e-12) << e.name;
+    EXPECT_DOUBLE_EQ(e.threshold_J, 1e-4) << e.name;
+  }
+  EXPECT_DOUBLE_EQ(r.threshold_J, 1e-4);
+  EXPECT_NEAR(r.worst_error.value, 0.0, 1e-12);
+  // a threshold with no power in some experiment is no candidate
+  in.cases[2].power_W[1].value = 0;
+  const auto fit = fit_dose(in, -1);
+  ASSERT_TRUE(fit.has_value());
+  EXPECT_NE(fit->threshold, 1u);
+}
+
+TEST(DoseModels, NamesAndRefusals) {
+  EXPECT_EQ(parse_dose_model("spectrum"), DoseModel::spectrum);
+  EXPECT_FALSE(parse_dose_model("energy").has_value());
+  EXPECT_EQ(parse_normalisation("mill-over-jar"), Normalisation::mill_over_jar);
+  DoseModelInput one;
+  one.cases = {dose_case("only", 1, 0, 1, 1, 0)};
+  EXPECT_THROW(leave_one_out(one, 0), std::invalid_argument);
+}
+
+// `scaleup --cross` on the shipped source-figures folder (E_d given): the dose models'
+// leave-one-out in the JSON, the normalisation named; a bad dose model is refused.
+TEST(ScaleUpCli, CrossGivesTheDoseModelsLeaveOneOut) {
+  const fs::path dir = fs::temp_directory_path() / ("milltwin-scaleup-loo-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string src = MILLTWIN_SOURCE_DIR, bin = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin";
+  const fs::path out = dir / "out.json", err = dir / "err.txt";
+  int rc = std::system((bin + " scaleup --cross " + src + "/configs/experiments/source-figures --dose-model dissipated" +
+                        " --dose-model plastic --json >" + out.string() + " 2>" + err.string()).c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  const auto j = nlohmann::json::parse(slurp(out));
+  EXPECT_EQ(j["normalisation"], "per-jar");
+  ASSERT_EQ(j["dose_models"].size(), 2u);
+  const auto& d = j["dose_models"][0];
+  EXPECT_EQ(d["name"], "dissipated");
+  ASSERT_EQ(d["per_experiment"].size(), 3u);
+  const double d0 = 39 * 1.7 / 30, d1 = 58.5 * 1.0 / 30;
+  const double t2 = std::sqrt(d0 * d1) * 50 / 95;  // files sorted by name: the attritor first
+  EXPECT_NEAR(d["per_experiment"][0]["predicted_h"].get<double>(), t2, 1e-9);
+  EXPECT_NEAR(d["loo_worst_error"].get<double>(), 0.41, 0.01);
+  EXPECT_GT(d["loo_worst_error_sigma"].get<double>(), 0.0);
+  // no plastic work in given E_d: the model is not made, and says why
+  EXPECT_TRUE(j["dose_models"][1].contains("error"));
+  EXPECT_EQ(j["dose_models"][1]["left_out"].size(), 3u);
+  rc = std::system((bin + " scaleup --cross " + src + "/configs/experiments/source-figures --dose-model energy >" +
+                    out.string() + " 2>" + err.string()).c_str());
+  EXPECT_NE(WEXITSTATUS(rc), 0);
+  EXPECT_NE(slurp(err).find("\"energy\" is not a dose model"), std::string::npos) << slurp(err);
+  fs::remove_all(dir);
+}
+
+// Experiment files run ensembles to twin.target_sem by default (here a loose 0.5 on short
+// shaker runs), cached: a second invocation reuses the figures (and says so). --dose-model
+// plastic runs the elastic–plastic twin as well (its plastic work > 0); every twin run
+// gives the event spectrum the `spectrum` model fits; --normalisation is named in the JSON.
+TEST(ScaleUpCli, EnsemblesByDefaultCachedWithPlasticAndSpectrum) {
+  const fs::path dir = fs::temp_directory_path() / ("milltwin-scaleup-ens-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "exp");
+  const std::string src = MILLTWIN_SOURCE_DIR, bin = std::string(MILLTWIN_BINARY_DIR) + "/bin/milltwin";
+  setenv("XDG_CACHE_HOME", (dir / "cache").c_str(), 1);
+  const std::string mill = fs::relative(src + "/configs/mills/shaker-1054rpm.toml", dir / "exp").string();
+  for (const auto& [name, time] : {std::pair{"a", 0.4}, std::pair{"b", 0.8}})
+    std::ofstream(dir / "exp" / (std::string(name) + ".toml"))
+        << "[experiment]\nname = \"" << name << "\"\npowder_mass_g = 5\ntime_h = " << time << "\ntime_error_h = 0.1\n"
+        << "[twin]\nconfig = \"" << mill << "\"\nset = [\"run.spinup_s=0.02\", \"run.window_s=0.004\"]\n"
+        << "target_sem = 0.5\nmax_seeds = 3\n";
+  const fs::path out = dir / "out.json", err = dir / "err.txt";
+  const std::string cmd = bin + " scaleup --cross " + (dir / "exp").string() +
+                          " --dose-model plastic,spectrum,dissipated --normalisation mill-over-jar --json >" +
+                          out.string() + " 2>" + err.string();
+  int rc = std::system(cmd.c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  const std::string first_err = slurp(err);
+  EXPECT_EQ(first_err.find("cached result reused"), std::string::npos) << first_err;
+  const auto j = nlohmann::json::parse(slurp(out));
+  EXPECT_EQ(j["normalisation"], "mill-over-jar");
+  const auto& e = j["experiments"][0];
+  EXPECT_GE(e["seeds"].get<int>(), 1);
+  EXPECT_TRUE(e["converged"].get<bool>()) << e;
+  EXPECT_EQ(e["powers"]["jars"], 1);  // a shaker: nothing to scale
+  ASSERT_TRUE(e["powers"]["plastic_W"].is_object()) << e;
+  const double plastic = e["powers"]["plastic_W"]["value"].get<double>();
+  EXPECT_GT(plastic, 0.0);
+  EXPECT_LT(plastic, e["powers"]["dissipated_W"]["value"].get<double>() * 1.5);
+  ASSERT_EQ(j["dose_models"].size(), 3u);
+  for (const auto& m : j["dose_models"]) {
+    EXPECT_FALSE(m.contains("error")) << m;
+    EXPECT_EQ(m["per_experiment"].size(), 2u) << m;
+  }
+  // both experiments are the same twin: the doses differ only by the times, so each is
+  // predicted at the other's time (ratio 2 and 1/2) whatever the model
+  const auto& diss = j["dose_models"][2];
+  EXPECT_EQ(diss["name"], "dissipated");
+  EXPECT_NEAR(diss["per_experiment"][0]["ratio"].get<double>(), 2.0, 1e-9);
+  EXPECT_NEAR(diss["per_experiment"][1]["ratio"].get<double>(), 0.5, 1e-9);
+  EXPECT_NEAR(j["dose_models"][1]["per_experiment"][0]["ratio"].get<double>(), 2.0, 1e-9);
+  // the second run reads the cache
+  rc = std::system(cmd.c_str());
+  ASSERT_EQ(WEXITSTATUS(rc), 0) << slurp(err);
+  EXPECT_NE(slurp(err).find("cached result reused"), std::string::npos) << slurp(err);
+  EXPECT_EQ(nlohmann::json::parse(slurp(out))["experiments"], j["experiments"]);
   fs::remove_all(dir);
 }

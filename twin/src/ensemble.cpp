@@ -50,8 +50,10 @@ bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wa
   out.dissipated_W = pooled(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
   out.screened_W = pooled(out.runs, &Window::screened_W, &RunResult::screened_W);
   out.motor_power_W = pooled(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
-  out.converged =
-      o.target_sem > 0 && out.dissipated_W.mean > 0 && out.dissipated_W.relative_quoted_sem() <= o.target_sem;
+  out.plastic_W = pooled(out.runs, &Window::plastic_W, &RunResult::plastic_W);
+  out.target_screened = o.target_screened;
+  const EnsembleStat& target = o.target_screened ? out.screened_W : out.dissipated_W;
+  out.converged = o.target_sem > 0 && target.mean > 0 && target.relative_quoted_sem() <= o.target_sem;
   if (o.target_sem <= 0) out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
   else if (out.converged) out.ended_by = "target_sem";
   else if (out.seeds >= planned_max) out.ended_by = "max_seeds";

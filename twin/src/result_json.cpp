@@ -21,6 +21,26 @@ MeanStd mean_std_of(const nlohmann::json& j) { return {num(j.at("mean")), num(j.
 
 json mean_std_json(const MeanStd& m) { return {{"mean", number(m.mean)}, {"std", number(m.std)}}; }
 
+// The events by their own dissipated energy: the bins' edges, counts, the energy of all
+// events and of the kept (the screening's) per bin.
+json energy_spectrum_json(const Histograms& h) {
+  return {{"edges_J", h.energy_edges_J},
+          {"counts", h.energy_counts},
+          {"dissipated_J", h.energy_dissipated_J},
+          {"kept_J", h.energy_kept_J}};
+}
+
+// The spectrum back.
+void energy_spectrum_of(const nlohmann::json& j, Histograms& h) {
+  h.energy_edges_J = j.at("edges_J").get<std::vector<double>>();
+  h.energy_counts = j.at("counts").get<std::vector<std::int64_t>>();
+  h.energy_dissipated_J = j.at("dissipated_J").get<std::vector<double>>();
+  h.energy_kept_J = j.at("kept_J").get<std::vector<double>>();
+  const std::size_t n = h.energy_counts.size();
+  if (h.energy_dissipated_J.size() != n || h.energy_kept_J.size() != n || (n > 0 && h.energy_edges_J.size() != n + 1))
+    throw std::invalid_argument("events.energy_spectrum: its arrays differ in length");
+}
+
 }  // namespace
 
 double balance_relative(const RunResult& r) {
@@ -96,7 +116,8 @@ json result_json(const RunResult& r) {
           {"events",
            {{"count", r.events},
             {"above_threshold", r.events_above_threshold},
-            {"dissipated_above_threshold_fraction", number(r.dissipated_above_threshold_fraction)}}},
+            {"dissipated_above_threshold_fraction", number(r.dissipated_above_threshold_fraction)},
+            {"energy_spectrum", energy_spectrum_json(r.histograms)}}},
           {"state_hash", [&] {
              char b[32];
              std::snprintf(b, sizeof b, "%016" PRIx64, r.state_hash);
@@ -187,6 +208,7 @@ Result<RunResult> run_result_from_json(const std::string& text) {
     r.events = j.at("events").at("count").get<std::int64_t>();
     r.events_above_threshold = j.at("events").at("above_threshold").get<std::int64_t>();
     r.dissipated_above_threshold_fraction = num(j.at("events").at("dissipated_above_threshold_fraction"));
+    if (j.at("events").contains("energy_spectrum")) energy_spectrum_of(j.at("events").at("energy_spectrum"), r.histograms);
     r.state_hash = std::stoull(j.at("state_hash").get<std::string>(), nullptr, 16);
     r.files = j.at("files").get<std::vector<std::string>>();
     if (j.contains("planetary")) r.jars = j.at("planetary").at("jars").get<int>();

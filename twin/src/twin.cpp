@@ -577,6 +577,13 @@ void collect_events(const dem::Simulation& sim, const dem::EventStatistics& ev0,
     h.duration_counts.push_back(ev.duration_counts()[i] - ev0.duration_counts()[i]);
     h.duration_energy_J.push_back(ev.duration_energy_J()[i] - ev0.duration_energy_J()[i]);
   }
+  for (int b = 0; b <= ev.energy_bins(); ++b) h.energy_edges_J.push_back(ev.energy_edge_J(b));
+  for (int b = 0; b < ev.energy_bins(); ++b) {
+    const auto i = static_cast<std::size_t>(b);
+    h.energy_counts.push_back(ev.energy_counts()[i] - ev0.energy_counts()[i]);
+    h.energy_dissipated_J.push_back(ev.energy_dissipated_J()[i] - ev0.energy_dissipated_J()[i]);
+    h.energy_kept_J.push_back(ev.energy_kept_J()[i] - ev0.energy_kept_J()[i]);
+  }
   res.events = ev.event_count() - ev0.event_count();
   const double closed = ev.dissipated_J() - ev0.dissipated_J();
   res.dissipated_above_threshold_fraction = closed > 0 ? (ev.screened_out_J() - ev0.screened_out_J()) / closed : 0.0;

@@ -98,11 +98,14 @@ struct ScreeningWindow {
   double half_threshold_J = 0, threshold_J = 0, double_threshold_J = 0;
 };
 
-// Streaming statistics of closed events: histograms by mean force (log bins) and by
-// duration (log bins), with the dissipated energy per bin, and screened dissipation.
+// Streaming statistics of closed events: histograms by mean force (log bins), by
+// duration (log bins) and by the event's own dissipated energy (log bins: the spectrum the
+// scale-up's `spectrum` dose model reads), with the dissipated energy per bin, and screened
+// dissipation.
 struct EventStatisticsSettings {
   double force_min_N = 1e-3, force_max_N = 1e5;
   double duration_min_s = 1e-7, duration_max_s = 10.0;
+  double energy_min_J = 1e-12, energy_max_J = 10.0;
   int bins_per_decade = 10;
   double screening_force_N = 1000.0;  // events with a larger mean force are screened out
 };
@@ -120,8 +123,15 @@ class EventStatistics {
   // Bin b covers [edge(b), edge(b+1)); values below the range fall in bin 0, above in the last.
   int force_bins() const { return static_cast<int>(force_count_.size()); }
   int duration_bins() const { return static_cast<int>(duration_count_.size()); }
+  int energy_bins() const { return static_cast<int>(energy_count_.size()); }
   double force_edge_N(int b) const;
   double duration_edge_s(int b) const;
+  double energy_edge_J(int b) const;
+  // By the event's dissipated energy: counts, the energy of all events in the bin, and of
+  // those the screening keeps (mean force at most screening_force_N).
+  const std::vector<std::int64_t>& energy_counts() const { return energy_count_; }
+  const std::vector<double>& energy_dissipated_J() const { return energy_all_; }
+  const std::vector<double>& energy_kept_J() const { return energy_kept_; }
   const std::vector<std::int64_t>& force_counts() const { return force_count_; }
   const std::vector<std::int64_t>& duration_counts() const { return duration_count_; }
   const std::vector<double>& force_energy_J() const { return force_energy_; }
@@ -140,8 +150,8 @@ class EventStatistics {
   std::int64_t count_ = 0;
   double dissipated_J_ = 0, screened_out_J_ = 0;
   double plastic_J_ = 0, screened_out_plastic_J_ = 0;
-  std::vector<std::int64_t> force_count_, duration_count_;
-  std::vector<double> force_energy_, duration_energy_, force_plastic_;
+  std::vector<std::int64_t> force_count_, duration_count_, energy_count_;
+  std::vector<double> force_energy_, duration_energy_, force_plastic_, energy_all_, energy_kept_;
 };
 
 }  // namespace milltwin::dem

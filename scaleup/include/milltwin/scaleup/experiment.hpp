@@ -11,14 +11,43 @@
 #include <vector>
 
 #include "milltwin/base/result.hpp"
+#include "milltwin/scaleup/dose_models.hpp"
 #include "milltwin/scaleup/scaleup.hpp"
 #include "milltwin/twin/twin.hpp"
 
 namespace milltwin::scaleup {
 
+// The events' dissipated power by the event's own energy (the `spectrum` dose model): bin
+// b covers [edges_J[b], edges_J[b+1]); per seed, each bin's energy over the measuring time,
+// of the events the screening keeps.
+struct EnergySpectrum {
+  std::vector<double> edges_J;
+  std::vector<std::vector<double>> per_seed_W;
+};
+
+// What the dose models read of one experiment's twin (docs/scaleup.md "Dose models"): E_d,
+// the screened power, the plastic work per second of the elastic–plastic twin, and the
+// spectrum. Each power is one jar's for a planetary mill (jars: how many the mill carries).
+struct DosePowers {
+  Uncertain dissipated_W, screened_W;
+  std::optional<Uncertain> plastic_W;   // from the twin run with twin.plastic_set (thornton contacts)
+  int plastic_seeds = 0;
+  bool plastic_converged = false;
+  std::optional<EnergySpectrum> spectrum;  // from the twin's events (twin runs only)
+  int jars = 1;
+  bool from_twin = false;  // false: the file's own E_d (dissipated_W): screened = dissipated, no plastic or spectrum
+};
+
 struct Experiment {
   std::string path;
   Mill mill;
+  DosePowers powers;  // one-mill experiments
+  // The source's own E_d for this mill, where it gives one (experiment.source_dissipated_W;
+  // for a planetary mill the source's figure is the whole mill's), to set beside the twin's.
+  std::optional<double> source_dissipated_W;
+  // experiment.measurement: the measured run behind the time, shared by two twins of it
+  // (leave-one-out leaves them out together); empty: the file's own.
+  std::string measurement;
   std::optional<Uncertain> measured_time_h;
   std::string e_d_from;  // where E_d came from: "file", "twin result FILE" or "twin run CONFIG"
   // what E_d's ± is: "sem" (standard error of the mean: twin runs, ensemble results),
@@ -35,6 +64,9 @@ struct Experiment {
 // of all seeds), the seeds and whether the target was met, the ball count.
 struct TwinFigures {
   twin::EnsembleStat dissipated_W, screened_W;
+  twin::EnsembleStat plastic_W;  // of dissipated_W, the plastic work's (thornton contacts)
+  EnergySpectrum spectrum;       // the kept events' power by event energy, per seed
+  int jars = 1;                  // planetary.jars (1 for the other kinds)
   int seeds = 0, balls = 0;
   bool converged = false;
   double target_sem = 0, wall_s = 0;
@@ -49,14 +81,35 @@ struct TwinRequest {
   int seeds = 1;
   double target_sem = 0;
   int max_seeds = 16;
+  bool target_screened = false;  // target_sem asked of the screened power (twin.power = "screened")
 };
 // Runs (or reuses) the ensemble; the error when it cannot.
 using TwinRunner = std::function<Result<TwinFigures>(const TwinRequest&)>;
 
+// How the twins of this invocation run: overrides added to every twin's (after the file's
+// own twin.set), and whether the elastic–plastic twin of the `plastic` dose model runs too.
+struct LoadOptions {
+  std::vector<std::string> sets;
+  bool plastic_twin = false;
+};
+// The elastic–plastic contact the `plastic` dose model's twin runs with when the file gives
+// no twin.plastic_set: Thornton on both pairs at p_y = 1.07 GPa (hardened steel of Vickers
+// hardness 2.0 GPa: p_y = 1.6 sigma_y, sigma_y = H/3; docs/dem.md).
+extern const std::vector<std::string> kDefaultPlasticSet;
+
 // Reads one experiment file (milltwin::config): unknown keys, wrong types, values out of
 // range and missing keys are all reported at once, each naming FILE:LINE and the key. The
 // twin runs only once the rest of the file is sound.
-Result<Experiment> load_experiment(const std::string& path, const TwinRunner& run_twin);
+Result<Experiment> load_experiment(const std::string& path, const TwinRunner& run_twin, const LoadOptions& opts = {});
+
+// The experiments as one dose model reads them (docs/scaleup.md "Dose models"): every
+// one-mill experiment with a measured time and what the model needs; the others in
+// left_out, each "NAME: why". Powers are one jar's, or the mill's under mill_over_jar.
+struct DoseModelCases {
+  DoseModelInput input;
+  std::vector<std::string> left_out;
+};
+DoseModelCases dose_model_cases(const std::vector<Experiment>& all, DoseModel model, Normalisation normalisation);
 
 // The experiment files named by args: files as given, folders as their *.toml files
 // (sorted), the reference's own file left out. An empty folder is an error.

@@ -230,6 +230,12 @@ struct Histograms {
   std::vector<std::int64_t> force_counts, duration_counts;
   std::vector<double> force_energy_J, duration_energy_J;
   std::vector<double> force_plastic_J;  // of force_energy_J, the plastic work (thornton contacts)
+  // By the event's own dissipated energy (the spectrum): bins + 1 edges, counts, the energy
+  // of all events in each bin, and of those the screening keeps (mean force at most
+  // run.screening_force_N).
+  std::vector<double> energy_edges_J;
+  std::vector<std::int64_t> energy_counts;
+  std::vector<double> energy_dissipated_J, energy_kept_J;
   // fraction of the dissipated energy in events below edges[b+1]
   std::vector<double> cumulative_fraction_by_force() const;
   std::vector<double> cumulative_fraction_by_duration() const;
@@ -307,6 +313,9 @@ struct EnsembleOptions {
   double target_sem = 0;   // 0: exactly `seeds` seeds
   int max_seeds = 16;
   double max_wall_s = 0;   // 0: no limit
+  // The power target_sem is asked of: E_d (dissipated_W), or the screened power (screened_W;
+  // what the scale-up of a constant-speed attritor uses).
+  bool target_screened = false;
   RunOptions run;          // threads: all the ensemble's; restart_path, out_dir, event_log_path: not used
   std::function<std::string(const MillConfig&)> restart_path_for;  // each seed's restart file; empty: none
   // (seeds done, seeds wanted now, at most, fraction of the running batch done)
@@ -328,10 +337,12 @@ struct EnsembleStat {
 };
 struct EnsembleResult {
   int seeds = 0;
-  bool converged = false;  // target_sem > 0 and met by dissipated_W.quoted_sem()
+  bool converged = false;  // target_sem > 0 and met by dissipated_W.quoted_sem() (screened_W's with target_screened)
   double target_sem = 0;
+  bool target_screened = false;
   std::string ended_by;    // "seeds" (no target), "target_sem", "max_seeds", "max_wall"
   EnsembleStat dissipated_W, screened_W, motor_power_W;
+  EnsembleStat plastic_W;  // of dissipated_W, the plastic work's (0 without thornton contacts)
   double wall_s = 0;
   std::vector<std::uint64_t> seed_values;
   std::vector<RunResult> runs;  // in seed order
