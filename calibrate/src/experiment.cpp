@@ -8,6 +8,7 @@
 
 #include "milltwin/calibrate/calibrate.hpp"
 #include "milltwin/config/config.hpp"
+#include "milltwin/contact/contact_keys.hpp"
 
 namespace milltwin::calibrate {
 
@@ -90,9 +91,19 @@ Result<RollingBallExperiment> load_rolling_ball(const std::string& path, bool wi
   e.time_step_s = num(r, "model.time_step_s", 0, 1e-4, true).value_or(1e-5);
   e.max_time_s = num(r, "model.max_time_s", 0, 600, true).value_or(10.0);
 
-  e.ball_wall.restitution = num(r, "contact.restitution", 0, 1, true).value_or(0.5);
-  e.ball_wall.static_friction = num(r, "contact.static_friction", 0, 10, false).value_or(0.3);
-  e.ball_wall.rolling_friction = num(r, "contact.rolling_friction", 0, 10, false).value_or(0.05);
+  // The ball on the vial is the ball_wall pair: the keys every mill file uses
+  // (contact.ball_wall.restitution, .static_friction, .rolling_friction and the pair's
+  // sub-models, milltwin::contact); the earlier contact.restitution etc. are still read, not both.
+  const auto coefficient = [&](const char* key, double lo, double hi, bool lo_open, double dflt) {
+    const std::string pair_key = std::string("contact.ball_wall.") + key, old_key = std::string("contact.") + key;
+    const auto v = num(r, pair_key, lo, hi, lo_open), legacy = num(r, old_key, lo, hi, lo_open);
+    if (v && legacy) r.fail(old_key, r.get(old_key), "and " + pair_key + " are the same coefficient: give one");
+    return v.value_or(legacy.value_or(dflt));
+  };
+  e.ball_wall.restitution = coefficient("restitution", 0, 1, true, 0.5);
+  e.ball_wall.static_friction = coefficient("static_friction", 0, 10, false, 0.3);
+  e.ball_wall.rolling_friction = coefficient("rolling_friction", 0, 10, false, 0.05);
+  contact::read_sub_models(r, "contact.ball_wall", e.ball_wall);
 
   e.fit_restitution = r.opt_bool("fit.restitution").value_or(false);
   r.range("fit.static_friction_range", 0, 10, e.static_friction_min, e.static_friction_max);

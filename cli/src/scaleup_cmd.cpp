@@ -61,8 +61,9 @@ std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std
   // the twin's own revision: bumped when a mill file's meaning changes without its text
   // (2: impeller.lateral_model defaults to free_clearance; the sideways mass follows the inertia label;
   // 3: target_sem is asked of the larger of the pooled and the between-seed standard error;
-  // 4: the figures carry the plastic power, the event-energy spectrum and the jars)
-  text += "twin-results 4\n";
+  // 4: the figures carry the plastic power, the event-energy spectrum and the jars;
+  // 5: an ensemble with a target is the shortest run of seeds, at least two, that meets it)
+  text += "twin-results 5\n";
   if (target_screened) text += "target screened_W\n";
   for (const auto& s : sets) text += s + "\n";
   Fnv1a h;

@@ -191,6 +191,35 @@ TEST_F(Calibrate, BadExperimentFilesNameFileLineAndKey) {
   EXPECT_FALSE(fs::exists(dir_ / "frag.toml"));
 }
 
+// The ball on the vial is read with the mill files' ball-wall keys and sub-models
+// (milltwin::contact); the earlier contact.* names still read, not both at once.
+TEST_F(Calibrate, RollingBallFilesTakeTheMillFilesContactKeys) {
+  write("t.csv", "t_s,height_mm\n0.18,12.9\n0.37,8.1\n0.55,5.7\n");
+  auto e = calibrate::load_rolling_ball(
+      experiment("t.csv", "[contact.ball_wall]\nrestitution = 0.6\nstatic_friction = 0.2\nrolling_friction = 0.01\n"
+                          "normal_model = \"thornton\"\nyield_pressure_GPa = 1.07\n")
+          .string());
+  ASSERT_TRUE(e) << e.error();
+  EXPECT_DOUBLE_EQ(e->ball_wall.restitution, 0.6);
+  EXPECT_DOUBLE_EQ(e->ball_wall.static_friction, 0.2);
+  EXPECT_DOUBLE_EQ(e->ball_wall.rolling_friction, 0.01);
+  EXPECT_EQ(e->ball_wall.normal_model, milltwin::dem::NormalModel::thornton);
+  EXPECT_DOUBLE_EQ(e->ball_wall.yield_pressure_Pa, 1.07e9);
+  auto legacy = calibrate::load_rolling_ball(experiment("t.csv", "[contact]\nstatic_friction = 0.2\n").string());
+  ASSERT_TRUE(legacy) << legacy.error();
+  EXPECT_DOUBLE_EQ(legacy->ball_wall.static_friction, 0.2);
+  auto both = calibrate::load_rolling_ball(
+      experiment("t.csv", "[contact]\nstatic_friction = 0.2\n[contact.ball_wall]\nstatic_friction = 0.3\n").string());
+  ASSERT_FALSE(both);
+  EXPECT_NE(both.error().find("contact.static_friction and contact.ball_wall.static_friction are the same coefficient"),
+            std::string::npos)
+      << both.error();
+  auto stray = calibrate::load_rolling_ball(
+      experiment("t.csv", "[contact.ball_wall]\nyield_pressure_GPa = 1.07\n").string());  // hertz takes no p_y
+  ASSERT_FALSE(stray);
+  EXPECT_NE(stray.error().find("contact.ball_wall.yield_pressure_GPa"), std::string::npos) << stray.error();
+}
+
 TEST_F(Calibrate, TrackReaderAutodetectsLikeTheBurstReader) {
   write("ms.csv", "\xEF\xBB\xBF\"frame\";\"t_ms\";\"height_mm\"\r\n5;180;12.9\r\n11;370;8.1\r\n\r\n16;550;5.7");
   auto t = calibrate::read_track((dir_ / "ms.csv").string());

@@ -196,7 +196,7 @@ TEST_F(Slurm, JobArrayResultsEqualLocalOnes) {
   fs::remove_all(d);
 }
 
-// The five shipped experiments, each twin shortened (the same twin.set in both), through
+// The shipped experiments, each twin shortened to one short seed (the same twin.set in both), through
 // Slurm and in this process: the same cross-mill table.
 TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
   MILLTWIN_SKIP_UNDER_SANITIZERS("a scale-up of every shipped experiment via Slurm, 10 min under ASan");
@@ -211,7 +211,8 @@ TEST_F(Slurm, ScaleupOverShippedExperimentsEqualsLocal) {
     ASSERT_NE(text.find("[twin]"), std::string::npos) << f.path();
     ASSERT_EQ(text.find("set ="), std::string::npos) << f.path() << " has a twin.set already";
     text = std::regex_replace(text, std::regex("\\[twin\\][^\n]*\n"),
-                              "[twin]\nset = [\"run.windows=2\", \"run.window_s=0.01\", \"run.spinup_s=0.01\"]\n");
+                              "[twin]\nset = [\"run.windows=2\", \"run.window_s=0.01\", \"run.spinup_s=0.01\"]\n"
+                              "target_sem = 0\n");  // one seed each (the files converge ensembles by default)
     std::ofstream(d / "experiments" / f.path().filename()) << text;
   }
   const std::string local_env = "XDG_CACHE_HOME=" + (d / "cache-local").string() + " ";

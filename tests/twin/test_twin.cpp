@@ -222,8 +222,8 @@ TEST(TwinConfig, RollingModelKey) {
 }
 
 TEST(TwinConfig, PlanetaryJarsKey) {
-  EXPECT_EQ(config("planetary-350rpm.toml", {}).planetary.jars, 1);
-  EXPECT_EQ(config("planetary-350rpm.toml", {"planetary.jars=4"}).planetary.jars, 4);
+  EXPECT_EQ(config("planetary-350rpm.toml", {}).planetary.jars, 4);  // the shipped PM 400: four stations
+  EXPECT_EQ(config("planetary-350rpm.toml", {"planetary.jars=1"}).planetary.jars, 1);
   for (const char* bad : {"planetary.jars=0", "planetary.jars=5", "planetary.jars=2.5"}) {
     auto c = twin::load_config(kMills + "planetary-350rpm.toml", {bad});
     ASSERT_FALSE(c.ok()) << bad;
@@ -636,13 +636,35 @@ TEST(TwinEnsemble, StoppingRuleAsksTheBetweenSeedErrorToo) {
   EXPECT_EQ(close.ended_by, "target_sem");
   EXPECT_NEAR(close.dissipated_W.seed_sem(), 0.2, 1e-12);
 
+  // a batch of four whose first two already meet the target: the ensemble is those two,
+  // as a one-thread run adding a seed at a time would have found (the figures do not
+  // depend on the threads); one seed alone is never converged while two are possible
+  twin::EnsembleResult four;
+  four.runs = {seed_run(10), seed_run(10.4), seed_run(30), seed_run(2)};
+  four.seed_values = {1, 2, 3, 4};
+  four.seeds = 4;
+  wanted = 4;
+  EXPECT_TRUE(twin::close_ensemble_batch(four, o, wanted, 16, 4, false));
+  EXPECT_TRUE(four.converged);
+  EXPECT_EQ(four.seeds, 2);
+  EXPECT_EQ(four.runs.size(), 2u);
+  EXPECT_EQ(four.seed_values.size(), 2u);
+  EXPECT_NEAR(four.dissipated_W.mean, 10.2, 1e-12);
+  twin::EnsembleResult lone;
+  lone.runs = {seed_run(10)};
+  lone.seeds = 1;
+  wanted = 1;
+  EXPECT_FALSE(twin::close_ensemble_batch(lone, o, wanted, 16, 1, false));  // runs on to a second seed
+  EXPECT_FALSE(lone.converged);
+  EXPECT_EQ(wanted, 2);
+
   twin::EnsembleResult one;  // one seed has no between-seed spread: the pooled error alone
   one.runs = {seed_run(10)};
   one.seeds = 1;
   EXPECT_EQ(one.dissipated_W.seed_sem(), 0.0);
   wanted = 1;
   EXPECT_TRUE(twin::close_ensemble_batch(one, o, wanted, 1, 1, false));
-  EXPECT_TRUE(one.converged);  // windows all equal: sem 0
+  EXPECT_TRUE(one.converged);  // windows all equal: sem 0 (at most one seed allowed: max_seeds 1)
 }
 
 TEST(TwinCompare, FitsTheBurstAndRunsTheResponsiveTwin) {

@@ -47,13 +47,31 @@ EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, c
 
 bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wanted, int planned_max, int threads,
                           bool wall_out) {
+  // With a target: at least two seeds (a between-seed error needs two), and the ensemble is
+  // the shortest run of seeds, in seed order, that meets it, whatever the batches were (a
+  // batch's later seeds are dropped), so that the figures do not depend on the threads.
+  const int fewest = o.target_sem > 0 ? std::min(std::max(o.seeds, 2), planned_max) : 0;
+  const auto meets = [&](const std::vector<RunResult>& runs) {
+    const EnsembleStat t = o.target_screened ? pooled(runs, &Window::screened_W, &RunResult::screened_W)
+                                             : pooled(runs, &Window::dissipated_W, &RunResult::dissipated_W);
+    return t.mean > 0 && t.relative_quoted_sem() <= o.target_sem;
+  };
+  if (o.target_sem > 0)
+    for (std::size_t n = static_cast<std::size_t>(fewest); n < out.runs.size(); ++n)
+      if (meets(std::vector<RunResult>(out.runs.begin(), out.runs.begin() + static_cast<std::ptrdiff_t>(n)))) {
+        out.runs.resize(n);
+        if (out.seed_values.size() > n) out.seed_values.resize(n);
+        out.seeds = static_cast<int>(n);
+        break;
+      }
   out.dissipated_W = pooled(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
   out.screened_W = pooled(out.runs, &Window::screened_W, &RunResult::screened_W);
   out.motor_power_W = pooled(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
   out.plastic_W = pooled(out.runs, &Window::plastic_W, &RunResult::plastic_W);
   out.target_screened = o.target_screened;
   const EnsembleStat& target = o.target_screened ? out.screened_W : out.dissipated_W;
-  out.converged = o.target_sem > 0 && target.mean > 0 && target.relative_quoted_sem() <= o.target_sem;
+  out.converged =
+      o.target_sem > 0 && out.seeds >= fewest && target.mean > 0 && target.relative_quoted_sem() <= o.target_sem;
   if (o.target_sem <= 0) out.ended_by = out.seeds < wanted ? "max_wall" : "seeds";
   else if (out.converged) out.ended_by = "target_sem";
   else if (out.seeds >= planned_max) out.ended_by = "max_seeds";
