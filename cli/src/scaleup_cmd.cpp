@@ -410,6 +410,9 @@ int run_cross(const ScaleupFlags& g, const std::vector<Experiment>& all, const s
     std::cout << out.dump(2) << '\n';
     return kExitOk;
   }
+  std::printf("normalisation: %s\n\n", normalisation == scaleup::Normalisation::per_jar
+                                          ? "per-jar (a planetary mill's one jar's power over one jar's powder)"
+                                          : "mill-over-jar (a planetary mill's power, all its jars, over one jar's powder)");
   std::printf("%-26s %16s %9s %16s %16s %16s %12s  %s\n", "experiment", "E_d W", "powder g", "D_m W·h/g", "D_m* W·h/g",
               "measured h", "twin/source", "E_d from");
   for (std::size_t i = 0; i < all.size(); ++i) {
@@ -539,6 +542,7 @@ int run_scaleup(ScaleupFlags& g) {
     std::cout << out.dump(2) << '\n';
     return kExitOk;
   }
+  std::printf("normalisation: %s\n", scaleup::normalisation_name(*normalisation));
   std::printf("reference %s: E_d %.4g ± %.2g W, %.4g g powder, %.3g ± %.2g h\n", ref.mill.name.c_str(),
               ref.mill.dissipation_W.value, ref.mill.dissipation_W.sigma, ref.mill.powder_mass_g,
               ref.measured_time_h->value, ref.measured_time_h->sigma);
