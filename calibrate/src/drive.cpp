@@ -143,7 +143,7 @@ struct Problem {
   // the very doubles, so a queued `dem run` with these sets is this process's run.
   std::vector<std::string> overrides(const std::vector<double>& p, const DriveBurst& b, const Measured& m) const {
     std::vector<std::string> s = o.sets;
-    s.push_back("balls.load_kg=" + fmt(b.load_kg));
+    if (b.load_kg > 0) s.push_back("balls.load_kg=" + fmt(b.load_kg));
     if (b.powder_mass_g) s.push_back("powder.mass_g=" + fmt(*b.powder_mass_g));
     if (o.spinup_s) s.push_back("run.spinup_s=" + fmt(*o.spinup_s));
     for (std::size_t k = 0; k < p.size(); ++k) s.push_back(o.keys[k].key + "=" + fmt(p[k]));
@@ -219,6 +219,7 @@ struct Problem {
         eo.seeds = seeds;
         eo.run.threads = o.threads;
         eo.run.measuring_s = o.measuring_s;
+        eo.run.stop = o.stop;
         if (o.restart_cache) eo.restart_path_for = [](const twin::MillConfig& sc) { return cache_path(sc); };
         if (o.progress) {
           const double per_burst = 1.0 / static_cast<double>(nb);
@@ -391,10 +392,19 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
   Problem pr(o);
   for (const auto& b : o.bursts) {
     replay::Burst burst;
-    try {
-      burst = replay::read_csv_burst(b.file);
-    } catch (const std::exception& e) {
-      return dem::Error{e.what()};
+    if (!b.t_s.empty()) {  // held in memory (the daemon's burst)
+      if (b.rpm.size() != b.t_s.size() || b.torque_Nm.size() != b.t_s.size() || b.power_W.size() != b.t_s.size())
+        return dem::Error{b.file + ": the burst's time, speed, torque and power rows differ in number"};
+      burst.t_s = b.t_s;
+      burst.rpm = b.rpm;
+      burst.torque_Nm = b.torque_Nm;
+      burst.power_W = b.power_W;
+    } else {
+      try {
+        burst = replay::read_csv_burst(b.file);
+      } catch (const std::exception& e) {
+        return dem::Error{e.what()};
+      }
     }
     if (burst.t_s.size() < 3) return dem::Error{b.file + ": too few samples to fit a torque-speed law"};
     pr.measured.push_back({block_stats(burst.power_W, 100), block_stats(burst.rpm, 100),
@@ -421,6 +431,15 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
   nlopt_set_maxeval(opt, o.max_evaluations);
   nlopt_set_initial_step(opt, step.data());
   std::vector<double> x(np, 0.5);
+  if (!o.start.empty()) {  // a warm start, in units of each key's range
+    if (o.start.size() != np) return dem::Error{"give one start value per fitted key"};
+    for (std::size_t k = 0; k < np; ++k) {
+      if (!std::isfinite(o.start[k]) || o.start[k] < o.keys[k].lo || o.start[k] > o.keys[k].hi)
+        return dem::Error{o.keys[k].key + ": the start " + fmt(o.start[k]) + " lies outside its range " + fmt(o.keys[k].lo) +
+                          ":" + fmt(o.keys[k].hi)};
+      x[k] = (o.start[k] - o.keys[k].lo) / (o.keys[k].hi - o.keys[k].lo);
+    }
+  }
   double f = 0;
   const nlopt_result rc = nlopt_optimize(opt, x.data(), &f);
   if (!pr.error.empty()) return dem::Error{pr.error};
@@ -475,6 +494,16 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
     fit.notes.push_back("--max-wall leaves no time for the uncertainty probes: the best point so far, no uncertainties");
   }
   fit.fitted = out;
+  {
+    double lo = INFINITY, hi = -INFINITY;
+    for (const auto& h : pr.history) {
+      double c = 0;
+      for (double v : h.second) c += v * v;
+      lo = std::min(lo, c);
+      hi = std::max(hi, c);
+    }
+    fit.chi2_span = pr.history.empty() ? 0.0 : hi - lo;
+  }
   if (pr.wall_hit) fit.notes.push_back("--max-wall reached before the stop rule: the best point so far");
   for (std::size_t k = 0; k < np; ++k) {
     const double tol = 1e-3 * (o.keys[k].hi - o.keys[k].lo);

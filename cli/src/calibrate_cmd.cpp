@@ -14,6 +14,7 @@
 
 #include "calibrate_queue.hpp"
 #include "commands.hpp"
+#include "milling_time.hpp"
 #include "queue_cmd.hpp"
 #include "milltwin/calibrate/calibrate.hpp"
 #include "milltwin/replay/csv_burst.hpp"
@@ -38,6 +39,9 @@ struct Args {
   bool json_out = false, quiet = false;
   bool measuring_given = false, max_evaluations_given = false, seeds_given = false;  // --measuring, --max-evaluations, --seeds given
   QueueFlags queue;  // drive: each evaluation's twins as run-queue jobs (calibrate_queue.hpp)
+  // drive --track: one key followed burst by burst; the bursts' milling times (h)
+  std::string track;
+  std::vector<double> milling_time_h;
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json fitted(const calibrate::Fitted& f) { return {{"value", number(f.value)}, {"sigma", number(f.sigma)}}; }
@@ -116,8 +120,10 @@ int run_rolling_ball(const Args& a) {
   return kExitOk;
 }
 
-int run_drive(Args& a) {
-  calibrate::DriveOptions o;
+// The fit's options from the flags, shared by --fit and --track: the mill file, fixed sets,
+// the keys (`keys`: the --fit specs or the one --track spec), the bursts and their loads,
+// the no-load power. Returns kExitOk or kExitUsage (the reason printed).
+int drive_options(const Args& a, const std::vector<std::string>& keys, calibrate::DriveOptions& o) {
   o.config = a.config;
   o.sets = a.sets;
   o.threads = a.threads;
@@ -127,7 +133,7 @@ int run_drive(Args& a) {
   o.seeds = a.seeds;
   if (a.quick) {
     // CI: one key, short runs, few evaluations (give it bursts of a light load: a small bed)
-    if (a.fits.size() != 1) {
+    if (keys.size() != 1) {
       std::fprintf(stderr, "milltwin calibrate drive: --quick fits exactly one --fit KEY\n");
       return kExitUsage;
     }
@@ -136,7 +142,7 @@ int run_drive(Args& a) {
     if (!a.max_evaluations_given) o.max_evaluations = 4;
     if (!a.seeds_given) o.seeds = 2;
   }
-  for (const auto& f : a.fits) {
+  for (const auto& f : keys) {
     auto k = calibrate::parse_fit_key(f, a.config);
     if (!k) {
       std::fprintf(stderr, "milltwin calibrate drive: %s\n", k.error().c_str());
@@ -178,6 +184,12 @@ int run_drive(Args& a) {
       return kExitUsage;
     }
   }
+  return kExitOk;
+}
+
+int run_drive(Args& a) {
+  calibrate::DriveOptions o;
+  if (const int rc = drive_options(a, a.fits, o); rc != kExitOk) return rc;
   // The run queue: the mill file's [runqueue] table, --queue-config's, the flags; none of
   // them naming an executor: the twins run in this process.
   runqueue::Settings qs;
@@ -289,6 +301,118 @@ int run_drive(Args& a) {
   return kExitOk;
 }
 
+// `calibrate drive --track KEY[=LO:HI] BURSTS...`: the key fitted to each burst in turn,
+// warm-started from the previous burst's value; a table (or --json) of burst, milling time,
+// value, sigma, chi2 and the trend against milling time; --svg draws it.
+int run_track(Args& a) {
+  if (!a.out.empty() || !a.toml_out.empty()) {
+    std::fprintf(stderr, "milltwin calibrate drive: --out and --toml write one calibrated value: use them with --fit, not --track\n");
+    return kExitUsage;
+  }
+  calibrate::TrackOptions t;
+  if (const int rc = drive_options(a, {a.track}, t.drive); rc != kExitOk) return rc;
+  if (!a.milling_time_h.empty() && a.milling_time_h.size() != a.bursts.size()) {
+    std::fprintf(stderr, "milltwin calibrate drive: give --milling-time once per burst (%zu bursts, %zu times)\n", a.bursts.size(),
+                 a.milling_time_h.size());
+    return kExitUsage;
+  }
+  // each burst's milling time: --milling-time, else its file name ("..._t1.5h.csv"), else none
+  // (then the bursts are plotted in batch order and no trend is fitted)
+  for (std::size_t i = 0; i < a.bursts.size(); ++i)
+    t.milling_time_h.push_back(a.milling_time_h.empty() ? milling_time_from_name(a.bursts[i])
+                                                        : std::optional<double>(a.milling_time_h[i]));
+  runqueue::Settings qs;
+  bool queued = false;
+  {
+    QueueFlags qf = a.queue;
+    qf.settings_file = a.config;
+    if (const auto e = queue_settings(qf, qs, queued); !e.empty()) {
+      std::fprintf(stderr, "milltwin calibrate drive: %s\n", e.c_str());
+      return kExitUsage;
+    }
+  }
+  const std::size_t per_burst = static_cast<std::size_t>(t.drive.max_evaluations + 2);
+  Progress bar("drive track" + (queued ? " (" + qs.executor + ")" : std::string()), per_burst * a.bursts.size(), !a.quiet);
+  t.progress = [&](std::size_t burst, std::size_t bursts, int done, int total) {
+    (void)total;
+    char d[96];
+    std::snprintf(d, sizeof d, "burst %zu of %zu, evaluation %d", burst + 1, bursts, done);
+    bar.update(burst * per_burst + static_cast<std::size_t>(std::max(0, done)), d);
+  };
+  QueueTally tally;
+  if (queued) t.drive.run_twins = drive_twin_runner(qs, [](const runqueue::Progress&) {}, tally);
+  auto r = calibrate::track_drive(t);
+  bar.finish();
+  if (!r) {
+    std::fprintf(stderr, "milltwin calibrate drive: %s\n", r.error().c_str());
+    return kExitUsage;
+  }
+  if (!a.svg.empty() && !write_file(a.svg, calibrate::track_svg(*r))) return kExitUsage;
+  const auto& key = r->key;
+  const auto& tr = r->trend;
+  if (a.json_out) {
+    json rows = json::array();
+    for (const auto& st : r->steps) {
+      json row{{"burst", st.file},
+               {"milling_time_h", st.milling_time_h ? number(*st.milling_time_h) : json(nullptr)},
+               {"value", st.identifiable ? number(st.value) : json(nullptr)},
+               {"sigma", st.identifiable ? number(st.sigma) : json(nullptr)},
+               {"chi2", number(st.chi2)},
+               {"dof", st.dof},
+               {"identifiable", st.identifiable},
+               {"why", st.identifiable ? json(nullptr) : json(st.why)},
+               {"start", number(st.start)},
+               {"chi2_span", number(st.chi2_span)},
+               {"evaluations", st.evaluations},
+               {"power_mean_W", {{"measured", number(st.burst.power_mean_W.measured)}, {"twin", number(st.burst.power_mean_W.twin)}}},
+               {"wall_s", st.wall_s},
+               {"notes", st.notes}};
+      rows.push_back(row);
+    }
+    json out{{"key", key.key},
+             {"bounds", {key.lo, key.hi}},
+             {"bursts", rows},
+             {"trend",
+              {{"n", tr.n},
+               {"slope_per_h", number(tr.slope_per_h)},
+               {"slope_stderr", number(tr.slope_stderr)},
+               {"intercept", number(tr.intercept)},
+               {"intercept_stderr", number(tr.intercept_stderr)},
+               {"chi2", number(tr.chi2)},
+               {"dof", tr.dof},
+               {"p_value", number(tr.p_value)},
+               {"valid", tr.valid},
+               {"why", tr.valid ? json(nullptr) : json(tr.why)}}},
+             {"seeds", std::max(1, t.drive.seeds)},
+             {"wall_s", r->wall_s}};
+    if (queued)
+      out["queue"] = {{"executor", qs.executor}, {"jobs", tally.jobs}, {"submissions", tally.submissions},
+                      {"from_cache", tally.cached}, {"retries", tally.retries}};
+    std::printf("%s\n", out.dump(2).c_str());
+    return kExitOk;
+  }
+  std::printf("drive tracking of %s (range %g:%g) over %zu burst(s) of %s: %.1f s wall\n", key.key.c_str(), key.lo, key.hi,
+              r->steps.size(), a.config.c_str(), r->wall_s);
+  std::printf("  %-36s %14s %12s %10s %9s %4s %5s\n", "burst", "milling_time_h", "value", "sigma", "chi2", "dof", "evals");
+  for (const auto& st : r->steps) {
+    const std::string name = std::filesystem::path(st.file).filename().string();
+    char when[32] = "-";
+    if (st.milling_time_h) std::snprintf(when, sizeof when, "%.4g", *st.milling_time_h);
+    if (st.identifiable)
+      std::printf("  %-36s %14s %12.5g %10.3g %9.3g %4d %5d\n", name.c_str(), when, st.value, st.sigma, st.chi2, st.dof,
+                  st.evaluations);
+    else
+      std::printf("  %-36s %14s   not identifiable: %s\n", name.c_str(), when, st.why.c_str());
+  }
+  if (tr.valid)
+    std::printf("  trend: %.4g ± %.2g per h (p = %.2g, %zu bursts; intercept %.5g ± %.2g)\n", tr.slope_per_h, tr.slope_stderr,
+                tr.p_value, tr.n, tr.intercept, tr.intercept_stderr);
+  else
+    std::printf("  no trend: %s\n", tr.why.c_str());
+  if (!a.svg.empty()) std::printf("  wrote %s\n", a.svg.c_str());
+  return kExitOk;
+}
+
 struct RollingBallCommand final : Command {
   Args a;
   void declare(CLI::App& c) override {
@@ -308,7 +432,12 @@ struct DriveCommand final : Command {
     cmd = &c;
     c.add_option("BURSTS", a.bursts, "drive bursts (CSV, csv-format.md)")->required()->check(CLI::ExistingFile);
     c.add_option("--config", a.config, "the mill file (impeller.drive = \"responsive\")")->required()->check(CLI::ExistingFile);
-    c.add_option("--fit", a.fits, "KEY or KEY=LO:HI: a numeric key of the mill file to fit (repeatable)")->required();
+    c.add_option("--fit", a.fits, "KEY or KEY=LO:HI: a numeric key of the mill file to fit (repeatable)");
+    c.add_option("--track", a.track,
+                 "KEY or KEY=LO:HI: fit this one key to each burst in turn, warm-started from the previous burst's value, "
+                 "and its trend against milling time (instead of --fit)");
+    c.add_option("--milling-time", a.milling_time_h,
+                 "--track: each burst's milling time in hours, once per burst (default: from the file name, ..._t1.5h.csv)");
     c.add_option("--set", a.sets, "KEY=VALUE: a fixed override of the mill file (repeatable)");
     c.add_option("--load-kg", a.load_kg, "ball load per burst (once for all, or once per burst; default: batch.toml)");
     c.add_option("--no-load-power-W", a.no_load_power_W, "the empty mill's power, subtracted from the measured");
@@ -331,6 +460,16 @@ struct DriveCommand final : Command {
     a.measuring_given = cmd->count("--measuring") > 0;
     a.max_evaluations_given = cmd->count("--max-evaluations") > 0;
     a.seeds_given = cmd->count("--seeds") > 0;
+    if (a.fits.empty() == a.track.empty()) {
+      std::fprintf(stderr, "milltwin calibrate drive: give --fit KEY (one fit over every burst) or --track KEY (one fit per burst), "
+                           "one of the two\n");
+      return kExitUsage;
+    }
+    if (!a.track.empty()) return run_track(a);
+    if (!a.milling_time_h.empty()) {
+      std::fprintf(stderr, "milltwin calibrate drive: --milling-time goes with --track\n");
+      return kExitUsage;
+    }
     return run_drive(a);
   }
 };

@@ -12,6 +12,7 @@
 #include <set>
 
 #include "commands.hpp"
+#include "milling_time.hpp"
 #include "share.hpp"
 #include "milltwin/pipeline/analyse.hpp"
 #include "milltwin/pipeline/figures.hpp"
@@ -69,6 +70,8 @@ Result<std::vector<Input>> bundled_inputs(const pipeline::Settings& settings) {
   return out;
 }
 
+}  // namespace
+
 // "..._t1.5h.csv" -> 1.5: the bundled bursts and many logging setups name files so.
 std::optional<double> milling_time_from_name(const std::string& path) {
   static const std::regex pattern(R"((?:^|[_\-. ])t?(\d+(?:\.\d+)?)h(?:[_\-. ]|$))", std::regex::icase);
@@ -77,6 +80,8 @@ std::optional<double> milling_time_from_name(const std::string& path) {
   if (std::regex_search(name, m, pattern)) return std::stod(m[1].str());
   return std::nullopt;
 }
+
+namespace {
 
 json optional_number(const std::optional<double>& v) { return v && std::isfinite(*v) ? json(*v) : json(nullptr); }
 json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }

@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
+#include <random>
 #include <cmath>
 #include <cstdlib>
 #include <optional>
@@ -16,6 +18,7 @@
 #include <sstream>
 
 #include "milltwin/calibrate/calibrate.hpp"
+#include "milltwin/twin/twin.hpp"
 #include "../common/sanitizers.hpp"
 
 namespace fs = std::filesystem;
@@ -451,6 +454,159 @@ TEST_F(Calibrate, RunqueueTablesAreCheckedOrRefusedByName) {
   r = run("calibrate rolling-ball exp.toml -q");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("runqueue is not read by calibrate rolling-ball"), std::string::npos) << r.err;
+}
+
+}  // namespace
+
+namespace {
+
+// ---------------------------------------------------------------------------------------
+// The dynamic twin offline: `calibrate drive --track KEY` over bursts the twin itself made
+// with a known, slowly rising coefficient gives that trajectory back within its sigmas.
+
+// A small twin: 60 balls (the daemon tests' 30 barely reach the lowest arm: their power is
+// the drive's noise whatever the friction), short settling and spin-up; about 0.6 s of CPU per
+// evaluation of 0.1 s measured.
+const std::vector<std::string> kSmallTwin = {"balls.count=60", "run.spinup_s=0.05", "fill.height_mm=100",
+                                             "fill.settle_min_s=0.05"};
+// EDEM's rolling torque on each ball's own spin brakes the balls the impeller drags along:
+// the bed's drive power rises steeply with the ball-ball rolling friction (60 balls, fill.seed
+// 1, 0.1 s: 24 W at 0.02, 69 W at 0.05, 188 W at 0.1, 339 W at 0.2, 525 W at 0.3; measured for
+// this test). Between neighbouring values a single trajectory's jams scatter its mean power by
+// +-30-50 %, so the trajectory spans a range wide against that: a coating that grips more
+// and more (synthetic: wider than the source's table, docs/science.md §3).
+constexpr const char* kTrackKey = "contact.ball_ball.rolling_friction";
+constexpr double kTrackLo = 0.02, kTrackHi = 0.35;
+// the known trajectory: value = a + b * milling time (h)
+constexpr double kTrackA = 0.0, kTrackB = 0.12;
+const std::vector<double> kTrackTimes_h = {0.5, 1.0, 1.5, 2.0};
+constexpr double kTrackMeasuring_s = 0.1;
+
+// A burst made by the twin: the responsive attritor at `sets`, its 1 ms motor speed and
+// torque with drive-like Gaussian noise (0.5 rpm, 0.05 N m) and power = T w, as
+// tools/gen_twin_bursts.cpp writes them.
+void write_twin_burst(const fs::path& path, std::vector<std::string> sets, double measuring_s, std::uint64_t noise_seed) {
+  auto c = twin::load_config(kResponsive, sets);
+  ASSERT_TRUE(c) << c.error();
+  twin::RunOptions o;
+  o.measuring_s = measuring_s;
+  o.threads = 1;
+  auto r = twin::run(*c, o);
+  ASSERT_TRUE(r) << r.error();
+  std::mt19937_64 rng(noise_seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::ofstream out(path);
+  out << "t_s,rpm,torque_Nm,power_W\n";
+  const auto body = static_cast<std::size_t>(r->driven_body);
+  for (std::size_t k = 0; k < r->series.size(); ++k) {
+    const auto& smp = r->series[k];
+    const double rpm = smp.speed_rad_s[body] * 60.0 / (2 * M_PI) + 0.5 * n01(rng);
+    const double torque = smp.torque_Nm[body] + 0.05 * n01(rng);
+    char line[128];
+    std::snprintf(line, sizeof line, "%.3f,%.4f,%.5f,%.4f\n", static_cast<double>(k) * 1e-3, rpm, torque,
+                  torque * rpm * 2 * M_PI / 60.0);
+    out << line;
+  }
+}
+
+std::string track_sets_flags() {
+  std::string s;
+  for (const auto& kv : kSmallTwin) s += " --set " + kv;
+  return s;
+}
+
+TEST_F(Calibrate, DriveTrackRecoversARisingCoefficientFromBurstsTheTwinMade) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a fit per burst");
+  const auto t0 = std::chrono::steady_clock::now();
+  std::string files;
+  for (std::size_t i = 0; i < kTrackTimes_h.size(); ++i) {
+    const double truth = kTrackA + kTrackB * kTrackTimes_h[i];
+    char name[64];
+    std::snprintf(name, sizeof name, "twin_track_t%gh.csv", kTrackTimes_h[i]);
+    auto sets = kSmallTwin;
+    char kv[96];
+    std::snprintf(kv, sizeof kv, "%s=%.17g", kTrackKey, truth);
+    sets.push_back(kv);
+    sets.push_back("fill.seed=1");  // the fit's own bed (common random numbers): the trajectory, not only its statistics
+    write_twin_burst(dir_ / name, sets, kTrackMeasuring_s, 100 + i);
+    files += " " + std::string(name);
+  }
+  const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  char range[64];
+  std::snprintf(range, sizeof range, "=%g:%g", kTrackLo, kTrackHi);
+  const auto r = run("calibrate drive --track " + std::string(kTrackKey) + range + files + " --config " + kResponsive +
+                     track_sets_flags() + " --load-kg 1.8 --measuring " + std::to_string(kTrackMeasuring_s) +
+                     " --seeds 1 --max-evaluations 8 --threads 1 --json --svg track.svg -q");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["bursts"].size(), kTrackTimes_h.size()) << r.out;
+  EXPECT_EQ(j["key"], kTrackKey);
+  std::printf("track recovery (%s; generation %.1f s, fits %.1f s wall):\n", kTrackKey, gen_s, j["wall_s"].get<double>());
+  for (std::size_t i = 0; i < kTrackTimes_h.size(); ++i) {
+    const auto& b = j["bursts"][i];
+    const double truth = kTrackA + kTrackB * kTrackTimes_h[i];
+    EXPECT_DOUBLE_EQ(b["milling_time_h"].get<double>(), kTrackTimes_h[i]);  // from the file name
+    ASSERT_TRUE(b["identifiable"].get<bool>()) << b.dump();
+    const double v = b["value"], s = b["sigma"];
+    std::printf("  t = %.2f h: true %.4f, fitted %.4f ± %.4f (chi2 %.3g, start %.4f, %d evaluations)\n", kTrackTimes_h[i],
+                truth, v, s, b["chi2"].get<double>(), b["start"].get<double>(), b["evaluations"].get<int>());
+    EXPECT_LE(std::abs(v - truth), 3 * s) << b.dump();
+    EXPECT_LT(s, 0.5 * (kTrackHi - kTrackLo));  // it says something
+    if (i > 0) {  // warm-started from the burst before
+      EXPECT_DOUBLE_EQ(b["start"].get<double>(), j["bursts"][i - 1]["value"].get<double>());
+    }
+  }
+  const auto& tr = j["trend"];
+  ASSERT_TRUE(tr["valid"].get<bool>()) << tr.dump();
+  std::printf("  trend: %.4f ± %.4f per h (true %.4f)\n", tr["slope_per_h"].get<double>(), tr["slope_stderr"].get<double>(),
+              kTrackB);
+  EXPECT_LE(std::abs(tr["slope_per_h"].get<double>() - kTrackB), 3 * tr["slope_stderr"].get<double>()) << tr.dump();
+  const std::string svg = slurp(dir_ / "track.svg");
+  EXPECT_NE(svg.find("<svg"), std::string::npos);
+  EXPECT_NE(svg.find(kTrackKey), std::string::npos);
+  EXPECT_NE(svg.find("per h"), std::string::npos);
+}
+
+// A key the twin's drive figures do not depend on (the powder's mass enters only the
+// per-gram figures, not the DEM): every evaluation gives the same chi2, and the command says
+// "not identifiable" instead of a value; the table says it too.
+TEST_F(Calibrate, DriveTrackSaysWhenTheBurstDoesNotIdentifyTheKey) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a fit");
+  auto sets = kSmallTwin;
+  write_twin_burst(dir_ / "flat_t1h.csv", sets, 0.03, 7);
+  const std::string common = " flat_t1h.csv --config " + kResponsive + track_sets_flags() +
+                             " --load-kg 1.8 --measuring 0.03 --seeds 1 --max-evaluations 2 --threads 1 -q";
+  auto r = run("calibrate drive --track powder.mass_g=10:100" + common + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["bursts"].size(), 1u);
+  EXPECT_FALSE(j["bursts"][0]["identifiable"].get<bool>()) << r.out;
+  EXPECT_TRUE(j["bursts"][0]["value"].is_null());
+  EXPECT_NE(j["bursts"][0]["why"].get<std::string>().find("powder.mass_g"), std::string::npos) << r.out;
+  EXPECT_FALSE(j["trend"]["valid"].get<bool>());
+  r = run("calibrate drive --track powder.mass_g=10:100" + common);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("not identifiable"), std::string::npos) << r.out;
+}
+
+TEST_F(Calibrate, DriveTrackRefusesMixedOrMiscountedFlagsByName) {
+  auto r = run("calibrate drive " + kLightBurst + " --config " + kResponsive);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("give --fit KEY"), std::string::npos) << r.err;
+  r = run("calibrate drive " + kLightBurst + " --config " + kResponsive +
+          " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --track impeller.inertia_kg_m2=4e-5:2.4e-4");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("one of the two"), std::string::npos) << r.err;
+  r = run("calibrate drive " + kLightBurst + " " + kFullBurst + " --config " + kResponsive +
+          " --track impeller.inertia_kg_m2=4e-5:2.4e-4 --milling-time 1");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("--milling-time once per burst"), std::string::npos) << r.err;
+  r = run("calibrate drive " + kLightBurst + " --config " + kResponsive + " --track impeller.no_such_key=1:2");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("impeller.no_such_key"), std::string::npos) << r.err;
+  r = run("calibrate drive " + kLightBurst + " --config " + kResponsive + " --track impeller.inertia_kg_m2=4e-5:2.4e-4 --out x.toml");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_FALSE(fs::exists(dir_ / "x.toml"));
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <stop_token>
 #include <string>
 #include <vector>
 
@@ -135,8 +136,11 @@ namespace milltwin::calibrate {
 
 struct DriveBurst {
   std::string file;
-  double load_kg = 0;                 // balls.load_kg of this burst
+  double load_kg = 0;                 // balls.load_kg of this burst (<= 0: the mill file's, not overridden)
   std::optional<double> powder_mass_g;
+  // The burst's samples when it is not read from `file` (the daemon's bursts, held in
+  // memory): 1 ms rows of time, speed, torque and power; empty: read_csv_burst(file).
+  std::vector<double> t_s, rpm, torque_Nm, power_W;
 };
 struct FitKey {
   std::string key;                    // a numeric key of the mill file ("impeller.inertia_kg_m2")
@@ -171,6 +175,9 @@ struct DriveOptions {
   std::string config;                 // the mill file (impeller.drive = "responsive")
   std::vector<std::string> sets;      // fixed overrides, as --set
   std::vector<FitKey> keys;
+  // The optimiser's start, one value per key within its bounds (a warm start: the value
+  // fitted to the previous burst); empty: the middle of each range.
+  std::vector<double> start;
   std::vector<DriveBurst> bursts;
   std::optional<double> no_load_power_W;  // subtracted from each burst's mean power
   double measuring_s = 1.0;           // simulated per burst, seed and evaluation (after spin-up)
@@ -184,6 +191,9 @@ struct DriveOptions {
   // Empty: the twins run in this process (twin::run_ensemble per burst). Else each
   // evaluation's bursts x seeds go to it as jobs (the CLI's run queue); the figures are the same.
   DriveTwinRunner run_twins;
+  // In-process twins check it every simulated millisecond: once requested the fit ends with
+  // an error (the daemon's shutdown).
+  std::stop_token stop;
   // (evaluations done, at most, best chi2 so far, wall s so far, fraction of the running
   // evaluation done)
   std::function<void(int, int, double, double, double)> progress;
@@ -209,6 +219,9 @@ struct DriveFit {
   bool no_load_subtracted = false;
   std::vector<DriveBurstResult> bursts;  // at the fitted point
   std::vector<std::string> notes;
+  // The spread of chi2 over every evaluation (largest - smallest, the uncertainty probes at
+  // +-25 % of each range among them): below 1 the bursts cannot tell the keys' values apart.
+  double chi2_span = 0;
 };
 Result<DriveFit> fit_drive(const DriveOptions& o);
 // The mill file with the fitted values set (comments are not kept; a header says what was fitted).
@@ -217,5 +230,73 @@ Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& 
 std::string drive_svg(const DriveFit& f);
 // The fitted keys as lines to paste into a mill file (dotted keys, each with its sigma).
 std::string drive_toml_fragment(const DriveFit& f);
+
+}  // namespace milltwin::calibrate
+
+// ---------------------------------------------------------------------------------------
+// Tracking a coefficient through a batch (the dynamic twin, docs/calibration.md "Tracking a
+// coefficient"): one key of the mill file fitted to each burst in turn with fit_drive, the
+// optimiser warm-started from the previous burst's value, within the key's bounds; then a
+// weighted least-squares line of the values against milling time. A burst whose fit cannot
+// tell the value apart (sigma larger than the bounds' span, no sigma, or chi2 flat over the
+// range) is reported as not identifiable, its value left out of the trend and of the warm
+// start, rather than printed as if it meant something.
+namespace milltwin::calibrate {
+
+struct TrackStep {
+  std::string file;
+  std::optional<double> milling_time_h;  // from the caller (flag, file name or the daemon's burst)
+  double value = 0, sigma = 0, chi2 = 0;  // value and sigma NaN-free only when identifiable
+  int dof = 0, evaluations = 0;
+  double start = 0;                       // where the optimiser started (warm start)
+  double chi2_span = 0;                   // chi2 over the evaluations: largest - smallest
+  bool identifiable = false;
+  std::string why;                        // when not identifiable: the reason in words
+  DriveBurstResult burst;                 // measured vs twin at the fitted value
+  std::vector<std::string> notes;
+  double wall_s = 0;
+};
+
+// The fit of one burst, as the daemon runs it after each burst: o.keys holds the one key,
+// o.bursts the one burst; `start` (within the bounds) warm-starts the optimiser, none: the
+// range's middle. The identifiability verdict is filled in.
+Result<TrackStep> track_step(DriveOptions o, std::optional<double> start);
+// Whether a fit says something about its key, and why not: sigma not finite (a singular
+// Jacobian, no probes), sigma wider than the bounds' span, or chi2 changing by less than 1
+// over every evaluation (the data cannot tell the values apart). Empty: identifiable.
+std::string not_identifiable_because(double sigma, double chi2_span, const FitKey& key);
+
+// A weighted straight line value = intercept + slope * milling_time_h, weights 1/sigma^2,
+// over the identifiable steps with a milling time; slope_stderr from the weighted normal
+// equations, scaled by sqrt(chi2/dof) when that is above 1 (scatter beyond the sigmas).
+struct CoefficientTrend {
+  std::size_t n = 0;
+  double slope_per_h = NAN, slope_stderr = NAN, intercept = NAN, intercept_stderr = NAN;
+  double chi2 = NAN;        // of the points about the line
+  int dof = 0;
+  double p_value = NAN;     // two-sided, slope = 0 (Student's t with dof degrees of freedom)
+  bool valid = false;       // at least two points at different milling times
+  std::string why;          // when not valid
+};
+CoefficientTrend fit_coefficient_trend(const std::vector<TrackStep>& steps);
+
+struct TrackOptions {
+  DriveOptions drive;       // the mill file, its sets, the one key (bounds) and the bursts in batch order
+  std::vector<std::optional<double>> milling_time_h;  // per burst (empty or one per burst)
+  std::optional<double> start;  // the first burst's start; none: the range's middle
+  // (burst index, bursts, the running fit's evaluations done, at most)
+  std::function<void(std::size_t, std::size_t, int, int)> progress;
+};
+struct TrackResult {
+  FitKey key;
+  std::vector<TrackStep> steps;  // one per burst, in order
+  CoefficientTrend trend;
+  double wall_s = 0;
+};
+Result<TrackResult> track_drive(const TrackOptions& o);
+// The coefficient against milling time (or burst number without times): each identifiable
+// value with its ±1 sigma bar, the trend line and its slope ± standard error; the bursts not
+// identifiable marked along the axis (SVG, milltwin::plot).
+std::string track_svg(const TrackResult& r);
 
 }  // namespace milltwin::calibrate
