@@ -318,6 +318,31 @@ CREATE TABLE stream_channel_rollup_1s (
   PRIMARY KEY (batch_id, channel, t_s)
 ) WITHOUT ROWID;
 )sql",
+    // ---- v8: the dynamic twin: one mill-file key fitted to each burst ([twin.track]) ----
+    // One row per burst and key: the fit of `key` to that burst, warm-started from the row
+    // before (docs/daemon.md "The dynamic twin"). value and sigma are what the fit gave;
+    // identifiable = 0 says they mean nothing (why says why) and the daemon kept its last value.
+    R"sql(
+CREATE TABLE twin_tracks (
+  burst_id       INTEGER NOT NULL REFERENCES bursts(id),
+  key            TEXT    NOT NULL CHECK (key <> ''),  -- the mill-file key (twin.track.key), e.g. contact.ball_ball.rolling_friction
+  milling_time_h REAL,              -- the burst's milling time (bursts.milling_time_h)
+  value          REAL,              -- fitted, in the key's own unit
+  sigma          REAL,              -- its standard uncertainty; NULL when the fit gave none
+  chi2           REAL,              -- at the fitted value (3 targets: mean power, 1 ms std, mean speed)
+  dof            INTEGER,
+  chi2_span      REAL,              -- chi2 over the fit's evaluations, largest - smallest (< 1: flat)
+  identifiable   INTEGER NOT NULL CHECK (identifiable IN (0, 1)),
+  why            TEXT,              -- when not identifiable: the reason
+  start          REAL,              -- the optimiser's start (the previous identifiable value)
+  lo             REAL    NOT NULL,  -- twin.track.bounds
+  hi             REAL    NOT NULL,
+  evaluations    INTEGER,
+  wall_s         REAL,              -- of the fit
+  created_utc    TEXT    NOT NULL,
+  PRIMARY KEY (burst_id, key)
+);
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -789,7 +814,7 @@ InsertResult Store::insert_burst(std::int64_t batch_id, const BurstRecord& burst
     }
     if (existing) {  // replace: the old rows go in this same transaction
       // Every child table by name: samples has no foreign key (insert rate), so no cascade.
-      for (const char* table : {"twin_comparisons", "samples", "rolling", "gaps", "indicators", "torque_speed_law",
+      for (const char* table : {"twin_comparisons", "twin_tracks", "samples", "rolling", "gaps", "indicators", "torque_speed_law",
                                 "channel_indicators", "channel_rolling", "channel_samples"}) {
         Stmt del(db_, std::string("DELETE FROM ") + table + " WHERE burst_id = ?1");
         Use(del).bind(1, *existing).run();
@@ -1165,6 +1190,75 @@ void Store::insert_twin_comparison(const TwinComparisonRecord& r) {
         .run();
   } catch (const SqlFailure& e) {
     throw store_error(path_, "storing a twin comparison", e.what());
+  }
+}
+
+// ---------------------------------------------------------------------------
+// The dynamic twin's fits (schema v8)
+// ---------------------------------------------------------------------------
+
+void Store::insert_twin_track(const TwinTrackRecord& r) {
+  try {
+    Stmt st(db_,
+            "INSERT OR REPLACE INTO twin_tracks (burst_id, key, milling_time_h, value, sigma, chi2, dof, chi2_span, "
+            "identifiable, why, start, lo, hi, evaluations, wall_s, created_utc) "
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)");
+    Use(st)
+        .bind(1, r.burst_id)
+        .bind(2, r.key)
+        .bind(3, r.milling_time_h)
+        .bind(4, r.value)
+        .bind(5, r.sigma)
+        .bind(6, r.chi2)
+        .bind(7, static_cast<std::int64_t>(r.dof))
+        .bind(8, r.chi2_span)
+        .bind(9, r.identifiable)
+        .bind(10, r.why.empty() ? std::optional<std::string>() : std::optional<std::string>(r.why))
+        .bind(11, r.start)
+        .bind(12, r.lo)
+        .bind(13, r.hi)
+        .bind(14, static_cast<std::int64_t>(r.evaluations))
+        .bind(15, r.wall_s)
+        .bind(16, r.created_utc)
+        .run();
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "storing a twin track row", e.what());
+  }
+}
+
+std::vector<TwinTrackRecord> Store::twin_track(const std::string& batch_name) const {
+  try {
+    Stmt st(db_,
+            "SELECT t.burst_id, t.key, t.milling_time_h, t.value, t.sigma, t.chi2, t.dof, t.chi2_span, t.identifiable, "
+            "t.why, t.start, t.lo, t.hi, t.evaluations, t.wall_s, t.created_utc "
+            "FROM twin_tracks t JOIN bursts b ON b.id = t.burst_id JOIN batches a ON a.id = b.batch_id "
+            "WHERE a.name = ?1 ORDER BY t.milling_time_h IS NULL, t.milling_time_h, t.burst_id, t.key");
+    Use q(st);
+    q.bind(1, batch_name);
+    std::vector<TwinTrackRecord> out;
+    while (q.step()) {
+      TwinTrackRecord r;
+      r.burst_id = q.int64(0);
+      r.key = q.text(1);
+      r.milling_time_h = q.opt_real(2);
+      r.value = q.real(3);
+      r.sigma = q.real(4);
+      r.chi2 = q.real(5);
+      r.dof = static_cast<int>(q.int64(6));
+      r.chi2_span = q.real(7);
+      r.identifiable = q.int64(8) != 0;
+      r.why = q.opt_text(9).value_or("");
+      r.start = q.real(10);
+      r.lo = q.real(11);
+      r.hi = q.real(12);
+      r.evaluations = static_cast<int>(q.int64(13));
+      r.wall_s = q.real(14);
+      r.created_utc = q.text(15);
+      out.push_back(std::move(r));
+    }
+    return out;
+  } catch (const SqlFailure& e) {
+    throw store_error(path_, "reading the twin track", e.what());
   }
 }
 

@@ -181,7 +181,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 7);
+    EXPECT_EQ(kSchemaVersion, 8);
   }
   RawDb raw(db_);
   EXPECT_EQ(raw.i64("PRAGMA user_version"), kSchemaVersion);
@@ -194,7 +194,7 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
        {"batches", "bursts", "gaps", "samples", "indicators", "torque_speed_law", "rolling", "burst_summary",
         "stream_samples", "stream_gaps", "twin_comparisons", "batch_state", "daemon_state", "stream_rollup_1s",
         "channel_indicators", "channel_rolling", "channel_samples", "stream_channels", "stream_channel_samples",
-        "stream_channel_rollup_1s"})
+        "stream_channel_rollup_1s", "twin_tracks"})
     EXPECT_TRUE(names.count(want)) << want;
   // The two big tables are clustered on their primary key.
   EXPECT_NE(raw.text("SELECT sql FROM sqlite_schema WHERE name = 'samples'").find("WITHOUT ROWID"),
@@ -232,6 +232,7 @@ TEST_F(StoreTest, VersionOneFileMigratesToVersionTwoKeepingItsBursts) {
     // Put the file back as version 1 wrote it: no stream tables, no twin comparisons, no named channels.
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
     raw.exec(
+        "DROP TABLE twin_tracks; "
         "DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
         "DROP TABLE stream_channel_samples; DROP TABLE stream_channel_rollup_1s; "
         "DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; DROP TABLE twin_comparisons; "
@@ -874,8 +875,8 @@ TEST_F(StoreTest, VersionThreeFileMigratesToFourKeepingGapsAndTakingNewReasons) 
   }
   {
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
-    // back to version 3: what versions 4 to 7 added goes
-    raw.exec("DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
+    // back to version 3: what versions 4 to 8 added goes
+    raw.exec("DROP TABLE twin_tracks; DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
         "DROP TABLE stream_channel_samples; DROP TABLE stream_channel_rollup_1s; "
         "DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; "
         "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_mean_W; "
@@ -1016,4 +1017,98 @@ TEST_F(StoreTest, NamedChannelsOfTheStreamAreStoredRolledUpAndKept) {
   // More channels than a sample carries: refused, naming the limit.
   std::vector<StreamChannel> many(kMaxNamedChannels + 1, {"x_V", "V"});
   EXPECT_THROW(s.append_stream(b, x, {}, {}, many), StoreError);
+}
+
+// ---------------------------------------------------------------------------
+// The dynamic twin's fits (schema v8)
+// ---------------------------------------------------------------------------
+
+namespace {
+
+TwinTrackRecord track_row(std::int64_t burst_id, std::optional<double> t_h, double value, double sigma) {
+  TwinTrackRecord r;
+  r.burst_id = burst_id;
+  r.key = "contact.ball_ball.rolling_friction";
+  r.milling_time_h = t_h;
+  r.value = value;
+  r.sigma = sigma;
+  r.chi2 = 1.5;
+  r.dof = 2;
+  r.chi2_span = 40;
+  r.identifiable = true;
+  r.start = 0.05;
+  r.lo = 0.01;
+  r.hi = 0.2;
+  r.evaluations = 8;
+  r.wall_s = 3.5;
+  r.created_utc = "2026-01-01T00:00:00.000Z";
+  return r;
+}
+
+}  // namespace
+
+// A v7 file (the last before twin_tracks) with bursts, their samples and a twin comparison
+// upgrades to v8 keeping every row; the new table then takes a burst's fit, read back by
+// batch in milling-time order; replacing a burst takes its rows with it.
+TEST_F(StoreTest, VersionSevenFileMigratesToEightKeepingEveryRowAndTakesTwinTracks) {
+  std::int64_t batch = 0, first = 0, second = 0;
+  {
+    Store s(db_.string());
+    batch = s.ensure_batch(named("B1"));
+    auto a = make_burst("v7a", 30);
+    a->rec.milling_time_h = 2.0;
+    auto b = make_burst("v7b", 40, 2);
+    b->rec.milling_time_h = 1.0;
+    first = s.insert_burst(batch, a->rec).burst_id;
+    second = s.insert_burst(batch, b->rec).burst_id;
+    TwinComparisonRecord r{first, 160, 17, 150, 40, 150.0 / 160, false, "mill.toml", 1.5, "2026-01-01T00:00:00.000Z"};
+    s.insert_twin_comparison(r);
+  }
+  const auto before = counts(db_);
+  {
+    RawDb raw(db_, SQLITE_OPEN_READWRITE);
+    raw.exec("DROP TABLE twin_tracks; PRAGMA user_version = 7;");  // as version 7 left it
+  }
+  {
+    RawDb raw(db_);
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM sqlite_schema WHERE name = 'twin_tracks'"), 0);
+  }
+  Store s(db_.string());
+  EXPECT_EQ(s.schema_version(), 8);
+  EXPECT_EQ(kSchemaVersion, 8);
+  const auto after = counts(db_);
+  EXPECT_EQ(after.bursts, before.bursts);
+  EXPECT_EQ(after.samples, before.samples);
+  EXPECT_EQ(s.batch_bursts("B1").size(), 2u);
+  {
+    RawDb raw(db_);
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM twin_comparisons"), 1);
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM twin_tracks"), 0);
+  }
+  EXPECT_TRUE(s.twin_track("B1").empty());
+  s.insert_twin_track(track_row(first, 2.0, 0.07, 0.004));
+  auto flat = track_row(second, 1.0, 0.11, kNaN);
+  flat.identifiable = false;
+  flat.why = "no uncertainty";
+  s.insert_twin_track(flat);
+  s.insert_twin_track(track_row(first, 2.0, 0.072, 0.004));  // replaces the burst's row for that key
+  const auto rows = s.twin_track("B1");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].burst_id, second);  // by milling time
+  EXPECT_FALSE(rows[0].identifiable);
+  EXPECT_TRUE(std::isnan(rows[0].sigma));
+  EXPECT_EQ(rows[0].why, "no uncertainty");
+  EXPECT_EQ(rows[1].burst_id, first);
+  EXPECT_DOUBLE_EQ(rows[1].value, 0.072);
+  EXPECT_DOUBLE_EQ(rows[1].sigma, 0.004);
+  EXPECT_DOUBLE_EQ(*rows[1].milling_time_h, 2.0);
+  EXPECT_EQ(rows[1].key, "contact.ball_ball.rolling_friction");
+  EXPECT_EQ(rows[1].why, "");
+  EXPECT_TRUE(s.twin_track("other").empty());
+  // a row for no burst is refused; a burst replaced takes its row along
+  EXPECT_THROW(s.insert_twin_track(track_row(second + 100, 3.0, 0.1, 0.01)), StoreError);
+  auto again = make_burst("v7a", 30);
+  again->rec.milling_time_h = 2.0;
+  EXPECT_TRUE(s.insert_burst(batch, again->rec, true).replaced);
+  EXPECT_EQ(s.twin_track("B1").size(), 1u);
 }

@@ -30,8 +30,9 @@ class StoreError : public std::runtime_error {
 // v5 the stream's 1 s rollup (stream_rollup_1s); v6 twin_comparisons' motor-power columns;
 // v7 named channels (vial_temperature_C, ...): channel_indicators, channel_rolling,
 // channel_samples for bursts, stream_channels, stream_channel_samples and
-// stream_channel_rollup_1s for the live stream.
-inline constexpr int kSchemaVersion = 7;
+// stream_channel_rollup_1s for the live stream; v8 twin_tracks (the dynamic twin: one
+// mill-file key fitted to each burst).
+inline constexpr int kSchemaVersion = 8;
 
 // Named channels a stream sample carries (milltwin::acquire::kMaxNamedChannels).
 inline constexpr std::size_t kMaxNamedChannels = 8;
@@ -189,6 +190,24 @@ struct TwinComparisonRecord {
   double measured_power_sem_W = 0;
 };
 
+// One burst's fit of the tracked mill-file key (the daemon's [twin.track], schema v8).
+struct TwinTrackRecord {
+  std::int64_t burst_id = 0;
+  std::string key;                       // e.g. "contact.ball_ball.rolling_friction"
+  std::optional<double> milling_time_h;  // the burst's
+  double value = 0, sigma = 0;           // the fit's; NaN sigma: none (stored as NULL)
+  double chi2 = 0;
+  int dof = 0;
+  double chi2_span = 0;                  // largest - smallest chi2 over the fit's evaluations
+  bool identifiable = false;             // false: value and sigma say nothing (why)
+  std::string why;
+  double start = 0;                      // the optimiser's start (the previous identifiable value)
+  double lo = 0, hi = 0;                 // the bounds
+  int evaluations = 0;
+  double wall_s = 0;
+  std::string created_utc;
+};
+
 // What a batch has accumulated in the daemon, kept across restarts (schema v4).
 struct BatchState {
   std::int64_t batch_id = 0;
@@ -262,6 +281,10 @@ class Store {
   std::optional<std::int64_t> rollup_newest(std::int64_t batch_id) const;
   // Stores one twin comparison (replacing one already stored for that burst).
   void insert_twin_comparison(const TwinComparisonRecord& r);
+  // Stores one burst's fit of the tracked key (replacing one stored for that burst and key).
+  void insert_twin_track(const TwinTrackRecord& r);
+  // The batch's twin-track rows by milling time (NULL last), then burst id and key.
+  std::vector<TwinTrackRecord> twin_track(const std::string& batch_name) const;
 
   // The daemon's batch state (one row per batch) and its key/value state.
   std::optional<BatchState> batch_state(std::int64_t batch_id) const;
