@@ -42,6 +42,7 @@ struct Args {
   // drive --track: one key followed burst by burst; the bursts' milling times (h)
   std::string track;
   std::vector<double> milling_time_h;
+  double track_start = NAN;  // --start: the first burst's start (default the range's middle)
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json fitted(const calibrate::Fitted& f) { return {{"value", number(f.value)}, {"sigma", number(f.sigma)}}; }
@@ -321,6 +322,15 @@ int run_track(Args& a) {
   for (std::size_t i = 0; i < a.bursts.size(); ++i)
     t.milling_time_h.push_back(a.milling_time_h.empty() ? milling_time_from_name(a.bursts[i])
                                                         : std::optional<double>(a.milling_time_h[i]));
+  if (!std::isnan(a.track_start)) {
+    const auto& k = t.drive.keys[0];
+    if (!(a.track_start >= k.lo && a.track_start <= k.hi)) {
+      std::fprintf(stderr, "milltwin calibrate drive: --start %g lies outside %s's range %g:%g\n", a.track_start, k.key.c_str(),
+                   k.lo, k.hi);
+      return kExitUsage;
+    }
+    t.start = a.track_start;
+  }
   runqueue::Settings qs;
   bool queued = false;
   {
@@ -436,6 +446,8 @@ struct DriveCommand final : Command {
     c.add_option("--track", a.track,
                  "KEY or KEY=LO:HI: fit this one key to each burst in turn, warm-started from the previous burst's value, "
                  "and its trend against milling time (instead of --fit)");
+    c.add_option("--start", a.track_start,
+                 "--track: the first burst's start value (a prior, e.g. the coating's table value; default the range's middle)");
     c.add_option("--milling-time", a.milling_time_h,
                  "--track: each burst's milling time in hours, once per burst (default: from the file name, ..._t1.5h.csv)");
     c.add_option("--set", a.sets, "KEY=VALUE: a fixed override of the mill file (repeatable)");
@@ -466,8 +478,8 @@ struct DriveCommand final : Command {
       return kExitUsage;
     }
     if (!a.track.empty()) return run_track(a);
-    if (!a.milling_time_h.empty()) {
-      std::fprintf(stderr, "milltwin calibrate drive: --milling-time goes with --track\n");
+    if (!a.milling_time_h.empty() || !std::isnan(a.track_start)) {
+      std::fprintf(stderr, "milltwin calibrate drive: --milling-time and --start go with --track\n");
       return kExitUsage;
     }
     return run_drive(a);

@@ -464,48 +464,57 @@ namespace {
 // The dynamic twin offline: `calibrate drive --track KEY` over bursts the twin itself made
 // with a known, slowly rising coefficient gives that trajectory back within its sigmas.
 
-// A small twin: 60 balls (the daemon tests' 30 barely reach the lowest arm: their power is
-// the drive's noise whatever the friction), short settling and spin-up; about 0.6 s of CPU per
-// evaluation of 0.1 s measured.
-const std::vector<std::string> kSmallTwin = {"balls.count=60", "run.spinup_s=0.05", "fill.height_mm=100",
-                                             "fill.settle_min_s=0.05"};
+// A small twin: 129 balls (the 0.45 kg bed's count; 30 barely reach the lowest arm, and the
+// power of 60 depends on the bed's seed more than on the friction), short settling and
+// spin-up, a 2 us step (data and fit alike); about 0.7 s of CPU per twin of 0.1 s measured.
+const std::vector<std::string> kSmallTwin = {"balls.count=129", "run.spinup_s=0.05", "fill.height_mm=100",
+                                             "fill.settle_min_s=0.05", "run.time_step_s=2e-6"};
 // EDEM's rolling torque on each ball's own spin brakes the balls the impeller drags along:
 // the bed's drive power rises steeply with the ball-ball rolling friction (60 balls, fill.seed
-// 1, 0.1 s: 24 W at 0.02, 69 W at 0.05, 188 W at 0.1, 339 W at 0.2, 525 W at 0.3; measured for
-// this test). Between neighbouring values a single trajectory's jams scatter its mean power by
-// +-30-50 %, so the trajectory spans a range wide against that: a coating that grips more
-// and more (synthetic: wider than the source's table, docs/science.md §3).
+// 1, 0.1 s: 24 W at 0.02, 188 W at 0.1, 339 W at 0.2, 525 W at 0.3; measured for this test).
+// Between neighbouring values one trajectory's jams scatter its mean power by +-30-50 %, so
+// the trajectory spans a range wide against that: a coating that grips more and more
+// (synthetic: wider than the source's table, docs/science.md §3).
 constexpr const char* kTrackKey = "contact.ball_ball.rolling_friction";
 constexpr double kTrackLo = 0.02, kTrackHi = 0.35;
 // the known trajectory: value = a + b * milling time (h)
 constexpr double kTrackA = 0.0, kTrackB = 0.12;
-const std::vector<double> kTrackTimes_h = {0.5, 1.0, 1.5, 2.0};
-constexpr double kTrackMeasuring_s = 0.1;
+const std::vector<double> kTrackTimes_h = {0.5, 1.25, 2.0};
+constexpr double kTrackData_s = 0.1;       // each burst: 0.1 s of the twin on each of three other beds
+constexpr double kTrackMeasuring_s = 0.1;  // each fit evaluation: 0.1 s per seed, seeds 1 and 2
 
 // A burst made by the twin: the responsive attritor at `sets`, its 1 ms motor speed and
 // torque with drive-like Gaussian noise (0.5 rpm, 0.05 N m) and power = T w, as
-// tools/gen_twin_bursts.cpp writes them.
-void write_twin_burst(const fs::path& path, std::vector<std::string> sets, double measuring_s, std::uint64_t noise_seed) {
-  auto c = twin::load_config(kResponsive, sets);
-  ASSERT_TRUE(c) << c.error();
-  twin::RunOptions o;
-  o.measuring_s = measuring_s;
-  o.threads = 1;
-  auto r = twin::run(*c, o);
-  ASSERT_TRUE(r) << r.error();
+// tools/gen_twin_bursts.cpp writes them; one stretch of measuring_s per fill seed in `beds`,
+// end to end. (A real 10 s burst spans many arrangements of the bed, which the fit's
+// standard errors assume; one 0.2 s stretch of one bed is that bed's, biased by its jams.)
+void write_twin_burst(const fs::path& path, std::vector<std::string> sets, double measuring_s, std::uint64_t noise_seed,
+                      const std::vector<int>& beds = {5}) {
   std::mt19937_64 rng(noise_seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   std::ofstream out(path);
   out << "t_s,rpm,torque_Nm,power_W\n";
-  const auto body = static_cast<std::size_t>(r->driven_body);
-  for (std::size_t k = 0; k < r->series.size(); ++k) {
-    const auto& smp = r->series[k];
-    const double rpm = smp.speed_rad_s[body] * 60.0 / (2 * M_PI) + 0.5 * n01(rng);
-    const double torque = smp.torque_Nm[body] + 0.05 * n01(rng);
-    char line[128];
-    std::snprintf(line, sizeof line, "%.3f,%.4f,%.5f,%.4f\n", static_cast<double>(k) * 1e-3, rpm, torque,
-                  torque * rpm * 2 * M_PI / 60.0);
-    out << line;
+  std::size_t row = 0;
+  for (const int bed : beds) {
+    auto with_bed = sets;
+    with_bed.push_back("fill.seed=" + std::to_string(bed));
+    auto c = twin::load_config(kResponsive, with_bed);
+    ASSERT_TRUE(c) << c.error();
+    twin::RunOptions o;
+    o.measuring_s = measuring_s;
+    o.threads = 1;
+    auto r = twin::run(*c, o);
+    ASSERT_TRUE(r) << r.error();
+    const auto body = static_cast<std::size_t>(r->driven_body);
+    for (std::size_t k = 0; k < r->series.size(); ++k, ++row) {
+      const auto& smp = r->series[k];
+      const double rpm = smp.speed_rad_s[body] * 60.0 / (2 * M_PI) + 0.5 * n01(rng);
+      const double torque = smp.torque_Nm[body] + 0.05 * n01(rng);
+      char line[128];
+      std::snprintf(line, sizeof line, "%.3f,%.4f,%.5f,%.4f\n", static_cast<double>(row) * 1e-3, rpm, torque,
+                    torque * rpm * 2 * M_PI / 60.0);
+      out << line;
+    }
   }
 }
 
@@ -527,16 +536,17 @@ TEST_F(Calibrate, DriveTrackRecoversARisingCoefficientFromBurstsTheTwinMade) {
     char kv[96];
     std::snprintf(kv, sizeof kv, "%s=%.17g", kTrackKey, truth);
     sets.push_back(kv);
-    sets.push_back("fill.seed=1");  // the fit's own bed (common random numbers): the trajectory, not only its statistics
-    write_twin_burst(dir_ / name, sets, kTrackMeasuring_s, 100 + i);
+    // three beds the fit's twin never fills (its seeds are 1 and 2): the fit sees their statistics only
+    write_twin_burst(dir_ / name, sets, kTrackData_s, 100 + i, {5, 6, 7});
     files += " " + std::string(name);
   }
   const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   char range[64];
   std::snprintf(range, sizeof range, "=%g:%g", kTrackLo, kTrackHi);
-  const auto r = run("calibrate drive --track " + std::string(kTrackKey) + range + files + " --config " + kResponsive +
-                     track_sets_flags() + " --load-kg 1.8 --measuring " + std::to_string(kTrackMeasuring_s) +
-                     " --seeds 1 --max-evaluations 8 --threads 1 --json --svg track.svg -q");
+  // the first fit starts at Al-MgO's table value (docs/science.md §3), each next where the last ended
+  const auto r = run("calibrate drive --track " + std::string(kTrackKey) + range + " --start 0.05" + files + " --config " +
+                     kResponsive + track_sets_flags() + " --load-kg 1.8 --measuring " + std::to_string(kTrackMeasuring_s) +
+                     " --seeds 2 --max-evaluations 5 --threads 1 --json --svg track.svg -q");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j["bursts"].size(), kTrackTimes_h.size()) << r.out;
@@ -552,6 +562,7 @@ TEST_F(Calibrate, DriveTrackRecoversARisingCoefficientFromBurstsTheTwinMade) {
                 truth, v, s, b["chi2"].get<double>(), b["start"].get<double>(), b["evaluations"].get<int>());
     EXPECT_LE(std::abs(v - truth), 3 * s) << b.dump();
     EXPECT_LT(s, 0.5 * (kTrackHi - kTrackLo));  // it says something
+    if (i == 0) EXPECT_DOUBLE_EQ(b["start"].get<double>(), 0.05);
     if (i > 0) {  // warm-started from the burst before
       EXPECT_DOUBLE_EQ(b["start"].get<double>(), j["bursts"][i - 1]["value"].get<double>());
     }
