@@ -21,7 +21,7 @@ add_library(milltwin_daemon src/settings.cpp src/daemon.cpp src/batch.cpp src/li
 add_library(milltwin::daemon ALIAS milltwin_daemon)
 target_include_directories(milltwin_daemon PUBLIC include)
 target_link_libraries(milltwin_daemon PUBLIC milltwin::acquire milltwin::pipeline Boost::headers
-                                      PRIVATE milltwin::config milltwin::twin nlohmann_json::nlohmann_json)
+                                      PRIVATE milltwin::config milltwin::twin milltwin::calibrate nlohmann_json::nlohmann_json)
 set_property(SOURCE src/metrics.cpp APPEND PROPERTY COMPILE_DEFINITIONS MILLTWIN_VERSION="${PROJECT_VERSION}")
 
 add_executable(milltwind src/main.cpp)

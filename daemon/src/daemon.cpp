@@ -254,6 +254,10 @@ Snapshot Daemon::snapshot() const {
   out.twin_runs = m.twin_runs;
   out.twin_skipped = m.twin_skipped;
   out.twin_failed = m.twin_failed;
+  out.track_enabled = m.twin_cfg.has_value() && m.s.twin.track.enabled();
+  out.track_fits = m.track_fits;
+  out.track_unidentified = m.track_unidentified;
+  out.track_failed = m.track_failed;
   out.mill = m.s.pipeline.batch.mill;
   out.source = m.s.acquire.source;
   out.db = m.s.pipeline.store.db;
@@ -344,6 +348,18 @@ std::vector<store::StoredBurst> Daemon::bursts() const {
     name = m.batch_name;
   }
   return m.reader->batch_bursts(name);
+}
+
+std::vector<store::TwinTrackRecord> Daemon::twin_track() const {
+  const Impl& m = *impl_;
+  std::lock_guard lk(m.read_mu);
+  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
+  std::string name;
+  {
+    std::lock_guard lk(m.live_mu);
+    name = m.batch_name;
+  }
+  return m.reader->twin_track(name);
 }
 
 }  // namespace milltwin::daemon

@@ -53,6 +53,8 @@ struct BurstJob {
 // A burst handed to the twin worker: its stored id and its samples, by channel.
 struct TwinJob {
   std::int64_t burst_id = 0;
+  std::optional<double> milling_time_h;  // the burst's (the dynamic twin stores it with its fit)
+  std::string batch;                     // the batch's name when the burst was stored
   std::string name;
   std::vector<double> t_s, rpm, torque_Nm, power_W;
 };
@@ -177,6 +179,12 @@ struct Daemon::Impl final : acquire::SampleSink {
   std::condition_variable tcv;
   std::optional<TwinJob> twin_pending;  // at most one: a newer burst replaces it (counted as skipped)
   bool twin_running = false, twin_stop = false;
+  // The dynamic twin ([twin.track]), the worker's own: the last identifiable value of the
+  // tracked key (read back from twin_tracks at the first burst after a start), used by the
+  // next comparison and as the next fit's start.
+  std::optional<double> track_value;
+  std::optional<std::string> track_batch;  // the batch track_value belongs to (read back when it changes)
+  std::atomic<std::uint64_t> track_fits{0}, track_unidentified{0}, track_failed{0};
 
   // ---- batch.cpp ----
   store::BatchState state_now() const;     // live_mu held
@@ -204,9 +212,12 @@ struct Daemon::Impl final : acquire::SampleSink {
 
   // ---- twin_worker.cpp ----
   // Writer thread: never waits for the twin (only for tmu, held briefly).
-  void submit_twin(std::int64_t burst_id, const replay::Burst& b);
+  void submit_twin(std::int64_t burst_id, const replay::Burst& b, std::optional<double> milling_time_h);
   void twin_loop();
   void compare_one(const TwinJob& job, std::unique_ptr<store::Store>& db);
+  // [twin.track]: the key fitted to the job's burst, stored, and kept for the next comparison.
+  void track_one(const TwinJob& job, store::Store& db);
+  void load_track_value(const std::string& batch, store::Store& db);  // the batch's last identifiable row
 };
 
 }  // namespace milltwin::daemon

@@ -9,6 +9,7 @@
 #include <string_view>
 #include <vector>
 
+#include "milltwin/calibrate/calibrate.hpp"
 #include "milltwin/signal/signal.hpp"
 
 namespace milltwin::daemon {
@@ -214,6 +215,55 @@ constexpr Indicator kIndicators[] = {
     {"rpm.mean", "rpm", false},             {"rpm.std", "rpm", true},
 };
 
+// /api/trend's "twin_track": the dynamic twin's fits of this batch ([twin.track]), null when
+// the tracking is off. Arrays by burst in milling-time order; value and sigma null where the
+// burst did not identify the key (identifiable false, why says why); the trend is the
+// weighted line through the identifiable values (calibrate::fit_coefficient_trend), and
+// current the value the next comparison uses (the last identifiable one; null: the mill file's).
+json twin_track_json(const Daemon& d) {
+  const auto& tk = d.settings().twin.track;
+  if (!d.settings().twin.enabled() || !tk.enabled()) return nullptr;
+  const auto rows = d.twin_track();
+  json ids = json::array(), t = json::array(), v = json::array(), sg = json::array(), c2 = json::array(),
+       ok = json::array(), why = json::array();
+  std::vector<calibrate::TrackStep> steps;
+  std::optional<double> current;
+  for (const auto& r : rows) {
+    if (r.key != tk.key) continue;
+    ids.push_back(r.burst_id);
+    t.push_back(r.milling_time_h ? num(*r.milling_time_h) : json(nullptr));
+    v.push_back(r.identifiable ? num(r.value) : json(nullptr));
+    sg.push_back(r.identifiable ? num(r.sigma) : json(nullptr));
+    c2.push_back(num(r.chi2));
+    ok.push_back(r.identifiable);
+    why.push_back(r.identifiable ? json(nullptr) : json(r.why));
+    calibrate::TrackStep st;
+    st.milling_time_h = r.milling_time_h;
+    st.value = r.value;
+    st.sigma = r.sigma;
+    st.identifiable = r.identifiable;
+    steps.push_back(st);
+    if (r.identifiable && std::isfinite(r.value)) current = r.value;
+  }
+  const auto tr = calibrate::fit_coefficient_trend(steps);
+  return {{"key", tk.key},
+          {"bounds", {tk.lo, tk.hi}},
+          {"burst_id", ids},
+          {"milling_time_h", t},
+          {"value", v},
+          {"sigma", sg},
+          {"chi2", c2},
+          {"identifiable", ok},
+          {"why", why},
+          {"n", tr.n},
+          {"slope_per_h", num(tr.slope_per_h)},
+          {"slope_stderr", num(tr.slope_stderr)},
+          {"intercept", num(tr.intercept)},
+          {"p_value", num(tr.p_value)},
+          {"trend_valid", tr.valid},
+          {"current", current ? num(*current) : json(nullptr)}};
+}
+
 // GET /api/trend: per indicator, the bursts' values against milling time and the
 // least-squares trend (signal::fit_trend at signal.trend_alpha). The named channels
 // stored with the bursts are indicators too: <name>.mean and <name>.std.
@@ -266,6 +316,7 @@ HttpResponse trend(const Daemon& d) {
     if (const auto u = unit_of.find(ind.channel); u != unit_of.end()) inds[ind.name]["unit"] = u->second;
   }
   out["indicators"] = inds;
+  out["twin_track"] = twin_track_json(d);
   return {200, "application/json", out.dump() + "\n"};
 }
 

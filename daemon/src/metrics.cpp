@@ -197,6 +197,12 @@ std::string metrics_text(const Snapshot& s) {
               u(s.twin_skipped));
     e.counter("milltwin_twin_failed_total", "twin comparisons that failed", u(s.twin_failed));
     e.gauge("milltwin_twin_running", "1 while a twin run is going", s.twin_running ? 1 : 0);
+    if (s.track_enabled) {
+      e.counter("milltwin_twin_track_fits_total", "twin.track fits stored (twin_tracks rows)", u(s.track_fits));
+      e.counter("milltwin_twin_track_unidentified_total", "twin.track fits that did not identify the key (stored, value kept)",
+                u(s.track_unidentified));
+      e.counter("milltwin_twin_track_failed_total", "twin.track fits that failed (no row)", u(s.track_failed));
+    }
     if (s.twin) {
       e.gauge("milltwin_twin_ratio", "last comparison: twin motor power / measured mean power", s.twin->record.ratio);
       e.gauge("milltwin_twin_ratio_sem", "last comparison: the ratio's standard error", s.twin->ratio_sem);

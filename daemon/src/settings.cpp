@@ -9,6 +9,7 @@
 #include "milltwin/twin/twin.hpp"
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -69,6 +70,44 @@ void read_twin(config::Reader& r, TwinSettings& t) {
   if (const auto v = r.opt_integer("twin.seeds", 0, 1000)) t.seeds = static_cast<int>(*v);
   if (const auto v = r.opt_num("twin.target_sem", 0, 1, false, false)) t.target_sem = *v;
   if (const auto v = r.opt_integer("twin.max_seeds", 1, 1000)) t.max_seeds = static_cast<int>(*v);
+  // [twin.track]: the key and its bounds together, or neither
+  const bool has_key = r.get("twin.track.key") != nullptr, has_bounds = r.get("twin.track.bounds") != nullptr;
+  if (const auto v = r.opt_str("twin.track.key")) {
+    if (v->empty() || v->find('=') != std::string::npos || v->find(' ') != std::string::npos)
+      r.fail("twin.track.key", r.get("twin.track.key"), "must be one dotted key of the mill file (e.g. contact.ball_ball.rolling_friction)");
+    else
+      t.track.key = *v;
+  }
+  if (has_bounds) {
+    const toml::node* n = r.get("twin.track.bounds");
+    const toml::array* a = n->as_array();
+    std::optional<double> lo, hi;
+    if (a && a->size() == 2) {
+      lo = (*a)[0].value<double>();
+      hi = (*a)[1].value<double>();
+    }
+    if (!lo || !hi || !std::isfinite(*lo) || !std::isfinite(*hi) || !(*lo < *hi)) {
+      r.fail("twin.track.bounds", n, "must be [LO, HI], two finite numbers with LO < HI");
+      t.track.key.clear();  // the tracking stays off
+    } else {
+      t.track.lo = *lo;
+      t.track.hi = *hi;
+    }
+  }
+  if (has_key && !has_bounds && !t.track.key.empty()) {
+    r.fail("twin.track.key", r.get("twin.track.key"), "needs twin.track.bounds = [LO, HI] (the range the fit may search)");
+    t.track.key.clear();
+  }
+  if (has_bounds && !has_key) r.fail("twin.track.bounds", r.get("twin.track.bounds"), "is given but twin.track.key is not");
+  if (const auto v = r.opt_integer("twin.track.max_evaluations", 2, 1000)) t.track.max_evaluations = static_cast<int>(*v);
+  if (const auto v = r.opt_zero_or_num("twin.track.measuring_s", 0.001, 600)) t.track.measuring_s = *v;
+  if (const auto v = r.opt_integer("twin.track.seeds", 0, 1000)) t.track.seeds = static_cast<int>(*v);
+  if (const auto v = r.opt_num("twin.track.start", -1e300, 1e300, false, false)) {
+    if (!t.track.key.empty() && !(*v >= t.track.lo && *v <= t.track.hi))
+      r.fail("twin.track.start", r.get("twin.track.start"), "must lie within twin.track.bounds");
+    else
+      t.track.start = *v;
+  }
 }
 
 void read_http(config::Reader& r, DaemonSettings& s) {
@@ -226,6 +265,20 @@ void validate(const DaemonSettings& s, std::vector<std::string>& errors) {
                        ": impeller.drive must be \"responsive\" (the twin is driven by the burst's fitted law)");
   } else if (!s.twin.set.empty()) {
     errors.push_back(at({"twin.set"}) + "twin.set is given but twin.config is not (the coupling is off)");
+  }
+  if (s.twin.track.enabled() && !s.twin.enabled()) {
+    errors.push_back(at({"twin.track.key"}) + "twin.track.key is given but twin.config is not (the coupling is off)");
+  } else if (s.twin.track.enabled() && ::stat(s.twin.config.c_str(), &twin_st) == 0 && S_ISREG(twin_st.st_mode)) {
+    // the key must be a numeric key the mill file takes at both bounds (as `calibrate drive --track` checks)
+    for (const double v : {s.twin.track.lo, s.twin.track.hi}) {
+      std::vector<std::string> sets = s.twin.set;
+      sets.push_back(s.twin.track.key + "=" + config::format_number(v));
+      if (auto c = twin::load_config(s.twin.config, sets); !c) {
+        errors.push_back(at({"twin.track.key", "twin.track.bounds"}) + "twin.track: " + s.twin.track.key + " = " +
+                         config::format_number(v) + " (a bound): " + c.error());
+        break;
+      }
+    }
   }
   if (s.http != "off") {
     const auto c = s.http.rfind(':');

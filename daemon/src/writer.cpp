@@ -55,7 +55,7 @@ void Daemon::Impl::process_burst(const BurstJob& job, signal::PeriodFinder& find
     store::BurstRecord rec = pipeline::to_record(b, analysed, job.milling_time_h, raw);
     const auto res = store->insert_burst(job.batch_id, rec);
     bursts_stored.fetch_add(1);
-    if (twin_cfg && !res.already_stored) submit_twin(res.burst_id, b);
+    if (twin_cfg && !res.already_stored) submit_twin(res.burst_id, b, rec.milling_time_h);
     rec.rolling.clear();
     rec.t_s = rec.rpm = rec.torque_Nm = rec.power_W = {};
     rec.channel_rolling.clear();

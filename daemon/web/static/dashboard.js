@@ -276,12 +276,15 @@
       "rpm.std": trendChart("rpm.std", "rpm"),
       "power_W.mean": trendChart("power_W.mean", "W"),
     };
+    state.charts.twinTrack = trendChart("twin_track", "");
     window.addEventListener("resize", () => {
       for (const k of ["rpm", "torque_Nm", "power_W", "std", ...named.map((n) => n.name)]) {
         const u = state.charts[k];
         u.setSize({ width: width(u.root.parentElement), height: 180 });
       }
       for (const u of Object.values(state.charts.trend)) u.setSize({ width: width(u.root.parentElement), height: 170 });
+      const tt = state.charts.twinTrack;
+      tt.setSize({ width: width(tt.root.parentElement), height: 170 });
     });
   }
 
@@ -461,6 +464,53 @@
     }
   }
 
+  // The dynamic twin: the tracked key per burst (points: identifiable fits; dashed: the
+  // weighted line), a row per burst below; hidden while [twin.track] is off.
+  function renderTwinTrack(tt) {
+    const section = $("#twin-track");
+    const was_hidden = section.hidden;
+    section.hidden = !tt;
+    if (!tt) return;
+    if (was_hidden) {  // made while hidden: sized now that it shows
+      const u = state.charts.twinTrack;
+      u.setSize({ width: width(u.root.parentElement), height: 170 });
+    }
+    $("#twin-track-key").textContent = tt.key;
+    $("#twin-track-title").textContent = tt.key + " (bounds " + fmt(tt.bounds[0], 3) + " to " + fmt(tt.bounds[1], 3) + ")";
+    const keep = tt.burst_id.map((_, k) => k).filter((k) => tt.identifiable[k] && tt.milling_time_h[k] !== null);
+    keep.sort((a, b) => tt.milling_time_h[a] - tt.milling_time_h[b]);
+    const x = keep.map((k) => tt.milling_time_h[k]);
+    const y = keep.map((k) => tt.value[k]);
+    const line = tt.trend_valid ? x.map((h) => tt.intercept + tt.slope_per_h * h) : x.map(() => null);
+    state.charts.twinTrack.setData([x, y, line]);
+    const unidentified = tt.identifiable.filter((v) => !v).length;
+    $("#trend-note-twin_track").textContent =
+      "points: identifiable fits; dashed: weighted least-squares line. " +
+      (tt.trend_valid ? "Trend " + fmt(tt.slope_per_h, 3) + " per h ± " + fmt(tt.slope_stderr, 2) + ", p = " + fmt(tt.p_value, 2)
+                      : "No trend yet (" + tt.n + " identifiable fit(s))") +
+      (unidentified ? "; " + unidentified + " burst(s) did not identify it (left out)" : "") +
+      (tt.current !== null ? "; next comparison uses " + fmt(tt.current, 4) : "");
+    const body = $("#twin-track-body");
+    body.replaceChildren();
+    if (tt.burst_id.length === 0) {
+      const tr = document.createElement("tr");
+      const td = cell("no fit yet");
+      td.colSpan = 6;
+      tr.appendChild(td);
+      body.appendChild(tr);
+      return;
+    }
+    for (let k = 0; k < tt.burst_id.length; k++) {
+      const tr = document.createElement("tr");
+      tr.dataset.burstId = String(tt.burst_id[k]);
+      const ok = tt.identifiable[k];
+      for (const v of [String(tt.burst_id[k]), fmt(tt.milling_time_h[k], 5), ok ? fmt(tt.value[k], 4) : "—",
+                       ok ? fmt(tt.sigma[k], 2) : "—", fmt(tt.chi2[k], 3), ok ? "yes" : "no: " + tt.why[k]])
+        tr.appendChild(cell(v));
+      body.appendChild(tr);
+    }
+  }
+
   async function pollBursts() {
     try {
       const [bursts, trend] = await Promise.all([fetchJson("api/bursts"), fetchJson("api/trend")]);
@@ -468,6 +518,7 @@
       state.trend = trend;
       renderBursts(bursts);
       renderTrend(trend);
+      renderTwinTrack(trend.twin_track);
       state.burstUpdates++;
     } catch (e) {
       state.errors++;

@@ -61,6 +61,9 @@ struct Snapshot {
   bool twin_enabled = false, twin_running = false, twin_pending = false;
   std::uint64_t twin_runs = 0, twin_skipped = 0, twin_failed = 0;
   std::optional<TwinSnapshot> twin;  // the last comparison stored
+  // the dynamic twin ([twin.track]): fits stored, of them not identifiable, fits that failed
+  bool track_enabled = false;
+  std::uint64_t track_fits = 0, track_unidentified = 0, track_failed = 0;
   std::string batch, source, db;
   std::optional<std::string> mill;  // batch.mill: the `mill` label of /metrics
   double uptime_s = 0;
@@ -121,6 +124,8 @@ class Daemon {
 
   Snapshot snapshot() const;
   std::vector<store::StoredBurst> bursts() const;  // this batch's stored bursts (own read connection)
+  // This batch's dynamic-twin fits ([twin.track], table twin_tracks), by milling time.
+  std::vector<store::TwinTrackRecord> twin_track() const;
   // This batch's 1 s rollup rows with since_s <= second < until_s, and its newest second.
   std::vector<store::RollupRow> rollup(double since_s, double until_s) const;
   std::optional<std::int64_t> rollup_newest() const;

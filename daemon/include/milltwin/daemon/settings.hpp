@@ -39,6 +39,20 @@ struct StreamSettings {
 
 // Twin coupling (docs/daemon.md "Twin coupling"): after each stored burst, a twin run of
 // this mill driven by the burst's fitted law, in a worker of lower priority.
+// The dynamic twin (docs/daemon.md "The dynamic twin"): after each burst's comparison one
+// numeric key of the mill file is fitted to that burst (milltwin::calibrate::track_step, the
+// `calibrate drive --track` machinery), warm-started from the last identifiable value, within
+// the bounds; the value is stored (twin_tracks) and used by the next comparison.
+struct TwinTrackSettings {
+  std::string key;                // e.g. "contact.ball_ball.rolling_friction"; empty: off
+  double lo = 0, hi = 0;          // bounds = [lo, hi], required with key
+  int max_evaluations = 8;        // optimiser evaluations per burst (besides 2 uncertainty probes)
+  double measuring_s = 0;         // simulated per evaluation after spin-up; 0: run.windows x run.window_s of the mill file
+  int seeds = 0;                  // fill seeds per evaluation; 0: as the live twin (twin.seeds)
+  std::optional<double> start;    // the first fit's start (a prior within the bounds); none: the range's middle
+  bool enabled() const { return !key.empty(); }
+};
+
 struct TwinSettings {
   std::string config;             // a mill file (configs/mills/*.toml, responsive drive); empty: off
   std::vector<std::string> set;   // "key=value" overrides, as `milltwin dem compare --set`
@@ -49,6 +63,7 @@ struct TwinSettings {
   // between-seed standard error for the cost of one run's wall time
   int seeds = 0, max_seeds = 16;
   double target_sem = 0;
+  TwinTrackSettings track;        // [twin.track]
   bool enabled() const { return !config.empty(); }
   int resolved_threads() const;
   int resolved_seeds() const { return seeds > 0 ? seeds : resolved_threads(); }
