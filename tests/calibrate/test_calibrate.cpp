@@ -538,7 +538,8 @@ TEST_F(Calibrate, DriveTrackRecoversARisingCoefficientFromBurstsTheTwinMade) {
     sets.push_back(kv);
     // three beds the fit's twin never fills (its seeds are 1 and 2): the fit sees their statistics only
     write_twin_burst(dir_ / name, sets, kTrackData_s, 100 + i, {5, 6, 7});
-    files += " " + std::string(name);
+    files.push_back(' ');
+    files.append(name);
   }
   const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   char range[64];
@@ -562,8 +563,9 @@ TEST_F(Calibrate, DriveTrackRecoversARisingCoefficientFromBurstsTheTwinMade) {
                 truth, v, s, b["chi2"].get<double>(), b["start"].get<double>(), b["evaluations"].get<int>());
     EXPECT_LE(std::abs(v - truth), 3 * s) << b.dump();
     EXPECT_LT(s, 0.5 * (kTrackHi - kTrackLo));  // it says something
-    if (i == 0) EXPECT_DOUBLE_EQ(b["start"].get<double>(), 0.05);
-    if (i > 0) {  // warm-started from the burst before
+    if (i == 0) {  // --start
+      EXPECT_DOUBLE_EQ(b["start"].get<double>(), 0.05);
+    } else {  // warm-started from the burst before
       EXPECT_DOUBLE_EQ(b["start"].get<double>(), j["bursts"][i - 1]["value"].get<double>());
     }
   }

@@ -124,9 +124,10 @@ TEST_F(TwinTrack, ReplayedBatchGivesBackTheTwinsOwnRisingCoefficient) {
     ASSERT_FALSE(s.rpm.empty());
     const fs::path stage = dir_ / ("stage" + std::to_string(k) + ".csv");
     write_stage(stage, s, kStage_s);
-    files += (files.empty() ? "" : ",") + stage.string();
-    if (k + 1 == kTruth.size())
-      for (int t = 0; t < kTailStages; ++t) files += "," + stage.string();
+    for (int t = 0; t < (k + 1 == kTruth.size() ? 1 + kTailStages : 1); ++t) {
+      if (!files.empty()) files.push_back(',');
+      files.append(stage.string());
+    }
   }
   const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   char every[32];
