@@ -6,5 +6,5 @@ add_dependencies(test_daemon_faults milltwind milltwin)
 milltwin_test(test_dashboard SOURCES test_dashboard.cpp LIBS Boost::headers SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_dashboard milltwind milltwin)
 # The dynamic twin ([twin.track]): a replayed batch the twin made, fitted burst by burst.
-milltwin_test(test_twin_track SOURCES test_twin_track.cpp LIBS milltwin::twin SQLite::SQLite3 nlohmann_json::nlohmann_json)
+milltwin_test(test_twin_track SOURCES test_twin_track.cpp LIBS milltwin::twin Boost::headers SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_twin_track milltwind milltwin)

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "cdp.hpp"
 #include "harness.hpp"
 #include "milltwin/twin/twin.hpp"
 #include "../common/sanitizers.hpp"
@@ -154,6 +155,34 @@ TEST_F(TwinTrack, ReplayedBatchGivesBackTheTwinsOwnRisingCoefficient) {
       << read_file(dir_ / "milltwind.log");
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const json trend = json::parse(http_get("/api/trend"));
+  // The page: the Twin coefficient section shows, its chart has the identifiable fits and its
+  // table a row per fitted burst (headless Chromium, as tests/daemon/test_dashboard.cpp).
+  if (fs::exists(milltwin::test::Chromium::kBinary)) {
+    milltwin::test::Chromium browser(dir_ / "chromium-profile", dir_ / "chromium.log");
+    const json targets = json::parse(run("curl -s -m 10 http://127.0.0.1:" + browser.port() + "/json/list"));
+    std::string ws;
+    for (const auto& t : targets)
+      if (t["type"] == "page") ws = t["webSocketDebuggerUrl"];
+    ASSERT_FALSE(ws.empty()) << targets.dump();
+    milltwin::test::Cdp cdp("127.0.0.1", browser.port(), ws.substr(ws.find('/', std::string("ws://").size())));
+    cdp.call("Runtime.enable");
+    cdp.call("Page.enable");
+    cdp.call("Page.navigate", {{"url", "http://127.0.0.1:" + std::to_string(http_port_) + "/"}});
+    ASSERT_TRUE(cdp.pump_until(
+        [&] {
+          return cdp.eval("!!(window.milltwin && milltwin.burstUpdates >= 1 && !document.getElementById('twin-track').hidden)")
+              .get<bool>();
+        },
+        60s));
+    EXPECT_EQ(cdp.eval("milltwin.errors").get<int>(), 0);
+    EXPECT_EQ(cdp.eval("document.getElementById('twin-track-key').textContent"), kKey);
+    EXPECT_GE(cdp.eval("milltwin.charts.twinTrack.data[1].length").get<int>(), static_cast<int>(kTruth.size()));
+    EXPECT_GE(cdp.eval("document.querySelectorAll('#twin-track-body tr').length").get<int>(), static_cast<int>(kTruth.size()));
+    EXPECT_NE(cdp.eval("document.getElementById('trend-note-twin_track').textContent").get<std::string>().find("per h"),
+              std::string::npos);
+  } else {
+    std::printf("  (no /usr/bin/chromium: the page's check skipped)\n");
+  }
   const std::string metrics = http_get("/metrics");
   EXPECT_GE(metric(metrics, "milltwin_twin_track_fits_total"), static_cast<double>(kTruth.size())) << metrics;
   EXPECT_EQ(metric(metrics, "milltwin_twin_track_failed_total"), 0) << metrics;
