@@ -246,7 +246,7 @@ namespace milltwin::calibrate {
 struct TrackStep {
   std::string file;
   std::optional<double> milling_time_h;  // from the caller (flag, file name or the daemon's burst)
-  double value = 0, sigma = 0, chi2 = 0;  // value and sigma NaN-free only when identifiable
+  double value = 0, sigma = 0, chi2 = 0;  // where the fit ended; sigma NaN when it gave none
   int dof = 0, evaluations = 0;
   double start = 0;                       // where the optimiser started (warm start)
   double chi2_span = 0;                   // chi2 over the evaluations: largest - smallest
