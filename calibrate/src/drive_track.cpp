@@ -55,6 +55,8 @@ Result<TrackStep> track_step(DriveOptions o, std::optional<double> start) {
   st.chi2_span = fit->chi2_span;
   st.notes = fit->notes;
   if (!fit->bursts.empty()) st.burst = fit->bursts[0];
+  const double tol = 1e-3 * (key.hi - key.lo);
+  st.on_bound = st.value - key.lo < tol || key.hi - st.value < tol;
   st.why = not_identifiable_because(st.sigma, st.chi2_span, key);
   st.identifiable = st.why.empty();
   st.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -371,6 +371,7 @@ int run_track(Args& a) {
                {"dof", st.dof},
                {"identifiable", st.identifiable},
                {"why", st.identifiable ? json(nullptr) : json(st.why)},
+               {"on_bound", st.on_bound},
                {"start", number(st.start)},
                {"chi2_span", number(st.chi2_span)},
                {"evaluations", st.evaluations},
@@ -409,8 +410,8 @@ int run_track(Args& a) {
     char when[32] = "-";
     if (st.milling_time_h) std::snprintf(when, sizeof when, "%.4g", *st.milling_time_h);
     if (st.identifiable)
-      std::printf("  %-36s %14s %12.5g %10.3g %9.3g %4d %5d\n", name.c_str(), when, st.value, st.sigma, st.chi2, st.dof,
-                  st.evaluations);
+      std::printf("  %-36s %14s %12.5g %10.3g %9.3g %4d %5d%s\n", name.c_str(), when, st.value, st.sigma, st.chi2, st.dof,
+                  st.evaluations, st.on_bound ? "  on a bound: the burst may want a value beyond it" : "");
     else
       std::printf("  %-36s %14s   not identifiable: %s\n", name.c_str(), when, st.why.c_str());
   }

@@ -558,6 +558,7 @@ TEST_F(Calibrate, DriveTrackRecoversARisingCoefficientFromBurstsTheTwinMade) {
     const double truth = kTrackA + kTrackB * kTrackTimes_h[i];
     EXPECT_DOUBLE_EQ(b["milling_time_h"].get<double>(), kTrackTimes_h[i]);  // from the file name
     ASSERT_TRUE(b["identifiable"].get<bool>()) << b.dump();
+    ASSERT_TRUE(b["on_bound"].is_boolean()) << b.dump();
     const double v = b["value"], s = b["sigma"];
     std::printf("  t = %.2f h: true %.4f, fitted %.4f ± %.4f (chi2 %.3g, start %.4f, %d evaluations)\n", kTrackTimes_h[i],
                 truth, v, s, b["chi2"].get<double>(), b["start"].get<double>(), b["evaluations"].get<int>());

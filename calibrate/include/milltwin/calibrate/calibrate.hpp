@@ -252,6 +252,7 @@ struct TrackStep {
   double chi2_span = 0;                   // chi2 over the evaluations: largest - smallest
   bool identifiable = false;
   std::string why;                        // when not identifiable: the reason in words
+  bool on_bound = false;                  // the fit ended within 0.1 % of the range of a bound: the burst may want a value beyond it
   DriveBurstResult burst;                 // measured vs twin at the fitted value
   std::vector<std::string> notes;
   double wall_s = 0;
