@@ -123,8 +123,11 @@ TEST_F(TwinTrack, ReplayedBatchGivesBackTheTwinsOwnRisingCoefficient) {
     // three beds the daemon's twin never fills (its seeds are 1 and 2): their statistics only
     const Series s = twin_burst(sets, kBed_s, 40 + k, {5, 6, 7});
     ASSERT_FALSE(s.rpm.empty());
+    // Stage 0 lasts half a stage, the others a whole one: the burst at k stages in lies in
+    // the middle of stage k, so that a replay running late (rows are not dropped while the
+    // worker loads the machine) still cuts it from that stage, not from its boundary.
     const fs::path stage = dir_ / ("stage" + std::to_string(k) + ".csv");
-    write_stage(stage, s, kStage_s);
+    write_stage(stage, s, k == 0 ? kStage_s / 2 : kStage_s);
     for (int t = 0; t < (k + 1 == kTruth.size() ? 1 + kTailStages : 1); ++t) {
       if (!files.empty()) files.push_back(',');
       files.append(stage.string());
@@ -191,7 +194,8 @@ TEST_F(TwinTrack, ReplayedBatchGivesBackTheTwinsOwnRisingCoefficient) {
   const std::string log = read_file(dir_ / "milltwind.log");
 
   // The stored rows, by milling time; each burst lies in the stage its first sample's time
-  // says (the first burst starts the stream; the tail repeats the last stage). A burst that
+  // says (the first burst starts the stream, the k-th is k stages later, mid-stage; the tail
+  // repeats the last stage). A burst that
   // came while the worker was busy with two others was replaced in its slot (not fitted).
   ASSERT_TRUE(trend.contains("twin_track")) << trend.dump();
   const json& tt = trend["twin_track"];
@@ -209,7 +213,7 @@ TEST_F(TwinTrack, ReplayedBatchGivesBackTheTwinsOwnRisingCoefficient) {
     s.push_back(tt["sigma"][k]);
     const double since_s = query(db_, "SELECT b.t0_s - (SELECT min(t0_s) FROM bursts) FROM bursts b WHERE b.id = " +
                                           std::to_string(tt["burst_id"][k].get<long long>()));
-    const auto stage = std::min<std::size_t>(static_cast<std::size_t>(std::max(0.0, std::floor(since_s / kStage_s + 0.02))),
+    const auto stage = std::min<std::size_t>(static_cast<std::size_t>(std::max(0L, std::lround(since_s / kStage_s))),
                                              kTruth.size() - 1);
     truth.push_back(kTruth[stage]);
     std::printf("  burst %lld at %.5f h (stage %zu): true %.4f, fitted %.4f ± %.4f (chi2 %.3g)\n",
