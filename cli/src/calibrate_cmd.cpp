@@ -188,21 +188,24 @@ int drive_options(const Args& a, const std::vector<std::string>& keys, calibrate
   return kExitOk;
 }
 
+// The run queue of a drive fit: the mill file's [runqueue] table, --queue-config's, the
+// flags; none of them naming an executor: the twins run in this process.
+int drive_queue(const Args& a, runqueue::Settings& qs, bool& queued) {
+  QueueFlags qf = a.queue;
+  qf.settings_file = a.config;
+  if (const auto e = queue_settings(qf, qs, queued); !e.empty()) {
+    std::fprintf(stderr, "milltwin calibrate drive: %s\n", e.c_str());
+    return kExitUsage;
+  }
+  return kExitOk;
+}
+
 int run_drive(Args& a) {
   calibrate::DriveOptions o;
   if (const int rc = drive_options(a, a.fits, o); rc != kExitOk) return rc;
-  // The run queue: the mill file's [runqueue] table, --queue-config's, the flags; none of
-  // them naming an executor: the twins run in this process.
   runqueue::Settings qs;
   bool queued = false;
-  {
-    QueueFlags qf = a.queue;
-    qf.settings_file = a.config;
-    if (const auto e = queue_settings(qf, qs, queued); !e.empty()) {
-      std::fprintf(stderr, "milltwin calibrate drive: %s\n", e.c_str());
-      return kExitUsage;
-    }
-  }
+  if (const int rc = drive_queue(a, qs, queued); rc != kExitOk) return rc;
   // hundredths of an evaluation, so that the bar moves (and "time left" is estimated) within one
   Progress bar("drive fit" + (queued ? " (" + qs.executor + ")" : std::string()),
                100 * static_cast<std::size_t>(o.max_evaluations + 2 * static_cast<int>(o.keys.size())), !a.quiet);
@@ -333,14 +336,7 @@ int run_track(Args& a) {
   }
   runqueue::Settings qs;
   bool queued = false;
-  {
-    QueueFlags qf = a.queue;
-    qf.settings_file = a.config;
-    if (const auto e = queue_settings(qf, qs, queued); !e.empty()) {
-      std::fprintf(stderr, "milltwin calibrate drive: %s\n", e.c_str());
-      return kExitUsage;
-    }
-  }
+  if (const int rc = drive_queue(a, qs, queued); rc != kExitOk) return rc;
   const std::size_t per_burst = static_cast<std::size_t>(t.drive.max_evaluations + 2);
   Progress bar("drive track" + (queued ? " (" + qs.executor + ")" : std::string()), per_burst * a.bursts.size(), !a.quiet);
   t.progress = [&](std::size_t burst, std::size_t bursts, int done, int total) {

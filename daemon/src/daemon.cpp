@@ -197,11 +197,11 @@ void Daemon::start_batch(const NewBatch& b) {
     if (m.pending_switch) throw std::invalid_argument("batch '" + m.pending_switch->name + "' is still being started");
   }
   std::lock_guard rl(m.read_mu);  // the HTTP thread's own connection
-  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
-  if (m.reader->batch(b.name)) throw std::invalid_argument("batch '" + b.name + "' already exists");
+  store::Store& st = m.read_store();
+  if (st.batch(b.name)) throw std::invalid_argument("batch '" + b.name + "' already exists");
   Impl::BatchSwitch sw;
   sw.name = b.name;
-  sw.id = m.reader->ensure_batch({b.name, {}, b.material, b.powder_mass_g, {}});
+  sw.id = st.ensure_batch({b.name, {}, b.material, b.powder_mass_g, {}});
   sw.state.batch_id = sw.id;
   sw.state.started_t_s = Impl::now_unix_s();
   sw.state.started_by = "api";
@@ -209,8 +209,8 @@ void Daemon::start_batch(const NewBatch& b) {
   sw.state.powder_mass_g = b.powder_mass_g;
   sw.state.reference_Wh_per_g = b.reference_Wh_per_g;
   sw.state.updated_t_s = sw.state.started_t_s;
-  m.reader->save_batch_state(sw.state);
-  m.reader->set_daemon_value("active_batch", b.name);
+  st.save_batch_state(sw.state);
+  st.set_daemon_value("active_batch", b.name);
   std::lock_guard lk(m.live_mu);
   if (!b.powder_mass_g) sw.state.powder_mass_g = m.powder_mass_g;  // carried over unless given
   if (!b.reference_Wh_per_g) sw.state.reference_Wh_per_g = m.dose.reference_Wh_per_g;
@@ -317,16 +317,14 @@ Snapshot Daemon::snapshot() const {
 std::vector<store::RollupRow> Daemon::rollup(double since_s, double until_s) const {
   const Impl& m = *impl_;
   std::lock_guard lk(m.read_mu);
-  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
-  return m.reader->rollup_window(m.batch_id, since_s, until_s);
+  return m.read_store().rollup_window(m.batch_id, since_s, until_s);
 }
 
 std::vector<store::ChannelRollupRow> Daemon::channel_rollup(const std::string& channel, double since_s,
                                                             double until_s) const {
   const Impl& m = *impl_;
   std::lock_guard lk(m.read_mu);
-  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
-  return m.reader->channel_rollup_window(m.batch_id, channel, since_s, until_s);
+  return m.read_store().channel_rollup_window(m.batch_id, channel, since_s, until_s);
 }
 
 const std::vector<store::StreamChannel>& Daemon::named_channels() const { return impl_->named_channels; }
@@ -334,32 +332,26 @@ const std::vector<store::StreamChannel>& Daemon::named_channels() const { return
 std::optional<std::int64_t> Daemon::rollup_newest() const {
   const Impl& m = *impl_;
   std::lock_guard lk(m.read_mu);
-  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
-  return m.reader->rollup_newest(m.batch_id);
+  return m.read_store().rollup_newest(m.batch_id);
+}
+
+std::string Daemon::Impl::current_batch_name() const {
+  std::lock_guard lk(live_mu);
+  return batch_name;
 }
 
 std::vector<store::StoredBurst> Daemon::bursts() const {
   const Impl& m = *impl_;
+  const std::string name = m.current_batch_name();
   std::lock_guard lk(m.read_mu);
-  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
-  std::string name;
-  {
-    std::lock_guard lk(m.live_mu);
-    name = m.batch_name;
-  }
-  return m.reader->batch_bursts(name);
+  return m.read_store().batch_bursts(name);
 }
 
 std::vector<store::TwinTrackRecord> Daemon::twin_track() const {
   const Impl& m = *impl_;
+  const std::string name = m.current_batch_name();
   std::lock_guard lk(m.read_mu);
-  if (!m.reader) m.reader = std::make_unique<store::Store>(m.s.pipeline.store.db);
-  std::string name;
-  {
-    std::lock_guard lk(m.live_mu);
-    name = m.batch_name;
-  }
-  return m.reader->twin_track(name);
+  return m.read_store().twin_track(name);
 }
 
 }  // namespace milltwin::daemon

@@ -79,6 +79,13 @@ struct Daemon::Impl final : acquire::SampleSink {
   // ---- the HTTP thread's own connection, under read_mu ----
   mutable std::mutex read_mu;
   mutable std::unique_ptr<store::Store> reader;
+  // The HTTP thread's connection, opened on first use; the caller holds read_mu.
+  store::Store& read_store() const {
+    if (!reader) reader = std::make_unique<store::Store>(s.pipeline.store.db);
+    return *reader;
+  }
+  // The running batch's name (under live_mu).
+  std::string current_batch_name() const;
 
   // ---- live state: the acquisition thread writes, others read; under live_mu ----
   // (the batch's identity and totals too: the writer switches batches under it)
