@@ -29,17 +29,18 @@ if not runs:
     sys.exit(__doc__)
 
 print("Experiments (normalisation: %s):\n" % ", ".join("%s %s" % (l, j["normalisation"]) for l, j in runs))
-print("| experiment | run | E_d W | screened W | plastic W (elastic–plastic twin) | seeds (power, plastic) | source's E_d W | twin / source |")
-print("|---|---|---|---|---|---|---|---|")
+print("| experiment | run | E_d W | screened W | elastic–plastic twin: E_d W | its plastic W | seeds (twin, elastic–plastic) | source's E_d W | twin / source |")
+print("|---|---|---|---|---|---|---|---|---|")
 for i, e in enumerate(runs[0][1]["experiments"]):
     for label, j in runs:
         x = j["experiments"][i]
         p = x["powers"]
         plastic = pm(p["plastic_W"]) if p.get("plastic_W") else "—"
+        ep = pm(p["plastic_twin_dissipated_W"]) if p.get("plastic_twin_dissipated_W") else "—"
         src = x.get("source_dissipated_W")
         ratio = x.get("twin_over_source")
-        print("| %s | %s | %s | %s | %s | %d%s, %d%s | %s | %s |" % (
-            x["name"], label, pm(p["dissipated_W"]), pm(p["screened_W"]), plastic,
+        print("| %s | %s | %s | %s | %s | %s | %d%s, %d%s | %s | %s |" % (
+            x["name"], label, pm(p["dissipated_W"]), pm(p["screened_W"]), ep, plastic,
             x["seeds"], "" if x["converged"] else " (not converged)",
             p.get("plastic_seeds", 0), "" if p.get("plastic_converged", True) else " (not converged)",
             g(src) if src else "—", g(ratio) if ratio else "—"))

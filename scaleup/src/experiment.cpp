@@ -67,6 +67,8 @@ Result<Dissipation> from_twin_run(config::Reader& r, const std::string& p, const
     auto pf = run_twin(TwinRequest{r.file, *pc, psets, seeds, target_sem, max_seeds, screened});
     if (!pf) return Error{pf.error()};
     d.powers.plastic_W = quoted(pf->plastic_W);
+    d.powers.plastic_twin_dissipated_W = quoted(pf->dissipated_W);
+    d.powers.plastic_twin_screened_W = quoted(pf->screened_W);
     d.powers.plastic_seeds = pf->seeds;
     d.powers.plastic_converged = pf->converged;
   }

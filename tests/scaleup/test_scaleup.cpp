@@ -525,6 +525,9 @@ TEST(ScaleUpCli, EnsemblesByDefaultCachedWithPlasticAndSpectrum) {
   const double plastic = e["powers"]["plastic_W"]["value"].get<double>();
   EXPECT_GT(plastic, 0.0);
   EXPECT_LT(plastic, e["powers"]["dissipated_W"]["value"].get<double>() * 1.5);
+  // the plastic work is part of what the elastic–plastic twin dissipates
+  ASSERT_TRUE(e["powers"]["plastic_twin_dissipated_W"].is_object()) << e;
+  EXPECT_LT(plastic, e["powers"]["plastic_twin_dissipated_W"]["value"].get<double>());
   ASSERT_EQ(j["dose_models"].size(), 3u);
   for (const auto& m : j["dose_models"]) {
     EXPECT_FALSE(m.contains("error")) << m;

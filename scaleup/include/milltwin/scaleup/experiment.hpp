@@ -31,6 +31,7 @@ struct EnergySpectrum {
 struct DosePowers {
   Uncertain dissipated_W, screened_W;
   std::optional<Uncertain> plastic_W;   // from the twin run with twin.plastic_set (thornton contacts)
+  std::optional<Uncertain> plastic_twin_dissipated_W, plastic_twin_screened_W;  // that twin's E_d and screened power
   int plastic_seeds = 0;
   bool plastic_converged = false;
   std::optional<EnergySpectrum> spectrum;  // from the twin's events (twin runs only)
