@@ -76,20 +76,6 @@ std::string ensemble_cache_path(const twin::MillConfig& c, const std::vector<std
 nlohmann::json stat_json(const twin::EnsembleStat& s) {
   return {{"mean", s.mean}, {"sem", s.sem}, {"windows", s.windows}, {"per_seed", s.per_seed}};
 }
-// The ensemble's kept events' power by event energy, per seed (energy / measuring time).
-scaleup::EnergySpectrum spectrum_of_runs(const std::vector<twin::RunResult>& runs) {
-  scaleup::EnergySpectrum s;
-  for (const auto& r : runs) {
-    double measured_s = 0;
-    for (const auto& w : r.windows) measured_s += w.t1_s - w.t0_s;
-    if (r.histograms.energy_kept_J.empty() || !(measured_s > 0)) return {};  // a seed without one: no spectrum
-    if (s.edges_J.empty()) s.edges_J = r.histograms.energy_edges_J;
-    std::vector<double> w = r.histograms.energy_kept_J;
-    for (double& x : w) x /= measured_s;
-    s.per_seed_W.push_back(std::move(w));
-  }
-  return s;
-}
 twin::EnsembleStat stat_of(const nlohmann::json& j) {
   twin::EnsembleStat s;
   s.mean = j.at("mean").get<double>();
@@ -154,7 +140,7 @@ Result<TwinFigures> run_twin_for(ScaleupFlags& g, const scaleup::TwinRequest& q)
     f.dissipated_W = e->dissipated_W;
     f.screened_W = e->screened_W;
     f.plastic_W = e->plastic_W;
-    f.spectrum = spectrum_of_runs(e->runs);
+    f.spectrum = scaleup::spectrum_of_runs(e->runs);
     f.jars = e->runs.front().jars;
     f.seeds = e->seeds;
     f.balls = e->runs.front().balls;
@@ -264,38 +250,23 @@ json experiment_json(const Experiment& e) {
                                    : json(nullptr)}};
 }
 
-// --dose-model: names (repeated or comma-separated) or "all"; none given: screened and coating.
+// --dose-model: names (CLI11 splits a comma-separated list) or "all"; none given: screened and coating.
 Result<std::vector<scaleup::DoseModel>> chosen_dose_models(const std::vector<std::string>& given) {
   std::vector<scaleup::DoseModel> out;
   auto add = [&](scaleup::DoseModel m) {
     if (std::find(out.begin(), out.end(), m) == out.end()) out.push_back(m);
   };
-  for (const auto& arg : given) {
-    std::size_t at = 0;
-    while (at <= arg.size()) {
-      const std::size_t comma = std::min(arg.find(',', at), arg.size());
-      const std::string name = arg.substr(at, comma - at);
-      at = comma + 1;
-      if (name == "all") {
-        for (auto m : scaleup::all_dose_models()) add(m);
-      } else if (const auto m = scaleup::parse_dose_model(name)) {
-        add(*m);
-      } else {
-        return Error{"--dose-model: \"" + name +
-                     "\" is not a dose model (dissipated, screened, coating, plastic, spectrum, all)"};
-      }
+  for (const auto& name : given) {
+    if (name == "all") {
+      for (auto m : scaleup::all_dose_models()) add(m);
+    } else if (const auto m = scaleup::parse_dose_model(name)) {
+      add(*m);
+    } else {
+      return Error{"--dose-model: \"" + name + "\" is not a dose model (dissipated, screened, coating, plastic, spectrum, all)"};
     }
   }
   if (out.empty()) out = {scaleup::DoseModel::screened, scaleup::DoseModel::coating};
   return out;
-}
-
-// --normalisation mill-over-jar: a planetary mill's E_d read as the whole mill's (jars x one
-// jar's) over one jar's powder. One-mill experiments only; the dose models apply it themselves.
-void normalise(Experiment& e, scaleup::Normalisation n) {
-  if (n != scaleup::Normalisation::mill_over_jar || !e.mill.steps.empty() || e.powers.jars <= 1) return;
-  e.mill.dissipation_W.value *= e.powers.jars;
-  e.mill.dissipation_W.sigma *= e.powers.jars;
 }
 
 // One dose model's leave-one-out, or why it could not be made.
@@ -490,7 +461,7 @@ int run_scaleup(ScaleupFlags& g) {
     if (files.empty()) return fail("--cross needs experiment files or folders");
     for (const auto& f : files)
       if (load(f, targets) != kExitOk) return kExitUsage;
-    for (auto& e : targets) normalise(e, *normalisation);
+    for (auto& e : targets) scaleup::normalise(e, *normalisation);
     try {
       return run_cross(g, targets, *models, *normalisation);
     } catch (const std::invalid_argument& e) {
@@ -506,8 +477,8 @@ int run_scaleup(ScaleupFlags& g) {
                                                         "the last one has none"));
   for (const auto& f : *target_files)
     if (load(f, targets) != kExitOk) return kExitUsage;
-  normalise(refs.front(), *normalisation);
-  for (auto& e : targets) normalise(e, *normalisation);
+  scaleup::normalise(refs.front(), *normalisation);
+  for (auto& e : targets) scaleup::normalise(e, *normalisation);
   std::vector<scaleup::Mill> mills;
   for (const auto& t : targets) mills.push_back(t.mill);
   scaleup::ScaleUp result;
@@ -604,7 +575,8 @@ struct ScaleupCommand final : Command {
     c.add_option("--threads", g.threads, "OpenMP threads for twin runs (0: default)");
     c.add_option("--dose-model", g.dose_models,
                  "with --cross: the dose models to cross-validate (dissipated, screened, coating, plastic, spectrum, "
-                 "all; repeat or comma-separate; default screened,coating)");
+                 "all; repeat or comma-separate; default screened,coating)")
+        ->delimiter(',');
     c.add_option("--normalisation", g.normalisation,
                  "a planetary mill's power: per-jar (one jar's over one jar's powder, default) or mill-over-jar (the "
                  "mill's over one jar's powder)")

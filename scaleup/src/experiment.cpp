@@ -11,6 +11,7 @@
 
 #include "milltwin/base/sample_stats.hpp"
 #include "milltwin/config/config.hpp"
+#include "milltwin/twin/result_json.hpp"
 
 namespace milltwin::scaleup {
 
@@ -85,9 +86,10 @@ Result<Dissipation> from_twin_result(config::Reader& r, const std::string& p, co
                                      const std::string& power) {
   std::ifstream in(res);
   if (!in) return Error{r.where(p + "result", r.get(p + "result")) + ": " + res + ": cannot open"};
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
   Dissipation d;
   try {
-    const nlohmann::json j = nlohmann::json::parse(in);
+    const nlohmann::json j = nlohmann::json::parse(text);
     if (j.contains("ensemble")) {  // an ensemble's mean and its standard error
       const auto& en = j.at("ensemble");
       const auto of = [&](const char* key) {
@@ -115,20 +117,9 @@ Result<Dissipation> from_twin_result(config::Reader& r, const std::string& p, co
       d.powers.dissipated_W = of("dissipated_W");
       d.powers.screened_W = of("screened_W");
       if (j.contains("plastic_W")) d.powers.plastic_W = of("plastic_W");
-      // one run's spectrum: its kept events' energy per bin over its measuring time
-      if (j.contains("events") && j.at("events").contains("energy_spectrum") && j.contains("sim_time_s")) {
-        const auto& sp = j.at("events").at("energy_spectrum");
-        double measured_s = 0;
-        for (const auto& w : j.at("windows")) measured_s += w.at("t1_s").get<double>() - w.at("t0_s").get<double>();
-        if (measured_s > 0) {
-          EnergySpectrum es;
-          es.edges_J = sp.at("edges_J").get<std::vector<double>>();
-          auto kept = sp.at("kept_J").get<std::vector<double>>();
-          for (double& x : kept) x /= measured_s;
-          es.per_seed_W.push_back(std::move(kept));
-          d.powers.spectrum = std::move(es);
-        }
-      }
+      // one run's spectrum, read by the one reader of a run's JSON
+      if (const auto run = twin::run_result_from_json(text); run)
+        if (auto es = spectrum_of_runs({*run}); !es.per_seed_W.empty()) d.powers.spectrum = std::move(es);
     }
     d.powers.from_twin = true;
     if (j.contains("planetary")) d.powers.jars = j.at("planetary").at("jars").get<int>();
@@ -337,6 +328,31 @@ Result<Experiment> load_experiment(const std::string& path, const TwinRunner& ru
   return e;
 }
 
+double normalisation_factor(const DosePowers& p, Normalisation n) {
+  return n == Normalisation::mill_over_jar ? p.jars : 1;
+}
+
+void normalise(Experiment& e, Normalisation n) {
+  if (!e.mill.steps.empty()) return;
+  const double f = normalisation_factor(e.powers, n);
+  e.mill.dissipation_W.value *= f;
+  e.mill.dissipation_W.sigma *= f;
+}
+
+EnergySpectrum spectrum_of_runs(const std::vector<twin::RunResult>& runs) {
+  EnergySpectrum s;
+  for (const auto& r : runs) {
+    double measured_s = 0;
+    for (const auto& w : r.windows) measured_s += w.t1_s - w.t0_s;
+    if (r.histograms.energy_kept_J.empty() || !(measured_s > 0)) return {};  // a run without one: no spectrum
+    if (s.edges_J.empty()) s.edges_J = r.histograms.energy_edges_J;
+    std::vector<double> w = r.histograms.energy_kept_J;
+    for (double& x : w) x /= measured_s;
+    s.per_seed_W.push_back(std::move(w));
+  }
+  return s;
+}
+
 DoseModelCases dose_model_cases(const std::vector<Experiment>& all, DoseModel model, Normalisation normalisation) {
   DoseModelCases out;
   out.input.model = model;
@@ -362,7 +378,7 @@ DoseModelCases dose_model_cases(const std::vector<Experiment>& all, DoseModel mo
       continue;
     }
     const DosePowers& p = e.powers;
-    const double scale = normalisation == Normalisation::mill_over_jar ? p.jars : 1;
+    const double scale = normalisation_factor(p, normalisation);
     const auto scaled = [&](Uncertain u) { return Uncertain{u.value * scale, u.sigma * scale}; };
     DoseCase c;
     c.name = name;

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <exception>
 #include <mutex>
+#include <span>
 #include <stop_token>
 #include <thread>
 
@@ -13,12 +14,7 @@
 
 namespace milltwin::twin {
 
-namespace {
-
-
-}  // namespace
-
-EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean) {
+EnsembleStat pool_windows(std::span<const RunResult> runs, double Window::*field, const MeanStd RunResult::*run_mean) {
   EnsembleStat s;
   std::vector<double> x;
   for (const RunResult& r : runs) {
@@ -39,11 +35,6 @@ EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*fi
   return s;
 }
 
-namespace {
-EnsembleStat pooled(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean) {
-  return pool_windows(runs, field, run_mean);
-}
-}  // namespace
 
 bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wanted, int planned_max, int threads,
                           bool wall_out) {
@@ -51,23 +42,23 @@ bool close_ensemble_batch(EnsembleResult& out, const EnsembleOptions& o, int& wa
   // the shortest run of seeds, in seed order, that meets it, whatever the batches were (a
   // batch's later seeds are dropped), so that the figures do not depend on the threads.
   const int fewest = o.target_sem > 0 ? std::min(std::max(o.seeds, 2), planned_max) : 0;
-  const auto meets = [&](const std::vector<RunResult>& runs) {
-    const EnsembleStat t = o.target_screened ? pooled(runs, &Window::screened_W, &RunResult::screened_W)
-                                             : pooled(runs, &Window::dissipated_W, &RunResult::dissipated_W);
+  const auto meets = [&](std::span<const RunResult> runs) {  // the first seeds, not a copy of them
+    const EnsembleStat t = o.target_screened ? pool_windows(runs, &Window::screened_W, &RunResult::screened_W)
+                                             : pool_windows(runs, &Window::dissipated_W, &RunResult::dissipated_W);
     return t.mean > 0 && t.relative_quoted_sem() <= o.target_sem;
   };
   if (o.target_sem > 0)
     for (std::size_t n = static_cast<std::size_t>(fewest); n < out.runs.size(); ++n)
-      if (meets(std::vector<RunResult>(out.runs.begin(), out.runs.begin() + static_cast<std::ptrdiff_t>(n)))) {
+      if (meets(std::span<const RunResult>(out.runs).first(n))) {
         out.runs.resize(n);
         if (out.seed_values.size() > n) out.seed_values.resize(n);
         out.seeds = static_cast<int>(n);
         break;
       }
-  out.dissipated_W = pooled(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
-  out.screened_W = pooled(out.runs, &Window::screened_W, &RunResult::screened_W);
-  out.motor_power_W = pooled(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
-  out.plastic_W = pooled(out.runs, &Window::plastic_W, &RunResult::plastic_W);
+  out.dissipated_W = pool_windows(out.runs, &Window::dissipated_W, &RunResult::dissipated_W);
+  out.screened_W = pool_windows(out.runs, &Window::screened_W, &RunResult::screened_W);
+  out.motor_power_W = pool_windows(out.runs, &Window::motor_power_W, &RunResult::motor_power_W);
+  out.plastic_W = pool_windows(out.runs, &Window::plastic_W, &RunResult::plastic_W);
   out.target_screened = o.target_screened;
   const EnsembleStat& target = o.target_screened ? out.screened_W : out.dissipated_W;
   out.converged =

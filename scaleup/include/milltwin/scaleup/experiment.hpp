@@ -25,6 +25,10 @@ struct EnergySpectrum {
   std::vector<std::vector<double>> per_seed_W;
 };
 
+// The runs' kept events' power by event energy, one row per run (each bin's energy over the
+// run's measuring time); empty when a run has no spectrum.
+EnergySpectrum spectrum_of_runs(const std::vector<twin::RunResult>& runs);
+
 // What the dose models read of one experiment's twin (docs/scaleup.md "Dose models"): E_d,
 // the screened power, the plastic work per second of the elastic–plastic twin, and the
 // spectrum. Each power is one jar's for a planetary mill (jars: how many the mill carries).
@@ -102,6 +106,13 @@ extern const std::vector<std::string> kDefaultPlasticSet;
 // range and missing keys are all reported at once, each naming FILE:LINE and the key. The
 // twin runs only once the rest of the file is sound.
 Result<Experiment> load_experiment(const std::string& path, const TwinRunner& run_twin, const LoadOptions& opts = {});
+
+// How many times one jar's power a normalisation reads a mill's as: the jars under
+// mill_over_jar (a planetary mill's), else 1.
+double normalisation_factor(const DosePowers& p, Normalisation n);
+// The experiment's E_d (mill.dissipation_W) read under n (one-mill experiments; a recipe is
+// left as it is). The dose models apply the same factor to their powers themselves.
+void normalise(Experiment& e, Normalisation n);
 
 // The experiments as one dose model reads them (docs/scaleup.md "Dose models"): every
 // one-mill experiment with a measured time and what the model needs; the others in

@@ -13,6 +13,7 @@
 #include <functional>
 #include <optional>
 #include <stop_token>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -350,7 +351,7 @@ struct EnsembleResult {
 Result<EnsembleResult> run_ensemble(const MillConfig& c, const EnsembleOptions& o);
 // The pooling run_ensemble does: `field` over all windows of all runs (mean, sem), and each
 // run's `run_mean`. For ensembles whose seeds ran elsewhere (the run queue, cli/).
-EnsembleStat pool_windows(const std::vector<RunResult>& runs, double Window::*field, const MeanStd RunResult::*run_mean);
+EnsembleStat pool_windows(std::span<const RunResult> runs, double Window::*field, const MeanStd RunResult::*run_mean);
 // After a batch of seeds (out.runs, out.seeds filled): pools the windows into out's figures
 // and decides whether the ensemble ends (true, out.converged and out.ended_by set) or runs
 // `wanted` seeds next. The one stopping rule of run_ensemble and of the run queue's ensembles.
