@@ -14,14 +14,17 @@
 # Peer agreement over several start states (--seeds N): fill seed k = 1..N is settled by
 # milltwin and exported, and each state is run by both engines; each engine's mean power is
 # printed per seed and pooled, ± its standard error, with the difference in combined
-# standard errors, for each of milltwin's rolling models (LIGGGHTS runs cdt either way; a
-# model's own settle gives it its own start states when it is not "relative"); and, from
+# standard errors, for each of milltwin's rolling models against LIGGGHTS's counterpart:
+# "relative" and "own" against cdt (on the states settled under "relative"; "own" has no
+# LIGGGHTS form, and milltwin's own run settles its own states), "epsd" against LIGGGHTS's
+# epsd (the same law; on the states settled under "epsd"), and with --epsd2 also against
+# LIGGGHTS's epsd2 (k_r = k_t R*^2, no dashpot) on those states; and, from
 # the 1 ms samples, each engine's median and its power without the jams (samples beyond
 # ±1 kW), which tell the bed's bulk from the jams.
 #
 # Usage: bench/dem_liggghts.sh [--no-scaling] [--no-threads] [--run-ms T] [--spinup-ms T]
-#          [--window-ms T] [--seeds N] [--first-seed K] [--rolling-models own,relative] [--mu-r X]
-#          [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]   (figures: docs/dem.md, docs/scale.md)
+#          [--window-ms T] [--seeds N] [--first-seed K] [--rolling-models own,relative,epsd] [--epsd2]
+#          [--mu-r X] [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]   (figures: docs/dem.md, docs/scale.md)
 #   --seeds N, --first-seed K: fill seeds K .. K+N-1 (default 1, one seed)
 #   --mu-r X       rolling friction of ball–ball and ball–wall contacts in both engines
 #                  (default: the mill file's, 0.05)
@@ -47,6 +50,7 @@ mu_r=
 stl_sides=12
 stl_rings=2
 match_g=1
+epsd2=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --no-scaling) scaling=0 ;;
@@ -57,12 +61,13 @@ while [ $# -gt 0 ]; do
     --seeds) seeds=$2; shift ;;
     --first-seed) first_seed=$2; shift ;;
     --rolling-models) models=$2; shift ;;
+    --epsd2) epsd2=1 ;;
     --mu-r) mu_r=$2; shift ;;
     --stl-sides) stl_sides=$2; shift ;;
     --stl-rings) stl_rings=$2; shift ;;
     --shipped-shear-modulus) match_g=0 ;;
     *) echo "usage: $0 [--no-scaling] [--no-threads] [--run-ms T] [--spinup-ms T] [--window-ms T] [--seeds N]" \
-            "[--first-seed K] [--rolling-models own,relative] [--mu-r X] [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]" >&2; exit 2 ;;
+            "[--first-seed K] [--rolling-models own,relative,epsd] [--epsd2] [--mu-r X] [--stl-sides N] [--stl-rings N] [--shipped-shear-modulus]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -100,27 +105,45 @@ common=(--set "run.spinup_s=$spin" --set "run.windows=$windows" --set "run.windo
 [ "$match_g" = 1 ] && common+=(--set "steel.shear_modulus_GPa=78.125")
 have_lig=1
 command -v "$lig" >/dev/null 2>&1 || { have_lig=0; echo "(LIGGGHTS not installed: apt-get install -y liggghts; milltwin only)"; }
+# LIGGGHTS's runs: one per rolling form the models need, each on the states its model settles
+forms=()
+for model in ${models//,/ }; do
+  case "$model" in
+    own|relative) f=cdt ;;
+    epsd) f=epsd ;;
+    *) echo "unknown rolling model $model (own, relative, epsd)" >&2; exit 2 ;;
+  esac
+  [[ " ${forms[*]} " == *" $f "* ]] || forms+=("$f")
+done
+[ "$epsd2" = 1 ] && [[ " ${forms[*]} " == *" epsd "* ]] && forms+=(epsd2)
 echo "# the 01HD twin in both engines, one core each: fill seeds $first_seed..$(( first_seed + seeds - 1 )), each settled by milltwin" \
-     "(contact.rolling_model = relative) and exported; ${spinup_ms} ms spin-up, then ${run_ms} ms measured" \
+     "and exported; ${spinup_ms} ms spin-up, then ${run_ms} ms measured" \
      "in $windows windows; rolling friction ${mu_r:-of the mill file}; milltwin rolling models: $models" \
-     "(LIGGGHTS: cdt); G matched: $match_g; STL $stl_sides sides, $stl_rings rings"
+     "(LIGGGHTS: ${forms[*]}); G matched: $match_g; STL $stl_sides sides, $stl_rings rings"
 for seed in $(seq "$first_seed" $(( first_seed + seeds - 1 ))); do
   s=(--set "fill.seed=$seed")
-  deck="$work/deck$seed"
-  "${nice_[@]}" "$mt" dem export --liggghts "$deck" $cfg "${common[@]}" "${s[@]}" --set contact.rolling_model=relative \
-    --threads 1 --stl-sides "$stl_sides" --stl-rings "$stl_rings" >/dev/null
-  lig_pid=
+  lig_pids=()
+  for f in "${forms[@]}"; do
+    deck="$work/deck-$f-$seed"
+    state_model=relative; [ "$f" = cdt ] || state_model=epsd
+    "${nice_[@]}" "$mt" dem export --liggghts "$deck" $cfg "${common[@]}" "${s[@]}" --set "contact.rolling_model=$state_model" \
+      --liggghts-rolling "$f" --threads 1 --stl-sides "$stl_sides" --stl-rings "$stl_rings" >/dev/null 2>&1
+  done
+  # LIGGGHTS one form at a time beside milltwin's runs: never more simulations than the two cores
   if [ "$have_lig" = 1 ]; then
-    (cd "$deck" && "${nice_[@]}" mpirun -np 1 "$lig" -in in.milltwin > out.txt 2>&1) &
-    lig_pid=$!
+    ( for f in "${forms[@]}"; do
+        (cd "$work/deck-$f-$seed" && "${nice_[@]}" mpirun -np 1 "$lig" -in in.milltwin > out.txt 2>&1) ||
+          { echo "LIGGGHTS $f failed (seed $seed); its last lines:"; tail -20 "$work/deck-$f-$seed/out.txt"; exit 1; }
+      done ) &
+    lig_pids+=($!)
   fi
   for model in ${models//,/ }; do
     "${nice_[@]}" "$mt" dem run $cfg "${common[@]}" "${s[@]}" --set "contact.rolling_model=$model" --threads 1 --json --series \
       > "$work/ours-$model-$seed.json" 2>/dev/null
   done
-  if [ -n "$lig_pid" ]; then
-    wait "$lig_pid" || { echo "LIGGGHTS failed (seed $seed); its last lines:"; tail -20 "$deck/out.txt"; exit 1; }
-    "$mt" dem import --liggghts "$deck" --json > "$work/lig-$seed.json"
+  for p in "${lig_pids[@]}"; do wait "$p" || exit 1; done
+  if [ "$have_lig" = 1 ]; then
+    for f in "${forms[@]}"; do "$mt" dem import --liggghts "$work/deck-$f-$seed" --json > "$work/lig-$f-$seed.json"; done
   fi
   echo "# seed $seed done: $(uptime)"
 done
@@ -129,10 +152,12 @@ if [ "$threads" = 1 ]; then
   "$bench" --attritor-only --threads 1,2 --force-parallel --settle-ms 50 --run-ms "$run_ms" > "$work/threads.txt"
   cat "$work/threads.txt"
 fi
-python3 - "$work" "$seeds" "$models" "$have_lig" "$first_seed" <<'PY'
+python3 - "$work" "$seeds" "$models" "$have_lig" "$first_seed" "${forms[*]}" <<'PY'
 import json, math, os, re, sys
 work, seeds, models, have_lig = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(","), sys.argv[4] == "1"
 first = int(sys.argv[5])
+forms = sys.argv[6].split()
+counterpart = {"own": "cdt", "relative": "cdt", "epsd": "epsd"}
 seed_ids = range(first, first + seeds)
 def load(p): return json.load(open(p)) if os.path.exists(p) else None
 def bs(d): return d["balls"] * d["steps"] / d["wall_s"] if "steps" in d else None
@@ -141,14 +166,16 @@ def mean_sem(xs):
     n = len(xs); m = sum(xs) / n
     return m, (math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1) / n) if n > 1 else float("nan"))
 runs = {m: [load(f"{work}/ours-{m}-{k}.json") for k in seed_ids] for m in models}
-if have_lig: runs["liggghts"] = [load(f"{work}/lig-{k}.json") for k in seed_ids]
+if have_lig:
+    for f in forms: runs[f"liggghts-{f}"] = [load(f"{work}/lig-{f}-{k}.json") for k in seed_ids]
 # The 1 ms samples of the measuring time: milltwin's --series, LIGGGHTS's series_1ms.txt
 # (rows: the step ending the sample, then the power) after the spin-up.
 def samples(name, k, d):
-    if name != "liggghts":
+    if not name.startswith("liggghts-"):
         return d.get("series", {}).get("motor_power_W", [])
-    meta = json.load(open(f"{work}/deck{k}/milltwin-export.json"))
-    rows = [l.split() for l in open(f"{work}/deck{k}/series_1ms.txt") if l.strip() and not l.startswith("#")]
+    deck = f"{work}/deck-{name[len('liggghts-'):]}-{k}"
+    meta = json.load(open(f"{deck}/milltwin-export.json"))
+    rows = [l.split() for l in open(f"{deck}/series_1ms.txt") if l.strip() and not l.startswith("#")]
     return [float(r[1]) for r in rows if int(r[0]) > meta["spinup_steps"]]
 def median(xs):
     xs = sorted(xs); n = len(xs)
@@ -187,14 +214,15 @@ for name, rs in runs.items():
           f"p10 {allp[n // 10]:.1f}, p90 {allp[9 * n // 10]:.1f}, min {allp[0]:.0f}, max {allp[-1]:.0f} W; "
           f"|P| > 1 kW: {jam:.0%} of the energy; power without them {cm:.2f} ± {ce:.2f} W")
 if have_lig:
-    (ml, el), (msl, esl), _ = pooled["liggghts"]
-    for m in models:
+    pairs = [(m, counterpart[m]) for m in models] + [("epsd", "epsd2")] * ("epsd2" in forms)
+    for m, f in pairs:
+        (ml, el), (msl, esl), _ = pooled[f"liggghts-{f}"]
         (mo, eo), (mso, eso), _ = pooled[m]
         d, c = mo - ml, math.hypot(eo, el)
         d2, c2 = mso - msl, math.hypot(eso, esl)
-        print(f"milltwin {m} - LIGGGHTS cdt: {d:+.2f} ± {c:.2f} W ({abs(d) / c:.1f} combined sem; windows), "
+        print(f"milltwin {m} - LIGGGHTS {f}: {d:+.2f} ± {c:.2f} W ({abs(d) / c:.1f} combined sem; windows), "
               f"{d2:+.2f} ± {c2:.2f} W ({abs(d2) / c2 if c2 > 0 else float('nan'):.1f}; seeds)")
-    ours, lig = runs[models[0]][0], runs["liggghts"][0]
+    ours, lig = runs[models[0]][0], runs[f"liggghts-{counterpart[models[0]]}"][0]
     if bs(ours) and bs(lig):
         print(f"throughput ratio milltwin/LIGGGHTS (one core, seed 1, same span): {bs(ours) / bs(lig):.2f}x")
     tp = os.path.join(work, "threads.txt")

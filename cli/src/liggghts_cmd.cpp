@@ -18,7 +18,7 @@ namespace {
 using json = nlohmann::ordered_json;
 
 struct Args {
-  std::string dir, config, restart;
+  std::string dir, config, restart, rolling_form;
   std::vector<std::string> sets;
   int threads = 0, sides = 24, rings = 6;
   bool no_restart = false, json_out = false;
@@ -30,7 +30,10 @@ int run_export(const Args& g) {
   auto cfg = load_mill_file(g.config, g.sets, TimeStepCheck::skip);
   if (!cfg) return 1;
   // refuse before settling: what cannot be exported is known from the config alone
-  if (cfg->drive != twin::Drive::constant || !cfg->is_attritor()) {
+  const auto plain = [](const dem::InteractionSettings& p) {
+    return p.normal_model == dem::NormalModel::hertz && p.cohesion == dem::Cohesion::none;
+  };
+  if (cfg->drive != twin::Drive::constant || !cfg->is_attritor() || !plain(cfg->ball_ball) || !plain(cfg->ball_wall)) {
     auto refused = liggghts::export_deck(*cfg, twin::SettledState{cfg->settle_fingerprint(), 0, {}}, g.dir);
     std::fprintf(stderr, "milltwin dem export: %s\n", refused ? "cannot export" : refused.error().c_str());
     return 1;
@@ -45,6 +48,7 @@ int run_export(const Args& g) {
   liggghts::ExportOptions o;
   o.stl_sides = g.sides;
   o.stl_cap_rings = g.rings;
+  o.rolling_form = g.rolling_form;
   {
     std::ifstream in(g.config);
     std::ostringstream ss;
@@ -62,11 +66,16 @@ int run_export(const Args& g) {
                "`cd %s && mpirun -np N liggghts -in in.milltwin`, then `milltwin dem import --liggghts %s`\n",
                cfg->name.c_str(), r->balls, reused ? "reused" : "settled now", r->stl_triangles,
                r->stl_max_radius_error_m * 1e3, g.dir.c_str(), g.dir.c_str());
-  if (cfg->rolling_model != "relative")
+  for (const auto& [name, p] : {std::pair{"ball_ball", &cfg->ball_ball}, std::pair{"ball_wall", &cfg->ball_wall}}) {
+    const std::string model = p->rolling_model ? dem::rolling_model_name(*p->rolling_model) : cfg->rolling_model;
+    const std::string form = liggghts::liggghts_rolling_form(*p, cfg->rolling_model, g.rolling_form);
+    if ((model == "relative" && form == "cdt") || (model == "epsd" && form == "epsd")) continue;
     std::fprintf(stderr,
-                 "note: LIGGGHTS's rolling friction (cdt) is contact.rolling_model = \"relative\"; this twin uses "
-                 "\"%s\": compare with `milltwin dem run ... --set contact.rolling_model=relative`\n",
-                 cfg->rolling_model.c_str());
+                 "note: contact.%s: LIGGGHTS runs rolling friction %s, which is not this twin's \"%s\" (cdt is "
+                 "\"relative\", epsd is \"epsd\"): compare with `milltwin dem run ... --set "
+                 "contact.rolling_model=%s`\n",
+                 name, form.c_str(), model.c_str(), form == "epsd" || form == "epsd2" ? "epsd" : "relative");
+  }
   for (const auto& f : r->files) std::printf("wrote %s\n", f.c_str());
   return 0;
 }
@@ -151,6 +160,11 @@ struct DemExportCommand final : Command {
     c.add_flag("--no-restart", g.no_restart, "settle now; write no restart file");
     c.add_option("--stl-sides", g.sides, "facets around each impeller capsule (default 24)")->check(CLI::Range(6, 720));
     c.add_option("--stl-rings", g.rings, "latitude rings of each capsule end (default 6)")->check(CLI::Range(1, 180));
+    c.add_option("--liggghts-rolling", g.rolling_form,
+                 "LIGGGHTS's rolling friction for both pairs (default: each pair's counterpart, relative -> cdt, "
+                 "epsd -> epsd; own -> cdt)")
+        ->check(CLI::IsMember({"cdt", "epsd", "epsd2"}))
+        ->option_text("cdt|epsd|epsd2");
   }
   int run() override { return run_export(g); }
 };

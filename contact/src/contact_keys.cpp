@@ -1,6 +1,9 @@
 #include "milltwin/contact/contact_keys.hpp"
 
+#include <cstdio>
 #include <stdexcept>
+
+#include "milltwin/dem/contact_model.hpp"
 
 namespace milltwin::contact {
 
@@ -17,9 +20,22 @@ void read_sub_models(config::Reader& r, const std::string& p, dem::InteractionSe
   auto only_for = [&](const std::string& key, bool applies, const std::string& needs) {
     if (!applies && r.root->at_path(key)) r.fail(key, r.get(key), "applies only with " + needs);
   };
-  if (i.normal_model == dem::NormalModel::thornton)
+  const bool thornton = i.normal_model == dem::NormalModel::thornton;
+  const bool coated = r.root->at_path(p + ".coating_hardness_GPa") || r.root->at_path(p + ".coating_thickness_um");
+  only_for(p + ".coating_hardness_GPa", thornton, p + ".normal_model = \"thornton\"");
+  only_for(p + ".coating_thickness_um", thornton, p + ".normal_model = \"thornton\"");
+  if (thornton && coated) {
+    // coated media: the coating's hardness sets the limit (contact_model.hpp coating_yield_pressure_Pa)
+    if (r.root->at_path(p + ".yield_pressure_GPa"))
+      r.fail(p + ".yield_pressure_GPa", r.get(p + ".yield_pressure_GPa"),
+             "and " + p + ".coating_hardness_GPa both set the limiting pressure: give one");
+    i.coating_hardness_Pa = r.num(p + ".coating_hardness_GPa", 0, 0, 100, true, false, true) * 1e9;
+    i.coating_thickness_m = r.num(p + ".coating_thickness_um", 0, 0, 1e4, true, false, true) * 1e-6;
+    i.yield_pressure_Pa = dem::contact::coating_yield_pressure_Pa(i.coating_hardness_Pa);
+  } else if (thornton) {
     i.yield_pressure_Pa = r.num(p + ".yield_pressure_GPa", 0, 0, 1000, true, false, true) * 1e9;
-  only_for(p + ".yield_pressure_GPa", i.normal_model == dem::NormalModel::thornton, p + ".normal_model = \"thornton\"");
+  }
+  only_for(p + ".yield_pressure_GPa", thornton, p + ".normal_model = \"thornton\"");
   i.cohesion = dem::parse_cohesion(r.str(p + ".cohesion", "none", {"none", "jkr"})).value_or(dem::Cohesion::none);
   if (i.cohesion == dem::Cohesion::jkr)
     i.surface_energy_J_m2 = r.num(p + ".surface_energy_J_m2", 0, 0, 100, true, false, true);
@@ -47,6 +63,10 @@ nlohmann::ordered_json pair_json(const dem::InteractionSettings& i, dem::Rolling
   nlohmann::ordered_json j;
   j["normal_model"] = dem::normal_model_name(i.normal_model);
   if (i.normal_model == dem::NormalModel::thornton) j["yield_pressure_GPa"] = i.yield_pressure_Pa / 1e9;  // reads back exactly (x 1e9)
+  if (i.coating_hardness_Pa > 0) {
+    j["coating_hardness_GPa"] = i.coating_hardness_Pa / 1e9;
+    j["coating_thickness_um"] = i.coating_thickness_m * 1e6;
+  }
   j["cohesion"] = dem::cohesion_name(i.cohesion);
   if (i.cohesion == dem::Cohesion::jkr) j["surface_energy_J_m2"] = i.surface_energy_J_m2;
   const dem::RollingModel rm = i.rolling_model.value_or(default_rolling);
@@ -68,6 +88,8 @@ dem::InteractionSettings pair_from_json(const nlohmann::json& j) {
                     rm = j.at("rolling_model").get<std::string>();
   i.normal_model = named(dem::parse_normal_model(nm), "normal_model", nm);
   if (j.contains("yield_pressure_GPa")) i.yield_pressure_Pa = j.at("yield_pressure_GPa").get<double>() * 1e9;
+  if (j.contains("coating_hardness_GPa")) i.coating_hardness_Pa = j.at("coating_hardness_GPa").get<double>() * 1e9;
+  if (j.contains("coating_thickness_um")) i.coating_thickness_m = j.at("coating_thickness_um").get<double>() * 1e-6;
   i.cohesion = named(dem::parse_cohesion(co), "cohesion", co);
   if (j.contains("surface_energy_J_m2")) i.surface_energy_J_m2 = j.at("surface_energy_J_m2").get<double>();
   i.rolling_model = named(dem::parse_rolling_model(rm), "rolling_model", rm);
@@ -76,6 +98,20 @@ dem::InteractionSettings pair_from_json(const nlohmann::json& j) {
   i.static_friction = j.at("static_friction").get<double>();
   i.rolling_friction = j.at("rolling_friction").get<double>();
   return i;
+}
+
+std::string coating_check(const dem::InteractionSettings& i, const std::string& pair, double youngs_eff_Pa,
+                          double r_eff_m) {
+  if (!(i.coating_hardness_Pa > 0)) return {};
+  const double need = dem::contact::coating_min_thickness_m(youngs_eff_Pa, r_eff_m, i.yield_pressure_Pa);
+  if (i.coating_thickness_m >= need) return {};
+  char b[400];
+  std::snprintf(b, sizeof b,
+                "%s.coating_thickness_um = %.4g is thinner than the %.3g um the coated-media model needs at "
+                "coating_hardness_GPa = %.4g (R* = %.4g mm): the yield would reach the steel below; give "
+                "yield_pressure_GPa for the pair instead",
+                pair.c_str(), i.coating_thickness_m * 1e6, need * 1e6, i.coating_hardness_Pa / 1e9, r_eff_m * 1e3);
+  return b;
 }
 
 }  // namespace milltwin::contact

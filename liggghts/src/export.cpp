@@ -1,9 +1,10 @@
 // The LIGGGHTS deck of a constant-speed attritor twin (liggghts.hpp). The contact model is
-// LIGGGHTS's `gran model hertz tangential history rolling_friction cdt`: the same Hertz
+// LIGGGHTS's `gran model hertz tangential history rolling_friction F`: the same Hertz
 // normal force and restitution damping as milltwin (docs/dem.md), the same tangential
-// spring with history and Coulomb limit, and rolling friction as a constant directional
-// torque on the relative rotation with R* (milltwin's contact.rolling_model = "relative";
-// the shipped twins use "own", each ball's own spin and radius: the one form that differs).
+// spring with history and Coulomb limit, and each pair's rolling form F: cdt for the twin's
+// "relative" (a constant directional torque on the relative rotation with R*), epsd for the
+// twin's "epsd" (the same rolling spring, limit and dashpot); the twin's "own" (each ball's
+// own spin and radius) has no LIGGGHTS form and exports as cdt.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -90,6 +91,13 @@ std::string g17(double x) {
 
 }  // namespace
 
+std::string liggghts_rolling_form(const dem::InteractionSettings& pair, const std::string& file_default,
+                                  const std::string& forced) {
+  if (!forced.empty()) return forced;
+  const std::string model = pair.rolling_model ? dem::rolling_model_name(*pair.rolling_model) : file_default;
+  return model == "epsd" ? "epsd" : "cdt";
+}
+
 Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::SettledState& state, const std::string& dir,
                                   const ExportOptions& o) {
   const std::string where = c.source.empty() ? c.name : c.source;
@@ -106,6 +114,15 @@ Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::Settled
   if (state.fingerprint != c.settle_fingerprint())
     return dem::Error{where + ": the settled state was made for another configuration (fingerprint differs)"};
   if (o.stl_sides < 6 || o.stl_cap_rings < 1) return dem::Error{"stl resolution: sides >= 6, cap rings >= 1"};
+  if (!o.rolling_form.empty() && o.rolling_form != "cdt" && o.rolling_form != "epsd" && o.rolling_form != "epsd2")
+    return dem::Error{"LIGGGHTS rolling form \"" + o.rolling_form + "\": expected cdt, epsd or epsd2"};
+  for (const auto& [name, p] : {std::pair{"ball_ball", &c.ball_ball}, std::pair{"ball_wall", &c.ball_wall}}) {
+    if (p->normal_model != dem::NormalModel::hertz || p->cohesion != dem::Cohesion::none)
+      return dem::Error{where + ": contact." + name + " runs normal_model = \"" +
+                        dem::normal_model_name(p->normal_model) + "\", cohesion = \"" + dem::cohesion_name(p->cohesion) +
+                        "\": only hertz without cohesion exports to LIGGGHTS (its thornton_ning and sjkr are other "
+                        "laws than the twin's thornton and jkr)"};
+  }
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return dem::Error{dir + ": " + ec.message()};
@@ -173,13 +190,21 @@ Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::Settled
 
   const auto& bb = c.ball_ball;
   const auto& bw = c.ball_wall;
+  const std::string roll_bb = liggghts_rolling_form(bb, c.rolling_model, o.rolling_form);
+  const std::string roll_bw = liggghts_rolling_form(bw, c.rolling_model, o.rolling_form);
+  const std::string model_bb = "model hertz tangential history rolling_friction " + roll_bb;
+  const std::string model_bw = "model hertz tangential history rolling_friction " + roll_bw;
+  const auto twin_model = [&](const dem::InteractionSettings& p) {
+    return std::string(p.rolling_model ? dem::rolling_model_name(*p.rolling_model) : c.rolling_model.c_str());
+  };
   std::ostringstream in;
   in << "# in.milltwin: written by `milltwin dem export --liggghts` from " << where << " (" << c.name << ")\n"
      << "# Run from this folder: mpirun -np N liggghts -in in.milltwin; then milltwin dem import --liggghts .\n"
-     << "# Contact model: Hertz + restitution damping, tangential history, rolling friction cdt (relative rotation,\n"
-     << "# R*): milltwin's contact.rolling_model = \"relative\"" << (c.rolling_model == "relative" ? " (this twin's)" : "")
-     << (c.rolling_model == "own" ? "; this twin uses \"own\" (each ball's own spin and radius), which differs" : "")
-     << ".\n# LIGGGHTS derives the shear modulus from E and nu: G = E / (2 (1 + nu)) = "
+     << "# Contact model: Hertz + restitution damping, tangential history; rolling friction: ball-ball " << roll_bb
+     << " (the twin's \"" << twin_model(bb) << "\"), ball-wall " << roll_bw << " (the twin's \"" << twin_model(bw)
+     << "\").\n# cdt = the twin's \"relative\" (relative rotation, R*); epsd = the twin's \"epsd\" (the rolling "
+     << "spring k_r = 2.25 k_n mu_r^2 R*^2\n# with its dashpot eta_r); epsd2: k_r = k_t R*^2, no dashpot; the twin's "
+     << "\"own\" (each ball's own spin and radius) has no LIGGGHTS form"     << ".\n# LIGGGHTS derives the shear modulus from E and nu: G = E / (2 (1 + nu)) = "
      << g17(c.ball_material.youngs_modulus_Pa / (2 * (1 + c.ball_material.poisson_ratio))) << " Pa (the twin: "
      << g17(c.ball_material.shear_modulus_Pa) << " Pa).\n"
      << "# Impeller: impeller.stl, " << tris.size() << " triangles (" << o.stl_sides << " sides, " << o.stl_cap_rings
@@ -199,16 +224,21 @@ Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::Settled
      << g17(bw.static_friction) << " " << g17(bw.static_friction) << " " << g17(bw.static_friction) << "\n"
      << "fix m5 all property/global coefficientRollingFriction peratomtypepair 2 " << g17(bb.rolling_friction) << " "
      << g17(bw.rolling_friction) << " " << g17(bw.rolling_friction) << " " << g17(bw.rolling_friction) << "\n"
-     << "pair_style gran model hertz tangential history rolling_friction cdt\npair_coeff * *\n"
+     << (roll_bb == "epsd" || roll_bw == "epsd"
+             ? "fix m6 all property/global coefficientRollingViscousDamping peratomtypepair 2 " +
+                   g17(bb.rolling_damping_ratio) + " " + g17(bw.rolling_damping_ratio) + " " +
+                   g17(bw.rolling_damping_ratio) + " " + g17(bw.rolling_damping_ratio) + "\n"
+             : std::string())
+     << "pair_style gran " << model_bb << "\npair_coeff * *\n"
      << "timestep " << g17(dt) << "\n"
      << "fix gravi all gravity 9.81 vector 0.0 0.0 -1.0\n"
-     << "fix vial all wall/gran model hertz tangential history rolling_friction cdt primitive type 2 zcylinder "
+     << "fix vial all wall/gran " << model_bw << " primitive type 2 zcylinder "
      << g17(R) << " 0.0 0.0\n"
-     << "fix floor all wall/gran model hertz tangential history rolling_friction cdt primitive type 2 zplane 0.0\n"
-     << "fix lid all wall/gran model hertz tangential history rolling_friction cdt primitive type 2 zplane " << g17(lid)
+     << "fix floor all wall/gran " << model_bw << " primitive type 2 zplane 0.0\n"
+     << "fix lid all wall/gran " << model_bw << " primitive type 2 zplane " << g17(lid)
      << "\n"
      << "fix imp all mesh/surface/stress file impeller.stl type 2 reference_point 0.0 0.0 0.0\n"
-     << "fix impwall all wall/gran model hertz tangential history rolling_friction cdt mesh n_meshes 1 meshes imp\n"
+     << "fix impwall all wall/gran " << model_bw << " mesh n_meshes 1 meshes imp\n"
      << "fix turn all move/mesh mesh imp rotate origin 0.0 0.0 0.0 axis 0.0 0.0 1.0 period "
      << g17(2 * std::numbers::pi / omega) << "\n"
      << "fix integr all nve/sphere\n"
@@ -247,6 +277,7 @@ Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::Settled
       {"windows", c.windows},
       {"window_samples", window_samples},
       {"rolling_model", c.rolling_model},
+      {"liggghts_rolling", {{"ball_ball", roll_bb}, {"ball_wall", roll_bw}}},
       {"stl", {{"triangles", sum.stl_triangles}, {"sides", o.stl_sides}, {"cap_rings", o.stl_cap_rings},
                {"max_radius_error_m", sum.stl_max_radius_error_m}}},
       {"settle_fingerprint", fp},

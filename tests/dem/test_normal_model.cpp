@@ -101,6 +101,34 @@ TEST(ThorntonNormal, DrivenBedBooksCloseOnAnyThreadCount) {
   EXPECT_EQ(test_beds::run_driven_bed(plastic, 2).hash, one.hash);
 }
 
+// Coated media (contact_model.hpp coating_*): the limit is Tabor's from the coating's
+// hardness, and the thinnest layer is the depth of the largest shear stress under a Hertz
+// contact, found here from the closed-form stresses on the axis (Johnson, Contact Mechanics
+// eq. 3.45, nu = 0.3): sigma_z / p0 = -1 / (1 + z^2/a^2), sigma_r / p0 = -(1 + nu) (1 -
+// (z/a) atan(a/z)) + 1 / (2 (1 + z^2/a^2)); tau = |sigma_z - sigma_r| / 2, largest at
+// z = 0.48 a where it is 0.31 p0.
+TEST(CoatedMedia, TaborLimitAndTheLayerThatHoldsTheLargestShear) {
+  EXPECT_NEAR(contact::coating_yield_pressure_Pa(1.2e9), 0.64e9, 1e-6);
+  const double nu = 0.3;
+  double best_z = 0, best_tau = 0;
+  for (int k = 1; k <= 200000; ++k) {
+    const double z = 2.0 * k / 200000.0;  // z / a
+    const double sz = -1.0 / (1.0 + z * z);
+    const double sr = -(1.0 + nu) * (1.0 - z * std::atan(1.0 / z)) + 0.5 / (1.0 + z * z);
+    const double tau = 0.5 * std::abs(sz - sr);
+    if (tau > best_tau) best_tau = tau, best_z = z;
+  }
+  EXPECT_NEAR(best_z, 0.48, 0.005);
+  EXPECT_NEAR(best_tau, 0.31, 0.005);
+  // the layer: 0.48 a_y, with a_y where Hertz's centre pressure 2 Y* a / (pi R*) reaches p_y
+  const double py = contact::coating_yield_pressure_Pa(1.2e9);
+  const double a_y = std::numbers::pi * py * kR / (2.0 * kY);
+  EXPECT_NEAR(2.0 * kY * a_y / (std::numbers::pi * kR), py, 1e-9 * py);
+  EXPECT_NEAR(contact::coating_min_thickness_m(kY, kR, py), best_z * a_y, 0.01 * a_y);
+  // a_y is sqrt(R* d_y), d_y the spring's own yield overlap
+  EXPECT_NEAR(a_y, std::sqrt(kR * contact::yield_overlap_m(kY, kR, py)), 1e-12 * a_y);
+}
+
 // A thornton pair needs its limiting pressure.
 TEST(ThorntonNormal, YieldPressureIsRequired) {
   SceneSettings s;

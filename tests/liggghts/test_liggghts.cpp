@@ -136,6 +136,85 @@ TEST(LiggghtsExport, RoundTripUnderMpiOnTwoRanks) {
   fs::remove_all(d);
 }
 
+// Each pair's rolling form goes to LIGGGHTS's counterpart: the twin's epsd as LIGGGHTS's epsd
+// with the rolling dashpot's ratio, which LIGGGHTS runs; --liggghts-rolling epsd2 forces
+// the other spring (no dashpot); a thornton twin is refused, naming the pair.
+static int count_of(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (auto p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+  return n;
+}
+static std::string read_text(const fs::path& p) {
+  std::ifstream f(p);
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+TEST(LiggghtsExport, EachPairsRollingFormGoesToItsLiggghtsCounterpart) {
+  const fs::path d = fresh_dir("forms");
+  const std::string env = "XDG_CACHE_HOME=" + (d / "cache").string() + " ";
+  const std::string epsd = kSmall + " --set contact.rolling_model=epsd --set contact.ball_wall.rolling_damping_ratio=0.45";
+  int st = -1;
+  std::string out = testshell::run(env + kMilltwin + " dem export --liggghts " + (d / "epsd").string() + " " + kAttritor +
+                                       epsd + " --stl-sides 8 --stl-rings 1 2>&1",
+                                   &st);
+  ASSERT_EQ(st, 0) << out;
+  EXPECT_EQ(out.find("note:"), std::string::npos) << out;  // the same law in both engines: nothing to note
+  const std::string deck = read_text(d / "epsd" / "in.milltwin");
+  EXPECT_EQ(count_of(deck, "rolling_friction epsd\n"), 1) << deck;       // pair_style, no trailing keyword
+  EXPECT_EQ(count_of(deck, "rolling_friction epsd "), 4) << deck;         // the four walls
+  EXPECT_EQ(count_of(deck, "rolling_friction cdt"), 0) << deck;
+  // eta_r per type pair: ball-ball 0.3 (the default), ball-wall 0.45
+  EXPECT_NE(deck.find("coefficientRollingViscousDamping peratomtypepair 2 0.29999999999999999 0.45000000000000001 "
+                      "0.45000000000000001 0.45000000000000001\n"),
+            std::string::npos)
+      << deck;
+  const json meta = json::parse(read_text(d / "epsd" / "milltwin-export.json"));
+  EXPECT_EQ(meta["liggghts_rolling"]["ball_ball"], "epsd");
+  EXPECT_EQ(meta["liggghts_rolling"]["ball_wall"], "epsd");
+
+  out = testshell::run(env + kMilltwin + " dem export --liggghts " + (d / "epsd2").string() + " " + kAttritor + epsd +
+                           " --liggghts-rolling epsd2 --stl-sides 8 --stl-rings 1 2>&1",
+                       &st);
+  ASSERT_EQ(st, 0) << out;
+  EXPECT_NE(out.find("note: contact.ball_ball: LIGGGHTS runs rolling friction epsd2, which is not this twin's \"epsd\""),
+            std::string::npos)
+      << out;
+  const std::string deck2 = read_text(d / "epsd2" / "in.milltwin");
+  EXPECT_EQ(count_of(deck2, "rolling_friction epsd2"), 5) << deck2;
+  EXPECT_EQ(deck2.find("coefficientRollingViscousDamping"), std::string::npos) << deck2;
+
+  // the twin's default pair with an epsd wall pair: cdt between balls, epsd on the walls
+  out = testshell::run(env + kMilltwin + " dem export --liggghts " + (d / "mixed").string() + " " + kAttritor + kSmall +
+                           " --set contact.rolling_model=relative --set contact.ball_wall.rolling_model=epsd"
+                           " --stl-sides 8 --stl-rings 1 2>&1",
+                       &st);
+  ASSERT_EQ(st, 0) << out;
+  const std::string deck3 = read_text(d / "mixed" / "in.milltwin");
+  EXPECT_NE(deck3.find("pair_style gran model hertz tangential history rolling_friction cdt\n"), std::string::npos) << deck3;
+  EXPECT_EQ(count_of(deck3, "rolling_friction epsd "), 4) << deck3;
+
+  out = testshell::run(env + kMilltwin + " dem export --liggghts " + (d / "th").string() + " " + kAttritor + kSmall +
+                           " --set contact.ball_wall.normal_model=thornton --set contact.ball_wall.yield_pressure_GPa=1.07 2>&1",
+                       &st);
+  EXPECT_EQ(st, 1);
+  EXPECT_NE(out.find("contact.ball_wall runs normal_model = \"thornton\""), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(d / "th" / "in.milltwin"));
+
+  // LIGGGHTS itself takes the epsd deck (its properties complete) and runs it to the end
+  if (have("liggghts") && have("mpirun")) {
+    const std::string mpi_env = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_mpi_yield_when_idle=1 ";
+    out = testshell::run("cd " + (d / "epsd").string() + " && " + mpi_env +
+                         "mpirun -np 1 liggghts -in in.milltwin > liggghts.out 2>&1; echo rc=$?; tail -5 liggghts.out");
+    ASSERT_NE(out.find("rc=0"), std::string::npos) << out;
+    out = testshell::run(kMilltwin + " dem import --liggghts " + (d / "epsd").string() + " --json", &st);
+    ASSERT_EQ(st, 0) << out;
+    EXPECT_GT(json::parse(out)["drive_power_W"]["mean"].get<double>(), 0);
+  }
+  fs::remove_all(d);
+}
+
 // The impeller's STL against its capsules (closed form): every vertex lies on some capsule's
 // surface (distance to its segment = its radius), the facet count is what the resolution
 // gives, and the data file carries the state's balls exactly.

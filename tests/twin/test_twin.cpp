@@ -221,6 +221,37 @@ TEST(TwinConfig, RollingModelKey) {
   EXPECT_NE(bad.error().find("contact.rolling_model"), std::string::npos) << bad.error();
 }
 
+// Coated media: thornton with the coating's hardness and thickness instead of a yield
+// pressure; the limit is 1.6 H / 3 (recorded with both inputs: TwinResultJson); a layer thinner than the
+// model needs, a coating key without thornton, or both limits are refused, naming the key.
+TEST(TwinConfig, CoatedMediaKeys) {
+  const std::vector<std::string> coated = {"contact.ball_ball.normal_model=thornton",
+                                           "contact.ball_ball.coating_hardness_GPa=1.2",
+                                           "contact.ball_ball.coating_thickness_um=22"};
+  const auto c = config("planetary-350rpm.toml", coated);
+  EXPECT_NEAR(c.ball_ball.yield_pressure_Pa, 0.64e9, 1e-3);
+  EXPECT_NEAR(c.ball_ball.coating_thickness_m, 22e-6, 1e-18);
+  EXPECT_EQ(c.ball_wall.coating_hardness_Pa, 0.0);
+  EXPECT_NE(c.settle_fingerprint(), config("planetary-350rpm.toml", {}).settle_fingerprint());
+  // on a wall R* is the ball's radius: the same layer is too thin there (it needs 0.48 a_y = 21.1 um)
+  auto thin = twin::load_config(kMills + "planetary-350rpm.toml",
+                                {"contact.ball_wall.normal_model=thornton", "contact.ball_wall.coating_hardness_GPa=1.2",
+                                 "contact.ball_wall.coating_thickness_um=8"});
+  ASSERT_FALSE(thin.ok());
+  EXPECT_NE(thin.error().find("contact.ball_wall.coating_thickness_um = 8 is thinner than the 21.1 um"), std::string::npos)
+      << thin.error();
+  auto no_thornton = twin::load_config(kMills + "planetary-350rpm.toml", {"contact.ball_ball.coating_hardness_GPa=1.2"});
+  ASSERT_FALSE(no_thornton.ok());
+  EXPECT_NE(no_thornton.error().find("coating_hardness_GPa applies only with contact.ball_ball.normal_model"),
+            std::string::npos)
+      << no_thornton.error();
+  auto both = coated;
+  both.push_back("contact.ball_ball.yield_pressure_GPa=1.07");
+  auto two = twin::load_config(kMills + "planetary-350rpm.toml", both);
+  ASSERT_FALSE(two.ok());
+  EXPECT_NE(two.error().find("both set the limiting pressure"), std::string::npos) << two.error();
+}
+
 TEST(TwinConfig, PlanetaryJarsKey) {
   EXPECT_EQ(config("planetary-350rpm.toml", {}).planetary.jars, 4);  // the shipped PM 400: four stations
   EXPECT_EQ(config("planetary-350rpm.toml", {"planetary.jars=1"}).planetary.jars, 1);
@@ -719,7 +750,9 @@ TEST(TwinResultJson, WriterAndReaderRoundTrip) {
   r.contact.coating = "AlMgO";
   r.contact.rolling_model = dem::RollingModel::epsd;
   r.contact.ball_ball.normal_model = dem::NormalModel::thornton;
-  r.contact.ball_ball.yield_pressure_Pa = 1.07e9;
+  r.contact.ball_ball.yield_pressure_Pa = 0.64e9;
+  r.contact.ball_ball.coating_hardness_Pa = 1.2e9;  // coated media: the limit from the coating
+  r.contact.ball_ball.coating_thickness_m = 22e-6;
   r.contact.ball_wall.cohesion = dem::Cohesion::jkr;
   r.contact.ball_wall.surface_energy_J_m2 = 0.05;
   r.contact.ball_wall.rolling_model = dem::RollingModel::relative;
@@ -742,6 +775,9 @@ TEST(TwinResultJson, WriterAndReaderRoundTrip) {
   EXPECT_EQ(back->windows[1].plastic_W, 25.25);
   EXPECT_EQ(back->windows[1].motor_power_W, 121.0);
   EXPECT_EQ(back->contact.ball_ball.normal_model, dem::NormalModel::thornton);
+  EXPECT_EQ(back->contact.ball_ball.coating_hardness_Pa, 1.2e9);
+  EXPECT_NEAR(back->contact.ball_ball.coating_thickness_m, 22e-6, 1e-18);
+  EXPECT_NE(text.find("\"coating_hardness_GPa\":1.2,\"coating_thickness_um\":22"), std::string::npos) << text;
   EXPECT_EQ(back->contact.ball_wall.rolling_model, dem::RollingModel::relative);
   EXPECT_FALSE(static_cast<bool>(run_result_from_json("{\"config\": 1}")));
 }

@@ -8,9 +8,11 @@
 #include <numbers>
 #include <set>
 #include <sstream>
+#include <tuple>
 
 #include "milltwin/config/config.hpp"
 #include "milltwin/contact/contact_keys.hpp"
+#include "milltwin/dem/contact_model.hpp"
 #include "milltwin/twin/twin.hpp"
 #include "milltwin/base/fnv1a.hpp"
 
@@ -187,6 +189,13 @@ Result<MillConfig> read(Reader& r) {
     cross(c.ball_count() < 1, "balls: the load gives no ball at this reduced.length_scale");
     cross(2 * c.ball_radius_m >= c.vial_radius_m || 2 * c.ball_radius_m >= c.vial_height_m,
           "balls.diameter_mm must be below vial.diameter_mm / 2 and vial.height_mm");
+    // coated media (contact.<pair>.coating_*): the layer must hold the yield (ball on ball: R* = R/2; on a wall: R)
+    const double ys = dem::contact::effective_youngs_Pa(c.ball_material, c.wall_material);
+    for (const auto& [pair, i, r_eff] : {std::tuple{"contact.ball_ball", &c.ball_ball, c.ball_radius_m / 2},
+                                         std::tuple{"contact.ball_wall", &c.ball_wall, c.ball_radius_m}}) {
+      const std::string bad = contact::coating_check(*i, pair, ys, r_eff);
+      cross(!bad.empty(), bad);
+    }
     if (c.kind == MillKind::planetary)
       cross(c.planetary.sun_radius_m <= c.vial_radius_m,
             "planetary.sun_radius_mm must exceed the vial's radius (vial.diameter_mm / 2)");

@@ -328,6 +328,20 @@ inline double yield_overlap_m(double youngs_eff_Pa, double r_eff_m, double yield
   const double q = std::numbers::pi * yield_pressure_Pa / (2.0 * youngs_eff_Pa);
   return r_eff_m * q * q;
 }
+// A powder coating on the media as the pair's limiting pressure (contact.<pair>.coating_*,
+// docs/twins.md "Coated media"). The model assumes: the layer is soft against its substrate
+// (hardened steel), so a contact yields in the layer first; the layer is thick enough to hold
+// that yield in itself; its elasticity is the substrate's (a layer of 5-30 um on a 9.5 mm
+// ball changes the Hertz stiffness little), so only the limit changes. Its limiting pressure
+// is the steel rule's: p_y = 1.6 sigma_y with sigma_y = H/3 (Tabor), H the coating's
+// indentation hardness.
+inline double coating_yield_pressure_Pa(double coating_hardness_Pa) { return 1.6 * coating_hardness_Pa / 3.0; }
+// The thinnest layer that holds the yield in itself: the depth of Hertz's largest shear
+// stress below the surface, 0.48 a (nu = 0.3; Johnson, Contact Mechanics §4.2), at the
+// contact radius where the centre's pressure first reaches p_y, a_y = pi p_y R* / (2 Y*).
+inline double coating_min_thickness_m(double youngs_eff_Pa, double r_eff_m, double yield_pressure_Pa) {
+  return 0.48 * std::numbers::pi * yield_pressure_Pa * r_eff_m / (2.0 * youngs_eff_Pa);
+}
 inline PlasticSpring thornton_normal(double youngs_eff_Pa, double r_eff_m, double yield_pressure_Pa,
                                      double overlap_m, double max_overlap_m) {
   PlasticSpring out;

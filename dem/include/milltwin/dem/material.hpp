@@ -72,6 +72,10 @@ struct InteractionSettings {
   double yield_pressure_Pa = 0;
   Cohesion cohesion = Cohesion::none;
   double surface_energy_J_m2 = 0;  // jkr: gamma > 0 (the work of adhesion of the pair)
+  // thornton on coated media (contact_model.hpp coating_yield_pressure_Pa): the coating's
+  // hardness (its yield_pressure_Pa is then derived from it) and thickness; 0: no coating
+  double coating_hardness_Pa = 0;
+  double coating_thickness_m = 0;
 };
 
 // One row of the interaction table. For ball–ball rows, material_a/material_b are the

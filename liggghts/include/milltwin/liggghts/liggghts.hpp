@@ -26,7 +26,17 @@ struct ExportOptions {
   int stl_cap_rings = 6;  // latitude rings of each capsule's hemispherical end
   double skin_m = 0.0005;  // LIGGGHTS neighbor skin
   std::string config_text;  // the mill file's text with its --set lines, kept in the deck's header
+  // LIGGGHTS's rolling friction for both pairs: "" (each pair's counterpart: the twin's
+  // "relative" -> cdt, "epsd" -> epsd, the same law with the rolling dashpot
+  // coefficientRollingViscousDamping = eta_r; "own" has none, -> cdt with a note), or "cdt",
+  // "epsd", "epsd2" (Ai et al.'s spring with k_r = k_t R*^2 and no dashpot) for both pairs.
+  std::string rolling_form;
 };
+
+// The LIGGGHTS rolling form a pair of the twin runs as (the rule of ExportOptions::rolling_form);
+// `file_default` is the mill file's contact.rolling_model.
+std::string liggghts_rolling_form(const dem::InteractionSettings& pair, const std::string& file_default,
+                                  const std::string& forced = "");
 
 // What export wrote besides the files: the run's spans, for import (DIR/milltwin-export.json).
 struct ExportSummary {
