@@ -280,13 +280,16 @@ const std::string kLightBurst = (kSource / "data/bursts/calibration/twin-load-0.
 const std::string kFullBurst = (kSource / "data/bursts/calibration/twin-load-1.80kg/twin_load1.80kg.csv").string();
 
 // The bundled synthetic 1.80 kg burst was made by the twin at impeller.inertia_kg_m2 =
-// 1.2e-4 (another fill seed): the quick fit of that one key recovers it within two sigma.
+// 1.2e-4 (another fill seed) under the rolling form then shipped, `own`
+// (data/bursts/calibration/README.md): the quick fit of that one key, under the same form,
+// recovers it within two sigma.
 // (The full load: the 0.45 kg bed lies below the lowest arm, so a short fit of it says
 // little about the inertia.)
 TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
   MILLTWIN_SKIP_UNDER_SANITIZERS("a whole fit");
   const auto r = run("calibrate drive " + kFullBurst + " --config " + kResponsive +
-                     " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --quick --json --out cal.toml --svg d.svg --toml frag.toml --threads 2");
+                     " --fit impeller.inertia_kg_m2=4e-5:2.4e-4 --set contact.rolling_model=own --quick --json --out cal.toml"
+                     " --svg d.svg --toml frag.toml --threads 2");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   const double v = j["fitted"]["impeller.inertia_kg_m2"]["value"];
@@ -468,7 +471,8 @@ namespace {
 // power of 60 depends on the bed's seed more than on the friction), short settling and
 // spin-up, a 2 us step (data and fit alike); about 0.7 s of CPU per twin of 0.1 s measured.
 const std::vector<std::string> kSmallTwin = {"balls.count=129", "run.spinup_s=0.05", "fill.height_mm=100",
-                                             "fill.settle_min_s=0.05", "run.time_step_s=2e-6"};
+                                             "fill.settle_min_s=0.05", "run.time_step_s=2e-6",
+                                             "contact.rolling_model=own"};  // the form described below
 // EDEM's rolling torque on each ball's own spin brakes the balls the impeller drags along:
 // the bed's drive power rises steeply with the ball-ball rolling friction (60 balls, fill.seed
 // 1, 0.1 s: 24 W at 0.02, 188 W at 0.1, 339 W at 0.2, 525 W at 0.3; measured for this test).

@@ -29,8 +29,11 @@ const std::string kMill = std::string(MILLTWIN_SOURCE_DIR) + "/configs/mills/att
 // A small twin whose drive power follows the ball-ball rolling friction (129 balls reach the
 // arms; 30 do not: docs/science.md §8), short settling and spin-up, a 2 us step; the data
 // and the daemon's twin alike.
+// The small twin under `own` rolling (each ball's own spin: the form whose power answers
+// ball-ball rolling friction most strongly; under the shipped `relative` a 0.1 s burst of
+// 129 balls hardly tells 0.06 from 0.24, so the tracked key would not be identified).
 const std::vector<std::string> kSets = {"balls.count=129", "run.spinup_s=0.05", "fill.height_mm=100", "fill.settle_min_s=0.05",
-                                        "run.time_step_s=2e-6", "run.window_s=0.02"};
+                                        "run.time_step_s=2e-6", "run.window_s=0.02", "contact.rolling_model=own"};
 constexpr const char* kKey = "contact.ball_ball.rolling_friction";
 // the known trajectory, one value per stage of the batch (a coating that grips more and more)
 const std::vector<double> kTruth = {0.06, 0.15, 0.24};

@@ -208,13 +208,14 @@ TEST(TwinConfig, SetOverrides) {
   EXPECT_FALSE(twin::load_config(kMills + "attritor-400rpm.toml", {"novalue"}).ok());
 }
 
-// contact.rolling_model: "own" (default) or "relative"; it changes what settling gives, so
-// the settled state's fingerprint, and a bad value names the key.
+// contact.rolling_model: "relative" (what the shipped files state, and the default),
+// "own" or "epsd"; it changes what settling gives, so the settled state's fingerprint, and
+// a bad value names the key.
 TEST(TwinConfig, RollingModelKey) {
-  const auto own = config("attritor-400rpm.toml", {});
-  EXPECT_EQ(own.rolling_model, "own");
-  const auto rel = config("attritor-400rpm.toml", {"contact.rolling_model=relative"});
+  const auto rel = config("attritor-400rpm.toml", {});
   EXPECT_EQ(rel.rolling_model, "relative");
+  const auto own = config("attritor-400rpm.toml", {"contact.rolling_model=own"});
+  EXPECT_EQ(own.rolling_model, "own");
   EXPECT_NE(own.settle_fingerprint(), rel.settle_fingerprint());
   auto bad = twin::load_config(kMills + "attritor-400rpm.toml", {"contact.rolling_model=cdt"});
   ASSERT_FALSE(bad.ok());
@@ -496,7 +497,9 @@ TEST(TwinRun, ExactScreeningEqualsTheEventRows) {
   ASSERT_GT(above, 0);
   EXPECT_GT(above_J, 0.05 * rows_J);  // jam-heavy: a real share above 1000 N
   EXPECT_NEAR(rows_J / windows_J, 1.0, 1e-9);
-  EXPECT_NEAR(above_J / screened_out_J, 1.0, 1e-9);
+  // the rows are printed to 9 digits and the windows' screened-out energy is a difference of
+  // two window sums: both errors scale with the whole, so the tolerance is the whole's
+  EXPECT_NEAR(above_J, screened_out_J, 1e-9 * windows_J);
   EXPECT_LE(r->screening_half_threshold_W, r->screened_W.mean * (1 + 1e-12));
   EXPECT_GE(r->screening_double_threshold_W, r->screened_W.mean * (1 - 1e-12));
   std::printf("exact screening: %ld events, %ld above %.0f N with %.4g of %.4g J; rows/windows - 1 = %.2g, above/screened-out - 1 = %.2g\n",

@@ -130,7 +130,7 @@ Result<MillConfig> read(Reader& r) {
   std::vector<std::string> coatings;
   for (const auto& f : friction_table()) coatings.push_back(f.name);
   c.coating = r.str("contact.coating", "steel", coatings);
-  c.rolling_model = r.str("contact.rolling_model", "own", {"own", "relative", "epsd"});
+  c.rolling_model = r.str("contact.rolling_model", "relative", {"own", "relative", "epsd"});
   FrictionRow row = friction_table()[0];
   for (const auto& f : friction_table())
     if (c.coating == f.name) row = f;

@@ -123,11 +123,11 @@ struct MillConfig {
   dem::MaterialSettings ball_material;  // steel
   dem::MaterialSettings wall_material;  // steel
   std::string coating = "steel";
-  // contact.rolling_model: "own" (each ball's own w and radius), "relative" (relative
-  // rotation and R*, LIGGGHTS's cdt) or "epsd" (Ai et al.'s rolling spring-dashpot); see
-  // dem::RollingModel. contact.<pair>.rolling_model overrides it per pair
-  // (InteractionSettings::rolling_model).
-  std::string rolling_model = "own";
+  // contact.rolling_model: "relative" (relative rotation and R*, LIGGGHTS's cdt; the
+  // default, docs/dem.md), "own" (each ball's own w and radius) or "epsd" (Ai et al.'s
+  // rolling spring-dashpot); see dem::RollingModel. contact.<pair>.rolling_model overrides
+  // it per pair (InteractionSettings::rolling_model).
+  std::string rolling_model = "relative";
   dem::InteractionSettings ball_ball, ball_wall;
   // powder (per gram figures; no powder in the DEM)
   double powder_mass_g = 50;
