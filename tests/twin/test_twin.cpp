@@ -743,5 +743,9 @@ TEST(TwinResultJson, WriterAndReaderRoundTrip) {
   EXPECT_EQ(back->windows[1].motor_power_W, 121.0);
   EXPECT_EQ(back->contact.ball_ball.normal_model, dem::NormalModel::thornton);
   EXPECT_EQ(back->contact.ball_wall.rolling_model, dem::RollingModel::relative);
+  // `contact` is contact_json's object (the daemon's twin rows store the same)
+  EXPECT_EQ(result_json(r).at("contact"), contact_json(r.contact));
+  EXPECT_EQ(contact_json(r.contact).at("ball_wall").at("rolling_model"), "relative");
+  EXPECT_EQ(contact_json(r.contact).at("ball_ball").at("rolling_model"), "epsd");
   EXPECT_FALSE(static_cast<bool>(run_result_from_json("{\"config\": 1}")));
 }

@@ -48,6 +48,12 @@ double balance_relative(const RunResult& r) {
   return d > 0 ? r.balance_residual_J / d : 0.0;
 }
 
+json contact_json(const ContactRecord& c) {
+  return {{"coating", c.coating},
+          {"ball_ball", contact::pair_json(c.ball_ball, c.rolling_model)},
+          {"ball_wall", contact::pair_json(c.ball_wall, c.rolling_model)}};
+}
+
 json result_json(const RunResult& r) {
   json w = json::array();
   for (const auto& x : r.windows)
@@ -62,10 +68,7 @@ json result_json(const RunResult& r) {
   const double g = r.powder_mass_g > 0 ? r.powder_mass_g : 0.0;
   json out = {{"config", r.config},
           {"source", r.source},
-          {"contact",
-           {{"coating", r.contact.coating},
-            {"ball_ball", contact::pair_json(r.contact.ball_ball, r.contact.rolling_model)},
-            {"ball_wall", contact::pair_json(r.contact.ball_wall, r.contact.rolling_model)}}},
+          {"contact", contact_json(r.contact)},
           {"kind", mill_kind_name(r.kind)},
           {"balls", r.balls},
           {"ball_load_kg", r.ball_load_kg},

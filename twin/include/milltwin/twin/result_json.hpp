@@ -13,6 +13,11 @@ namespace milltwin::twin {
 // The motor-side balance's residual relative to everything dissipated (contacts, damper, drag).
 double balance_relative(const RunResult& r);
 
+// The contact models and coefficients a run ran with: the `contact` object of dem run's and
+// dem compare's --json and of the daemon's twin rows (twin_comparisons.contact, /api/latest's
+// twin): {coating, ball_ball, ball_wall}, each pair as contact::pair_json writes it.
+nlohmann::ordered_json contact_json(const ContactRecord& c);
+
 // The run as JSON (docs/twins.md lists the fields).
 nlohmann::ordered_json result_json(const RunResult& r);
 
