@@ -343,6 +343,11 @@ CREATE TABLE twin_tracks (
   PRIMARY KEY (burst_id, key)
 );
 )sql",
+    // ---- v9: the contact models and coefficients each twin comparison ran with ----
+    // (twin::contact_json's object, as dem run --json's `contact`; NULL in older rows)
+    R"sql(
+ALTER TABLE twin_comparisons ADD COLUMN contact TEXT;  -- JSON: {coating, ball_ball, ball_wall}
+)sql",
 };
 static_assert(std::size(kMigrations) == static_cast<std::size_t>(kSchemaVersion),
               "one migration per schema version");
@@ -1170,8 +1175,8 @@ void Store::insert_twin_comparison(const TwinComparisonRecord& r) {
     Stmt st(db_,
             "INSERT OR REPLACE INTO twin_comparisons (burst_id, measured_power_mean_W, measured_power_std_W, "
             "twin_dissipated_mean_W, twin_dissipated_std_W, ratio, diverged, config, wall_s, created_utc, "
-            "twin_motor_power_mean_W, twin_motor_power_std_W, twin_motor_power_sem_W, measured_power_sem_W) "
-            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)");
+            "twin_motor_power_mean_W, twin_motor_power_std_W, twin_motor_power_sem_W, measured_power_sem_W, contact) "
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)");
     Use(st)
         .bind(1, r.burst_id)
         .bind(2, r.measured_power_mean_W)
@@ -1187,6 +1192,7 @@ void Store::insert_twin_comparison(const TwinComparisonRecord& r) {
         .bind(12, r.twin_motor_power_std_W)
         .bind(13, r.twin_motor_power_sem_W)
         .bind(14, r.measured_power_sem_W)
+        .bind(15, r.contact)
         .run();
   } catch (const SqlFailure& e) {
     throw store_error(path_, "storing a twin comparison", e.what());

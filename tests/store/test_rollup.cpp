@@ -87,8 +87,9 @@ TEST_F(RollupTest, VersionThreeStreamIsRolledUpByTheMigration) {
     a.insert(a.end(), c.begin(), c.end());
     s.append_stream(batch, a, {});  // raw rows only: as a version-3 daemon wrote them
   }
-  // back to version 3: what versions 4 to 8 added goes
-  exec("DROP TABLE twin_tracks; DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
+  // back to version 3: what versions 4 to 9 added goes
+  exec("ALTER TABLE twin_comparisons DROP COLUMN contact; "
+       "DROP TABLE twin_tracks; DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
        "DROP TABLE stream_channel_samples; DROP TABLE stream_channel_rollup_1s; "
        "DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; "
        "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_mean_W; "

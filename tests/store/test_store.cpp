@@ -181,10 +181,11 @@ TEST_F(StoreTest, FreshDatabaseHasVersionWalAndSchema) {
     Store s(db_.string());
     EXPECT_EQ(s.path(), db_.string());
     EXPECT_EQ(s.schema_version(), kSchemaVersion);
-    EXPECT_EQ(kSchemaVersion, 8);
+    EXPECT_EQ(kSchemaVersion, 9);
   }
   RawDb raw(db_);
   EXPECT_EQ(raw.i64("PRAGMA user_version"), kSchemaVersion);
+  EXPECT_EQ(raw.i64("SELECT count(*) FROM pragma_table_info('twin_comparisons') WHERE name = 'contact'"), 1);
   EXPECT_EQ(raw.text("PRAGMA journal_mode"), "wal");
   std::set<std::string> names;
   raw.each("SELECT name FROM sqlite_schema WHERE type IN ('table', 'view')", [&](sqlite3_stmt* st) {
@@ -875,8 +876,9 @@ TEST_F(StoreTest, VersionThreeFileMigratesToFourKeepingGapsAndTakingNewReasons) 
   }
   {
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
-    // back to version 3: what versions 4 to 8 added goes
-    raw.exec("DROP TABLE twin_tracks; DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
+    // back to version 3: what versions 4 to 9 added goes
+    raw.exec("ALTER TABLE twin_comparisons DROP COLUMN contact; "
+        "DROP TABLE twin_tracks; DROP TABLE channel_indicators; DROP TABLE channel_rolling; DROP TABLE channel_samples; DROP TABLE stream_channels; "
         "DROP TABLE stream_channel_samples; DROP TABLE stream_channel_rollup_1s; "
         "DROP TABLE stream_rollup_1s; DROP TABLE batch_state; DROP TABLE daemon_state; "
         "ALTER TABLE twin_comparisons DROP COLUMN twin_motor_power_mean_W; "
@@ -1067,15 +1069,15 @@ TEST_F(StoreTest, VersionSevenFileMigratesToEightKeepingEveryRowAndTakesTwinTrac
   const auto before = counts(db_);
   {
     RawDb raw(db_, SQLITE_OPEN_READWRITE);
-    raw.exec("DROP TABLE twin_tracks; PRAGMA user_version = 7;");  // as version 7 left it
+    raw.exec("ALTER TABLE twin_comparisons DROP COLUMN contact; DROP TABLE twin_tracks; "
+             "PRAGMA user_version = 7;");  // as version 7 left it
   }
   {
     RawDb raw(db_);
     EXPECT_EQ(raw.i64("SELECT count(*) FROM sqlite_schema WHERE name = 'twin_tracks'"), 0);
   }
   Store s(db_.string());
-  EXPECT_EQ(s.schema_version(), 8);
-  EXPECT_EQ(kSchemaVersion, 8);
+  EXPECT_EQ(s.schema_version(), kSchemaVersion);  // through 8 to the newest
   const auto after = counts(db_);
   EXPECT_EQ(after.bursts, before.bursts);
   EXPECT_EQ(after.samples, before.samples);
@@ -1111,4 +1113,98 @@ TEST_F(StoreTest, VersionSevenFileMigratesToEightKeepingEveryRowAndTakesTwinTrac
   again->rec.milling_time_h = 2.0;
   EXPECT_TRUE(s.insert_burst(batch, again->rec, true).replaced);
   EXPECT_EQ(s.twin_track("B1").size(), 1u);
+}
+
+// ---------------------------------------------------------------------------
+// The contact models a twin comparison ran with (schema v9)
+// ---------------------------------------------------------------------------
+
+namespace {
+
+// Every v8 column of every twin_comparisons row, quoted (NULLs too), in burst order.
+std::string v8_comparison_rows(const fs::path& db) {
+  RawDb raw(db);
+  return raw.text(
+      "SELECT group_concat(row, ' | ') FROM (SELECT quote(burst_id) || ',' || quote(measured_power_mean_W) || ',' || "
+      "quote(measured_power_std_W) || ',' || quote(twin_dissipated_mean_W) || ',' || quote(twin_dissipated_std_W) || ',' || "
+      "quote(ratio) || ',' || quote(diverged) || ',' || quote(config) || ',' || quote(wall_s) || ',' || "
+      "quote(created_utc) || ',' || quote(twin_motor_power_mean_W) || ',' || quote(twin_motor_power_std_W) || ',' || "
+      "quote(twin_motor_power_sem_W) || ',' || quote(measured_power_sem_W) AS row FROM twin_comparisons ORDER BY burst_id)");
+}
+
+}  // namespace
+
+// A v8 file (the last before twin_comparisons.contact) with bursts, two twin comparisons and
+// a twin track upgrades to v9 keeping every row and value; the old rows' contact is NULL.
+// A new comparison then stores its contact JSON; one without stores NULL.
+TEST_F(StoreTest, VersionEightFileMigratesToNineKeepingEveryRowWithContactNull) {
+  std::int64_t batch = 0, first = 0, second = 0;
+  {
+    Store s(db_.string());
+    batch = s.ensure_batch(named("B1"));
+    auto a = make_burst("v8a", 30);
+    auto b = make_burst("v8b", 40, 2, 2.5);
+    first = s.insert_burst(batch, a->rec).burst_id;
+    second = s.insert_burst(batch, b->rec).burst_id;
+    TwinComparisonRecord r{first, 160, 17, 150, 40, 158.0 / 160, false, "mill.toml", 1.5, "2026-01-01T00:00:00.000Z"};
+    r.twin_motor_power_mean_W = 158;
+    r.twin_motor_power_std_W = 30;
+    r.twin_motor_power_sem_W = 4.25;
+    r.measured_power_sem_W = 3.5;
+    s.insert_twin_comparison(r);
+    TwinComparisonRecord old{second, 170, 18, 140, 41, kNaN, true, "mill.toml balls.count=30", 2.5,
+                             "2026-01-02T00:00:00.000Z"};  // NaN ratio: NULL
+    s.insert_twin_comparison(old);
+    s.insert_twin_track(track_row(first, 1.5, 0.07, 0.004));
+  }
+  {
+    RawDb raw(db_, SQLITE_OPEN_READWRITE);
+    raw.exec("ALTER TABLE twin_comparisons DROP COLUMN contact; PRAGMA user_version = 8;");  // as version 8 left it
+  }
+  const auto before = counts(db_);
+  const std::string rows_before = v8_comparison_rows(db_);
+  {
+    RawDb raw(db_);
+    EXPECT_EQ(raw.i64("PRAGMA user_version"), 8);
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM pragma_table_info('twin_comparisons') WHERE name = 'contact'"), 0);
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM twin_comparisons"), 2);
+  }
+  ASSERT_NE(rows_before.find("'mill.toml balls.count=30'"), std::string::npos) << rows_before;
+  ASSERT_NE(rows_before.find("NULL"), std::string::npos) << rows_before;  // the NaN ratio
+
+  Store s(db_.string());
+  EXPECT_EQ(s.schema_version(), 9);
+  EXPECT_EQ(kSchemaVersion, 9);
+  EXPECT_EQ(counts(db_), before);
+  EXPECT_EQ(v8_comparison_rows(db_), rows_before);
+  {
+    RawDb raw(db_);
+    EXPECT_EQ(raw.i64("PRAGMA user_version"), 9);
+    EXPECT_EQ(raw.text("SELECT type FROM pragma_table_info('twin_comparisons') WHERE name = 'contact'"), "TEXT");
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM twin_comparisons"), 2);
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM twin_comparisons WHERE contact IS NULL"), 2);
+    EXPECT_EQ(raw.i64("SELECT count(*) FROM twin_tracks"), 1);
+    EXPECT_EQ(raw.text("PRAGMA integrity_check"), "ok");
+  }
+  EXPECT_EQ(s.twin_track("B1").size(), 1u);
+
+  // A v9 comparison stores its contact object as given; a record without one stores NULL.
+  const std::string contact =
+      R"({"coating":"AlMgO","ball_ball":{"normal_model":"hertz","cohesion":"none","rolling_model":"own",)"
+      R"("restitution":0.6,"static_friction":0.3,"rolling_friction":0.05},"ball_wall":{"normal_model":"hertz",)"
+      R"("cohesion":"none","rolling_model":"own","restitution":0.6,"static_friction":0.3,"rolling_friction":0.05}})";
+  TwinComparisonRecord r{second, 171, 18, 141, 41, 1.0, false, "mill.toml", 2.5, "2026-01-03T00:00:00.000Z"};
+  r.contact = contact;
+  s.insert_twin_comparison(r);  // replaces the second burst's row
+  auto c = make_burst("v9c", 20, 3, 3.5);
+  const auto third = s.insert_burst(batch, c->rec).burst_id;
+  TwinComparisonRecord none{third, 150, 10, 140, 20, 1.0, false, "mill.toml", 1.0, "2026-01-04T00:00:00.000Z"};
+  s.insert_twin_comparison(none);
+  RawDb raw(db_);
+  EXPECT_EQ(raw.text("SELECT contact FROM twin_comparisons WHERE burst_id = " + std::to_string(second)), contact);
+  EXPECT_EQ(raw.text("SELECT json_extract(contact, '$.ball_wall.restitution') FROM twin_comparisons WHERE burst_id = " +
+                     std::to_string(second)),
+            "0.6");
+  EXPECT_EQ(raw.text("SELECT contact FROM twin_comparisons WHERE burst_id = " + std::to_string(first)), "<NULL>");
+  EXPECT_EQ(raw.text("SELECT contact FROM twin_comparisons WHERE burst_id = " + std::to_string(third)), "<NULL>");
 }

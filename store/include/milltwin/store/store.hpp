@@ -31,8 +31,9 @@ class StoreError : public std::runtime_error {
 // v7 named channels (vial_temperature_C, ...): channel_indicators, channel_rolling,
 // channel_samples for bursts, stream_channels, stream_channel_samples and
 // stream_channel_rollup_1s for the live stream; v8 twin_tracks (the dynamic twin: one
-// mill-file key fitted to each burst).
-inline constexpr int kSchemaVersion = 8;
+// mill-file key fitted to each burst); v9 twin_comparisons.contact (the contact models and
+// coefficients the twin ran with, JSON).
+inline constexpr int kSchemaVersion = 9;
 
 // Named channels a stream sample carries (milltwin::acquire::kMaxNamedChannels).
 inline constexpr std::size_t kMaxNamedChannels = 8;
@@ -188,6 +189,9 @@ struct TwinComparisonRecord {
   // standard errors of both means (block means over the twin's windows)
   double twin_motor_power_mean_W = 0, twin_motor_power_std_W = 0, twin_motor_power_sem_W = 0;
   double measured_power_sem_W = 0;
+  // v9: the contact models and coefficients the twin ran with, as JSON (twin::contact_json,
+  // dem run --json's `contact`); none: NULL
+  std::optional<std::string> contact = std::nullopt;
 };
 
 // One burst's fit of the tracked mill-file key (the daemon's [twin.track], schema v8).
