@@ -121,6 +121,7 @@ std::string latest_json(const Snapshot& s) {
                  {"seeds", t.seeds},
                  {"diverged", r.diverged},
                  {"config", r.config},
+                 {"contact", r.contact ? json::parse(*r.contact) : json(nullptr)},  // the twin_comparisons row's
                  {"balls", t.balls},
                  {"window_s", num(t.window_s)},
                  {"fitted_slope_Nm_per_rpm", num(t.fitted_slope_Nm_per_rpm)},

@@ -11,6 +11,7 @@
 
 #include "daemon_state.hpp"
 #include "milltwin/calibrate/calibrate.hpp"
+#include "milltwin/twin/result_json.hpp"
 
 namespace milltwin::daemon {
 
@@ -136,6 +137,7 @@ void Daemon::Impl::compare_one(const TwinJob& job, std::unique_ptr<store::Store>
     rec.config = label;
     rec.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
     rec.created_utc = iso_utc(now_unix_s());
+    rec.contact = twin::contact_json(r->twin.contact).dump();  // what the twin ran with (dem run --json's `contact`)
     t.fitted_slope_Nm_per_rpm = r->fitted_slope_Nm_per_rpm;
     t.fitted_intercept_Nm = r->fitted_intercept_Nm;
     t.balls = r->twin.balls;

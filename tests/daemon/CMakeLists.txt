@@ -1,4 +1,4 @@
-milltwin_test(test_daemon SOURCES test_daemon.cpp test_settings_paths.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
+milltwin_test(test_daemon SOURCES test_daemon.cpp test_settings_paths.cpp LIBS milltwin::daemon milltwin::twin SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_daemon milltwind milltwin)
 milltwin_test(test_daemon_faults SOURCES test_faults.cpp test_batch.cpp test_http_limits.cpp test_reload.cpp test_rtu.cpp LIBS milltwin::daemon SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(test_daemon_faults milltwind milltwin)

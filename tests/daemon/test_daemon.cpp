@@ -27,6 +27,7 @@
 #include "milltwin/daemon/settings.hpp"
 #include "milltwin/pipeline/analyse.hpp"
 #include "milltwin/store/store.hpp"
+#include "milltwin/twin/twin.hpp"
 
 #include "harness.hpp"
 
@@ -436,13 +437,17 @@ TEST_F(DaemonTest, CheckConfigNamesEveryBadKey) {
 }
 
 // Twin coupling: a short burst at start is handed to a small responsive-attritor twin;
-// the comparison lands in twin_comparisons and in /api/latest and /metrics.
+// the comparison lands in twin_comparisons and in /api/latest and /metrics, with the contact
+// models and coefficients it ran with (schema v9).
 TEST_F(DaemonTest, TwinComparisonIsStoredAndShown) {
   const std::string mill = std::string(MILLTWIN_SOURCE_DIR) + "/configs/mills/attritor-responsive-400rpm.toml";
+  const std::vector<std::string> sets = {"balls.count=30", "run.spinup_s=0.01", "run.window_s=0.01", "fill.height_mm=100",
+                                         "fill.settle_min_s=0.05"};
+  std::string set_toml;
+  for (const auto& kv : sets) set_toml += (set_toml.empty() ? "\"" : ", \"") + kv + "\"";
   auto sim = simulator();
-  auto d = daemon("[bursts]\nduration_s = 2\nat_start = true\n[twin]\nconfig = \"" + mill +
-                  "\"\nset = [\"balls.count=30\", \"run.spinup_s=0.01\", \"run.window_s=0.01\", "
-                  "\"fill.height_mm=100\", \"fill.settle_min_s=0.05\"]\ntolerance = 0.25\n");
+  auto d = daemon("[bursts]\nduration_s = 2\nat_start = true\n[twin]\nconfig = \"" + mill + "\"\nset = [" + set_toml +
+                  "]\ntolerance = 0.25\n");
 #if defined(__SANITIZE_ADDRESS__)
   const auto limit = 180s;
 #else
@@ -487,6 +492,31 @@ TEST_F(DaemonTest, TwinComparisonIsStoredAndShown) {
   EXPECT_GT(t["ratio_sem"].get<double>(), 0);
   EXPECT_LT(t["ratio_sem"].get<double>(), t["ratio"].get<double>());
   EXPECT_DOUBLE_EQ(metric(metrics, "milltwin_twin_ratio_sem"), t["ratio_sem"].get<double>());
+  // The contact models and coefficients the twin ran with (twin_comparisons.contact, v9):
+  // the mill file's (read here by the mill-file reader, with the same overrides), as
+  // `dem run --json` records them; /api/latest's twin has the same object.
+  const auto cfg = milltwin::twin::load_config(mill, sets);
+  ASSERT_TRUE(static_cast<bool>(cfg)) << cfg.error();
+  const auto row = query_text(db_, "SELECT contact FROM twin_comparisons ORDER BY burst_id LIMIT 1");
+  ASSERT_TRUE(row) << "twin_comparisons.contact is NULL";
+  const auto contact = nlohmann::json::parse(*row);
+  ASSERT_TRUE(contact.is_object()) << *row;
+  EXPECT_EQ(contact.size(), 3u) << *row;  // coating, ball_ball, ball_wall
+  EXPECT_EQ(contact.at("coating"), cfg->coating) << *row;
+  for (const auto& [name, pair] : {std::pair{"ball_ball", &cfg->ball_ball}, std::pair{"ball_wall", &cfg->ball_wall}}) {
+    SCOPED_TRACE(name);
+    ASSERT_TRUE(contact.contains(name)) << *row;
+    const auto& p = contact.at(name);
+    EXPECT_EQ(p.at("rolling_model"), pair->rolling_model ? milltwin::dem::rolling_model_name(*pair->rolling_model)
+                                                          : cfg->rolling_model)
+        << *row;  // the file's contact.rolling_model ("own")
+    EXPECT_EQ(p.at("normal_model"), milltwin::dem::normal_model_name(pair->normal_model)) << *row;
+    EXPECT_EQ(p.at("cohesion"), milltwin::dem::cohesion_name(pair->cohesion)) << *row;
+    EXPECT_DOUBLE_EQ(p.at("restitution").get<double>(), pair->restitution) << *row;
+    EXPECT_DOUBLE_EQ(p.at("static_friction").get<double>(), pair->static_friction) << *row;
+    EXPECT_DOUBLE_EQ(p.at("rolling_friction").get<double>(), pair->rolling_friction) << *row;
+  }
+  EXPECT_EQ(t["contact"], contact) << t.dump();
 
   d->signal(SIGTERM);
   EXPECT_EQ(d->wait(30s), 0) << read_file(dir_ / "milltwind.log");
