@@ -782,5 +782,9 @@ TEST(TwinResultJson, WriterAndReaderRoundTrip) {
   EXPECT_NEAR(back->contact.ball_ball.coating_thickness_m, 22e-6, 1e-18);
   EXPECT_NE(text.find("\"coating_hardness_GPa\":1.2,\"coating_thickness_um\":22"), std::string::npos) << text;
   EXPECT_EQ(back->contact.ball_wall.rolling_model, dem::RollingModel::relative);
+  // `contact` is contact_json's object (the daemon's twin rows store the same)
+  EXPECT_EQ(result_json(r).at("contact"), contact_json(r.contact));
+  EXPECT_EQ(contact_json(r.contact).at("ball_wall").at("rolling_model"), "relative");
+  EXPECT_EQ(contact_json(r.contact).at("ball_ball").at("rolling_model"), "epsd");
   EXPECT_FALSE(static_cast<bool>(run_result_from_json("{\"config\": 1}")));
 }
