@@ -17,6 +17,8 @@
 #include "milling_time.hpp"
 #include "queue_cmd.hpp"
 #include "milltwin/calibrate/calibrate.hpp"
+#include "milltwin/contact/contact_keys.hpp"
+#include "milltwin/twin/result_json.hpp"
 #include "milltwin/replay/csv_burst.hpp"
 #include "term.hpp"
 
@@ -95,7 +97,13 @@ int run_rolling_ball(const Args& a) {
   if (a.json_out) {
     json f{{"static_friction", fitted(fit->static_friction)}, {"rolling_friction", fitted(fit->rolling_friction)}};
     if (fit->restitution) f["restitution"] = fitted(*fit->restitution);
+    // the ball-wall pair as fitted (its sub-models from the file, the fitted coefficients)
+    dem::InteractionSettings pair = e->ball_wall;
+    pair.static_friction = fit->static_friction.value;
+    pair.rolling_friction = fit->rolling_friction.value;
+    if (fit->restitution) pair.restitution = fit->restitution->value;
     json out{{"fitted", f},
+             {"contact", {{"ball_wall", contact::pair_json(pair, pair.rolling_model.value_or(dem::RollingModel::relative))}}},
              {"correlation", number(fit->correlation)},
              {"residual_rms_mm", number(fit->residual_rms_mm)},
              {"evaluations", fit->evaluations},
@@ -273,7 +281,16 @@ int run_drive(Args& a) {
       rows.push_back({{"burst", r.file}, {"load_kg", r.load_kg}, {"power_mean_W", target(r.power_mean_W)},
                       {"power_std_W", target(r.power_std_W)}, {"rpm_mean", target(r.rpm_mean)},
                       {"law", {{"slope_Nm_per_rpm", number(r.law_slope_Nm_per_rpm)}, {"intercept_Nm", number(r.law_intercept_Nm)}}}});
+    // the contacts of the fitted twin: the mill file, its fixed overrides and the fitted values
+    std::vector<std::string> sets = o.sets;
+    for (std::size_t k = 0; k < fit->keys.size(); ++k) {
+      char kv[200];
+      std::snprintf(kv, sizeof kv, "%s=%.17g", fit->keys[k].key.c_str(), fit->fitted[k].value);
+      sets.push_back(kv);
+    }
+    const auto fitted_cfg = twin::load_config(o.config, sets);
     json out{{"fitted", f},           {"chi2", number(fit->chi2)},      {"dof", fit->dof},
+             {"contact", fitted_cfg ? twin::contact_json(twin::contact_record(*fitted_cfg)) : json(nullptr)},
              {"bursts", rows},        {"evaluations", fit->evaluations}, {"seeds", fit->seeds}, {"wall_s", fit->wall_s},
              {"stopped_by_max_wall", fit->stopped_by_wall}, {"no_load_subtracted", fit->no_load_subtracted},
              {"notes", fit->notes}};

@@ -77,14 +77,17 @@ int run_hopper(const HopperArgs& a) {
 
 }  // namespace
 
+json hopper_contact_json(const dem::InteractionSettings& particle_particle, const dem::InteractionSettings& particle_wall) {
+  return {{"particle_particle", contact::pair_json(particle_particle, dem::RollingModel::own)},
+          {"particle_wall", contact::pair_json(particle_wall, dem::RollingModel::own)}};
+}
+
 json hopper_json(const hopper::RunResult& x) {
   json rate = json::array();
   for (std::size_t k = 0; k < x.rate_t_s.size(); ++k) rate.push_back({x.rate_t_s[k], x.rate_per_s[k]});
   return {{"config", x.config},
           {"name", x.name},
-          {"contact",
-           {{"particle_particle", contact::pair_json(x.particle_particle, dem::RollingModel::own)},
-            {"particle_wall", contact::pair_json(x.particle_wall, dem::RollingModel::own)}}},
+          {"contact", hopper_contact_json(x.particle_particle, x.particle_wall)},
           {"particles", x.particles},
           {"frequency_Hz", x.frequency_Hz},
           {"amplitude_mm", x.amplitude_m * 1e3},

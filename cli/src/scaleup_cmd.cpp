@@ -244,6 +244,8 @@ json experiment_json(const Experiment& e) {
             {"plastic_seeds", e.powers.plastic_seeds},
             {"plastic_converged", e.powers.plastic_converged},
             {"jars", e.powers.jars}}},
+          {"contact", e.powers.contact},
+          {"plastic_contact", e.powers.plastic_contact},
           {"source_dissipated_W", e.source_dissipated_W ? json(*e.source_dissipated_W) : json(nullptr)},
           {"twin_over_source", e.source_dissipated_W && *e.source_dissipated_W > 0
                                    ? json(e.mill.dissipation_W.value / *e.source_dissipated_W)

@@ -60,6 +60,7 @@ Result<Dissipation> from_twin_run(config::Reader& r, const std::string& p, const
   d.powers.spectrum = f->spectrum;
   d.powers.jars = f->jars;
   d.powers.from_twin = true;
+  d.powers.contact = twin::contact_json(twin::contact_record(*c));
   if (opts.plastic_twin && p == "twin.") {
     std::vector<std::string> psets = sets;
     psets.insert(psets.end(), plastic_set.begin(), plastic_set.end());
@@ -72,6 +73,7 @@ Result<Dissipation> from_twin_run(config::Reader& r, const std::string& p, const
     d.powers.plastic_twin_screened_W = quoted(pf->screened_W);
     d.powers.plastic_seeds = pf->seeds;
     d.powers.plastic_converged = pf->converged;
+    d.powers.plastic_contact = twin::contact_json(twin::contact_record(*pc));
   }
   // the standard error of the mean, not the window std: the between-seed one where larger
   d.sigma_is = m.quoted_sem_is_seeds() ? "seed_sem" : "sem";
@@ -122,6 +124,7 @@ Result<Dissipation> from_twin_result(config::Reader& r, const std::string& p, co
         if (auto es = spectrum_of_runs({*run}); !es.per_seed_W.empty()) d.powers.spectrum = std::move(es);
     }
     d.powers.from_twin = true;
+    if (j.contains("contact")) d.powers.contact = j.at("contact");
     if (j.contains("planetary")) d.powers.jars = j.at("planetary").at("jars").get<int>();
     d.twin_balls = j.at("balls").get<int>();
     if (j.contains("powder_mass_g")) d.twin_powder_g = j.at("powder_mass_g").get<double>();

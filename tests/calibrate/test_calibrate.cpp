@@ -250,6 +250,10 @@ TEST_F(Calibrate, ShippedAlMgOExampleIsRecovered) {
   const double mr = j["fitted"]["rolling_friction"]["value"], sr = j["fitted"]["rolling_friction"]["sigma"];
   EXPECT_LE(std::abs(ms - 0.30), ss);
   EXPECT_LE(std::abs(mr - 0.05), sr);
+  // the pair as fitted: the file's sub-models with the fitted coefficients
+  EXPECT_DOUBLE_EQ(j["contact"]["ball_wall"]["static_friction"].get<double>(), ms);
+  EXPECT_DOUBLE_EQ(j["contact"]["ball_wall"]["rolling_friction"].get<double>(), mr);
+  EXPECT_EQ(j["contact"]["ball_wall"]["normal_model"], "hertz");
   EXPECT_LT(ss, 0.2 * 0.30);
   EXPECT_LT(sr, 0.2 * 0.05);
   EXPECT_FALSE(j.contains("restitution"));
@@ -303,6 +307,8 @@ TEST_F(Calibrate, DriveQuickRecoversTheKnownInertia) {
   EXPECT_EQ(j["bursts"].size(), 1u);
   EXPECT_DOUBLE_EQ(j["bursts"][0]["load_kg"].get<double>(), 1.8);  // from the batch.toml beside the burst
   EXPECT_EQ(j["seeds"].get<int>(), 2);                               // --quick's ensemble per evaluation
+  EXPECT_EQ(j["contact"]["ball_ball"]["rolling_model"], "own");       // the fitted twin's contacts, its --set included
+  EXPECT_EQ(j["contact"]["ball_wall"]["restitution"], 0.6);
   // the burst's law, trimmed of the saturated intervals, is near the generator's -0.2 N m/rpm,
   // 86.3 N m (the plain fit gives -0.45; the trimmed -0.225: a full bed jams often enough that
   // some saturated intervals survive the trimming)

@@ -350,3 +350,57 @@ TEST(HopperCalibration, SeedsMeasureTheModelsScatter) {
   }
   EXPECT_EQ(r.runs % 2, 0) << "every evaluation runs both fills";
 }
+
+// The regime of the experiment (docs/hopper.md, "A bed that holds until shaken"): with JKR
+// cohesion of gamma = 1e-2 J/m2 on both pairs, the settled reduced fill lets no bead out in
+// 30 ms with the speaker off, and the same fill pours when shaken at 240 Hz (the reduced
+// file's amplitudes at 240 Hz: 0.16 mm and 0.048 mm at 250 Hz); the books close (the
+// snap-offs' work is in the dissipation). Without cohesion the same scene pours with the speaker off.
+TEST(HopperRegime, CohesiveStillBedHoldsAndPoursWhenShaken) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("three 30 ms runs of 2,000 beads and two settlings, ~2 min");
+  const std::vector<std::string> cohesive = {
+      "contact.particle_particle.cohesion=jkr", "contact.particle_particle.surface_energy_J_m2=1e-2",
+      "contact.particle_wall.cohesion=jkr", "contact.particle_wall.surface_energy_J_m2=1e-2"};
+  const std::vector<std::string> still = {"vibration.amplitude_mm=0", "vibration.amplitude2_mm=0"};
+  const std::vector<std::string> shaken = {"vibration.frequency_Hz=240", "vibration.amplitude_mm=0.16",
+                                           "vibration.frequency2_Hz=250", "vibration.amplitude2_mm=0.048"};
+  auto with = [](std::vector<std::string> a, const std::vector<std::string>& b) {
+    a.insert(a.end(), b.begin(), b.end());
+    return a;
+  };
+  auto discharge = [](const std::vector<std::string>& sets, const std::vector<hopper::SettledBead>& fill) {
+    auto c = hopper::load_config(kReduced, sets);
+    EXPECT_TRUE(c) << c.error();
+    hopper::RunOptions o;
+    o.threads = 2;
+    o.duration_s = 0.03;
+    o.settled = &fill;
+    auto r = hopper::run(c.value(), o);
+    EXPECT_TRUE(r) << r.error();
+    return r.value();
+  };
+  auto cfg = hopper::load_config(kReduced, cohesive);
+  ASSERT_TRUE(cfg) << cfg.error();
+  auto fill = hopper::settle(cfg.value(), 2);
+  ASSERT_TRUE(fill) << fill.error();
+  const auto held = discharge(with(cohesive, still), fill.value());
+  const auto poured = discharge(with(cohesive, shaken), fill.value());
+  std::printf("  cohesive fill: %zu beads out in 30 ms still, %zu shaken at 240 Hz; residual %.3g J of %.3g J in\n",
+              held.discharge_times_s.size(), poured.discharge_times_s.size(), poured.balance_residual_J,
+              poured.work_in_J);
+  EXPECT_EQ(held.discharge_times_s.size(), 0u);
+  EXPECT_EQ(held.spilled, 0);
+  EXPECT_GE(poured.discharge_times_s.size(), 20u);
+  // The cohesive books close to ~1 % of the walls' work at the shipped step, first order in
+  // it (0.83 % at run.time_step_fraction 0.2, 0.46 % at 0.1, measured on this run: the step's
+  // error where JKR contacts form and snap off, not a missing book); cohesionless: 0.2 %.
+  EXPECT_LT(std::abs(poured.balance_residual_J), 2e-2 * poured.work_in_J) << poured.balance_residual_J;
+
+  auto plain_cfg = hopper::load_config(kReduced, {});
+  ASSERT_TRUE(plain_cfg) << plain_cfg.error();
+  auto plain_fill = hopper::settle(plain_cfg.value(), 2);
+  ASSERT_TRUE(plain_fill) << plain_fill.error();
+  const auto pours_still = discharge(still, plain_fill.value());
+  std::printf("  cohesionless fill: %zu beads out in 30 ms still\n", pours_still.discharge_times_s.size());
+  EXPECT_GE(pours_still.discharge_times_s.size(), 20u);
+}

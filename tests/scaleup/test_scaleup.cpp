@@ -528,6 +528,12 @@ TEST(ScaleUpCli, EnsemblesByDefaultCachedWithPlasticAndSpectrum) {
   // the plastic work is part of what the elastic–plastic twin dissipates
   ASSERT_TRUE(e["powers"]["plastic_twin_dissipated_W"].is_object()) << e;
   EXPECT_LT(plastic, e["powers"]["plastic_twin_dissipated_W"]["value"].get<double>());
+  // each twin's contact models as it ran: the mill file's (relative, hertz), and the
+  // elastic–plastic twin's thornton pairs at the handbook limit
+  EXPECT_EQ(e["contact"]["ball_ball"]["rolling_model"], "relative") << e;
+  EXPECT_EQ(e["contact"]["ball_wall"]["normal_model"], "hertz") << e;
+  EXPECT_EQ(e["plastic_contact"]["ball_ball"]["normal_model"], "thornton") << e;
+  EXPECT_DOUBLE_EQ(e["plastic_contact"]["ball_wall"]["yield_pressure_GPa"].get<double>(), 1.07) << e;
   ASSERT_EQ(j["dose_models"].size(), 3u);
   for (const auto& m : j["dose_models"]) {
     EXPECT_FALSE(m.contains("error")) << m;

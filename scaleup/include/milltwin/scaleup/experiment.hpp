@@ -6,6 +6,7 @@
 #pragma once
 
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -41,6 +42,9 @@ struct DosePowers {
   std::optional<EnergySpectrum> spectrum;  // from the twin's events (twin runs only)
   int jars = 1;
   bool from_twin = false;  // false: the file's own E_d (dissipated_W): screened = dissipated, no plastic or spectrum
+  // the contact models and coefficients the twin ran with (twin::contact_json; a result
+  // file's own `contact`), and the elastic–plastic twin's; null when not known
+  nlohmann::ordered_json contact, plastic_contact;
 };
 
 struct Experiment {
