@@ -71,7 +71,7 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
     std::vector<std::string> sets = ex.hopper_sets;
     for (const auto& c : f.coefficients) {
       char kv[160];
-      std::snprintf(kv, sizeof kv, "%s=%.17g", c.key.c_str(), c.value);
+      std::snprintf(kv, sizeof kv, "contact.%s=%.17g", c.key.c_str(), c.value);  // keys below [contact]
       sets.push_back(kv);
     }
     const auto fitted_cfg = hopper::load_config(ex.hopper_path, sets);

@@ -634,3 +634,30 @@ TEST_F(Calibrate, DriveTrackRefusesMixedOrMiscountedFlagsByName) {
 }
 
 }  // namespace
+
+namespace {
+
+// calibrate hopper --json records the contacts of the fitted hopper: its file, the
+// experiment's overrides and the fitted coefficients (a tiny hopper, two evaluations).
+TEST_F(Calibrate, HopperJsonRecordsTheFittedContacts) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a short hopper fit, ~12 s here");
+  write("tiny.toml", "name = \"tiny\"\nhopper = \"" + (kSource / "configs/hopper/zirconia-reduced.toml").string() +
+                         "\"\n[fit]\nthreads = 2\nmax_evaluations = 2\nset = [\"beads.count=400\", "
+                         "\"hopper.cylinder_diameter_mm=0.7\", \"run.settle_s=0.01\", \"run.duration_s=0.02\", "
+                         "\"run.jam_time_s=0.01\", \"contact.particle_wall.rolling_model=epsd\"]\n"
+                         "[[measurement]]\nfrequency_Hz = 120\namplitude_mm = 0.31\nfrequency2_Hz = 130\n"
+                         "amplitude2_mm = 0.093\nrate_per_s = 8000\nrate_std_per_s = 800\n");
+  const auto r = run("calibrate hopper tiny.toml --json -q");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_TRUE(j["contact"].is_object()) << r.out;
+  for (const auto& c : j["coefficients"]) {
+    const std::string key = c["key"];  // pair.coefficient
+    const auto dot = key.find('.');
+    EXPECT_DOUBLE_EQ(j["contact"][key.substr(0, dot)][key.substr(dot + 1)].get<double>(), c["value"].get<double>()) << key;
+  }
+  EXPECT_EQ(j["contact"]["particle_wall"]["rolling_model"], "epsd");  // the experiment's override
+  EXPECT_EQ(j["contact"]["particle_particle"]["rolling_model"], "own");
+}
+
+}  // namespace
