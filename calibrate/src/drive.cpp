@@ -518,13 +518,17 @@ Result<DriveFit> fit_drive(const DriveOptions& o) {
   return fit;
 }
 
+std::vector<std::string> fitted_sets(const DriveOptions& o, const DriveFit& f) {
+  std::vector<std::string> sets = o.sets;
+  for (std::size_t k = 0; k < f.keys.size(); ++k) sets.push_back(f.keys[k].key + "=" + fmt(f.fitted[k].value));
+  return sets;
+}
+
 Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& f) {
   // the mill file with the run's --sets and then the fitted values applied, as the twin read them
   auto t = config::parse_file(o.config);
   if (!t) return dem::Error{t.error()};
-  std::vector<std::string> sets = o.sets;
-  for (std::size_t k = 0; k < f.keys.size(); ++k) sets.push_back(f.keys[k].key + "=" + fmt(f.fitted[k].value));
-  if (auto applied = config::apply_overrides(*t, sets); !applied) return dem::Error{applied.error()};
+  if (auto applied = config::apply_overrides(*t, fitted_sets(o, f)); !applied) return dem::Error{applied.error()};
   std::ostringstream out;
   out << "# Calibrated by `milltwin calibrate drive` from " << o.config << " against " << o.bursts.size()
       << " burst(s):\n";

@@ -282,13 +282,7 @@ int run_drive(Args& a) {
                       {"power_std_W", target(r.power_std_W)}, {"rpm_mean", target(r.rpm_mean)},
                       {"law", {{"slope_Nm_per_rpm", number(r.law_slope_Nm_per_rpm)}, {"intercept_Nm", number(r.law_intercept_Nm)}}}});
     // the contacts of the fitted twin: the mill file, its fixed overrides and the fitted values
-    std::vector<std::string> sets = o.sets;
-    for (std::size_t k = 0; k < fit->keys.size(); ++k) {
-      char kv[200];
-      std::snprintf(kv, sizeof kv, "%s=%.17g", fit->keys[k].key.c_str(), fit->fitted[k].value);
-      sets.push_back(kv);
-    }
-    const auto fitted_cfg = twin::load_config(o.config, sets);
+    const auto fitted_cfg = twin::load_config(o.config, calibrate::fitted_sets(o, *fit));
     json out{{"fitted", f},           {"chi2", number(fit->chi2)},      {"dof", fit->dof},
              {"contact", fitted_cfg ? twin::contact_json(twin::contact_record(*fitted_cfg)) : json(nullptr)},
              {"bursts", rows},        {"evaluations", fit->evaluations}, {"seeds", fit->seeds}, {"wall_s", fit->wall_s},

@@ -226,6 +226,9 @@ struct DriveFit {
 Result<DriveFit> fit_drive(const DriveOptions& o);
 // The mill file with the fitted values set (comments are not kept; a header says what was fitted).
 Result<std::string> calibrated_mill_toml(const DriveOptions& o, const DriveFit& f);
+// The fitted twin's overrides: the run's fixed --sets, then each fitted key at its value
+// (to 6 significant digits, as the calibrated file writes them), as calibrated_mill_toml applies them.
+std::vector<std::string> fitted_sets(const DriveOptions& o, const DriveFit& f);
 // Measured vs twin power (mean ± 1 ms std) against the load.
 std::string drive_svg(const DriveFit& f);
 // The fitted keys as lines to paste into a mill file (dotted keys, each with its sigma).
