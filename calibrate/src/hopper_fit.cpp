@@ -350,6 +350,10 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
     f.step_change_sigma = step_sigma[j];
     r.coefficients.push_back(f);
   }
+  hopper::HopperConfig fitted = start_cfg;
+  for (std::size_t j = 0; j < np; ++j) coefficient_of(fitted, e.coefficients[j].key) = best_theta[j];
+  r.particle_particle = fitted.particle_particle;
+  r.particle_wall = fitted.particle_wall;
   r.wall_s = wall();
   if (r.ended_by == "converged" && r.wall_s > e.max_wall_s) r.ended_by = "max_wall_s";
   return r;

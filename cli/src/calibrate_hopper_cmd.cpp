@@ -67,18 +67,8 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
       ms.push_back({{"frequency_Hz", ex.measurements[m].frequency_Hz}, {"rate_per_s", ex.measurements[m].rate_per_s},
                     {"rate_std_per_s", ex.measurements[m].rate_std_per_s}, {"start_rate_per_s", number(f.rate_at_start_per_s[m])},
                     {"fitted_rate_per_s", number(f.rate_fitted_per_s[m])}, {"model_std_per_s", number(f.model_std_per_s[m])}});
-    // the contacts the fitted hopper runs with: its file, the experiment's overrides, the fitted values
-    std::vector<std::string> sets = ex.hopper_sets;
-    for (const auto& c : f.coefficients) {
-      char kv[160];
-      std::snprintf(kv, sizeof kv, "contact.%s=%.17g", c.key.c_str(), c.value);  // keys below [contact]
-      sets.push_back(kv);
-    }
-    const auto fitted_cfg = hopper::load_config(ex.hopper_path, sets);
-    const json contact =
-        fitted_cfg ? hopper_contact_json(fitted_cfg->particle_particle, fitted_cfg->particle_wall) : json(nullptr);
     const json out = {{"experiment", ex.source}, {"hopper", ex.hopper_path}, {"note", ex.note}, {"particles", f.particles},
-                      {"contact", contact},
+                      {"contact", hopper_contact_json(f.particle_particle, f.particle_wall)},
                       {"seeds", f.seeds}, {"coefficients", cs}, {"measurements", ms}, {"chi2_start", f.chi2_start}, {"chi2", f.chi2},
                       {"evaluations", f.evaluations}, {"runs", f.runs}, {"ended_by", f.ended_by}, {"wall_s", f.wall_s}};
     std::printf("%s\n", out.dump(2).c_str());

@@ -30,12 +30,8 @@ int run_export(const Args& g) {
   auto cfg = load_mill_file(g.config, g.sets, TimeStepCheck::skip);
   if (!cfg) return 1;
   // refuse before settling: what cannot be exported is known from the config alone
-  const auto plain = [](const dem::InteractionSettings& p) {
-    return p.normal_model == dem::NormalModel::hertz && p.cohesion == dem::Cohesion::none;
-  };
-  if (cfg->drive != twin::Drive::constant || !cfg->is_attritor() || !plain(cfg->ball_ball) || !plain(cfg->ball_wall)) {
-    auto refused = liggghts::export_deck(*cfg, twin::SettledState{cfg->settle_fingerprint(), 0, {}}, g.dir);
-    std::fprintf(stderr, "milltwin dem export: %s\n", refused ? "cannot export" : refused.error().c_str());
+  if (const std::string why = liggghts::export_refusal(*cfg); !why.empty()) {
+    std::fprintf(stderr, "milltwin dem export: %s\n", why.c_str());
     return 1;
   }
   const std::string restart = g.no_restart ? std::string() : (g.restart.empty() ? default_restart_path(*cfg) : g.restart);
@@ -67,7 +63,7 @@ int run_export(const Args& g) {
                cfg->name.c_str(), r->balls, reused ? "reused" : "settled now", r->stl_triangles,
                r->stl_max_radius_error_m * 1e3, g.dir.c_str(), g.dir.c_str());
   for (const auto& [name, p] : {std::pair{"ball_ball", &cfg->ball_ball}, std::pair{"ball_wall", &cfg->ball_wall}}) {
-    const std::string model = p->rolling_model ? dem::rolling_model_name(*p->rolling_model) : cfg->rolling_model;
+    const std::string model = liggghts::twin_rolling_model(*p, cfg->rolling_model);
     const std::string form = liggghts::liggghts_rolling_form(*p, cfg->rolling_model, g.rolling_form);
     if ((model == "relative" && form == "cdt") || (model == "epsd" && form == "epsd")) continue;
     std::fprintf(stderr,

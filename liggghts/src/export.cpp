@@ -91,38 +91,47 @@ std::string g17(double x) {
 
 }  // namespace
 
+std::string twin_rolling_model(const dem::InteractionSettings& pair, const std::string& file_default) {
+  return pair.rolling_model ? dem::rolling_model_name(*pair.rolling_model) : file_default;
+}
+
 std::string liggghts_rolling_form(const dem::InteractionSettings& pair, const std::string& file_default,
                                   const std::string& forced) {
   if (!forced.empty()) return forced;
-  const std::string model = pair.rolling_model ? dem::rolling_model_name(*pair.rolling_model) : file_default;
-  return model == "epsd" ? "epsd" : "cdt";
+  return twin_rolling_model(pair, file_default) == "epsd" ? "epsd" : "cdt";
+}
+
+std::string export_refusal(const twin::MillConfig& c) {
+  const std::string where = c.source.empty() ? c.name : c.source;
+  if (!c.is_attritor())
+    return where + ": mill.kind = \"" + std::string(twin::mill_kind_name(c.kind)) +
+           "\": only the attritor exports to LIGGGHTS (its vial stands still; the planetary's and the "
+           "shaker's vials move on paths LIGGGHTS's primitive walls cannot follow)";
+  if (c.drive != twin::Drive::constant)
+    return where +
+           ": impeller.drive = \"responsive\" cannot be exported to LIGGGHTS: a responsive impeller's speed "
+           "follows the motor's torque law and the balls' torque (and its shaft may move sideways), while "
+           "LIGGGHTS's fix move/mesh only prescribes a mesh's motion; export the constant-speed twin "
+           "(impeller.drive = \"constant\")";
+  for (const auto& [name, p] : {std::pair{"ball_ball", &c.ball_ball}, std::pair{"ball_wall", &c.ball_wall}}) {
+    if (p->normal_model != dem::NormalModel::hertz || p->cohesion != dem::Cohesion::none)
+      return where + ": contact." + name + " runs normal_model = \"" + dem::normal_model_name(p->normal_model) +
+             "\", cohesion = \"" + dem::cohesion_name(p->cohesion) +
+             "\": only hertz without cohesion exports to LIGGGHTS (its thornton_ning and sjkr are other "
+             "laws than the twin's thornton and jkr)";
+  }
+  return {};
 }
 
 Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::SettledState& state, const std::string& dir,
                                   const ExportOptions& o) {
   const std::string where = c.source.empty() ? c.name : c.source;
-  if (!c.is_attritor())
-    return dem::Error{where + ": mill.kind = \"" + std::string(twin::mill_kind_name(c.kind)) +
-                      "\": only the attritor exports to LIGGGHTS (its vial stands still; the planetary's and the "
-                      "shaker's vials move on paths LIGGGHTS's primitive walls cannot follow)"};
-  if (c.drive != twin::Drive::constant)
-    return dem::Error{where +
-                      ": impeller.drive = \"responsive\" cannot be exported to LIGGGHTS: a responsive impeller's speed "
-                      "follows the motor's torque law and the balls' torque (and its shaft may move sideways), while "
-                      "LIGGGHTS's fix move/mesh only prescribes a mesh's motion; export the constant-speed twin "
-                      "(impeller.drive = \"constant\")"};
+  if (const std::string why = export_refusal(c); !why.empty()) return dem::Error{why};
   if (state.fingerprint != c.settle_fingerprint())
     return dem::Error{where + ": the settled state was made for another configuration (fingerprint differs)"};
   if (o.stl_sides < 6 || o.stl_cap_rings < 1) return dem::Error{"stl resolution: sides >= 6, cap rings >= 1"};
   if (!o.rolling_form.empty() && o.rolling_form != "cdt" && o.rolling_form != "epsd" && o.rolling_form != "epsd2")
     return dem::Error{"LIGGGHTS rolling form \"" + o.rolling_form + "\": expected cdt, epsd or epsd2"};
-  for (const auto& [name, p] : {std::pair{"ball_ball", &c.ball_ball}, std::pair{"ball_wall", &c.ball_wall}}) {
-    if (p->normal_model != dem::NormalModel::hertz || p->cohesion != dem::Cohesion::none)
-      return dem::Error{where + ": contact." + name + " runs normal_model = \"" +
-                        dem::normal_model_name(p->normal_model) + "\", cohesion = \"" + dem::cohesion_name(p->cohesion) +
-                        "\": only hertz without cohesion exports to LIGGGHTS (its thornton_ning and sjkr are other "
-                        "laws than the twin's thornton and jkr)"};
-  }
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return dem::Error{dir + ": " + ec.message()};
@@ -194,14 +203,12 @@ Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::Settled
   const std::string roll_bw = liggghts_rolling_form(bw, c.rolling_model, o.rolling_form);
   const std::string model_bb = "model hertz tangential history rolling_friction " + roll_bb;
   const std::string model_bw = "model hertz tangential history rolling_friction " + roll_bw;
-  const auto twin_model = [&](const dem::InteractionSettings& p) {
-    return std::string(p.rolling_model ? dem::rolling_model_name(*p.rolling_model) : c.rolling_model.c_str());
-  };
   std::ostringstream in;
   in << "# in.milltwin: written by `milltwin dem export --liggghts` from " << where << " (" << c.name << ")\n"
      << "# Run from this folder: mpirun -np N liggghts -in in.milltwin; then milltwin dem import --liggghts .\n"
      << "# Contact model: Hertz + restitution damping, tangential history; rolling friction: ball-ball " << roll_bb
-     << " (the twin's \"" << twin_model(bb) << "\"), ball-wall " << roll_bw << " (the twin's \"" << twin_model(bw)
+     << " (the twin's \"" << twin_rolling_model(bb, c.rolling_model) << "\"), ball-wall " << roll_bw
+     << " (the twin's \"" << twin_rolling_model(bw, c.rolling_model)
      << "\").\n# cdt = the twin's \"relative\" (relative rotation, R*); epsd = the twin's \"epsd\" (the rolling "
      << "spring k_r = 2.25 k_n mu_r^2 R*^2\n# with its dashpot eta_r); epsd2: k_r = k_t R*^2, no dashpot; the twin's "
      << "\"own\" (each ball's own spin and radius) has no LIGGGHTS form"     << ".\n# LIGGGHTS derives the shear modulus from E and nu: G = E / (2 (1 + nu)) = "

@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "milltwin/dem/material.hpp"
 #include "milltwin/dem/result.hpp"
 
 namespace milltwin::calibrate {
@@ -86,6 +87,9 @@ struct HopperFitResult {
   double wall_s = 0;
   std::string ended_by;  // "converged", "max_evaluations", "max_wall_s"
   int particles = 0;
+  // the hopper's two pairs at the fitted values (its file and the experiment's overrides
+  // otherwise): what `calibrate hopper --json` records as `contact`
+  dem::InteractionSettings particle_particle, particle_wall;
 };
 
 // progress(done, total_estimate, detail)

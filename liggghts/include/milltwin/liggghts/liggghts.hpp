@@ -33,6 +33,8 @@ struct ExportOptions {
   std::string rolling_form;
 };
 
+// The twin's rolling model of a pair ("own", "relative", "epsd"): its own, else the file's.
+std::string twin_rolling_model(const dem::InteractionSettings& pair, const std::string& file_default);
 // The LIGGGHTS rolling form a pair of the twin runs as (the rule of ExportOptions::rolling_form);
 // `file_default` is the mill file's contact.rolling_model.
 std::string liggghts_rolling_form(const dem::InteractionSettings& pair, const std::string& file_default,
@@ -49,6 +51,9 @@ struct ExportSummary {
 // Refuses what LIGGGHTS cannot run the twin's way: a responsive impeller (its speed follows a
 // torque law and its axis may move; LIGGGHTS's move/mesh only prescribes motion), a vial that
 // moves (planetary, shaker), a reduced twin's scaled speeds are fine.
+// What of the config alone keeps it from LIGGGHTS (export_deck's refusals that need no
+// state): the reason, naming the file and key, or "" when it exports.
+std::string export_refusal(const twin::MillConfig& c);
 Result<ExportSummary> export_deck(const twin::MillConfig& c, const twin::SettledState& state, const std::string& dir,
                                   const ExportOptions& o = {});
 
