@@ -190,10 +190,12 @@ Result<MillConfig> read(Reader& r) {
     cross(2 * c.ball_radius_m >= c.vial_radius_m || 2 * c.ball_radius_m >= c.vial_height_m,
           "balls.diameter_mm must be below vial.diameter_mm / 2 and vial.height_mm");
     // coated media (contact.<pair>.coating_*): the layer must hold the yield (ball on ball: R* = R/2; on a wall: R)
-    const double ys = dem::contact::effective_youngs_Pa(c.ball_material, c.wall_material);
-    for (const auto& [pair, i, r_eff] : {std::tuple{"contact.ball_ball", &c.ball_ball, c.ball_radius_m / 2},
-                                         std::tuple{"contact.ball_wall", &c.ball_wall, c.ball_radius_m}}) {
-      const std::string bad = contact::coating_check(*i, pair, ys, r_eff);
+    const double y_bb = dem::contact::effective_youngs_Pa(c.ball_material, c.ball_material);
+    const double y_bw = dem::contact::effective_youngs_Pa(c.ball_material, c.wall_material);
+    for (const auto& [pair, i, y_eff, r_eff] :
+         {std::tuple{"contact.ball_ball", &c.ball_ball, y_bb, c.ball_radius_m / 2},
+          std::tuple{"contact.ball_wall", &c.ball_wall, y_bw, c.ball_radius_m}}) {
+      const std::string bad = contact::coating_check(*i, pair, y_eff, r_eff);
       cross(!bad.empty(), bad);
     }
     if (c.kind == MillKind::planetary)
