@@ -56,9 +56,13 @@ struct alignas(64) ContactCold {
   // persistent while touching, and its energy at the last step.
   Vec3 roll_spring_Nm;
   double u_r_J = 0;
-  // The elastic-plastic normal spring (NormalModel::thornton): the largest overlap of this
-  // contact so far, and its plastic work at the last step; the event's plastic work.
-  double max_overlap_m = 0;
+  // The normal spring's state, by the pair's model (a pair runs one: jkr needs hertz,
+  // material.cpp): thornton, the largest overlap of this contact so far (m); jkr, the
+  // attached branch's sqrt(a) at the last step, where the next step's Newton solve starts
+  // (m^1/2; 0: a new contact, solved from a cold start); hertz, unused. 0 at a separation.
+  double normal_spring_state = 0;
+  // The elastic-plastic normal spring's (thornton) plastic work at the last step; the
+  // event's plastic work.
   double w_p_J = 0;
   // JKR cohesion: the normal spring's energy at the last step (from d = 0 along the attached
   // branch), released into the cohesion book when the contact snaps off; 0 otherwise.

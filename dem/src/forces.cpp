@@ -1,7 +1,10 @@
 // The force pass: the contact law on every live candidate (in parallel, into per-contact
 // slots), then the sums of forces and torques per ball and the balls' torque on the bodies.
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include "engine.hpp"
 #include "milltwin/dem/contact_model.hpp"
@@ -12,6 +15,27 @@ namespace milltwin::dem {
 using namespace detail;
 
 namespace {
+
+// A JKR pair's constants (contact::jkr_constants), a function of Y*, R* and gamma alone: a
+// small memo per thread by R* (a bed of one bead size has one R* per pair kind, a few bins
+// a few dozen), so that a step takes no cube root. A slot holds its whole key: a clash
+// only recomputes.
+const contact::JkrConstants& jkr_of(const PairConstants& pc, double r_eff_m) {
+  struct Slot {
+    double youngs_eff_Pa = -1, gamma_J_m2 = -1;
+    contact::JkrConstants k;
+  };
+  thread_local std::array<Slot, 32> memo;
+  std::uint64_t bits;
+  std::memcpy(&bits, &r_eff_m, sizeof bits);
+  Slot& s = memo[((bits * 0x9E3779B97F4A7C15ull) >> 59) & 31];
+  if (s.k.r_eff_m != r_eff_m || s.youngs_eff_Pa != pc.youngs_eff_Pa || s.gamma_J_m2 != pc.surface_energy_J_m2) {
+    s.k = contact::jkr_constants(pc.youngs_eff_Pa, r_eff_m, pc.surface_energy_J_m2);
+    s.youngs_eff_Pa = pc.youngs_eff_Pa;
+    s.gamma_J_m2 = pc.surface_energy_J_m2;
+  }
+  return s.k;
+}
 
 // The law (contact_model.hpp's hertz_mindlin) on one contact; `u` is the relative velocity
 // of the ball with respect to its partner at the contact point (half-step velocities).
@@ -26,15 +50,16 @@ Vec3 contact_law(ContactList& L, std::size_t k, const Vec3& nrm, const PairConst
     if (pc.normal_model == NormalModel::thornton) {
       ContactCold& c = L.cold[k];
       const contact::PlasticSpring ps =
-          contact::thornton_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.yield_pressure_Pa, overlap, c.max_overlap_m);
-      c.max_overlap_m = ps.max_overlap_m;
+          contact::thornton_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.yield_pressure_Pa, overlap, c.normal_spring_state);
+      c.normal_spring_state = ps.max_overlap_m;
       o.w_p_new_J = ps.plastic_work_J;
       return contact::mindlin(pc, L.pk[k], g, L.disp[k], dt_hist, ps.spring);
     }
     o.w_p_new_J = 0.0;
     if (pc.cohesion == Cohesion::jkr) {
-      const contact::NormalSpring js = contact::jkr_normal(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2, overlap);
-      L.cold[k].u_coh_J = js.energy_J;  // released into the cohesion book if it snaps off
+      ContactCold& c = L.cold[k];
+      const contact::NormalSpring js = contact::jkr_normal(jkr_of(pc, L.pk[k].r_eff_m), overlap, c.normal_spring_state);
+      c.u_coh_J = js.energy_J;  // released into the cohesion book if it snaps off
       return contact::mindlin(pc, L.pk[k], g, L.disp[k], dt_hist, js);
     }
     return contact::hertz_mindlin(pc, L.pk[k], g, L.disp[k], dt_hist);
@@ -76,7 +101,7 @@ void separated(ContactList& L, std::size_t k, bool sub_models) {
   L.disp[k] = Vec3{};
   if (sub_models) {
     L.cold[k].roll_spring_Nm = Vec3{};  // its energy (cold.u_r_J) is released by the books at the separation
-    L.cold[k].max_overlap_m = 0.0;       // a new contact starts undeformed (its plastic work is booked)
+    L.cold[k].normal_spring_state = 0.0; // a new contact starts undeformed (its plastic work is booked)
     L.cold[k].w_p_J = 0.0;
   }
   L.fa[k] = L.ta[k] = L.tb[k] = Vec3{};  // non-touching pairs add zero (sum_forces adds all)
@@ -123,7 +148,7 @@ void Simulation::Impl::ball_ball(std::size_t k, double dt_hist) {
   if (d2 >= rs * rs || d2 == 0.0) {
     // a JKR contact holds to its snap-off overlap (< 0)
     if (!(pc.cohesion == Cohesion::jkr && (L.flags[k] & kTouch) && d2 > 0.0 &&
-          rs - std::sqrt(d2) > contact::jkr_constants(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2).snap_overlap_m)) {
+          rs - std::sqrt(d2) > jkr_of(pc, L.pk[k].r_eff_m).snap_overlap_m)) {
       separated(L, k, sub_models);
       return;
     }
@@ -168,7 +193,7 @@ void Simulation::Impl::ball_wall(std::size_t k, double dt_hist) {
   if (!sc.valid || sc.overlap_m <= 0.0) {
     // a JKR contact holds to its snap-off overlap (< 0)
     if (!(sc.valid && pc.cohesion == Cohesion::jkr && (L.flags[k] & kTouch) &&
-          sc.overlap_m > contact::jkr_constants(pc.youngs_eff_Pa, L.pk[k].r_eff_m, pc.surface_energy_J_m2).snap_overlap_m)) {
+          sc.overlap_m > jkr_of(pc, L.pk[k].r_eff_m).snap_overlap_m)) {
       separated(L, k, sub_models);
       return;
     }

@@ -157,3 +157,37 @@ TEST(JkrCohesion, DrivenBedBooksCloseOnAnyThreadCount) {
   EXPECT_EQ(hertz.dissipation.cohesion_J, 0.0);
   EXPECT_EQ(test_beds::run_driven_bed(sticky, 2).hash, one.hash);
 }
+
+// The JKR branch solved from a contact's last root (the engine's warm start), from below
+// or above, agrees with the cold start and satisfies its defining equations: the overlap
+// d = a^2/R* - sqrt(2 pi gamma a / Y*) and the force 4 Y* a^3 / (3 R*) - sqrt(8 pi gamma Y* a^3),
+// to 1e-12 of the pull-off force, on the whole branch from the snap-off point up. Within
+// 1e-3 |d_c| of the snap-off point the root is nearly double (d'(a) = 0 there: a rounding
+// of d by 1e-16 moves a by ~1e-8), and the warm and cold starts agree to 1e-6 F_c.
+TEST(JkrCohesion, WarmStartSolvesTheBranchAsTheColdStart) {
+  const double Y = 1.1e11, R = 12.5e-6, gamma = 1e-2;  // two 50 um zirconia beads
+  const contact::JkrConstants k = contact::jkr_constants(Y, R, gamma);
+  const double dc = k.snap_overlap_m;
+  int checked = 0;
+  for (double t = 0.0; t <= 1.0; t += 1.0 / 256.0) {
+    const double d = dc + (40.0 * -dc - dc) * t * t;  // dense near the snap point
+    const contact::NormalSpring cold = contact::jkr_normal(Y, R, gamma, d);
+    const double a = cold.contact_radius_m;
+    EXPECT_NEAR(a * a / R - std::sqrt(2.0 * std::numbers::pi * gamma * a / Y), d, 1e-9 * std::abs(dc)) << d;
+    EXPECT_NEAR(4.0 * Y * a * a * a / (3.0 * R) - std::sqrt(8.0 * std::numbers::pi * gamma * Y * a * a * a), cold.force_N,
+                1e-12 * k.pull_off_N)
+        << d;
+    const bool near_snap = d - dc < 1e-3 * -dc;
+    for (double start : {0.97, 0.999, 1.001, 1.05}) {
+      double root = std::sqrt(a) * start;
+      if (root < k.root_min) continue;
+      const contact::NormalSpring warm = contact::jkr_normal(k, d, root);
+      EXPECT_NEAR(warm.force_N, cold.force_N, (near_snap ? 1e-6 : 1e-12) * k.pull_off_N) << d << " from " << start;
+      EXPECT_NEAR(warm.energy_J, cold.energy_J, 1e-12 * std::max(std::abs(cold.energy_J), k.pull_off_N * -dc))
+          << d << " from " << start;
+      EXPECT_NEAR(root, std::sqrt(a), (near_snap ? 1e-6 : 1e-12) * std::sqrt(a));
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 900);
+}

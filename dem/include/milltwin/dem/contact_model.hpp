@@ -268,7 +268,16 @@ struct NormalSpring {
 // snap-off releases what is left: the books' cohesion).
 struct JkrConstants {
   double a0_m = 0, snap_overlap_m = 0, pull_off_N = 0;
+  // the attached branch's factors, so that a step takes no cube root: with x = sqrt(a),
+  // d = x^4 / R* - c x, F = force_a3 a^3 - force_a15 a x, and the energy's value at a_0
+  double r_eff_m = 0, c = 0, root_min = 0, force_a3 = 0, force_a15 = 0, energy_at_a0_J = 0, friction_load_extra_N = 0;
 };
+// G(a) = integral of F dd/da da: (2A/(5R)) a^5 - (A c/2 + 2B/R) a^3.5 / 3.5 + (B c / 4) a^2
+inline double jkr_energy_integral_J(const JkrConstants& k, double a, double x) {
+  const double r = k.r_eff_m, a2 = a * a;
+  return 2.0 * k.force_a3 / (5.0 * r) * a2 * a2 * a - (0.5 * k.force_a3 * k.c + 2.0 * k.force_a15 / r) * a2 * a * x / 3.5 +
+         0.25 * k.force_a15 * k.c * a2;
+}
 inline JkrConstants jkr_constants(double youngs_eff_Pa, double r_eff_m, double gamma_J_m2) {
   const double c = std::sqrt(2.0 * std::numbers::pi * gamma_J_m2 / youngs_eff_Pa);
   JkrConstants k;
@@ -276,36 +285,46 @@ inline JkrConstants jkr_constants(double youngs_eff_Pa, double r_eff_m, double g
   const double ac = std::cbrt(c * r_eff_m / 4.0 * c * r_eff_m / 4.0);
   k.snap_overlap_m = ac * ac / r_eff_m - c * std::sqrt(ac);
   k.pull_off_N = 1.5 * std::numbers::pi * gamma_J_m2 * r_eff_m;
+  k.r_eff_m = r_eff_m;
+  k.c = c;
+  k.root_min = std::cbrt(c * r_eff_m / 4.0);  // sqrt(a_c): d(x)'s minimum
+  k.force_a3 = 4.0 * youngs_eff_Pa / (3.0 * r_eff_m);
+  k.force_a15 = std::sqrt(8.0 * std::numbers::pi * gamma_J_m2 * youngs_eff_Pa);
+  k.energy_at_a0_J = jkr_energy_integral_J(k, k.a0_m, std::sqrt(k.a0_m));
+  k.friction_load_extra_N = 2.0 * k.pull_off_N;
   return k;
 }
-// The attached branch at overlap d >= d_c (newton's method on x = sqrt(a) from above, where
-// d(x) = x^4/R* - c x is convex and increasing: monotone convergence).
-inline NormalSpring jkr_normal(double youngs_eff_Pa, double r_eff_m, double gamma_J_m2, double overlap_m) {
-  const double c = std::sqrt(2.0 * std::numbers::pi * gamma_J_m2 / youngs_eff_Pa);
-  const double xc = std::pow(c * r_eff_m / 4.0, 1.0 / 3.0);  // sqrt(a_c): d(x)'s minimum
-  double x = std::sqrt(std::sqrt(2.0 * r_eff_m * std::max(overlap_m, 0.0))) + std::cbrt(2.0 * r_eff_m * c);
+// The attached branch at overlap d >= d_c: Newton's method on x = sqrt(a), where
+// d(x) = x^4/R* - c x is convex and increasing for x >= sqrt(a_c). `root` is where it
+// starts and what it ends at: a contact keeps it from one step to the next (the overlap
+// moves little in a step, so two or three steps do), <= 0 starts from above the root
+// (from there the convergence is monotone; from below the first step lands above it).
+// It stops at a step of at most 1e-10 x: the error left is of the order of that step's
+// square.
+inline NormalSpring jkr_normal(const JkrConstants& k, double overlap_m, double& root) {
+  const double r = k.r_eff_m, c = k.c;
+  double x = root > 0.0 ? root : std::sqrt(std::sqrt(2.0 * r * std::max(overlap_m, 0.0))) + std::cbrt(2.0 * r * c);
   for (int it = 0; it < 60; ++it) {
     const double x3 = x * x * x;
-    const double f = x3 * x / r_eff_m - c * x - overlap_m, fp = 4.0 * x3 / r_eff_m - c;
+    const double f = x3 * x / r - c * x - overlap_m, fp = 4.0 * x3 / r - c;
     if (!(fp > 0.0)) break;
-    const double nx = std::max(x - f / fp, xc);
-    if (std::abs(nx - x) <= 1e-15 * x) { x = nx; break; }
+    const double nx = std::max(x - f / fp, k.root_min);
+    if (std::abs(nx - x) <= 1e-10 * x) { x = nx; break; }
     x = nx;
   }
-  const double a = x * x, a3 = a * a * a;
-  const double kA = 4.0 * youngs_eff_Pa / (3.0 * r_eff_m), kB = std::sqrt(8.0 * std::numbers::pi * gamma_J_m2 * youngs_eff_Pa);
-  // G(a) = integral of F dd/da da: (2A/(5R)) a^5 - (A c/2 + 2B/R) a^3.5 / 3.5 + (B c / 4) a^2
-  auto G = [&](double aa, double sa) {
-    return 2.0 * kA / (5.0 * r_eff_m) * aa * aa * aa * aa * aa - (0.5 * kA * c + 2.0 * kB / r_eff_m) * aa * aa * aa * sa / 3.5 +
-           0.25 * kB * c * aa * aa;
-  };
-  const double a0 = std::cbrt(c * r_eff_m * c * r_eff_m);
+  root = x;
+  const double a = x * x;
   NormalSpring s;
-  s.force_N = kA * a3 - kB * a * x;
+  s.force_N = k.force_a3 * a * a * a - k.force_a15 * a * x;
   s.contact_radius_m = a;
-  s.energy_J = G(a, x) - G(a0, std::sqrt(a0));
-  s.friction_load_N = std::max(0.0, s.force_N + 2.0 * 1.5 * std::numbers::pi * gamma_J_m2 * r_eff_m);
+  s.energy_J = jkr_energy_integral_J(k, a, x) - k.energy_at_a0_J;
+  s.friction_load_N = std::max(0.0, s.force_N + k.friction_load_extra_N);
   return s;
+}
+// The same from a cold start (tests, the verification cases).
+inline NormalSpring jkr_normal(double youngs_eff_Pa, double r_eff_m, double gamma_J_m2, double overlap_m) {
+  double root = 0.0;
+  return jkr_normal(jkr_constants(youngs_eff_Pa, r_eff_m, gamma_J_m2), overlap_m, root);
 }
 
 // Elastic-perfectly-plastic normal contact (Thornton, J. Appl. Mech. 64 (1997) 383; Thornton
