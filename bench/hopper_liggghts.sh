@@ -5,7 +5,9 @@
 # same step, the walls as an STL of the three shells (tube, cone, cylinder) moved by
 # `fix move/mesh wiggle` (the two sines: two wiggles), and the beads below the counting
 # plane deleted every 0.5 ms as milltwin's sink removes them. Prints, for each engine, the
-# wall time, particle-steps per second and the beads discharged.
+# wall time, particle-steps per second and the beads discharged. The deck has no cohesion:
+# milltwin runs with both pairs' cohesion off (`--set contact.<pair>.cohesion=none`, before
+# any --set given here), so both engines model the same thing.
 #
 # Usage: bench/hopper_liggghts.sh [CONFIG] [--duration S] [--threads N[,M...]] [--settled FILE]
 #        [--set K=V]... [--milltwin-only]
@@ -22,7 +24,7 @@ lig=${LIGGGHTS:-liggghts}
 config=configs/hopper/zirconia-120Hz.toml
 duration=0.1
 threads=1
-sets=()
+sets=(--set contact.particle_particle.cohesion=none --set contact.particle_wall.cohesion=none)
 settled=()
 milltwin_only=
 while [ $# -gt 0 ]; do

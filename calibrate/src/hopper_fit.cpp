@@ -63,6 +63,7 @@ dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path) {
   e.max_wall_s = r.num("fit.max_wall_s", e.max_wall_s, 1, 1e7, false, false);
   e.threads = static_cast<int>(r.integer("fit.threads", 0, 0, 1024));
   e.seeds = static_cast<int>(r.integer("fit.seeds", e.seeds, 1, 1000));
+  if (const auto only = r.opt_bool("fit.identify_only")) e.identify_only = *only;
   if (const auto sets = r.opt_str_array("fit.set")) e.hopper_sets = *sets;
   if (const toml::node* n = r.get("measurement")) {
     const toml::array* a = n->as_array();
@@ -130,7 +131,7 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   r.particles = static_cast<int>(fills.front().size());
   std::size_t nvary = 0;
   for (const auto& c : e.coefficients) nvary += c.vary ? 1 : 0;
-  const int estimate = static_cast<int>((1 + nvary) + std::min<std::size_t>(nvary, nm) * 4 + nvary);
+  const int estimate = static_cast<int>(e.identify_only ? 1 + nvary : (1 + nvary) + std::min<std::size_t>(nvary, nm) * 4 + nvary);
   std::string failure;
   // the rates at coefficients theta (in their units): per measurement the mean over the fills; the
   // standard error of that mean into *model_std when asked (NaN with one fill)
@@ -260,8 +261,8 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   std::vector<double> best_theta = theta0;
   double best_chi2 = r.chi2_start;
   std::vector<double> best_rates = r.rate_at_start_per_s;
-  r.ended_by = "converged";
-  if (!chosen.empty() && best_chi2 > 0) {
+  r.ended_by = e.identify_only ? "identify_only" : "converged";
+  if (!chosen.empty() && best_chi2 > 0 && !e.identify_only) {
     struct Ctx {
       std::function<double(const double*)> f;
     } ctx;
@@ -317,7 +318,8 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   r.chi2 = best_chi2;
   r.rate_fitted_per_s = best_rates;
   // sensitivities at the optimum, uncertainties of the fitted ones
-  const Eigen::MatrixXd J = jacobian(best_theta, best_rates);
+  // (the start's when the fit never left it: no second set of steps)
+  const Eigen::MatrixXd J = best_theta == theta0 ? J0 : jacobian(best_theta, best_rates);
   if (!failure.empty()) return dem::Error{failure};
   Eigen::VectorXd std_fit = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(chosen.size()), std::nan(""));
   if (!chosen.empty()) {
@@ -348,6 +350,15 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
     for (std::size_t m = 0; m < nm; ++m) f.d_rate_d_coefficient.push_back(J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)));
     f.independent_sigma = independent[j];
     f.step_change_sigma = step_sigma[j];
+    if (c.vary) {
+      f.step = step_of(theta0, j);
+      for (std::size_t m = 0; m < nm; ++m) {
+        const double change = J0(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) * f.step;
+        const double noise = std::sqrt(2.0) * r.model_std_per_s[m];
+        f.step_rate_change_per_s.push_back(change);
+        f.step_rate_change_sigma.push_back(e.seeds >= 2 && noise > 0 ? change / noise : std::nan(""));
+      }
+    }
     r.coefficients.push_back(f);
   }
   hopper::HopperConfig fitted = start_cfg;

@@ -1,4 +1,4 @@
-// `milltwin calibrate hopper EXPERIMENT.toml [--json] [--max-wall S] [--threads N] [--seeds N] [-q]`:
+// `milltwin calibrate hopper EXPERIMENT.toml [--json] [--max-wall S] [--threads N] [--seeds N] [--identify-only] [-q]`:
 // the six interaction coefficients from measured discharge rates (milltwin::calibrate,
 // hopper.hpp). Thin: read, fit, report.
 #include <unistd.h>
@@ -25,9 +25,14 @@ struct HopperFitArgs {
   std::string experiment;
   double max_wall_s = 0;
   int threads = -1, max_evaluations = 0, seeds = 0;
-  bool json_out = false, quiet = false;
+  bool json_out = false, quiet = false, identify_only = false;
 };
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+json numbers(const std::vector<double>& v) {
+  json a = json::array();
+  for (double x : v) a.push_back(number(x));
+  return a;
+}
 
 int run_calibrate_hopper(const HopperFitArgs& a) {
   auto e = calibrate::load_hopper_experiment(a.experiment);
@@ -40,6 +45,7 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
   if (a.threads >= 0) ex.threads = a.threads;
   if (a.max_evaluations > 0) ex.max_evaluations = a.max_evaluations;
   if (a.seeds > 0) ex.seeds = a.seeds;
+  if (a.identify_only) ex.identify_only = true;
   Progress bar("calibrate hopper", 100, !a.quiet && isatty(2) != 0);
   auto r = calibrate::fit_hopper(ex, [&](int done, int total, const std::string& detail) {
     bar.update(static_cast<std::size_t>(std::min(100, 100 * done / std::max(1, total))),
@@ -54,13 +60,14 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
   if (a.json_out) {
     json cs = json::array();
     for (const auto& c : f.coefficients) {
-      json d = json::array();
-      for (double v : c.d_rate_d_coefficient) d.push_back(number(v));
+      const json d = numbers(c.d_rate_d_coefficient);
       cs.push_back({{"key", c.key}, {"start", c.start}, {"value", c.value}, {"min", c.min}, {"max", c.max},
                     {"identifiable", c.identifiable}, {"std", number(c.std)}, {"independent_sigma", number(c.independent_sigma)},
                     {"step_change_sigma", number(c.step_change_sigma)},
                     {"above_noise", std::isfinite(c.step_change_sigma) ? json(c.step_change_sigma >= ex.identify_sigma) : json(nullptr)},
-                    {"d_rate_d_coefficient", d}});
+                    {"d_rate_d_coefficient", d}, {"step", number(c.step)},
+                    {"step_rate_change_per_s", numbers(c.step_rate_change_per_s)},
+                    {"step_rate_change_sigma", numbers(c.step_rate_change_sigma)}});
     }
     json ms = json::array();
     for (std::size_t m = 0; m < ex.measurements.size(); ++m)
@@ -92,6 +99,16 @@ int run_calibrate_hopper(const HopperFitArgs& a) {
                 ex.measurements[m].rate_per_s, ex.measurements[m].rate_std_per_s, f.rate_at_start_per_s[m], model_error,
                 f.rate_fitted_per_s[m]);
   }
+  if (f.seeds >= 2) {
+    std::printf("each step's rate change at the start, beads/s (in units of its noise, sqrt 2 standard errors):\n");
+    for (const auto& c : f.coefficients) {
+      if (c.step_rate_change_per_s.empty()) continue;
+      std::printf("  %-36s step %+8.4g:", c.key.c_str(), c.step);
+      for (std::size_t m = 0; m < c.step_rate_change_per_s.size(); ++m)
+        std::printf("  %+8.0f (%+.1f)", c.step_rate_change_per_s[m], c.step_rate_change_sigma[m]);
+      std::printf("\n");
+    }
+  }
   if (std::none_of(f.coefficients.begin(), f.coefficients.end(), [](const auto& c) { return c.identifiable; }))
     std::printf("no coefficient identifiable: all held at their start (nothing was fitted)\n");
   if (f.seeds < 2)
@@ -120,6 +137,8 @@ struct CalibrateHopperCommand final : Command {
     cmd.add_option("--threads", a.threads, "DEM threads (default fit.threads, 0: OpenMP's)")->check(CLI::NonNegativeNumber);
     cmd.add_option("--seeds", a.seeds, "fills per rate, the model's scatter measured over them (default fit.seeds)")
         ->check(CLI::Range(1, 1000));
+    cmd.add_flag("--identify-only", a.identify_only,
+                 "the start and its sensitivity steps only: what the rates identify, no fit (fit.identify_only)");
     cmd.add_flag("--quiet,-q", a.quiet, "no progress bar");
   }
   int run() override { return run_calibrate_hopper(a); }

@@ -39,7 +39,11 @@ void read_sub_models(config::Reader& r, const std::string& p, dem::InteractionSe
   i.cohesion = dem::parse_cohesion(r.str(p + ".cohesion", "none", {"none", "jkr"})).value_or(dem::Cohesion::none);
   if (i.cohesion == dem::Cohesion::jkr)
     i.surface_energy_J_m2 = r.num(p + ".surface_energy_J_m2", 0, 0, 100, true, false, true);
-  only_for(p + ".surface_energy_J_m2", i.cohesion == dem::Cohesion::jkr, p + ".cohesion = \"jkr\"");
+  // the one exception to "an error, not ignored": a pair's gamma stays allowed with cohesion
+  // "none", so that `--set <pair>.cohesion=none` switches a cohesive file's pair off (the
+  // shipped hopper files are cohesive); it must still be a valid gamma
+  if (i.cohesion == dem::Cohesion::none && r.root->at_path(p + ".surface_energy_J_m2"))
+    (void)r.num(p + ".surface_energy_J_m2", 0, 0, 100, true, false, true);
   if (i.cohesion == dem::Cohesion::jkr && i.normal_model != dem::NormalModel::hertz)
     r.fail(p + ".cohesion", r.get(p + ".cohesion"), "jkr needs " + p + ".normal_model = \"hertz\"");
 }

@@ -658,6 +658,8 @@ TEST_F(Calibrate, HopperJsonRecordsTheFittedContacts) {
   }
   EXPECT_EQ(j["contact"]["particle_wall"]["rolling_model"], "epsd");  // the experiment's override
   EXPECT_EQ(j["contact"]["particle_particle"]["rolling_model"], "own");
+  EXPECT_EQ(j["contact"]["particle_particle"]["cohesion"], "jkr");  // the file's own (the shipped regime)
+  EXPECT_EQ(j["contact"]["particle_wall"]["surface_energy_J_m2"], 1e-2);
 }
 
 }  // namespace

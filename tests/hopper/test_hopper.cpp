@@ -22,9 +22,14 @@ using namespace milltwin;
 namespace {
 
 const std::string kReduced = std::string(MILLTWIN_SOURCE_DIR) + "/configs/hopper/zirconia-reduced.toml";
-// a few hundred beads in a narrower bore: a second per run
+// a few hundred beads in a narrower bore: a second per run. Cohesionless: these tests check
+// the hopper's mechanics (counting, books to the Hertz engine's 2e-3, the fill cache, the
+// fit's arithmetic), which cohesion does not change, at half the cost; the shipped scene's
+// cohesion is checked in HopperRegime.
 const std::vector<std::string> kTiny = {"beads.count=400", "hopper.cylinder_diameter_mm=0.7", "run.settle_s=0.01",
-                                        "run.duration_s=0.02", "run.jam_time_s=0.01"};
+                                        "run.duration_s=0.02", "run.jam_time_s=0.01",
+                                        "contact.particle_particle.cohesion=none", "contact.particle_wall.cohesion=none"};
+const std::vector<std::string> kCohesionless = {"contact.particle_particle.cohesion=none", "contact.particle_wall.cohesion=none"};
 
 std::string temp_file(const std::string& name, const std::string& text) {
   const auto p = std::filesystem::temp_directory_path() / ("milltwin-hopper-" + name);
@@ -349,18 +354,53 @@ TEST(HopperCalibration, SeedsMeasureTheModelsScatter) {
     }
   }
   EXPECT_EQ(r.runs % 2, 0) << "every evaluation runs both fills";
+  // each step's change per measurement, signed, against its noise: the largest is step_change_sigma
+  for (const auto& c : r.coefficients) {
+    if (!std::isfinite(c.step_change_sigma)) {
+      EXPECT_TRUE(c.step_rate_change_per_s.empty()) << c.key;
+      continue;
+    }
+    ASSERT_EQ(c.step_rate_change_per_s.size(), 1u) << c.key;
+    ASSERT_EQ(c.step_rate_change_sigma.size(), 1u) << c.key;
+    EXPECT_NEAR(std::abs(c.step_rate_change_sigma[0]), c.step_change_sigma, 1e-9 * c.step_change_sigma) << c.key;
+    EXPECT_NEAR(c.step_rate_change_sigma[0] * std::sqrt(2.0) * standard_error, c.step_rate_change_per_s[0],
+                1e-6 * mean) << c.key;
+    EXPECT_NEAR(std::abs(c.step), 0.1 * (c.max - c.min), 1e-12) << c.key;
+  }
+
+  // fit.identify_only: the start and its two steps, the same sensitivities, nothing fitted
+  calibrate::HopperExperiment only = e.value();
+  only.identify_only = true;
+  auto ident = calibrate::fit_hopper(only);
+  ASSERT_TRUE(ident) << ident.error();
+  EXPECT_EQ(ident.value().ended_by, "identify_only");
+  EXPECT_EQ(ident.value().evaluations, 3);
+  EXPECT_EQ(ident.value().runs, 6);
+  EXPECT_EQ(ident.value().rate_at_start_per_s, r.rate_at_start_per_s);
+  for (std::size_t j = 0; j < r.coefficients.size(); ++j) {
+    const auto& c = ident.value().coefficients[j];
+    EXPECT_EQ(c.value, c.start) << c.key;
+    EXPECT_EQ(c.identifiable, r.coefficients[j].identifiable) << c.key;
+    EXPECT_EQ(c.step_rate_change_per_s, r.coefficients[j].step_rate_change_per_s) << c.key;
+  }
 }
 
-// The regime of the experiment (docs/hopper.md, "A bed that holds until shaken"): with JKR
-// cohesion of gamma = 1e-2 J/m2 on both pairs, the settled reduced fill lets no bead out in
+// The regime of the experiment (docs/hopper.md, "The regime"): the shipped reduced hopper
+// (JKR cohesion of gamma = 1e-2 J/m2 on both pairs) lets no bead out of its settled fill in
 // 30 ms with the speaker off, and the same fill pours when shaken at 240 Hz (the reduced
 // file's amplitudes at 240 Hz: 0.16 mm and 0.048 mm at 250 Hz); the books close (the
 // snap-offs' work is in the dissipation). Without cohesion the same scene pours with the speaker off.
 TEST(HopperRegime, CohesiveStillBedHoldsAndPoursWhenShaken) {
-  MILLTWIN_SKIP_UNDER_SANITIZERS("three 30 ms runs of 2,000 beads and two settlings, ~2 min");
-  const std::vector<std::string> cohesive = {
-      "contact.particle_particle.cohesion=jkr", "contact.particle_particle.surface_energy_J_m2=1e-2",
-      "contact.particle_wall.cohesion=jkr", "contact.particle_wall.surface_energy_J_m2=1e-2"};
+  MILLTWIN_SKIP_UNDER_SANITIZERS("three 30 ms runs of 2,000 beads and two settlings, ~1.5 min");
+  const std::vector<std::string> cohesive = {};  // the shipped file as it is
+  {
+    auto shipped = hopper::load_config(kReduced);
+    ASSERT_TRUE(shipped) << shipped.error();
+    for (const auto* pair : {&shipped.value().particle_particle, &shipped.value().particle_wall}) {
+      EXPECT_EQ(pair->cohesion, dem::Cohesion::jkr);
+      EXPECT_EQ(pair->surface_energy_J_m2, 1e-2);
+    }
+  }
   const std::vector<std::string> still = {"vibration.amplitude_mm=0", "vibration.amplitude2_mm=0"};
   const std::vector<std::string> shaken = {"vibration.frequency_Hz=240", "vibration.amplitude_mm=0.16",
                                            "vibration.frequency2_Hz=250", "vibration.amplitude2_mm=0.048"};
@@ -396,11 +436,11 @@ TEST(HopperRegime, CohesiveStillBedHoldsAndPoursWhenShaken) {
   // error where JKR contacts form and snap off, not a missing book); cohesionless: 0.2 %.
   EXPECT_LT(std::abs(poured.balance_residual_J), 2e-2 * poured.work_in_J) << poured.balance_residual_J;
 
-  auto plain_cfg = hopper::load_config(kReduced, {});
+  auto plain_cfg = hopper::load_config(kReduced, kCohesionless);
   ASSERT_TRUE(plain_cfg) << plain_cfg.error();
   auto plain_fill = hopper::settle(plain_cfg.value(), 2);
   ASSERT_TRUE(plain_fill) << plain_fill.error();
-  const auto pours_still = discharge(still, plain_fill.value());
+  const auto pours_still = discharge(with(kCohesionless, still), plain_fill.value());
   std::printf("  cohesionless fill: %zu beads out in 30 ms still\n", pours_still.discharge_times_s.size());
   EXPECT_GE(pours_still.discharge_times_s.size(), 20u);
 }

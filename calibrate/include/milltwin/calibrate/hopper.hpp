@@ -59,6 +59,10 @@ struct HopperExperiment {
   double max_wall_s = 3600;
   int threads = 0;
   int seeds = 1;                           // fills per rate (run.seed, run.seed + 1, ...): the mean
+  // fit.identify_only (--identify-only): the start and its steps only (the sensitivities
+  // and the identification, no fit): what an experiment can identify, at 1 + (varied)
+  // evaluations; ended_by "identify_only"
+  bool identify_only = false;
 };
 
 dem::Result<HopperExperiment> load_hopper_experiment(const std::string& path);
@@ -73,6 +77,11 @@ struct HopperCoefficientFit {
   // at the start, max over the measurements of |rate change over the step| / its noise
   // (sqrt 2 x the model's standard error); NaN with one seed (no noise estimate)
   double step_change_sigma = std::numeric_limits<double>::quiet_NaN();
+  // at the start: the step taken (of the coefficient's range, signed: backward at the upper
+  // bound), and per measurement the rate's change over it (beads/s) and that change over
+  // its noise (signed; NaN with one seed). Empty for a held coefficient.
+  double step = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> step_rate_change_per_s, step_rate_change_sigma;
 };
 
 struct HopperFitResult {
@@ -85,7 +94,7 @@ struct HopperFitResult {
   double chi2_start = 0, chi2 = 0;
   int evaluations = 0, runs = 0;
   double wall_s = 0;
-  std::string ended_by;  // "converged", "max_evaluations", "max_wall_s"
+  std::string ended_by;  // "converged", "max_evaluations", "max_wall_s", "identify_only"
   int particles = 0;
   // the hopper's two pairs at the fitted values (its file and the experiment's overrides
   // otherwise): what `calibrate hopper --json` records as `contact`
