@@ -268,15 +268,17 @@ struct NormalSpring {
 // snap-off releases what is left: the books' cohesion).
 struct JkrConstants {
   double a0_m = 0, snap_overlap_m = 0, pull_off_N = 0;
-  // the attached branch's factors, so that a step takes no cube root: with x = sqrt(a),
-  // d = x^4 / R* - c x, F = force_a3 a^3 - force_a15 a x, and the energy's value at a_0
-  double r_eff_m = 0, c = 0, root_min = 0, force_a3 = 0, force_a15 = 0, energy_at_a0_J = 0, friction_load_extra_N = 0;
+  // the attached branch's factors, so that a step takes no cube root and one division per
+  // Newton step: with x = sqrt(a), d = x^4 / R* - c x, F = force_a3 a^3 - force_a15 a x, and
+  // the energy's factors (jkr_energy_integral_J) and value at a_0
+  double r_eff_m = 0, inv_r_eff_per_m = 0, c = 0, root_min = 0, force_a3 = 0, force_a15 = 0;
+  double energy_a5 = 0, energy_a35 = 0, energy_a2 = 0, energy_at_a0_J = 0, friction_load_extra_N = 0;
 };
 // G(a) = integral of F dd/da da: (2A/(5R)) a^5 - (A c/2 + 2B/R) a^3.5 / 3.5 + (B c / 4) a^2
+// (A = force_a3, B = force_a15), with x = sqrt(a)
 inline double jkr_energy_integral_J(const JkrConstants& k, double a, double x) {
-  const double r = k.r_eff_m, a2 = a * a;
-  return 2.0 * k.force_a3 / (5.0 * r) * a2 * a2 * a - (0.5 * k.force_a3 * k.c + 2.0 * k.force_a15 / r) * a2 * a * x / 3.5 +
-         0.25 * k.force_a15 * k.c * a2;
+  const double a2 = a * a;
+  return k.energy_a5 * a2 * a2 * a - k.energy_a35 * a2 * a * x + k.energy_a2 * a2;
 }
 inline JkrConstants jkr_constants(double youngs_eff_Pa, double r_eff_m, double gamma_J_m2) {
   const double c = std::sqrt(2.0 * std::numbers::pi * gamma_J_m2 / youngs_eff_Pa);
@@ -286,10 +288,14 @@ inline JkrConstants jkr_constants(double youngs_eff_Pa, double r_eff_m, double g
   k.snap_overlap_m = ac * ac / r_eff_m - c * std::sqrt(ac);
   k.pull_off_N = 1.5 * std::numbers::pi * gamma_J_m2 * r_eff_m;
   k.r_eff_m = r_eff_m;
+  k.inv_r_eff_per_m = 1.0 / r_eff_m;
   k.c = c;
   k.root_min = std::cbrt(c * r_eff_m / 4.0);  // sqrt(a_c): d(x)'s minimum
   k.force_a3 = 4.0 * youngs_eff_Pa / (3.0 * r_eff_m);
   k.force_a15 = std::sqrt(8.0 * std::numbers::pi * gamma_J_m2 * youngs_eff_Pa);
+  k.energy_a5 = 2.0 * k.force_a3 / (5.0 * r_eff_m);
+  k.energy_a35 = (0.5 * k.force_a3 * c + 2.0 * k.force_a15 / r_eff_m) / 3.5;
+  k.energy_a2 = 0.25 * k.force_a15 * c;
   k.energy_at_a0_J = jkr_energy_integral_J(k, k.a0_m, std::sqrt(k.a0_m));
   k.friction_load_extra_N = 2.0 * k.pull_off_N;
   return k;
@@ -302,11 +308,11 @@ inline JkrConstants jkr_constants(double youngs_eff_Pa, double r_eff_m, double g
 // It stops at a step of at most 1e-10 x: the error left is of the order of that step's
 // square.
 inline NormalSpring jkr_normal(const JkrConstants& k, double overlap_m, double& root) {
-  const double r = k.r_eff_m, c = k.c;
+  const double r = k.r_eff_m, ir = k.inv_r_eff_per_m, c = k.c;
   double x = root > 0.0 ? root : std::sqrt(std::sqrt(2.0 * r * std::max(overlap_m, 0.0))) + std::cbrt(2.0 * r * c);
   for (int it = 0; it < 60; ++it) {
-    const double x3 = x * x * x;
-    const double f = x3 * x / r - c * x - overlap_m, fp = 4.0 * x3 / r - c;
+    const double x3ir = x * x * x * ir;
+    const double f = x3ir * x - c * x - overlap_m, fp = 4.0 * x3ir - c;
     if (!(fp > 0.0)) break;
     const double nx = std::max(x - f / fp, k.root_min);
     if (std::abs(nx - x) <= 1e-10 * x) { x = nx; break; }
