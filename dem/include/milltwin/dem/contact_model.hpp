@@ -284,13 +284,13 @@ inline JkrConstants jkr_constants(double youngs_eff_Pa, double r_eff_m, double g
   const double c = std::sqrt(2.0 * std::numbers::pi * gamma_J_m2 / youngs_eff_Pa);
   JkrConstants k;
   k.a0_m = std::cbrt(c * r_eff_m * c * r_eff_m);
-  const double ac = std::cbrt(c * r_eff_m / 4.0 * c * r_eff_m / 4.0);
-  k.snap_overlap_m = ac * ac / r_eff_m - c * std::sqrt(ac);
+  k.root_min = std::cbrt(c * r_eff_m / 4.0);  // sqrt(a_c): d(x)'s minimum, where the branch snaps off
+  const double ac = k.root_min * k.root_min;
+  k.snap_overlap_m = ac * ac / r_eff_m - c * k.root_min;
   k.pull_off_N = 1.5 * std::numbers::pi * gamma_J_m2 * r_eff_m;
   k.r_eff_m = r_eff_m;
   k.inv_r_eff_per_m = 1.0 / r_eff_m;
   k.c = c;
-  k.root_min = std::cbrt(c * r_eff_m / 4.0);  // sqrt(a_c): d(x)'s minimum
   k.force_a3 = 4.0 * youngs_eff_Pa / (3.0 * r_eff_m);
   k.force_a15 = std::sqrt(8.0 * std::numbers::pi * gamma_J_m2 * youngs_eff_Pa);
   k.energy_a5 = 2.0 * k.force_a3 / (5.0 * r_eff_m);
