@@ -212,20 +212,24 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
   r.chi2_start = chi2_of(r.rate_at_start_per_s);
   const Eigen::MatrixXd J0 = jacobian(theta0, r.rate_at_start_per_s);
   if (!failure.empty()) return dem::Error{failure};
-  // each step's largest rate change against its noise (the difference of two means: sqrt 2
-  // standard errors); below identify_sigma a coefficient's sensitivity is the flow's scatter
-  std::vector<double> step_sigma(np, std::nan(""));
-  if (e.seeds >= 2)
-    for (std::size_t j = 0; j < np; ++j) {
-      if (!e.coefficients[j].vary) continue;
-      double best = 0;
-      for (std::size_t m = 0; m < nm; ++m) {
-        const double noise = std::sqrt(2.0) * r.model_std_per_s[m];
-        const double change = std::abs(J0(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) * step_of(theta0, j));
-        best = std::max(best, noise > 0 ? change / noise : std::numeric_limits<double>::infinity());
-      }
-      step_sigma[j] = best;
+  // each step's rate change per measurement, and against its noise (the difference of two
+  // means: sqrt 2 standard errors; NaN with one seed); the largest of the latter is the
+  // step's figure: below identify_sigma a coefficient's sensitivity is the flow's scatter
+  std::vector<double> step(np, std::nan("")), step_sigma(np, std::nan(""));
+  std::vector<std::vector<double>> step_change(np), step_change_sigma(np);
+  for (std::size_t j = 0; j < np; ++j) {
+    if (!e.coefficients[j].vary) continue;
+    step[j] = step_of(theta0, j);
+    double best = 0;
+    for (std::size_t m = 0; m < nm; ++m) {
+      const double change = J0(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) * step[j];
+      const double noise = std::sqrt(2.0) * r.model_std_per_s[m];
+      step_change[j].push_back(change);
+      step_change_sigma[j].push_back(e.seeds >= 2 && noise > 0 ? change / noise : std::nan(""));
+      best = std::max(best, noise > 0 ? std::abs(change) / noise : std::numeric_limits<double>::infinity());
     }
+    if (e.seeds >= 2) step_sigma[j] = best;
+  }
   auto above_noise = [&](std::size_t j) { return e.seeds < 2 || step_sigma[j] >= e.identify_sigma; };
   // identification: the Jacobian scaled to "standard uncertainties over the range"
   Eigen::MatrixXd S = J0;
@@ -350,15 +354,9 @@ dem::Result<HopperFitResult> fit_hopper(const HopperExperiment& e,
     for (std::size_t m = 0; m < nm; ++m) f.d_rate_d_coefficient.push_back(J(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)));
     f.independent_sigma = independent[j];
     f.step_change_sigma = step_sigma[j];
-    if (c.vary) {
-      f.step = step_of(theta0, j);
-      for (std::size_t m = 0; m < nm; ++m) {
-        const double change = J0(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(j)) * f.step;
-        const double noise = std::sqrt(2.0) * r.model_std_per_s[m];
-        f.step_rate_change_per_s.push_back(change);
-        f.step_rate_change_sigma.push_back(e.seeds >= 2 && noise > 0 ? change / noise : std::nan(""));
-      }
-    }
+    f.step = step[j];
+    f.step_rate_change_per_s = step_change[j];
+    f.step_rate_change_sigma = step_change_sigma[j];
     r.coefficients.push_back(f);
   }
   hopper::HopperConfig fitted = start_cfg;

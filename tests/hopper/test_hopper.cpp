@@ -26,10 +26,13 @@ const std::string kReduced = std::string(MILLTWIN_SOURCE_DIR) + "/configs/hopper
 // the hopper's mechanics (counting, books to the Hertz engine's 2e-3, the fill cache, the
 // fit's arithmetic), which cohesion does not change, at half the cost; the shipped scene's
 // cohesion is checked in HopperRegime.
-const std::vector<std::string> kTiny = {"beads.count=400", "hopper.cylinder_diameter_mm=0.7", "run.settle_s=0.01",
-                                        "run.duration_s=0.02", "run.jam_time_s=0.01",
-                                        "contact.particle_particle.cohesion=none", "contact.particle_wall.cohesion=none"};
 const std::vector<std::string> kCohesionless = {"contact.particle_particle.cohesion=none", "contact.particle_wall.cohesion=none"};
+const std::vector<std::string> kTiny = [] {
+  std::vector<std::string> s = {"beads.count=400", "hopper.cylinder_diameter_mm=0.7", "run.settle_s=0.01",
+                                "run.duration_s=0.02", "run.jam_time_s=0.01"};
+  s.insert(s.end(), kCohesionless.begin(), kCohesionless.end());
+  return s;
+}();
 
 std::string temp_file(const std::string& name, const std::string& text) {
   const auto p = std::filesystem::temp_directory_path() / ("milltwin-hopper-" + name);
