@@ -161,25 +161,43 @@ ContactWork Simulation::Impl::contact_work(const ContactList& L, std::size_t k, 
   return ew;
 }
 
-// A team's share of the books, in the next step's ball pass: for the pairs this thread
-// found touching, each contact's work (from v_full and w_full) and its event record; the
-// terms of the sums over contacts, and the separations, packed in the list's order for
-// the master's serial loop (account_serial), which keeps the sums' order.
+// A team's share of the books, in the next step's ball pass: each thread takes a run
+// (books_cut) of the pairs the last force pass found touching or just separated (every
+// thread's touched list, in thread order: the pairs in index order), each contact's work
+// (from v_full and w_full) and its event record; the terms of the sums over contacts, and
+// the separations, packed in that order for the master's serial loop (account_serial),
+// which keeps the sums' order. Each contact is visited by one thread; the runs
+// concatenate in thread order, so the packed lists read in thread order are the list's
+// order. A run cut by time rather than the thread's own touched list: the force pass's
+// shares balance its own cost, not the books'.
 void Simulation::Impl::account_pass(ContactList& L, bool wall) {
   const bool books = set.energy_accounting;
   const double dt = set.time_step_s, h = 0.5 * dt;
-  Touched& mine = touched[static_cast<std::size_t>(thread_id())];
-  std::vector<PackedWork>& packed = wall ? mine.wbw : mine.wbb;
+  const int me = thread_id();
+  std::vector<PackedWork>& packed =
+      wall ? touched[static_cast<std::size_t>(me)].wbw : touched[static_cast<std::size_t>(me)].wbb;
   packed.clear();
-  for (int kk : wall ? mine.bw : mine.bb) {
-    const auto k = static_cast<std::size_t>(kk);
-    const std::uint8_t fl = L.flags[k];
-    if (fl & kTouch) {
-      const ContactWork ew = books ? contact_work<true>(L, k, wall, dt, h) : ContactWork{};
-      touch_record(L, k, ew);
-      if (books) packed.push_back({ew, L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], kk, fl});
-    } else if (fl & kClosed) {
-      packed.push_back({ContactWork{}, 0, 0, kk, fl});
+  const auto list_of = [&](int t) -> const std::vector<int>& {
+    return wall ? touched[static_cast<std::size_t>(t)].bw : touched[static_cast<std::size_t>(t)].bb;
+  };
+  std::size_t total = 0;
+  for (int t = 0; t < team_size; ++t) total += list_of(t).size();
+  const auto [q0, q1] = books_cut.range(total, me, team_size);
+  std::size_t base = 0;
+  for (int t = 0; t < team_size && base < q1; base += list_of(t).size(), ++t) {
+    const std::vector<int>& list = list_of(t);
+    const std::size_t s0 = std::max(q0, base) - base, s1 = std::min(q1, base + list.size()) - base;
+    for (std::size_t s = s0; s < s1; ++s) {
+      const int kk = list[s];
+      const auto k = static_cast<std::size_t>(kk);
+      const std::uint8_t fl = L.flags[k];
+      if (fl & kTouch) {
+        const ContactWork ew = books ? contact_work<true>(L, k, wall, dt, h) : ContactWork{};
+        touch_record(L, k, ew);
+        if (books) packed.push_back({ew, L.a[k], wall ? prim_body[static_cast<std::size_t>(L.b[k])] : L.b[k], kk, fl});
+      } else if (fl & kClosed) {
+        packed.push_back({ContactWork{}, 0, 0, kk, fl});
+      }
     }
   }
 }

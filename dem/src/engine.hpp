@@ -27,6 +27,7 @@
 
 #include "body_state.hpp"
 #include "contact_list.hpp"
+#include "timed_cut.hpp"
 #include "milltwin/dem/simulation.hpp"
 #include "milltwin/dem/step_profile.hpp"
 #include "team.hpp"
@@ -239,7 +240,7 @@ struct Simulation::Impl {
 
   // --- partition.cpp: the team's shares of the force pass (words of the live bits) and
   // of the sums (balls), thread t's from share[t] to share[t + 1]
-  std::vector<long> share_bb, share_bw, share_balls;
+  std::vector<long> share_bb, share_bw;
   // A pair touching at the last step against a live candidate's distance test, in the
   // cost of a step's work (the shares' estimate, the adaptive team's measure).
   static constexpr int kTouchCost = 16;
@@ -252,6 +253,15 @@ struct Simulation::Impl {
     long cost = 0;
   };
   std::vector<ForceTime> force_time;
+  // The team's runs of the last step's books (account_pass: each touched list's entries)
+  // and its ranges of balls in the sums (gather_forces), cut by time: the data a contact's
+  // work reads, and a ball's terms, sit in one core's cache or the other's, so equal
+  // counts are not equal times. From kSerialSumsPairs touched pairs on (timed_cuts) each
+  // thread clocks its run and its ball pass, and its sums, and the master moves both cuts
+  // so that the threads end each phase together (plan_timed_cuts); below it, equal counts.
+  detail::TimedCut books_cut, sums_cut;
+  bool timed_cuts = false;
+  void plan_timed_cuts(int team);
   void plan_shares(int team, bool after_rebuild);
   void force_clock(bool start);
   // Between rebuilds the shares stay valid (the lists' words and the balls do not change)

@@ -308,15 +308,17 @@ void Simulation::Impl::add_touching_forces(int i0, int i1) {
 
 void Simulation::Impl::scatter_forces() { add_touching_forces(0, n()); }
 
-// A team's sums: each thread owns a range of balls (share_balls), starts them from their
+// A team's sums: each thread owns a range of balls (sums_cut), starts them from their
 // weight and adds the touching pairs whose ball is in its range. A thread reads only the
 // touching pairs, not every candidate entry of its balls (a gather over per-ball entries
 // visited ~10 candidates per contact). Then, for its balls with a touching contact, the
 // full-step velocities the contacts' work reads (full_step_velocities).
 void Simulation::Impl::gather_forces() {
   const Vec3 g = set.gravity_m_per_s2;
-  const int i0 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id())]);
-  const int i1 = static_cast<int>(share_balls[static_cast<std::size_t>(thread_id()) + 1]);
+  const int tid = thread_id();
+  if (timed_cuts) sums_cut.mark(tid, 0);
+  const auto range = sums_cut.range(static_cast<std::size_t>(n()), tid, team_size);
+  const int i0 = static_cast<int>(range.first), i1 = static_cast<int>(range.second);
   for (int i = i0; i < i1; ++i) {
     const auto si = static_cast<std::size_t>(i);
     f[si] = g * mass[si];
@@ -324,6 +326,7 @@ void Simulation::Impl::gather_forces() {
   }
   add_touching_forces(i0, i1);
   full_step_velocities(i0, i1);
+  if (timed_cuts) sums_cut.mark(tid, 1);
 }
 
 // The full-step velocities (v_full, w_full: v + the deferred half kick, as kick_v gives it)

@@ -113,11 +113,7 @@ void Simulation::Impl::plan_shares(int team, bool after_rebuild) {
       c += cost[static_cast<std::size_t>(k)];
     force_time[static_cast<std::size_t>(t)].cost = c;
   }
-  // the sums (gather_forces): every thread reads all touching pairs and adds those of its
-  // balls, then sets its balls' weight and full-step velocities: equal counts of balls
   const long N = n();
-  share_balls.assign(static_cast<std::size_t>(team) + 1, N);
-  for (int t = 0; t < team; ++t) share_balls[static_cast<std::size_t>(t)] = N * t / team;
   planned_team = team;
   planned_bb_words = nbb;
   planned_bw_words = nbw;
@@ -125,4 +121,90 @@ void Simulation::Impl::plan_shares(int team, bool after_rebuild) {
   steps_since_plan = 0;
 }
 
+// Master, after the ball pass's barrier: the team's cuts of the books' runs and of the
+// sums' balls for the next step, from the clocks of this step's books and ball pass and
+// of the last step's sums.
+void Simulation::Impl::plan_timed_cuts(int team) {
+  books_cut.plan(team, timed_cuts, kSpeedWeight, kSpeedClamp);
+  sums_cut.plan(team, timed_cuts, kSpeedWeight, kSpeedClamp);
+}
+
+// --- TimedCut
+
 }  // namespace milltwin::dem
+
+namespace milltwin::dem::detail {
+
+std::pair<std::size_t, std::size_t> TimedCut::range(std::size_t items, int t, int team) const {
+  const auto nt = static_cast<std::size_t>(team);
+  const auto k = static_cast<std::size_t>(t);
+  if (share.size() != nt + 1) return {items * k / nt, items * (k + 1) / nt};
+  const auto at = [&](std::size_t j) {
+    if (j == 0) return std::size_t{0};
+    if (j == nt) return items;
+    return std::min(items, static_cast<std::size_t>(share[j] * static_cast<double>(items)));
+  };
+  return {at(k), std::max(at(k), at(k + 1))};
+}
+
+void TimedCut::mark(int t, int mark) {
+  Clock& c = clock[static_cast<std::size_t>(t)];
+  const double now = std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  if (mark == 0) {
+    c.start_s = now;
+  } else if (mark == 1) {
+    c.run_s = now - c.start_s;
+    c.start_s = now;
+  } else {
+    c.lead_s = now - c.start_s;
+  }
+}
+
+std::vector<double> TimedCut::balance(const std::vector<double>& whole_s, const std::vector<double>& lead_s) {
+  const std::size_t nt = whole_s.size();
+  double inv = 0.0, lead = 0.0;
+  for (std::size_t t = 0; t < nt; ++t) {
+    inv += 1.0 / whole_s[t];
+    lead += lead_s[t] / whole_s[t];
+  }
+  const double T = (1.0 + lead) / inv;  // the common end: sum over t of (T - lead_t) / whole_t = 1
+  std::vector<double> f(nt);
+  double sum = 0.0;
+  for (std::size_t t = 0; t < nt; ++t) {
+    f[t] = std::clamp((T - lead_s[t]) / whole_s[t], 0.05 / static_cast<double>(nt), 1.0);
+    sum += f[t];
+  }
+  for (double& x : f) x /= sum;
+  return f;
+}
+
+void TimedCut::plan(int team, bool on, double weight, double clamp) {
+  const auto nt = static_cast<std::size_t>(team);
+  if (!on || clock.size() < nt) {
+    share.clear();
+    return;
+  }
+  const auto mean = [&](double& m, double x) {
+    if (m <= 0.0) m = x;
+    else m += weight * (std::clamp(x, m / clamp, m * clamp) - m);
+  };
+  bool measured = share.size() == nt + 1;  // the clocks measured this cut
+  for (std::size_t t = 0; t < nt && measured; ++t) {
+    Clock& c = clock[t];
+    const double frac = share[t + 1] - share[t];
+    if (frac > 0.0 && c.run_s > 0.0) mean(c.whole_s, c.run_s / frac);
+    mean(c.lead_mean_s, c.lead_s);
+  }
+  std::vector<double> whole(nt), lead(nt);
+  for (std::size_t t = 0; t < nt && measured; ++t) {
+    whole[t] = clock[t].whole_s;
+    lead[t] = clock[t].lead_mean_s;
+    measured = whole[t] > 0.0;
+  }
+  const std::vector<double> f = measured ? balance(whole, lead) : std::vector<double>(nt, 1.0 / static_cast<double>(nt));
+  share.assign(nt + 1, 0.0);
+  for (std::size_t t = 0; t < nt; ++t) share[t + 1] = share[t] + f[t];
+  share[nt] = 1.0;
+}
+
+}  // namespace milltwin::dem::detail

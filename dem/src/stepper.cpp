@@ -41,6 +41,8 @@ Simulation::Impl::Impl(const SimulationSettings& s, MaterialTable tab)
   touched.resize(static_cast<std::size_t>(threads));
   rebuild_parts.resize(static_cast<std::size_t>(threads));
   force_time.resize(static_cast<std::size_t>(threads));
+  books_cut.clock.resize(static_cast<std::size_t>(threads));
+  sums_cut.clock.resize(static_cast<std::size_t>(threads));
   steps_per_sample = std::max<std::int64_t>(1, std::llround(s.series_interval_s / s.time_step_s));
   const int nm = table.material_count();
   for (int a = 0; a < nm; ++a)
@@ -159,16 +161,20 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
   const bool par = team > 1;
   const bool master = thread_id() == 0;
   if (par && books_pending) {  // 1. team: the last step's contacts' work (from v_full, w_full)
+    if (timed_cuts) books_cut.mark(thread_id(), 0);
     account_pass(bb, false);
     account_pass(bw, true);
+    if (timed_cuts) books_cut.mark(thread_id(), 1);
     lap(StepStage::contact_work);
   }
   kick_drift(dt, h, pending);  // 1. the balls' kicks and drift; the balls past the sink
   sink_scan(team);
+  if (par && books_pending && timed_cuts) books_cut.mark(thread_id(), 2);
   sync(team, StepStage::ball_pass, StepStage::wait_ball_pass);
   if (master) {  // 2. serial: the last step's books (team), bodies' half step, neighbours
     lap(par ? StepStage::wait_ball_pass : StepStage::ball_pass);
     if (par && books_pending) {
+      plan_timed_cuts(team);  // the next step's cuts, from this step's clocks
       account_serial(step_diss, false);
       series_books(step_diss);
       lap(StepStage::books);
@@ -178,7 +184,10 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     std::size_t touching = 0;
     for (int k = 0; k < team_size; ++k)
       touching += touched[static_cast<std::size_t>(k)].bb.size() + touched[static_cast<std::size_t>(k)].bw.size();
-    if (par) serial_sums = touching < kSerialSumsPairs;
+    if (par) {
+      serial_sums = touching < kSerialSumsPairs;
+      timed_cuts = !serial_sums;
+    }
     if (++chunk_step == chunk_timed_from) {  // the adaptive team's measure starts
       chunk_t0 = std::chrono::steady_clock::now();
       chunk_work = 0.0;

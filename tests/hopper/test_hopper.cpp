@@ -116,6 +116,38 @@ TEST(HopperRun, ReducedHopperDischargesBooksClose) {
   EXPECT_EQ(x.spilled_times_s.size(), 0u);
 }
 
+// The team of two on a settled bed of 2,000 beads (thousands of touching pairs: the team
+// shares the sums and cuts the books' runs and the sums' balls by each thread's measured
+// time) gives one thread's bits: the same discharge times, walls' work, dissipation and
+// residual to the last bit.
+TEST(HopperRun, TeamOfTwoGivesOneThreadsBitsOnASettledBed) {
+  MILLTWIN_SKIP_UNDER_SANITIZERS("a 2,000-bead settle and two 4 ms discharges, ~30 s");
+  auto c = hopper::load_config(kReduced, kCohesionless);
+  ASSERT_TRUE(c) << c.error();
+  auto fill = hopper::settle(c.value(), 2);
+  ASSERT_TRUE(fill) << fill.error();
+  auto discharge = [&](int threads) {
+    hopper::RunOptions o;
+    o.threads = threads;
+    o.duration_s = 0.004;
+    o.settled = &fill.value();
+    o.profile = true;  // reads clocks only: the same bits
+    auto r = hopper::run(c.value(), o);
+    EXPECT_TRUE(r) << r.error();
+    return r.value();
+  };
+  const auto one = discharge(1), two = discharge(2);
+  EXPECT_EQ(two.threads, 2);
+  EXPECT_GT(two.step_profile.steps_on_team, 0);
+  std::printf("  %lld steps, %lld on the team of two; %zu beads out\n", static_cast<long long>(two.steps),
+              static_cast<long long>(two.step_profile.steps_on_team), two.discharge_times_s.size());
+  EXPECT_EQ(one.discharge_times_s, two.discharge_times_s);
+  EXPECT_EQ(one.work_in_J, two.work_in_J);
+  EXPECT_EQ(one.dissipated_J, two.dissipated_J);
+  EXPECT_EQ(one.sink_energy_J, two.sink_energy_J);
+  EXPECT_EQ(one.balance_residual_J, two.balance_residual_J);
+}
+
 // Without the ramp the walls start at full velocity under the resting bed and throw it out of
 // the open top: beads leave over the rim and are booked as spilled (not discharged), with
 // the books still closed. With a lid nothing leaves that way.
