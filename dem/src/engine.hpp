@@ -28,6 +28,7 @@
 #include "body_state.hpp"
 #include "contact_list.hpp"
 #include "timed_cut.hpp"
+#include "way_choice.hpp"
 #include "milltwin/dem/simulation.hpp"
 #include "milltwin/dem/step_profile.hpp"
 #include "team.hpp"
@@ -179,14 +180,10 @@ struct Simulation::Impl {
   std::int64_t team_count = 0;
   bool team_pending = false;
   int threads_now = 1;
-  // adaptive team (SimulationSettings::adaptive_team): seconds per step of the last
-  // chunk on the team and on one thread (0: not measured yet), chunks since the slower
-  // way was last tried
-  // (since the round "One trajectory on both cores": seconds per unit of work, the work of
-  // a step being its balls + kTouchCost per touching pair, so that a chunk that met a jam does not
-  // read as a slow way)
-  double team_s_per_step = 0, one_s_per_step = 0;
-  int chunks_since_probe = 0;
+  // adaptive team (SimulationSettings::adaptive_team): each way's seconds per unit of
+  // work, the work of a step being its balls + kTouchCost per touching pair (so that a
+  // chunk that met a jam does not read as a slow way), and the choice (way_choice.hpp)
+  detail::WayChoice way;
   double chunk_work = 0;  // the running chunk's work (the master's serial part adds each step's)
   // A chunk is timed from its step chunk_timed_from on: its first quarter warms the caches
   // of the way it runs (a team after one thread finds the data in the other core's cache
@@ -219,7 +216,6 @@ struct Simulation::Impl {
   void prepare();
   void run(std::int64_t count);
   void run_chunk(std::int64_t count, bool team, bool pending);
-  bool next_chunk_on_team();
   void one_step(int team, bool pending, bool books_pending, double& step_diss);
   void run_team(std::int64_t count, int nt, bool pending);
   void half_step_and_neighbours(double dt, int team);

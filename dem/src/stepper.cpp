@@ -308,23 +308,6 @@ void Simulation::Impl::run_chunk(std::int64_t count, bool team, bool pending) {
   }
 }
 
-// The adaptive team's choice for the next chunk: each way once, then the faster; the
-// slower is tried again (the machine's load changes) after 16 chunks times how much slower
-// it was (at most 1024), so re-trying costs about 1/16 of the time at any ratio. A way's
-// cost is its last chunk's wall per unit of work (balls + kTouchCost per touching pair, summed
-// over the chunk's steps), timed from the chunk's second quarter on (run()).
-bool Simulation::Impl::next_chunk_on_team() {
-  if (team_s_per_step == 0.0) return true;
-  if (one_s_per_step == 0.0) return false;
-  const bool faster_team = team_s_per_step <= one_s_per_step;
-  const double ratio = faster_team ? one_s_per_step / team_s_per_step : team_s_per_step / one_s_per_step;
-  if (++chunks_since_probe >= std::min(1024.0, 16.0 * ratio)) {
-    chunks_since_probe = 0;
-    return !faster_team;
-  }
-  return faster_team;
-}
-
 // `count` steps. Between runs the state is as after a full step (full-step velocities);
 // within a run each step's second kick is fused into the next step's ball pass, across
 // chunks too. Team and one thread give the same bits, so the adaptive team may switch
@@ -339,14 +322,14 @@ void Simulation::Impl::run(std::int64_t count) {
   } else {
     for (std::int64_t done = 0; done < count;) {
       const std::int64_t k = std::min<std::int64_t>(set.team_chunk_steps, count - done);
-      const bool team = next_chunk_on_team();
+      const bool team = way.next_on_team();
       chunk_work = 0.0;
       chunk_step = 0;
       chunk_timed_from = 1 + k / 4;
       chunk_t0 = std::chrono::steady_clock::now();
       run_chunk(k, team, done > 0);
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - chunk_t0).count();
-      (team ? team_s_per_step : one_s_per_step) = chunk_work > 0.0 ? wall / chunk_work : wall / static_cast<double>(k);
+      way.measured(team, chunk_work > 0.0 ? wall / chunk_work : wall / static_cast<double>(k));
       done += k;
     }
   }
