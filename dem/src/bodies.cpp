@@ -173,33 +173,6 @@ Vec3 body_point_now(const BodyState& b, const Vec3& q) {
   }
 }
 
-Vec3 wall_velocity(const BodyState& b, const Vec3& p, bool full) {
-  if (b.s.motion == BodyMotion::fixed) return {};
-  if (b.s.motion == BodyMotion::prescribed) {
-    const BodyState::Kin& k = full ? b.kin_full : b.kin_half;
-    return k.p_dot + cross(k.wc, p - k.o1) + cross(k.ws, p - k.o2);
-  }
-  if (b.lateral)
-    return cross(b.axis * (full ? b.speed_rad_s : b.speed_half_rad_s), p - b.axis_at()) + (full ? b.vu : b.vu_half);
-  return cross(b.axis * (full ? b.speed_rad_s : b.speed_half_rad_s), p - b.s.axis_point_m);
-}
-
-Vec3 body_omega(const BodyState& b, bool full) {
-  if (b.s.motion == BodyMotion::prescribed) {
-    const BodyState::Kin& k = full ? b.kin_full : b.kin_half;
-    return k.wc + k.ws;
-  }
-  return b.axis * (b.s.motion == BodyMotion::fixed ? 0.0 : (full ? b.speed_rad_s : b.speed_half_rad_s));
-}
-
-Vec3 torque_axis_point(const BodyState& b) {
-  return b.s.motion == BodyMotion::prescribed ? b.kin_half.o1 : b.axis_at();
-}
-
-bool motor_does_wall_work(const BodyState& b) {
-  return b.s.motion == BodyMotion::rotating || b.s.motion == BodyMotion::prescribed;
-}
-
 bool turns_by_angle(const BodyState& b) {
   return b.s.motion == BodyMotion::rotating || b.s.motion == BodyMotion::responsive;
 }

@@ -1,6 +1,8 @@
 // Private: the engine's bodies — their state (data) and the kinematics every stage asks
-// of them. Every branch on a body's motion (fixed, rotating, responsive, prescribed) is in
-// bodies.cpp, behind these functions.
+// of them. Every branch on a body's motion (fixed, rotating, responsive, prescribed) is
+// behind these functions: in bodies.cpp, or inline below for the four the force pass and
+// the books ask per contact (a call from another file each time cost ~0.7 % of the
+// attritor's step on one thread).
 #pragma once
 
 #include <utility>
@@ -66,14 +68,33 @@ Vec3 to_world_dir(const BodyState& b, const Vec3& d);
 Vec3 body_point_now(const BodyState& b, const Vec3& q);
 // Velocity of the body's material at world point p; `full`: after the step (the books),
 // else at the half step (the force pass).
-Vec3 wall_velocity(const BodyState& b, const Vec3& p, bool full);
+inline Vec3 wall_velocity(const BodyState& b, const Vec3& p, bool full) {
+  if (b.s.motion == BodyMotion::fixed) return {};
+  if (b.s.motion == BodyMotion::prescribed) {
+    const BodyState::Kin& k = full ? b.kin_full : b.kin_half;
+    return k.p_dot + cross(k.wc, p - k.o1) + cross(k.ws, p - k.o2);
+  }
+  if (b.lateral)
+    return cross(b.axis * (full ? b.speed_rad_s : b.speed_half_rad_s), p - b.axis_at()) + (full ? b.vu : b.vu_half);
+  return cross(b.axis * (full ? b.speed_rad_s : b.speed_half_rad_s), p - b.s.axis_point_m);
+}
 // The body's angular velocity (world).
-Vec3 body_omega(const BodyState& b, bool full);
+inline Vec3 body_omega(const BodyState& b, bool full) {
+  if (b.s.motion == BodyMotion::prescribed) {
+    const BodyState::Kin& k = full ? b.kin_full : b.kin_half;
+    return k.wc + k.ws;
+  }
+  return b.axis * (b.s.motion == BodyMotion::fixed ? 0.0 : (full ? b.speed_rad_s : b.speed_half_rad_s));
+}
 // The point of the axis the balls' torque on the body is taken about (force pass).
-Vec3 torque_axis_point(const BodyState& b);
+inline Vec3 torque_axis_point(const BodyState& b) {
+  return b.s.motion == BodyMotion::prescribed ? b.kin_half.o1 : b.axis_at();
+}
 // Whether the body's motor does exactly the work of its walls on the balls (a body whose
 // motion is imposed: rotating, prescribed).
-bool motor_does_wall_work(const BodyState& b);
+inline bool motor_does_wall_work(const BodyState& b) {
+  return b.s.motion == BodyMotion::rotating || b.s.motion == BodyMotion::prescribed;
+}
 // Whether the body turns about its axis by an angle (rotating, responsive).
 bool turns_by_angle(const BodyState& b);
 
