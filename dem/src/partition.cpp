@@ -129,9 +129,9 @@ void Simulation::Impl::plan_timed_cuts(int team) {
   sums_cut.plan(team, timed_cuts, kSpeedWeight, kSpeedClamp);
 }
 
-// --- TimedCut
-
 }  // namespace milltwin::dem
+
+// --- TimedCut (timed_cut.hpp)
 
 namespace milltwin::dem::detail {
 

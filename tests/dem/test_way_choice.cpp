@@ -1,6 +1,8 @@
 // The adaptive team's choice between the team and one thread (dem/src/way_choice.hpp).
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "way_choice.hpp"
 
 using milltwin::dem::detail::WayChoice;
@@ -22,15 +24,18 @@ int run_chunks(WayChoice& w, int chunks, Cost cost) {
 
 }  // namespace
 
-TEST(WayChoice, EachWayOnceThenTheFasterWithProbesAtASixteenthOfTheCost) {
+TEST(WayChoice, EachWayOnceThenTheFasterWithProbesAtAFixedShareOfTheCost) {
   WayChoice w;
   EXPECT_TRUE(w.next_on_team());
   w.measured(true, 0.75);
   EXPECT_FALSE(w.next_on_team());
   w.measured(false, 1.0);
-  // the team is 1/0.75 = 1.33x faster: the one-thread way is tried every 16 * 1.33 = 21.3 chunks
-  const int on_team = run_chunks(w, 2200, [](bool team, int) { return team ? 0.75 : 1.0; });
-  EXPECT_NEAR(2200 - on_team, 2200 / 22, 2);
+  // the team is 1/0.75 = 1.33x faster: the one-thread way is tried once in every
+  // ceil(kProbeChunks * 1.33) chunks (86 at 64)
+  const int chunks = 8600;
+  const int on_team = run_chunks(w, chunks, [](bool team, int) { return team ? 0.75 : 1.0; });
+  const double every = std::ceil(WayChoice::kProbeChunks / 0.75);
+  EXPECT_NEAR(chunks - on_team, chunks / every, 1.01);
 }
 
 TEST(WayChoice, OneSlowChunkOfTheFavouredWayDoesNotLeaveIt) {
@@ -51,11 +56,13 @@ TEST(WayChoice, ASlowerWayConfirmedTwiceIsLeft) {
   WayChoice w;
   run_chunks(w, 4, [](bool team, int) { return team ? 0.75 : 1.0; });
   // the host slows the team for good (another job on the second core): after two chunks
-  // that say so, one thread runs, and the team is tried again every ~32 chunks
-  const int on_team = run_chunks(w, 330, [](bool team, int) { return team ? 2.0 : 1.0; });
+  // that say so, one thread runs, and the team is tried once in every 2 * kProbeChunks
+  // chunks
+  const int chunks = 40 * static_cast<int>(WayChoice::kProbeChunks);
+  const int on_team = run_chunks(w, chunks, [](bool team, int) { return team ? 2.0 : 1.0; });
   EXPECT_FALSE(w.favoured_team);
-  EXPECT_LE(on_team, 2 + 330 / 32 + 1);
-  EXPECT_GE(on_team, 2 + 330 / 33 - 1);
+  const double every = 2.0 * WayChoice::kProbeChunks;
+  EXPECT_NEAR(on_team, 2 + chunks / every, 1.01);
 }
 
 TEST(WayChoice, AFastProbeIsConfirmedBeforeTheChoiceMoves) {

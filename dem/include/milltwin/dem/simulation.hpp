@@ -45,7 +45,7 @@ struct SimulationSettings {
   // A team run times its steps against one thread's, in chunks of team_chunk_steps: on a
   // machine whose other core is busy the team's barriers wait for a descheduled thread and
   // cost more than the second core saves, so the run goes on with whichever stepped faster
-  // (trying the other again after 16 chunks times how much slower it was). The result is
+  // (trying the other again after 64 chunks times how much slower it was). The result is
   // the same bits either way; off: the team steps every step.
   bool adaptive_team = true;
   int team_chunk_steps = 1000;
