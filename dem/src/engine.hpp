@@ -252,11 +252,11 @@ struct Simulation::Impl {
   // The team's runs of the last step's books (account_pass: each touched list's entries)
   // and its ranges of balls in the sums (gather_forces), cut by time: the data a contact's
   // work reads, and a ball's terms, sit in one core's cache or the other's, so equal
-  // counts are not equal times. From kSerialSumsPairs touched pairs on (timed_cuts) each
+  // counts are not equal times. From kSerialSumsPairs touched pairs on (timed_cuts()) each
   // thread clocks its run and its ball pass, and its sums, and the master moves both cuts
   // so that the threads end each phase together (plan_timed_cuts); below it, equal counts.
   detail::TimedCut books_cut, sums_cut;
-  bool timed_cuts = false;
+  bool timed_cuts() const { return !serial_sums; }  // the team shares the sums: a large bed
   void plan_timed_cuts(int team);
   void plan_shares(int team, bool after_rebuild);
   void force_clock(bool start);

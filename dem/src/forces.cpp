@@ -316,7 +316,7 @@ void Simulation::Impl::scatter_forces() { add_touching_forces(0, n()); }
 void Simulation::Impl::gather_forces() {
   const Vec3 g = set.gravity_m_per_s2;
   const int tid = thread_id();
-  if (timed_cuts) sums_cut.mark(tid, 0);
+  if (timed_cuts()) sums_cut.mark(tid, 0);
   const auto range = sums_cut.range(static_cast<std::size_t>(n()), tid, team_size);
   const int i0 = static_cast<int>(range.first), i1 = static_cast<int>(range.second);
   for (int i = i0; i < i1; ++i) {
@@ -326,7 +326,7 @@ void Simulation::Impl::gather_forces() {
   }
   add_touching_forces(i0, i1);
   full_step_velocities(i0, i1);
-  if (timed_cuts) sums_cut.mark(tid, 1);
+  if (timed_cuts()) sums_cut.mark(tid, 1);
 }
 
 // The full-step velocities (v_full, w_full: v + the deferred half kick, as kick_v gives it)

@@ -125,8 +125,8 @@ void Simulation::Impl::plan_shares(int team, bool after_rebuild) {
 // sums' balls for the next step, from the clocks of this step's books and ball pass and
 // of the last step's sums.
 void Simulation::Impl::plan_timed_cuts(int team) {
-  books_cut.plan(team, timed_cuts, kSpeedWeight, kSpeedClamp);
-  sums_cut.plan(team, timed_cuts, kSpeedWeight, kSpeedClamp);
+  books_cut.plan(team, timed_cuts(), kSpeedWeight, kSpeedClamp);
+  sums_cut.plan(team, timed_cuts(), kSpeedWeight, kSpeedClamp);
 }
 
 }  // namespace milltwin::dem

@@ -161,15 +161,15 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
   const bool par = team > 1;
   const bool master = thread_id() == 0;
   if (par && books_pending) {  // 1. team: the last step's contacts' work (from v_full, w_full)
-    if (timed_cuts) books_cut.mark(thread_id(), 0);
+    if (timed_cuts()) books_cut.mark(thread_id(), 0);
     account_pass(bb, false);
     account_pass(bw, true);
-    if (timed_cuts) books_cut.mark(thread_id(), 1);
+    if (timed_cuts()) books_cut.mark(thread_id(), 1);
     lap(StepStage::contact_work);
   }
   kick_drift(dt, h, pending);  // 1. the balls' kicks and drift; the balls past the sink
   sink_scan(team);
-  if (par && books_pending && timed_cuts) books_cut.mark(thread_id(), 2);
+  if (par && books_pending && timed_cuts()) books_cut.mark(thread_id(), 2);
   sync(team, StepStage::ball_pass, StepStage::wait_ball_pass);
   if (master) {  // 2. serial: the last step's books (team), bodies' half step, neighbours
     lap(par ? StepStage::wait_ball_pass : StepStage::ball_pass);
@@ -184,10 +184,7 @@ void Simulation::Impl::one_step(int team, bool pending, bool books_pending, doub
     std::size_t touching = 0;
     for (int k = 0; k < team_size; ++k)
       touching += touched[static_cast<std::size_t>(k)].bb.size() + touched[static_cast<std::size_t>(k)].bw.size();
-    if (par) {
-      serial_sums = touching < kSerialSumsPairs;
-      timed_cuts = !serial_sums;
-    }
+    if (par) serial_sums = touching < kSerialSumsPairs;
     if (++chunk_step == chunk_timed_from) {  // the adaptive team's measure starts
       chunk_t0 = std::chrono::steady_clock::now();
       chunk_work = 0.0;
